@@ -1,0 +1,224 @@
+"""Expert demonstration datasets: generation, the on-disk layout, and validated loading.
+
+Layout (``.npz``, format ``seairl-demos`` version 1; numpy only, round-trips exactly)
+----------------------------------------------------------------------------------
+Per transition, ``N`` rows over all episodes, in episode order:
+
+===============  ==============  =====================================================
+key              dtype, shape    meaning
+===============  ==============  =====================================================
+``obs``          f32 (N, S)      s_t
+``action``       f32 (N, A)      a_t
+``next_obs``     f32 (N, S)      s_{t+1} (the real next state, also at episode ends)
+``terminated``   bool (N,)       the MDP ended at s_{t+1} (e.g. Hopper fell)
+``truncated``    bool (N,)       the time limit ended the episode at s_{t+1}
+``reward``       f32 (N,)        the environment's reward (for reporting only)
+``success``      f32 (N,)        the environment's success flag at s_{t+1} (manipulation)
+``scenario``     i16 (N,)        index into ``meta["all_scenarios"]``
+``episode``      i32 (N,)        episode index
+``true_phase``   i16 (N,)        the expert's sub-task phase; **ground truth for
+                                 evaluation only — the algorithms never read it**
+``meta``         JSON string     format, version, suite, scenarios, phase names,
+                                 per-episode return/success, generating command
+===============  ==============  =====================================================
+
+Writing is atomic (temp file in the same folder, fsync, rename): an interrupted
+run never leaves a file that looks complete.
+"""
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+FORMAT = "seairl-demos"
+VERSION = 1
+ARRAY_KEYS = ("obs", "action", "next_obs", "terminated", "truncated", "reward", "success",
+              "scenario", "episode", "true_phase")
+
+
+class DatasetError(ValueError):
+    """A demonstration file that is missing, truncated, of another version or suite."""
+
+
+@dataclass
+class Demos:
+    """An expert dataset. ``true_phase`` is kept apart from what the algorithms read."""
+
+    obs: np.ndarray
+    action: np.ndarray
+    next_obs: np.ndarray
+    terminated: np.ndarray
+    truncated: np.ndarray
+    reward: np.ndarray
+    success: np.ndarray
+    scenario: np.ndarray
+    episode: np.ndarray
+    true_phase: np.ndarray
+    meta: dict = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.obs)
+
+    @property
+    def suite(self) -> str:
+        return self.meta["suite"]
+
+    @property
+    def num_episodes(self) -> int:
+        return int(self.episode.max()) + 1 if len(self.episode) else 0
+
+    def episode_slices(self) -> list[slice]:
+        """Row ranges of each episode, in order."""
+        if not len(self.episode):
+            return []
+        bounds = np.flatnonzero(np.diff(self.episode)) + 1
+        starts = np.concatenate([[0], bounds])
+        ends = np.concatenate([bounds, [len(self.episode)]])
+        return [slice(int(a), int(b)) for a, b in zip(starts, ends)]
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {k: getattr(self, k) for k in ARRAY_KEYS}
+
+
+def _fail(path: Path, what: str) -> DatasetError:
+    return DatasetError(f"demonstrations file {path}: {what}")
+
+
+def save_demos(demos: Demos, path: str | Path) -> Path:
+    """Write ``demos`` to ``path`` atomically (temp file + fsync + rename)."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    meta = dict(demos.meta, format=FORMAT, version=VERSION)
+    tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    try:
+        with open(tmp, "wb") as f:
+            np.savez(f, meta=np.array(json.dumps(meta)), **demos.arrays())
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return path
+
+
+def load_demos(path: str | Path, suite: str | None = None) -> Demos:
+    """Load and validate a demonstrations file; ``suite`` (if given) must match.
+
+    Raises :class:`DatasetError` naming the file and what is wrong.
+    """
+    path = Path(path)
+    if not path.exists():
+        raise _fail(path, "does not exist (make one with `seairl demos --suite ... --out ...`)")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            if "meta" not in z.files:
+                raise _fail(path, "has no 'meta' entry: not a seairl demonstrations file")
+            meta = json.loads(str(z["meta"]))
+            if meta.get("format") != FORMAT:
+                raise _fail(path, f"format is {meta.get('format')!r}, expected {FORMAT!r}")
+            if meta.get("version") != VERSION:
+                raise _fail(path, f"format version {meta.get('version')!r}; this seairl reads "
+                                  f"version {VERSION} (regenerate it with `seairl demos`)")
+            missing = [k for k in ARRAY_KEYS if k not in z.files]
+            if missing:
+                raise _fail(path, f"missing arrays {missing}")
+            arrays = {k: z[k] for k in ARRAY_KEYS}
+    except DatasetError:
+        raise
+    except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as e:
+        raise _fail(path, f"is truncated or corrupt ({type(e).__name__}: {e})") from e
+    n = len(arrays["obs"])
+    bad = [k for k, v in arrays.items() if len(v) != n]
+    if bad:
+        raise _fail(path, f"arrays {bad} do not have {n} rows like 'obs'")
+    if suite is not None and meta.get("suite") != suite:
+        raise _fail(path, f"holds suite {meta.get('suite')!r} demonstrations, not {suite!r}")
+    return Demos(**arrays, meta=meta)
+
+
+def collect_demos(suite_name: str, episodes_per_scenario: int, seed: int = 0,
+                  scenarios: tuple[str, ...] | None = None, progress: bool = True,
+                  keep_failed: bool = False) -> Demos:
+    """Roll out the suite's experts: ``episodes_per_scenario`` episodes of each scenario.
+
+    Attempt ``j`` of scenario ``k`` uses environment seed ``seed + 1000 * k + j``;
+    the expert acts deterministically. ML5 demonstrations cover its train scenarios only.
+    On manipulation suites an episode whose expert never succeeds is discarded and
+    the next seed tried (unless ``keep_failed``); ``meta["discarded_episodes"]``
+    counts them per scenario, so the dataset says how good its expert really was.
+    """
+    from tqdm.auto import tqdm
+
+    from seairl.envs import get_suite
+    from seairl.experts import get_expert
+
+    if episodes_per_scenario < 1:
+        raise ValueError(f"--episodes-per-scenario must be >= 1, got {episodes_per_scenario}")
+    suite = get_suite(suite_name)
+    names = suite.resolve_scenarios(scenarios)
+    cols: dict[str, list] = {k: [] for k in ARRAY_KEYS}
+    ep_returns, ep_success, phase_names, discarded = [], [], {}, {}
+    bar = tqdm(total=len(names) * episodes_per_scenario, desc=f"demos {suite_name}",
+               unit="ep", disable=not progress)
+    episode = 0
+    for k, name in enumerate(names):
+        env = suite.make_env(name, seed=seed + 1000 * k)
+        expert = get_expert(suite_name, name)
+        phase_names[name] = list(expert.phase_names)
+        discarded[name] = 0
+        kept, attempt = 0, 0
+        while kept < episodes_per_scenario:
+            if attempt >= 999:
+                raise RuntimeError(f"expert of {name} failed {discarded[name]} of {attempt} episodes")
+            obs, info = env.reset(seed=seed + 1000 * k + attempt)
+            attempt += 1
+            rows: dict[str, list] = {key: [] for key in ARRAY_KEYS}
+            expert.reset()
+            total, succ, done = 0.0, 0.0, False
+            while not done:
+                action, phase = expert.act(obs, env)
+                nxt, r, term, trunc, info = env.step(action)
+                for key, val in (("obs", obs), ("action", action), ("next_obs", nxt),
+                                 ("terminated", term), ("truncated", trunc), ("reward", r),
+                                 ("success", info.get("success", 0.0)),
+                                 ("scenario", info["scenario"]), ("episode", episode),
+                                 ("true_phase", phase)):
+                    rows[key].append(val)
+                total += r
+                succ = max(succ, float(info.get("success", 0.0)))
+                obs, done = nxt, term or trunc
+            if suite.metric == "success" and succ < 1.0 and not keep_failed:
+                discarded[name] += 1
+                continue
+            rows["episode"] = [episode] * len(rows["episode"])
+            for key in ARRAY_KEYS:
+                cols[key].extend(rows[key])
+            kept += 1
+            ep_returns.append(total)
+            ep_success.append(succ)
+            episode += 1
+            bar.update(1)
+            bar.set_postfix(ret=f"{np.mean(ep_returns):.1f}", success=f"{np.mean(ep_success):.2f}")
+        env.close()
+    bar.close()
+    dtypes = {"obs": np.float32, "action": np.float32, "next_obs": np.float32,
+              "terminated": bool, "truncated": bool, "reward": np.float32,
+              "success": np.float32, "scenario": np.int16, "episode": np.int32,
+              "true_phase": np.int16}
+    arrays = {k: np.asarray(v, dtype=dtypes[k]) for k, v in cols.items()}
+    meta = {"suite": suite_name, "scenarios": list(names), "all_scenarios": list(suite.all_scenarios),
+            "episodes_per_scenario": episodes_per_scenario, "seed": seed,
+            "episode_length": suite.episode_length, "append_task_id": suite.append_task_id,
+            "phase_names": phase_names, "episode_return": ep_returns,
+            "episode_success": ep_success, "discarded_episodes": discarded,
+            "keep_failed": keep_failed, "created_unix": time.time(),
+            "command": " ".join(sys.argv)}
+    return Demos(**arrays, meta=meta)

@@ -1,0 +1,92 @@
+import os
+import signal
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from seairl.data.demos import ARRAY_KEYS, DatasetError, collect_demos, load_demos, save_demos
+
+
+@pytest.fixture(scope="module")
+def ml5_demos():
+    return collect_demos("ml5", 1, seed=3, progress=False)
+
+
+def test_round_trip_exact(ml5_demos, tmp_path):
+    p = save_demos(ml5_demos, tmp_path / "d.npz")
+    back = load_demos(p, suite="ml5")
+    for k in ARRAY_KEYS:
+        a, b = getattr(ml5_demos, k), getattr(back, k)
+        assert a.dtype == b.dtype and np.array_equal(a, b), k
+    assert back.meta["phase_names"] == ml5_demos.meta["phase_names"]
+    assert back.meta["version"] == 1 and back.meta["suite"] == "ml5"
+
+
+def test_contents(ml5_demos):
+    d = ml5_demos
+    assert d.num_episodes == 5 and len(d) == 5 * 200
+    assert set(d.meta["scenarios"]) == set(d.meta["all_scenarios"][:5])
+    assert np.all(d.meta["episode_success"])
+    for sl in d.episode_slices():
+        np.testing.assert_array_equal(d.obs[sl][1:], d.next_obs[sl][:-1])
+        assert d.truncated[sl][-1] and not d.truncated[sl][:-1].any()
+    assert len(np.unique(d.true_phase)) >= 2
+
+
+def test_missing_truncated_wrong_version_other_suite(ml5_demos, tmp_path):
+    with pytest.raises(DatasetError, match="nope.npz.*does not exist"):
+        load_demos(tmp_path / "nope.npz")
+    p = save_demos(ml5_demos, tmp_path / "d.npz")
+    raw = p.read_bytes()
+    cut = tmp_path / "cut.npz"
+    cut.write_bytes(raw[: len(raw) // 2])
+    with pytest.raises(DatasetError, match="cut.npz.*truncated or corrupt"):
+        load_demos(cut)
+    with pytest.raises(DatasetError, match="holds suite 'ml5'.*not 'mt10'"):
+        load_demos(p, suite="mt10")
+    old = tmp_path / "old.npz"
+    import json
+    with np.load(p) as z:
+        arrays = {k: z[k] for k in z.files}
+    meta = json.loads(str(arrays.pop("meta")))
+    meta["version"] = 99
+    np.savez(old, meta=np.array(json.dumps(meta)), **arrays)
+    with pytest.raises(DatasetError, match="old.npz.*version 99"):
+        load_demos(old)
+
+
+def test_interrupted_write_leaves_no_complete_looking_file(tmp_path):
+    out = tmp_path / "big.npz"
+    code = ("import sys; from seairl.data import demos as D\n"
+            "import numpy as np, time\n"
+            "orig = np.savez\n"
+            "def slow(f, **kw):\n"
+            "    f.write(b'PK partial'); f.flush(); print('writing', flush=True); time.sleep(60)\n"
+            "D.np.savez = slow\n"
+            "d = D.collect_demos('fetch', 1, progress=False)\n"
+            f"D.save_demos(d, {str(out)!r})\n")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout.readline().strip() == "writing"
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("suite", ["hopper", "walker", "fetch", "mt10", "ml5"])
+def test_cli_demos_every_suite(suite, tmp_path):
+    out = tmp_path / f"{suite}.npz"
+    r = subprocess.run([sys.executable, "-m", "seairl.cli", "demos", "--suite", suite,
+                        "--episodes-per-scenario", "1", "--out", str(out)],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    d = load_demos(out, suite=suite)
+    assert d.num_episodes == len(d.meta["scenarios"])
+
+
+def test_cli_errors_are_clear(tmp_path):
+    r = subprocess.run([sys.executable, "-m", "seairl.cli", "demos", "--suite", "mt10",
+                        "--scenario", "push-v9", "--out", str(tmp_path / "x.npz")],
+                       capture_output=True, text=True)
+    assert r.returncode == 2 and "push-v9" in r.stderr and "valid:" in r.stderr
