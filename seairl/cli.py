@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 from typing import Literal
 
+import numpy as np
 import tyro
 
 
@@ -78,17 +79,139 @@ def bench(what: Literal["env"], out: Path = Path("docs/results/env_throughput.js
     env_throughput.main(out, seconds, repeats)
 
 
-COMMANDS = {"suites": suites, "demos": demos, "experts": experts, "bench": bench}
+def train_cli(argv: list[str]) -> None:
+    """``seairl train --algo {gail,digail,eairl,seairl} --suite S --seed N --steps N --session NAME``
+    or ``seairl train --resume SESSION [--steps N]``."""
+    from seairl.config import PRESETS, TrainConfig, preset, validate
+    from seairl.trainer import Trainer
+
+    if "--resume" in argv:
+        i = argv.index("--resume")
+        if i + 1 >= len(argv):
+            raise SystemExit("error: --resume needs a session folder")
+        session = Path(argv[i + 1])
+        steps = None
+        if "--steps" in argv:
+            steps = int(argv[argv.index("--steps") + 1])
+        tr = Trainer.resume(session, steps=steps)
+        print(json.dumps(tr.train(), indent=1, default=float))
+        return
+    algo = "seairl"
+    for j, a in enumerate(argv):
+        if a == "--algo" and j + 1 < len(argv):
+            algo = argv[j + 1]
+        elif a.startswith("--algo="):
+            algo = a.split("=", 1)[1]
+    if algo not in PRESETS:
+        raise SystemExit(f"error: --algo {algo!r} is unknown; valid: {', '.join(PRESETS)}")
+    import dataclasses
+    base = TrainConfig(algo=algo, **PRESETS[algo])
+    cfg = tyro.cli(TrainConfig, default=base, args=argv, prog="seairl train",
+                   description="Train GAIL / DIGAIL / EAIRL / SEAIRL (one trainer, four presets) into "
+                               "sessions/<session>/. Resume with `seairl train --resume SESSION`.")
+    cfg = cfg.resolved()
+    print(f"session {Path(cfg.sessions_dir) / cfg.session}")
+    print(json.dumps(Trainer(cfg).train(), indent=1, default=float))
+
+
+def eval_(session: Path, checkpoint: str = "", episodes: int = 10, seed: int = 3_000_000,
+          transfer: bool = False) -> None:
+    """Evaluate a session's checkpoint: success per scenario (manipulation) or mean return.
+
+    Deterministic actions, c from the posterior's argmax. The result is written to
+    ``<session>/eval/<checkpoint>.json``.
+
+    Args:
+        session: the session folder.
+        checkpoint: checkpoint file name (default: the latest).
+        episodes: episodes per scenario.
+        seed: base seed of the evaluation positions.
+        transfer: evaluate on the suite's transfer scenarios (ml5).
+    """
+    from seairl.envs import get_suite
+    from seairl.evaluation import evaluate_policy
+    from seairl.reward import load_models
+    from seairl.sessions import list_checkpoints, write_json
+
+    models, cfg, st = load_models(session, checkpoint or None)
+    suite = get_suite(cfg.suite)
+    scen = suite.transfer_scenarios if transfer else suite.resolve_scenarios(cfg.scenarios or None)
+    res, _ = evaluate_policy(models, suite, scen, episodes, seed)
+    per = {}
+    for name in scen:
+        rs = [r for r in res if r["scenario"] == name]
+        per[name] = {"success_rate": float(np.mean([r["success"] for r in rs])),
+                     "mean_return": float(np.mean([r["return"] for r in rs])),
+                     "std_return": float(np.std([r["return"] for r in rs]))}
+    name = checkpoint or list_checkpoints(session)[-1].name
+    out = {"session": str(session), "checkpoint": name, "iteration": int(st["iteration"]),
+           "episodes": episodes, "metric": suite.metric, "transfer": transfer, "scenarios": per,
+           "mean_success_rate": float(np.mean([v["success_rate"] for v in per.values()])),
+           "mean_return": float(np.mean([v["mean_return"] for v in per.values()]))}
+    write_json(Path(session) / "eval" / (Path(name).stem + ("-transfer" if transfer else "") + ".json"), out)
+    print(json.dumps(out, indent=2))
+
+
+def transfer_(session: Path, suite: str = "ml5", steps: int = 100_000,
+              init: Literal["phase1", "scratch"] = "phase1", seed: int = 0, eval_every: int = 10) -> None:
+    """Train a policy with PPO on SESSION's frozen reward + posterior in the transfer scenarios.
+
+    Uses :class:`seairl.LearnedReward` (the public wrapper). Works for every algorithm
+    (GAIL/DIGAIL transfer their discriminator reward). Results: ``<session>/transfer/<init>/``.
+
+    Args:
+        session: a session trained on ml5.
+        suite: must be the session's suite (ml5).
+        steps: PPO environment steps.
+        init: start from the phase-1 policy or from scratch (the control).
+        seed: seed of the transfer run.
+        eval_every: evaluate every n PPO iterations.
+    """
+    from seairl.sessions import read_config
+    from seairl.transfer import transfer
+
+    cfg = read_config(session)
+    if cfg.suite != suite:
+        raise SystemExit(f"error: session {session} was trained on {cfg.suite!r}, not --suite {suite!r}")
+    print(json.dumps(transfer(session, steps=steps, init=init, seed=seed, eval_every=eval_every), indent=2))
+
+
+def sessions(sessions_dir: Path = Path("sessions")) -> None:
+    """List sessions: algorithm, suite, seed, steps, status, best success."""
+    from seairl.sessions import list_sessions
+
+    rows = list_sessions(sessions_dir)
+    if not rows:
+        print(f"no sessions in {sessions_dir}/")
+        return
+    print(f"{'name':32s} {'algo':7s} {'suite':7s} {'seed':>4s} {'steps':>9s} {'state':9s} {'best':>5s}")
+    for r in rows:
+        best = r.get("best_success")
+        print(f"{r['name'][:32]:32s} {r.get('algo', '?'):7s} {r.get('suite', '?'):7s} {r.get('seed', -1):4d} "
+              f"{r.get('steps', 0):9d} {r['state']:9s} {'' if best is None else f'{best:.2f}':>5s}"
+              + (f"  ({r['error']})" if r['state'] == 'corrupt' else ""))
+
+
+COMMANDS = {"suites": suites, "demos": demos, "experts": experts, "eval": eval_,
+            "transfer": transfer_, "sessions": sessions, "bench": bench}
 
 
 def main(argv: list[str] | None = None) -> None:
     from seairl.envs import UnknownNameError
     from seairl.data.demos import DatasetError
 
+    from seairl.config import ConfigError
+    from seairl.sessions import SessionError
+
+    argv = sys.argv[1:] if argv is None else argv
     try:
+        if argv and argv[0] == "train":
+            return train_cli(argv[1:])
+        if not argv or argv[0] in ("-h", "--help"):
+            print("subcommands: train, " + ", ".join(COMMANDS) + "  (each has --help)")
         tyro.extras.subcommand_cli_from_dict(COMMANDS, args=argv,
                                              description="SEAIRL workbench command line")
-    except (UnknownNameError, DatasetError, FileNotFoundError) as e:
+    except (UnknownNameError, DatasetError, FileNotFoundError, ConfigError, SessionError) as e:
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2)
 

@@ -37,6 +37,10 @@ class Suite:
         episode_length: fixed horizon; environments truncate here.
         append_task_id: append a one-hot scenario id to the observation (default off:
             the paper learns without task labels).
+        early_termination: whether episodes may end before the horizon (Hopper and
+            Walker2d fall). Imitation training keeps it and models termination with an
+            absorbing state (see :mod:`seairl.trainer`); ``False`` turns every episode
+            into a fixed horizon instead.
     """
 
     name: str
@@ -46,6 +50,7 @@ class Suite:
     builder: Callable[..., gym.Env] = field(repr=False, compare=False)
     transfer_scenarios: tuple[str, ...] = ()
     append_task_id: bool = False
+    early_termination: bool = True
 
     @property
     def all_scenarios(self) -> tuple[str, ...]:
@@ -79,26 +84,31 @@ class Suite:
         """One environment. With several scenarios, each reset draws one uniformly."""
         names = self.resolve_scenarios(scenarios, transfer)
         env = self.builder(suite=self, scenarios=names, seed=seed)
+        if not self.early_termination:
+            env = NoEarlyTermination(env)
         if self.append_task_id:
             env = TaskIdObservation(env, len(self.all_scenarios))
         return env
 
     def make_vec(self, num_envs: int, scenarios: Sequence[str] | str | None = None,
                  seed: int = 0, transfer: bool = False,
-                 mode: Literal["sync", "async"] = "sync") -> gym.vector.VectorEnv:
+                 mode: Literal["sync", "async"] = "sync",
+                 autoreset: str = "SameStep") -> gym.vector.VectorEnv:
         """``num_envs`` environments in gymnasium's vector API (sync or async workers).
 
-        Sub-environment ``i`` is seeded ``seed + i``. Autoreset mode is next-step
-        (gymnasium's default): the step after a done returns the reset observation.
+        Sub-environment ``i`` is seeded ``seed + i``. Autoreset defaults to
+        same-step: a step that ends an episode returns the next episode's first
+        observation, and the real last observation is in ``info["final_obs"]``
+        (what imitation needs for s').
         """
         if num_envs < 1:
             raise ValueError(f"num_envs must be >= 1, got {num_envs}")
         names = self.resolve_scenarios(scenarios, transfer)
         fns = [_EnvFn(self, names, seed + i) for i in range(num_envs)]
         if mode == "sync":
-            return gym.vector.SyncVectorEnv(fns)
+            return gym.vector.SyncVectorEnv(fns, autoreset_mode=autoreset)
         if mode == "async":
-            return gym.vector.AsyncVectorEnv(fns, context="spawn")
+            return gym.vector.AsyncVectorEnv(fns, context="spawn", autoreset_mode=autoreset)
         raise ValueError(f"mode must be 'sync' or 'async', got {mode!r}")
 
     def with_options(self, **changes) -> "Suite":
@@ -114,6 +124,14 @@ class _EnvFn:
 
     def __call__(self) -> gym.Env:
         return self.suite.make_env(self.scenarios, seed=self.seed)
+
+
+class NoEarlyTermination(gym.Wrapper):
+    """Fixed horizon: ``terminated`` is never reported; the time limit still truncates."""
+
+    def step(self, action):
+        obs, r, term, trunc, info = self.env.step(action)
+        return obs, r, False, trunc, info
 
 
 class TaskIdObservation(gym.ObservationWrapper):

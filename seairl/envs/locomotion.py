@@ -11,7 +11,8 @@ class LocomotionEnv(gym.Wrapper):
     """Float32 observations, ``info['scenario'] = 0``, fixed time limit of the suite."""
 
     def __init__(self, suite, scenarios, seed: int):
-        env = gym.make(ENV_IDS[suite.name], max_episode_steps=suite.episode_length)
+        env = gym.make(ENV_IDS[suite.name], max_episode_steps=suite.episode_length,
+                       terminate_when_unhealthy=suite.early_termination)
         super().__init__(env)
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, env.observation_space.shape,
                                                 np.float32)

@@ -1,0 +1,196 @@
+"""One flat training config; the four algorithms are presets of it (DESIGN.md §3).
+
+| algo   | reward_form | latent_dim | posterior (VAE, log Q bonus) | empowerment (Ω, Φ, l_I) |
+|--------|-------------|------------|------------------------------|-------------------------|
+| gail   | gail        | 0          | off                          | off                     |
+| digail | gail        | K          | on                           | off                     |
+| eairl  | airl        | 0          | off                          | on                      |
+| seairl | airl        | K          | on                           | on                      |
+
+A latent of width 0 makes "no c" the same code path as "c".
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+from dataclasses import dataclass, field
+from typing import Literal
+
+SCHEMA_VERSION = 1
+ALGOS = ("gail", "digail", "eairl", "seairl")
+
+
+class ConfigError(ValueError):
+    """A combination of switches that makes no sense; the message names them."""
+
+
+@dataclass
+class TrainConfig:
+    """Every knob of a training session (written resolved to ``config.json``)."""
+
+    # --- what ---
+    algo: Literal["gail", "digail", "eairl", "seairl"] = "seairl"
+    """Algorithm preset; sets reward_form / latent_dim / use_posterior / use_empowerment."""
+    suite: str = "mt10"
+    """Benchmark suite: hopper, walker, fetch, mt10, ml5."""
+    scenarios: tuple[str, ...] = ()
+    """Restrict training to these scenarios (default: all train scenarios of the suite)."""
+    demos: str = ""
+    """Demonstrations file (.npz from `seairl demos`); default: data/<suite>_demos.npz, made if missing."""
+    demo_episodes_per_scenario: int = 20
+    """Episodes per scenario when the default demonstrations file has to be made."""
+    seed: int = 0
+    steps: int = 200_000
+    """Total environment steps of the adversarial phase."""
+    session: str = ""
+    """Session name under sessions_dir (default: <algo>-<suite>-s<seed>)."""
+    sessions_dir: str = "sessions"
+
+    # --- algorithm switches (set by the preset; override only knowingly) ---
+    reward_form: Literal["gail", "airl"] = "airl"
+    """gail: D(s,a) = sigmoid(r(s,a,c)); airl: D = sigmoid(f - log pi) with f = r + γΦ'(s',c') - Φ(s,c) (Eq. 10)."""
+    latent_dim: int = 3
+    """K, the number of sub-task values c can take; 0 = no latent."""
+    use_posterior: bool = True
+    """Pretrain Q as a VAE encoder (Alg. 1 line 2), drive c with it, add λ_q log Q to the reward."""
+    use_empowerment: bool = True
+    """Train the inverse model Ω and potential Φ (Eqs. 8-9) and add -λ_I l_I to the policy loss."""
+    gail_reward: Literal["neg_log_one_minus_d", "log_d"] = "neg_log_one_minus_d"
+    """GAIL policy reward: -log(1 - D) or log D (expert is labelled 1)."""
+
+    # --- networks (DIGAIL / EAIRL papers: 2x64) ---
+    hidden: tuple[int, ...] = (64, 64)
+    init_log_std: float = -0.5
+
+    # --- rollouts / PPO ---
+    num_envs: int = 8
+    rollout_steps: int = 256
+    """Steps per environment per iteration (batch = num_envs * rollout_steps)."""
+    env_mode: Literal["sync", "async"] = "sync"
+    gamma: float = 0.99
+    gae_lambda: float = 0.95
+    lr: float = 3e-4
+    ppo_epochs: int = 10
+    minibatch_size: int = 256
+    clip: float = 0.2
+    value_coef: float = 0.5
+    max_grad_norm: float = 0.5
+    lambda_h: float = 0.0
+    """Entropy bonus λ_h H(π) (Eq. 13)."""
+    lambda_I: float = 1e-3
+    """Weight of the empowerment regulariser l_I in the policy loss (Eq. 13)."""
+    lambda_q: float = 0.1
+    """Weight of the posterior bonus λ_q log Q(c_t|s_t,a_{t-1},c_{t-1}) in r̂ (Eq. 13)."""
+    normalize_advantages: bool = True
+    absorbing: bool = True
+    """Model early termination with an absorbing state (DAC-style) instead of ending the return."""
+
+    # --- discriminator / reward ---
+    disc_lr: float = 3e-4
+    disc_updates: int = 5
+    """Discriminator gradient steps per iteration."""
+    disc_batch: int = 512
+    grad_penalty: float = 0.0
+    target_sync_every: int = 5
+    """Copy Φ into the target Φ' every n iterations (EAIRL: 5)."""
+    inverse_model_updates: int = 5
+
+    # --- posterior VAE pretraining ---
+    vae_iters: int = 400
+    vae_lr: float = 1e-3
+    vae_beta: float = 0.01
+    """β of KL(Q || uniform categorical)."""
+    vae_temp_start: float = 2.0
+    vae_temp_end: float = 0.2
+    posterior_sample: bool = True
+    """Sample c_t ~ Q during training rollouts (argmax at evaluation)."""
+    bc_init: bool = True
+    """Initialise π from the VAE decoder (SEAIRL/DIGAIL) or a BC fit (GAIL/EAIRL: bc_iters)."""
+    bc_iters: int = 0
+    """Behaviour-cloning steps to initialise π when there is no VAE (0 = random init)."""
+
+    # --- evaluation / bookkeeping ---
+    eval_every: int = 10
+    """Evaluate every n iterations (0 = only at the end)."""
+    eval_episodes: int = 4
+    """Episodes per scenario at each evaluation."""
+    checkpoint_every: int = 5
+    torch_threads: int = 1
+    schema_version: int = SCHEMA_VERSION
+
+    def resolved(self) -> "TrainConfig":
+        cfg = dataclasses.replace(self)
+        if not cfg.session:
+            cfg.session = f"{cfg.algo}-{cfg.suite}-s{cfg.seed}"
+        if not cfg.demos:
+            cfg.demos = f"data/{cfg.suite}_demos.npz"
+        validate(cfg)
+        return cfg
+
+    def to_json(self) -> str:
+        return json.dumps(dataclasses.asdict(self), indent=2)
+
+    @classmethod
+    def from_dict(cls, d: dict) -> "TrainConfig":
+        names = {f.name for f in dataclasses.fields(cls)}
+        unknown = set(d) - names
+        if unknown:
+            raise ConfigError(f"unknown config fields {sorted(unknown)}")
+        d = dict(d)
+        for k in ("scenarios", "hidden"):
+            if k in d and isinstance(d[k], list):
+                d[k] = tuple(d[k])
+        return cls(**d)
+
+
+PRESETS: dict[str, dict] = {
+    "gail": dict(reward_form="gail", latent_dim=0, use_posterior=False, use_empowerment=False),
+    "digail": dict(reward_form="gail", latent_dim=3, use_posterior=True, use_empowerment=False),
+    "eairl": dict(reward_form="airl", latent_dim=0, use_posterior=False, use_empowerment=True),
+    "seairl": dict(reward_form="airl", latent_dim=3, use_posterior=True, use_empowerment=True),
+}
+
+
+def preset(algo: str, **overrides) -> TrainConfig:
+    """The config of ``algo`` with ``overrides`` applied, validated."""
+    if algo not in PRESETS:
+        raise ConfigError(f"unknown algo {algo!r}; valid: {', '.join(ALGOS)}")
+    fields = dict(PRESETS[algo])
+    fields.update(overrides)
+    return TrainConfig(algo=algo, **fields).resolved()
+
+
+def validate(cfg: TrainConfig) -> None:
+    """Reject combinations that make no sense, naming the switches that conflict."""
+    from seairl.envs import SUITES
+
+    if cfg.suite not in SUITES:
+        raise ConfigError(f"--suite {cfg.suite!r} is unknown; valid: {', '.join(SUITES)}")
+    if cfg.schema_version > SCHEMA_VERSION:
+        raise ConfigError(f"config schema_version {cfg.schema_version} is newer than this "
+                          f"seairl ({SCHEMA_VERSION}); upgrade seairl")
+    if cfg.use_posterior and cfg.latent_dim < 2:
+        raise ConfigError(f"--use-posterior needs --latent-dim >= 2 (got {cfg.latent_dim}): "
+                          f"a posterior over fewer than two sub-tasks infers nothing")
+    if not cfg.use_posterior and cfg.latent_dim > 0:
+        raise ConfigError(f"--latent-dim {cfg.latent_dim} needs --use-posterior: without Q "
+                          f"nothing chooses c (algo {cfg.algo})")
+    if cfg.use_empowerment and cfg.reward_form != "airl":
+        raise ConfigError("--use-empowerment needs --reward-form airl: the potential Φ only "
+                          "enters through the AIRL shaped reward f")
+    if cfg.lambda_q != 0 and not cfg.use_posterior and cfg.algo in ("digail", "seairl"):
+        raise ConfigError("--lambda-q is set but --use-posterior is off")
+    if cfg.num_envs < 1 or cfg.rollout_steps < 1:
+        raise ConfigError("--num-envs and --rollout-steps must be >= 1")
+    if cfg.minibatch_size > cfg.num_envs * cfg.rollout_steps:
+        raise ConfigError(f"--minibatch-size {cfg.minibatch_size} exceeds the rollout batch "
+                          f"--num-envs x --rollout-steps = {cfg.num_envs * cfg.rollout_steps}")
+    if cfg.algo in PRESETS:
+        for k, v in PRESETS[cfg.algo].items():
+            if k == "latent_dim" and cfg.use_posterior and getattr(cfg, k) >= 2:
+                continue
+            if getattr(cfg, k) != v:
+                raise ConfigError(f"--algo {cfg.algo} sets --{k.replace('_', '-')} {v}, "
+                                  f"but it is {getattr(cfg, k)}")
+    if cfg.scenarios:
+        SUITES[cfg.suite].resolve_scenarios(cfg.scenarios)

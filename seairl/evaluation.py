@@ -1,0 +1,87 @@
+"""Deterministic evaluation: success per scenario (manipulation) or return (locomotion).
+
+Actions are the policy mean; c_t is the posterior's argmax. Episodes of all
+scenarios are stepped in lockstep so the networks see one batch per step.
+"""
+from __future__ import annotations
+
+import numpy as np
+import torch
+
+
+@torch.no_grad()
+def run_episodes(models, envs: list, seeds: list[int], deterministic: bool = True,
+                 record: bool = False, generator=None) -> tuple[list[dict], list[dict]]:
+    """Run one episode in each env; returns (summaries, per-step traces if ``record``).
+
+    A trace holds obs, action, c, log Q, r (unshaped reward), f / discriminator output,
+    env reward and success per step, and the MuJoCo body poses are *not* included
+    (viewers replay the actions).
+    """
+    m = models
+    n = len(envs)
+    first = [e.reset(seed=s) for e, s in zip(envs, seeds)]
+    obs = np.stack([o for o, _ in first])
+    scen = [i["scenario"] for _, i in first]
+    a_prev = torch.zeros(n, m.act_dim)
+    c_prev = torch.zeros(n, m.latent_dim)
+    alive = np.ones(n, bool)
+    ret = np.zeros(n); succ = np.zeros(n); length = np.zeros(n, int)
+    traces = [{k: [] for k in ("obs", "action", "c", "log_q", "r", "f", "env_reward", "success")}
+              for _ in range(n)] if record else None
+    lows = [e.action_space.low for e in envs]; highs = [e.action_space.high for e in envs]
+    while alive.any():
+        idx = np.flatnonzero(alive)
+        s = m.norm.features(torch.as_tensor(obs[idx], dtype=torch.float32))
+        c, lq = m.posterior_step(s, a_prev[idx], c_prev[idx], sample=not deterministic, generator=generator)
+        c1h = m.one_hot(c)
+        dist = m.policy.dist(s, c1h)
+        a = dist.mean if deterministic else dist.sample()
+        nxt = obs.copy()
+        terms = np.zeros(len(idx), bool)
+        for j, i in enumerate(idx):
+            o, r, term, trunc, info = envs[i].step(np.clip(a[j].numpy(), lows[i], highs[i]))
+            nxt[i] = o
+            ret[i] += r; length[i] += 1
+            succ[i] = max(succ[i], float(info.get("success", 0.0)))
+            terms[j] = term
+            if record:
+                tr = traces[i]
+                tr["obs"].append(obs[i]); tr["action"].append(a[j].numpy()); tr["c"].append(int(c[j]))
+                tr["log_q"].append(float(lq[j])); tr["env_reward"].append(float(r))
+                tr["success"].append(float(info.get("success", 0.0)))
+            if term or trunc:
+                alive[i] = False
+        if record:
+            s_next = m.norm.features(torch.as_tensor(nxt[idx], dtype=torch.float32),
+                                     torch.as_tensor(terms, dtype=torch.float32) if m.cfg.absorbing else None)
+            r_unshaped = m.reward(s, a, c1h)
+            f = m.disc_out(s, a, c1h, s_next, c1h)
+            for j, i in enumerate(idx):
+                traces[i]["r"].append(float(r_unshaped[j])); traces[i]["f"].append(float(f[j]))
+        a_prev[idx] = a
+        c_prev[idx] = c1h
+        obs = nxt
+    out = [{"scenario_index": int(scen[i]), "return": float(ret[i]), "success": float(succ[i]),
+            "length": int(length[i]), "seed": int(seeds[i])} for i in range(n)]
+    if record:
+        traces = [{k: np.asarray(v) for k, v in tr.items()} for tr in traces]
+    return out, traces or []
+
+
+def evaluate_policy(models, suite, scenarios, episodes: int, seed: int = 1_000_000,
+                    record: bool = False, envs_cache: dict | None = None):
+    """``episodes`` deterministic episodes of each scenario (seeds ``seed + j``, the same
+    positions at every evaluation so learning curves compare like with like)."""
+    envs, seeds, names = [], [], []
+    for k, name in enumerate(scenarios):
+        for j in range(episodes):
+            envs.append(suite.make_env(name, seed=seed + j))
+            seeds.append(seed + 1000 * k + j)
+            names.append(name)
+    results, traces = run_episodes(models, envs, seeds, record=record)
+    for r, name in zip(results, names):
+        r["scenario"] = name
+    for e in envs:
+        e.close()
+    return results, traces

@@ -1,0 +1,131 @@
+"""Every loss of the trainer as a pure function of tensors (no modules, no state).
+
+Conventions, pinned by ``tests/test_losses.py``:
+
+* **Discriminator labels: expert = 1, policy = 0.** D is the probability that a
+  transition is the expert's. The paper's Eq. 11 as printed maximises
+  E_π[log D] + E_E[log(1 - D)], i.e. the opposite labelling, which contradicts its
+  own Eq. 10 (D = e^f / (e^f + π) grows with the reward f, and the reward must be
+  high on the expert). We follow Eq. 10 and AIRL (Fu et al. 2018).
+* Sums over action dimensions happen in the networks (log-probs are per sample).
+"""
+from __future__ import annotations
+
+import math
+
+import torch
+import torch.nn.functional as F
+
+
+def shaped_reward(r: torch.Tensor, phi: torch.Tensor, phi_next_target: torch.Tensor,
+                  gamma: float, done: torch.Tensor | None = None) -> torch.Tensor:
+    """f = r_ξ(s,a,c) + γ Φ_φ'(s',c') − Φ_φ(s,c)  (Sec. IV-B; Φ' is the target potential).
+
+    ``done`` (1 where s' is terminal and there is no absorbing state) zeroes Φ'(s').
+    """
+    if done is None:
+        done = torch.zeros_like(r)
+    return r + gamma * (1.0 - done) * phi_next_target - phi
+
+
+def airl_logit(f: torch.Tensor, log_pi: torch.Tensor) -> torch.Tensor:
+    """z = f − log π(a|s,c), so that D = e^f / (e^f + π) = sigmoid(z)  (Eq. 10)."""
+    return f - log_pi
+
+
+def discriminator_loss(expert_logit: torch.Tensor, policy_logit: torch.Tensor) -> torch.Tensor:
+    """Binary cross-entropy with expert = 1, policy = 0 (Eq. 11, labels as in Eq. 10):
+
+    L_D = −E_E[log D] − E_π[log(1 − D)] = E_E[softplus(−z)] + E_π[softplus(z)].
+    """
+    return F.softplus(-expert_logit).mean() + F.softplus(policy_logit).mean()
+
+
+def gail_reward(logit: torch.Tensor, form: str = "neg_log_one_minus_d") -> torch.Tensor:
+    """GAIL's policy reward from D = sigmoid(logit): −log(1 − D) = softplus(z), or log D = −softplus(−z)."""
+    if form == "neg_log_one_minus_d":
+        return F.softplus(logit)
+    if form == "log_d":
+        return -F.softplus(-logit)
+    raise ValueError(f"unknown gail reward form {form!r}")
+
+
+def policy_reward(reward_form: str, disc_out: torch.Tensor, log_q: torch.Tensor,
+                  lambda_q: float, gail_form: str = "neg_log_one_minus_d") -> torch.Tensor:
+    """**The** reward PPO optimises (Eq. 13, ``eq:alternativeWay``) — the only place it is computed.
+
+    * ``airl`` (EAIRL, SEAIRL): ``disc_out`` is the shaped reward f, and
+      r̂ = f(s,a,c,s',c') + λ_q · log Q_ψ(c_t | s_t, a_{t-1}, c_{t-1}).
+      The −log π of the AIRL policy objective (Eq. 12) is *not* in r̂: it enters PPO as the
+      entropy bonus λ_h H(π), exactly as Eq. 13 writes it; −λ_I l_I enters the policy loss.
+    * ``gail`` (GAIL, DIGAIL): ``disc_out`` is the logit of D(s,a,c), and
+      r̂ = −log(1 − D) (or log D) + λ_q · log Q.
+
+    With no latent (GAIL, EAIRL) ``log_q`` is 0 and λ_q is irrelevant.
+    """
+    if reward_form == "airl":
+        base = disc_out
+    elif reward_form == "gail":
+        base = gail_reward(disc_out, gail_form)
+    else:
+        raise ValueError(f"unknown reward form {reward_form!r}")
+    return base + lambda_q * log_q
+
+
+def inverse_model_loss(pred_action_mean: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
+    """l_q = |Ω_ϕ(â | s, c, s') − a|²  (Eq. 8): squared error summed over action dims, batch mean."""
+    return ((pred_action_mean - action) ** 2).sum(-1).mean()
+
+
+def empowerment_loss(log_omega: torch.Tensor, log_pi: torch.Tensor, phi: torch.Tensor) -> torch.Tensor:
+    """l_I = (log Ω(a|s,c,s') − (log π(a|s,c) + Φ_φ(s,c)))²  (Eq. 9), batch mean.
+
+    Its gradient trains Φ (pass ``log_pi`` detached) and, weighted by λ_I, the
+    policy (pass ``phi`` detached). ``log_omega`` is always detached by the caller.
+    """
+    return ((log_omega - (log_pi + phi)) ** 2).mean()
+
+
+def gae(rewards: torch.Tensor, values: torch.Tensor, next_values: torch.Tensor,
+        terminal: torch.Tensor, episode_end: torch.Tensor, gamma: float, lam: float):
+    """Generalised advantage estimation over a [T, N] rollout.
+
+    δ_t = r_t + γ (1 − terminal_t) V(s'_t) − V(s_t);  A_t = δ_t + γ λ (1 − end_t) A_{t+1}.
+    ``next_values`` holds V(s'_t) for every step (the real s' also at truncations);
+    ``terminal`` zeroes the bootstrap, ``episode_end`` (terminal or truncated) cuts the
+    recursion. Returns (advantages, returns = advantages + values).
+    """
+    T = rewards.shape[0]
+    adv = torch.zeros_like(rewards)
+    last = torch.zeros_like(rewards[0])
+    for t in reversed(range(T)):
+        delta = rewards[t] + gamma * (1.0 - terminal[t]) * next_values[t] - values[t]
+        last = delta + gamma * lam * (1.0 - episode_end[t]) * last
+        adv[t] = last
+    return adv, adv + values
+
+
+def ppo_clip_loss(log_prob: torch.Tensor, old_log_prob: torch.Tensor, advantages: torch.Tensor,
+                  clip: float) -> torch.Tensor:
+    """PPO's clipped surrogate, as a loss: −E[min(ρ A, clip(ρ, 1 − ε, 1 + ε) A)], ρ = π/π_old."""
+    ratio = torch.exp(log_prob - old_log_prob)
+    return -torch.min(ratio * advantages, ratio.clamp(1 - clip, 1 + clip) * advantages).mean()
+
+
+def kl_to_uniform(logits: torch.Tensor) -> torch.Tensor:
+    """KL(Q ‖ Uniform(K)) = Σ_c Q(c) log Q(c) + log K, per row."""
+    logq = torch.log_softmax(logits, -1)
+    return (logq.exp() * logq).sum(-1) + math.log(logits.shape[-1])
+
+
+def vae_loss(decoder_log_prob: torch.Tensor, posterior_logits: torch.Tensor, beta: float,
+             mask: torch.Tensor | None = None) -> torch.Tensor:
+    """Posterior pretraining (Alg. 1 line 2): −log π(a|s,c) + β KL(Q(c|s,a_prev,c_prev) ‖ uniform).
+
+    The paper writes the prior as N(0, I); for a categorical c the matching prior is the
+    uniform categorical (DESIGN.md §2). ``mask`` averages over valid (unpadded) steps.
+    """
+    per_step = -decoder_log_prob + beta * kl_to_uniform(posterior_logits)
+    if mask is None:
+        return per_step.mean()
+    return (per_step * mask).sum() / mask.sum().clamp_min(1.0)

@@ -1,0 +1,89 @@
+"""The networks of one session, and the discriminator/reward computations shared by
+the trainer and :class:`seairl.reward.LearnedReward`."""
+from __future__ import annotations
+
+import copy
+
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+from .losses import airl_logit, policy_reward, shaped_reward
+from .networks import GaussianPolicy, InverseModel, ObsNormalizer, Posterior, RewardNet, StateLatentNet
+
+
+class Models(nn.Module):
+    """π, V, r, Φ (+ target Φ'), Ω and Q of one session (Q only when K > 0)."""
+
+    def __init__(self, obs_dim: int, act_dim: int, cfg):
+        super().__init__()
+        feat, K, h = obs_dim + 1, cfg.latent_dim, tuple(cfg.hidden)
+        self.obs_dim, self.act_dim, self.latent_dim = obs_dim, act_dim, K
+        self.cfg = cfg
+        self.norm = ObsNormalizer(obs_dim)
+        self.policy = GaussianPolicy(feat, K, act_dim, h, cfg.init_log_std)
+        self.value = StateLatentNet(feat, K, h)
+        self.reward = RewardNet(feat, K, act_dim, h)
+        self.potential = StateLatentNet(feat, K, h)
+        self.potential_target = copy.deepcopy(self.potential).requires_grad_(False)
+        self.inverse = InverseModel(feat, K, act_dim, h)
+        self.posterior = Posterior(feat, act_dim, K, h) if K > 0 else None
+
+    # --- latent helpers ---
+    def one_hot(self, c: torch.Tensor) -> torch.Tensor:
+        if self.latent_dim == 0:
+            return torch.zeros(*c.shape, 0)
+        return F.one_hot(c.long(), self.latent_dim).float()
+
+    def absorbing_features(self, n: int) -> torch.Tensor:
+        return self.norm.features(torch.zeros(n, self.obs_dim), torch.ones(n))
+
+    def sync_target(self) -> None:
+        self.potential_target.load_state_dict(self.potential.state_dict())
+
+    # --- the discriminator ---
+    def disc_out(self, s, a, c1h, s_next, c_next1h, done=None) -> torch.Tensor:
+        """What the policy reward is built from: f (airl) or the logit of D (gail)."""
+        r = self.reward(s, a, c1h)
+        if self.cfg.reward_form == "gail":
+            return r
+        return shaped_reward(r, self.potential(s, c1h), self.potential_target(s_next, c_next1h),
+                             self.cfg.gamma, done)
+
+    def disc_logit(self, s, a, c1h, s_next, c_next1h, done=None) -> torch.Tensor:
+        """Logit z of D (expert = 1): airl z = f − log π(a|s,c) (Eq. 10); gail z = r(s,a,c)."""
+        out = self.disc_out(s, a, c1h, s_next, c_next1h, done)
+        if self.cfg.reward_form == "gail":
+            return out
+        with torch.no_grad():
+            log_pi = self.policy.log_prob(a, s, c1h)
+        return airl_logit(out, log_pi)
+
+    @torch.no_grad()
+    def policy_reward(self, s, a, c1h, s_next, c_next1h, log_q, done=None) -> torch.Tensor:
+        """r̂ for these transitions: :func:`seairl.losses.policy_reward` on this session's nets."""
+        out = self.disc_out(s, a, c1h, s_next, c_next1h, done)
+        lq = self.cfg.lambda_q if self.latent_dim > 0 else 0.0
+        return policy_reward(self.cfg.reward_form, out, log_q, lq, self.cfg.gail_reward)
+
+    @torch.no_grad()
+    def absorbing_value(self, c1h: torch.Tensor) -> torch.Tensor:
+        """Exact value of the absorbing state: r̂(s_a, 0, c, s_a, c) / (1 − γ) (self-loop forever)."""
+        n = c1h.shape[0]
+        s_abs = self.absorbing_features(n)
+        r = self.policy_reward(s_abs, torch.zeros(n, self.act_dim), c1h, s_abs, c1h, torch.zeros(n))
+        return r / (1.0 - self.cfg.gamma)
+
+    # --- acting ---
+    @torch.no_grad()
+    def posterior_step(self, s, a_prev, c_prev1h, sample: bool, generator=None):
+        """c_t ~ Q(·|s_t, a_{t-1}, c_{t-1}) (or argmax); returns (c, log Q(c_t|·))."""
+        n = s.shape[0]
+        if self.posterior is None:
+            return torch.zeros(n, dtype=torch.long), torch.zeros(n)
+        logq = torch.log_softmax(self.posterior(s, a_prev, c_prev1h), -1)
+        if sample:
+            c = torch.multinomial(logq.exp(), 1, generator=generator)[:, 0]
+        else:
+            c = logq.argmax(-1)
+        return c, logq.gather(-1, c[:, None])[:, 0]

@@ -1,0 +1,137 @@
+"""The five networks of the paper's Fig. 2, plus PPO's value net (DESIGN.md §2).
+
+Every network takes the sub-task latent ``c`` as a one-hot of width K; with
+K = 0 (GAIL, EAIRL) that is an empty tensor, so "no c" is the same code path.
+Observations reach the networks already normalised (see :class:`ObsNormalizer`),
+with the absorbing-state flag as the last feature.
+"""
+from __future__ import annotations
+
+import math
+
+import torch
+from torch import nn
+from torch.distributions import Normal
+
+
+def mlp(inp: int, hidden: tuple[int, ...], out: int, act=nn.Tanh) -> nn.Sequential:
+    layers, d = [], inp
+    for h in hidden:
+        layers += [nn.Linear(d, h), act()]
+        d = h
+    layers.append(nn.Linear(d, out))
+    return nn.Sequential(*layers)
+
+
+class ObsNormalizer(nn.Module):
+    """Fixed standardisation fitted to the expert's observations; appends the absorbing flag.
+
+    ``features(s, absorbing)`` = ``[(s - μ) / σ, absorbing]``. The absorbing state is
+    all-zero features with flag 1 (DAC, Kostrikov et al. 2019).
+    """
+
+    def __init__(self, obs_dim: int):
+        super().__init__()
+        self.register_buffer("mean", torch.zeros(obs_dim))
+        self.register_buffer("std", torch.ones(obs_dim))
+        self.obs_dim = obs_dim
+
+    def fit(self, obs: torch.Tensor) -> None:
+        self.mean.copy_(obs.mean(0))
+        self.std.copy_(obs.std(0).clamp_min(1e-3))
+
+    def features(self, obs: torch.Tensor, absorbing: torch.Tensor | None = None) -> torch.Tensor:
+        z = ((obs - self.mean) / self.std).clamp(-10, 10)
+        if absorbing is None:
+            absorbing = torch.zeros(obs.shape[:-1], dtype=obs.dtype)
+        absorbing = absorbing.to(obs.dtype).unsqueeze(-1)
+        return torch.cat([z * (1 - absorbing), absorbing], -1)
+
+
+class GaussianPolicy(nn.Module):
+    """π_θ(a|s,c): Gaussian with an MLP mean and a state-independent log-std."""
+
+    def __init__(self, feat_dim: int, latent_dim: int, act_dim: int, hidden, init_log_std: float):
+        super().__init__()
+        self.mean_net = mlp(feat_dim + latent_dim, hidden, act_dim)
+        self.log_std = nn.Parameter(torch.full((act_dim,), float(init_log_std)))
+
+    def dist(self, s: torch.Tensor, c: torch.Tensor) -> Normal:
+        mean = self.mean_net(torch.cat([s, c], -1))
+        return Normal(mean, self.log_std.clamp(-5, 2).exp().expand_as(mean))
+
+    def log_prob(self, a: torch.Tensor, s: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
+        return self.dist(s, c).log_prob(a).sum(-1)
+
+
+class StateLatentNet(nn.Module):
+    """A scalar function of (s, c): the value V(s,c) and the potential Φ_φ(s,c)."""
+
+    def __init__(self, feat_dim: int, latent_dim: int, hidden):
+        super().__init__()
+        self.net = mlp(feat_dim + latent_dim, hidden, 1)
+
+    def forward(self, s, c):
+        return self.net(torch.cat([s, c], -1)).squeeze(-1)
+
+
+class RewardNet(nn.Module):
+    """r_ξ(s,a,c). For GAIL/DIGAIL its output is the discriminator logit of D(s,a)."""
+
+    def __init__(self, feat_dim: int, latent_dim: int, act_dim: int, hidden):
+        super().__init__()
+        self.net = mlp(feat_dim + act_dim + latent_dim, hidden, 1)
+
+    def forward(self, s, a, c):
+        return self.net(torch.cat([s, a, c], -1)).squeeze(-1)
+
+
+class InverseModel(nn.Module):
+    """Ω_ϕ(a|s,c,s'): Gaussian; the mean is trained by l_q (Eq. 8, MSE).
+
+    MSE is the Gaussian maximum-likelihood problem with the variance profiled out;
+    the per-dimension variance is set to its closed-form ML value (the mean squared
+    error of the latest fit), so ``log_prob`` is the log-likelihood Eq. 9 needs.
+    """
+
+    def __init__(self, feat_dim: int, latent_dim: int, act_dim: int, hidden):
+        super().__init__()
+        self.net = mlp(2 * feat_dim + latent_dim, hidden, act_dim)
+        self.register_buffer("log_std", torch.zeros(act_dim))
+
+    def mean(self, s, c, s_next):
+        return self.net(torch.cat([s, c, s_next], -1))
+
+    def set_std_from_errors(self, sq_err_per_dim: torch.Tensor, momentum: float = 0.9) -> None:
+        new = 0.5 * sq_err_per_dim.clamp_min(1e-6).log()
+        self.log_std.mul_(momentum).add_((1 - momentum) * new)
+
+    def log_prob(self, a, s, c, s_next):
+        mean = self.mean(s, c, s_next)
+        std = self.log_std.exp().expand_as(mean)
+        return Normal(mean, std).log_prob(a).sum(-1)
+
+
+class Posterior(nn.Module):
+    """Q_ψ(c_t | s_t, a_{t-1}, c_{t-1}): categorical over K sub-tasks (logits).
+
+    At t = 0, a_{-1} = 0 and c_{-1} = 0 (an all-zero one-hot: "no previous sub-task").
+    """
+
+    def __init__(self, feat_dim: int, act_dim: int, latent_dim: int, hidden):
+        super().__init__()
+        self.latent_dim = latent_dim
+        self.net = mlp(feat_dim + act_dim + latent_dim, hidden, latent_dim)
+
+    def forward(self, s, a_prev, c_prev):
+        return self.net(torch.cat([s, a_prev, c_prev], -1))
+
+
+def gumbel_softmax(logits: torch.Tensor, temperature: float, generator=None) -> torch.Tensor:
+    """Relaxed one-hot sample (Jang et al. 2017): softmax((logits + g) / τ), g ~ Gumbel(0,1)."""
+    u = torch.rand(logits.shape, generator=generator).clamp(1e-10, 1 - 1e-10)
+    g = -torch.log(-torch.log(u))
+    return torch.softmax((logits + g) / temperature, -1)
+
+
+LOG_2PI = math.log(2 * math.pi)

@@ -1,0 +1,422 @@
+"""One trainer for GAIL, DIGAIL, EAIRL and SEAIRL (Alg. 1); the algorithm is a config preset.
+
+Per iteration (Alg. 1):
+
+1. collect ``num_envs × rollout_steps`` transitions with c_t ~ Q(·|s_t,a_{t-1},c_{t-1}),
+   a_t ~ π(·|s_t,c_t);
+2. (empowerment) update Ω with l_q (Eq. 8), then Φ with l_I (Eq. 9);
+3. update the reward r_ξ with the discriminator BCE (expert = 1, policy = 0);
+4. compute r̂ with the *updated* reward (:meth:`Models.policy_reward`, Eq. 13) and run
+   PPO on it with entropy bonus λ_h H(π) and the −λ_I l_I term;
+5. every ``target_sync_every`` iterations copy Φ into Φ'.
+
+**Early termination** (Hopper, Walker2d) is modelled with an absorbing state
+(Kostrikov et al., DAC): a terminal transition goes to s_a (all-zero features, flag 1),
+whose value is exactly r̂(s_a)/(1 − γ); the discriminator sees policy absorbing samples,
+so it decides what ending an episode is worth instead of the episode length deciding.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from . import losses as L
+from .config import TrainConfig
+from .data.demos import load_demos
+from .envs import get_suite
+from .models import Models
+from .posterior import infer_latents, pretrain_vae
+from .ppo import ppo_update
+from .sessions import SessionWriter, list_checkpoints, load_checkpoint
+
+
+class TrainingDiverged(RuntimeError):
+    """A loss became NaN/inf; the last good checkpoint is kept."""
+
+
+@dataclass
+class Batch:
+    s: torch.Tensor; a: torch.Tensor; c: torch.Tensor; logp: torch.Tensor; value: torch.Tensor
+    log_q: torch.Tensor; s_next: torch.Tensor; c_next: torch.Tensor
+    terminal: torch.Tensor; end: torch.Tensor          # [T, N] floats
+    T: int; N: int
+
+    def flat(self, x):
+        return x.reshape(self.T * self.N, *x.shape[2:])
+
+
+def _check(name: str, value: torch.Tensor, iteration: int) -> float:
+    v = float(value)
+    if not math.isfinite(v):
+        raise TrainingDiverged(f"loss {name} is {v} at iteration {iteration}; "
+                               f"training stopped, the last good checkpoint is kept")
+    return v
+
+
+class Trainer:
+    def __init__(self, cfg: TrainConfig, progress: bool = True, demos_path: Path | None = None):
+        self.cfg = cfg = cfg.resolved()
+        self.progress = progress
+        torch.set_num_threads(cfg.torch_threads)
+        torch.manual_seed(cfg.seed)
+        self.rng = np.random.default_rng(cfg.seed)
+        self.gen = torch.Generator().manual_seed(cfg.seed)
+        self.suite = get_suite(cfg.suite)
+        self.scenarios = self.suite.resolve_scenarios(cfg.scenarios or None)
+        self.root = Path(cfg.sessions_dir) / cfg.session
+        self.writer = SessionWriter(self.root)
+        self._load_demos(Path(demos_path or cfg.demos))
+        self.models = Models(self.obs_dim, self.act_dim, cfg)
+        self.models.norm.fit(torch.as_tensor(self.demos.obs))
+        m = self.models
+        self.opt_policy = torch.optim.Adam(list(m.policy.parameters()) + list(m.value.parameters()), lr=cfg.lr)
+        disc_params = list(m.reward.parameters())
+        if cfg.reward_form == "airl" and not cfg.use_empowerment:
+            disc_params += list(m.potential.parameters())     # plain AIRL: Φ is part of D
+        self.opt_disc = torch.optim.Adam(disc_params, lr=cfg.disc_lr)
+        self.opt_inverse = torch.optim.Adam(m.inverse.parameters(), lr=cfg.lr)
+        self.opt_potential = torch.optim.Adam(m.potential.parameters(), lr=cfg.lr)
+        self.iteration = 0
+        self.env_steps = 0
+        self.wall_time = 0.0
+        self.metrics: list[dict] = []
+        self.evals: list[dict] = []
+        self.vae_history: list[dict] = []
+        self.envs = None
+        self._eval_envs = None
+        self.episode_log: list[dict] = []
+
+    # ------------------------------------------------------------------ data
+    def _load_demos(self, path: Path) -> None:
+        if not path.exists() and path == Path(f"data/{self.cfg.suite}_demos.npz"):
+            from .data.demos import collect_demos, save_demos
+            print(f"making default demonstrations {path} "
+                  f"({self.cfg.demo_episodes_per_scenario} episodes per scenario)")
+            save_demos(collect_demos(self.cfg.suite, self.cfg.demo_episodes_per_scenario,
+                                     progress=self.progress), path)
+        d = load_demos(path, suite=self.cfg.suite)
+        keep = np.isin(np.array(d.meta["all_scenarios"])[d.scenario], self.scenarios)
+        missing = set(self.scenarios) - set(np.array(d.meta["all_scenarios"])[d.scenario])
+        if missing:
+            raise ValueError(f"demonstrations file {path} has no episodes of {sorted(missing)}")
+        for k in ("obs", "action", "next_obs", "terminated", "truncated", "scenario", "episode", "true_phase"):
+            setattr(d, k, getattr(d, k)[keep])
+        self.demos = d
+        self.obs_dim, self.act_dim = d.obs.shape[1], d.action.shape[1]
+
+    def _expert_tensors(self) -> None:
+        """Features, pseudo-labels c (from the frozen Q) and log Q of the expert transitions."""
+        m, d, cfg = self.models, self.demos, self.cfg
+        term = torch.as_tensor(d.terminated, dtype=torch.float32)
+        self.E_s = m.norm.features(torch.as_tensor(d.obs))
+        self.E_a = torch.as_tensor(d.action)
+        self.E_s_next = m.norm.features(torch.as_tensor(d.next_obs), term if cfg.absorbing else None)
+        self.E_done = term if not cfg.absorbing else torch.zeros_like(term)
+        self.E_term = term
+        self.E_c, self.E_logq, self.E_c_next = infer_latents(m.posterior, self.E_s, self.E_a, d.episode_slices(),
+                                                             self.E_s_next) if m.posterior is not None else (
+            torch.zeros(len(d), dtype=torch.long), torch.zeros(len(d)), torch.zeros(len(d), dtype=torch.long))
+
+    # ------------------------------------------------------------------ init
+    def pretrain(self) -> None:
+        """Alg. 1 line 2: VAE pretraining of Q with π as decoder (or BC when there is no Q)."""
+        m, cfg, d = self.models, self.cfg, self.demos
+        feats = m.norm.features(torch.as_tensor(d.obs))
+        acts = torch.as_tensor(d.action)
+        if m.posterior is not None and cfg.bc_init:
+            self.vae_history = pretrain_vae(m.posterior, m.policy, feats, acts, d.episode_slices(),
+                                            cfg.vae_iters, cfg.vae_lr, cfg.vae_beta, cfg.vae_temp_start,
+                                            cfg.vae_temp_end, cfg.seed, progress=self.progress)
+        elif cfg.bc_iters > 0:
+            opt = torch.optim.Adam(m.policy.parameters(), lr=1e-3)
+            c = m.one_hot(torch.zeros(len(acts), dtype=torch.long))
+            for _ in range(cfg.bc_iters):
+                idx = torch.randint(len(acts), (256,), generator=self.gen)
+                loss = -m.policy.log_prob(acts[idx], feats[idx], c[idx]).mean()
+                opt.zero_grad(); loss.backward(); opt.step()
+        if m.posterior is not None:
+            m.posterior.requires_grad_(False)       # frozen from here on (Alg. 1)
+        m.sync_target()
+
+    # ------------------------------------------------------------------ rollouts
+    def _make_envs(self):
+        if self.envs is None:
+            self.envs = self.suite.make_vec(self.cfg.num_envs, self.scenarios,
+                                            seed=self.cfg.seed * 10_000 + 7919 * self.iteration,
+                                            mode=self.cfg.env_mode)
+            obs, _ = self.envs.reset(seed=self.cfg.seed * 10_000 + self.iteration)
+            self._obs = obs
+            self._a_prev = torch.zeros(self.cfg.num_envs, self.act_dim)
+            self._c_prev = torch.zeros(self.cfg.num_envs, self.models.latent_dim)
+            self._ep_ret = np.zeros(self.cfg.num_envs)
+            self._ep_len = np.zeros(self.cfg.num_envs, dtype=int)
+            self._ep_succ = np.zeros(self.cfg.num_envs)
+        return self.envs
+
+    @torch.no_grad()
+    def collect(self) -> Batch:
+        cfg, m = self.cfg, self.models
+        envs = self._make_envs()
+        T, N, K = cfg.rollout_steps, cfg.num_envs, m.latent_dim
+        S, A, C, LP, V, LQ, SN, TERM, END = ([] for _ in range(9))
+        low, high = envs.single_action_space.low, envs.single_action_space.high
+        for t in range(T):
+            s = m.norm.features(torch.as_tensor(self._obs, dtype=torch.float32))
+            c, lq = m.posterior_step(s, self._a_prev, self._c_prev, cfg.posterior_sample, self.gen)
+            c1h = m.one_hot(c)
+            dist = m.policy.dist(s, c1h)
+            a = dist.sample()
+            logp = dist.log_prob(a).sum(-1)
+            v = m.value(s, c1h)
+            obs, r, term, trunc, info = envs.step(np.clip(a.numpy(), low, high))
+            done = term | trunc
+            real_next = np.array(obs, copy=True)
+            success = np.asarray(info.get("success", np.zeros(N)), dtype=float).copy()
+            if done.any():
+                for i in np.flatnonzero(done):
+                    real_next[i] = info["final_obs"][i]
+                    if "final_info" in info and "success" in info["final_info"]:
+                        success[i] = info["final_info"]["success"][i]
+            term_t = torch.as_tensor(term, dtype=torch.float32)
+            s_next = m.norm.features(torch.as_tensor(real_next, dtype=torch.float32),
+                                     term_t if cfg.absorbing else None)
+            S.append(s); A.append(a); C.append(c); LP.append(logp); V.append(v); LQ.append(lq)
+            SN.append(s_next); TERM.append(term_t); END.append(torch.as_tensor(done, dtype=torch.float32))
+            self._ep_ret += r; self._ep_len += 1
+            self._ep_succ = np.maximum(self._ep_succ, success)
+            for i in np.flatnonzero(done):
+                self.episode_log.append({"return": float(self._ep_ret[i]), "length": int(self._ep_len[i]),
+                                         "success": float(self._ep_succ[i]), "env_step": self.env_steps + (t + 1) * N})
+                self._ep_ret[i] = 0; self._ep_len[i] = 0; self._ep_succ[i] = 0
+            keep = torch.as_tensor(~done, dtype=torch.float32)[:, None]
+            self._a_prev = a * keep
+            self._c_prev = c1h * keep
+            self._obs = obs
+        self.env_steps += T * N
+        b = Batch(torch.stack(S), torch.stack(A), torch.stack(C), torch.stack(LP), torch.stack(V),
+                  torch.stack(LQ), torch.stack(SN), torch.zeros(T, N, dtype=torch.long),
+                  torch.stack(TERM), torch.stack(END), T, N)
+        # c' : c_{t+1} inside an episode; at episode ends (and the rollout's last step)
+        # the posterior's argmax at s' given (a_t, c_t); at terminal steps c' = c.
+        b.c_next[:-1] = b.c[1:]
+        boundary = b.end.bool().clone()
+        boundary[-1] = True
+        if K > 0 and boundary.any():
+            idx = boundary.nonzero(as_tuple=True)
+            cn, _ = m.posterior_step(b.s_next[idx], b.a[idx], m.one_hot(b.c[idx]), sample=False)
+            b.c_next[idx] = cn
+        b.c_next[b.terminal.bool()] = b.c[b.terminal.bool()]
+        return b
+
+    # ------------------------------------------------------------------ updates
+    def update(self, b: Batch) -> dict:
+        cfg, m, it = self.cfg, self.models, self.iteration
+        n = b.T * b.N
+        s, a, c, s_next, c_next = (b.flat(x) for x in (b.s, b.a, b.c, b.s_next, b.c_next))
+        c1h, cn1h = m.one_hot(c), m.one_hot(c_next)
+        terminal = b.flat(b.terminal)
+        done = terminal if not cfg.absorbing else torch.zeros_like(terminal)
+        stats: dict = {}
+
+        # 2. empowerment: Ω by l_q (Eq. 8), then Φ by l_I (Eq. 9) on policy transitions
+        if cfg.use_empowerment:
+            for _ in range(cfg.inverse_model_updates):
+                idx = torch.randint(n, (min(cfg.disc_batch, n),), generator=self.gen)
+                pred = m.inverse.mean(s[idx], c1h[idx], s_next[idx])
+                l_q = L.inverse_model_loss(pred, a[idx])
+                self.opt_inverse.zero_grad(); l_q.backward(); self.opt_inverse.step()
+                m.inverse.set_std_from_errors(((pred.detach() - a[idx]) ** 2).mean(0))
+            stats["losses/l_q"] = _check("l_q", l_q, it)
+            with torch.no_grad():
+                log_omega = m.inverse.log_prob(a, s, c1h, s_next)
+                log_pi_all = m.policy.log_prob(a, s, c1h)
+            for _ in range(cfg.inverse_model_updates):
+                idx = torch.randint(n, (min(cfg.disc_batch, n),), generator=self.gen)
+                l_I = L.empowerment_loss(log_omega[idx], log_pi_all[idx], m.potential(s[idx], c1h[idx]))
+                self.opt_potential.zero_grad(); l_I.backward(); self.opt_potential.step()
+            stats["losses/l_I"] = _check("l_I", l_I, it)
+
+        # 3. discriminator / reward (expert = 1, policy = 0)
+        n_abs = int(terminal.sum()) if cfg.absorbing else 0
+        E_n = len(self.E_a)
+        for _ in range(cfg.disc_updates):
+            pi = torch.randint(n, (min(cfg.disc_batch, n),), generator=self.gen)
+            ei = torch.randint(E_n, (min(cfg.disc_batch, E_n),), generator=self.gen)
+            z_pi = m.disc_logit(s[pi], a[pi], c1h[pi], s_next[pi], cn1h[pi], done[pi])
+            z_E = m.disc_logit(self.E_s[ei], self.E_a[ei], m.one_hot(self.E_c[ei]), self.E_s_next[ei],
+                               m.one_hot(self.E_c_next[ei]), self.E_done[ei])
+            if n_abs:   # the absorbing self-loop, once per policy episode that terminated
+                ti = terminal.nonzero()[:, 0]
+                s_abs = m.absorbing_features(len(ti))
+                z_abs = m.disc_logit(s_abs, torch.zeros(len(ti), self.act_dim), c1h[ti], s_abs, c1h[ti])
+                z_pi = torch.cat([z_pi, z_abs])
+            loss_d = L.discriminator_loss(z_E, z_pi)
+            if cfg.grad_penalty > 0:
+                loss_d = loss_d + cfg.grad_penalty * (z_E.pow(2).mean() + z_pi.pow(2).mean())
+            self.opt_disc.zero_grad(); loss_d.backward(); self.opt_disc.step()
+        stats["losses/discriminator"] = _check("discriminator", loss_d, it)
+        with torch.no_grad():
+            stats["reward/D_expert"] = float(torch.sigmoid(z_E).mean())
+            stats["reward/D_policy"] = float(torch.sigmoid(z_pi).mean())
+
+        # 4. r̂ with the updated reward, GAE, PPO
+        with torch.no_grad():
+            r_hat = m.policy_reward(s, a, c1h, s_next, cn1h, b.flat(b.log_q), done)
+            v_next = m.value(s_next, cn1h)
+            if cfg.absorbing and n_abs:
+                tmask = terminal.bool()
+                v_next[tmask] = m.absorbing_value(c1h[tmask])
+            boot_terminal = terminal if not cfg.absorbing else torch.zeros_like(terminal)
+            shape = (b.T, b.N)
+            adv, ret = L.gae(r_hat.view(shape), b.value, v_next.view(shape), boot_terminal.view(shape),
+                             b.end, cfg.gamma, cfg.gae_lambda)
+            adv, ret = adv.reshape(n), ret.reshape(n)
+            if cfg.use_empowerment:
+                phi_detached = m.potential(s, c1h)
+            stats["reward/r_hat_mean"] = float(r_hat.mean())
+            stats["reward/log_q_mean"] = float(b.log_q.mean())
+        extra = None
+        if cfg.use_empowerment and cfg.lambda_I > 0:
+            def extra(idx, logp):       # −λ_I l_I in the objective (Eq. 13): Ω and Φ detached
+                return cfg.lambda_I * L.empowerment_loss(log_omega[idx], logp, phi_detached[idx])
+        ppo = ppo_update(m.policy, m.value, self.opt_policy, s, c1h, a, b.flat(b.logp), adv, ret,
+                         cfg, self.gen, extra)
+        l_clip, l_v, ent = ppo["losses/policy"], ppo["losses/value"], ppo["losses/entropy"]
+        stats["losses/policy"] = _check("policy", l_clip, it)
+        stats["losses/value"] = _check("value", l_v, it)
+        stats["losses/entropy"] = float(ent)
+        stats["policy/log_std_mean"] = float(m.policy.log_std.mean())
+        if m.latent_dim:
+            frac = torch.bincount(c, minlength=m.latent_dim).float() / n
+            for k in range(m.latent_dim):
+                stats[f"posterior/c{k}_fraction"] = float(frac[k])
+        return stats
+
+    # ------------------------------------------------------------------ evaluation
+    def evaluate(self, episodes: int | None = None, seed: int = 1_000_000, record: bool = False,
+                 scenarios=None) -> tuple[list[dict], list[dict]]:
+        from .evaluation import evaluate_policy
+        return evaluate_policy(self.models, self.suite, scenarios or self.scenarios,
+                               episodes or self.cfg.eval_episodes, seed, record=record)
+
+    def _log_eval(self, results: list[dict]) -> dict:
+        out = {}
+        for scn in dict.fromkeys(r["scenario"] for r in results):
+            rs = [r for r in results if r["scenario"] == scn]
+            row = {"iteration": self.iteration, "env_step": self.env_steps, "scenario": scn,
+                   "episodes": len(rs), "mean_return": float(np.mean([r["return"] for r in rs])),
+                   "std_return": float(np.std([r["return"] for r in rs])),
+                   "success_rate": float(np.mean([r["success"] for r in rs]))}
+            self.evals.append(row)
+        out["eval/mean_return"] = float(np.mean([r["return"] for r in results]))
+        out["eval/success_rate"] = float(np.mean([r["success"] for r in results]))
+        self.writer.write_evals(self.evals)
+        return out
+
+    # ------------------------------------------------------------------ checkpoints
+    def state_dict(self) -> dict:
+        return {"models": self.models.state_dict(),
+                "opt_policy": self.opt_policy.state_dict(), "opt_disc": self.opt_disc.state_dict(),
+                "opt_inverse": self.opt_inverse.state_dict(), "opt_potential": self.opt_potential.state_dict(),
+                "iteration": self.iteration, "env_steps": self.env_steps, "wall_time": self.wall_time,
+                "torch_rng": torch.get_rng_state(), "gen_rng": self.gen.get_state(),
+                "np_rng": self.rng.bit_generator.state,
+                "gumbel_temperature": float(self.cfg.vae_temp_end),
+                "schema_version": 1}
+
+    def save(self) -> Path:
+        return self.writer.save_checkpoint(self.iteration, self.state_dict())
+
+    def load_state(self, st: dict) -> None:
+        self.models.load_state_dict(st["models"])
+        if self.models.posterior is not None:
+            self.models.posterior.requires_grad_(False)
+        for k in ("opt_policy", "opt_disc", "opt_inverse", "opt_potential"):
+            getattr(self, k).load_state_dict(st[k])
+        self.iteration, self.env_steps, self.wall_time = int(st["iteration"]), int(st["env_steps"]), float(st["wall_time"])
+        torch.set_rng_state(st["torch_rng"])
+        self.gen.set_state(st["gen_rng"])
+        self.rng.bit_generator.state = st["np_rng"]
+
+    @classmethod
+    def resume(cls, session_dir: Path, progress: bool = True, steps: int | None = None) -> "Trainer":
+        from .sessions import read_config, read_table
+        cfg = read_config(session_dir)
+        if steps is not None:
+            cfg.steps = steps
+        cfg.sessions_dir, cfg.session = str(Path(session_dir).parent), Path(session_dir).name
+        tr = cls(cfg, progress=progress)
+        ckpts = list_checkpoints(session_dir)
+        if not ckpts:
+            raise FileNotFoundError(f"session {session_dir} has no checkpoint to resume from")
+        tr.load_state(load_checkpoint(ckpts[-1]))
+        tr._expert_tensors()
+        # keep exactly the rows up to the checkpoint: none lost before it, none duplicated after
+        m = read_table(session_dir, "metrics")
+        tr.metrics = m[m["iteration"] <= tr.iteration].to_dict("records") if m is not None else []
+        e = read_table(session_dir, "evals")
+        tr.evals = e[e["iteration"] <= tr.iteration].to_dict("records") if e is not None else []
+        tr._resumed = True
+        return tr
+
+    # ------------------------------------------------------------------ main loop
+    def train(self) -> dict:
+        cfg = self.cfg
+        self.writer.write_config(dataclasses.asdict(cfg))
+        self.writer.set_status("running", iteration=self.iteration)
+        fresh = not getattr(self, "_resumed", False)
+        t_start = time.time() - self.wall_time
+        if fresh:
+            self.pretrain()
+            self._expert_tensors()
+            ev = self._log_eval(self.evaluate()[0])      # iteration 0: the initialised policy
+            self.metrics.append({"iteration": 0, "env_step": 0, "wall_time": time.time() - t_start, **ev})
+            self.writer.write_metrics(self.metrics)
+            self.save()
+        iters_total = math.ceil(cfg.steps / (cfg.num_envs * cfg.rollout_steps))
+        bar = tqdm(total=iters_total, initial=self.iteration, desc=f"{cfg.algo} {cfg.suite}",
+                   unit="it", disable=not self.progress)
+        try:
+            while self.env_steps < cfg.steps:
+                t0 = time.time()
+                batch = self.collect()
+                t1 = time.time()
+                stats = self.update(batch)
+                self.iteration += 1
+                if self.iteration % cfg.target_sync_every == 0:
+                    self.models.sync_target()
+                self.wall_time = time.time() - t_start
+                recent = self.episode_log[-20:]
+                row = {"iteration": self.iteration, "env_step": self.env_steps, "wall_time": self.wall_time,
+                       "time/rollout_s": t1 - t0, "time/update_s": time.time() - t1,
+                       "charts/episode_return": float(np.mean([e["return"] for e in recent])) if recent else np.nan,
+                       "charts/episode_success": float(np.mean([e["success"] for e in recent])) if recent else np.nan,
+                       **stats}
+                last = self.env_steps >= cfg.steps
+                if (cfg.eval_every and self.iteration % cfg.eval_every == 0) or last:
+                    row.update(self._log_eval(self.evaluate()[0]))
+                self.metrics.append(row)
+                self.writer.write_metrics(self.metrics)
+                if self.iteration % cfg.checkpoint_every == 0 or last:
+                    self.save()
+                self.writer.set_status("running", iteration=self.iteration, env_steps=self.env_steps)
+                bar.update(1)
+                bar.set_postfix({k.split("/")[-1]: f"{v:.2f}" for k, v in row.items()
+                                 if k in ("charts/episode_return", "eval/success_rate", "losses/discriminator")
+                                 and isinstance(v, float) and not math.isnan(v)})
+        except BaseException as e:
+            self.writer.set_status("crashed", iteration=self.iteration, error=f"{type(e).__name__}: {e}")
+            raise
+        finally:
+            bar.close()
+            if self.envs is not None:
+                self.envs.close()
+        self.writer.set_status("finished", iteration=self.iteration, env_steps=self.env_steps)
+        return self.metrics[-1]

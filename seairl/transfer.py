@@ -1,0 +1,132 @@
+"""Transfer phase (ML5): PPO on a session's frozen learned reward, in scenarios without demonstrations.
+
+The environments are the suite's transfer scenarios wrapped in
+:class:`seairl.reward.LearnedReward` (exactly the public wrapper), so the policy sees
+r̂ from the frozen reward, potential and posterior, and the posterior's c in its
+observation. The policy starts from the phase-1 policy (``init="phase1"``: its sub-task
+skills are what should recombine) or from scratch (the control). The metric is
+success on the transfer scenarios. Results go to ``<session>/transfer/<init>/``.
+"""
+from __future__ import annotations
+
+import copy
+import math
+import time
+from pathlib import Path
+
+import gymnasium as gym
+import numpy as np
+import torch
+from tqdm.auto import tqdm
+
+from . import losses as L
+from .envs import get_suite
+from .evaluation import evaluate_policy
+from .networks import GaussianPolicy, StateLatentNet
+from .ppo import ppo_update
+from .reward import LearnedReward, load_models
+from .sessions import write_table
+
+
+class _WrappedFn:
+    def __init__(self, suite, models, seed):
+        self.suite, self.models, self.seed = suite, models, seed
+
+    def __call__(self):
+        return LearnedReward(self.suite.make_env(transfer=True, seed=self.seed), self.models)
+
+
+def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed: int = 0,
+             eval_every: int = 10, eval_episodes: int | None = None, progress: bool = True,
+             checkpoint=None) -> dict:
+    models, cfg, _ = load_models(session_dir, checkpoint)
+    suite = get_suite(cfg.suite)
+    if not suite.transfer_scenarios:
+        raise ValueError(f"session {session_dir} is on suite {cfg.suite!r}, which has no transfer "
+                         f"scenarios (only ml5 has)")
+    torch.manual_seed(seed)
+    gen = torch.Generator().manual_seed(seed)
+    K, S, A = models.latent_dim, models.obs_dim, models.act_dim
+    feat = S + 1
+    if init == "phase1":
+        policy, value = copy.deepcopy(models.policy), copy.deepcopy(models.value)
+    elif init == "scratch":
+        policy = GaussianPolicy(feat, K, A, tuple(cfg.hidden), cfg.init_log_std)
+        value = StateLatentNet(feat, K, tuple(cfg.hidden))
+    else:
+        raise ValueError(f"--init must be 'phase1' or 'scratch', got {init!r}")
+    policy.requires_grad_(True); value.requires_grad_(True)
+    opt = torch.optim.Adam(list(policy.parameters()) + list(value.parameters()), lr=cfg.lr)
+    eval_models = copy.copy(models)
+    eval_models.policy = policy                    # Q still drives c at evaluation
+    N, T = cfg.num_envs, cfg.rollout_steps
+    envs = gym.vector.SyncVectorEnv([_WrappedFn(suite, models, seed * 10_000 + i) for i in range(N)],
+                                    autoreset_mode="SameStep")
+    obs, _ = envs.reset(seed=seed)
+    out_dir = Path(session_dir) / "transfer" / init
+    out_dir.mkdir(parents=True, exist_ok=True)
+    episodes = eval_episodes or cfg.eval_episodes
+    metrics, evals = [], []
+
+    def run_eval(it, env_steps):
+        res, _ = evaluate_policy(eval_models, suite, suite.transfer_scenarios, episodes, seed=2_000_000)
+        for scn in suite.transfer_scenarios:
+            rs = [r for r in res if r["scenario"] == scn]
+            evals.append({"iteration": it, "env_step": env_steps, "scenario": scn, "episodes": len(rs),
+                          "success_rate": float(np.mean([r["success"] for r in rs])),
+                          "mean_return": float(np.mean([r["return"] for r in rs]))})
+        write_table(out_dir / "evals.parquet", evals)
+        return float(np.mean([r["success"] for r in res]))
+
+    def split(o):
+        o = torch.as_tensor(o, dtype=torch.float32)
+        return models.norm.features(o[:, :S]), o[:, S:]
+
+    succ0 = run_eval(0, 0)
+    metrics.append({"iteration": 0, "env_step": 0, "eval/success_rate": succ0})
+    iters = math.ceil(steps / (N * T))
+    low, high = envs.single_action_space.low, envs.single_action_space.high
+    bar = tqdm(range(1, iters + 1), desc=f"transfer ({init})", disable=not progress)
+    env_steps, t0, ep_r, finished = 0, time.time(), np.zeros(N), []
+    for it in bar:
+        buf = {k: [] for k in ("s", "c", "a", "logp", "v", "r", "v_next", "term", "end")}
+        for _ in range(T):
+            with torch.no_grad():
+                s, c1h = split(obs)
+                dist = policy.dist(s, c1h)
+                a = dist.sample()
+                v = value(s, c1h)
+            obs2, r, term, trunc, info = envs.step(np.clip(a.numpy(), low, high))
+            real = np.array(obs2, copy=True)
+            done = term | trunc
+            for i in np.flatnonzero(done):
+                real[i] = info["final_obs"][i]
+            with torch.no_grad():
+                sn, cn = split(real)
+                v_next = value(sn, cn)
+            ep_r += info["env_reward"] if "env_reward" in info else 0
+            for i in np.flatnonzero(done):
+                finished.append(ep_r[i]); ep_r[i] = 0
+            for k, x in (("s", s), ("c", c1h), ("a", a), ("logp", dist.log_prob(a).sum(-1)), ("v", v),
+                         ("r", torch.as_tensor(r, dtype=torch.float32)), ("v_next", v_next),
+                         ("term", torch.as_tensor(term, dtype=torch.float32)),
+                         ("end", torch.as_tensor(done, dtype=torch.float32))):
+                buf[k].append(x)
+            obs = obs2
+        env_steps += N * T
+        B = {k: torch.stack(v) for k, v in buf.items()}
+        adv, ret = L.gae(B["r"], B["v"], B["v_next"], B["term"], B["end"], cfg.gamma, cfg.gae_lambda)
+        flat = lambda x: x.reshape(N * T, *x.shape[2:])
+        st = ppo_update(policy, value, opt, flat(B["s"]), flat(B["c"]), flat(B["a"]), flat(B["logp"]),
+                        flat(adv), flat(ret), cfg, gen)
+        row = {"iteration": it, "env_step": env_steps, "wall_time": time.time() - t0,
+               "reward/r_hat_mean": float(B["r"].mean()),
+               **{k: float(v) for k, v in st.items()}}
+        if (eval_every and it % eval_every == 0) or it == iters:
+            row["eval/success_rate"] = run_eval(it, env_steps)
+            bar.set_postfix(success=f"{row['eval/success_rate']:.2f}")
+        metrics.append(row)
+        write_table(out_dir / "metrics.parquet", metrics)
+    envs.close()
+    return {"init": init, "initial_success": succ0, "final_success": metrics[-1]["eval/success_rate"],
+            "out": str(out_dir)}
