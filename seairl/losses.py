@@ -33,12 +33,19 @@ def airl_logit(f: torch.Tensor, log_pi: torch.Tensor) -> torch.Tensor:
     return f - log_pi
 
 
-def discriminator_loss(expert_logit: torch.Tensor, policy_logit: torch.Tensor) -> torch.Tensor:
+def discriminator_loss(expert_logit: torch.Tensor, policy_logit: torch.Tensor,
+                       policy_weight: torch.Tensor | None = None) -> torch.Tensor:
     """Binary cross-entropy with expert = 1, policy = 0 (Eq. 11, labels as in Eq. 10):
 
     L_D = −E_E[log D] − E_π[log(1 − D)] = E_E[softplus(−z)] + E_π[softplus(z)].
+
+    ``policy_weight`` weights policy samples (the expectation becomes a weighted mean):
+    an absorbing sample stands for every step left to the horizon after termination.
     """
-    return F.softplus(-expert_logit).mean() + F.softplus(policy_logit).mean()
+    if policy_weight is None:
+        return F.softplus(-expert_logit).mean() + F.softplus(policy_logit).mean()
+    w = policy_weight / policy_weight.sum()
+    return F.softplus(-expert_logit).mean() + (w * F.softplus(policy_logit)).sum()
 
 
 def gail_reward(logit: torch.Tensor, form: str = "neg_log_one_minus_d") -> torch.Tensor:

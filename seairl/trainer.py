@@ -47,13 +47,14 @@ class Batch:
     log_q: torch.Tensor; s_next: torch.Tensor; c_next: torch.Tensor
     terminal: torch.Tensor; end: torch.Tensor          # [T, N] floats
     T: int; N: int
+    steps_left: torch.Tensor | None = None             # [T, N] horizon − steps taken so far
 
     def flat(self, x):
         return x.reshape(self.T * self.N, *x.shape[2:])
 
 
 def _check(name: str, value: torch.Tensor, iteration: int) -> float:
-    v = float(value)
+    v = float(value.detach()) if isinstance(value, torch.Tensor) else float(value)
     if not math.isfinite(v):
         raise TrainingDiverged(f"loss {name} is {v} at iteration {iteration}; "
                                f"training stopped, the last good checkpoint is kept")
@@ -165,7 +166,7 @@ class Trainer:
         cfg, m = self.cfg, self.models
         envs = self._make_envs()
         T, N, K = cfg.rollout_steps, cfg.num_envs, m.latent_dim
-        S, A, C, LP, V, LQ, SN, TERM, END = ([] for _ in range(9))
+        S, A, C, LP, V, LQ, SN, TERM, END, LEFT = ([] for _ in range(10))
         low, high = envs.single_action_space.low, envs.single_action_space.high
         for t in range(T):
             s = m.norm.features(torch.as_tensor(self._obs, dtype=torch.float32))
@@ -190,6 +191,7 @@ class Trainer:
             S.append(s); A.append(a); C.append(c); LP.append(logp); V.append(v); LQ.append(lq)
             SN.append(s_next); TERM.append(term_t); END.append(torch.as_tensor(done, dtype=torch.float32))
             self._ep_ret += r; self._ep_len += 1
+            LEFT.append(torch.as_tensor(self.suite.episode_length - self._ep_len, dtype=torch.float32))
             self._ep_succ = np.maximum(self._ep_succ, success)
             for i in np.flatnonzero(done):
                 self.episode_log.append({"return": float(self._ep_ret[i]), "length": int(self._ep_len[i]),
@@ -202,7 +204,7 @@ class Trainer:
         self.env_steps += T * N
         b = Batch(torch.stack(S), torch.stack(A), torch.stack(C), torch.stack(LP), torch.stack(V),
                   torch.stack(LQ), torch.stack(SN), torch.zeros(T, N, dtype=torch.long),
-                  torch.stack(TERM), torch.stack(END), T, N)
+                  torch.stack(TERM), torch.stack(END), T, N, torch.stack(LEFT))
         # c' : c_{t+1} inside an episode; at episode ends (and the rollout's last step)
         # the posterior's argmax at s' given (a_t, c_t); at terminal steps c' = c.
         b.c_next[:-1] = b.c[1:]
@@ -216,55 +218,78 @@ class Trainer:
         return b
 
     # ------------------------------------------------------------------ updates
-    def update(self, b: Batch) -> dict:
-        cfg, m, it = self.cfg, self.models, self.iteration
-        n = b.T * b.N
-        s, a, c, s_next, c_next = (b.flat(x) for x in (b.s, b.a, b.c, b.s_next, b.c_next))
-        c1h, cn1h = m.one_hot(c), m.one_hot(c_next)
-        terminal = b.flat(b.terminal)
-        done = terminal if not cfg.absorbing else torch.zeros_like(terminal)
-        stats: dict = {}
+    def _flat(self, b: Batch) -> dict:
+        m, cfg = self.models, self.cfg
+        f = {k: b.flat(getattr(b, k)) for k in ("s", "a", "c", "s_next", "c_next", "terminal", "log_q", "logp",
+                                                "steps_left")}
+        f["c1h"], f["cn1h"] = m.one_hot(f["c"]), m.one_hot(f["c_next"])
+        f["done"] = f["terminal"] if not cfg.absorbing else torch.zeros_like(f["terminal"])
+        f["n"] = b.T * b.N
+        return f
 
-        # 2. empowerment: Ω by l_q (Eq. 8), then Φ by l_I (Eq. 9) on policy transitions
-        if cfg.use_empowerment:
-            for _ in range(cfg.inverse_model_updates):
-                idx = torch.randint(n, (min(cfg.disc_batch, n),), generator=self.gen)
-                pred = m.inverse.mean(s[idx], c1h[idx], s_next[idx])
-                l_q = L.inverse_model_loss(pred, a[idx])
-                self.opt_inverse.zero_grad(); l_q.backward(); self.opt_inverse.step()
-                m.inverse.set_std_from_errors(((pred.detach() - a[idx]) ** 2).mean(0))
-            stats["losses/l_q"] = _check("l_q", l_q, it)
-            with torch.no_grad():
-                log_omega = m.inverse.log_prob(a, s, c1h, s_next)
-                log_pi_all = m.policy.log_prob(a, s, c1h)
-            for _ in range(cfg.inverse_model_updates):
-                idx = torch.randint(n, (min(cfg.disc_batch, n),), generator=self.gen)
-                l_I = L.empowerment_loss(log_omega[idx], log_pi_all[idx], m.potential(s[idx], c1h[idx]))
-                self.opt_potential.zero_grad(); l_I.backward(); self.opt_potential.step()
-            stats["losses/l_I"] = _check("l_I", l_I, it)
+    def update_empowerment(self, f: dict) -> dict:
+        """Ω by l_q (Eq. 8), then Φ by l_I (Eq. 9), on the policy's transitions (Alg. 1)."""
+        cfg, m, it, n = self.cfg, self.models, self.iteration, f["n"]
+        s, a, c1h, s_next = f["s"], f["a"], f["c1h"], f["s_next"]
+        for _ in range(cfg.inverse_model_updates):
+            idx = torch.randint(n, (min(cfg.disc_batch, n),), generator=self.gen)
+            pred = m.inverse.mean(s[idx], c1h[idx], s_next[idx])
+            l_q = L.inverse_model_loss(pred, a[idx])
+            self.opt_inverse.zero_grad(); l_q.backward(); self.opt_inverse.step()
+            m.inverse.set_std_from_errors(((pred.detach() - a[idx]) ** 2).mean(0))
+        with torch.no_grad():
+            f["log_omega"] = m.inverse.log_prob(a, s, c1h, s_next)
+            log_pi_all = m.policy.log_prob(a, s, c1h)
+        for _ in range(cfg.inverse_model_updates):
+            idx = torch.randint(n, (min(cfg.disc_batch, n),), generator=self.gen)
+            l_I = L.empowerment_loss(f["log_omega"][idx], log_pi_all[idx], m.potential(s[idx], c1h[idx]))
+            self.opt_potential.zero_grad(); l_I.backward(); self.opt_potential.step()
+        return {"losses/l_q": _check("l_q", l_q, it), "losses/l_I": _check("l_I", l_I, it)}
 
-        # 3. discriminator / reward (expert = 1, policy = 0)
-        n_abs = int(terminal.sum()) if cfg.absorbing else 0
+    def update_discriminator(self, f: dict, updates: int | None = None) -> dict:
+        """The reward r_ξ by the discriminator BCE, expert = 1 and policy = 0 (Eqs. 10-11)."""
+        cfg, m, it, n = self.cfg, self.models, self.iteration, f["n"]
+        s, a, c1h, s_next, cn1h, done, terminal = (f[k] for k in ("s", "a", "c1h", "s_next", "cn1h", "done", "terminal"))
+        ti = terminal.nonzero()[:, 0] if cfg.absorbing else terminal.new_zeros(0, dtype=torch.long)
         E_n = len(self.E_a)
-        for _ in range(cfg.disc_updates):
-            pi = torch.randint(n, (min(cfg.disc_batch, n),), generator=self.gen)
+        B = min(cfg.disc_batch, n)
+        # an absorbing sample stands for the rest of the horizon spent in s_a (DAC's padding),
+        # scaled like the minibatch subsamples the rollout
+        w_abs = f["steps_left"][ti].clamp_min(1.0) * (B / n)
+        losses = []
+        for _ in range(updates or cfg.disc_updates):
+            pi = torch.randint(n, (B,), generator=self.gen)
+            weight = None
             ei = torch.randint(E_n, (min(cfg.disc_batch, E_n),), generator=self.gen)
             z_pi = m.disc_logit(s[pi], a[pi], c1h[pi], s_next[pi], cn1h[pi], done[pi])
             z_E = m.disc_logit(self.E_s[ei], self.E_a[ei], m.one_hot(self.E_c[ei]), self.E_s_next[ei],
                                m.one_hot(self.E_c_next[ei]), self.E_done[ei])
-            if n_abs:   # the absorbing self-loop, once per policy episode that terminated
-                ti = terminal.nonzero()[:, 0]
+            if len(ti):   # the absorbing self-loop, once per policy episode that terminated
                 s_abs = m.absorbing_features(len(ti))
                 z_abs = m.disc_logit(s_abs, torch.zeros(len(ti), self.act_dim), c1h[ti], s_abs, c1h[ti])
+                weight = torch.cat([torch.ones(B), w_abs])
                 z_pi = torch.cat([z_pi, z_abs])
-            loss_d = L.discriminator_loss(z_E, z_pi)
+            loss_d = L.discriminator_loss(z_E, z_pi, weight)
             if cfg.grad_penalty > 0:
                 loss_d = loss_d + cfg.grad_penalty * (z_E.pow(2).mean() + z_pi.pow(2).mean())
             self.opt_disc.zero_grad(); loss_d.backward(); self.opt_disc.step()
-        stats["losses/discriminator"] = _check("discriminator", loss_d, it)
+            losses.append(_check("discriminator", loss_d, it))
         with torch.no_grad():
-            stats["reward/D_expert"] = float(torch.sigmoid(z_E).mean())
-            stats["reward/D_policy"] = float(torch.sigmoid(z_pi).mean())
+            return {"losses/discriminator": losses[-1], "losses/discriminator_first": losses[0],
+                    "reward/D_expert": float(torch.sigmoid(z_E).mean()),
+                    "reward/D_policy": float(torch.sigmoid(z_pi).mean())}
+
+    def update(self, b: Batch) -> dict:
+        cfg, m, it = self.cfg, self.models, self.iteration
+        f = self._flat(b)
+        n = f["n"]
+        stats: dict = {}
+        if cfg.use_empowerment:
+            stats.update(self.update_empowerment(f))
+        stats.update(self.update_discriminator(f))
+        s, a, c, c1h, s_next, cn1h, terminal, done = (f[k] for k in ("s", "a", "c", "c1h", "s_next", "cn1h", "terminal", "done"))
+        n_abs = int(terminal.sum()) if cfg.absorbing else 0
+        log_omega = f.get("log_omega")
 
         # 4. r̂ with the updated reward, GAE, PPO
         with torch.no_grad():

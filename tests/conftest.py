@@ -2,3 +2,27 @@ import os
 
 os.environ.setdefault("RERUN", "off")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
+
+import pytest
+
+
+@pytest.fixture(scope="session")
+def demo_dir(tmp_path_factory):
+    """Real expert demonstrations of every suite (small), made once per test run."""
+    from seairl.data.demos import collect_demos, save_demos
+
+    d = tmp_path_factory.mktemp("demos")
+    for suite, n in (("hopper", 2), ("walker", 2), ("fetch", 4), ("mt10", 1), ("ml5", 2)):
+        save_demos(collect_demos(suite, n, progress=False), d / f"{suite}_demos.npz")
+    return d
+
+
+def tiny_config(algo, suite, demo_dir, sessions_dir, **kw):
+    from seairl.config import preset
+
+    base = dict(suite=suite, seed=0, steps=2 * 2 * 32, num_envs=2, rollout_steps=32, minibatch_size=32,
+                ppo_epochs=2, disc_updates=2, inverse_model_updates=2, vae_iters=3, eval_episodes=1,
+                eval_every=1, checkpoint_every=1, demos=str(demo_dir / f"{suite}_demos.npz"),
+                sessions_dir=str(sessions_dir), session=f"{algo}-{suite}")
+    base.update(kw)
+    return preset(algo, **base)

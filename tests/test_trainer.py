@@ -1,0 +1,157 @@
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from conftest import tiny_config
+from seairl.config import ALGOS, ConfigError, preset
+from seairl.envs import SUITES
+from seairl.sessions import list_checkpoints, load_checkpoint, read_table
+from seairl.trainer import Trainer
+
+
+@pytest.mark.parametrize("suite", list(SUITES))
+@pytest.mark.parametrize("algo", ALGOS)
+def test_every_algo_every_suite_runs_two_iterations(algo, suite, demo_dir, tmp_path):
+    cfg = tiny_config(algo, suite, demo_dir, tmp_path)
+    tr = Trainer(cfg, progress=False)
+    last = tr.train()
+    root = tmp_path / cfg.session
+    assert tr.iteration == 2 and tr.env_steps == 128
+    assert json.loads((root / "config.json").read_text())["algo"] == algo
+    assert json.loads((root / "status.json").read_text())["state"] == "finished"
+    m = read_table(root, "metrics")
+    assert list(m["iteration"]) == [0, 1, 2]
+    assert np.isfinite(m["losses/discriminator"].iloc[1:]).all()
+    assert ("losses/l_I" in m) == (algo in ("eairl", "seairl"))
+    assert ("posterior/c0_fraction" in m) == (algo in ("digail", "seairl"))
+    ev = read_table(root, "evals")
+    assert set(ev["iteration"]) == {0, 1, 2}
+    st = load_checkpoint(list_checkpoints(root)[-1])
+    assert st["iteration"] == 2
+    assert "eval/success_rate" in last
+
+
+@pytest.mark.parametrize("algo", ALGOS)
+def test_discriminator_loss_falls_on_fixed_data(algo, demo_dir, tmp_path):
+    cfg = tiny_config(algo, "ml5", demo_dir, tmp_path, disc_batch=256, rollout_steps=128, num_envs=2)
+    tr = Trainer(cfg, progress=False)
+    tr.pretrain()
+    tr._expert_tensors()
+    batch = tr.collect()
+    f = tr._flat(batch)
+    first = tr.update_discriminator(f, updates=1)["losses/discriminator"]
+    later = tr.update_discriminator(f, updates=60)["losses/discriminator"]
+    assert later < 0.8 * first, (first, later)
+
+
+def test_absorbing_state_on_hopper(demo_dir, tmp_path):
+    """Early termination goes to an absorbing state that the discriminator scores."""
+    cfg = tiny_config("gail", "hopper", demo_dir, tmp_path, rollout_steps=256)
+    tr = Trainer(cfg, progress=False)
+    tr.pretrain(); tr._expert_tensors()
+    b = tr.collect()
+    term = b.terminal.bool()
+    assert term.any(), "an untrained hopper falls within 256 steps"
+    # the terminal s' is the absorbing state: zero features, flag 1
+    s_abs = b.s_next[term]
+    assert torch.all(s_abs[:, -1] == 1) and torch.all(s_abs[:, :-1] == 0)
+    assert torch.all(b.s[:, :, -1] == 0)
+    # learning that absorbing = policy makes ending an episode worth less than its value so far
+    f = tr._flat(b)
+    m = tr.models
+
+    def r_absorbing():
+        s_a = m.absorbing_features(1)
+        c0 = m.one_hot(torch.zeros(1, dtype=torch.long))
+        return float(m.policy_reward(s_a, torch.zeros(1, m.act_dim), c0, s_a, c0, torch.zeros(1)))
+
+    before = r_absorbing()
+    tr.update_discriminator(f, updates=100)
+    c = m.one_hot(torch.zeros(4, dtype=torch.long))
+    v_abs = m.absorbing_value(c)
+    assert torch.allclose(v_abs, v_abs[0].expand(4))
+    # the value used for a terminal step is r̂(s_a)/(1-γ): check against the definition
+    s_a = m.absorbing_features(1)
+    r_a = m.policy_reward(s_a, torch.zeros(1, m.act_dim), c[:1], s_a, c[:1], torch.zeros(1))
+    assert torch.allclose(v_abs[:1], r_a / (1 - cfg.gamma))
+    # only the policy ever reaches s_a: the discriminator learns that, so ending an episode
+    # early is worth less (GAIL reward −log(1 − D) → 0 at s_a)
+    assert float(r_a) < 0.5 * before, (before, float(r_a))
+
+
+def test_no_early_termination_option(demo_dir):
+    from seairl.envs import get_suite
+    env = get_suite("hopper", early_termination=False).make_env(seed=0)
+    env.reset(seed=0)
+    for _ in range(300):
+        _, _, term, trunc, _ = env.step(env.action_space.sample())
+        assert not term
+
+
+def test_config_rejects_conflicts():
+    with pytest.raises(ConfigError, match="--use-posterior needs --latent-dim"):
+        preset("gail", use_posterior=True)
+    with pytest.raises(ConfigError, match="--use-empowerment needs --reward-form airl"):
+        preset("digail", use_empowerment=True)
+    with pytest.raises(ConfigError, match="--algo eairl sets --reward-form airl"):
+        preset("eairl", reward_form="gail", use_empowerment=False)
+    with pytest.raises(ConfigError, match="unknown algo"):
+        preset("bc2")
+    with pytest.raises(ConfigError, match="cheetah"):
+        preset("gail", suite="cheetah")
+
+
+def test_resume_continues_the_same_run(demo_dir, tmp_path):
+    cfg = tiny_config("seairl", "ml5", demo_dir, tmp_path, steps=2 * 2 * 32)
+    tr = Trainer(cfg, progress=False)
+    tr.train()
+    root = tmp_path / cfg.session
+    before = load_checkpoint(list_checkpoints(root)[-1])
+    tr2 = Trainer.resume(root, progress=False, steps=4 * 2 * 32)
+    assert tr2.iteration == 2 and tr2.env_steps == 128
+    # optimizer state came back (Adam's step counters, moments)
+    s1 = before["opt_policy"]["state"][0]
+    s2 = tr2.opt_policy.state_dict()["state"][0]
+    assert torch.equal(s1["step"], s2["step"]) and torch.equal(s1["exp_avg"], s2["exp_avg"])
+    for k, v in before["models"].items():
+        assert torch.equal(v, tr2.models.state_dict()[k]), k
+    tr2.train()
+    m = read_table(root, "metrics")
+    assert list(m["iteration"]) == [0, 1, 2, 3, 4]
+    after = load_checkpoint(list_checkpoints(root)[-1])
+    assert after["iteration"] == 4
+    assert after["opt_policy"]["state"][0]["step"] > s1["step"]
+
+
+def test_nan_stops_with_message_and_keeps_last_checkpoint(demo_dir, tmp_path):
+    from seairl.trainer import TrainingDiverged
+    cfg = tiny_config("eairl", "ml5", demo_dir, tmp_path, steps=6 * 64)
+    tr = Trainer(cfg, progress=False)
+    orig = tr.update_discriminator
+
+    def poisoned(f, updates=None):
+        if tr.iteration == 2:
+            with torch.no_grad():
+                for p in tr.models.reward.parameters():
+                    p.fill_(float("nan"))
+        return orig(f, updates)
+
+    tr.update_discriminator = poisoned
+    with pytest.raises(TrainingDiverged, match="loss discriminator is nan at iteration 2"):
+        tr.train()
+    root = tmp_path / cfg.session
+    assert json.loads((root / "status.json").read_text())["state"] == "crashed"
+    st = load_checkpoint(list_checkpoints(root)[-1])
+    assert st["iteration"] == 2 and all(torch.isfinite(v).all() for v in st["models"].values()
+                                        if v.dtype.is_floating_point)
+
+
+def test_missing_or_wrong_suite_demos(demo_dir, tmp_path):
+    from seairl.data.demos import DatasetError
+    with pytest.raises(DatasetError, match="does not exist"):
+        Trainer(tiny_config("gail", "ml5", demo_dir, tmp_path, demos=str(tmp_path / "none.npz")), progress=False)
+    with pytest.raises(DatasetError, match="holds suite 'fetch'"):
+        Trainer(tiny_config("gail", "ml5", demo_dir, tmp_path, demos=str(demo_dir / "fetch_demos.npz")),
+                progress=False)
