@@ -64,19 +64,27 @@ def experts(suite: str, episodes: int = 10, seed: int = 10_000,
         out.write_text(json.dumps(res, indent=2))
 
 
-def bench(what: Literal["env"], out: Path = Path("docs/results/env_throughput.json"),
-          seconds: float = 5.0, repeats: int = 3) -> None:
+def bench(what: Literal["env", "throughput"], out: Path | None = None,
+          seconds: float = 5.0, repeats: int = 3, iters: int = 5) -> None:
     """Benchmarks that write results files (not tests).
 
     Args:
-        what: ``env``: raw environment steps/s of every suite with 1 and 2 worker processes.
-        out: results file (JSON; a Markdown table is written beside it).
-        seconds: measuring time per configuration and repeat.
-        repeats: repeats per configuration; the median is reported.
+        what: ``env``: raw environment steps/s of every suite with 1 and 2 worker processes;
+            ``throughput``: env steps/s of full training iterations for each algorithm on hopper
+            and mt10, beside the raw step rate with the same environments.
+        out: results file (JSON; a Markdown table is written beside it). Default:
+            docs/results/<what>.json.
+        seconds: (env) measuring time per configuration and repeat.
+        repeats: (env) repeats per configuration; the median is reported.
+        iters: (throughput) timed training iterations per algorithm; the median is reported.
     """
-    from seairl.bench import env_throughput
-
-    env_throughput.main(out, seconds, repeats)
+    out = out or Path(f"docs/results/{'env_throughput' if what == 'env' else 'training_throughput'}.json")
+    if what == "env":
+        from seairl.bench import env_throughput
+        env_throughput.main(out, seconds, repeats)
+    else:
+        from seairl.bench import throughput
+        throughput.main(out, iters=iters)
 
 
 def train_cli(argv: list[str]) -> None:
@@ -114,7 +122,7 @@ def train_cli(argv: list[str]) -> None:
     print(json.dumps(Trainer(cfg).train(), indent=1, default=float))
 
 
-def eval_(session: Path, checkpoint: str = "", episodes: int = 10, seed: int = 3_000_000,
+def eval_(session: tyro.conf.Positional[Path], checkpoint: str = "", episodes: int = 10, seed: int = 3_000_000,
           transfer: bool = False) -> None:
     """Evaluate a session's checkpoint: success per scenario (manipulation) or mean return.
 
@@ -152,7 +160,7 @@ def eval_(session: Path, checkpoint: str = "", episodes: int = 10, seed: int = 3
     print(json.dumps(out, indent=2))
 
 
-def transfer_(session: Path, suite: str = "ml5", steps: int = 100_000,
+def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: int = 100_000,
               init: Literal["phase1", "scratch"] = "phase1", seed: int = 0, eval_every: int = 10) -> None:
     """Train a policy with PPO on SESSION's frozen reward + posterior in the transfer scenarios.
 

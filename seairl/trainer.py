@@ -316,8 +316,8 @@ class Trainer:
         l_clip, l_v, ent = ppo["losses/policy"], ppo["losses/value"], ppo["losses/entropy"]
         stats["losses/policy"] = _check("policy", l_clip, it)
         stats["losses/value"] = _check("value", l_v, it)
-        stats["losses/entropy"] = float(ent)
-        stats["policy/log_std_mean"] = float(m.policy.log_std.mean())
+        stats["losses/entropy"] = float(ent.detach())
+        stats["policy/log_std_mean"] = float(m.policy.log_std.detach().mean())
         if m.latent_dim:
             frac = torch.bincount(c, minlength=m.latent_dim).float() / n
             for k in range(m.latent_dim):

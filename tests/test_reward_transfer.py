@@ -1,0 +1,82 @@
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+import torch
+
+from conftest import tiny_config
+from seairl.envs import get_suite
+from seairl.reward import LearnedReward, load_models
+from seairl.sessions import read_table
+from seairl.trainer import Trainer
+
+
+@pytest.fixture(scope="module")
+def ml5_sessions(demo_dir, tmp_path_factory):
+    root = tmp_path_factory.mktemp("sessions")
+    out = {}
+    for algo in ("seairl", "gail"):
+        cfg = tiny_config(algo, "ml5", demo_dir, root, session=f"{algo}-ml5")
+        Trainer(cfg, progress=False).train()
+        out[algo] = root / cfg.session
+    return out
+
+
+def test_learned_reward_is_the_trainers_reward(ml5_sessions):
+    session = ml5_sessions["seairl"]
+    env = LearnedReward.from_session(session, env=get_suite("ml5").make_env(transfer=True, seed=0))
+    models, cfg, _ = load_models(session)
+    obs, info = env.reset(seed=0)
+    K = models.latent_dim
+    assert obs.shape == (39 + K,) and obs[39:].sum() == 1.0 and info["latent"] == int(obs[39:].argmax())
+    # recompute r̂ for the first transition by hand from the session's networks
+    s = models.norm.features(torch.as_tensor(obs[None, :39]))
+    c, lq = models.posterior_step(s, torch.zeros(1, 4), torch.zeros(1, K), sample=False)
+    a = np.array([0.1, -0.2, 0.3, 0.5], np.float32)
+    obs2, r, term, trunc, info2 = env.step(a)
+    s2 = models.norm.features(torch.as_tensor(obs2[None, :39]))
+    c1h = models.one_hot(c)
+    c2, _ = models.posterior_step(s2, torch.as_tensor(a[None]), c1h, sample=False)
+    expect = models.policy_reward(s, torch.as_tensor(a[None]), c1h, s2, models.one_hot(c2), lq)
+    assert r == pytest.approx(float(expect), rel=1e-5)
+    assert "env_reward" in info2 and info2["latent"] == int(c2)
+
+
+def test_learned_reward_trains_with_stable_baselines3(ml5_sessions):
+    from stable_baselines3 import PPO
+    env = LearnedReward.from_session(ml5_sessions["gail"], env=get_suite("ml5").make_env(transfer=True, seed=1))
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=32, n_epochs=1, verbose=0, device="cpu")
+    model.learn(128)
+    assert model.num_timesteps >= 128
+
+
+@pytest.mark.parametrize("algo", ["seairl", "gail"])
+def test_transfer_command(ml5_sessions, algo):
+    session = ml5_sessions[algo]
+    r = subprocess.run([sys.executable, "-m", "seairl.cli", "transfer", str(session),
+                        "--steps", "128", "--eval-every", "1"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    ev = read_table(session / "transfer" / "phase1", "evals")
+    assert set(ev["scenario"]) == set(get_suite("ml5").transfer_scenarios)
+    assert sorted(set(ev["iteration"])) == [0, 1, 2]     # 128 steps = 2 iterations of 2 envs x 32
+
+
+def test_eval_command_writes_into_session(ml5_sessions):
+    session = ml5_sessions["seairl"]
+    r = subprocess.run([sys.executable, "-m", "seairl.cli", "eval", str(session),
+                        "--episodes", "1"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    import json
+    files = list((session / "eval").glob("*.json"))
+    assert files
+    out = json.loads(files[0].read_text())
+    assert set(out["scenarios"]) == set(get_suite("ml5").scenarios)
+
+
+def test_transfer_rejects_non_ml5(demo_dir, tmp_path):
+    cfg = tiny_config("gail", "fetch", demo_dir, tmp_path)
+    Trainer(cfg, progress=False).train()
+    r = subprocess.run([sys.executable, "-m", "seairl.cli", "transfer", str(tmp_path / cfg.session),
+                        "--suite", "ml5"], capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0 and "trained on 'fetch'" in (r.stderr + r.stdout)
