@@ -1,0 +1,21 @@
+"""SEAIRL: situational empowerment-based adversarial IRL, with GAIL, DIGAIL and EAIRL as presets."""
+from __future__ import annotations
+
+__version__ = "0.1.0"
+
+
+def __getattr__(name):
+    # lazy, so `import seairl` stays cheap (no torch / mujoco until needed)
+    if name == "LearnedReward":
+        from .reward import LearnedReward
+        return LearnedReward
+    if name in ("TrainConfig", "preset"):
+        from . import config
+        return getattr(config, name)
+    if name == "Trainer":
+        from .trainer import Trainer
+        return Trainer
+    raise AttributeError(name)
+
+
+__all__ = ["LearnedReward", "TrainConfig", "Trainer", "preset"]

@@ -90,7 +90,7 @@ def bench(what: Literal["env", "throughput"], out: Path | None = None,
 def train_cli(argv: list[str]) -> None:
     """``seairl train --algo {gail,digail,eairl,seairl} --suite S --seed N --steps N --session NAME``
     or ``seairl train --resume SESSION [--steps N]``."""
-    from seairl.config import PRESETS, TrainConfig, preset, validate
+    from seairl.config import PRESET_DEFAULTS, PRESETS, TrainConfig
     from seairl.trainer import Trainer
 
     if "--resume" in argv:
@@ -113,7 +113,7 @@ def train_cli(argv: list[str]) -> None:
     if algo not in PRESETS:
         raise SystemExit(f"error: --algo {algo!r} is unknown; valid: {', '.join(PRESETS)}")
     import dataclasses
-    base = TrainConfig(algo=algo, **PRESETS[algo])
+    base = TrainConfig(algo=algo, **PRESETS[algo], **PRESET_DEFAULTS[algo])
     cfg = tyro.cli(TrainConfig, default=base, args=argv, prog="seairl train",
                    description="Train GAIL / DIGAIL / EAIRL / SEAIRL (one trainer, four presets) into "
                                "sessions/<session>/. Resume with `seairl train --resume SESSION`.")

@@ -82,12 +82,16 @@ class TrainConfig:
     lambda_q: float = 0.1
     """Weight of the posterior bonus λ_q log Q(c_t|s_t,a_{t-1},c_{t-1}) in r̂ (Eq. 13)."""
     normalize_advantages: bool = True
+    normalize_rewards: bool = True
+    """Divide r̂ by a running estimate of its standard deviation before PPO (scale only)."""
+    disc_warmup_iters: int = 0
+    """Iterations at the start in which only the reward/Φ/Ω (and V) learn and π stays fixed."""
     absorbing: bool = True
     """Model early termination with an absorbing state (DAC-style) instead of ending the return."""
 
     # --- discriminator / reward ---
-    disc_lr: float = 3e-4
-    disc_updates: int = 5
+    disc_lr: float = 1e-3
+    disc_updates: int = 20
     """Discriminator gradient steps per iteration."""
     disc_batch: int = 512
     grad_penalty: float = 0.0
@@ -115,6 +119,9 @@ class TrainConfig:
     eval_episodes: int = 4
     """Episodes per scenario at each evaluation."""
     checkpoint_every: int = 5
+    rerun_rollout_every: int = 5
+    """Log evaluated rollouts (body poses, path, c) to the Rerun recording every n evaluations
+    (and always at the first and last); 0 = first and last only. Scalars are logged every iteration."""
     torch_threads: int = 1
     schema_version: int = SCHEMA_VERSION
 
@@ -151,11 +158,23 @@ PRESETS: dict[str, dict] = {
 }
 
 
+# Defaults that differ per algorithm but are free to override (unlike the switches above).
+# DIGAIL and SEAIRL start PPO from the VAE decoder; fine-tuning it at the from-scratch
+# learning rate 3e-4 with 10 epochs undid the pretraining (measured on two ML5 scenarios:
+# success 0.70 -> 0.50 after 40k steps at 3e-4, 0.70 -> 1.00 at 1e-4 with 4 epochs; README).
+PRESET_DEFAULTS: dict[str, dict] = {
+    "gail": {}, "eairl": {},
+    "digail": dict(lr=1e-4, ppo_epochs=4),
+    "seairl": dict(lr=1e-4, ppo_epochs=4),
+}
+
+
 def preset(algo: str, **overrides) -> TrainConfig:
     """The config of ``algo`` with ``overrides`` applied, validated."""
     if algo not in PRESETS:
         raise ConfigError(f"unknown algo {algo!r}; valid: {', '.join(ALGOS)}")
     fields = dict(PRESETS[algo])
+    fields.update(PRESET_DEFAULTS[algo])
     fields.update(overrides)
     return TrainConfig(algo=algo, **fields).resolved()
 

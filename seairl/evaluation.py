@@ -27,8 +27,10 @@ def run_episodes(models, envs: list, seeds: list[int], deterministic: bool = Tru
     c_prev = torch.zeros(n, m.latent_dim)
     alive = np.ones(n, bool)
     ret = np.zeros(n); succ = np.zeros(n); length = np.zeros(n, int)
-    traces = [{k: [] for k in ("obs", "action", "c", "log_q", "r", "f", "env_reward", "success")}
-              for _ in range(n)] if record else None
+    traces = [{k: [] for k in ("obs", "action", "c", "log_q", "r", "f", "env_reward", "success",
+                               "ee", "xpos", "xquat")} for _ in range(n)] if record else None
+    if record:
+        from .mujoco_scene import end_effector, moving_bodies, mujoco_of
     lows = [e.action_space.low for e in envs]; highs = [e.action_space.high for e in envs]
     while alive.any():
         idx = np.flatnonzero(alive)
@@ -40,6 +42,13 @@ def run_episodes(models, envs: list, seeds: list[int], deterministic: bool = Tru
         nxt = obs.copy()
         terms = np.zeros(len(idx), bool)
         for j, i in enumerate(idx):
+            if record:      # the pose of s_t, before acting
+                model, data = mujoco_of(envs[i])
+                bodies = traces[i].get("bodies")
+                if bodies is None:
+                    bodies = traces[i]["bodies"] = moving_bodies(model)
+                traces[i]["xpos"].append(np.array(data.xpos[bodies]))
+                traces[i]["xquat"].append(np.array(data.xquat[bodies]))
             o, r, term, trunc, info = envs[i].step(np.clip(a[j].numpy(), lows[i], highs[i]))
             nxt[i] = o
             ret[i] += r; length[i] += 1
@@ -47,6 +56,7 @@ def run_episodes(models, envs: list, seeds: list[int], deterministic: bool = Tru
             terms[j] = term
             if record:
                 tr = traces[i]
+                tr["ee"].append(end_effector(envs[i], obs[i]))
                 tr["obs"].append(obs[i]); tr["action"].append(a[j].numpy()); tr["c"].append(int(c[j]))
                 tr["log_q"].append(float(lq[j])); tr["env_reward"].append(float(r))
                 tr["success"].append(float(info.get("success", 0.0)))
@@ -66,11 +76,13 @@ def run_episodes(models, envs: list, seeds: list[int], deterministic: bool = Tru
             "length": int(length[i]), "seed": int(seeds[i])} for i in range(n)]
     if record:
         traces = [{k: np.asarray(v) for k, v in tr.items()} for tr in traces]
+        for tr, r in zip(traces, out):
+            tr["scenario_index"] = r["scenario_index"]
     return out, traces or []
 
 
 def evaluate_policy(models, suite, scenarios, episodes: int, seed: int = 1_000_000,
-                    record: bool = False, envs_cache: dict | None = None):
+                    record: bool = False, envs_cache: dict | None = None, keep_envs: bool = False):
     """``episodes`` deterministic episodes of each scenario (seeds ``seed + j``, the same
     positions at every evaluation so learning curves compare like with like)."""
     envs, seeds, names = [], [], []
@@ -82,6 +94,8 @@ def evaluate_policy(models, suite, scenarios, episodes: int, seed: int = 1_000_0
     results, traces = run_episodes(models, envs, seeds, record=record)
     for r, name in zip(results, names):
         r["scenario"] = name
+    if keep_envs:       # the caller reads the MuJoCo models (Rerun scene) and closes them
+        return results, traces, envs
     for e in envs:
         e.close()
     return results, traces

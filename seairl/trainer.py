@@ -48,6 +48,7 @@ class Batch:
     terminal: torch.Tensor; end: torch.Tensor          # [T, N] floats
     T: int; N: int
     steps_left: torch.Tensor | None = None             # [T, N] horizon − steps taken so far
+    scenario: torch.Tensor | None = None               # [T, N] index into suite.all_scenarios
 
     def flat(self, x):
         return x.reshape(self.T * self.N, *x.shape[2:])
@@ -85,6 +86,7 @@ class Trainer:
         self.opt_inverse = torch.optim.Adam(m.inverse.parameters(), lr=cfg.lr)
         self.opt_potential = torch.optim.Adam(m.potential.parameters(), lr=cfg.lr)
         self.iteration = 0
+        self.reward_scale = 0.0
         self.env_steps = 0
         self.wall_time = 0.0
         self.metrics: list[dict] = []
@@ -152,8 +154,9 @@ class Trainer:
             self.envs = self.suite.make_vec(self.cfg.num_envs, self.scenarios,
                                             seed=self.cfg.seed * 10_000 + 7919 * self.iteration,
                                             mode=self.cfg.env_mode)
-            obs, _ = self.envs.reset(seed=self.cfg.seed * 10_000 + self.iteration)
+            obs, info = self.envs.reset(seed=self.cfg.seed * 10_000 + self.iteration)
             self._obs = obs
+            self._scn = np.asarray(info["scenario"]).copy()
             self._a_prev = torch.zeros(self.cfg.num_envs, self.act_dim)
             self._c_prev = torch.zeros(self.cfg.num_envs, self.models.latent_dim)
             self._ep_ret = np.zeros(self.cfg.num_envs)
@@ -166,7 +169,7 @@ class Trainer:
         cfg, m = self.cfg, self.models
         envs = self._make_envs()
         T, N, K = cfg.rollout_steps, cfg.num_envs, m.latent_dim
-        S, A, C, LP, V, LQ, SN, TERM, END, LEFT = ([] for _ in range(10))
+        S, A, C, LP, V, LQ, SN, TERM, END, LEFT, SCN = ([] for _ in range(11))
         low, high = envs.single_action_space.low, envs.single_action_space.high
         for t in range(T):
             s = m.norm.features(torch.as_tensor(self._obs, dtype=torch.float32))
@@ -176,8 +179,10 @@ class Trainer:
             a = dist.sample()
             logp = dist.log_prob(a).sum(-1)
             v = m.value(s, c1h)
+            SCN.append(torch.as_tensor(self._scn.copy()))
             obs, r, term, trunc, info = envs.step(np.clip(a.numpy(), low, high))
             done = term | trunc
+            self._scn = np.asarray(info["scenario"]).copy()
             real_next = np.array(obs, copy=True)
             success = np.asarray(info.get("success", np.zeros(N)), dtype=float).copy()
             if done.any():
@@ -204,7 +209,7 @@ class Trainer:
         self.env_steps += T * N
         b = Batch(torch.stack(S), torch.stack(A), torch.stack(C), torch.stack(LP), torch.stack(V),
                   torch.stack(LQ), torch.stack(SN), torch.zeros(T, N, dtype=torch.long),
-                  torch.stack(TERM), torch.stack(END), T, N, torch.stack(LEFT))
+                  torch.stack(TERM), torch.stack(END), T, N, torch.stack(LEFT), torch.stack(SCN))
         # c' : c_{t+1} inside an episode; at episode ends (and the rollout's last step)
         # the posterior's argmax at s' given (a_t, c_t); at terminal steps c' = c.
         b.c_next[:-1] = b.c[1:]
@@ -294,10 +299,17 @@ class Trainer:
         # 4. r̂ with the updated reward, GAE, PPO
         with torch.no_grad():
             r_hat = m.policy_reward(s, a, c1h, s_next, cn1h, b.flat(b.log_q), done)
+            stats["reward/r_hat_mean"] = float(r_hat.mean())
+            if cfg.normalize_rewards:   # PPO sees r̂ / σ (a running scale; no shift, which would
+                # change what ending an episode is worth)
+                self.reward_scale = 0.9 * self.reward_scale + 0.1 * float(r_hat.std().clamp_min(1e-3)) \
+                    if self.reward_scale else float(r_hat.std().clamp_min(1e-3))
+                r_hat = r_hat / self.reward_scale
+                stats["reward/scale"] = self.reward_scale
             v_next = m.value(s_next, cn1h)
             if cfg.absorbing and n_abs:
                 tmask = terminal.bool()
-                v_next[tmask] = m.absorbing_value(c1h[tmask])
+                v_next[tmask] = m.absorbing_value(c1h[tmask]) / (self.reward_scale if cfg.normalize_rewards else 1.0)
             boot_terminal = terminal if not cfg.absorbing else torch.zeros_like(terminal)
             shape = (b.T, b.N)
             adv, ret = L.gae(r_hat.view(shape), b.value, v_next.view(shape), boot_terminal.view(shape),
@@ -305,14 +317,21 @@ class Trainer:
             adv, ret = adv.reshape(n), ret.reshape(n)
             if cfg.use_empowerment:
                 phi_detached = m.potential(s, c1h)
-            stats["reward/r_hat_mean"] = float(r_hat.mean())
             stats["reward/log_q_mean"] = float(b.log_q.mean())
         extra = None
         if cfg.use_empowerment and cfg.lambda_I > 0:
             def extra(idx, logp):       # −λ_I l_I in the objective (Eq. 13): Ω and Φ detached
                 return cfg.lambda_I * L.empowerment_loss(log_omega[idx], logp, phi_detached[idx])
-        ppo = ppo_update(m.policy, m.value, self.opt_policy, s, c1h, a, b.flat(b.logp), adv, ret,
-                         cfg, self.gen, extra)
+        if self.iteration < cfg.disc_warmup_iters:     # let the reward catch up first: π frozen
+            params = list(m.value.parameters())
+            for _ in range(cfg.ppo_epochs):
+                l_v = ((m.value(s, c1h) - ret) ** 2).mean()
+                self.opt_policy.zero_grad(); l_v.backward(); self.opt_policy.step()
+            ppo = {"losses/policy": torch.tensor(0.0), "losses/value": l_v,
+                   "losses/entropy": m.policy.dist(s[:1], c1h[:1]).entropy().sum()}
+        else:
+            ppo = ppo_update(m.policy, m.value, self.opt_policy, s, c1h, a, b.flat(b.logp), adv, ret,
+                             cfg, self.gen, extra)
         l_clip, l_v, ent = ppo["losses/policy"], ppo["losses/value"], ppo["losses/entropy"]
         stats["losses/policy"] = _check("policy", l_clip, it)
         stats["losses/value"] = _check("value", l_v, it)
@@ -330,6 +349,76 @@ class Trainer:
         from .evaluation import evaluate_policy
         return evaluate_policy(self.models, self.suite, scenarios or self.scenarios,
                                episodes or self.cfg.eval_episodes, seed, record=record)
+
+    def evaluate_and_record(self, batch: "Batch | None" = None) -> dict:
+        """Evaluate; write evals, rollout traces, reward statistics per c, embeddings; log to Rerun."""
+        from .evaluation import evaluate_policy
+        results, traces, envs = evaluate_policy(self.models, self.suite, self.scenarios, self.cfg.eval_episodes,
+                                                record=True, keep_envs=True)
+        out = self._log_eval(results)
+        first = {}
+        for r, tr, env in zip(results, traces, envs):
+            if r["scenario"] not in first:
+                first[r["scenario"]] = (tr, env)
+        self._write_rollouts(first)
+        if self.recorder is not None and self._record_rollouts_now():
+            from .mujoco_scene import mujoco_of
+            for scn, (tr, env) in first.items():
+                self.recorder.log_rollout(self.iteration, scn, tr, mujoco_of(env)[0])
+        for e in envs:
+            e.close()
+        self._write_analysis(batch)
+        return out
+
+    def _record_rollouts_now(self) -> bool:
+        k = self.cfg.rerun_rollout_every
+        n_eval = len({r["iteration"] for r in self.evals}) - 1
+        return self.iteration == 0 or self.env_steps >= self.cfg.steps or (k > 0 and n_eval % k == 0)
+
+    def _write_rollouts(self, first: dict) -> None:
+        from .sessions import atomic_path
+        arrays = {}
+        for scn, (tr, _) in first.items():
+            for k in ("c", "log_q", "r", "f", "env_reward", "success", "ee", "action"):
+                arrays[f"{scn}/{k}"] = np.asarray(tr[k])
+        with atomic_path(self.root / "rollouts" / f"it{self.iteration:06d}.npz") as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, **arrays)
+
+    @torch.no_grad()
+    def _write_analysis(self, batch: "Batch | None") -> None:
+        """Per-sub-task statistics of r and f on expert and policy transitions (Fig. 5), and
+        state-action samples with scenario / inferred c / true phase for t-SNE (Fig. 6)."""
+        from .sessions import atomic_path
+        m, g = self.models, torch.Generator().manual_seed(self.iteration)
+        nE = len(self.E_a)
+        ei = torch.randperm(nE, generator=g)[:2500]
+        srcs = [("expert", self.E_s[ei], self.E_a[ei], self.E_c[ei], self.E_s_next[ei], self.E_c_next[ei],
+                 torch.as_tensor(self.demos.scenario[ei.numpy()]).long(),
+                 torch.as_tensor(self.demos.true_phase[ei.numpy()]).long())]
+        if batch is not None:
+            f = self._flat(batch)
+            pi = torch.randperm(f["n"], generator=g)[:2500]
+            srcs.append(("policy", f["s"][pi], f["a"][pi], f["c"][pi], f["s_next"][pi], f["c_next"][pi],
+                         batch.flat(batch.scenario)[pi].long(), torch.full((len(pi),), -1)))
+        rows, arrays = [], {}
+        for name, s, a, c, sn, cn, scn, phase in srcs:
+            c1h, cn1h = m.one_hot(c), m.one_hot(cn)
+            r = m.reward(s, a, c1h)
+            fval = m.disc_out(s, a, c1h, sn, cn1h)
+            for k in sorted(set(c.tolist())):
+                sel = c == k
+                rows.append({"iteration": self.iteration, "env_step": self.env_steps, "source": name, "c": int(k),
+                             "n": int(sel.sum()), "r_mean": float(r[sel].mean()), "r_std": float(r[sel].std()),
+                             "f_mean": float(fval[sel].mean()), "f_std": float(fval[sel].std())})
+            arrays.update({f"{name}/features": torch.cat([s[:, :-1], a], -1).numpy().astype(np.float32),
+                           f"{name}/r": r.numpy(), f"{name}/f": fval.numpy(), f"{name}/c": c.numpy(),
+                           f"{name}/scenario": scn.numpy(), f"{name}/true_phase": phase.numpy()})
+        self.subtask_rows = [r for r in getattr(self, "subtask_rows", []) if r["iteration"] != self.iteration] + rows
+        self.writer.write_subtask_stats(self.subtask_rows)
+        with atomic_path(self.root / "analysis" / f"it{self.iteration:06d}.npz") as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, **arrays)
 
     def _log_eval(self, results: list[dict]) -> dict:
         out = {}
@@ -353,7 +442,7 @@ class Trainer:
                 "iteration": self.iteration, "env_steps": self.env_steps, "wall_time": self.wall_time,
                 "torch_rng": torch.get_rng_state(), "gen_rng": self.gen.get_state(),
                 "np_rng": self.rng.bit_generator.state,
-                "gumbel_temperature": float(self.cfg.vae_temp_end),
+                "gumbel_temperature": float(self.cfg.vae_temp_end), "reward_scale": self.reward_scale,
                 "schema_version": 1}
 
     def save(self) -> Path:
@@ -369,6 +458,7 @@ class Trainer:
         torch.set_rng_state(st["torch_rng"])
         self.gen.set_state(st["gen_rng"])
         self.rng.bit_generator.state = st["np_rng"]
+        self.reward_scale = float(st.get("reward_scale", 0.0))
 
     @classmethod
     def resume(cls, session_dir: Path, progress: bool = True, steps: int | None = None) -> "Trainer":
@@ -388,6 +478,8 @@ class Trainer:
         tr.metrics = m[m["iteration"] <= tr.iteration].to_dict("records") if m is not None else []
         e = read_table(session_dir, "evals")
         tr.evals = e[e["iteration"] <= tr.iteration].to_dict("records") if e is not None else []
+        st = read_table(session_dir, "subtask_stats")
+        tr.subtask_rows = st[st["iteration"] <= tr.iteration].to_dict("records") if st is not None else []
         tr._resumed = True
         return tr
 
@@ -397,13 +489,21 @@ class Trainer:
         self.writer.write_config(dataclasses.asdict(cfg))
         self.writer.set_status("running", iteration=self.iteration)
         fresh = not getattr(self, "_resumed", False)
+        from . import recording
+        self.recorder = None
+        if recording.enabled():
+            # a resumed run writes a new part with the same recording id; Rerun merges them
+            name = "recording.rrd" if fresh else f"recording-from-{self.iteration:06d}.rrd"
+            self.recorder = recording.Recorder(self.root / name, cfg.session, self.models.latent_dim)
         t_start = time.time() - self.wall_time
         if fresh:
             self.pretrain()
             self._expert_tensors()
-            ev = self._log_eval(self.evaluate()[0])      # iteration 0: the initialised policy
+            ev = self.evaluate_and_record()              # iteration 0: the initialised policy
             self.metrics.append({"iteration": 0, "env_step": 0, "wall_time": time.time() - t_start, **ev})
             self.writer.write_metrics(self.metrics)
+            if self.recorder is not None:
+                self.recorder.log_scalars(0, 0, self.metrics[-1])
             self.save()
         iters_total = math.ceil(cfg.steps / (cfg.num_envs * cfg.rollout_steps))
         bar = tqdm(total=iters_total, initial=self.iteration, desc=f"{cfg.algo} {cfg.suite}",
@@ -426,9 +526,11 @@ class Trainer:
                        **stats}
                 last = self.env_steps >= cfg.steps
                 if (cfg.eval_every and self.iteration % cfg.eval_every == 0) or last:
-                    row.update(self._log_eval(self.evaluate()[0]))
+                    row.update(self.evaluate_and_record(batch))
                 self.metrics.append(row)
                 self.writer.write_metrics(self.metrics)
+                if self.recorder is not None:
+                    self.recorder.log_scalars(self.iteration, self.env_steps, row)
                 if self.iteration % cfg.checkpoint_every == 0 or last:
                     self.save()
                 self.writer.set_status("running", iteration=self.iteration, env_steps=self.env_steps)

@@ -1,6 +1,8 @@
 import os
 
-os.environ.setdefault("RERUN", "off")
+# our Rerun recorder is off in tests unless a test turns it on (speed); the tests of the
+# recording itself set SEAIRL_RERUN=on
+os.environ.setdefault("SEAIRL_RERUN", "off")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 
 import pytest

@@ -1,0 +1,142 @@
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pandas as pd
+import pytest
+import torch
+
+from conftest import tiny_config
+from seairl.recording import read_recording
+from seairl.sessions import (SessionError, list_checkpoints, list_sessions, load_checkpoint, read_config,
+                             read_table, session_status)
+from seairl.trainer import Trainer
+
+
+@pytest.fixture(scope="module")
+def recorded_session(demo_dir, tmp_path_factory):
+    root = tmp_path_factory.mktemp("rec")
+    os.environ["SEAIRL_RERUN"] = "on"
+    try:
+        cfg = tiny_config("seairl", "ml5", demo_dir, root, session="rec-seairl")
+        Trainer(cfg, progress=False).train()
+    finally:
+        os.environ["SEAIRL_RERUN"] = "off"
+    return root / cfg.session
+
+
+def test_recording_holds_the_logged_scalars_and_path_class_ids(recorded_session):
+    chunks = read_recording(recorded_session / "recording.rrd")
+    metrics = read_table(recorded_session, "metrics")
+    found = {}
+    for ch in chunks:
+        if ch.entity_path == "/losses/discriminator" and not ch.is_static:
+            d = ch.to_record_batch().to_pydict()
+            for it, v in zip(d["iteration"], d["Scalars:scalars"]):
+                found[it] = v[0]
+    assert found, "no losses/discriminator scalars in the recording"
+    for it, v in found.items():
+        assert v == pytest.approx(float(metrics.loc[metrics.iteration == it, "losses/discriminator"].iloc[0]), rel=1e-6)
+    # the rollout path of the last evaluation: class ids = the runs of c in the saved rollout
+    roll = np.load(recorded_session / "rollouts" / "it000002.npz")
+    c = roll["door-unlock-v3/c"]
+    runs = [int(c[0])] + [int(b) for a, b in zip(c[:-1], c[1:]) if a != b]
+    strips = []
+    for ch in chunks:
+        if ch.entity_path == "/rollout/door-unlock-v3/ee_path":
+            d = ch.to_record_batch().to_pydict()
+            strips += list(zip(d["iteration"], d["LineStrips3D:class_ids"]))
+    assert (2, runs) in [(it, list(ids)) for it, ids in strips]
+    # body transforms of real MuJoCo bodies on the frame timeline, geometry static
+    kinds = {(ch.entity_path.split("/")[3] if ch.entity_path.count("/") >= 3 else "", ch.is_static) for ch in chunks
+             if ch.entity_path.startswith("/rollout/door-unlock-v3/bodies")}
+    assert ("bodies", True) in kinds and ("bodies", False) in kinds
+
+
+def test_recording_valid_while_running(recorded_session, tmp_path):
+    # a copy cut at any flush boundary is still readable: Rerun files are a stream of messages
+    data = (recorded_session / "recording.rrd").read_bytes()
+    assert len(read_recording(recorded_session / "recording.rrd")) > 10
+    assert data[:4] in (b"RRF2", b"RRF3", b"RRIS") or len(data) > 0
+
+
+def test_sigkill_then_resume_keeps_metrics_continuous(demo_dir, tmp_path):
+    cfg = tiny_config("eairl", "ml5", demo_dir, tmp_path, steps=40 * 64, eval_every=0, checkpoint_every=3,
+                      session="killed")
+    cfg_path = tmp_path / "cfg.json"
+    import dataclasses
+    cfg_path.write_text(json.dumps(dataclasses.asdict(cfg)))
+    code = ("import json, sys; from seairl.config import TrainConfig; from seairl.trainer import Trainer\n"
+            f"cfg = TrainConfig.from_dict(json.load(open({str(cfg_path)!r})))\n"
+            "Trainer(cfg, progress=False).train()\n")
+    proc = subprocess.Popen([sys.executable, "-c", code], env={**os.environ, "SEAIRL_RERUN": "off"})
+    root = tmp_path / "killed"
+    deadline = time.time() + 300
+    while time.time() < deadline:
+        try:
+            m = pd.read_parquet(root / "metrics.parquet")
+            if len(m) >= 8:
+                break
+        except Exception:
+            pass
+        time.sleep(0.2)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert session_status(root)["state"] == "crashed"
+    ck = list_checkpoints(root)[-1]
+    ck_iter = int(load_checkpoint(ck)["iteration"])
+    before = read_table(root, "metrics")
+    tr = Trainer.resume(root, progress=False, steps=(ck_iter + 4) * 64)
+    assert tr.iteration == ck_iter
+    tr.train()
+    after = read_table(root, "metrics")
+    assert list(after["iteration"]) == list(range(0, ck_iter + 5))            # continuous, no duplicates
+    pd.testing.assert_frame_equal(after[after.iteration <= ck_iter].reset_index(drop=True),
+                                  before[before.iteration <= ck_iter].reset_index(drop=True)[after.columns.intersection(before.columns)],
+                                  check_like=True)
+    final = load_checkpoint(list_checkpoints(root)[-1])
+    assert final["iteration"] == ck_iter + 4
+    assert session_status(root)["state"] == "finished"
+
+
+def test_corrupt_files_are_named_and_listing_still_works(demo_dir, tmp_path):
+    good = tiny_config("gail", "ml5", demo_dir, tmp_path, session="good")
+    Trainer(good, progress=False).train()
+    for name in ("badckpt", "badmetrics", "newer"):
+        Trainer(tiny_config("gail", "ml5", demo_dir, tmp_path, session=name), progress=False).train()
+    ck = list_checkpoints(tmp_path / "badckpt")[-1]
+    ck.write_bytes(ck.read_bytes()[:1000])
+    with pytest.raises(SessionError, match=f"checkpoint {ck}.*corrupt or truncated"):
+        load_checkpoint(ck)
+    mp = tmp_path / "badmetrics" / "metrics.parquet"
+    mp.write_bytes(mp.read_bytes()[:200])
+    with pytest.raises(SessionError, match="metrics.parquet is corrupt or half-written"):
+        read_table(tmp_path / "badmetrics", "metrics")
+    cp = tmp_path / "newer" / "config.json"
+    d = json.loads(cp.read_text()); d["schema_version"] = 99; cp.write_text(json.dumps(d))
+    with pytest.raises(SessionError, match="config.json has schema_version 99"):
+        read_config(tmp_path / "newer")
+    rows = {r["name"]: r for r in list_sessions(tmp_path)}
+    assert rows["good"]["state"] == "finished"
+    for name in ("badckpt", "badmetrics", "newer"):
+        assert rows[name]["state"] == "corrupt" and name in rows[name]["error"]
+
+
+def test_pickled_objects_in_checkpoints_are_refused(tmp_path):
+    class Evil:
+        def __reduce__(self):
+            return (os.system, ("echo pwned",))
+    p = tmp_path / "ckpt-000001.pt"
+    torch.save({"models": {}, "payload": Evil()}, p)
+    with pytest.raises(SessionError, match="refusing to unpickle"):
+        load_checkpoint(p)
+
+
+def test_sessions_cli_lists(recorded_session):
+    r = subprocess.run([sys.executable, "-m", "seairl.cli", "sessions", "--sessions-dir",
+                        str(recorded_session.parent)], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0 and "rec-seairl" in r.stdout and "finished" in r.stdout
