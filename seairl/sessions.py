@@ -227,3 +227,69 @@ def list_sessions(sessions_dir: Path = Path("sessions")) -> list[dict]:
     if not d.exists():
         return []
     return [session_status(p) for p in sorted(d.iterdir()) if p.is_dir() and (p / "config.json").exists()]
+
+
+def _iteration_files(root: Path, sub: str) -> list[int]:
+    d = Path(root) / sub
+    if not d.exists():
+        return []
+    return sorted(int(p.stem[2:]) for p in d.glob("it*.npz"))
+
+
+def list_analysis(root: Path) -> list[int]:
+    """Iterations at which reward statistics / embeddings were written."""
+    return _iteration_files(root, "analysis")
+
+
+def list_rollouts(root: Path) -> list[int]:
+    """Iterations at which evaluated rollouts were saved."""
+    return _iteration_files(root, "rollouts")
+
+
+def _load_npz_tree(path: Path) -> dict:
+    if not path.exists():
+        raise SessionError(f"{path} does not exist")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            out: dict = {}
+            for k in z.files:
+                head, leaf = k.rsplit("/", 1)
+                out.setdefault(head, {})[leaf] = z[k]
+            return out
+    except SessionError:
+        raise
+    except Exception as e:
+        raise SessionError(f"{path} is corrupt ({type(e).__name__}: {e})") from e
+
+
+def load_analysis(root: Path, iteration: int) -> dict:
+    """``{"expert"|"policy": {features, r, f, c, scenario, true_phase}}`` at ``iteration``.
+
+    ``r`` is the unshaped reward r_ξ(s,a,c), ``f`` the shaped f (AIRL forms) or the
+    discriminator logit (GAIL forms); ``true_phase`` is -1 for policy samples.
+    """
+    return _load_npz_tree(Path(root) / "analysis" / f"it{int(iteration):06d}.npz")
+
+
+def load_rollouts(root: Path, iteration: int) -> dict:
+    """``{scenario: {c, log_q, r, f, env_reward, success, ee, action}}``: one evaluated rollout
+    per scenario at ``iteration`` (deterministic actions, c from the posterior)."""
+    return _load_npz_tree(Path(root) / "rollouts" / f"it{int(iteration):06d}.npz")
+
+
+def scenario_names(root: Path) -> tuple[str, ...]:
+    """All scenario names of the session's suite (what ``scenario`` indices refer to)."""
+    from .envs import get_suite
+    return get_suite(read_config(root).suite).all_scenarios
+
+
+def transfer_results(root: Path) -> dict[str, pd.DataFrame]:
+    """``{init: evals table}`` of the session's transfer runs (``seairl transfer``)."""
+    out = {}
+    d = Path(root) / "transfer"
+    if d.exists():
+        for sub in sorted(d.iterdir()):
+            t = read_table(sub, "evals")
+            if t is not None:
+                out[sub.name] = t
+    return out

@@ -1,0 +1,80 @@
+"""Shared helpers of the workbench pages. Sessions are read only through ``seairl.sessions``."""
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import streamlit as st
+
+from seairl import sessions as S
+from seairl.palette import latent_hex, latent_label
+
+ALGO_COLORS = {"gail": "#7f7f7f", "digail": "#9467bd", "eairl": "#17becf", "seairl": "#d62728", "bc": "#bcbd22"}
+
+
+def sessions_dir() -> Path:
+    ss = st.session_state
+    if "sessions_dir_value" not in ss:          # kept outside widget state: survives page switches
+        ss.sessions_dir_value = os.environ.get("SEAIRL_SESSIONS_DIR", "sessions")
+    value = st.sidebar.text_input("Sessions folder", value=ss.sessions_dir_value).strip()
+    ss.sessions_dir_value = value or ss.sessions_dir_value
+    return Path(ss.sessions_dir_value)
+
+
+@st.cache_data(ttl=5, show_spinner=False)
+def session_rows(root: str) -> list[dict]:
+    return S.list_sessions(Path(root))
+
+
+def usable_sessions(root: Path, need: str | None = None) -> list[dict]:
+    """Sessions that can be read (corrupt ones are reported, not offered)."""
+    rows = session_rows(str(root))
+    bad = [r for r in rows if r["state"] == "corrupt"]
+    for r in bad:
+        st.warning(f"Session **{r['name']}** is corrupt and is skipped: {r['error']}")
+    ok = [r for r in rows if r["state"] != "corrupt"]
+    if need == "analysis":
+        ok = [r for r in ok if S.list_analysis(Path(r["path"]))]
+    elif need == "rollouts":
+        ok = [r for r in ok if S.list_rollouts(Path(r["path"]))]
+    return ok
+
+
+def no_sessions_message(root: Path) -> None:
+    st.info(f"No sessions in `{root}/` yet. Train one, e.g. "
+            "`seairl train --algo seairl --suite ml5 --steps 40000`, or run `bash scripts/main.sh`.")
+
+
+def pick_session(rows: list[dict], key: str, label: str = "Session") -> dict:
+    names = [r["name"] for r in rows]
+    name = st.selectbox(label, names, key=key)
+    return next(r for r in rows if r["name"] == name)
+
+
+def state_badge(r: dict) -> str:
+    return {"running": "🟢 running", "finished": "✅ finished", "crashed": "🟥 crashed",
+            "corrupt": "⚠️ corrupt"}.get(r["state"], r["state"])
+
+
+@st.cache_data(show_spinner=False)
+def metrics(path: str, mtime: float) -> pd.DataFrame | None:
+    return S.read_table(Path(path), "metrics")
+
+
+@st.cache_data(show_spinner=False)
+def evals(path: str, mtime: float) -> pd.DataFrame | None:
+    return S.read_table(Path(path), "evals")
+
+
+def mtime(path: str, name: str) -> float:
+    p = Path(path) / f"{name}.parquet"
+    return p.stat().st_mtime if p.exists() else 0.0
+
+
+def latent_colors(K: int) -> dict[int, str]:
+    return {k: latent_hex(k) for k in range(max(K, 1))}
+
+
+__all__ = ["S", "latent_hex", "latent_label", "np", "pd", "st"]

@@ -1,0 +1,53 @@
+"""Success per scenario for each algorithm (paper Fig. 4) and Table II beside ours."""
+import numpy as np
+import pandas as pd
+import plotly.graph_objects as go
+import streamlit as st
+
+from seairl.paper import TABLE_II
+from workbench.common import ALGO_COLORS, evals, mtime, no_sessions_message, sessions_dir, usable_sessions
+
+st.title("Success per scenario")
+root = sessions_dir()
+rows = [r for r in usable_sessions(root) if r.get("suite") in ("fetch", "mt10", "ml5")]
+if not rows:
+    no_sessions_message(root)
+    st.stop()
+suite = st.selectbox("Suite", sorted({r["suite"] for r in rows}))
+final = []
+for r in rows:
+    if r["suite"] != suite:
+        continue
+    e = evals(r["path"], mtime(r["path"], "evals"))
+    if e is None or not len(e):
+        continue
+    last = e[e["iteration"] == e["iteration"].max()]
+    for _, row in last.iterrows():
+        final.append({"algo": r["algo"], "session": r["name"], "scenario": row["scenario"],
+                      "success_rate": row["success_rate"], "episodes": row["episodes"]})
+if not final:
+    st.info("No evaluations yet.")
+    st.stop()
+df = pd.DataFrame(final)
+agg = df.groupby(["algo", "scenario"])["success_rate"].agg(["mean", "std", "count"]).reset_index()
+fig = go.Figure()
+for algo, g in agg.groupby("algo"):
+    fig.add_trace(go.Bar(x=g["scenario"], y=g["mean"], error_y=dict(type="data", array=g["std"].fillna(0)),
+                         name=algo, marker_color=ALGO_COLORS.get(algo)))
+fig.update_layout(barmode="group", yaxis=dict(range=[0, 1.05], title="success rate (final evaluation)"),
+                  height=450, title=f"{suite}: success per scenario (mean over seeds)")
+st.plotly_chart(fig, width="stretch")
+
+st.subheader("Table II: the paper's numbers beside ours")
+ours = df.groupby(["algo", "session"])["success_rate"].mean().groupby("algo").agg(["mean", "std", "count"])
+tab = []
+for algo in ["gail", "digail", "eairl", "seairl", "bc"]:
+    paper = TABLE_II.get(algo, {}).get(suite)
+    o = ours.loc[algo] if algo in ours.index else None
+    tab.append({"method": algo, f"paper {suite}": paper,
+                f"ours {suite}": None if o is None else round(float(o["mean"]), 3),
+                "ours std over seeds": None if o is None or o["count"] < 2 else round(float(o["std"]), 3),
+                "seeds": 0 if o is None else int(o["count"])})
+st.dataframe(pd.DataFrame(tab), hide_index=True)
+st.caption("Ours: mean over seeds of the final deterministic evaluation (c from the posterior). "
+           "The paper evaluates 100 episodes at its own budget; ours are at whatever budget the sessions ran.")
