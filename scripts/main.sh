@@ -1,8 +1,27 @@
 #!/usr/bin/env bash
-# Set everything up on a fresh machine and run the main job.
+# Fresh machine -> the workbench running on real data.
+#  1. set up .venv (pinned stack, CPU torch from this machine's disk)
+#  2. if sessions/ holds no finished session, train two small real ones first
+#     (SEAIRL and GAIL on two ML5 scenarios, ~40k env steps each; a few minutes on 2 cores)
+#  3. start the Streamlit workbench on http://127.0.0.1:${PORT:-8501}
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bash scripts/setup.sh
-mkdir -p data
-.venv/bin/seairl suites
-.venv/bin/seairl demos --suite ml5 --episodes-per-scenario 10 --out data/ml5_demos.npz
+.venv/bin/rerun analytics disable >/dev/null 2>&1 || true
+PORT=${PORT:-8501}
+SCEN="door-unlock-v3 button-press-topdown-v3"
+if ! .venv/bin/seairl sessions | grep -q finished; then
+  echo "No finished session in sessions/: training two small real sessions first (a few minutes)."
+  mkdir -p data
+  [ -f data/quickstart_ml5.npz ] || .venv/bin/seairl demos --suite ml5 --scenario $SCEN \
+      --episodes-per-scenario 10 --out data/quickstart_ml5.npz
+  for algo in seairl gail; do
+    .venv/bin/seairl train --algo $algo --suite ml5 --scenarios $SCEN --steps 40000 --vae-iters 100 \
+        --eval-every 5 --eval-episodes 5 --demos data/quickstart_ml5.npz --session quickstart-$algo
+  done
+fi
+.venv/bin/seairl sessions
+echo
+echo "SEAIRL workbench: http://127.0.0.1:${PORT}   (Ctrl-C stops it)"
+exec .venv/bin/streamlit run workbench/app.py --server.headless true --server.address 127.0.0.1 \
+    --server.port "$PORT" --browser.gatherUsageStats false

@@ -1,0 +1,170 @@
+"""The Streamlit workbench on small real sessions made by the fixtures (no hand-written data)."""
+import base64
+import json
+import os
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import tiny_config
+from seairl.trainer import Trainer
+
+PAGES = ["sessions", "success", "reward", "clusters", "timeline", "compare"]
+ARTIFACTS = Path(__file__).resolve().parent.parent / "artifacts"
+
+
+@pytest.fixture(scope="module")
+def sessions_root(demo_dir, tmp_path_factory):
+    root = tmp_path_factory.mktemp("wb_sessions")
+    for algo in ("seairl", "gail"):
+        cfg = tiny_config(algo, "ml5", demo_dir, root, session=f"wb-{algo}", steps=3 * 64)
+        Trainer(cfg, progress=False).train()
+    return root
+
+
+def figures(at):
+    out = []
+    for el in at.get("plotly_chart"):
+        out.append(json.loads(el.proto.spec))
+    return out
+
+
+def decode(arr):
+    if isinstance(arr, dict) and "bdata" in arr:
+        return np.frombuffer(base64.b64decode(arr["bdata"]), dtype=arr["dtype"])
+    return np.asarray(arr)
+
+
+def run_page(page, root, timeout=120):
+    from streamlit.testing.v1 import AppTest
+    os.environ["SEAIRL_SESSIONS_DIR"] = str(root)
+    at = AppTest.from_file(str(Path(__file__).resolve().parent.parent / "workbench" / "app.py"),
+                           default_timeout=timeout)
+    at.run()
+    at.switch_page(f"pages/{page}.py")
+    at.run()
+    assert not at.exception, [e.value for e in at.exception]
+    return at
+
+
+def test_sessions_page(sessions_root):
+    at = run_page("sessions", sessions_root)
+    names = {t["name"] for f in figures(at) for t in f["data"]}
+    assert {"gail (n=1)", "seairl (n=1)"} <= names
+    seairl = next(t for f in figures(at) for t in f["data"] if t["name"] == "seairl (n=1)")
+    assert len(decode(seairl["x"])) == 4          # evaluations at iterations 0..3
+
+
+def test_success_page(sessions_root):
+    at = run_page("success", sessions_root)
+    bars = [t for f in figures(at) for t in f["data"] if t["type"] == "bar"]
+    assert {b["name"] for b in bars} == {"gail", "seairl"}
+    assert set(bars[0]["x"]) <= {"door-unlock-v3", "button-press-topdown-v3", "drawer-close-v3",
+                                 "window-close-v3", "faucet-close-v3"}
+    assert any("paper ml5" in str(df.value.columns.tolist()) for df in at.dataframe)
+
+
+def test_reward_page(sessions_root):
+    at = run_page("reward", sessions_root)
+    figs = figures(at)
+    assert len(figs) == 2
+    names = {t["name"] for t in figs[1]["data"]}
+    assert any(n.startswith("expert c=") for n in names) and any(n.startswith("policy c=") for n in names)
+
+
+def test_clusters_page(sessions_root):
+    at = run_page("clusters", sessions_root, timeout=180)
+    figs = figures(at)
+    assert len(figs) == 3
+    assert any(t["name"].startswith("c=") for t in figs[1]["data"])
+    assert any(t["name"].startswith("phase ") for t in figs[2]["data"])
+    labels = [m.label for m in at.metric]
+    assert "NMI(c, phase)" in labels and "ARI(c, phase)" in labels
+
+
+def test_timeline_page(sessions_root):
+    at = run_page("timeline", sessions_root)
+    fig = figures(at)[0]
+    cs = [t for t in fig["data"] if t["name"].startswith("c=")]
+    assert cs and sum(len(decode(t["x"])) for t in cs) == 200      # one point per frame of the rollout
+
+
+def test_compare_page(sessions_root):
+    at = run_page("compare", sessions_root)
+    assert len(figures(at)) == 4
+    assert any("B − A" in df.value.columns for df in at.dataframe)
+
+
+def test_empty_corrupt_and_running(sessions_root, tmp_path):
+    at = run_page("sessions", tmp_path / "nothing-here")
+    assert any("No sessions" in i.value for i in at.info)
+    root = tmp_path / "mixed"
+    shutil.copytree(sessions_root / "wb-seairl", root / "good")
+    shutil.copytree(sessions_root / "wb-gail", root / "broken")
+    shutil.copytree(sessions_root / "wb-gail", root / "live")
+    (root / "broken" / "config.json").write_text("{ not json")
+    st = json.loads((root / "live" / "status.json").read_text())
+    st.update(state="running", pid=os.getpid())
+    (root / "live" / "status.json").write_text(json.dumps(st))
+    at = run_page("sessions", root)
+    assert any("broken" in w.value and "cannot be read" in w.value for w in at.warning)
+    assert any("live" in i.value and "still training" in i.value for i in at.info)
+    for page in PAGES[1:]:
+        at = run_page(page, root, timeout=180)
+        assert any("broken" in w.value for w in at.warning)
+
+
+def free_port():
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+
+
+@pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="Debian chromium is not installed "
+                    "(apt-get install -y chromium chromium-driver; scripts/test.sh does it)")
+def test_every_page_in_headless_chromium(sessions_root, tmp_path):
+    from playwright.sync_api import sync_playwright
+    port = free_port()
+    env = {**os.environ, "SEAIRL_SESSIONS_DIR": str(sessions_root)}
+    proc = subprocess.Popen([sys.executable, "-m", "streamlit", "run", "workbench/app.py", "--server.headless", "true",
+                             "--server.address", "127.0.0.1", "--server.port", str(port),
+                             "--browser.gatherUsageStats", "false"], env=env,
+                            cwd=Path(__file__).resolve().parent.parent, stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    ARTIFACTS.mkdir(exist_ok=True)
+    try:
+        deadline = time.time() + 60
+        while time.time() < deadline:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=1).close()
+                break
+            except OSError:
+                time.sleep(0.5)
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, args=[
+                "--headless", "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
+                "--disable-background-networking", "--disable-component-update", "--disable-sync",
+                f"--user-data-dir={tmp_path / 'chrome'}"])
+            page = browser.new_page(viewport={"width": 1400, "height": 1000})
+            for name in PAGES:
+                url = f"http://127.0.0.1:{port}/" + ("" if name == "sessions" else name)
+                page.goto(url)
+                page.wait_for_selector(".js-plotly-plot", timeout=120_000)
+                page.wait_for_timeout(1500)
+                assert page.locator('[data-testid="stException"]').count() == 0, name
+                page.screenshot(path=str(ARTIFACTS / f"workbench-{name}.png"), full_page=True)
+            browser.close()
+    finally:
+        proc.terminate()
+        try:
+            proc.wait(10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
