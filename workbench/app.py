@@ -11,11 +11,11 @@ import streamlit as st
 st.set_page_config(page_title="SEAIRL workbench", layout="wide")
 HERE = Path(__file__).resolve().parent
 pages = [
-    st.Page(str(HERE / "pages" / "sessions.py"), title="Sessions & learning curves", icon="📈", default=True),
-    st.Page(str(HERE / "pages" / "success.py"), title="Success per scenario", icon="🎯"),
-    st.Page(str(HERE / "pages" / "reward.py"), title="Reward normalization per sub-task", icon="⚖️"),
-    st.Page(str(HERE / "pages" / "clusters.py"), title="Sub-task clusters (t-SNE)", icon="🧩"),
-    st.Page(str(HERE / "pages" / "timeline.py"), title="Latent timeline", icon="⏱️"),
-    st.Page(str(HERE / "pages" / "compare.py"), title="Compare checkpoints", icon="🆚"),
+    st.Page(str(HERE / "pages" / "sessions.py"), title="Sessions & learning curves", icon=":material/show_chart:", default=True),
+    st.Page(str(HERE / "pages" / "success.py"), title="Success per scenario", icon=":material/bar_chart:"),
+    st.Page(str(HERE / "pages" / "reward.py"), title="Reward normalization per sub-task", icon=":material/balance:"),
+    st.Page(str(HERE / "pages" / "clusters.py"), title="Sub-task clusters (t-SNE)", icon=":material/scatter_plot:"),
+    st.Page(str(HERE / "pages" / "timeline.py"), title="Latent timeline", icon=":material/timeline:"),
+    st.Page(str(HERE / "pages" / "compare.py"), title="Compare checkpoints", icon=":material/compare:"),
 ]
 st.navigation(pages).run()

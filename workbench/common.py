@@ -54,8 +54,7 @@ def pick_session(rows: list[dict], key: str, label: str = "Session") -> dict:
 
 
 def state_badge(r: dict) -> str:
-    return {"running": "🟢 running", "finished": "✅ finished", "crashed": "🟥 crashed",
-            "corrupt": "⚠️ corrupt"}.get(r["state"], r["state"])
+    return r["state"]
 
 
 @st.cache_data(show_spinner=False)
