@@ -64,7 +64,7 @@ def experts(suite: str, episodes: int = 10, seed: int = 10_000,
         out.write_text(json.dumps(res, indent=2))
 
 
-def bench(what: Literal["env", "throughput"], out: Path | None = None,
+def bench(what: tyro.conf.Positional[Literal["env", "throughput"]], out: Path | None = None,
           seconds: float = 5.0, repeats: int = 3, iters: int = 5) -> None:
     """Benchmarks that write results files (not tests).
 

@@ -13,6 +13,8 @@ import torch
 from torch import nn
 from torch.distributions import Normal
 
+LOG_2PI = math.log(2 * math.pi)
+
 
 def mlp(inp: int, hidden: tuple[int, ...], out: int, act=nn.Tanh) -> nn.Sequential:
     layers, d = [], inp
@@ -61,7 +63,27 @@ class GaussianPolicy(nn.Module):
         return Normal(mean, self.log_std.clamp(-5, 2).exp().expand_as(mean))
 
     def log_prob(self, a: torch.Tensor, s: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
-        return self.dist(s, c).log_prob(a).sum(-1)
+        return self.log_prob_entropy(a, s, c)[0]
+
+    # Fused versions of dist().sample()/log_prob()/entropy(): the same numbers without building
+    # a Distribution object per call (they are on the rollout's and PPO's hot paths).
+    def sample(self, s: torch.Tensor, c: torch.Tensor, generator=None):
+        """a ~ π(·|s,c); returns (a, log π(a|s,c), mean)."""
+        mean = self.mean_net(torch.cat([s, c], -1))
+        log_std = self.log_std.clamp(-5, 2)
+        eps = torch.randn(mean.shape, generator=generator)
+        a = mean + log_std.exp() * eps
+        logp = (-0.5 * eps.pow(2) - log_std - 0.5 * LOG_2PI).sum(-1)
+        return a, logp, mean
+
+    def log_prob_entropy(self, a: torch.Tensor, s: torch.Tensor, c: torch.Tensor):
+        """(log π(a|s,c), H(π(·|s,c))) per row."""
+        mean = self.mean_net(torch.cat([s, c], -1))
+        log_std = self.log_std.clamp(-5, 2)
+        z = (a - mean) * torch.exp(-log_std)
+        logp = (-0.5 * z.pow(2) - log_std - 0.5 * LOG_2PI).sum(-1)
+        ent = (0.5 + 0.5 * LOG_2PI + log_std).sum().expand(logp.shape)
+        return logp, ent
 
 
 class StateLatentNet(nn.Module):
@@ -133,5 +155,3 @@ def gumbel_softmax(logits: torch.Tensor, temperature: float, generator=None) -> 
     g = -torch.log(-torch.log(u))
     return torch.softmax((logits + g) / temperature, -1)
 
-
-LOG_2PI = math.log(2 * math.pi)

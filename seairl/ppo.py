@@ -20,14 +20,13 @@ def ppo_update(policy, value, opt, s, c1h, a, old_logp, adv, ret, cfg, generator
         perm = torch.randperm(n, generator=generator)
         for start in range(0, n - mb + 1, mb):
             idx = perm[start:start + mb]
-            dist = policy.dist(s[idx], c1h[idx])
-            logp = dist.log_prob(a[idx]).sum(-1)
+            logp, entropy = policy.log_prob_entropy(a[idx], s[idx], c1h[idx])
             A_ = adv[idx]
             if cfg.normalize_advantages:
                 A_ = (A_ - A_.mean()) / (A_.std() + 1e-8)
             l_clip = L.ppo_clip_loss(logp, old_logp[idx], A_, cfg.clip)
             l_v = ((value(s[idx], c1h[idx]) - ret[idx]) ** 2).mean()
-            ent = dist.entropy().sum(-1).mean()
+            ent = entropy.mean()
             loss = l_clip + cfg.value_coef * l_v - cfg.lambda_h * ent
             if extra_loss is not None:
                 loss = loss + extra_loss(idx, logp)

@@ -16,10 +16,18 @@ from pathlib import Path
 import numpy as np
 
 
+def prebuild(suite, envs) -> None:
+    """Build every scenario's simulator up front so construction is not timed (Meta-World)."""
+    from seairl.envs import MetaWorldEnv
+    if suite.builder is MetaWorldEnv:
+        envs.call("prebuild")
+
+
 def steps_per_second(suite, workers: int, seconds: float) -> float:
     mode = "sync" if workers == 1 else "async"
     envs = suite.make_vec(workers, seed=0, mode=mode)
     envs.reset(seed=0)
+    prebuild(suite, envs)
     envs.action_space.seed(0)
     for _ in range(20):                       # warm-up (lazy scenario construction, spawn)
         envs.step(envs.action_space.sample())

@@ -14,9 +14,13 @@ from pathlib import Path
 import numpy as np
 
 
+from .env_throughput import prebuild
+
+
 def raw_rate(suite, num_envs: int, mode: str, steps: int) -> float:
     envs = suite.make_vec(num_envs, seed=0, mode=mode)
     envs.reset(seed=0)
+    prebuild(suite, envs)
     envs.action_space.seed(0)
     for _ in range(max(steps // num_envs // 4, 50)):       # warm-up: lazy scenario construction
         envs.step(envs.action_space.sample())
@@ -36,6 +40,7 @@ def training_rate(algo: str, suite_name: str, demos: str, iters: int, num_envs: 
                  sessions_dir="/tmp/seairl-bench", session=f"{algo}-{suite_name}")
     tr = Trainer(cfg, progress=False)
     tr.pretrain(); tr._expert_tensors()
+    prebuild(tr.suite, tr._make_envs())
     for _ in range(2):                                      # warm-up iterations
         tr.update(tr.collect())
     rates, t_roll, t_upd = [], [], []

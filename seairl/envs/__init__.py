@@ -31,4 +31,4 @@ def get_suite(name: str, **options) -> Suite:
     return suite.with_options(**options) if options else suite
 
 
-__all__ = ["SUITES", "Suite", "UnknownNameError", "TaskIdObservation", "get_suite"]
+__all__ = ["SUITES", "Suite", "UnknownNameError", "TaskIdObservation", "MetaWorldEnv", "get_suite"]

@@ -61,6 +61,11 @@ class MetaWorldEnv(gym.Env):
                                              self.episode_length)
         return self._envs[name]
 
+    def prebuild(self) -> None:
+        """Construct every scenario's simulator now instead of at its first reset."""
+        for name in self.names:
+            self._env(name)
+
     @property
     def unwrapped_task_env(self):
         """The raw Meta-World env of the current scenario (MuJoCo model/data for viewers)."""
