@@ -13,16 +13,19 @@ MANIPULATION = sorted({("mt10", s) for s in get_suite("mt10").scenarios}
                          if s not in get_suite("mt10").scenarios}
                       | {("fetch", "pick-and-place")})
 EPISODES = 10
-# Meta-World's own scripted peg-insert-side policy succeeds on 0.78 of fresh positions
-# (60 episodes, measured here; README "Experts"); every other expert is held to 0.9.
-SUCCESS_FLOOR = {"peg-insert-side-v3": 0.6}
+# Meta-World's own scripted peg-insert-side policy fails on some positions: measured here
+# 0.78 (seeds 7000-7059) and 0.675 (seeds 5000-5039), so it gets more episodes and a floor
+# of 0.55 (README "Experts"); every other expert is held to 0.9 over 10 episodes.
+SUCCESS_FLOOR = {"peg-insert-side-v3": 0.55}
+EPISODES_FOR = {"peg-insert-side-v3": 30}
 
 
 @pytest.mark.parametrize("suite_name,scenario", MANIPULATION)
 def test_scripted_expert_success(suite_name, scenario):
     suite = get_suite(suite_name)
     expert = get_expert(suite_name, scenario)
-    success = [run_expert_episode(suite, scenario, expert, seed=5000 + i)[1] for i in range(EPISODES)]
+    n = EPISODES_FOR.get(scenario, EPISODES)
+    success = [run_expert_episode(suite, scenario, expert, seed=5000 + i)[1] for i in range(n)]
     assert np.mean(success) >= SUCCESS_FLOOR.get(scenario, 0.9), f"{scenario}: {success}"
 
 
