@@ -184,6 +184,36 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
     print(json.dumps(transfer(session, steps=steps, init=init, seed=seed, eval_every=eval_every), indent=2))
 
 
+def view(session: tyro.conf.Positional[Path], checkpoint: str = "", scenario: str = "", compare: str = "",
+         seed: int = 1_000_000, port: int = 0, export: Path | None = None) -> None:
+    """Play a checkpoint's rollout in the suite's real MuJoCo scene (viser, headless server on 127.0.0.1).
+
+    Open the printed URL in a browser. The end effector and its trail are coloured by the sub-task c.
+
+    Args:
+        session: the session folder.
+        checkpoint: checkpoint file name (default: the latest).
+        scenario: scenario to show first (default: the session's first); a picker switches it.
+        compare: SESSION2[:CKPT] — a second checkpoint's rollout of the same scenario and seed, on a second
+            server stepped by the first one's slider.
+        seed: seed of the rollout's positions.
+        port: port of the first server (0 = a free one).
+        export: write the rollout as a .viser scene recording (plays in a browser without Python) and exit.
+    """
+    from seairl.viewer import Viewer
+
+    v = Viewer(session, checkpoint or None, scenario or None, compare or None, seed=seed, port=port)
+    try:
+        if export is not None:
+            print(f"wrote {v.export(export)}")
+            return
+        for u in v.urls():
+            print(f"viser viewer: {u}", flush=True)
+        v.view.server.sleep_forever()
+    finally:
+        v.stop()
+
+
 def sessions(sessions_dir: Path = Path("sessions")) -> None:
     """List sessions: algorithm, suite, seed, steps, status, best success."""
     from seairl.sessions import list_sessions
@@ -201,7 +231,7 @@ def sessions(sessions_dir: Path = Path("sessions")) -> None:
 
 
 COMMANDS = {"suites": suites, "demos": demos, "experts": experts, "eval": eval_,
-            "transfer": transfer_, "sessions": sessions, "bench": bench}
+            "transfer": transfer_, "sessions": sessions, "view": view, "bench": bench}
 
 
 def main(argv: list[str] | None = None) -> None:
@@ -210,6 +240,7 @@ def main(argv: list[str] | None = None) -> None:
 
     from seairl.config import ConfigError
     from seairl.sessions import SessionError
+    from seairl.viewer import ViewerError
 
     argv = sys.argv[1:] if argv is None else argv
     try:
@@ -219,7 +250,7 @@ def main(argv: list[str] | None = None) -> None:
             print("subcommands: train, " + ", ".join(COMMANDS) + "  (each has --help)")
         tyro.extras.subcommand_cli_from_dict(COMMANDS, args=argv,
                                              description="SEAIRL workbench command line")
-    except (UnknownNameError, DatasetError, FileNotFoundError, ConfigError, SessionError) as e:
+    except (UnknownNameError, DatasetError, FileNotFoundError, ConfigError, SessionError, ViewerError) as e:
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2)
 

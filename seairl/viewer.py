@@ -120,6 +120,12 @@ class SceneView:
             self.scene = mjviser.ViserMujocoScene(self.server, r.model, num_envs=1)
             self.scene.camera_tracking_enabled = False      # overlays are in world coordinates
             self._data = mujoco.MjData(r.model)
+            center = r.ee.mean(0)
+            span = max(float(np.ptp(r.ee, 0).max()), 0.5)
+            cam = self.server.initial_camera
+            cam.look_at = tuple(center)
+            cam.position = tuple(center + np.array([1.2, -1.6, 1.0]) * span)
+            cam.up = (0.0, 0.0, 1.0)
         self.rollout = r
         pts, cols = trail_segments(r)
         self.trail = self.server.scene.add_line_segments("/seairl/trail", points=pts, colors=cols, thickness=0.006)

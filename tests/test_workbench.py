@@ -24,7 +24,11 @@ def sessions_root(demo_dir, tmp_path_factory):
     root = tmp_path_factory.mktemp("wb_sessions")
     for algo in ("seairl", "gail"):
         cfg = tiny_config(algo, "ml5", demo_dir, root, session=f"wb-{algo}", steps=3 * 64)
-        Trainer(cfg, progress=False).train()
+        os.environ["SEAIRL_RERUN"] = "on" if algo == "seairl" else "off"    # one session with a recording
+        try:
+            Trainer(cfg, progress=False).train()
+        finally:
+            os.environ["SEAIRL_RERUN"] = "off"
     return root
 
 
@@ -93,6 +97,29 @@ def test_timeline_page(sessions_root):
     fig = figures(at)[0]
     cs = [t for t in fig["data"] if t["name"].startswith("c=")]
     assert cs and sum(len(decode(t["x"])) for t in cs) == 200      # one point per frame of the rollout
+
+
+def _get(url):
+    import urllib.request
+    with urllib.request.urlopen(url, timeout=10) as r:
+        return r.status
+
+
+def test_timeline_buttons_open_viser_and_rerun(sessions_root):
+    at = run_page("timeline", sessions_root)
+    assert at.selectbox(key="timeline_session").value == "wb-gail"
+    at.selectbox(key="timeline_session").set_value("wb-seairl").run()
+    at.button(key="open_viser").click().run()
+    at.button(key="open_rerun").click().run()
+    try:
+        assert not at.error, [e.value for e in at.error]
+        for key in ("viser_url", "rerun_url"):
+            url = at.session_state[key]
+            assert url.startswith("http://127.0.0.1:") and _get(url) == 200, key
+    finally:
+        for key in ("viser_proc", "rerun_proc"):
+            if key in at.session_state:
+                at.session_state[key]["proc"].terminate()
 
 
 def test_compare_page(sessions_root):

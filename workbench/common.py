@@ -77,3 +77,49 @@ def latent_colors(K: int) -> dict[int, str]:
 
 
 __all__ = ["S", "latent_hex", "latent_label", "np", "pd", "st"]
+
+
+def launch_background(key: str, cmd: list[str], ready_text: str, timeout: float = 60.0) -> str | None:
+    """Start ``cmd`` once per browser session (kept in session state) and return the URL it prints.
+
+    Used for the viser viewer and the Rerun web viewer; a new request replaces the old process.
+    """
+    import re
+    import subprocess
+    import time
+
+    ss = st.session_state
+    old = ss.get(key)
+    if old is not None and old["cmd"] == cmd and old["proc"].poll() is None:
+        return old["url"]
+    if old is not None and old["proc"].poll() is None:
+        old["proc"].terminate()
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    url, t0, lines = None, time.time(), []
+    while time.time() - t0 < timeout:
+        line = proc.stdout.readline()
+        if not line:
+            if proc.poll() is not None:
+                break
+            continue
+        lines.append(line)
+        m = re.search(ready_text, line)
+        if m:
+            url = m.group(1)
+            break
+    if url is None:
+        proc.terminate()
+        st.error("could not start: " + " ".join(cmd) + "\n\n" + "".join(lines[-10:]))
+        return None
+    ss[key] = {"cmd": cmd, "proc": proc, "url": url}
+    return url
+
+
+def nearest_checkpoint(path: str, iteration: int) -> str | None:
+    """The newest checkpoint at or before ``iteration`` (older ones may have been pruned)."""
+    best = None
+    for p in S.list_checkpoints(Path(path)):
+        it = int(S.CKPT_RE.search(p.name).group(1))
+        if it <= iteration:
+            best = p.name
+    return best

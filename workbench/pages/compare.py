@@ -83,6 +83,19 @@ if not common:
     st.info("The two checkpoints share no evaluated scenario with a saved rollout.")
 else:
     scenario = st.selectbox("Scenario", common, key="cmp_scenario")
+    import sys
+
+    from workbench.common import launch_background, nearest_checkpoint
+    cka, ckb = nearest_checkpoint(ra["path"], ia), nearest_checkpoint(rb["path"], ib)
+    if cka and ckb and st.button("Open both in the viser viewer (side by side, one slider)", key="open_viser_cmp"):
+        url = launch_background("viser_cmp_proc", [sys.executable, "-m", "seairl.cli", "view", ra["path"],
+                                                   "--checkpoint", cka, "--scenario", scenario,
+                                                   "--compare", f"{rb['path']}:{ckb}"], r"viser viewer: (http://\S+)")
+        if url:
+            st.session_state.viser_cmp_url = url
+    if st.session_state.get("viser_cmp_url"):
+        st.markdown(f"[Open the viewer]({st.session_state.viser_cmp_url}) — A there, B on the second server "
+                    f"linked from its panel (checkpoints `{cka}` and `{ckb}`).")
     cols = st.columns(2)
     for col, (r, it), side in zip(cols, picked, "AB"):
         roll = S.load_rollouts(Path(r["path"]), it)[scenario]

@@ -31,10 +31,39 @@ st.plotly_chart(timeline_figure(roll, f"{r['name']} @ iteration {it}: {scenario}
                 width="stretch")
 
 st.subheader("Open this rollout elsewhere")
-rrd = Path(r["path"]) / "recording.rrd"
-st.markdown(f"**Rerun recording:** `rerun {rrd}` (desktop) or `rerun --serve-web --bind 127.0.0.1 {rrd}` "
-            "(web viewer on localhost); scrub the `frame` timeline to this rollout.")
-if rrd.exists():
-    st.download_button("Download recording.rrd", data=rrd.read_bytes(), file_name=f"{r['name']}.rrd")
-st.markdown(f"**3-D viewer (viser):** `seairl view {r['path']} --scenario {scenario}` — "
-            "not built yet (issue 6), so there is no button here.")
+import sys  # noqa: E402
+
+from workbench.common import launch_background, nearest_checkpoint  # noqa: E402
+
+ck = nearest_checkpoint(r["path"], it)
+c1, c2 = st.columns(2)
+with c1:
+    st.markdown(f"**3-D viewer (viser)** — checkpoint `{ck}`, scenario `{scenario}`")
+    if ck is None:
+        st.info("No checkpoint at or before this iteration is kept.")
+    elif st.button("Open in the viser viewer", key="open_viser"):
+        url = launch_background("viser_proc", [sys.executable, "-m", "seairl.cli", "view", r["path"],
+                                               "--checkpoint", ck, "--scenario", scenario],
+                                r"viser viewer: (http://\S+)")
+        if url:
+            st.session_state.viser_url = url
+    if st.session_state.get("viser_url"):
+        st.markdown(f"[Open the viewer]({st.session_state.viser_url}) (`{st.session_state.viser_url}`)")
+with c2:
+    rrd = Path(r["path"]) / "recording.rrd"
+    st.markdown("**Rerun recording** — scrub the `frame` timeline to this rollout")
+    if rrd.exists():
+        if st.button("Serve the Rerun web viewer", key="open_rerun"):
+            port = 9090 + (abs(hash(r["path"])) % 500)
+            url = launch_background("rerun_proc", [str(Path(sys.executable).with_name("rerun")), "--serve-web",
+                                                   "--bind", "127.0.0.1", "--web-viewer-port", str(port),
+                                                   "--port", str(port + 1000), str(rrd)],
+                                    r"connect at (http://\S+)")
+            if url:
+                st.session_state.rerun_url = url
+        if st.session_state.get("rerun_url"):
+            st.markdown(f"[Open the Rerun viewer]({st.session_state.rerun_url})")
+        st.caption(f"or on the desktop: `rerun {rrd}`")
+        st.download_button("Download recording.rrd", data=rrd.read_bytes(), file_name=f"{r['name']}.rrd")
+    else:
+        st.info("This session has no Rerun recording (it was trained with SEAIRL_RERUN=off).")
