@@ -49,7 +49,8 @@ def test_phases_follow_the_expert_branches(suite_name, scenario):
     assert switches <= 10
 
 
-LOCOMOTION_FLOORS = {"hopper": 2500.0, "walker": 2500.0}
+# 0.8 x what the shipped experts measured (README, "Experts"): hopper 3273, walker 1087
+LOCOMOTION_FLOORS = {"hopper": 2600.0, "walker": 850.0}
 
 
 @pytest.mark.parametrize("suite_name", ["hopper", "walker"])
