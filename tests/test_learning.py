@@ -14,17 +14,18 @@ from seairl.trainer import Trainer
 def test_gail_from_random_init_learns_hopper(tmp_path):
     """The adversarial phase itself learns: no BC/VAE initialisation.
 
-    Measured (seed 0, 60k steps): untrained policy 16, after GAIL ~700 (expert ~740-990)."""
+    Measured (seed 0, expert 3,279): untrained policy 16; deterministic evaluation 785 at 31k steps,
+    170-280 at 61k-92k (a dip), 2,874 at 113k and 2,903 at 123k steps (60 iterations)."""
     demos = tmp_path / "hopper.npz"
     save_demos(collect_demos("hopper", 10, progress=False), demos)
-    cfg = preset("gail", suite="hopper", seed=0, steps=60_000, demos=str(demos), eval_every=0,
+    cfg = preset("gail", suite="hopper", seed=0, steps=60 * 2048, demos=str(demos), eval_every=0,
                  eval_episodes=3, bc_iters=0, sessions_dir=str(tmp_path), session="gail-hopper")
     Trainer(cfg, progress=False).train()
     ev = read_table(tmp_path / "gail-hopper", "evals")
     first = ev[ev.iteration == 0]["mean_return"].mean()
     last = ev[ev.iteration == ev.iteration.max()]["mean_return"].mean()
     assert first < 100, f"the untrained policy should fall at once (return {first:.0f})"
-    assert last > max(5 * first, 250), f"GAIL did not learn: {first:.0f} -> {last:.0f}"
+    assert last > max(10 * first, 1000), f"GAIL did not learn: {first:.0f} -> {last:.0f}"
 
 
 @pytest.mark.slow
