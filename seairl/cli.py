@@ -112,7 +112,6 @@ def train_cli(argv: list[str]) -> None:
             algo = a.split("=", 1)[1]
     if algo not in PRESETS:
         raise SystemExit(f"error: --algo {algo!r} is unknown; valid: {', '.join(PRESETS)}")
-    import dataclasses
     base = TrainConfig(algo=algo, **PRESETS[algo], **PRESET_DEFAULTS[algo])
     cfg = tyro.cli(TrainConfig, default=base, args=argv, prog="seairl train",
                    description="Train GAIL / DIGAIL / EAIRL / SEAIRL (one trainer, four presets) into "

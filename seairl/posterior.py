@@ -7,9 +7,7 @@ After pretraining the decoder initialises the policy and Q is frozen.
 """
 from __future__ import annotations
 
-import math
 
-import numpy as np
 import torch
 from tqdm.auto import tqdm
 

@@ -26,7 +26,6 @@ def load_models(session_dir: str | Path, checkpoint: str | Path | None = None):
     """The session's networks from ``checkpoint`` (default: its latest), frozen, eval mode."""
     from .models import Models
     from .sessions import SessionError, list_checkpoints, load_checkpoint, read_config
-    from .envs import get_suite
 
     session_dir = Path(session_dir)
     cfg = read_config(session_dir)

@@ -321,7 +321,6 @@ class Trainer:
             def extra(idx, logp):       # −λ_I l_I in the objective (Eq. 13): Ω and Φ detached
                 return cfg.lambda_I * L.empowerment_loss(log_omega[idx], logp, phi_detached[idx])
         if self.iteration < cfg.disc_warmup_iters:     # let the reward catch up first: π frozen
-            params = list(m.value.parameters())
             for _ in range(cfg.ppo_epochs):
                 l_v = ((m.value(s, c1h) - ret) ** 2).mean()
                 self.opt_policy.zero_grad(); l_v.backward(); self.opt_policy.step()

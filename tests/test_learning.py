@@ -1,7 +1,6 @@
 """Two learning tests with thresholds chosen from measured runs (README, "Learning tests").
 
 They take a few minutes each on 2 cores and run in CI (marked slow only for selection)."""
-import numpy as np
 import pytest
 
 from seairl.config import preset

@@ -155,3 +155,17 @@ def test_missing_or_wrong_suite_demos(demo_dir, tmp_path):
     with pytest.raises(DatasetError, match="holds suite 'fetch'"):
         Trainer(tiny_config("gail", "ml5", demo_dir, tmp_path, demos=str(demo_dir / "fetch_demos.npz")),
                 progress=False)
+
+
+def test_disc_warmup_keeps_the_policy_fixed(demo_dir, tmp_path):
+    cfg = tiny_config("seairl", "ml5", demo_dir, tmp_path, disc_warmup_iters=1, steps=64)
+    tr = Trainer(cfg, progress=False)
+    tr.pretrain(); tr._expert_tensors()
+    before = {k: v.clone() for k, v in tr.models.policy.state_dict().items()}
+    reward_before = {k: v.clone() for k, v in tr.models.reward.state_dict().items()}
+    tr.update(tr.collect())
+    assert all(torch.equal(v, tr.models.policy.state_dict()[k]) for k, v in before.items())
+    assert not all(torch.equal(v, tr.models.reward.state_dict()[k]) for k, v in reward_before.items())
+    tr.iteration = 1
+    tr.update(tr.collect())
+    assert not all(torch.equal(v, tr.models.policy.state_dict()[k]) for k, v in before.items())

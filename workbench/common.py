@@ -123,3 +123,25 @@ def nearest_checkpoint(path: str, iteration: int) -> str | None:
         if it <= iteration:
             best = p.name
     return best
+
+
+def session_and_iteration(title: str, need: str, key: str, columns: int = 2):
+    """The header every per-checkpoint page shares: title, session picker, iteration slider.
+
+    ``need`` is ``"analysis"`` or ``"rollouts"`` (which per-iteration files the page reads).
+    Returns (session row, iteration, the remaining columns for page-specific controls).
+    Stops the page with a message when there is nothing to show.
+    """
+    st.title(title)
+    root = sessions_dir()
+    rows = usable_sessions(root, need=need)
+    if not rows:
+        no_sessions_message(root)
+        st.stop()
+    cols = st.columns(columns)
+    with cols[0]:
+        r = pick_session(rows, f"{key}_session")
+    its = S.list_analysis(Path(r["path"])) if need == "analysis" else S.list_rollouts(Path(r["path"]))
+    with cols[1]:
+        it = st.select_slider("Checkpoint (iteration)", options=its, value=its[-1], key=f"{key}_it")
+    return r, it, cols[2:]

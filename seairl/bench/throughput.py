@@ -11,7 +11,6 @@ import statistics
 import time
 from pathlib import Path
 
-import numpy as np
 
 
 from .env_throughput import prebuild

@@ -8,21 +8,10 @@ import streamlit as st
 from sklearn.manifold import TSNE
 from sklearn.metrics import adjusted_rand_score, normalized_mutual_info_score
 
-from workbench.common import S, latent_hex, latent_label, no_sessions_message, pick_session, sessions_dir, usable_sessions
+from workbench.common import S, latent_hex, latent_label, session_and_iteration
 
-st.title("Sub-task clusters")
-root = sessions_dir()
-rows = usable_sessions(root, need="analysis")
-if not rows:
-    no_sessions_message(root)
-    st.stop()
-c1, c2, c3 = st.columns(3)
-with c1:
-    r = pick_session(rows, "clusters_session")
-its = S.list_analysis(Path(r["path"]))
-with c2:
-    it = st.select_slider("Checkpoint (iteration)", options=its, value=its[-1], key="clusters_it")
-with c3:
+r, it, extra = session_and_iteration("Sub-task clusters", "analysis", "clusters", columns=3)
+with extra[0]:
     n_points = st.slider("Points", 500, 5000, 2000, step=500)
 include_policy = st.checkbox("Include policy samples", value=False)
 

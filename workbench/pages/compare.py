@@ -1,7 +1,6 @@
 """Compare two checkpoints (same or different sessions) side by side, differences highlighted."""
 from pathlib import Path
 
-import numpy as np
 import pandas as pd
 import streamlit as st
 

@@ -1,5 +1,4 @@
 """Sessions and learning curves grouped by algorithm, mean ± std over seeds (paper Fig. 3)."""
-from pathlib import Path
 
 import numpy as np
 import pandas as pd

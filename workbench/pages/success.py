@@ -1,5 +1,4 @@
 """Success per scenario for each algorithm (paper Fig. 4) and Table II beside ours."""
-import numpy as np
 import pandas as pd
 import plotly.graph_objects as go
 import streamlit as st
