@@ -36,7 +36,7 @@ def pretrain_vae(posterior, policy, feats, actions, slices, iters: int, lr: floa
     S, A, M = pad_episodes(feats, actions, slices)
     B, T, _ = S.shape
     K = posterior.latent_dim
-    opt = torch.optim.Adam(list(posterior.parameters()) + list(policy.parameters()), lr=lr)
+    opt = torch.optim.Adam(list(posterior.parameters()) + list(policy.parameters()), lr=lr, fused=True)
     history = []
     bar = tqdm(range(iters), desc="VAE pretraining", disable=not progress, unit="it")
     for it in bar:

@@ -78,13 +78,13 @@ class Trainer:
         self.models = Models(self.obs_dim, self.act_dim, cfg)
         self.models.norm.fit(torch.as_tensor(self.demos.obs))
         m = self.models
-        self.opt_policy = torch.optim.Adam(list(m.policy.parameters()) + list(m.value.parameters()), lr=cfg.lr)
+        self.opt_policy = torch.optim.Adam(list(m.policy.parameters()) + list(m.value.parameters()), lr=cfg.lr, fused=True)
         disc_params = list(m.reward.parameters())
         if cfg.reward_form == "airl" and not cfg.use_empowerment:
             disc_params += list(m.potential.parameters())     # plain AIRL: Φ is part of D
-        self.opt_disc = torch.optim.Adam(disc_params, lr=cfg.disc_lr)
-        self.opt_inverse = torch.optim.Adam(m.inverse.parameters(), lr=cfg.lr)
-        self.opt_potential = torch.optim.Adam(m.potential.parameters(), lr=cfg.lr)
+        self.opt_disc = torch.optim.Adam(disc_params, lr=cfg.disc_lr, fused=True)
+        self.opt_inverse = torch.optim.Adam(m.inverse.parameters(), lr=cfg.lr, fused=True)
+        self.opt_potential = torch.optim.Adam(m.potential.parameters(), lr=cfg.lr, fused=True)
         self.iteration = 0
         self.reward_scale = 0.0
         self.env_steps = 0
@@ -138,7 +138,7 @@ class Trainer:
                                             cfg.vae_iters, cfg.vae_lr, cfg.vae_beta, cfg.vae_temp_start,
                                             cfg.vae_temp_end, cfg.seed, progress=self.progress)
         elif cfg.bc_iters > 0:
-            opt = torch.optim.Adam(m.policy.parameters(), lr=1e-3)
+            opt = torch.optim.Adam(m.policy.parameters(), lr=1e-3, fused=True)
             c = m.one_hot(torch.zeros(len(acts), dtype=torch.long))
             for _ in range(cfg.bc_iters):
                 idx = torch.randint(len(acts), (256,), generator=self.gen)
@@ -171,43 +171,49 @@ class Trainer:
         T, N, K = cfg.rollout_steps, cfg.num_envs, m.latent_dim
         S, A, C, LP, V, LQ, SN, TERM, END, LEFT, SCN = ([] for _ in range(11))
         low, high = envs.single_action_space.low, envs.single_action_space.high
+        zeros = np.zeros(N)
         for t in range(T):
             s = m.norm.features(torch.as_tensor(self._obs, dtype=torch.float32))
             c, lq = m.posterior_step(s, self._a_prev, self._c_prev, cfg.posterior_sample, self.gen)
             c1h = m.one_hot(c)
             a, logp, _ = m.policy.sample(s, c1h, self.gen)
             v = m.value(s, c1h)
-            SCN.append(torch.as_tensor(self._scn.copy()))
+            SCN.append(self._scn)
             obs, r, term, trunc, info = envs.step(np.clip(a.numpy(), low, high))
             done = term | trunc
             self._scn = np.asarray(info["scenario"]).copy()
-            real_next = np.array(obs, copy=True)
-            success = np.asarray(info.get("success", np.zeros(N)), dtype=float).copy()
+            real_next = obs
+            success = np.asarray(info.get("success", zeros), dtype=float)
             if done.any():
+                real_next, success = np.array(obs, copy=True), success.copy()
                 for i in np.flatnonzero(done):
                     real_next[i] = info["final_obs"][i]
                     if "final_info" in info and "success" in info["final_info"]:
                         success[i] = info["final_info"]["success"][i]
-            term_t = torch.as_tensor(term, dtype=torch.float32)
-            s_next = m.norm.features(torch.as_tensor(real_next, dtype=torch.float32),
-                                     term_t if cfg.absorbing else None)
             S.append(s); A.append(a); C.append(c); LP.append(logp); V.append(v); LQ.append(lq)
-            SN.append(s_next); TERM.append(term_t); END.append(torch.as_tensor(done, dtype=torch.float32))
+            SN.append(np.asarray(real_next, dtype=np.float32)); TERM.append(term); END.append(done)
             self._ep_ret += r; self._ep_len += 1
-            LEFT.append(torch.as_tensor(self.suite.episode_length - self._ep_len, dtype=torch.float32))
+            LEFT.append(self.suite.episode_length - self._ep_len)
             self._ep_succ = np.maximum(self._ep_succ, success)
-            for i in np.flatnonzero(done):
-                self.episode_log.append({"return": float(self._ep_ret[i]), "length": int(self._ep_len[i]),
-                                         "success": float(self._ep_succ[i]), "env_step": self.env_steps + (t + 1) * N})
-                self._ep_ret[i] = 0; self._ep_len[i] = 0; self._ep_succ[i] = 0
-            keep = torch.as_tensor(~done, dtype=torch.float32)[:, None]
-            self._a_prev = a * keep
-            self._c_prev = c1h * keep
+            if done.any():
+                for i in np.flatnonzero(done):
+                    self.episode_log.append({"return": float(self._ep_ret[i]), "length": int(self._ep_len[i]),
+                                             "success": float(self._ep_succ[i]),
+                                             "env_step": self.env_steps + (t + 1) * N})
+                    self._ep_ret[i] = 0; self._ep_len[i] = 0; self._ep_succ[i] = 0
+                keep = torch.as_tensor(~done, dtype=torch.float32)[:, None]
+                self._a_prev, self._c_prev = a * keep, c1h * keep
+            else:
+                self._a_prev, self._c_prev = a, c1h
             self._obs = obs
+        # s' features for the whole rollout in one call (the absorbing flag where terminal)
+        term_all = torch.as_tensor(np.stack(TERM), dtype=torch.float32)
+        SN = m.norm.features(torch.as_tensor(np.stack(SN)), term_all if cfg.absorbing else None)
         self.env_steps += T * N
         b = Batch(torch.stack(S), torch.stack(A), torch.stack(C), torch.stack(LP), torch.stack(V),
-                  torch.stack(LQ), torch.stack(SN), torch.zeros(T, N, dtype=torch.long),
-                  torch.stack(TERM), torch.stack(END), T, N, torch.stack(LEFT), torch.stack(SCN))
+                  torch.stack(LQ), SN, torch.zeros(T, N, dtype=torch.long),
+                  term_all, torch.as_tensor(np.stack(END), dtype=torch.float32), T, N,
+                  torch.as_tensor(np.stack(LEFT), dtype=torch.float32), torch.as_tensor(np.stack(SCN)))
         # c' : c_{t+1} inside an episode; at episode ends (and the rollout's last step)
         # the posterior's argmax at s' given (a_t, c_t); at terminal steps c' = c.
         b.c_next[:-1] = b.c[1:]

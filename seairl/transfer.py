@@ -56,7 +56,7 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     else:
         raise ValueError(f"--init must be 'phase1' or 'scratch', got {init!r}")
     policy.requires_grad_(True); value.requires_grad_(True)
-    opt = torch.optim.Adam(list(policy.parameters()) + list(value.parameters()), lr=cfg.lr)
+    opt = torch.optim.Adam(list(policy.parameters()) + list(value.parameters()), lr=cfg.lr, fused=True)
     eval_models = copy.copy(models)
     eval_models.policy = policy                    # Q still drives c at evaluation
     N, T = cfg.num_envs, cfg.rollout_steps

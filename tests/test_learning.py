@@ -13,8 +13,8 @@ from seairl.trainer import Trainer
 def test_gail_from_random_init_learns_hopper(tmp_path):
     """The adversarial phase itself learns: no BC/VAE initialisation.
 
-    Measured (seed 0, expert 3,279): untrained policy 16; deterministic evaluation 785 at 31k steps,
-    170-280 at 61k-92k (a dip), 2,874 at 113k and 2,903 at 123k steps (60 iterations)."""
+    Measured (seed 0, expert 3,279): untrained policy 16 -> 2,613 at 123k steps (60 iterations);
+    on the way 785 at 31k steps and a dip to 170-280 at 61k-92k, so the test runs to 123k."""
     demos = tmp_path / "hopper.npz"
     save_demos(collect_demos("hopper", 10, progress=False), demos)
     cfg = preset("gail", suite="hopper", seed=0, steps=60 * 2048, demos=str(demos), eval_every=0,
@@ -32,7 +32,7 @@ def test_seairl_beats_its_own_vae_initialisation_on_two_ml5_scenarios(tmp_path):
     """SEAIRL must end above the success rate of the VAE-initialised policy it started from,
     so the test cannot pass on behaviour cloning alone.
 
-    Measured (seed 0, 60k steps, 100 VAE iterations): 0.20 -> 0.45 success (20 episodes each)."""
+    Measured (seed 0, 60k steps, 100 VAE iterations): 0.25 -> 0.60 success (20 episodes)."""
     scen = ("door-unlock-v3", "button-press-topdown-v3")
     demos = tmp_path / "ml5.npz"
     save_demos(collect_demos("ml5", 10, scenarios=scen, progress=False), demos)

@@ -117,9 +117,14 @@ def test_timeline_buttons_open_viser_and_rerun(sessions_root):
             url = at.session_state[key]
             assert url.startswith("http://127.0.0.1:") and _get(url) == 200, key
     finally:
-        for key in ("viser_proc", "rerun_proc"):
-            if key in at.session_state:
-                at.session_state[key]["proc"].terminate()
+        from workbench.common import stop_background
+        procs = [at.session_state[k]["proc"] for k in ("viser_proc", "rerun_proc") if k in at.session_state]
+        for p in procs:
+            stop_background(p)
+    # nothing it started is left running (rerun's launcher starts the real binary as a child)
+    import subprocess as sp
+    left = sp.run(["pgrep", "-f", f"--web-viewer-port {url.split(':')[2].split('?')[0]}"], capture_output=True, text=True)
+    assert left.stdout.strip() == "", "the Rerun web viewer is still running"
 
 
 def test_compare_page(sessions_root):

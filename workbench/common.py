@@ -92,9 +92,11 @@ def launch_background(key: str, cmd: list[str], ready_text: str, timeout: float 
     old = ss.get(key)
     if old is not None and old["cmd"] == cmd and old["proc"].poll() is None:
         return old["url"]
-    if old is not None and old["proc"].poll() is None:
-        old["proc"].terminate()
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    if old is not None:
+        stop_background(old["proc"])
+    # its own process group: `rerun` is a launcher that starts the real binary as a child
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True)
     url, t0, lines = None, time.time(), []
     while time.time() - t0 < timeout:
         line = proc.stdout.readline()
@@ -108,11 +110,34 @@ def launch_background(key: str, cmd: list[str], ready_text: str, timeout: float 
             url = m.group(1)
             break
     if url is None:
-        proc.terminate()
+        stop_background(proc)
         st.error("could not start: " + " ".join(cmd) + "\n\n" + "".join(lines[-10:]))
         return None
     ss[key] = {"cmd": cmd, "proc": proc, "url": url}
     return url
+
+
+def stop_background(proc) -> None:
+    """Stop a process started by :func:`launch_background` and everything it started."""
+    import os
+    import signal
+    try:
+        os.killpg(proc.pid, signal.SIGTERM)
+        proc.wait(10)
+    except ProcessLookupError:
+        pass
+    except Exception:
+        try:
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
+
+
+def free_port() -> int:
+    import socket
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        return sock.getsockname()[1]
 
 
 def nearest_checkpoint(path: str, iteration: int) -> str | None:

@@ -19,7 +19,7 @@ st.plotly_chart(timeline_figure(roll, f"{r['name']} @ iteration {it}: {scenario}
 st.subheader("Open this rollout elsewhere")
 import sys  # noqa: E402
 
-from workbench.common import launch_background, nearest_checkpoint  # noqa: E402
+from workbench.common import free_port, launch_background, nearest_checkpoint  # noqa: E402
 
 ck = nearest_checkpoint(r["path"], it)
 c1, c2 = st.columns(2)
@@ -40,10 +40,10 @@ with c2:
     st.markdown("**Rerun recording** — scrub the `frame` timeline to this rollout")
     if rrd.exists():
         if st.button("Serve the Rerun web viewer", key="open_rerun"):
-            port = 9090 + (abs(hash(r["path"])) % 500)
+            port = free_port()
             url = launch_background("rerun_proc", [str(Path(sys.executable).with_name("rerun")), "--serve-web",
                                                    "--bind", "127.0.0.1", "--web-viewer-port", str(port),
-                                                   "--port", str(port + 1000), str(rrd)],
+                                                   "--port", str(free_port()), str(rrd)],
                                     r"connect at (http://\S+)")
             if url:
                 st.session_state.rerun_url = url
