@@ -17,7 +17,8 @@ from dataclasses import dataclass
 from typing import Literal
 
 SCHEMA_VERSION = 1
-ALGOS = ("gail", "digail", "eairl", "seairl")
+ALGOS = ("gail", "digail", "eairl", "seairl")          # the adversarial presets
+ALL_ALGOS = ALGOS + ("bc",)                             # + behaviour cloning, the floor
 
 
 class ConfigError(ValueError):
@@ -29,8 +30,9 @@ class TrainConfig:
     """Every knob of a training session (written resolved to ``config.json``)."""
 
     # --- what ---
-    algo: Literal["gail", "digail", "eairl", "seairl"] = "seairl"
-    """Algorithm preset; sets reward_form / latent_dim / use_posterior / use_empowerment."""
+    algo: Literal["gail", "digail", "eairl", "seairl", "bc"] = "seairl"
+    """Algorithm preset; sets reward_form / latent_dim / use_posterior / use_empowerment.
+    bc = behaviour cloning on the same demonstrations (no adversarial phase: --steps 0)."""
     suite: str = "mt10"
     """Benchmark suite: hopper, walker, fetch, mt10, ml5."""
     scenarios: tuple[str, ...] = ()
@@ -155,6 +157,7 @@ PRESETS: dict[str, dict] = {
     "digail": dict(reward_form="gail", latent_dim=3, use_posterior=True, use_empowerment=False),
     "eairl": dict(reward_form="airl", latent_dim=0, use_posterior=False, use_empowerment=True),
     "seairl": dict(reward_form="airl", latent_dim=3, use_posterior=True, use_empowerment=True),
+    "bc": dict(reward_form="gail", latent_dim=0, use_posterior=False, use_empowerment=False),
 }
 
 
@@ -166,13 +169,15 @@ PRESET_DEFAULTS: dict[str, dict] = {
     "gail": {}, "eairl": {},
     "digail": dict(lr=1e-4, ppo_epochs=4),
     "seairl": dict(lr=1e-4, ppo_epochs=4),
+    # what a user tries first: a plain 2x256 MLP fit by maximum likelihood, no task id
+    "bc": dict(steps=0, bc_iters=5000, hidden=(256, 256)),
 }
 
 
 def preset(algo: str, **overrides) -> TrainConfig:
     """The config of ``algo`` with ``overrides`` applied, validated."""
     if algo not in PRESETS:
-        raise ConfigError(f"unknown algo {algo!r}; valid: {', '.join(ALGOS)}")
+        raise ConfigError(f"unknown algo {algo!r}; valid: {', '.join(ALL_ALGOS)}")
     fields = dict(PRESETS[algo])
     fields.update(PRESET_DEFAULTS[algo])
     fields.update(overrides)
@@ -199,6 +204,9 @@ def validate(cfg: TrainConfig) -> None:
                           "enters through the AIRL shaped reward f")
     if cfg.lambda_q != 0 and not cfg.use_posterior and cfg.algo in ("digail", "seairl"):
         raise ConfigError("--lambda-q is set but --use-posterior is off")
+    if cfg.algo == "bc" and (cfg.steps != 0 or cfg.bc_iters < 1):
+        raise ConfigError(f"--algo bc has no adversarial phase: it needs --steps 0 (got {cfg.steps}) "
+                          f"and --bc-iters >= 1 (got {cfg.bc_iters})")
     if cfg.num_envs < 1 or cfg.rollout_steps < 1:
         raise ConfigError("--num-envs and --rollout-steps must be >= 1")
     if cfg.minibatch_size > cfg.num_envs * cfg.rollout_steps:

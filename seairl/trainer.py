@@ -137,13 +137,14 @@ class Trainer:
             self.vae_history = pretrain_vae(m.posterior, m.policy, feats, acts, d.episode_slices(),
                                             cfg.vae_iters, cfg.vae_lr, cfg.vae_beta, cfg.vae_temp_start,
                                             cfg.vae_temp_end, cfg.seed, progress=self.progress)
-        elif cfg.bc_iters > 0:
+        elif cfg.bc_iters > 0:     # behaviour cloning: maximum likelihood on the expert's (s, a)
             opt = torch.optim.Adam(m.policy.parameters(), lr=1e-3, fused=True)
             c = m.one_hot(torch.zeros(len(acts), dtype=torch.long))
-            for _ in range(cfg.bc_iters):
+            for _ in tqdm(range(cfg.bc_iters), desc="behaviour cloning", unit="it", disable=not self.progress):
                 idx = torch.randint(len(acts), (256,), generator=self.gen)
                 loss = -m.policy.log_prob(acts[idx], feats[idx], c[idx]).mean()
                 opt.zero_grad(); loss.backward(); opt.step()
+            self.bc_loss = float(loss.detach())
         if m.posterior is not None:
             m.posterior.requires_grad_(False)       # frozen from here on (Alg. 1)
         m.sync_target()
@@ -503,7 +504,10 @@ class Trainer:
             self.pretrain()
             self._expert_tensors()
             ev = self.evaluate_and_record()              # iteration 0: the initialised policy
-            self.metrics.append({"iteration": 0, "env_step": 0, "wall_time": time.time() - t_start, **ev})
+            row0 = {"iteration": 0, "env_step": 0, "wall_time": time.time() - t_start, **ev}
+            if hasattr(self, "bc_loss"):
+                row0["losses/bc_neg_log_pi"] = self.bc_loss
+            self.metrics.append(row0)
             self.writer.write_metrics(self.metrics)
             if self.recorder is not None:
                 self.recorder.log_scalars(0, 0, self.metrics[-1])

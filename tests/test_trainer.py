@@ -169,3 +169,15 @@ def test_disc_warmup_keeps_the_policy_fixed(demo_dir, tmp_path):
     tr.iteration = 1
     tr.update(tr.collect())
     assert not all(torch.equal(v, tr.models.policy.state_dict()[k]) for k, v in before.items())
+
+
+def test_behaviour_cloning_preset(demo_dir, tmp_path):
+    cfg = tiny_config("bc", "ml5", demo_dir, tmp_path, steps=0, bc_iters=50)
+    assert cfg.hidden == (256, 256) and cfg.latent_dim == 0
+    tr = Trainer(cfg, progress=False)
+    tr.train()
+    m = read_table(tmp_path / cfg.session, "metrics")
+    assert list(m["iteration"]) == [0] and np.isfinite(m["losses/bc_neg_log_pi"].iloc[0])
+    assert len(read_table(tmp_path / cfg.session, "evals")) == 5
+    with pytest.raises(ConfigError, match="--algo bc has no adversarial phase"):
+        preset("bc", steps=1000)
