@@ -82,7 +82,7 @@ def run_episodes(models, envs: list, seeds: list[int], deterministic: bool = Tru
 
 
 def evaluate_policy(models, suite, scenarios, episodes: int, seed: int = 1_000_000,
-                    record: bool = False, envs_cache: dict | None = None, keep_envs: bool = False):
+                    record: bool = False, keep_envs: bool = False):
     """``episodes`` deterministic episodes of each scenario (seeds ``seed + j``, the same
     positions at every evaluation so learning curves compare like with like)."""
     envs, seeds, names = [], [], []

@@ -102,13 +102,14 @@ class SessionWriter:
                 np.savez(f, **arrays)
 
     def save_checkpoint(self, iteration: int, state: dict, keep: int = 3) -> Path:
+        """Write ``checkpoints/ckpt-<iteration>.pt`` atomically; keep the newest ``keep`` and
+        every iteration that is a multiple of 50 (older ones are pruned)."""
         import torch
 
         path = self.root / "checkpoints" / f"ckpt-{iteration:06d}.pt"
         with atomic_path(path) as tmp:
             torch.save(state, tmp)
         ckpts = list_checkpoints(self.root)
-        # keep the newest `keep` plus every 10th-iteration-rounded milestone? keep it simple:
         for old in ckpts[:-keep]:
             if int(CKPT_RE.search(old.name).group(1)) % 50 != 0:
                 old.unlink(missing_ok=True)

@@ -348,12 +348,6 @@ class Trainer:
         return stats
 
     # ------------------------------------------------------------------ evaluation
-    def evaluate(self, episodes: int | None = None, seed: int = 1_000_000, record: bool = False,
-                 scenarios=None) -> tuple[list[dict], list[dict]]:
-        from .evaluation import evaluate_policy
-        return evaluate_policy(self.models, self.suite, scenarios or self.scenarios,
-                               episodes or self.cfg.eval_episodes, seed, record=record)
-
     def evaluate_and_record(self, batch: "Batch | None" = None) -> dict:
         """Evaluate; write evals, rollout traces, reward statistics per c, embeddings; log to Rerun."""
         from .evaluation import evaluate_policy

@@ -87,7 +87,7 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     iters = math.ceil(steps / (N * T))
     low, high = envs.single_action_space.low, envs.single_action_space.high
     bar = tqdm(range(1, iters + 1), desc=f"transfer ({init})", disable=not progress)
-    env_steps, t0, ep_r, finished = 0, time.time(), np.zeros(N), []
+    env_steps, t0 = 0, time.time()
     for it in bar:
         buf = {k: [] for k in ("s", "c", "a", "logp", "v", "r", "v_next", "term", "end")}
         for _ in range(T):
@@ -104,9 +104,6 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
             with torch.no_grad():
                 sn, cn = split(real)
                 v_next = value(sn, cn)
-            ep_r += info["env_reward"] if "env_reward" in info else 0
-            for i in np.flatnonzero(done):
-                finished.append(ep_r[i]); ep_r[i] = 0
             for k, x in (("s", s), ("c", c1h), ("a", a), ("logp", dist.log_prob(a).sum(-1)), ("v", v),
                          ("r", torch.as_tensor(r, dtype=torch.float32)), ("v_next", v_next),
                          ("term", torch.as_tensor(term, dtype=torch.float32)),
