@@ -57,13 +57,6 @@ def test_recording_holds_the_logged_scalars_and_path_class_ids(recorded_session)
     assert ("bodies", True) in kinds and ("bodies", False) in kinds
 
 
-def test_recording_valid_while_running(recorded_session, tmp_path):
-    # a copy cut at any flush boundary is still readable: Rerun files are a stream of messages
-    data = (recorded_session / "recording.rrd").read_bytes()
-    assert len(read_recording(recorded_session / "recording.rrd")) > 10
-    assert data[:4] in (b"RRF2", b"RRF3", b"RRIS") or len(data) > 0
-
-
 def test_sigkill_then_resume_keeps_metrics_continuous(demo_dir, tmp_path):
     cfg = tiny_config("eairl", "ml5", demo_dir, tmp_path, steps=40 * 64, eval_every=0, checkpoint_every=3,
                       session="killed")
@@ -73,7 +66,7 @@ def test_sigkill_then_resume_keeps_metrics_continuous(demo_dir, tmp_path):
     code = ("import json, sys; from seairl.config import TrainConfig; from seairl.trainer import Trainer\n"
             f"cfg = TrainConfig.from_dict(json.load(open({str(cfg_path)!r})))\n"
             "Trainer(cfg, progress=False).train()\n")
-    proc = subprocess.Popen([sys.executable, "-c", code], env={**os.environ, "SEAIRL_RERUN": "off"})
+    proc = subprocess.Popen([sys.executable, "-c", code], env={**os.environ, "SEAIRL_RERUN": "on"})
     root = tmp_path / "killed"
     deadline = time.time() + 300
     while time.time() < deadline:
@@ -84,9 +77,17 @@ def test_sigkill_then_resume_keeps_metrics_continuous(demo_dir, tmp_path):
         except Exception:
             pass
         time.sleep(0.2)
+    # the recording is readable while the run is going (flushed every iteration) ...
+    live = {it for ch in read_recording(root / "recording.rrd") if ch.entity_path == "/losses/discriminator"
+            for it in ch.to_record_batch().to_pydict()["iteration"]}
+    assert live, "no scalars in the recording of a running session"
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     assert session_status(root)["state"] == "crashed"
+    # ... and after the crash
+    after_kill = {it for ch in read_recording(root / "recording.rrd") if ch.entity_path == "/losses/discriminator"
+                  for it in ch.to_record_batch().to_pydict()["iteration"]}
+    assert live <= after_kill
     ck = list_checkpoints(root)[-1]
     ck_iter = int(load_checkpoint(ck)["iteration"])
     before = read_table(root, "metrics")
