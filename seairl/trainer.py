@@ -126,6 +126,9 @@ class Trainer:
         self.E_c, self.E_logq, self.E_c_next = infer_latents(m.posterior, self.E_s, self.E_a, d.episode_slices(),
                                                              self.E_s_next) if m.posterior is not None else (
             torch.zeros(len(d), dtype=torch.long), torch.zeros(len(d)), torch.zeros(len(d), dtype=torch.long))
+        if cfg.absorbing:     # as on the policy side: the absorbing state keeps the sub-task, c' = c
+            tmask = term.bool()
+            self.E_c_next[tmask] = self.E_c[tmask]
 
     # ------------------------------------------------------------------ init
     def pretrain(self) -> None:

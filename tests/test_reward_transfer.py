@@ -51,13 +51,13 @@ def test_learned_reward_trains_with_stable_baselines3(ml5_sessions):
     assert model.num_timesteps >= 128
 
 
-@pytest.mark.parametrize("algo", ["seairl", "gail"])
-def test_transfer_command(ml5_sessions, algo):
+@pytest.mark.parametrize("algo,init", [("seairl", "phase1"), ("gail", "phase1"), ("seairl", "scratch")])
+def test_transfer_command(ml5_sessions, algo, init):
     session = ml5_sessions[algo]
-    r = subprocess.run([sys.executable, "-m", "seairl.cli", "transfer", str(session),
+    r = subprocess.run([sys.executable, "-m", "seairl.cli", "transfer", str(session), "--init", init,
                         "--steps", "128", "--eval-every", "1"], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
-    ev = read_table(session / "transfer" / "phase1", "evals")
+    ev = read_table(session / "transfer" / init, "evals")
     assert set(ev["scenario"]) == set(get_suite("ml5").transfer_scenarios)
     assert sorted(set(ev["iteration"])) == [0, 1, 2]     # 128 steps = 2 iterations of 2 envs x 32
 
