@@ -49,8 +49,10 @@ def test_phases_follow_the_expert_branches(suite_name, scenario):
     assert switches <= 10
 
 
-# 0.8 x what the shipped experts measured (README, "Experts"): hopper 3273, walker 1087
-LOCOMOTION_FLOORS = {"hopper": 2600.0, "walker": 850.0}
+# From what the shipped experts measured (README, "Experts"): hopper 3,273 ± 4 -> floor 2,600
+# (0.8x); walker 3,283 ± 670 over 10 episodes, one of the three test episodes falls (1,846) so
+# the 3-episode mean here is 2,931 -> floor 2,300.
+LOCOMOTION_FLOORS = {"hopper": 2600.0, "walker": 2300.0}
 
 
 @pytest.mark.parametrize("suite_name", ["hopper", "walker"])
