@@ -7,7 +7,9 @@ Layout of ``sessions/<name>/``::
     metrics.parquet      one row per iteration (losses/…, reward/…, posterior/…, charts/…)
     evals.parquet        one row per (iteration, scenario) evaluation
     subtask_stats.parquet per-sub-task reward statistics (r and f per c, expert vs policy)
-    embeddings.npz       posterior embeddings of expert / policy samples (for t-SNE)
+    analysis/it*.npz     r, f, c, scenario, true phase and state-action features of expert /
+                         policy samples per evaluation (Fig. 5 statistics, t-SNE of Fig. 6)
+    rollouts/it*.npz     one evaluated rollout per scenario (c, log Q, r, f, path)
     checkpoints/ckpt-<iteration>.pt   everything needed to resume (torch, weights_only-safe)
     recording.rrd        Rerun recording
 
@@ -96,8 +98,9 @@ class SessionWriter:
     def write_subtask_stats(self, rows: list[dict]) -> None:
         write_table(self.root / "subtask_stats.parquet", rows)
 
-    def write_embeddings(self, arrays: dict[str, np.ndarray]) -> None:
-        with atomic_path(self.root / "embeddings.npz") as tmp:
+    def write_npz(self, relpath: str, arrays: dict[str, np.ndarray]) -> None:
+        """Write ``arrays`` to ``<session>/<relpath>`` atomically (rollouts/, analysis/)."""
+        with atomic_path(self.root / relpath) as tmp:
             with open(tmp, "wb") as f:
                 np.savez(f, **arrays)
 

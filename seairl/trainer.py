@@ -377,20 +377,16 @@ class Trainer:
         return self.iteration == 0 or self.env_steps >= self.cfg.steps or (k > 0 and n_eval % k == 0)
 
     def _write_rollouts(self, first: dict) -> None:
-        from .sessions import atomic_path
         arrays = {}
         for scn, (tr, _) in first.items():
             for k in ("c", "log_q", "r", "f", "env_reward", "success", "ee", "action"):
                 arrays[f"{scn}/{k}"] = np.asarray(tr[k])
-        with atomic_path(self.root / "rollouts" / f"it{self.iteration:06d}.npz") as tmp:
-            with open(tmp, "wb") as fh:
-                np.savez(fh, **arrays)
+        self.writer.write_npz(f"rollouts/it{self.iteration:06d}.npz", arrays)
 
     @torch.no_grad()
     def _write_analysis(self, batch: "Batch | None") -> None:
         """Per-sub-task statistics of r and f on expert and policy transitions (Fig. 5), and
         state-action samples with scenario / inferred c / true phase for t-SNE (Fig. 6)."""
-        from .sessions import atomic_path
         m, g = self.models, torch.Generator().manual_seed(self.iteration)
         nE = len(self.E_a)
         ei = torch.randperm(nE, generator=g)[:2500]
@@ -417,9 +413,7 @@ class Trainer:
                            f"{name}/scenario": scn.numpy(), f"{name}/true_phase": phase.numpy()})
         self.subtask_rows = [r for r in getattr(self, "subtask_rows", []) if r["iteration"] != self.iteration] + rows
         self.writer.write_subtask_stats(self.subtask_rows)
-        with atomic_path(self.root / "analysis" / f"it{self.iteration:06d}.npz") as tmp:
-            with open(tmp, "wb") as fh:
-                np.savez(fh, **arrays)
+        self.writer.write_npz(f"analysis/it{self.iteration:06d}.npz", arrays)
 
     def _log_eval(self, results: list[dict]) -> dict:
         out = {}
