@@ -135,27 +135,9 @@ def eval_(session: tyro.conf.Positional[Path], checkpoint: str = "", episodes: i
         seed: base seed of the evaluation positions.
         transfer: evaluate on the suite's transfer scenarios (ml5).
     """
-    from seairl.envs import get_suite
-    from seairl.evaluation import evaluate_policy
-    from seairl.reward import load_models
-    from seairl.sessions import list_checkpoints, write_json
+    from seairl.evaluation import evaluate_session
 
-    models, cfg, st = load_models(session, checkpoint or None)
-    suite = get_suite(cfg.suite)
-    scen = suite.transfer_scenarios if transfer else suite.resolve_scenarios(cfg.scenarios or None)
-    res, _ = evaluate_policy(models, suite, scen, episodes, seed)
-    per = {}
-    for name in scen:
-        rs = [r for r in res if r["scenario"] == name]
-        per[name] = {"success_rate": float(np.mean([r["success"] for r in rs])),
-                     "mean_return": float(np.mean([r["return"] for r in rs])),
-                     "std_return": float(np.std([r["return"] for r in rs]))}
-    name = checkpoint or list_checkpoints(session)[-1].name
-    out = {"session": str(session), "checkpoint": name, "iteration": int(st["iteration"]),
-           "episodes": episodes, "metric": suite.metric, "transfer": transfer, "scenarios": per,
-           "mean_success_rate": float(np.mean([v["success_rate"] for v in per.values()])),
-           "mean_return": float(np.mean([v["mean_return"] for v in per.values()]))}
-    write_json(Path(session) / "eval" / (Path(name).stem + ("-transfer" if transfer else "") + ".json"), out)
+    out = evaluate_session(session, checkpoint or None, episodes, seed, transfer)
     print(json.dumps(out, indent=2))
 
 
@@ -229,8 +211,58 @@ def sessions(sessions_dir: Path = Path("sessions")) -> None:
               + (f"  ({r['error']})" if r['state'] == 'corrupt' else ""))
 
 
+def reproduce(budget: Literal["smoke", "small", "full"] = "small",
+              suites: tuple[str, ...] = ("hopper", "walker", "fetch", "mt10", "ml5"),
+              algos: tuple[str, ...] = ("gail", "digail", "eairl", "seairl", "bc"),
+              seeds: int = 0, workers: int = 2, ray_address: str = "",
+              sessions_dir: Path = Path("sessions")) -> None:
+    """Run the experiment grid (algorithms x suites x seeds) on Ray; one session each.
+
+    Sessions go to SESSIONS_DIR/reproduce-<budget>/<algo>-<suite>-s<seed>/. Finished sessions are
+    skipped, so an interrupted grid resumes where it stopped (a half-trained session resumes from
+    its checkpoint). Each session is one Ray task, retried once on failure; failures are reported
+    and listed in grid.json. ML5 = training on the 5 train scenarios, then transfer to the 5
+    transfer scenarios. Then `seairl report SESSIONS_DIR/reproduce-<budget>`.
+
+    Budgets (env steps per suite, seeds, episodes: seairl.config.BUDGETS; README):
+    smoke = one tiny iteration of everything (minutes), small = about 2 h on 2 cores,
+    full = the paper's scale (a cluster).
+
+    Args:
+        budget: smoke, small or full.
+        suites: suites to run (the grid may be run in chunks).
+        algos: algorithms to run (bc = behaviour cloning on the same demonstrations).
+        seeds: seeds per (algorithm, suite); 0 = the budget's default.
+        workers: CPUs of the local Ray instance (one session per CPU).
+        ray_address: submit to an existing Ray cluster instead (e.g. ray://host:10001 or auto);
+            SESSIONS_DIR must then be on a file system all nodes share.
+        sessions_dir: where the grid folder goes.
+    """
+    from seairl.reproduce import run_grid
+
+    grid = run_grid(budget, suites, algos, seeds or None, workers, ray_address, sessions_dir)
+    if grid["failures"]:
+        raise SystemExit(f"error: {len(grid['failures'])} sessions failed: "
+                         + "; ".join(f"{f['session']}: {f['error']}" for f in grid["failures"]))
+
+
+def report(grid: tyro.conf.Positional[Path], out: Path | None = None) -> None:
+    """Write the results report of a reproduction grid: Markdown with Tables I-II beside the
+    paper's numbers, Figs. 3-6 as PNGs, and the posterior's agreement with the true phases.
+
+    Args:
+        grid: a grid folder (sessions/reproduce-<budget>).
+        out: the Markdown file (default: docs/results/<budget>/report.md); figures go beside it.
+    """
+    from seairl.report import write_report
+
+    path = write_report(grid, out)
+    print(f"wrote {path}")
+
+
 COMMANDS = {"suites": suites, "demos": demos, "experts": experts, "eval": eval_,
-            "transfer": transfer_, "sessions": sessions, "view": view, "bench": bench}
+            "transfer": transfer_, "sessions": sessions, "view": view, "bench": bench,
+            "reproduce": reproduce, "report": report}
 
 
 def main(argv: list[str] | None = None) -> None:

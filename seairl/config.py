@@ -221,3 +221,53 @@ def validate(cfg: TrainConfig) -> None:
                                   f"but it is {getattr(cfg, k)}")
     if cfg.scenarios:
         SUITES[cfg.suite].resolve_scenarios(cfg.scenarios)
+
+
+# ---------------------------------------------------------------------------- reproduction budgets
+@dataclass(frozen=True)
+class Budget:
+    """One row of the reproduction grid's budget table (``seairl reproduce --budget``)."""
+
+    name: str
+    steps: dict
+    """Adversarial-phase environment steps per suite (BC has none)."""
+    transfer_steps: int
+    """ML5 only: PPO steps on the frozen learned reward in the transfer scenarios."""
+    seeds: int
+    """Default number of seeds per (algorithm, suite)."""
+    demo_episodes: int
+    """Expert demonstrations per scenario (the same file for every algorithm, BC included)."""
+    eval_episodes: int
+    """Episodes per scenario at each in-training evaluation (learning curves)."""
+    final_episodes: int
+    """Episodes per scenario of the final evaluation (the tables). The paper uses 100."""
+    evals: int
+    """In-training evaluations per session (learning-curve points besides iteration 0 and the end)."""
+    overrides: dict = dataclasses.field(default_factory=dict)
+    """TrainConfig overrides for every algorithm of this budget (``"bc"``: only for BC)."""
+    purpose: str = ""
+
+
+BUDGETS: dict[str, Budget] = {
+    # One tiny iteration of everything: checks that the grid, Ray, resume and the report work.
+    "smoke": Budget(
+        "smoke", steps={"hopper": 256, "walker": 256, "fetch": 256, "mt10": 256, "ml5": 256},
+        transfer_steps=256, seeds=1, demo_episodes=2, eval_episodes=1, final_episodes=1, evals=0,
+        overrides={"all": dict(num_envs=2, rollout_steps=128, minibatch_size=128, vae_iters=10,
+                               disc_updates=2, ppo_epochs=1), "bc": dict(bc_iters=20)},
+        purpose="wiring check (a test runs it); numbers mean nothing"),
+    # Sized for about 2 hours of 2 cores for the whole grid (5 algorithms x 5 suites x 3 seeds).
+    "small": Budget(
+        "small", steps={"hopper": 120_000, "walker": 120_000, "fetch": 40_000, "mt10": 150_000, "ml5": 60_000},
+        transfer_steps=40_000, seeds=3, demo_episodes=20, eval_episodes=3, final_episodes=10, evals=5,
+        overrides={"all": dict(vae_iters=400)},
+        purpose="what 2 CPU cores can run in about 2 hours; far below the paper's scale"),
+    # The paper does not state its budgets; these are ours, at the scale at which adversarial
+    # imitation reaches expert level on these suites in the literature (DIGAIL/EAIRL papers: 1-5 M).
+    "full": Budget(
+        "full", steps={"hopper": 3_000_000, "walker": 5_000_000, "fetch": 2_000_000, "mt10": 10_000_000,
+                       "ml5": 5_000_000},
+        transfer_steps=2_000_000, seeds=5, demo_episodes=50, eval_episodes=10, final_episodes=100, evals=50,
+        overrides={"all": dict(num_envs=16, rollout_steps=512, minibatch_size=512)},
+        purpose="the paper's scale (5 seeds, 100 final episodes); a cluster job (--ray-address)"),
+}

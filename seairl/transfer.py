@@ -38,7 +38,9 @@ class _WrappedFn:
 
 def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed: int = 0,
              eval_every: int = 10, eval_episodes: int | None = None, progress: bool = True,
-             checkpoint=None) -> dict:
+             checkpoint=None, final_episodes: int | None = None) -> dict:
+    """PPO on the transfer scenarios; evaluates every ``eval_every`` iterations with ``eval_episodes``
+    per scenario and at the end with ``final_episodes`` (default: the same)."""
     models, cfg, _ = load_models(session_dir, checkpoint)
     suite = get_suite(cfg.suite)
     if not suite.transfer_scenarios:
@@ -68,8 +70,8 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     episodes = eval_episodes or cfg.eval_episodes
     metrics, evals = [], []
 
-    def run_eval(it, env_steps):
-        res, _ = evaluate_policy(eval_models, suite, suite.transfer_scenarios, episodes, seed=2_000_000)
+    def run_eval(it, env_steps, n=episodes):
+        res, _ = evaluate_policy(eval_models, suite, suite.transfer_scenarios, n, seed=2_000_000)
         for scn in suite.transfer_scenarios:
             rs = [r for r in res if r["scenario"] == scn]
             evals.append({"iteration": it, "env_step": env_steps, "scenario": scn, "episodes": len(rs),
@@ -120,7 +122,7 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
                "reward/r_hat_mean": float(B["r"].mean()),
                **{k: float(v) for k, v in st.items()}}
         if (eval_every and it % eval_every == 0) or it == iters:
-            row["eval/success_rate"] = run_eval(it, env_steps)
+            row["eval/success_rate"] = run_eval(it, env_steps, final_episodes or episodes if it == iters else episodes)
             bar.set_postfix(success=f"{row['eval/success_rate']:.2f}")
         metrics.append(row)
         write_table(out_dir / "metrics.parquet", metrics)

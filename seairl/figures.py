@@ -1,0 +1,122 @@
+"""Plotly figures as pure functions of session data: shared by the workbench pages and
+``seairl report`` (which exports them to PNG with kaleido)."""
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import plotly.graph_objects as go
+from plotly.subplots import make_subplots
+
+from .palette import latent_hex, latent_label
+
+
+def reward_figure(data: dict, key: str, title: str) -> go.Figure:
+    fig = go.Figure()
+    for src in ("expert", "policy"):
+        if src not in data:
+            continue
+        d = data[src]
+        for k in sorted(set(d["c"].tolist())):
+            sel = d["c"] == k
+            fig.add_trace(go.Violin(y=d[key][sel], name=f"{src} {latent_label(k)}", line_color=latent_hex(k),
+                                    box_visible=True, meanline_visible=True, opacity=0.9 if src == "expert" else 0.5,
+                                    legendgroup=src))
+    fig.update_layout(title=title, height=420, showlegend=True, violingap=0.2)
+    return fig
+
+
+def stats_table(data: dict) -> pd.DataFrame:
+    out = []
+    for src, d in data.items():
+        for k in sorted(set(d["c"].tolist())):
+            sel = d["c"] == k
+            out.append({"source": src, "c": int(k), "n": int(sel.sum()),
+                        "r mean": float(d["r"][sel].mean()), "r std": float(d["r"][sel].std()),
+                        "f mean": float(d["f"][sel].mean()), "f std": float(d["f"][sel].std())})
+    return pd.DataFrame(out)
+
+
+def timeline_figure(roll: dict, title: str) -> go.Figure:
+    c = roll["c"].astype(int)
+    t = np.arange(len(c))
+    fig = make_subplots(rows=4, cols=1, shared_xaxes=True, vertical_spacing=0.04,
+                        subplot_titles=("sub-task c", "log Q(c_t | s_t, a_{t-1}, c_{t-1})", "r (unshaped)", "f (shaped)"))
+    for k in sorted(set(c.tolist())):
+        sel = c == k
+        fig.add_trace(go.Scatter(x=t[sel], y=c[sel], mode="markers", marker=dict(color=latent_hex(k), size=6,
+                                 symbol="square"), name=latent_label(k)), row=1, col=1)
+    for i, key in enumerate(("log_q", "r", "f"), start=2):
+        fig.add_trace(go.Scatter(x=t, y=roll[key], mode="lines", line=dict(color="#444"), name=key,
+                                 showlegend=False), row=i, col=1)
+        for k in sorted(set(c.tolist())):          # colour the background by c
+            sel = np.where(c == k, roll[key], np.nan)
+            fig.add_trace(go.Scatter(x=t, y=sel, mode="markers", marker=dict(color=latent_hex(k), size=3),
+                                     showlegend=False, name=f"{key} {latent_label(k)}"), row=i, col=1)
+    succ = np.flatnonzero(roll["success"] > 0)
+    if len(succ):
+        fig.add_vline(x=int(succ[0]), line_dash="dash", line_color="green")
+    fig.update_layout(height=650, title=title, xaxis4_title="frame")
+    return fig
+
+
+
+
+SCENARIO_PALETTE = ["#1f77b4", "#ff7f0e", "#2ca02c", "#d62728", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f",
+                    "#bcbd22", "#17becf"]
+
+
+def tsne_embedding(data: dict, n_points: int = 2000, with_policy: bool = False, seed: int = 0):
+    """2-D t-SNE of state-action features from an analysis file (Fig. 6).
+
+    Returns ``(Y, meta)`` with ``meta`` holding source / c / scenario / true_phase per point
+    (true_phase is -1 on policy samples, which have no label)."""
+    from sklearn.manifold import TSNE
+
+    parts = [("expert", data["expert"])] + ([("policy", data["policy"])] if with_policy and "policy" in data else [])
+    feats, meta = [], []
+    per = n_points // len(parts)
+    rng = np.random.default_rng(seed)
+    for src, d in parts:
+        idx = rng.permutation(len(d["c"]))[:per]
+        feats.append(d["features"][idx])
+        meta.append({"source": np.array([src] * len(idx)), "c": d["c"][idx], "scenario": d["scenario"][idx],
+                     "true_phase": d["true_phase"][idx]})
+    X = np.concatenate(feats)
+    X = (X - X.mean(0)) / (X.std(0) + 1e-6)
+    perplexity = float(min(30, max(2, (len(X) - 1) // 3)))
+    Y = TSNE(n_components=2, init="pca", random_state=seed, max_iter=500, perplexity=perplexity).fit_transform(X)
+    return Y, {k: np.concatenate([d[k] for d in meta]) for k in meta[0]}
+
+
+def cluster_scatter(Y: np.ndarray, labels: np.ndarray, title: str, color_of, name_of, height: int = 420) -> go.Figure:
+    fig = go.Figure()
+    for lab in sorted(set(labels.tolist()), key=str):
+        sel = labels == lab
+        fig.add_trace(go.Scattergl(x=Y[sel, 0], y=Y[sel, 1], mode="markers",
+                                   marker=dict(size=4, color=color_of(lab)), name=name_of(lab)))
+    fig.update_layout(title=title, height=height, xaxis=dict(showticklabels=False), yaxis=dict(showticklabels=False))
+    return fig
+
+
+def cluster_figures(Y: np.ndarray, meta: dict, scenario_names) -> list[go.Figure]:
+    """The three panels of Fig. 6: coloured by scenario, by inferred c, by the expert's true phase."""
+    phase = np.where(meta["source"] == "expert", meta["true_phase"], -1)
+    return [
+        cluster_scatter(Y, meta["scenario"], "coloured by scenario",
+                        lambda s: SCENARIO_PALETTE[int(s) % 10], lambda s: scenario_names[int(s)]),
+        cluster_scatter(Y, meta["c"], "coloured by inferred c", latent_hex, latent_label),
+        cluster_scatter(Y, phase, "coloured by true expert phase",
+                        lambda p: "#cccccc" if p < 0 else SCENARIO_PALETTE[(int(p) + 3) % 10],
+                        lambda p: "policy (no label)" if p < 0 else f"phase {int(p)}"),
+    ]
+
+
+def phase_agreement(c: np.ndarray, phase: np.ndarray, scenario: np.ndarray) -> dict[str, float]:
+    """Agreement of the inferred c with the expert's true phases on expert samples (1 = perfect, 0 = chance)."""
+    from sklearn.metrics import adjusted_rand_score, normalized_mutual_info_score
+
+    joint = scenario.astype(np.int64) * 100 + phase
+    return {"nmi_phase": float(normalized_mutual_info_score(phase, c)),
+            "ari_phase": float(adjusted_rand_score(phase, c)),
+            "nmi_scenario_phase": float(normalized_mutual_info_score(joint, c)),
+            "nmi_scenario": float(normalized_mutual_info_score(scenario, c))}

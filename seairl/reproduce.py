@@ -1,0 +1,333 @@
+"""The reproduction grid (``seairl reproduce``): algorithms x suites x seeds, one session each, on Ray.
+
+Each session is one Ray task (``num_cpus=1``) that trains with the budget's settings, runs the
+final evaluation and, on ML5, the transfer phase, then writes ``reproduce.json`` into its
+session folder. A session with a ``reproduce.json`` of the same budget is skipped, so an
+interrupted grid resumes where it stopped; a session interrupted mid-training resumes from its
+last checkpoint. A failed task is retried once by Ray (``max_retries=1, retry_exceptions=True``);
+a second failure is reported in ``grid.json`` and on the console, never dropped.
+
+Layout::
+
+    <sessions_dir>/reproduce-<budget>/
+        grid.json                          budget, machine, wall time, per-session outcome, failures
+        <algo>-<suite>-s<seed>/            an ordinary session (the workbench reads it)
+            reproduce.json                 the session's final numbers (what ``seairl report`` reads)
+            eval/final.json                final evaluation (train scenarios)
+            transfer/phase1/               ML5: the transfer run (evals.parquet, metrics.parquet)
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import platform
+import shutil
+import time
+from pathlib import Path
+
+from .config import ALL_ALGOS, BUDGETS, Budget, ConfigError, preset
+
+SUITE_ORDER = ("hopper", "walker", "fetch", "mt10", "ml5")
+# rough training env steps/s on one core (measured here, README): only for the ETA and for
+# starting the longest sessions first
+_TRAIN_RATE = {"hopper": 2500, "walker": 2300, "fetch": 450, "mt10": 1400, "ml5": 1700}
+_FIXED_S = 15.0     # start-up, pretraining and evaluation per session (rough)
+
+
+@dataclasses.dataclass(frozen=True)
+class Job:
+    algo: str
+    suite: str
+    seed: int
+    budget: str
+    grid_dir: str
+    demos: str
+
+    @property
+    def name(self) -> str:
+        return f"{self.algo}-{self.suite}-s{self.seed}"
+
+    @property
+    def root(self) -> Path:
+        return Path(self.grid_dir) / self.name
+
+    def config(self):
+        b = BUDGETS[self.budget]
+        over = dict(b.overrides.get("all", {}))
+        if self.algo == "bc":
+            over.update(b.overrides.get("bc", {}))
+            over["steps"] = 0
+        else:
+            over["steps"] = b.steps[self.suite]
+        over.update(suite=self.suite, seed=self.seed, session=self.name, sessions_dir=self.grid_dir,
+                    demos=self.demos, eval_episodes=b.eval_episodes)
+        cfg = preset(self.algo, **over)
+        batch = cfg.num_envs * cfg.rollout_steps
+        iters = max(1, -(-cfg.steps // batch))
+        cfg.eval_every = max(1, iters // (b.evals + 1)) if b.evals else 0
+        cfg.checkpoint_every = max(1, min(cfg.checkpoint_every, iters // 4 or 1))
+        return cfg
+
+    def cost_s(self) -> float:
+        b = BUDGETS[self.budget]
+        steps = 0 if self.algo == "bc" else b.steps[self.suite]
+        steps += b.transfer_steps if self.suite == "ml5" else 0
+        return _FIXED_S + steps / _TRAIN_RATE[self.suite]
+
+
+def demos_path(grid_dir: Path, budget: Budget, suite: str) -> Path:
+    """The budget's demonstrations of ``suite``: data/<suite>_demos.npz at the default 20
+    episodes per scenario (the file `seairl train` makes), else a file of its own."""
+    if budget.demo_episodes == 20:
+        return Path("data").absolute() / f"{suite}_demos.npz"
+    return Path("data").absolute() / f"{suite}_demos_{budget.demo_episodes}ep.npz"
+
+
+def make_jobs(budget: str, suites, algos, seeds: int, grid_dir: Path) -> list[Job]:
+    if budget not in BUDGETS:
+        raise ConfigError(f"--budget {budget!r} is unknown; valid: {', '.join(BUDGETS)}")
+    b = BUDGETS[budget]
+    for s in suites:
+        if s not in SUITE_ORDER:
+            raise ConfigError(f"--suites: {s!r} is unknown; valid: {', '.join(SUITE_ORDER)}")
+    for a in algos:
+        if a not in ALL_ALGOS:
+            raise ConfigError(f"--algos: {a!r} is unknown; valid: {', '.join(ALL_ALGOS)}")
+    if seeds < 1:
+        raise ConfigError(f"--seeds must be >= 1 (got {seeds})")
+    jobs = [Job(a, s, seed, budget, str(grid_dir.absolute()), str(demos_path(grid_dir, b, s)))
+            for s in suites for a in algos for seed in range(seeds)]
+    for j in jobs:
+        j.config()          # every config validates before anything starts
+    return jobs
+
+
+def read_done(job: Job) -> dict | None:
+    """The session's ``reproduce.json`` if it finished under this budget, else None."""
+    p = job.root / "reproduce.json"
+    if not p.exists():
+        return None
+    try:
+        d = json.loads(p.read_text())
+    except json.JSONDecodeError:
+        return None
+    return d if d.get("budget") == job.budget else None
+
+
+# ---------------------------------------------------------------------------- one session (a Ray task)
+def run_job(job: Job) -> dict:
+    """Train (or resume) one session, evaluate it, transfer on ML5, write ``reproduce.json``."""
+    from .evaluation import evaluate_session
+    from .sessions import list_checkpoints, read_config, write_json
+    from .trainer import Trainer
+
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    t0 = time.time()
+    done = read_done(job)
+    if done is not None:
+        return done
+    b = BUDGETS[job.budget]
+    cfg = job.config()
+    root = job.root
+    attempts_file = root / "reproduce-attempts.json"
+    attempts = 1 + (json.loads(attempts_file.read_text())["attempts"] if attempts_file.exists() else 0)
+    if root.exists() and list_checkpoints(root):
+        old = read_config(root)
+        if (old.algo, old.suite, old.seed, old.steps) != (cfg.algo, cfg.suite, cfg.seed, cfg.steps):
+            raise ConfigError(f"session {root} exists with another configuration "
+                              f"({old.algo}/{old.suite}/seed {old.seed}/{old.steps} steps); move it away")
+        tr = Trainer.resume(root, progress=False)
+    else:
+        if root.exists():           # started but never reached its first checkpoint: nothing to keep
+            shutil.rmtree(root)
+        tr = Trainer(cfg, progress=False)
+    root.mkdir(parents=True, exist_ok=True)
+    write_json(attempts_file, {"attempts": attempts})
+    tr.train()
+    final = evaluate_session(root, episodes=b.final_episodes, seed=3_000_000, name="final")
+    out = {"algo": job.algo, "suite": job.suite, "seed": job.seed, "budget": job.budget, "session": job.name,
+           "steps": cfg.steps, "final_episodes": b.final_episodes, "metric": final["metric"],
+           "mean_return": final["mean_return"], "std_return": final["std_return"],
+           "success_rate": final["mean_success_rate"],
+           "per_scenario": {k: v["success_rate"] for k, v in final["scenarios"].items()},
+           "per_scenario_return": {k: v["mean_return"] for k, v in final["scenarios"].items()},
+           "attempts": attempts}
+    if job.suite == "ml5" and job.algo == "bc":
+        # BC learns no reward, so there is nothing to transfer: its ML5 number is the cloned
+        # policy run zero-shot on the transfer scenarios
+        zs = evaluate_session(root, episodes=b.final_episodes, seed=2_000_000, transfer=True, name="final-transfer")
+        out.update(transfer_steps=0, transfer_initial_success=zs["mean_success_rate"],
+                   transfer_success=zs["mean_success_rate"],
+                   transfer_per_scenario={k: v["success_rate"] for k, v in zs["scenarios"].items()})
+    elif job.suite == "ml5" and b.transfer_steps:
+        from .transfer import transfer
+        n_iter = max(1, -(-b.transfer_steps // (cfg.num_envs * cfg.rollout_steps)))
+        res = transfer(root, steps=b.transfer_steps, init="phase1", seed=job.seed, progress=False,
+                       eval_every=max(1, n_iter // (b.evals + 1)), eval_episodes=b.eval_episodes,
+                       final_episodes=b.final_episodes)
+        import pandas as pd
+        ev = pd.read_parquet(root / "transfer" / "phase1" / "evals.parquet")
+        last = ev[ev["iteration"] == ev["iteration"].max()]
+        out.update(transfer_steps=b.transfer_steps, transfer_initial_success=res["initial_success"],
+                   transfer_success=res["final_success"],
+                   transfer_per_scenario=dict(zip(last["scenario"], last["success_rate"].astype(float))))
+    out["wall_s"] = time.time() - t0
+    write_json(root / "reproduce.json", out)
+    return out
+
+
+# ---------------------------------------------------------------------------- the grid (driver)
+def _machine() -> dict:
+    cpu = platform.processor()
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    import torch
+    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(),
+            "python": platform.python_version(), "torch": torch.__version__}
+
+
+def _progress_of(job: Job) -> float:
+    """Fraction of the job done, from its session's status (0 if not started)."""
+    if read_done(job) is not None:
+        return 1.0
+    p = job.root / "status.json"
+    if not p.exists():
+        return 0.0
+    try:
+        st = json.loads(p.read_text())
+    except (OSError, json.JSONDecodeError):
+        return 0.0
+    b = BUDGETS[job.budget]
+    steps = 0 if job.algo == "bc" else b.steps[job.suite]
+    total = steps + (b.transfer_steps if job.suite == "ml5" else 0)
+    if not total:
+        return 0.5
+    return min(0.95, st.get("env_steps", 0) / total)
+
+
+def _ensure_demos(ray, jobs: list[Job], budget: Budget, bar_write) -> None:
+    """Make the missing demonstration files (one Ray task per suite) before any session starts."""
+    from .data.demos import collect_demos, load_demos, save_demos
+
+    def make(suite: str, path: str, n: int) -> str:
+        save_demos(collect_demos(suite, n, progress=False), Path(path))
+        return path
+
+    need = {}
+    for j in jobs:
+        p = Path(j.demos)
+        if p.exists():
+            load_demos(p, suite=j.suite)       # a broken file is an error naming it, before the grid
+        else:
+            need[j.suite] = j.demos
+    if not need:
+        return
+    bar_write(f"making demonstrations for {', '.join(need)} ({budget.demo_episodes} episodes per scenario)")
+    task = ray.remote(num_cpus=1, max_retries=1, retry_exceptions=True)(make)
+    ray.get([task.remote(s, p, budget.demo_episodes) for s, p in need.items()])
+
+
+def run_grid(budget: str = "small", suites=SUITE_ORDER, algos=ALL_ALGOS, seeds: int | None = None,
+             workers: int = 2, ray_address: str = "", sessions_dir: Path = Path("sessions"),
+             progress: bool = True) -> dict:
+    """Run (or resume) the grid; returns the content of ``grid.json``."""
+    from tqdm.auto import tqdm
+
+    from .sessions import write_json
+
+    b = BUDGETS.get(budget)
+    if b is None:
+        raise ConfigError(f"--budget {budget!r} is unknown; valid: {', '.join(BUDGETS)}")
+    seeds = seeds or b.seeds
+    grid_dir = (Path(sessions_dir) / f"reproduce-{budget}").absolute()
+    jobs = make_jobs(budget, suites, algos, seeds, grid_dir)
+    grid_dir.mkdir(parents=True, exist_ok=True)
+    grid_file = grid_dir / "grid.json"
+    grid = json.loads(grid_file.read_text()) if grid_file.exists() else {}
+    grid.update(budget=budget, budget_table=dataclasses.asdict(b), machine=_machine(), workers=workers,
+                ray_address=ray_address or "local")
+    grid.setdefault("sessions", {})
+    grid.setdefault("runs", [])
+    run_start = time.time()
+    grid["runs"].append({"started": time.strftime("%Y-%m-%d %H:%M:%S"), "suites": list(suites),
+                         "algos": list(algos), "seeds": seeds})
+    todo = [j for j in jobs if read_done(j) is None]
+    skipped = len(jobs) - len(todo)
+    for j in jobs:
+        if read_done(j) is not None:
+            grid["sessions"].setdefault(j.name, {"state": "done"})
+    write_json(grid_file, grid)
+    say = tqdm.write if progress else (lambda s: None)
+    say(f"grid {grid_dir}: {len(jobs)} sessions ({skipped} already finished, {len(todo)} to run) "
+        f"on {'Ray at ' + ray_address if ray_address else f'a local Ray instance with {workers} CPUs'}")
+    failures = []
+    if todo:
+        import ray
+
+        os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
+        os.environ.setdefault("RAY_DEDUP_LOGS", "0")
+        if ray_address:
+            ray.init(address=ray_address, log_to_driver=False)
+        else:
+            ray.init(num_cpus=workers, include_dashboard=False, log_to_driver=False,
+                     object_store_memory=200 * 1024 ** 2,
+                     runtime_env={"env_vars": {"OMP_NUM_THREADS": "1",
+                                               "SEAIRL_RERUN": os.environ.get("SEAIRL_RERUN", "on")}})
+        try:
+            _ensure_demos(ray, todo, b, say)
+            task = ray.remote(num_cpus=1, max_retries=1, retry_exceptions=True)(run_job)
+            todo.sort(key=lambda j: -j.cost_s())                 # longest first: better packing
+            refs = {task.remote(j): j for j in todo}
+            total = sum(j.cost_s() for j in todo)
+            bar = tqdm(total=round(total), unit="est-s", desc=f"grid {budget}", disable=not progress,
+                       bar_format="{l_bar}{bar}| [{elapsed}<{remaining}]{postfix}")
+            finished_cost, shown = 0.0, 0.0
+            pending = list(refs)
+            while pending:
+                ready, pending = ray.wait(pending, num_returns=1, timeout=5.0)
+                for ref in ready:
+                    j = refs[ref]
+                    finished_cost += j.cost_s()
+                    try:
+                        res = ray.get(ref)
+                        metric = (f"return {res['mean_return']:.1f}" if res["metric"] == "return"
+                                  else f"success {res['success_rate']:.2f}")
+                        if "transfer_success" in res:
+                            metric += f", transfer {res['transfer_success']:.2f}"
+                        grid["sessions"][j.name] = {"state": "done", "wall_s": res["wall_s"],
+                                                    "attempts": res["attempts"]}
+                        say(f"done   {j.name:24s} {metric}  ({res['wall_s']:.0f} s"
+                            + (f", attempt {res['attempts']})" if res["attempts"] > 1 else ")"))
+                    except Exception as e:      # noqa: BLE001 — reported, never dropped
+                        msg = f"{type(e).__name__}: {str(e).strip().splitlines()[-1] if str(e).strip() else ''}"
+                        failures.append({"session": j.name, "error": msg})
+                        grid["sessions"][j.name] = {"state": "failed", "error": msg}
+                        say(f"FAILED {j.name:24s} after a retry: {msg}")
+                    write_json(grid_file, grid)
+                running = [refs[r] for r in pending]
+                partial = sum(_progress_of(j) * j.cost_s() for j in running)
+                now = finished_cost + partial
+                bar.update(max(0.0, round(now - shown)))
+                shown += max(0.0, round(now - shown))
+                active = [f"{j.name} {100 * _progress_of(j):.0f}%" for j in running if _progress_of(j) > 0]
+                bar.set_postfix_str(f"{len(jobs) - len(pending) - len(failures)}/{len(jobs)} done"
+                                    + (f"; {len(failures)} failed" if failures else "")
+                                    + (f"; running {', '.join(active[:3])}" if active else ""))
+            bar.close()
+        finally:
+            ray.shutdown()
+    run = grid["runs"][-1]
+    run.update(wall_s=time.time() - run_start, ran=len(todo), skipped=skipped, failed=failures)
+    grid["wall_s_total"] = sum(r.get("wall_s", 0.0) for r in grid["runs"])
+    grid["failures"] = [f for r in grid["runs"] for f in r.get("failed", [])
+                        if grid["sessions"].get(f["session"], {}).get("state") == "failed"]
+    write_json(grid_file, grid)
+    say(f"grid {budget}: {len(todo) - len(failures)} ran, {skipped} skipped, {len(failures)} failed "
+        f"in {run['wall_s'] / 60:.1f} min -> {grid_file}")
+    return grid
