@@ -187,8 +187,18 @@ def _machine() -> dict:
                 break
     except OSError:
         pass
+    import subprocess
+
     import torch
-    return {"cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(),
+    here = Path(__file__).resolve().parent.parent
+    commit = os.environ.get("SEAIRL_GIT_COMMIT", "")
+    if not commit:
+        try:
+            commit = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True,
+                                    text=True, timeout=10).stdout.strip()
+        except (OSError, subprocess.SubprocessError):
+            commit = ""
+    return {"code_commit": commit or "unknown", "cpu": cpu, "cores": os.cpu_count(), "platform": platform.platform(),
             "python": platform.python_version(), "torch": torch.__version__}
 
 
