@@ -246,17 +246,19 @@ def reproduce(budget: Literal["smoke", "small", "full"] = "small",
                          + "; ".join(f"{f['session']}: {f['error']}" for f in grid["failures"]))
 
 
-def report(grid: tyro.conf.Positional[Path], out: Path | None = None) -> None:
+def report(grid: tyro.conf.Positional[Path], out: Path | None = None, data_dir: Path | None = None) -> None:
     """Write the results report of a reproduction grid: Markdown with Tables I-II beside the
     paper's numbers, Figs. 3-6 as PNGs, and the posterior's agreement with the true phases.
 
     Args:
         grid: a grid folder (sessions/reproduce-<budget>).
         out: the Markdown file (default: docs/results/<budget>/report.md); figures go beside it.
+        data_dir: where the grid's results files are copied (metrics, evaluations, final analysis; no
+            checkpoints), so the report can be rebuilt from them (default: docs/results/data/<budget>/).
     """
     from seairl.report import write_report
 
-    path = write_report(grid, out)
+    path = write_report(grid, out, data_dir)
     print(f"wrote {path}")
 
 
@@ -272,6 +274,7 @@ def main(argv: list[str] | None = None) -> None:
     from seairl.config import ConfigError
     from seairl.sessions import SessionError
     from seairl.viewer import ViewerError
+    from seairl.report import ReportError
 
     argv = sys.argv[1:] if argv is None else argv
     try:
@@ -281,7 +284,7 @@ def main(argv: list[str] | None = None) -> None:
             print("subcommands: train, " + ", ".join(COMMANDS) + "  (each has --help)")
         tyro.extras.subcommand_cli_from_dict(COMMANDS, args=argv,
                                              description="SEAIRL workbench command line")
-    except (UnknownNameError, DatasetError, FileNotFoundError, ConfigError, SessionError, ViewerError) as e:
+    except (UnknownNameError, DatasetError, FileNotFoundError, ConfigError, SessionError, ViewerError, ReportError) as e:
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2)
 

@@ -116,6 +116,15 @@ def read_done(job: Job) -> dict | None:
 
 
 # ---------------------------------------------------------------------------- one session (a Ray task)
+def _injected_fault(name: str, attempt: int) -> None:
+    """Fault injection for the tests of retry and failure reporting: ``SEAIRL_GRID_FAULT`` is a
+    comma-separated list of session names that fail on their first attempt (``name``) or on
+    every attempt (``name!``)."""
+    for item in filter(None, os.environ.get("SEAIRL_GRID_FAULT", "").split(",")):
+        if item == f"{name}!" or (item == name and attempt == 1):
+            raise RuntimeError(f"injected fault in {name} (attempt {attempt}; SEAIRL_GRID_FAULT)")
+
+
 def run_job(job: Job) -> dict:
     """Train (or resume) one session, evaluate it, transfer on ML5, write ``reproduce.json``."""
     from .evaluation import evaluate_session
@@ -144,6 +153,7 @@ def run_job(job: Job) -> dict:
         tr = Trainer(cfg, progress=False)
     root.mkdir(parents=True, exist_ok=True)
     write_json(attempts_file, {"attempts": attempts})
+    _injected_fault(job.name, attempts)
     tr.train()
     final = evaluate_session(root, episodes=b.final_episodes, seed=3_000_000, name="final")
     out = {"algo": job.algo, "suite": job.suite, "seed": job.seed, "budget": job.budget, "session": job.name,

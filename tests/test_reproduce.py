@@ -1,0 +1,100 @@
+"""The reproduction grid on a local 2-CPU Ray instance (smoke budget) and its report."""
+import json
+import os
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from seairl.config import BUDGETS, ConfigError
+from seairl.reproduce import make_jobs, run_grid
+
+pytestmark = pytest.mark.skipif(not Path("/usr/bin/chromium").exists(), reason="kaleido needs Debian's chromium")
+
+
+def test_grid_config_errors(tmp_path):
+    with pytest.raises(ConfigError, match="--budget 'huge' is unknown; valid: smoke, small, full"):
+        make_jobs("huge", ["hopper"], ["gail"], 1, tmp_path)
+    with pytest.raises(ConfigError, match="--suites: 'atari' is unknown"):
+        make_jobs("smoke", ["atari"], ["gail"], 1, tmp_path)
+    with pytest.raises(ConfigError, match="--algos: 'ppo' is unknown"):
+        make_jobs("smoke", ["hopper"], ["ppo"], 1, tmp_path)
+    jobs = make_jobs("small", ["hopper", "ml5"], ["gail", "bc"], 3, tmp_path)
+    assert len(jobs) == 12 and {j.name for j in jobs} >= {"gail-hopper-s2", "bc-ml5-s0"}
+    cfg = next(j for j in jobs if j.name == "gail-hopper-s0").config()
+    assert cfg.steps == BUDGETS["small"].steps["hopper"] and cfg.eval_every >= 1
+    assert next(j for j in jobs if j.algo == "bc").config().steps == 0
+
+
+def _png_not_blank(path: Path) -> bool:
+    from PIL import Image
+    im = np.asarray(Image.open(path).convert("L"), dtype=float)
+    return im.shape[0] > 100 and im.std() > 5
+
+
+@pytest.mark.slow
+def test_smoke_grid_resume_retry_and_report(tmp_path, monkeypatch):
+    monkeypatch.setenv("SEAIRL_RERUN", "off")
+    monkeypatch.chdir(tmp_path)                      # demonstrations go to tmp_path/data
+    # gail-hopper-s0 fails once (Ray retries it); nothing else is touched
+    monkeypatch.setenv("SEAIRL_GRID_FAULT", "gail-hopper-s0")
+    grid = run_grid("smoke", workers=2, sessions_dir=tmp_path / "sessions", progress=False)
+    gdir = tmp_path / "sessions" / "reproduce-smoke"
+    assert grid["failures"] == [], grid["failures"]
+    assert len(list(gdir.glob("*/reproduce.json"))) == 25
+    retried = json.loads((gdir / "gail-hopper-s0" / "reproduce.json").read_text())
+    assert retried["attempts"] == 2
+    ml5 = json.loads((gdir / "seairl-ml5-s0" / "reproduce.json").read_text())
+    assert set(ml5["transfer_per_scenario"]) == {"door-lock-v3", "button-press-v3", "drawer-open-v3",
+                                                 "window-open-v3", "faucet-open-v3"}
+    assert (gdir / "seairl-ml5-s0" / "transfer" / "phase1" / "evals.parquet").exists()
+
+    # a second invocation skips every finished session (no Ray, no training)
+    monkeypatch.delenv("SEAIRL_GRID_FAULT")
+    again = run_grid("smoke", workers=2, sessions_dir=tmp_path / "sessions", progress=False)
+    assert again["runs"][-1]["skipped"] == 25 and again["runs"][-1]["ran"] == 0
+
+    from seairl.report import write_report
+    out = write_report(gdir, tmp_path / "docs" / "report.md", tmp_path / "docs" / "data", tsne_points=300)
+    text = out.read_text()
+    for table in ("## Table I", "## Table II"):
+        section = text.split(table)[1].split("\n## ")[0]
+        for algo in ("GAIL", "DIGAIL", "EAIRL", "SEAIRL", "BC"):
+            assert re.search(rf"^\| {algo} \|", section, re.M), (table, algo)
+    agree = text.split("NMI / ARI)")[1]
+    for algo in ("DIGAIL", "SEAIRL"):
+        for suite in ("hopper", "walker", "fetch", "mt10", "ml5"):
+            assert re.search(rf"^\| {algo} \| {suite} \| \d", agree, re.M), (algo, suite)
+    figs = re.findall(r"!\[[^]]*\]\((figures/[^)]+\.png)\)", text)
+    names = {Path(f).stem for f in figs}
+    assert {"fig3_learning_curves", "fig4_success_per_scenario", "fig5_mt10_r", "fig5_mt10_f",
+            "fig6_seairl_mt10_c", "fig6_seairl_mt10_phase", "fig6_seairl_mt10_scenario"} <= names
+    for f in figs:
+        assert _png_not_blank(out.parent / f), f
+    # the results files alone rebuild the report (what docs/results/data/ is for)
+    data = tmp_path / "docs" / "data"
+    assert not list(data.rglob("*.pt")) and not list(data.rglob("*.rrd"))
+    out2 = write_report(data, tmp_path / "docs2" / "report.md", data, tsne_points=300)
+    assert out2.read_text().split("## Table II")[1].split("## SEAIRL")[0] == \
+        text.split("## Table II")[1].split("## SEAIRL")[0]
+
+
+@pytest.mark.slow
+def test_failed_session_is_retried_once_and_reported(tmp_path, monkeypatch):
+    monkeypatch.setenv("SEAIRL_RERUN", "off")
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("SEAIRL_GRID_FAULT", "bc-hopper-s0!")
+    grid = run_grid("smoke", suites=("hopper",), algos=("bc",), workers=2,
+                    sessions_dir=tmp_path / "sessions", progress=False)
+    assert [f["session"] for f in grid["failures"]] == ["bc-hopper-s0"]
+    assert "injected fault" in grid["failures"][0]["error"]
+    assert grid["sessions"]["bc-hopper-s0"]["state"] == "failed"
+    sess = tmp_path / "sessions" / "reproduce-smoke" / "bc-hopper-s0"
+    assert json.loads((sess / "reproduce-attempts.json").read_text())["attempts"] == 2
+    assert not (sess / "reproduce.json").exists()
+    # the CLI exits non-zero and names the session
+    from seairl.cli import main
+    with pytest.raises(SystemExit, match="bc-hopper-s0"):
+        main(["reproduce", "--budget", "smoke", "--suites", "hopper", "--algos", "bc",
+              "--sessions-dir", str(tmp_path / "sessions")])
