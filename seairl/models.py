@@ -50,14 +50,17 @@ class Models(nn.Module):
         return shaped_reward(r, self.potential(s, c1h), self.potential_target(s_next, c_next1h),
                              self.cfg.gamma, done)
 
-    def disc_logit(self, s, a, c1h, s_next, c_next1h, done=None) -> torch.Tensor:
-        """Logit z of D (expert = 1): airl z = f − log π(a|s,c) (Eq. 10); gail z = r(s,a,c)."""
+    def disc_logit(self, s, a, c1h, s_next, c_next1h, done=None, log_pi=None) -> torch.Tensor:
+        """Logit z of D (expert = 1): airl z = f − log π(a|s,c) (Eq. 10); gail z = r(s,a,c).
+
+        ``log_pi``: log π(a|s,c) if the caller has it (π is fixed while D learns)."""
         out = self.disc_out(s, a, c1h, s_next, c_next1h, done)
         if self.cfg.reward_form == "gail":
             return out
-        with torch.no_grad():
-            log_pi = self.policy.log_prob(a, s, c1h)
-        return airl_logit(out, log_pi)
+        if log_pi is None:
+            with torch.no_grad():
+                log_pi = self.policy.log_prob(a, s, c1h)
+        return airl_logit(out, log_pi.detach())
 
     @torch.no_grad()
     def policy_reward(self, s, a, c1h, s_next, c_next1h, log_q, done=None) -> torch.Tensor:

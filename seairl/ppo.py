@@ -18,21 +18,24 @@ def ppo_update(policy, value, opt, s, c1h, a, old_logp, adv, ret, cfg, generator
     mb = min(cfg.minibatch_size, n)
     for _ in range(cfg.ppo_epochs):
         perm = torch.randperm(n, generator=generator)
+        # one gather per tensor and epoch; the minibatches are then contiguous slices (views)
+        sP, cP, aP, lpP, advP, retP = s[perm], c1h[perm], a[perm], old_logp[perm], adv[perm], ret[perm]
         for start in range(0, n - mb + 1, mb):
-            idx = perm[start:start + mb]
-            logp, entropy = policy.log_prob_entropy(a[idx], s[idx], c1h[idx])
-            A_ = adv[idx]
+            sl = slice(start, start + mb)
+            idx = perm[sl]
+            logp, entropy = policy.log_prob_entropy(aP[sl], sP[sl], cP[sl])
+            A_ = advP[sl]
             if cfg.normalize_advantages:
                 A_ = (A_ - A_.mean()) / (A_.std() + 1e-8)
-            l_clip = L.ppo_clip_loss(logp, old_logp[idx], A_, cfg.clip)
-            l_v = ((value(s[idx], c1h[idx]) - ret[idx]) ** 2).mean()
+            l_clip = L.ppo_clip_loss(logp, lpP[sl], A_, cfg.clip)
+            l_v = ((value(sP[sl], cP[sl]) - retP[sl]) ** 2).mean()
             ent = entropy.mean()
             loss = l_clip + cfg.value_coef * l_v - cfg.lambda_h * ent
             if extra_loss is not None:
                 loss = loss + extra_loss(idx, logp)
             opt.zero_grad()
             loss.backward()
-            torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm)
+            torch.nn.utils.clip_grad_norm_(params, cfg.max_grad_norm, foreach=True)
             opt.step()
     out["losses/policy"], out["losses/value"], out["losses/entropy"] = l_clip, l_v, ent
     return out

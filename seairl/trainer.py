@@ -161,12 +161,21 @@ class Trainer:
             obs, info = self.envs.reset(seed=self.cfg.seed * 10_000 + self.iteration)
             self._obs = obs
             self._scn = np.asarray(info["scenario"]).copy()
-            self._a_prev = torch.zeros(self.cfg.num_envs, self.act_dim)
-            self._c_prev = torch.zeros(self.cfg.num_envs, self.models.latent_dim)
+            self._a_prev = np.zeros((self.cfg.num_envs, self.act_dim), np.float32)
+            self._c_prev = np.zeros((self.cfg.num_envs, self.models.latent_dim), np.float32)
             self._ep_ret = np.zeros(self.cfg.num_envs)
             self._ep_len = np.zeros(self.cfg.num_envs, dtype=int)
             self._ep_succ = np.zeros(self.cfg.num_envs)
         return self.envs
+
+    def _actor(self):
+        """The rollout's numpy actor, with the current weights."""
+        from .actor import NumpyActor
+        if getattr(self, "_np_actor", None) is None:
+            self._np_actor = NumpyActor(self.models)
+        else:
+            self._np_actor.refresh()
+        return self._np_actor
 
     @torch.no_grad()
     def collect(self) -> Batch:
@@ -176,14 +185,12 @@ class Trainer:
         S, A, C, LP, V, LQ, SN, TERM, END, LEFT, SCN = ([] for _ in range(11))
         low, high = envs.single_action_space.low, envs.single_action_space.high
         zeros = np.zeros(N)
+        actor = self._actor()           # numpy snapshot of normaliser, Q, π, V (seairl.actor)
         for t in range(T):
-            s = m.norm.features(torch.as_tensor(self._obs, dtype=torch.float32))
-            c, lq = m.posterior_step(s, self._a_prev, self._c_prev, cfg.posterior_sample, self.gen)
-            c1h = m.one_hot(c)
-            a, logp, _ = m.policy.sample(s, c1h, self.gen)
-            v = m.value(s, c1h)
+            s, c, lq, c1h, a, logp, v = actor.act(self._obs, self._a_prev, self._c_prev, cfg.posterior_sample,
+                                                  self.rng)
             SCN.append(self._scn)
-            obs, r, term, trunc, info = envs.step(np.clip(a.numpy(), low, high))
+            obs, r, term, trunc, info = envs.step(np.clip(a, low, high))
             done = term | trunc
             self._scn = np.asarray(info["scenario"]).copy()
             real_next = obs
@@ -205,17 +212,17 @@ class Trainer:
                                              "success": float(self._ep_succ[i]),
                                              "env_step": self.env_steps + (t + 1) * N})
                     self._ep_ret[i] = 0; self._ep_len[i] = 0; self._ep_succ[i] = 0
-                keep = torch.as_tensor(~done, dtype=torch.float32)[:, None]
+                keep = (~done).astype(np.float32)[:, None]
                 self._a_prev, self._c_prev = a * keep, c1h * keep
             else:
                 self._a_prev, self._c_prev = a, c1h
             self._obs = obs
+        S, A, C, LP, V, LQ = (torch.from_numpy(np.stack(x)) for x in (S, A, C, LP, V, LQ))
         # s' features for the whole rollout in one call (the absorbing flag where terminal)
         term_all = torch.as_tensor(np.stack(TERM), dtype=torch.float32)
         SN = m.norm.features(torch.as_tensor(np.stack(SN)), term_all if cfg.absorbing else None)
         self.env_steps += T * N
-        b = Batch(torch.stack(S), torch.stack(A), torch.stack(C), torch.stack(LP), torch.stack(V),
-                  torch.stack(LQ), SN, torch.zeros(T, N, dtype=torch.long),
+        b = Batch(S, A, C, LP, V, LQ, SN, torch.zeros(T, N, dtype=torch.long),
                   term_all, torch.as_tensor(np.stack(END), dtype=torch.float32), T, N,
                   torch.as_tensor(np.stack(LEFT), dtype=torch.float32), torch.as_tensor(np.stack(SCN)))
         # c' : c_{t+1} inside an episode; at episode ends (and the rollout's last step)
@@ -270,16 +277,29 @@ class Trainer:
         # scaled like the minibatch subsamples the rollout
         w_abs = f["steps_left"][ti].clamp_min(1.0) * (B / n)
         losses = []
-        for _ in range(updates or cfg.disc_updates):
-            pi = torch.randint(n, (B,), generator=self.gen)
-            weight = None
-            ei = torch.randint(E_n, (min(cfg.disc_batch, E_n),), generator=self.gen)
-            z_pi = m.disc_logit(s[pi], a[pi], c1h[pi], s_next[pi], cn1h[pi], done[pi])
-            z_E = m.disc_logit(self.E_s[ei], self.E_a[ei], m.one_hot(self.E_c[ei]), self.E_s_next[ei],
-                               m.one_hot(self.E_c_next[ei]), self.E_done[ei])
-            if len(ti):   # the absorbing self-loop, once per policy episode that terminated
+        U, EB = updates or cfg.disc_updates, min(cfg.disc_batch, E_n)
+        # π is fixed while D learns: log π(a|s,c) of the policy samples is the rollout's own log-prob,
+        # and that of all U expert minibatches is one forward pass (only AIRL's logit needs it)
+        all_pi = torch.randint(n, (U, B), generator=self.gen)
+        all_ei = torch.randint(E_n, (U, EB), generator=self.gen)
+        airl = cfg.reward_form == "airl"
+        with torch.no_grad():
+            E_logpi = (m.policy.log_prob(self.E_a[all_ei.flatten()], self.E_s[all_ei.flatten()],
+                                         m.one_hot(self.E_c[all_ei.flatten()])).view(U, EB) if airl else None)
+            if len(ti):
                 s_abs = m.absorbing_features(len(ti))
-                z_abs = m.disc_logit(s_abs, torch.zeros(len(ti), self.act_dim), c1h[ti], s_abs, c1h[ti])
+                a_abs = torch.zeros(len(ti), self.act_dim)
+                abs_logpi = m.policy.log_prob(a_abs, s_abs, c1h[ti]) if airl else None
+        for u in range(U):
+            pi, ei = all_pi[u], all_ei[u]
+            weight = None
+            z_pi = m.disc_logit(s[pi], a[pi], c1h[pi], s_next[pi], cn1h[pi], done[pi],
+                                log_pi=f["logp"][pi] if airl else None)
+            z_E = m.disc_logit(self.E_s[ei], self.E_a[ei], m.one_hot(self.E_c[ei]), self.E_s_next[ei],
+                               m.one_hot(self.E_c_next[ei]), self.E_done[ei],
+                               log_pi=E_logpi[u] if airl else None)
+            if len(ti):   # the absorbing self-loop, once per policy episode that terminated
+                z_abs = m.disc_logit(s_abs, a_abs, c1h[ti], s_abs, c1h[ti], log_pi=abs_logpi)
                 weight = torch.cat([torch.ones(B), w_abs])
                 z_pi = torch.cat([z_pi, z_abs])
             loss_d = L.discriminator_loss(z_E, z_pi, weight)

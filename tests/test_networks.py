@@ -1,3 +1,5 @@
+import numpy as np
+import pytest
 import torch
 from torch.distributions import Normal
 
@@ -35,3 +37,63 @@ def test_inverse_model_std_is_the_ml_estimate():
     a = om.mean(s, torch.zeros(1, 0), s).detach()
     lp = om.log_prob(a, s, torch.zeros(1, 0), s)
     assert torch.allclose(lp, Normal(a, om.log_std.exp()).log_prob(a).sum(-1))
+
+
+def _models(K, obs_dim=7, act_dim=3):
+    from seairl.config import preset
+    from seairl.models import Models
+    algo = "seairl" if K else "gail"
+    cfg = preset(algo, suite="hopper", **({"latent_dim": K} if K else {}))
+    m = Models(obs_dim, act_dim, cfg)
+    torch.manual_seed(1)
+    m.norm.fit(torch.randn(100, obs_dim) * 3 + 1)
+    return m
+
+
+
+
+@pytest.mark.parametrize("K", [0, 3])
+def test_numpy_actor_equals_the_torch_networks(K):
+    from seairl.actor import NumpyActor
+    m = _models(K)
+    actor = NumpyActor(m)
+    rng = np.random.default_rng(0)
+    obs = rng.normal(size=(8, 7)).astype(np.float32) * 4
+    a_prev = rng.normal(size=(8, 3)).astype(np.float32)
+    c_prev = np.eye(K, dtype=np.float32)[rng.integers(0, K, 8)] if K else np.zeros((8, 0), np.float32)
+    s, c, lq, c1h, a, logp, v = actor.act(obs, a_prev, c_prev, False, np.random.default_rng(5))
+    st = m.norm.features(torch.as_tensor(obs))
+    assert np.allclose(s, st.numpy(), atol=1e-6)
+    c_t, lq_t = m.posterior_step(st, torch.as_tensor(a_prev), torch.as_tensor(c_prev), sample=False)
+    assert np.array_equal(c, c_t.numpy()) and np.allclose(lq, lq_t.numpy(), atol=1e-5)
+    c1h_t = m.one_hot(c_t)
+    assert np.array_equal(c1h, c1h_t.numpy())
+    with torch.no_grad():
+        assert np.allclose(v, m.value(st, c1h_t).numpy(), atol=1e-5)
+        assert np.allclose(logp, m.policy.log_prob(torch.as_tensor(a), st, c1h_t).numpy(), atol=1e-4)
+        noise = np.random.default_rng(5).standard_normal((8, 3), dtype=np.float32)   # argmax c draws nothing
+        mean = m.policy.dist(st, c1h_t).mean.numpy()
+        assert np.allclose(a, mean + np.exp(m.policy.log_std.numpy()) * noise, atol=1e-5)
+    # refresh() picks up new weights
+    with torch.no_grad():
+        m.value.net[0].bias.add_(1.0)
+    actor.refresh()
+    v2 = actor.act(obs, a_prev, c_prev, False, np.random.default_rng(5))[-1]
+    with torch.no_grad():
+        assert np.allclose(v2, m.value(st, c1h_t).numpy(), atol=1e-5) and not np.allclose(v2, v)
+
+
+def test_numpy_actor_samples_c_from_q():
+    from seairl.actor import NumpyActor
+    m = _models(3)
+    with torch.no_grad():                      # a posterior with clearly unequal probabilities
+        m.posterior.net[-1].bias.copy_(torch.tensor([1.5, 0.0, -1.0]))
+        m.posterior.net[-1].weight.mul_(0.0)
+    actor = NumpyActor(m)
+    n = 20_000
+    obs = np.zeros((n, 7), np.float32)
+    c = actor.act(obs, np.zeros((n, 3), np.float32), np.zeros((n, 3), np.float32), True,
+                  np.random.default_rng(0))[1]
+    p = torch.softmax(torch.tensor([1.5, 0.0, -1.0]), 0).numpy()
+    freq = np.bincount(c, minlength=3) / n
+    assert np.allclose(freq, p, atol=0.015), (freq, p)
