@@ -81,23 +81,48 @@ def run_episodes(models, envs: list, seeds: list[int], deterministic: bool = Tru
     return out, traces or []
 
 
+_EVAL_ENVS: dict[tuple[str, str], list] = {}
+
+
+def eval_envs(suite, scenario: str, n: int) -> list:
+    """``n`` evaluation environments of ``scenario``, built once per process and reused.
+
+    Every episode starts with ``reset(seed=…)``, which fixes the whole initial state, so the seed
+    an environment was built with does not matter. Building a Meta-World environment costs
+    ~0.1 s and ~19 MB that ``close()`` does not give back (measured: 30 built, closed and rebuilt
+    grew the process by 570 MB), so building fresh ones at every evaluation made a 150k-step MT10
+    session hold 6 GB. Call :func:`close_eval_envs` to drop them."""
+    envs = _EVAL_ENVS.setdefault((repr(suite), scenario), [])
+    while len(envs) < n:
+        envs.append(suite.make_env(scenario, seed=len(envs)))
+    return envs[:n]
+
+
+def close_eval_envs() -> None:
+    """Close and forget every pooled evaluation environment of this process."""
+    for envs in _EVAL_ENVS.values():
+        for e in envs:
+            e.close()
+    _EVAL_ENVS.clear()
+
+
 def evaluate_policy(models, suite, scenarios, episodes: int, seed: int = 1_000_000,
                     record: bool = False, keep_envs: bool = False):
-    """``episodes`` deterministic episodes of each scenario (seeds ``seed + j``, the same
-    positions at every evaluation so learning curves compare like with like)."""
+    """``episodes`` deterministic episodes of each scenario (seeds ``seed + 1000 k + j``, the same
+    positions at every evaluation so learning curves compare like with like). The environments
+    come from this process's pool (:func:`eval_envs`); ``keep_envs`` also returns them (the
+    caller may read their MuJoCo models, and must not close them)."""
     envs, seeds, names = [], [], []
     for k, name in enumerate(scenarios):
+        envs += eval_envs(suite, name, episodes)
         for j in range(episodes):
-            envs.append(suite.make_env(name, seed=seed + j))
             seeds.append(seed + 1000 * k + j)
             names.append(name)
     results, traces = run_episodes(models, envs, seeds, record=record)
     for r, name in zip(results, names):
         r["scenario"] = name
-    if keep_envs:       # the caller reads the MuJoCo models (Rerun scene) and closes them
+    if keep_envs:
         return results, traces, envs
-    for e in envs:
-        e.close()
     return results, traces
 
 

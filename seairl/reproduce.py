@@ -301,7 +301,9 @@ def run_grid(budget: str = "small", suites=SUITE_ORDER, algos=ALL_ALGOS, seeds: 
                                                "SEAIRL_RERUN": os.environ.get("SEAIRL_RERUN", "on")}})
         try:
             _ensure_demos(ray, todo, b, say)
-            task = ray.remote(num_cpus=1, max_retries=1, retry_exceptions=True)(run_job)
+            # max_calls=1: every session runs in a fresh worker process (no memory, MuJoCo or torch state
+            # carried from one session into the next)
+            task = ray.remote(num_cpus=1, max_calls=1, max_retries=1, retry_exceptions=True)(run_job)
             todo.sort(key=lambda j: -j.cost_s())                 # longest first: better packing
             refs = {task.remote(j): j for j in todo}
             total = sum(j.cost_s() for j in todo)

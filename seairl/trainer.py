@@ -386,9 +386,7 @@ class Trainer:
             from .mujoco_scene import mujoco_of
             for scn, (tr, env) in first.items():
                 self.recorder.log_rollout(self.iteration, scn, tr, mujoco_of(env)[0])
-        for e in envs:
-            e.close()
-        self._write_analysis(batch)
+        self._write_analysis(batch)      # (the envs are the evaluation pool's: not closed here)
         return out
 
     def _record_rollouts_now(self) -> bool:

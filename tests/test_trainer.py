@@ -181,3 +181,25 @@ def test_behaviour_cloning_preset(demo_dir, tmp_path):
     assert len(read_table(tmp_path / cfg.session, "evals")) == 5
     with pytest.raises(ConfigError, match="--algo bc has no adversarial phase"):
         preset("bc", steps=1000)
+
+
+def test_evaluation_reuses_its_environments_and_repeats_exactly(demo_dir, tmp_path):
+    """Evaluation builds each scenario's environments once per process (Meta-World's cost memory
+    that close() does not return) and, since every episode starts from reset(seed=…), a second
+    evaluation of the same policy gives the same episodes."""
+    from seairl import evaluation as E
+    cfg = tiny_config("seairl", "ml5", demo_dir, tmp_path)
+    tr = Trainer(cfg, progress=False)
+    E.close_eval_envs()
+    scen = tr.suite.resolve_scenarios(None)[:2]
+    r1, _ = E.evaluate_policy(tr.models, tr.suite, scen, 2)
+    pooled = [id(e) for v in E._EVAL_ENVS.values() for e in v]
+    r2, _ = E.evaluate_policy(tr.models, tr.suite, scen, 2)
+    assert [id(e) for v in E._EVAL_ENVS.values() for e in v] == pooled and len(pooled) == 4
+    assert [(r["scenario"], r["return"], r["success"]) for r in r1] == \
+           [(r["scenario"], r["return"], r["success"]) for r in r2]
+    assert len({r["return"] for r in r1}) > 1       # different seeds -> different positions
+    E.evaluate_policy(tr.models, tr.suite, scen[:1], 3)
+    assert len(E._EVAL_ENVS[(repr(tr.suite), scen[0])]) == 3
+    E.close_eval_envs()
+    assert not E._EVAL_ENVS
