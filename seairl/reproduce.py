@@ -331,6 +331,9 @@ def run_grid(budget: str = "small", suites=SUITE_ORDER, algos=ALL_ALGOS, seeds: 
                         failures.append({"session": j.name, "error": msg})
                         grid["sessions"][j.name] = {"state": "failed", "error": msg}
                         say(f"FAILED {j.name:24s} after a retry: {msg}")
+                    # the run's wall time so far, so an interrupted grid still accounts for it
+                    grid["runs"][-1]["wall_s"] = time.time() - run_start
+                    grid["wall_s_total"] = sum(r.get("wall_s", 0.0) for r in grid["runs"])
                     write_json(grid_file, grid)
                 running = [refs[r] for r in pending]
                 partial = sum(_progress_of(j) * j.cost_s() for j in running)
