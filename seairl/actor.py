@@ -12,13 +12,11 @@ trainer's numpy generator, which is checkpointed.
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import torch
 from torch import nn
 
-LOG_2PI = math.log(2 * math.pi)
+from .networks import LOG_2PI, OBS_CLIP
 
 
 def _linears(seq: nn.Sequential) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -70,14 +68,14 @@ class NumpyActor:
             w = np.concatenate([wp, wv], 1) if i == 0 else _block_diag(wp, wv)
             fused.append((w, np.concatenate([bp, bv])))
         self.pi_v = fused
-        self.log_std = m.policy.log_std.detach().clamp(-5, 2).numpy().astype(np.float32).copy()
+        self.log_std = m.policy.clamped_log_std().numpy().astype(np.float32).copy()
         self.std_a = np.exp(self.log_std)
         self.logp_const = float(-self.log_std.sum() - 0.5 * LOG_2PI * self.act_dim)
         self.q = _linears(m.posterior.net) if m.posterior is not None else None
 
     def features(self, obs: np.ndarray) -> np.ndarray:
         """:meth:`ObsNormalizer.features` with the absorbing flag 0."""
-        z = np.clip((obs.astype(np.float32) - self.mean) / self.std, -10, 10)
+        z = np.clip((obs.astype(np.float32) - self.mean) / self.std, -OBS_CLIP, OBS_CLIP)
         return np.concatenate([z, np.zeros((len(z), 1), np.float32)], 1)
 
     def act(self, obs: np.ndarray, a_prev: np.ndarray, c_prev: np.ndarray, sample_c: bool,

@@ -25,6 +25,10 @@ def mlp(inp: int, hidden: tuple[int, ...], out: int, act=nn.Tanh) -> nn.Sequenti
     return nn.Sequential(*layers)
 
 
+OBS_CLIP = 10.0
+"""Standardised observations are clipped to ±OBS_CLIP."""
+
+
 class ObsNormalizer(nn.Module):
     """Fixed standardisation fitted to the expert's observations; appends the absorbing flag.
 
@@ -43,7 +47,7 @@ class ObsNormalizer(nn.Module):
         self.std.copy_(obs.std(0).clamp_min(1e-3))
 
     def features(self, obs: torch.Tensor, absorbing: torch.Tensor | None = None) -> torch.Tensor:
-        z = ((obs - self.mean) / self.std).clamp(-10, 10)
+        z = ((obs - self.mean) / self.std).clamp(-OBS_CLIP, OBS_CLIP)
         if absorbing is None:
             absorbing = torch.zeros(obs.shape[:-1], dtype=obs.dtype)
         absorbing = absorbing.to(obs.dtype).unsqueeze(-1)
@@ -58,9 +62,13 @@ class GaussianPolicy(nn.Module):
         self.mean_net = mlp(feat_dim + latent_dim, hidden, act_dim)
         self.log_std = nn.Parameter(torch.full((act_dim,), float(init_log_std)))
 
+    def clamped_log_std(self) -> torch.Tensor:
+        """The log-std every method uses, kept in [-5, 2]."""
+        return self.log_std.clamp(-5, 2)
+
     def dist(self, s: torch.Tensor, c: torch.Tensor) -> Normal:
         mean = self.mean_net(torch.cat([s, c], -1))
-        return Normal(mean, self.log_std.clamp(-5, 2).exp().expand_as(mean))
+        return Normal(mean, self.clamped_log_std().exp().expand_as(mean))
 
     def log_prob(self, a: torch.Tensor, s: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
         return self.log_prob_entropy(a, s, c)[0]
@@ -70,7 +78,7 @@ class GaussianPolicy(nn.Module):
     def sample(self, s: torch.Tensor, c: torch.Tensor, generator=None):
         """a ~ π(·|s,c); returns (a, log π(a|s,c), mean)."""
         mean = self.mean_net(torch.cat([s, c], -1))
-        log_std = self.log_std.clamp(-5, 2)
+        log_std = self.clamped_log_std()
         eps = torch.randn(mean.shape, generator=generator)
         a = mean + log_std.exp() * eps
         logp = (-0.5 * eps.pow(2) - log_std - 0.5 * LOG_2PI).sum(-1)
@@ -79,7 +87,7 @@ class GaussianPolicy(nn.Module):
     def log_prob_entropy(self, a: torch.Tensor, s: torch.Tensor, c: torch.Tensor):
         """(log π(a|s,c), H(π(·|s,c))) per row."""
         mean = self.mean_net(torch.cat([s, c], -1))
-        log_std = self.log_std.clamp(-5, 2)
+        log_std = self.clamped_log_std()
         z = (a - mean) * torch.exp(-log_std)
         logp = (-0.5 * z.pow(2) - log_std - 0.5 * LOG_2PI).sum(-1)
         ent = (0.5 + 0.5 * LOG_2PI + log_std).sum().expand(logp.shape)

@@ -253,6 +253,12 @@ def _ensure_demos(ray, jobs: list[Job], budget: Budget, bar_write) -> None:
     ray.get([task.remote(s, p, budget.demo_episodes) for s, p in need.items()])
 
 
+def _account_wall_time(grid: dict, run_start: float) -> None:
+    """The current run's wall time so far, and the total over every run of this grid."""
+    grid["runs"][-1]["wall_s"] = time.time() - run_start
+    grid["wall_s_total"] = sum(r.get("wall_s", 0.0) for r in grid["runs"])
+
+
 def run_grid(budget: str = "small", suites=SUITE_ORDER, algos=ALL_ALGOS, seeds: int | None = None,
              workers: int = 2, ray_address: str = "", sessions_dir: Path = Path("sessions"),
              progress: bool = True) -> dict:
@@ -331,9 +337,7 @@ def run_grid(budget: str = "small", suites=SUITE_ORDER, algos=ALL_ALGOS, seeds: 
                         failures.append({"session": j.name, "error": msg})
                         grid["sessions"][j.name] = {"state": "failed", "error": msg}
                         say(f"FAILED {j.name:24s} after a retry: {msg}")
-                    # the run's wall time so far, so an interrupted grid still accounts for it
-                    grid["runs"][-1]["wall_s"] = time.time() - run_start
-                    grid["wall_s_total"] = sum(r.get("wall_s", 0.0) for r in grid["runs"])
+                    _account_wall_time(grid, run_start)   # so an interrupted grid still counts it
                     write_json(grid_file, grid)
                 running = [refs[r] for r in pending]
                 partial = sum(_progress_of(j) * j.cost_s() for j in running)
@@ -348,8 +352,8 @@ def run_grid(budget: str = "small", suites=SUITE_ORDER, algos=ALL_ALGOS, seeds: 
         finally:
             ray.shutdown()
     run = grid["runs"][-1]
-    run.update(wall_s=time.time() - run_start, ran=len(todo), skipped=skipped, failed=failures)
-    grid["wall_s_total"] = sum(r.get("wall_s", 0.0) for r in grid["runs"])
+    run.update(ran=len(todo), skipped=skipped, failed=failures)
+    _account_wall_time(grid, run_start)
     grid["failures"] = [f for r in grid["runs"] for f in r.get("failed", [])
                         if grid["sessions"].get(f["session"], {}).get("state") == "failed"]
     write_json(grid_file, grid)

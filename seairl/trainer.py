@@ -93,6 +93,7 @@ class Trainer:
         self.evals: list[dict] = []
         self.vae_history: list[dict] = []
         self.envs = None
+        self._np_actor = None            # the rollout's numpy actor (self._actor())
         self._eval_envs = None
         self.episode_log: list[dict] = []
 
@@ -171,7 +172,7 @@ class Trainer:
     def _actor(self):
         """The rollout's numpy actor, with the current weights."""
         from .actor import NumpyActor
-        if getattr(self, "_np_actor", None) is None:
+        if self._np_actor is None:
             self._np_actor = NumpyActor(self.models)
         else:
             self._np_actor.refresh()
@@ -284,8 +285,9 @@ class Trainer:
         all_ei = torch.randint(E_n, (U, EB), generator=self.gen)
         airl = cfg.reward_form == "airl"
         with torch.no_grad():
-            E_logpi = (m.policy.log_prob(self.E_a[all_ei.flatten()], self.E_s[all_ei.flatten()],
-                                         m.one_hot(self.E_c[all_ei.flatten()])).view(U, EB) if airl else None)
+            ei_all = all_ei.flatten()
+            E_logpi = (m.policy.log_prob(self.E_a[ei_all], self.E_s[ei_all], m.one_hot(self.E_c[ei_all]))
+                       .view(U, EB) if airl else None)
             if len(ti):
                 s_abs = m.absorbing_features(len(ti))
                 a_abs = torch.zeros(len(ti), self.act_dim)
