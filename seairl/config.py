@@ -256,10 +256,11 @@ BUDGETS: dict[str, Budget] = {
         overrides={"all": dict(num_envs=2, rollout_steps=128, minibatch_size=128, vae_iters=10,
                                disc_updates=2, ppo_epochs=1), "bc": dict(bc_iters=20)},
         purpose="wiring check (a test runs it); numbers mean nothing"),
-    # Sized for about 2 hours of 2 cores for the whole grid (5 algorithms x 5 suites x 3 seeds).
+    # Sized for under 2 hours of 2 cores for the whole grid (5 algorithms x 5 suites x 2 seeds):
+    # measured 2026-12-13, 46 of its 50 sessions in 91.5 min; a 3rd seed (--seeds 3) adds ~45 min.
     "small": Budget(
         "small", steps={"hopper": 120_000, "walker": 120_000, "fetch": 40_000, "mt10": 150_000, "ml5": 60_000},
-        transfer_steps=40_000, seeds=3, demo_episodes=20, eval_episodes=3, final_episodes=10, evals=5,
+        transfer_steps=40_000, seeds=2, demo_episodes=20, eval_episodes=3, final_episodes=10, evals=5,
         overrides={"all": dict(vae_iters=400)},
         purpose="what 2 CPU cores can run in about 2 hours; far below the paper's scale"),
     # The paper does not state its budgets; these are ours, at the scale at which adversarial
