@@ -202,6 +202,9 @@ def validate(cfg: TrainConfig) -> None:
     if cfg.use_empowerment and cfg.reward_form != "airl":
         raise ConfigError("--use-empowerment needs --reward-form airl: the potential Φ only "
                           "enters through the AIRL shaped reward f")
+    if cfg.reward_form == "airl" and not cfg.use_empowerment:
+        raise ConfigError("--reward-form airl needs --use-empowerment: Φ is the empowerment potential "
+                          "trained by l_I (Eq. 9); plain AIRL, with Φ trained by the discriminator, is not a preset")
     if cfg.lambda_q != 0 and not cfg.use_posterior and cfg.algo in ("digail", "seairl"):
         raise ConfigError("--lambda-q is set but --use-posterior is off")
     if cfg.algo == "bc" and (cfg.steps != 0 or cfg.bc_iters < 1):

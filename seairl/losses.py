@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 
@@ -102,13 +103,16 @@ def gae(rewards: torch.Tensor, values: torch.Tensor, next_values: torch.Tensor,
     ``terminal`` zeroes the bootstrap, ``episode_end`` (terminal or truncated) cuts the
     recursion. Returns (advantages, returns = advantages + values).
     """
-    T = rewards.shape[0]
-    adv = torch.zeros_like(rewards)
-    last = torch.zeros_like(rewards[0])
-    for t in reversed(range(T)):
-        delta = rewards[t] + gamma * (1.0 - terminal[t]) * next_values[t] - values[t]
-        last = delta + gamma * lam * (1.0 - episode_end[t]) * last
+    # δ for all steps at once; the backward recursion runs over numpy rows (a torch op per
+    # step costs more than the arithmetic on [N] rows)
+    delta = (rewards + gamma * (1.0 - terminal) * next_values - values).detach().cpu().numpy()
+    carry = (gamma * lam * (1.0 - episode_end)).detach().cpu().numpy()
+    adv = np.empty_like(delta)
+    last = np.zeros_like(delta[0])
+    for t in range(delta.shape[0] - 1, -1, -1):
+        last = delta[t] + carry[t] * last
         adv[t] = last
+    adv = torch.from_numpy(adv).to(rewards.device)
     return adv, adv + values
 
 

@@ -42,30 +42,46 @@ class Models(nn.Module):
         self.potential_target.load_state_dict(self.potential.state_dict())
 
     # --- the discriminator ---
-    def disc_out(self, s, a, c1h, s_next, c_next1h, done=None) -> torch.Tensor:
-        """What the policy reward is built from: f (airl) or the logit of D (gail)."""
+    def potential_terms(self, s, c1h, s_next, c_next1h) -> tuple[torch.Tensor, torch.Tensor]:
+        """(Φ_φ(s,c), Φ_φ'(s',c')): the shaping terms of f."""
+        return self.potential(s, c1h), self.potential_target(s_next, c_next1h)
+
+    def disc_out(self, s, a, c1h, s_next, c_next1h, done=None, phi=None) -> torch.Tensor:
+        """What the policy reward is built from: f (airl) or the logit of D (gail).
+
+        ``phi``: :meth:`potential_terms` of these transitions if the caller has them (with
+        empowerment Φ is trained by l_I, so it is a constant while D and r̂ are computed)."""
         r = self.reward(s, a, c1h)
         if self.cfg.reward_form == "gail":
             return r
-        return shaped_reward(r, self.potential(s, c1h), self.potential_target(s_next, c_next1h),
-                             self.cfg.gamma, done)
+        phi_s, phi_next = phi if phi is not None else self.potential_terms(s, c1h, s_next, c_next1h)
+        return shaped_reward(r, phi_s, phi_next, self.cfg.gamma, done)
 
-    def disc_logit(self, s, a, c1h, s_next, c_next1h, done=None, log_pi=None) -> torch.Tensor:
+    def disc_logit(self, s, a, c1h, s_next, c_next1h, done=None, log_pi=None, phi=None) -> torch.Tensor:
         """Logit z of D (expert = 1): airl z = f − log π(a|s,c) (Eq. 10); gail z = r(s,a,c).
 
-        ``log_pi``: log π(a|s,c) if the caller has it (π is fixed while D learns)."""
-        out = self.disc_out(s, a, c1h, s_next, c_next1h, done)
+        ``log_pi``: log π(a|s,c) if the caller has it (π is fixed while D learns);
+        ``phi``: as in :meth:`disc_out`."""
+        return self.reward(s, a, c1h) + self.disc_logit_offset(s, a, c1h, s_next, c_next1h, done, log_pi, phi)
+
+    def disc_logit_offset(self, s, a, c1h, s_next, c_next1h, done=None, log_pi=None, phi=None) -> torch.Tensor:
+        """z − r_ξ(s,a,c), the part of D's logit that r_ξ does not produce:
+        airl γ(1 − done) Φ'(s',c') − Φ(s,c) − log π(a|s,c) (Eq. 10 with f of Sec. IV-B); gail 0.
+
+        With empowerment Φ and π are fixed while D learns, so this is a constant per sample."""
         if self.cfg.reward_form == "gail":
-            return out
+            return torch.zeros(s.shape[:-1])
+        phi_s, phi_next = phi if phi is not None else self.potential_terms(s, c1h, s_next, c_next1h)
         if log_pi is None:
             with torch.no_grad():
                 log_pi = self.policy.log_prob(a, s, c1h)
-        return airl_logit(out, log_pi.detach())
+        return airl_logit(shaped_reward(torch.zeros_like(phi_s), phi_s, phi_next, self.cfg.gamma, done),
+                          log_pi.detach())
 
     @torch.no_grad()
-    def policy_reward(self, s, a, c1h, s_next, c_next1h, log_q, done=None) -> torch.Tensor:
+    def policy_reward(self, s, a, c1h, s_next, c_next1h, log_q, done=None, phi=None) -> torch.Tensor:
         """r̂ for these transitions: :func:`seairl.losses.policy_reward` on this session's nets."""
-        out = self.disc_out(s, a, c1h, s_next, c_next1h, done)
+        out = self.disc_out(s, a, c1h, s_next, c_next1h, done, phi)
         lq = self.cfg.lambda_q if self.latent_dim > 0 else 0.0
         return policy_reward(self.cfg.reward_form, out, log_q, lq, self.cfg.gail_reward)
 

@@ -79,10 +79,8 @@ class Trainer:
         self.models.norm.fit(torch.as_tensor(self.demos.obs))
         m = self.models
         self.opt_policy = torch.optim.Adam(list(m.policy.parameters()) + list(m.value.parameters()), lr=cfg.lr, fused=True)
-        disc_params = list(m.reward.parameters())
-        if cfg.reward_form == "airl" and not cfg.use_empowerment:
-            disc_params += list(m.potential.parameters())     # plain AIRL: Φ is part of D
-        self.opt_disc = torch.optim.Adam(disc_params, lr=cfg.disc_lr, fused=True)
+        # D trains r_ξ only: Φ is trained by l_I (Eq. 9; airl always comes with empowerment, config.validate)
+        self.opt_disc = torch.optim.Adam(m.reward.parameters(), lr=cfg.disc_lr, fused=True)
         self.opt_inverse = torch.optim.Adam(m.inverse.parameters(), lr=cfg.lr, fused=True)
         self.opt_potential = torch.optim.Adam(m.potential.parameters(), lr=cfg.lr, fused=True)
         self.iteration = 0
@@ -260,7 +258,7 @@ class Trainer:
             m.inverse.set_std_from_errors(((pred.detach() - a[idx]) ** 2).mean(0))
         with torch.no_grad():
             f["log_omega"] = m.inverse.log_prob(a, s, c1h, s_next)
-            log_pi_all = m.policy.log_prob(a, s, c1h)
+        log_pi_all = f["logp"]        # π has not changed since the rollout: its own log π(a|s,c)
         for _ in range(cfg.inverse_model_updates):
             idx = torch.randint(n, (min(cfg.disc_batch, n),), generator=self.gen)
             l_I = L.empowerment_loss(f["log_omega"][idx], log_pi_all[idx], m.potential(s[idx], c1h[idx]))
@@ -279,31 +277,39 @@ class Trainer:
         w_abs = f["steps_left"][ti].clamp_min(1.0) * (B / n)
         losses = []
         U, EB = updates or cfg.disc_updates, min(cfg.disc_batch, E_n)
-        # π is fixed while D learns: log π(a|s,c) of the policy samples is the rollout's own log-prob,
-        # and that of all U expert minibatches is one forward pass (only AIRL's logit needs it)
         all_pi = torch.randint(n, (U, B), generator=self.gen)
         all_ei = torch.randint(E_n, (U, EB), generator=self.gen)
         airl = cfg.reward_form == "airl"
+        # Φ is trained by l_I, not by D, and π is fixed: the airl logit's Φ and log π terms are
+        # constants here, computed once (Φ's also reused for r̂ in update())
+        nA = len(ti)
         with torch.no_grad():
-            ei_all = all_ei.flatten()
-            E_logpi = (m.policy.log_prob(self.E_a[ei_all], self.E_s[ei_all], m.one_hot(self.E_c[ei_all]))
-                       .view(U, EB) if airl else None)
-            if len(ti):
-                s_abs = m.absorbing_features(len(ti))
-                a_abs = torch.zeros(len(ti), self.act_dim)
-                abs_logpi = m.policy.log_prob(a_abs, s_abs, c1h[ti]) if airl else None
+            if airl:
+                f["phi"] = m.potential_terms(s, c1h, s_next, cn1h)
+            # the rows of all U minibatches, gathered once: [U, policy B | absorbing nA | expert EB, ·];
+            # the absorbing rows are the self-loop s_a → s_a, once per policy episode that terminated
+            s_abs, a_abs = m.absorbing_features(nA), torch.zeros(nA, self.act_dim)
+
+            def rows(policy_x, absorbing_x, expert_x):
+                return torch.cat([policy_x[all_pi], absorbing_x.expand(U, *absorbing_x.shape), expert_x[all_ei]], 1)
+
+            E_c1h, E_cn1h = m.one_hot(self.E_c), m.one_hot(self.E_c_next)
+            R = {"s": rows(s, s_abs, self.E_s), "a": rows(a, a_abs, self.E_a), "c": rows(c1h, c1h[ti], E_c1h),
+                 "s_next": rows(s_next, s_abs, self.E_s_next), "c_next": rows(cn1h, c1h[ti], E_cn1h),
+                 "done": rows(done, torch.zeros(nA), self.E_done)}
+            if airl:
+                # π is fixed while D learns: the policy rows' log π is the rollout's own log-prob,
+                # the absorbing and expert rows' is one forward pass
+                R["log_pi"] = torch.cat([f["logp"][all_pi],
+                                         m.policy.log_prob(R["a"][:, B:], R["s"][:, B:], R["c"][:, B:])], 1)
+                offset = m.disc_logit_offset(R["s"], R["a"], R["c"], R["s_next"], R["c_next"], R["done"],
+                                             R["log_pi"])
+        weight = torch.cat([torch.ones(B), w_abs]) if nA else None
         for u in range(U):
-            pi, ei = all_pi[u], all_ei[u]
-            weight = None
-            z_pi = m.disc_logit(s[pi], a[pi], c1h[pi], s_next[pi], cn1h[pi], done[pi],
-                                log_pi=f["logp"][pi] if airl else None)
-            z_E = m.disc_logit(self.E_s[ei], self.E_a[ei], m.one_hot(self.E_c[ei]), self.E_s_next[ei],
-                               m.one_hot(self.E_c_next[ei]), self.E_done[ei],
-                               log_pi=E_logpi[u] if airl else None)
-            if len(ti):   # the absorbing self-loop, once per policy episode that terminated
-                z_abs = m.disc_logit(s_abs, a_abs, c1h[ti], s_abs, c1h[ti], log_pi=abs_logpi)
-                weight = torch.cat([torch.ones(B), w_abs])
-                z_pi = torch.cat([z_pi, z_abs])
+            z = m.reward(R["s"][u], R["a"][u], R["c"][u])       # gail: z = r_ξ
+            if airl:                                            # airl: z = f − log π (Eq. 10)
+                z = z + offset[u]
+            z_pi, z_E = z[:B + nA], z[B + nA:]
             loss_d = L.discriminator_loss(z_E, z_pi, weight)
             if cfg.grad_penalty > 0:
                 loss_d = loss_d + cfg.grad_penalty * (z_E.pow(2).mean() + z_pi.pow(2).mean())
@@ -328,7 +334,7 @@ class Trainer:
 
         # 4. r̂ with the updated reward, GAE, PPO
         with torch.no_grad():
-            r_hat = m.policy_reward(s, a, c1h, s_next, cn1h, b.flat(b.log_q), done)
+            r_hat = m.policy_reward(s, a, c1h, s_next, cn1h, b.flat(b.log_q), done, f.get("phi"))
             stats["reward/r_hat_mean"] = float(r_hat.mean())
             if cfg.normalize_rewards:   # PPO sees r̂ / σ (a running scale; no shift, which would
                 # change what ending an episode is worth)
@@ -346,7 +352,7 @@ class Trainer:
                              b.end, cfg.gamma, cfg.gae_lambda)
             adv, ret = adv.reshape(n), ret.reshape(n)
             if cfg.use_empowerment:
-                phi_detached = m.potential(s, c1h)
+                phi_detached = f["phi"][0]
             stats["reward/log_q_mean"] = float(b.log_q.mean())
         extra = None
         if cfg.use_empowerment and cfg.lambda_I > 0:

@@ -97,6 +97,8 @@ def test_config_rejects_conflicts():
         preset("digail", use_empowerment=True)
     with pytest.raises(ConfigError, match="--algo eairl sets --reward-form airl"):
         preset("eairl", reward_form="gail", use_empowerment=False)
+    with pytest.raises(ConfigError, match="--reward-form airl needs --use-empowerment"):
+        preset("eairl", use_empowerment=False)
     with pytest.raises(ConfigError, match="unknown algo"):
         preset("bc2")
     with pytest.raises(ConfigError, match="cheetah"):
@@ -203,3 +205,24 @@ def test_evaluation_reuses_its_environments_and_repeats_exactly(demo_dir, tmp_pa
     assert len(E._EVAL_ENVS[(repr(tr.suite), scen[0])]) == 3
     E.close_eval_envs()
     assert not E._EVAL_ENVS
+
+
+@pytest.mark.parametrize("algo", ["eairl", "seairl"])
+def test_with_empowerment_the_discriminator_does_not_train_the_potential(algo, demo_dir, tmp_path):
+    """Φ is trained by l_I only (Eq. 9): D's updates leave Φ untouched, and the Φ terms D and r̂
+    use (computed once per iteration) are those of the current Φ, Φ'."""
+    cfg = tiny_config(algo, "ml5", demo_dir, tmp_path, rollout_steps=128, num_envs=2)
+    tr = Trainer(cfg, progress=False)
+    tr.pretrain(); tr._expert_tensors()
+    m = tr.models
+    f = tr._flat(tr.collect())
+    phi_before = {k: v.clone() for k, v in m.potential.state_dict().items()}
+    r_before = {k: v.clone() for k, v in m.reward.state_dict().items()}
+    tr.update_discriminator(f, updates=5)
+    assert all(torch.equal(v, m.potential.state_dict()[k]) for k, v in phi_before.items())
+    assert not all(torch.equal(v, m.reward.state_dict()[k]) for k, v in r_before.items())
+    with torch.no_grad():
+        fresh = m.potential_terms(f["s"], f["c1h"], f["s_next"], f["cn1h"])
+        assert all(torch.equal(a, b) for a, b in zip(fresh, f["phi"]))
+        cached = m.disc_out(f["s"], f["a"], f["c1h"], f["s_next"], f["cn1h"], f["done"], phi=f["phi"])
+        assert torch.allclose(cached, m.disc_out(f["s"], f["a"], f["c1h"], f["s_next"], f["cn1h"], f["done"]))

@@ -43,6 +43,14 @@ def export_actor(model, path: Path, meta: dict) -> None:
     os.replace(tmp, path)
 
 
+def shipped_return(path: Path) -> float:
+    """The evaluated mean return recorded in a shipped actor file (-inf if there is none)."""
+    if not path.exists():
+        return -np.inf
+    with np.load(path) as z:
+        return float(json.loads(str(z["meta"]))["eval_mean_return"])
+
+
 def evaluate(model, env_id: str, episodes: int, seed: int) -> tuple[float, float]:
     import gymnasium as gym
 
@@ -87,10 +95,13 @@ def main() -> None:
         print(f"resumed {ckpt} at {model.num_timesteps} steps", flush=True)
     else:
         model = SAC("MlpPolicy", env, seed=args.seed, device="cpu", learning_starts=10_000, verbose=0)
-    best = -np.inf
+    # the shipped actor is only replaced by a better one: a fresh run on a new machine starts
+    # from the shipped actor's evaluated return, not from -inf
+    best = shipped_return(WEIGHTS_DIR / f"{args.suite}_sac_actor.npz")
     best_file = work / "best.json"
     if best_file.exists():
-        best = json.loads(best_file.read_text())["mean_return"]
+        best = max(best, json.loads(best_file.read_text())["mean_return"])
+    print(f"the exported actor is replaced only above a mean return of {best:.0f}", flush=True)
     t0 = time.time()
     while model.num_timesteps < args.steps:
         chunk = min(args.checkpoint_every, args.steps - model.num_timesteps)
