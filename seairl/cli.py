@@ -65,7 +65,7 @@ def experts(suite: str, episodes: int = 10, seed: int = 10_000,
 
 
 def bench(what: tyro.conf.Positional[Literal["env", "throughput"]], out: Path | None = None,
-          seconds: float = 5.0, repeats: int = 3, iters: int = 5) -> None:
+          seconds: float = 5.0, repeats: int = 3, iters: int = 3) -> None:
     """Benchmarks that write results files (not tests).
 
     Args:
@@ -75,8 +75,9 @@ def bench(what: tyro.conf.Positional[Literal["env", "throughput"]], out: Path | 
         out: results file (JSON; a Markdown table is written beside it). Default:
             docs/results/<what>.json.
         seconds: (env) measuring time per configuration and repeat.
-        repeats: (env) repeats per configuration; the median is reported.
-        iters: (throughput) timed training iterations per algorithm; the median is reported.
+        repeats: repeats per configuration; the median is reported (throughput: pairs of a raw env
+            measurement and ``iters`` training iterations taken back to back, so both see the same load).
+        iters: (throughput) timed training iterations per pair.
     """
     out = out or Path(f"docs/results/{'env_throughput' if what == 'env' else 'training_throughput'}.json")
     if what == "env":
@@ -84,7 +85,7 @@ def bench(what: tyro.conf.Positional[Literal["env", "throughput"]], out: Path | 
         env_throughput.main(out, seconds, repeats)
     else:
         from seairl.bench import throughput
-        throughput.main(out, iters=iters)
+        throughput.main(out, iters=iters, repeats=repeats)
 
 
 def train_cli(argv: list[str]) -> None:

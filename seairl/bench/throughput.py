@@ -31,7 +31,7 @@ def raw_rate(suite, num_envs: int, mode: str, steps: int) -> float:
     return rate
 
 
-def training_rate(algo: str, suite_name: str, demos: str, iters: int, num_envs: int, mode: str) -> dict:
+def make_trainer(algo: str, suite_name: str, demos: str, num_envs: int, mode: str):
     from seairl.config import preset
     from seairl.trainer import Trainer
 
@@ -42,18 +42,22 @@ def training_rate(algo: str, suite_name: str, demos: str, iters: int, num_envs: 
     prebuild(tr.suite, tr._make_envs())
     for _ in range(2):                                      # warm-up iterations
         tr.update(tr.collect())
+    return tr
+
+
+def time_iterations(tr, iters: int) -> tuple[list[float], list[float], list[float]]:
+    """Env steps/s of ``iters`` full iterations (rollout + every update), and their two parts' seconds."""
     rates, t_roll, t_upd = [], [], []
     for _ in range(iters):
         t0 = time.perf_counter(); b = tr.collect(); t1 = time.perf_counter(); tr.update(b); t2 = time.perf_counter()
         rates.append(b.T * b.N / (t2 - t0)); t_roll.append(t1 - t0); t_upd.append(t2 - t1)
-    tr.envs.close()
-    return {"median_steps_per_s": statistics.median(rates), "all_steps_per_s": rates,
-            "median_rollout_s": statistics.median(t_roll), "median_update_s": statistics.median(t_upd),
-            "batch": cfg.num_envs * cfg.rollout_steps}
+    return rates, t_roll, t_upd
 
 
 def main(out: Path, suites=("hopper", "mt10"), algos=("gail", "digail", "eairl", "seairl"),
-         iters: int = 5, num_envs: int = 8, mode: str = "sync") -> dict:
+         iters: int = 3, repeats: int = 3, num_envs: int = 8, mode: str = "sync") -> dict:
+    """Per (suite, algo): ``repeats`` pairs of (raw env rate, ``iters`` training iterations) measured
+    back to back, so each pair's ratio sees the same machine load; the median ratio is reported."""
     from seairl.envs import get_suite
     from seairl.data.demos import collect_demos, save_demos
 
@@ -63,23 +67,35 @@ def main(out: Path, suites=("hopper", "mt10"), algos=("gail", "digail", "eairl",
         if not demos.exists():
             save_demos(collect_demos(sname, 2, progress=False), demos)
         suite = get_suite(sname)
-        raw = statistics.median(raw_rate(suite, num_envs, mode, 8192) for _ in range(3))
+        raw_steps = 4096
         for algo in algos:
-            r = training_rate(algo, sname, str(demos), iters, num_envs, mode)
-            r.update(suite=sname, algo=algo, raw_env_steps_per_s=raw,
-                     ratio=r["median_steps_per_s"] / raw)
-            rows.append(r)
-            print(f"{sname:6s} {algo:7s} train {r['median_steps_per_s']:7.0f} steps/s  raw {raw:7.0f}  "
-                  f"ratio {r['ratio']:.2f}  (rollout {r['median_rollout_s']:.2f}s, update {r['median_update_s']:.2f}s)",
-                  flush=True)
-    res = {"what": "training iteration throughput vs raw env steps/s (same envs, same workers)",
-           "num_envs": num_envs, "mode": mode, "iters": iters,
+            tr = make_trainer(algo, sname, str(demos), num_envs, mode)
+            raws, rates, t_roll, t_upd, ratios = [], [], [], [], []
+            for _ in range(repeats):
+                raw = raw_rate(suite, num_envs, mode, raw_steps)
+                r, tro, tu = time_iterations(tr, iters)
+                raws.append(raw); rates += r; t_roll += tro; t_upd += tu
+                ratios.append(statistics.median(r) / raw)
+            tr.envs.close()
+            row = {"suite": sname, "algo": algo, "median_steps_per_s": statistics.median(rates),
+                   "raw_env_steps_per_s": statistics.median(raws), "ratio": statistics.median(ratios),
+                   "all_ratios": ratios, "all_steps_per_s": rates, "all_raw_steps_per_s": raws,
+                   "median_rollout_s": statistics.median(t_roll), "median_update_s": statistics.median(t_upd),
+                   "batch": tr.cfg.num_envs * tr.cfg.rollout_steps}
+            rows.append(row)
+            print(f"{sname:6s} {algo:7s} train {row['median_steps_per_s']:7.0f} steps/s  raw {row['raw_env_steps_per_s']:7.0f}  "
+                  f"ratio {row['ratio']:.2f} (pairs {', '.join(f'{x:.2f}' for x in ratios)}; rollout "
+                  f"{row['median_rollout_s']:.2f}s, update {row['median_update_s']:.2f}s)", flush=True)
+    res = {"what": "training iteration throughput vs raw env steps/s (same envs, same workers; "
+                   "each ratio from a raw measurement and training iterations taken back to back)",
+           "num_envs": num_envs, "mode": mode, "iters": iters, "repeats": repeats,
            "machine": {"cpus": os.cpu_count(), "processor": platform.processor() or platform.machine()},
            "date": time.strftime("%Y-%m-%d %H:%M"), "rows": rows}
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(res, indent=2))
-    md = ["| suite | algo | training steps/s | raw env steps/s | ratio |", "|---|---|---:|---:|---:|"]
+    md = ["| suite | algo | training steps/s | raw env steps/s | ratio (median of pairs) | update s / iteration |",
+          "|---|---|---:|---:|---:|---:|"]
     md += [f"| {r['suite']} | {r['algo']} | {r['median_steps_per_s']:.0f} | {r['raw_env_steps_per_s']:.0f} | "
-           f"{r['ratio']:.2f} |" for r in rows]
+           f"{r['ratio']:.2f} | {r['median_update_s']:.2f} |" for r in rows]
     out.with_suffix(".md").write_text("\n".join(md) + "\n")
     return res
