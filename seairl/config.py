@@ -260,7 +260,8 @@ BUDGETS: dict[str, Budget] = {
                                disc_updates=2, ppo_epochs=1), "bc": dict(bc_iters=20)},
         purpose="wiring check (a test runs it); numbers mean nothing"),
     # Sized for under 2 hours of 2 cores for the whole grid (5 algorithms x 5 suites x 2 seeds):
-    # measured 2026-12-13, 46 of its 50 sessions in 91.5 min; a 3rd seed (--seeds 3) adds ~45 min.
+    # measured 2026-12-13, 46 of its 50 sessions in 91.5 min; a 3rd seed (--seeds 3) added its 23
+    # sessions in 29 min on 2026-12-15 (a faster day of the same host type: ~45 min at the 12-13 speed).
     "small": Budget(
         "small", steps={"hopper": 120_000, "walker": 120_000, "fetch": 40_000, "mt10": 150_000, "ml5": 60_000},
         transfer_steps=40_000, seeds=2, demo_episodes=20, eval_episodes=3, final_episodes=10, evals=5,
