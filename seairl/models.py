@@ -57,18 +57,13 @@ class Models(nn.Module):
         phi_s, phi_next = phi if phi is not None else self.potential_terms(s, c1h, s_next, c_next1h)
         return shaped_reward(r, phi_s, phi_next, self.cfg.gamma, done)
 
-    def disc_logit(self, s, a, c1h, s_next, c_next1h, done=None, log_pi=None, phi=None) -> torch.Tensor:
-        """Logit z of D (expert = 1): airl z = f − log π(a|s,c) (Eq. 10); gail z = r(s,a,c).
-
-        ``log_pi``: log π(a|s,c) if the caller has it (π is fixed while D learns);
-        ``phi``: as in :meth:`disc_out`."""
-        return self.reward(s, a, c1h) + self.disc_logit_offset(s, a, c1h, s_next, c_next1h, done, log_pi, phi)
-
     def disc_logit_offset(self, s, a, c1h, s_next, c_next1h, done=None, log_pi=None, phi=None) -> torch.Tensor:
-        """z − r_ξ(s,a,c), the part of D's logit that r_ξ does not produce:
-        airl γ(1 − done) Φ'(s',c') − Φ(s,c) − log π(a|s,c) (Eq. 10 with f of Sec. IV-B); gail 0.
+        """The logit of D (expert = 1) is z = r_ξ(s,a,c) + this offset:
+        airl z = f − log π(a|s,c) (Eq. 10), so the offset is γ(1 − done) Φ'(s',c') − Φ(s,c) − log π(a|s,c)
+        (f of Sec. IV-B); gail z = r_ξ(s,a,c), offset 0.
 
-        With empowerment Φ and π are fixed while D learns, so this is a constant per sample."""
+        Φ is trained by l_I and π is fixed while D learns, so this is a constant per sample.
+        ``log_pi``: log π(a|s,c) if the caller has it; ``phi``: as in :meth:`disc_out`."""
         if self.cfg.reward_form == "gail":
             return torch.zeros(s.shape[:-1])
         phi_s, phi_next = phi if phi is not None else self.potential_terms(s, c1h, s_next, c_next1h)

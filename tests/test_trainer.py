@@ -226,3 +226,7 @@ def test_with_empowerment_the_discriminator_does_not_train_the_potential(algo, d
         assert all(torch.equal(a, b) for a, b in zip(fresh, f["phi"]))
         cached = m.disc_out(f["s"], f["a"], f["c1h"], f["s_next"], f["cn1h"], f["done"], phi=f["phi"])
         assert torch.allclose(cached, m.disc_out(f["s"], f["a"], f["c1h"], f["s_next"], f["cn1h"], f["done"]))
+        # D's logit as the trainer builds it, r_ξ + offset, is f − log π (Eq. 10)
+        z = m.reward(f["s"], f["a"], f["c1h"]) + m.disc_logit_offset(f["s"], f["a"], f["c1h"], f["s_next"],
+                                                                      f["cn1h"], f["done"])
+        assert torch.allclose(z, cached - m.policy.log_prob(f["a"], f["s"], f["c1h"]), atol=1e-5)
