@@ -284,26 +284,23 @@ class Trainer:
         # constants here, computed once (Φ's also reused for r̂ in update())
         nA = len(ti)
         with torch.no_grad():
-            if airl:
-                f["phi"] = m.potential_terms(s, c1h, s_next, cn1h)
             # the rows of all U minibatches, gathered once: [U, policy B | absorbing nA | expert EB, ·];
             # the absorbing rows are the self-loop s_a → s_a, once per policy episode that terminated
             s_abs, a_abs = m.absorbing_features(nA), torch.zeros(nA, self.act_dim)
 
-            def rows(policy_x, absorbing_x, expert_x):
-                return torch.cat([policy_x[all_pi], absorbing_x.expand(U, *absorbing_x.shape), expert_x[all_ei]], 1)
+            def rows(policy_x, absorbing_x, expert_rows):
+                return torch.cat([policy_x[all_pi], absorbing_x.expand(U, *absorbing_x.shape), expert_rows], 1)
 
-            E_c1h, E_cn1h = m.one_hot(self.E_c), m.one_hot(self.E_c_next)
-            R = {"s": rows(s, s_abs, self.E_s), "a": rows(a, a_abs, self.E_a), "c": rows(c1h, c1h[ti], E_c1h),
-                 "s_next": rows(s_next, s_abs, self.E_s_next), "c_next": rows(cn1h, c1h[ti], E_cn1h),
-                 "done": rows(done, torch.zeros(nA), self.E_done)}
+            E_s, E_a, E_c1h = self.E_s[all_ei], self.E_a[all_ei], m.one_hot(self.E_c[all_ei])
+            R = {"s": rows(s, s_abs, E_s), "a": rows(a, a_abs, E_a), "c": rows(c1h, c1h[ti], E_c1h)}
             if airl:
-                # π is fixed while D learns: the policy rows' log π is the rollout's own log-prob,
-                # the absorbing and expert rows' is one forward pass
-                R["log_pi"] = torch.cat([f["logp"][all_pi],
-                                         m.policy.log_prob(R["a"][:, B:], R["s"][:, B:], R["c"][:, B:])], 1)
-                offset = m.disc_logit_offset(R["s"], R["a"], R["c"], R["s_next"], R["c_next"], R["done"],
-                                             R["log_pi"])
+                # the offset of each source once: the policy's over the rollout (with the rollout's
+                # own log π; Φ terms kept for r̂), the absorbing self-loop's, the expert minibatches'
+                f["phi"] = m.potential_terms(s, c1h, s_next, cn1h)
+                offset = rows(m.disc_logit_offset(s, a, c1h, s_next, cn1h, done, f["logp"], f["phi"]),
+                              m.disc_logit_offset(s_abs, a_abs, c1h[ti], s_abs, c1h[ti]),
+                              m.disc_logit_offset(E_s, E_a, E_c1h, self.E_s_next[all_ei],
+                                                  m.one_hot(self.E_c_next[all_ei]), self.E_done[all_ei]))
         weight = torch.cat([torch.ones(B), w_abs]) if nA else None
         for u in range(U):
             z = m.reward(R["s"][u], R["a"][u], R["c"][u])       # gail: z = r_ξ
