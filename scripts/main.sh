@@ -16,8 +16,12 @@ if ! .venv/bin/seairl sessions | grep -q finished; then
   [ -f data/quickstart_ml5.npz ] || .venv/bin/seairl demos --suite ml5 --scenario $SCEN \
       --episodes-per-scenario 10 --out data/quickstart_ml5.npz
   for algo in seairl gail; do
-    .venv/bin/seairl train --algo $algo --suite ml5 --scenarios $SCEN --steps 40000 --vae-iters 100 \
-        --eval-every 5 --eval-episodes 5 --demos data/quickstart_ml5.npz --session quickstart-$algo
+    if [ -f sessions/quickstart-$algo/config.json ]; then   # an interrupted earlier start: continue it
+      .venv/bin/seairl train --resume sessions/quickstart-$algo
+    else
+      .venv/bin/seairl train --algo $algo --suite ml5 --scenarios $SCEN --steps 40000 --vae-iters 100 \
+          --eval-every 5 --eval-episodes 5 --demos data/quickstart_ml5.npz --session quickstart-$algo
+    fi
   done
 fi
 .venv/bin/seairl sessions

@@ -34,7 +34,11 @@ def demos(suite: str, out: Path, episodes_per_scenario: int = 20, seed: int = 0,
         keep_failed: keep manipulation episodes in which the expert never succeeded
             (default: discard them and try the next seed; the count is kept in the file).
     """
+    from seairl.config import check_range
     from seairl.data.demos import collect_demos, save_demos
+
+    check_range("episodes_per_scenario", episodes_per_scenario, 1)
+    check_range("seed", seed, 0)
 
     d = collect_demos(suite, episodes_per_scenario, seed=seed, scenarios=scenario or None,
                       keep_failed=keep_failed)
@@ -55,7 +59,11 @@ def experts(suite: str, episodes: int = 10, seed: int = 10_000,
         seed: base environment seed (kept apart from the demonstration seeds).
         out: also write the result as JSON here.
     """
+    from seairl.config import check_range
     from seairl.experts.evaluate import evaluate_experts
+
+    check_range("episodes", episodes, 1)
+    check_range("seed", seed, 0)
 
     res = evaluate_experts(suite, episodes, seed)
     print(json.dumps(res, indent=2))
@@ -79,6 +87,10 @@ def bench(what: tyro.conf.Positional[Literal["env", "throughput"]], out: Path | 
             measurement and ``iters`` training iterations taken back to back, so both see the same load).
         iters: (throughput) timed training iterations per pair.
     """
+    from seairl.config import check_range
+    check_range("seconds", seconds, 0, low_inclusive=False)
+    check_range("repeats", repeats, 1)
+    check_range("iters", iters, 1)
     out = out or Path(f"docs/results/{'env_throughput' if what == 'env' else 'training_throughput'}.json")
     if what == "env":
         from seairl.bench import env_throughput
@@ -88,23 +100,42 @@ def bench(what: tyro.conf.Positional[Literal["env", "throughput"]], out: Path | 
         throughput.main(out, iters=iters, repeats=repeats)
 
 
+TRAIN_HELP = ("Train GAIL / DIGAIL / EAIRL / SEAIRL / BC (one trainer, four presets + BC) into "
+              "SESSIONS_DIR/SESSION/. A folder that already holds a session is never written into: "
+              "continue it with `seairl train --resume SESSIONS_DIR/SESSION [--steps N]`, choose another "
+              "--session, or add --overwrite to move the old session to SESSIONS_DIR/.trash/<name>-<date>/ "
+              "(nothing is deleted). A running session holds a lock; a second writer is refused.")
+
+
 def train_cli(argv: list[str]) -> None:
-    """``seairl train --algo {gail,digail,eairl,seairl} --suite S --seed N --steps N --session NAME``
-    or ``seairl train --resume SESSION [--steps N]``."""
-    from seairl.config import PRESET_DEFAULTS, PRESETS, TrainConfig
-    from seairl.trainer import Trainer
+    """``seairl train --algo {gail,digail,eairl,seairl,bc} --suite S --seed N --steps N --session NAME
+    [--overwrite]`` or ``seairl train --resume SESSION [--steps N]``."""
+    from seairl.config import PRESET_DEFAULTS, PRESETS, ConfigError, TrainConfig, check_range
 
     if "--resume" in argv:
         i = argv.index("--resume")
-        if i + 1 >= len(argv):
-            raise SystemExit("error: --resume needs a session folder")
+        if i + 1 >= len(argv) or argv[i + 1].startswith("--"):
+            raise SystemExit("error: --resume needs a session folder, e.g. --resume sessions/my-run")
         session = Path(argv[i + 1])
+        rest = argv[:i] + argv[i + 2:]
         steps = None
-        if "--steps" in argv:
-            steps = int(argv[argv.index("--steps") + 1])
+        if "--steps" in rest:
+            j = rest.index("--steps")
+            try:
+                steps = int(rest[j + 1])
+            except (IndexError, ValueError):
+                raise ConfigError(f"--steps needs a whole number (got {rest[j + 1] if j + 1 < len(rest) else 'nothing'!r})")
+            check_range("steps", steps, 0)
+            rest = rest[:j] + rest[j + 2:]
+        if rest:
+            raise ConfigError(f"with --resume only --steps may be given (got {' '.join(rest)}); the rest "
+                              f"comes from {session / 'config.json'}")
+        from seairl.trainer import Trainer
         tr = Trainer.resume(session, steps=steps)
         print(json.dumps(tr.train(), indent=1, default=float))
         return
+    overwrite = "--overwrite" in argv
+    argv = [a for a in argv if a != "--overwrite"]
     algo = "seairl"
     for j, a in enumerate(argv):
         if a == "--algo" and j + 1 < len(argv):
@@ -114,56 +145,74 @@ def train_cli(argv: list[str]) -> None:
     if algo not in PRESETS:
         raise SystemExit(f"error: --algo {algo!r} is unknown; valid: {', '.join(PRESETS)}")
     base = TrainConfig(algo=algo, **PRESETS[algo], **PRESET_DEFAULTS[algo])
-    cfg = tyro.cli(TrainConfig, default=base, args=argv, prog="seairl train",
-                   description="Train GAIL / DIGAIL / EAIRL / SEAIRL (one trainer, four presets) into "
-                               "sessions/<session>/. Resume with `seairl train --resume SESSION`.")
-    cfg = cfg.resolved()
+    cfg = tyro.cli(TrainConfig, default=base, args=argv, prog="seairl train [--overwrite]",
+                   description=TRAIN_HELP)
+    cfg = cfg.resolved()                        # bad numbers and switches fail here, in a fraction of a second
+    from seairl.trainer import Trainer
+    tr = Trainer(cfg, overwrite=overwrite)      # validates demonstrations and scenarios; writes nothing
     print(f"session {Path(cfg.sessions_dir) / cfg.session}")
-    print(json.dumps(Trainer(cfg).train(), indent=1, default=float))
+    print(json.dumps(tr.train(), indent=1, default=float))
 
 
 def eval_(session: tyro.conf.Positional[Path], checkpoint: str = "", episodes: int = 10, seed: int = 3_000_000,
-          transfer: bool = False) -> None:
+          transfer: bool = False, name: str = "", overwrite: bool = False) -> None:
     """Evaluate a session's checkpoint: success per scenario (manipulation) or mean return.
 
     Deterministic actions, c from the posterior's argmax. The result is written to
-    ``<session>/eval/<checkpoint>.json``.
+    ``<session>/eval/<name>.json``; an existing result is never replaced unless ``--overwrite``
+    (which moves it to the sessions folder's .trash/). Needs no lock: works on a running session.
 
     Args:
         session: the session folder.
         checkpoint: checkpoint file name (default: the latest).
-        episodes: episodes per scenario.
+        episodes: episodes per scenario (>= 1).
         seed: base seed of the evaluation positions.
         transfer: evaluate on the suite's transfer scenarios (ml5).
+        name: result name (default: the checkpoint's, e.g. ckpt-000020[-transfer]).
+        overwrite: replace an existing result of that name (the old one goes to .trash/).
     """
+    from seairl.config import check_range
     from seairl.evaluation import evaluate_session
 
-    out = evaluate_session(session, checkpoint or None, episodes, seed, transfer)
+    check_range("episodes", episodes, 1)
+    check_range("seed", seed, 0)
+    out = evaluate_session(session, checkpoint or None, episodes, seed, transfer, name=name or None,
+                           overwrite=overwrite)
     print(json.dumps(out, indent=2))
 
 
 def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: int = 100_000,
-              init: Literal["phase1", "scratch"] = "phase1", seed: int = 0, eval_every: int = 10) -> None:
+              init: Literal["phase1", "scratch"] = "phase1", seed: int = 0, eval_every: int = 10,
+              name: str = "", overwrite: bool = False) -> None:
     """Train a policy with PPO on SESSION's frozen reward + posterior in the transfer scenarios.
 
     Uses :class:`seairl.LearnedReward` (the public wrapper). Works for every algorithm
-    (GAIL/DIGAIL transfer their discriminator reward). Results: ``<session>/transfer/<init>/``.
+    (GAIL/DIGAIL transfer their discriminator reward). Results: ``<session>/transfer/<name>/``
+    (default name: the init). An existing transfer folder is never written into: choose another
+    ``--name`` or ``--overwrite`` (the old one moves to the sessions folder's .trash/).
 
     Args:
         session: a session trained on ml5.
         suite: must be the session's suite (ml5).
-        steps: PPO environment steps.
+        steps: PPO environment steps (>= 1).
         init: start from the phase-1 policy or from scratch (the control).
         seed: seed of the transfer run.
-        eval_every: evaluate every n PPO iterations.
+        eval_every: evaluate every n PPO iterations (0 = only at the start and the end).
+        name: the results folder under transfer/ (default: the init).
+        overwrite: move an existing results folder of that name to .trash/ first.
     """
+    from seairl.config import check_range
     from seairl.sessions import read_config
     from seairl.transfer import transfer
 
+    check_range("steps", steps, 1)
+    check_range("eval_every", eval_every, 0)
+    check_range("seed", seed, 0)
     cfg = read_config(session)
     if cfg.suite != suite:
         raise SystemExit(f"error: session {session} was trained on {cfg.suite!r}, not --suite {suite!r}")
-    print(json.dumps(transfer(session, steps=steps, init=init, seed=seed, eval_every=eval_every), indent=2))
+    print(json.dumps(transfer(session, steps=steps, init=init, seed=seed, eval_every=eval_every,
+                              name=name or None, overwrite=overwrite), indent=2))
 
 
 def view(session: tyro.conf.Positional[Path], checkpoint: str = "", scenario: str = "", compare: str = "",
@@ -182,7 +231,11 @@ def view(session: tyro.conf.Positional[Path], checkpoint: str = "", scenario: st
         port: port of the first server (0 = a free one).
         export: write the rollout as a .viser scene recording (plays in a browser without Python) and exit.
     """
+    from seairl.config import check_range
     from seairl.viewer import Viewer
+
+    check_range("seed", seed, 0)
+    check_range("port", port, 0, 65535)
 
     v = Viewer(session, checkpoint or None, scenario or None, compare or None, seed=seed, port=port)
     try:
@@ -239,7 +292,11 @@ def reproduce(budget: Literal["smoke", "small", "full"] = "small",
             SESSIONS_DIR must then be on a file system all nodes share.
         sessions_dir: where the grid folder goes.
     """
+    from seairl.config import check_range
     from seairl.reproduce import run_grid
+
+    check_range("seeds", seeds, 0)
+    check_range("workers", workers, 1)
 
     grid = run_grid(budget, suites, algos, seeds or None, workers, ray_address, sessions_dir)
     if grid["failures"]:

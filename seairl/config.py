@@ -184,6 +184,63 @@ def preset(algo: str, **overrides) -> TrainConfig:
     return TrainConfig(algo=algo, **fields).resolved()
 
 
+# Range of every numeric field: (low, high, low inclusive, high inclusive); None = unbounded.
+INT_MIN0, INT_MIN1, POS, NONNEG = (0, None, True, True), (1, None, True, True), (0, None, False, True), \
+    (0, None, True, True)
+RANGES: dict[str, tuple] = {
+    "demo_episodes_per_scenario": INT_MIN1, "seed": INT_MIN0, "steps": INT_MIN0, "latent_dim": INT_MIN0,
+    "num_envs": INT_MIN1, "rollout_steps": INT_MIN1, "gamma": (0, 1, False, False), "gae_lambda": (0, 1, True, True),
+    "lr": POS, "ppo_epochs": INT_MIN1, "minibatch_size": INT_MIN1, "clip": POS, "value_coef": NONNEG,
+    "max_grad_norm": POS, "lambda_h": NONNEG, "lambda_I": NONNEG, "lambda_q": NONNEG,
+    "disc_warmup_iters": INT_MIN0, "disc_lr": POS, "disc_updates": INT_MIN1, "disc_batch": INT_MIN1,
+    "grad_penalty": NONNEG, "target_sync_every": INT_MIN1, "inverse_model_updates": INT_MIN1,
+    "vae_iters": INT_MIN0, "vae_lr": POS, "vae_beta": NONNEG, "vae_temp_start": POS, "vae_temp_end": POS,
+    "bc_iters": INT_MIN0, "eval_every": INT_MIN0, "eval_episodes": INT_MIN1, "checkpoint_every": INT_MIN1,
+    "rerun_rollout_every": INT_MIN0, "torch_threads": INT_MIN1, "init_log_std": (-20, 2, True, True),
+}
+
+
+def check_range(option: str, value, low=None, high=None, low_inclusive: bool = True,
+                high_inclusive: bool = True) -> None:
+    """Raise :class:`ConfigError` naming ``--option`` unless ``value`` is a finite number in range."""
+    import math
+
+    name = "--" + option.replace("_", "-")
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(f"{name} must be a finite number (got {value!r})")
+    bad_low = low is not None and (value < low if low_inclusive else value <= low)
+    bad_high = high is not None and (value > high if high_inclusive else value >= high)
+    if bad_low or bad_high:
+        if high is None:
+            want = f"{'>=' if low_inclusive else '>'} {low}"
+        elif low is None:
+            want = f"{'<=' if high_inclusive else '<'} {high}"
+        else:
+            want = f"in {'[' if low_inclusive else '('}{low}, {high}{']' if high_inclusive else ')'}"
+        raise ConfigError(f"{name} must be {want} (got {value!r})")
+
+
+def check_ranges(cfg: "TrainConfig") -> None:
+    """Every numeric field of ``cfg`` in its range (:data:`RANGES`), ``hidden`` positive widths."""
+    for k, r in RANGES.items():
+        check_range(k, getattr(cfg, k), *r)
+    if not cfg.hidden or any(isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in cfg.hidden):
+        raise ConfigError(f"--hidden must be one or more layer widths >= 1 (got {cfg.hidden!r})")
+    if cfg.algo != "bc" and cfg.steps < 1:
+        raise ConfigError(f"--steps must be >= 1 for --algo {cfg.algo} (got {cfg.steps}): the adversarial "
+                          f"phase needs environment steps (only --algo bc trains with --steps 0)")
+
+
+def check_session_name(name: str, option: str = "--session") -> None:
+    """A session (or result) name is one file name: no path separators, not hidden (``.trash``,
+    ``.lock`` are ours)."""
+    import re
+
+    if not re.fullmatch(r"[A-Za-z0-9_][A-Za-z0-9_.+=-]*", name or ""):
+        raise ConfigError(f"{option} {name!r} must be a folder name of letters, digits and _ . + = - "
+                          f"(no '/', not starting with '.')")
+
+
 def validate(cfg: TrainConfig) -> None:
     """Reject combinations that make no sense, naming the switches that conflict."""
     from seairl.envs import SUITES
@@ -193,6 +250,8 @@ def validate(cfg: TrainConfig) -> None:
     if cfg.schema_version > SCHEMA_VERSION:
         raise ConfigError(f"config schema_version {cfg.schema_version} is newer than this "
                           f"seairl ({SCHEMA_VERSION}); upgrade seairl")
+    check_ranges(cfg)
+    check_session_name(cfg.session)
     if cfg.use_posterior and cfg.latent_dim < 2:
         raise ConfigError(f"--use-posterior needs --latent-dim >= 2 (got {cfg.latent_dim}): "
                           f"a posterior over fewer than two sub-tasks infers nothing")
@@ -210,8 +269,6 @@ def validate(cfg: TrainConfig) -> None:
     if cfg.algo == "bc" and (cfg.steps != 0 or cfg.bc_iters < 1):
         raise ConfigError(f"--algo bc has no adversarial phase: it needs --steps 0 (got {cfg.steps}) "
                           f"and --bc-iters >= 1 (got {cfg.bc_iters})")
-    if cfg.num_envs < 1 or cfg.rollout_steps < 1:
-        raise ConfigError("--num-envs and --rollout-steps must be >= 1")
     if cfg.minibatch_size > cfg.num_envs * cfg.rollout_steps:
         raise ConfigError(f"--minibatch-size {cfg.minibatch_size} exceeds the rollout batch "
                           f"--num-envs x --rollout-steps = {cfg.num_envs * cfg.rollout_steps}")

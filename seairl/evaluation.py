@@ -127,21 +127,31 @@ def evaluate_policy(models, suite, scenarios, episodes: int, seed: int = 1_000_0
 
 
 def evaluate_session(session, checkpoint: str | None = None, episodes: int = 10, seed: int = 3_000_000,
-                     transfer: bool = False, name: str | None = None, models=None) -> dict:
+                     transfer: bool = False, name: str | None = None, models=None, overwrite: bool = False) -> dict:
     """Evaluate a session's checkpoint (``seairl eval``) and write ``<session>/eval/<name>.json``.
 
     Success rate / mean ± std return per scenario over ``episodes`` deterministic episodes each
     (seeds ``seed + j``, apart from the training and in-training evaluation seeds). With
     ``transfer`` the suite's transfer scenarios are used; ``models`` replaces the checkpoint's
-    networks (the transfer phase passes its trained policy)."""
+    networks (the transfer phase passes its trained policy). An existing result of the same name
+    is refused (:class:`~seairl.sessions.SessionExists`, checked before evaluating) unless
+    ``overwrite``, which moves it to the sessions folder's ``.trash/``."""
     from pathlib import Path
 
     from .envs import get_suite
     from .reward import load_models
-    from .sessions import list_checkpoints, write_json
+    from .sessions import SessionExists, list_checkpoints, move_to_trash, session_trash, write_json
 
     session = Path(session)
     m, cfg, st = load_models(session, checkpoint or None)
+    ckpt = checkpoint or list_checkpoints(session)[-1].name
+    name = name or (Path(ckpt).stem + ("-transfer" if transfer else ""))
+    from .config import check_session_name
+    check_session_name(name, "--name")
+    dst = session / "eval" / f"{name}.json"
+    if dst.exists() and not overwrite:
+        raise SessionExists(f"{dst} exists (an earlier evaluation); nothing was changed. Choose another "
+                            f"--name, or --overwrite to move the old result to {session_trash(session)}/")
     models = models or m
     suite = get_suite(cfg.suite)
     scen = suite.transfer_scenarios if transfer else suite.resolve_scenarios(cfg.scenarios or None)
@@ -152,12 +162,12 @@ def evaluate_session(session, checkpoint: str | None = None, episodes: int = 10,
         per[s] = {"success_rate": float(np.mean([r["success"] for r in rs])),
                   "mean_return": float(np.mean([r["return"] for r in rs])),
                   "std_return": float(np.std([r["return"] for r in rs]))}
-    ckpt = checkpoint or list_checkpoints(session)[-1].name
     out = {"session": str(session), "checkpoint": ckpt, "iteration": int(st["iteration"]),
            "episodes": episodes, "seed": seed, "metric": suite.metric, "transfer": transfer, "scenarios": per,
            "mean_success_rate": float(np.mean([v["success_rate"] for v in per.values()])),
            "mean_return": float(np.mean([r["return"] for r in res])),
            "std_return": float(np.std([r["return"] for r in res]))}
-    name = name or (Path(ckpt).stem + ("-transfer" if transfer else ""))
-    write_json(session / "eval" / f"{name}.json", out)
+    if dst.exists():        # overwrite: the old result goes to the trash, never deleted
+        move_to_trash(dst, session_trash(session), f"{session.name}-eval-{name}")
+    write_json(dst, out)
     return out

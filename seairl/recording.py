@@ -60,6 +60,11 @@ class Recorder:
     def flush(self) -> None:
         self.rec.flush()
 
+    def close(self) -> None:
+        """Flush and detach the file sink (nothing more is written to the .rrd)."""
+        self.rec.flush()
+        self.rec.disconnect()
+
     def log_scalars(self, iteration: int, env_step: int, row: dict) -> None:
         rr = self.rr
         self.rec.reset_time()

@@ -22,7 +22,6 @@ import dataclasses
 import json
 import os
 import platform
-import shutil
 import time
 from pathlib import Path
 
@@ -128,7 +127,7 @@ def _injected_fault(name: str, attempt: int) -> None:
 def run_job(job: Job) -> dict:
     """Train (or resume) one session, evaluate it, transfer on ML5, write ``reproduce.json``."""
     from .evaluation import evaluate_session
-    from .sessions import list_checkpoints, read_config, write_json
+    from .sessions import read_config, write_json
     from .trainer import Trainer
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
@@ -139,23 +138,23 @@ def run_job(job: Job) -> dict:
     b = BUDGETS[job.budget]
     cfg = job.config()
     root = job.root
-    attempts_file = root / "reproduce-attempts.json"
+    # beside the session, not in it: a session folder is only ever written by its trainer
+    attempts_file = root.parent / ".attempts" / f"{job.name}.json"
     attempts = 1 + (json.loads(attempts_file.read_text())["attempts"] if attempts_file.exists() else 0)
-    if root.exists() and list_checkpoints(root):
+    write_json(attempts_file, {"attempts": attempts})
+    _injected_fault(job.name, attempts)
+    if (root / "config.json").exists():
+        # half-trained (or killed before its first checkpoint): Trainer.resume continues / restarts it
         old = read_config(root)
         if (old.algo, old.suite, old.seed, old.steps) != (cfg.algo, cfg.suite, cfg.seed, cfg.steps):
             raise ConfigError(f"session {root} exists with another configuration "
                               f"({old.algo}/{old.suite}/seed {old.seed}/{old.steps} steps); move it away")
         tr = Trainer.resume(root, progress=False)
     else:
-        if root.exists():           # started but never reached its first checkpoint: nothing to keep
-            shutil.rmtree(root)
         tr = Trainer(cfg, progress=False)
-    root.mkdir(parents=True, exist_ok=True)
-    write_json(attempts_file, {"attempts": attempts})
-    _injected_fault(job.name, attempts)
     tr.train()
-    final = evaluate_session(root, episodes=b.final_episodes, seed=3_000_000, name="final")
+    # a retried session may hold the results of its failed attempt: replaced (moved to .trash/)
+    final = evaluate_session(root, episodes=b.final_episodes, seed=3_000_000, name="final", overwrite=True)
     out = {"algo": job.algo, "suite": job.suite, "seed": job.seed, "budget": job.budget, "session": job.name,
            "steps": cfg.steps, "final_episodes": b.final_episodes, "metric": final["metric"],
            "mean_return": final["mean_return"], "std_return": final["std_return"],
@@ -166,7 +165,8 @@ def run_job(job: Job) -> dict:
     if job.suite == "ml5" and job.algo == "bc":
         # BC learns no reward, so there is nothing to transfer: its ML5 number is the cloned
         # policy run zero-shot on the transfer scenarios
-        zs = evaluate_session(root, episodes=b.final_episodes, seed=2_000_000, transfer=True, name="final-transfer")
+        zs = evaluate_session(root, episodes=b.final_episodes, seed=2_000_000, transfer=True, name="final-transfer",
+                              overwrite=True)
         out.update(transfer_steps=0, transfer_initial_success=zs["mean_success_rate"],
                    transfer_success=zs["mean_success_rate"],
                    transfer_per_scenario={k: v["success_rate"] for k, v in zs["scenarios"].items()})
@@ -175,7 +175,7 @@ def run_job(job: Job) -> dict:
         n_iter = max(1, -(-b.transfer_steps // (cfg.num_envs * cfg.rollout_steps)))
         res = transfer(root, steps=b.transfer_steps, init="phase1", seed=job.seed, progress=False,
                        eval_every=max(1, n_iter // (b.evals + 1)), eval_episodes=b.eval_episodes,
-                       final_episodes=b.final_episodes)
+                       final_episodes=b.final_episodes, overwrite=True)
         import pandas as pd
         ev = pd.read_parquet(root / "transfer" / "phase1" / "evals.parquet")
         last = ev[ev["iteration"] == ev["iteration"].max()]

@@ -34,7 +34,8 @@ from .envs import get_suite
 from .models import Models
 from .posterior import infer_latents, pretrain_vae
 from .ppo import ppo_update
-from .sessions import SessionWriter, list_checkpoints, load_checkpoint
+from .sessions import (Claim, SessionWriter, check_free, claim_folder, list_checkpoints, load_checkpoint,
+                       session_trash)
 
 
 class TrainingDiverged(RuntimeError):
@@ -63,8 +64,20 @@ def _check(name: str, value: torch.Tensor, iteration: int) -> float:
 
 
 class Trainer:
-    def __init__(self, cfg: TrainConfig, progress: bool = True, demos_path: Path | None = None):
+    """Alg. 1 for every preset. Construction validates the config, demonstrations and scenarios
+    and writes nothing; :meth:`train` claims ``sessions_dir/session`` (refusing a folder that holds
+    a session unless ``overwrite``, which moves it to ``sessions_dir/.trash/``) and holds its lock
+    while it runs."""
+
+    def __init__(self, cfg: TrainConfig, progress: bool = True, demos_path: Path | None = None,
+                 overwrite: bool = False, _resuming: bool = False):
         self.cfg = cfg = cfg.resolved()
+        self.root = Path(cfg.sessions_dir) / cfg.session
+        self.overwrite = overwrite
+        self._claim: Claim | None = None
+        self._resumed = False
+        if not _resuming:       # refuse before any work (making demonstrations can take minutes)
+            check_free(self.root, overwrite=overwrite, ways_on=self._ways_on())
         self.progress = progress
         torch.set_num_threads(cfg.torch_threads)
         torch.manual_seed(cfg.seed)
@@ -72,8 +85,7 @@ class Trainer:
         self.gen = torch.Generator().manual_seed(cfg.seed)
         self.suite = get_suite(cfg.suite)
         self.scenarios = self.suite.resolve_scenarios(cfg.scenarios or None)
-        self.root = Path(cfg.sessions_dir) / cfg.session
-        self.writer = SessionWriter(self.root)
+        self.writer: SessionWriter | None = None        # made by train(), once the folder is claimed
         self._load_demos(Path(demos_path or cfg.demos))
         self.models = Models(self.obs_dim, self.act_dim, cfg)
         self.models.norm.fit(torch.as_tensor(self.demos.obs))
@@ -107,7 +119,8 @@ class Trainer:
         keep = np.isin(np.array(d.meta["all_scenarios"])[d.scenario], self.scenarios)
         missing = set(self.scenarios) - set(np.array(d.meta["all_scenarios"])[d.scenario])
         if missing:
-            raise ValueError(f"demonstrations file {path} has no episodes of {sorted(missing)}")
+            from .data.demos import DatasetError
+            raise DatasetError(f"demonstrations file {path} has no episodes of {sorted(missing)}")
         for k in ("obs", "action", "next_obs", "terminated", "truncated", "scenario", "episode", "true_phase"):
             setattr(d, k, getattr(d, k)[keep])
         self.demos = d
@@ -480,52 +493,84 @@ class Trainer:
 
     @classmethod
     def resume(cls, session_dir: Path, progress: bool = True, steps: int | None = None) -> "Trainer":
+        """Continue ``session_dir`` from its last checkpoint, holding its lock from here on
+        (:class:`~seairl.sessions.SessionBusy` if another process writes it). A session killed
+        before its first checkpoint starts again from its saved config. ``steps`` replaces the
+        total environment steps."""
+        from .config import check_range
         from .sessions import read_config, read_table
         cfg = read_config(session_dir)
         if steps is not None:
+            check_range("steps", steps, 0)
             cfg.steps = steps
         cfg.sessions_dir, cfg.session = str(Path(session_dir).parent), Path(session_dir).name
-        tr = cls(cfg, progress=progress)
-        ckpts = list_checkpoints(session_dir)
-        if not ckpts:
-            raise FileNotFoundError(f"session {session_dir} has no checkpoint to resume from")
-        tr.load_state(load_checkpoint(ckpts[-1]))
-        tr._expert_tensors()
-        # keep exactly the rows up to the checkpoint: none lost before it, none duplicated after
-        m = read_table(session_dir, "metrics")
-        tr.metrics = m[m["iteration"] <= tr.iteration].to_dict("records") if m is not None else []
-        e = read_table(session_dir, "evals")
-        tr.evals = e[e["iteration"] <= tr.iteration].to_dict("records") if e is not None else []
-        st = read_table(session_dir, "subtask_stats")
-        tr.subtask_rows = st[st["iteration"] <= tr.iteration].to_dict("records") if st is not None else []
+        tr = cls(cfg, progress=progress, _resuming=True)
+        tr._claim = claim_folder(session_dir, resume=True)
+        try:
+            ckpts = list_checkpoints(session_dir)
+            if not ckpts:
+                print(f"{session_dir} has no checkpoint yet (stopped before its first one): "
+                      f"starting it again from its config")
+                return tr
+            tr.load_state(load_checkpoint(ckpts[-1]))
+            tr._expert_tensors()
+            # keep exactly the rows up to the checkpoint: none lost before it, none duplicated after
+            m = read_table(session_dir, "metrics")
+            tr.metrics = m[m["iteration"] <= tr.iteration].to_dict("records") if m is not None else []
+            e = read_table(session_dir, "evals")
+            tr.evals = e[e["iteration"] <= tr.iteration].to_dict("records") if e is not None else []
+            st = read_table(session_dir, "subtask_stats")
+            tr.subtask_rows = st[st["iteration"] <= tr.iteration].to_dict("records") if st is not None else []
+        except BaseException:
+            tr._claim.release()
+            raise
         tr._resumed = True
         return tr
 
     # ------------------------------------------------------------------ main loop
     def train(self) -> dict:
+        """Run (or continue) the session to ``cfg.steps`` environment steps; returns the last
+        metrics row. Raises :class:`~seairl.sessions.SessionExists` / ``SessionBusy`` before
+        writing anything if the folder is not this run's to write."""
         cfg = self.cfg
-        self.writer.write_config(dataclasses.asdict(cfg))
-        self.writer.set_status("running", iteration=self.iteration)
-        fresh = not getattr(self, "_resumed", False)
-        from . import recording
+        fresh = not self._resumed
+        if self._claim is None:
+            self._claim = claim_folder(self.root, overwrite=self.overwrite, ways_on=self._ways_on())
         self.recorder = None
-        if recording.enabled():
-            # a resumed run writes a new part with the same recording id; Rerun merges them
-            name = "recording.rrd" if fresh else f"recording-from-{self.iteration:06d}.rrd"
-            self.recorder = recording.Recorder(self.root / name, cfg.session, self.models.latent_dim)
-        t_start = time.time() - self.wall_time
-        if fresh:
-            self.pretrain()
-            self._expert_tensors()
-            ev = self.evaluate_and_record()              # iteration 0: the initialised policy
-            row0 = {"iteration": 0, "env_step": 0, "wall_time": time.time() - t_start, **ev}
-            if hasattr(self, "bc_loss"):
-                row0["losses/bc_neg_log_pi"] = self.bc_loss
-            self.metrics.append(row0)
-            self.writer.write_metrics(self.metrics)
+        try:
+            self.writer = SessionWriter(self.root)
+            self.writer.write_config(dataclasses.asdict(cfg))
+            self.writer.set_status("running", iteration=self.iteration)
+            from . import recording
+            if recording.enabled():
+                # a resumed run writes a new part with the same recording id; Rerun merges them
+                name = "recording.rrd" if fresh else f"recording-from-{self.iteration:06d}.rrd"
+                self.recorder = recording.Recorder(self.root / name, cfg.session, self.models.latent_dim)
+            t_start = time.time() - self.wall_time
+            if fresh:
+                self.pretrain()
+                self._expert_tensors()
+                ev = self.evaluate_and_record()              # iteration 0: the initialised policy
+                row0 = {"iteration": 0, "env_step": 0, "wall_time": time.time() - t_start, **ev}
+                if hasattr(self, "bc_loss"):
+                    row0["losses/bc_neg_log_pi"] = self.bc_loss
+                self.metrics.append(row0)
+                self.writer.write_metrics(self.metrics)
+                if self.recorder is not None:
+                    self.recorder.log_scalars(0, 0, self.metrics[-1])
+                self.save()
+        except BaseException as e:
+            # nothing worth keeping yet (no checkpoint): a folder this run made is removed
+            self._close_envs()
             if self.recorder is not None:
-                self.recorder.log_scalars(0, 0, self.metrics[-1])
-            self.save()
+                self.recorder.close()
+            if self._claim.created:
+                self._claim.abandon()
+            else:
+                self.writer.set_status("crashed", iteration=self.iteration, error=f"{type(e).__name__}: {e}")
+                self._claim.release()
+            self._claim = None
+            raise
         iters_total = math.ceil(cfg.steps / (cfg.num_envs * cfg.rollout_steps))
         bar = tqdm(total=iters_total, initial=self.iteration, desc=f"{cfg.algo} {cfg.suite}",
                    unit="it", disable=not self.progress)
@@ -559,12 +604,24 @@ class Trainer:
                 bar.set_postfix({k.split("/")[-1]: f"{v:.2f}" for k, v in row.items()
                                  if k in ("charts/episode_return", "eval/success_rate", "losses/discriminator")
                                  and isinstance(v, float) and not math.isnan(v)})
+            self.writer.set_status("finished", iteration=self.iteration, env_steps=self.env_steps)
         except BaseException as e:
             self.writer.set_status("crashed", iteration=self.iteration, error=f"{type(e).__name__}: {e}")
             raise
         finally:
             bar.close()
-            if self.envs is not None:
-                self.envs.close()
-        self.writer.set_status("finished", iteration=self.iteration, env_steps=self.env_steps)
+            self._close_envs()
+            if self.recorder is not None:
+                self.recorder.close()
+            self._claim.release()
+            self._claim = None
         return self.metrics[-1]
+
+    def _ways_on(self) -> str:
+        return (f"Continue it with `seairl train --resume {self.root}`, train beside it with another "
+                f"--session NAME, or pass --overwrite to move it to {session_trash(self.root)}/ (nothing is deleted).")
+
+    def _close_envs(self) -> None:
+        if self.envs is not None:
+            self.envs.close()
+            self.envs = None

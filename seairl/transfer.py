@@ -25,7 +25,7 @@ from .evaluation import evaluate_policy
 from .networks import GaussianPolicy, StateLatentNet
 from .ppo import ppo_update
 from .reward import LearnedReward, load_models
-from .sessions import write_table
+from .sessions import claim_folder, session_trash, write_table
 
 
 class _WrappedFn:
@@ -38,25 +38,56 @@ class _WrappedFn:
 
 def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed: int = 0,
              eval_every: int = 10, eval_episodes: int | None = None, progress: bool = True,
-             checkpoint=None, final_episodes: int | None = None) -> dict:
+             checkpoint=None, final_episodes: int | None = None, name: str | None = None,
+             overwrite: bool = False) -> dict:
     """PPO on the transfer scenarios; evaluates every ``eval_every`` iterations with ``eval_episodes``
-    per scenario and at the end with ``final_episodes`` (default: the same)."""
+    per scenario and at the end with ``final_episodes`` (default: the same).
+
+    Results go to ``<session>/transfer/<name>/`` (default name: ``init``), claimed like a session
+    (:func:`seairl.sessions.claim_folder`): an existing folder is refused unless ``overwrite`` moves
+    it to the sessions folder's ``.trash/``; its lock is held while the run goes; a run that fails
+    before its first evaluation is written removes the folder it made."""
+    from .config import check_range
+    check_range("steps", steps, 1)
+    check_range("eval_every", eval_every, 0)
     models, cfg, _ = load_models(session_dir, checkpoint)
     suite = get_suite(cfg.suite)
     if not suite.transfer_scenarios:
         raise ValueError(f"session {session_dir} is on suite {cfg.suite!r}, which has no transfer "
                          f"scenarios (only ml5 has)")
     torch.manual_seed(seed)
-    gen = torch.Generator().manual_seed(seed)
+    if init not in ("phase1", "scratch"):
+        raise ValueError(f"--init must be 'phase1' or 'scratch', got {init!r}")
+    session_dir = Path(session_dir)
+    name = name or init
+    from .config import check_session_name
+    check_session_name(name, "--name")
+    out_dir = session_dir / "transfer" / name
+    claim = claim_folder(out_dir, overwrite=overwrite, what="transfer run", trash_dir=session_trash(session_dir),
+                         trash_label=f"{session_dir.name}-transfer-{name}",
+                         ways_on=f"Choose another --name, or --overwrite to move it to {session_trash(session_dir)}/ "
+                                 f"(nothing is deleted).")
+    try:
+        return _transfer(models, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
+                         final_episodes)
+    except BaseException:
+        if not (out_dir / "evals.parquet").exists():
+            claim.abandon()     # nothing written yet worth keeping: the folder this run made goes
+        raise
+    finally:
+        claim.release()
+
+
+def _transfer(models, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
+              final_episodes) -> dict:
     K, S, A = models.latent_dim, models.obs_dim, models.act_dim
     feat = S + 1
+    gen = torch.Generator().manual_seed(seed)
     if init == "phase1":
         policy, value = copy.deepcopy(models.policy), copy.deepcopy(models.value)
-    elif init == "scratch":
+    else:
         policy = GaussianPolicy(feat, K, A, tuple(cfg.hidden), cfg.init_log_std)
         value = StateLatentNet(feat, K, tuple(cfg.hidden))
-    else:
-        raise ValueError(f"--init must be 'phase1' or 'scratch', got {init!r}")
     policy.requires_grad_(True); value.requires_grad_(True)
     opt = torch.optim.Adam(list(policy.parameters()) + list(value.parameters()), lr=cfg.lr, fused=True)
     eval_models = copy.copy(models)
@@ -64,9 +95,6 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     N, T = cfg.num_envs, cfg.rollout_steps
     envs = gym.vector.SyncVectorEnv([_WrappedFn(suite, models, seed * 10_000 + i) for i in range(N)],
                                     autoreset_mode="SameStep")
-    obs, _ = envs.reset(seed=seed)
-    out_dir = Path(session_dir) / "transfer" / init
-    out_dir.mkdir(parents=True, exist_ok=True)
     episodes = eval_episodes or cfg.eval_episodes
     metrics, evals = [], []
 
@@ -84,6 +112,7 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
         o = torch.as_tensor(o, dtype=torch.float32)
         return models.norm.features(o[:, :S]), o[:, S:]
 
+    obs, _ = envs.reset(seed=seed)
     succ0 = run_eval(0, 0)
     metrics.append({"iteration": 0, "env_step": 0, "eval/success_rate": succ0})
     iters = math.ceil(steps / (N * T))

@@ -91,7 +91,7 @@ def test_failed_session_is_retried_once_and_reported(tmp_path, monkeypatch):
     assert "injected fault" in grid["failures"][0]["error"]
     assert grid["sessions"]["bc-hopper-s0"]["state"] == "failed"
     sess = tmp_path / "sessions" / "reproduce-smoke" / "bc-hopper-s0"
-    assert json.loads((sess / "reproduce-attempts.json").read_text())["attempts"] == 2
+    assert json.loads((sess.parent / ".attempts" / "bc-hopper-s0.json").read_text())["attempts"] == 2
     assert not (sess / "reproduce.json").exists()
     # the CLI exits non-zero and names the session
     from seairl.cli import main

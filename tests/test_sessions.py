@@ -12,8 +12,8 @@ import torch
 
 from conftest import tiny_config
 from seairl.recording import read_recording
-from seairl.sessions import (SessionError, list_checkpoints, list_sessions, load_checkpoint, read_config,
-                             read_table, session_status)
+from seairl.sessions import (SessionError, is_locked, list_checkpoints, list_sessions, load_checkpoint,
+                             read_config, read_table, session_status)
 from seairl.trainer import Trainer
 
 
@@ -81,9 +81,11 @@ def test_sigkill_then_resume_keeps_metrics_continuous(demo_dir, tmp_path):
     live = {it for ch in read_recording(root / "recording.rrd") if ch.entity_path == "/losses/discriminator"
             for it in ch.to_record_batch().to_pydict()["iteration"]}
     assert live, "no scalars in the recording of a running session"
+    assert is_locked(root)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
     assert session_status(root)["state"] == "crashed"
+    assert not is_locked(root)              # the kernel released the lock with the process: resumable at once
     # ... and after the crash
     after_kill = {it for ch in read_recording(root / "recording.rrd") if ch.entity_path == "/losses/discriminator"
                   for it in ch.to_record_batch().to_pydict()["iteration"]}
@@ -92,7 +94,7 @@ def test_sigkill_then_resume_keeps_metrics_continuous(demo_dir, tmp_path):
     ck_iter = int(load_checkpoint(ck)["iteration"])
     before = read_table(root, "metrics")
     tr = Trainer.resume(root, progress=False, steps=(ck_iter + 4) * 64)
-    assert tr.iteration == ck_iter
+    assert tr.iteration == ck_iter and is_locked(root)       # the resumed writer holds the lock
     tr.train()
     after = read_table(root, "metrics")
     assert list(after["iteration"]) == list(range(0, ck_iter + 5))            # continuous, no duplicates

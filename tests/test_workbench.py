@@ -144,7 +144,12 @@ def test_empty_corrupt_and_running(sessions_root, tmp_path):
     st = json.loads((root / "live" / "status.json").read_text())
     st.update(state="running", pid=os.getpid())
     (root / "live" / "status.json").write_text(json.dumps(st))
-    at = run_page("sessions", root)
+    from seairl.sessions import FolderLock
+    lock = FolderLock(root / "live").acquire()          # a live writer holds the session's lock
+    try:
+        at = run_page("sessions", root)
+    finally:
+        lock.release()
     assert any("broken" in w.value and "cannot be read" in w.value for w in at.warning)
     assert any("live" in i.value and "still training" in i.value for i in at.info)
     for page in PAGES[1:]:
