@@ -97,6 +97,20 @@ class TrainConfig:
     """Discriminator gradient steps per iteration."""
     disc_batch: int = 512
     grad_penalty: float = 0.0
+    """Weight of the WGAN-GP gradient penalty on the discriminator (E[(‖∇ r_ξ‖ − 1)²] at random
+    interpolates of expert and policy (s, a, c) rows; DAC uses 10). 0 = off."""
+    logit_l2: float = 0.0
+    """Weight of an L2 penalty on the discriminator's logits (mean z² over expert and policy rows);
+    what `grad_penalty` meant before 2026-12-15. 0 = off."""
+    disc_replay: int = 1
+    """Rollouts the discriminator draws its policy samples from: the latest and the n − 1 before it
+    (their log π and Φ terms recomputed with the current networks). 1 = the latest only (Alg. 1)."""
+    bc_weight: float = 0.0
+    """Weight of a behaviour-cloning term −log π(a_E|s_E,c_E) on expert minibatches (c_E: the
+    posterior's pseudo-labels) added to the policy loss, annealed linearly to 0 over bc_anneal_iters.
+    A documented deviation from the paper (keeps the pretrained start); 0 = off."""
+    bc_anneal_iters: int = 0
+    """Iterations over which bc_weight falls linearly to 0 (0 = constant weight)."""
     target_sync_every: int = 5
     """Copy Φ into the target Φ' every n iterations (EAIRL: 5)."""
     inverse_model_updates: int = 5
@@ -193,7 +207,8 @@ RANGES: dict[str, tuple] = {
     "lr": POS, "ppo_epochs": INT_MIN1, "minibatch_size": INT_MIN1, "clip": POS, "value_coef": NONNEG,
     "max_grad_norm": POS, "lambda_h": NONNEG, "lambda_I": NONNEG, "lambda_q": NONNEG,
     "disc_warmup_iters": INT_MIN0, "disc_lr": POS, "disc_updates": INT_MIN1, "disc_batch": INT_MIN1,
-    "grad_penalty": NONNEG, "target_sync_every": INT_MIN1, "inverse_model_updates": INT_MIN1,
+    "grad_penalty": NONNEG, "logit_l2": NONNEG, "disc_replay": INT_MIN1, "bc_weight": NONNEG,
+    "bc_anneal_iters": INT_MIN0, "target_sync_every": INT_MIN1, "inverse_model_updates": INT_MIN1,
     "vae_iters": INT_MIN0, "vae_lr": POS, "vae_beta": NONNEG, "vae_temp_start": POS, "vae_temp_end": POS,
     "bc_iters": INT_MIN0, "eval_every": INT_MIN0, "eval_episodes": INT_MIN1, "checkpoint_every": INT_MIN1,
     "rerun_rollout_every": INT_MIN0, "torch_threads": INT_MIN1, "init_log_std": (-20, 2, True, True),

@@ -106,6 +106,7 @@ class Trainer:
         self._np_actor = None            # the rollout's numpy actor (self._actor())
         self._eval_envs = None
         self.episode_log: list[dict] = []
+        self._disc_replay: list[dict] = []   # the discriminator's earlier rollouts (disc_replay > 1)
 
     # ------------------------------------------------------------------ data
     def _load_demos(self, path: Path) -> None:
@@ -278,21 +279,29 @@ class Trainer:
             self.opt_potential.zero_grad(); l_I.backward(); self.opt_potential.step()
         return {"losses/l_q": _check("l_q", l_q, it), "losses/l_I": _check("l_I", l_I, it)}
 
+    REPLAY_KEYS = ("s", "a", "c1h", "s_next", "cn1h", "done", "terminal", "steps_left")
+
     def update_discriminator(self, f: dict, updates: int | None = None) -> dict:
-        """The reward r_ξ by the discriminator BCE, expert = 1 and policy = 0 (Eqs. 10-11)."""
+        """The reward r_ξ by the discriminator BCE, expert = 1 and policy = 0 (Eqs. 10-11), with the
+        optional WGAN-GP gradient penalty (``grad_penalty``), logit L2 (``logit_l2``) and policy
+        samples from the last ``disc_replay`` rollouts."""
         cfg, m, it, n = self.cfg, self.models, self.iteration, f["n"]
-        s, a, c1h, s_next, cn1h, done, terminal = (f[k] for k in ("s", "a", "c1h", "s_next", "cn1h", "done", "terminal"))
+        airl = cfg.reward_form == "airl"
+        old = self._disc_replay[: cfg.disc_replay - 1]
+        # the policy rows D sees: this rollout's, then the replayed ones (newest first)
+        P = f if not old else {k: torch.cat([f[k]] + [o[k] for o in old]) for k in self.REPLAY_KEYS}
+        s, a, c1h, s_next, cn1h, done, terminal = (P[k] for k in ("s", "a", "c1h", "s_next", "cn1h", "done", "terminal"))
+        nP = len(s)
         ti = terminal.nonzero()[:, 0] if cfg.absorbing else terminal.new_zeros(0, dtype=torch.long)
         E_n = len(self.E_a)
         B = min(cfg.disc_batch, n)
         # an absorbing sample stands for the rest of the horizon spent in s_a (DAC's padding),
-        # scaled like the minibatch subsamples the rollout
-        w_abs = f["steps_left"][ti].clamp_min(1.0) * (B / n)
+        # scaled like the minibatch subsamples the rollout(s)
+        w_abs = P["steps_left"][ti].clamp_min(1.0) * (B / nP)
         losses = []
         U, EB = updates or cfg.disc_updates, min(cfg.disc_batch, E_n)
-        all_pi = torch.randint(n, (U, B), generator=self.gen)
+        all_pi = torch.randint(nP, (U, B), generator=self.gen)
         all_ei = torch.randint(E_n, (U, EB), generator=self.gen)
-        airl = cfg.reward_form == "airl"
         # Φ is trained by l_I, not by D, and π is fixed: the airl logit's Φ and log π terms are
         # constants here, computed once (Φ's also reused for r̂ in update())
         nA = len(ti)
@@ -308,25 +317,43 @@ class Trainer:
             R = {"s": rows(s, s_abs, E_s), "a": rows(a, a_abs, E_a), "c": rows(c1h, c1h[ti], E_c1h)}
             if airl:
                 # the offset of each source once: the policy's over the rollout (with the rollout's
-                # own log π; Φ terms kept for r̂), the absorbing self-loop's, the expert minibatches'
-                f["phi"] = m.potential_terms(s, c1h, s_next, cn1h)
-                offset = rows(m.disc_logit_offset(s, a, c1h, s_next, cn1h, done, f["logp"], f["phi"]),
+                # own log π; Φ terms kept for r̂), replayed rollouts' (log π and Φ of the current
+                # networks), the absorbing self-loop's, the expert minibatches'
+                f["phi"] = m.potential_terms(f["s"], f["c1h"], f["s_next"], f["cn1h"])
+                off_pi = [m.disc_logit_offset(f["s"], f["a"], f["c1h"], f["s_next"], f["cn1h"], f["done"],
+                                              f["logp"], f["phi"])]
+                off_pi += [m.disc_logit_offset(o["s"], o["a"], o["c1h"], o["s_next"], o["cn1h"], o["done"])
+                           for o in old]
+                offset = rows(torch.cat(off_pi),
                               m.disc_logit_offset(s_abs, a_abs, c1h[ti], s_abs, c1h[ti]),
                               m.disc_logit_offset(E_s, E_a, E_c1h, self.E_s_next[all_ei],
                                                   m.one_hot(self.E_c_next[all_ei]), self.E_done[all_ei]))
         weight = torch.cat([torch.ones(B), w_abs]) if nA else None
+        G = min(B, EB)          # gradient-penalty pairs per update: policy rows 0..G, expert rows 0..G
+        fs, A = s.shape[-1], self.act_dim
+        reward_of_rows = lambda x: m.reward(x[:, :fs], x[:, fs:fs + A], x[:, fs + A:])  # noqa: E731
+        stats = {}
         for u in range(U):
             z = m.reward(R["s"][u], R["a"][u], R["c"][u])       # gail: z = r_ξ
             if airl:                                            # airl: z = f − log π (Eq. 10)
                 z = z + offset[u]
             z_pi, z_E = z[:B + nA], z[B + nA:]
             loss_d = L.discriminator_loss(z_E, z_pi, weight)
-            if cfg.grad_penalty > 0:
-                loss_d = loss_d + cfg.grad_penalty * (z_E.pow(2).mean() + z_pi.pow(2).mean())
-            self.opt_disc.zero_grad(); loss_d.backward(); self.opt_disc.step()
             losses.append(_check("discriminator", loss_d, it))
+            if cfg.logit_l2 > 0:
+                loss_d = loss_d + cfg.logit_l2 * (z_E.pow(2).mean() + z_pi.pow(2).mean())
+            if cfg.grad_penalty > 0:    # on r_ξ's input (the airl offset is a constant here)
+                x = {k: R[k][u] for k in ("s", "a", "c")}
+                x_pi = torch.cat([x["s"][:G], x["a"][:G], x["c"][:G]], -1)
+                x_E = torch.cat([x["s"][B + nA:B + nA + G], x["a"][B + nA:B + nA + G], x["c"][B + nA:B + nA + G]], -1)
+                gp = L.gradient_penalty(reward_of_rows, x_E, x_pi, torch.rand(G, 1, generator=self.gen))
+                loss_d = loss_d + cfg.grad_penalty * gp
+                stats["losses/grad_penalty"] = _check("grad_penalty", gp, it)
+            self.opt_disc.zero_grad(); loss_d.backward(); self.opt_disc.step()
+        if cfg.disc_replay > 1:
+            self._disc_replay = ([{k: f[k] for k in self.REPLAY_KEYS}] + self._disc_replay)[: cfg.disc_replay - 1]
         with torch.no_grad():
-            return {"losses/discriminator": losses[-1], "losses/discriminator_first": losses[0],
+            return {"losses/discriminator": losses[-1], "losses/discriminator_first": losses[0], **stats,
                     "reward/D_expert": float(torch.sigmoid(z_E).mean()),
                     "reward/D_policy": float(torch.sigmoid(z_pi).mean())}
 
@@ -364,10 +391,21 @@ class Trainer:
             if cfg.use_empowerment:
                 phi_detached = f["phi"][0]
             stats["reward/log_q_mean"] = float(b.log_q.mean())
-        extra = None
+        terms = []
         if cfg.use_empowerment and cfg.lambda_I > 0:
-            def extra(idx, logp):       # −λ_I l_I in the objective (Eq. 13): Ω and Φ detached
+            def l_I_term(idx, logp):     # −λ_I l_I in the objective (Eq. 13): Ω and Φ detached
                 return cfg.lambda_I * L.empowerment_loss(log_omega[idx], logp, phi_detached[idx])
+            terms.append(l_I_term)
+        w_bc = self.bc_weight_now()
+        if w_bc > 0:
+            stats["losses/bc_weight"] = w_bc
+            E_c1h_all, E_n = m.one_hot(self.E_c), len(self.E_a)
+
+            def bc_term(idx, logp):      # deviation from the paper (config.bc_weight): −log π on expert rows
+                ei = torch.randint(E_n, (len(idx),), generator=self.gen)
+                return -w_bc * m.policy.log_prob(self.E_a[ei], self.E_s[ei], E_c1h_all[ei]).mean()
+            terms.append(bc_term)
+        extra = None if not terms else (lambda idx, logp: sum(t(idx, logp) for t in terms))
         if self.iteration < cfg.disc_warmup_iters:     # let the reward catch up first: π frozen
             for _ in range(cfg.ppo_epochs):
                 l_v = ((m.value(s, c1h) - ret) ** 2).mean()
@@ -474,6 +512,7 @@ class Trainer:
                 "torch_rng": torch.get_rng_state(), "gen_rng": self.gen.get_state(),
                 "np_rng": self.rng.bit_generator.state,
                 "gumbel_temperature": float(self.cfg.vae_temp_end), "reward_scale": self.reward_scale,
+                "disc_replay": self._disc_replay,
                 "schema_version": 1}
 
     def save(self) -> Path:
@@ -490,6 +529,7 @@ class Trainer:
         self.gen.set_state(st["gen_rng"])
         self.rng.bit_generator.state = st["np_rng"]
         self.reward_scale = float(st.get("reward_scale", 0.0))
+        self._disc_replay = list(st.get("disc_replay", []))
 
     @classmethod
     def resume(cls, session_dir: Path, progress: bool = True, steps: int | None = None) -> "Trainer":
@@ -616,6 +656,16 @@ class Trainer:
             self._claim.release()
             self._claim = None
         return self.metrics[-1]
+
+    def bc_weight_now(self) -> float:
+        """The behaviour-cloning weight at this iteration: bc_weight, falling linearly to 0 over
+        bc_anneal_iters (0 = constant)."""
+        cfg = self.cfg
+        if cfg.bc_weight <= 0:
+            return 0.0
+        if cfg.bc_anneal_iters <= 0:
+            return cfg.bc_weight
+        return cfg.bc_weight * max(0.0, 1.0 - self.iteration / cfg.bc_anneal_iters)
 
     def _ways_on(self) -> str:
         return (f"Continue it with `seairl train --resume {self.root}`, train beside it with another "
