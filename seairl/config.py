@@ -60,9 +60,15 @@ class TrainConfig:
     gail_reward: Literal["neg_log_one_minus_d", "log_d"] = "neg_log_one_minus_d"
     """GAIL policy reward: -log(1 - D) or log D (expert is labelled 1)."""
 
-    # --- networks (DIGAIL / EAIRL papers: 2x64) ---
-    hidden: tuple[int, ...] = (64, 64)
+    # --- networks ---
+    hidden: tuple[int, ...] = (256, 256)
+    """Hidden layers of the policy π, its value net V (the rollout actor fuses the two, so they
+    share a shape) and the posterior Q. 2x256 = the BC row; (64, 64) is the DIGAIL/EAIRL papers' size."""
+    reward_hidden: tuple[int, ...] = (64, 64)
+    """Hidden layers of the reward r_ξ, the potential Φ (and Φ') and the inverse model Ω."""
     init_log_std: float = -0.5
+    """Initial log-std of π when it is not pretrained (init = scratch); a pretrained π takes
+    its log-std from the fit (maximum likelihood on the held-out demonstrations)."""
 
     # --- rollouts / PPO ---
     num_envs: int = 8
@@ -101,19 +107,42 @@ class TrainConfig:
     """Copy Φ into the target Φ' every n iterations (EAIRL: 5)."""
     inverse_model_updates: int = 5
 
-    # --- posterior VAE pretraining ---
-    vae_iters: int = 400
-    vae_lr: float = 1e-3
+    # --- pretraining (Alg. 1 line 2; seairl/pretraining.py) ---
+    init: Literal["pretrained", "scratch"] = "pretrained"
+    """Where π starts. pretrained: from the pretraining fit, for every preset (the VAE decoder
+    π(a|s,c) with a posterior, behaviour cloning π(a|s) without). scratch: a random π with
+    init_log_std (Alg. 1 re-initialises π after pretraining; Q is still pretrained and frozen)."""
+    pretrain_lr: float = 2e-3
+    """Adam learning rate of the pretraining fit."""
+    pretrain_window: int = 4
+    """Steps per truncated window along an episode (Q runs along it with c_{t-1} fed back; the
+    window's first c_{t-1}, a_{t-1} come from a no-grad pass of Q along the whole episode)."""
+    pretrain_batch_windows: int = 128
+    """Windows per gradient step (pretrain_window x this = transitions per step)."""
+    pretrain_max_steps: int = 10_000
+    """Upper bound on pretraining gradient steps (normally early stopping ends it first)."""
+    pretrain_eval_every: int = 100
+    """Measure the held-out −log π (and refresh the windows' c_{t-1} context) every n steps."""
+    pretrain_patience: int = 8
+    """Stop after this many held-out measurements without improvement; the best state is kept."""
+    pretrain_heldout: float = 0.1
+    """Fraction of each scenario's demonstration episodes held out for early stopping (>= 1
+    episode where a scenario has 2 or more). They are never fitted; the discriminator uses all."""
+    vae_prev_action: Literal["policy", "expert"] = "policy"
+    """The a_{t-1} fed to Q while pretraining: the decoder's own mean action (as Q is fed at
+    evaluation) or the demonstrated one (the paper's VAE; with it c stops switching in closed
+    loop, docs/results/pretraining.md). Pseudo-labels and rollouts always feed the real a_{t-1}."""
     vae_beta: float = 0.01
     """β of KL(Q || uniform categorical)."""
     vae_temp_start: float = 2.0
-    vae_temp_end: float = 0.2
+    vae_temp_end: float = 0.5
+    """Gumbel-softmax temperature, annealed geometrically from start to end over vae_temp_steps."""
+    vae_temp_steps: int = 1000
+    """Pretraining steps of the temperature anneal; early stopping counts only after it."""
     posterior_sample: bool = True
     """Sample c_t ~ Q during training rollouts (argmax at evaluation)."""
-    bc_init: bool = True
-    """Initialise π from the VAE decoder (SEAIRL/DIGAIL) or a BC fit (GAIL/EAIRL: bc_iters)."""
     bc_iters: int = 0
-    """Behaviour-cloning steps to initialise π when there is no VAE (0 = random init)."""
+    """--algo bc only: its fixed number of behaviour-cloning steps (batch 256, lr 1e-3)."""
 
     # --- evaluation / bookkeeping ---
     eval_every: int = 10
@@ -146,10 +175,17 @@ class TrainConfig:
         if unknown:
             raise ConfigError(f"unknown config fields {sorted(unknown)}")
         d = dict(d)
-        for k in ("scenarios", "hidden"):
+        for k in LEGACY_FIELDS:        # sessions written before the pretraining step (issue 12)
+            d.pop(k, None)
+        for k in ("scenarios", "hidden", "reward_hidden"):
             if k in d and isinstance(d[k], list):
                 d[k] = tuple(d[k])
         return cls(**d)
+
+
+LEGACY_FIELDS = ("bc_init", "vae_iters", "vae_lr")
+"""Fields of older config.json files that no longer exist; ignored when read (old sessions
+were trained with the whole-episode VAE, 2x64 nets)."""
 
 
 PRESETS: dict[str, dict] = {
@@ -256,7 +292,7 @@ BUDGETS: dict[str, Budget] = {
     "smoke": Budget(
         "smoke", steps={"hopper": 256, "walker": 256, "fetch": 256, "mt10": 256, "ml5": 256},
         transfer_steps=256, seeds=1, demo_episodes=2, eval_episodes=1, final_episodes=1, evals=0,
-        overrides={"all": dict(num_envs=2, rollout_steps=128, minibatch_size=128, vae_iters=10,
+        overrides={"all": dict(num_envs=2, rollout_steps=128, minibatch_size=128, pretrain_max_steps=10,
                                disc_updates=2, ppo_epochs=1), "bc": dict(bc_iters=20)},
         purpose="wiring check (a test runs it); numbers mean nothing"),
     # Sized for under 2 hours of 2 cores for the whole grid (5 algorithms x 5 suites x 2 seeds):
@@ -265,7 +301,6 @@ BUDGETS: dict[str, Budget] = {
     "small": Budget(
         "small", steps={"hopper": 120_000, "walker": 120_000, "fetch": 40_000, "mt10": 150_000, "ml5": 60_000},
         transfer_steps=40_000, seeds=2, demo_episodes=20, eval_episodes=3, final_episodes=10, evals=5,
-        overrides={"all": dict(vae_iters=400)},
         purpose="what 2 CPU cores can run in about 2 hours; far below the paper's scale"),
     # The paper does not state its budgets; these are ours, at the scale at which adversarial
     # imitation reaches expert level on these suites in the literature (DIGAIL/EAIRL papers: 1-5 M).

@@ -18,15 +18,16 @@ class Models(nn.Module):
     def __init__(self, obs_dim: int, act_dim: int, cfg):
         super().__init__()
         feat, K, h = obs_dim + 1, cfg.latent_dim, tuple(cfg.hidden)
+        hr = tuple(getattr(cfg, "reward_hidden", h))
         self.obs_dim, self.act_dim, self.latent_dim = obs_dim, act_dim, K
         self.cfg = cfg
         self.norm = ObsNormalizer(obs_dim)
         self.policy = GaussianPolicy(feat, K, act_dim, h, cfg.init_log_std)
         self.value = StateLatentNet(feat, K, h)
-        self.reward = RewardNet(feat, K, act_dim, h)
-        self.potential = StateLatentNet(feat, K, h)
+        self.reward = RewardNet(feat, K, act_dim, hr)
+        self.potential = StateLatentNet(feat, K, hr)
         self.potential_target = copy.deepcopy(self.potential).requires_grad_(False)
-        self.inverse = InverseModel(feat, K, act_dim, h)
+        self.inverse = InverseModel(feat, K, act_dim, hr)
         self.posterior = Posterior(feat, act_dim, K, h) if K > 0 else None
 
     # --- latent helpers ---

@@ -32,7 +32,7 @@ from .config import TrainConfig
 from .data.demos import load_demos
 from .envs import get_suite
 from .models import Models
-from .posterior import infer_latents, pretrain_vae
+from .posterior import infer_latents
 from .ppo import ppo_update
 from .sessions import SessionWriter, list_checkpoints, load_checkpoint
 
@@ -131,15 +131,14 @@ class Trainer:
 
     # ------------------------------------------------------------------ init
     def pretrain(self) -> None:
-        """Alg. 1 line 2: VAE pretraining of Q with π as decoder (or BC when there is no Q)."""
+        """Alg. 1 line 2, the same step for every preset (seairl.pretraining): the VAE (Q encoder,
+        π decoder) with a posterior, behaviour cloning without; then π starts from the fit
+        (init = pretrained) or is put back to its random init (init = scratch). --algo bc keeps its
+        fixed-length fit (bc_iters), the reference row."""
         m, cfg, d = self.models, self.cfg, self.demos
         feats = m.norm.features(torch.as_tensor(d.obs))
         acts = torch.as_tensor(d.action)
-        if m.posterior is not None and cfg.bc_init:
-            self.vae_history = pretrain_vae(m.posterior, m.policy, feats, acts, d.episode_slices(),
-                                            cfg.vae_iters, cfg.vae_lr, cfg.vae_beta, cfg.vae_temp_start,
-                                            cfg.vae_temp_end, cfg.seed, progress=self.progress)
-        elif cfg.bc_iters > 0:     # behaviour cloning: maximum likelihood on the expert's (s, a)
+        if cfg.algo == "bc":       # behaviour cloning: maximum likelihood on the expert's (s, a)
             opt = torch.optim.Adam(m.policy.parameters(), lr=1e-3, fused=True)
             c = m.one_hot(torch.zeros(len(acts), dtype=torch.long))
             for _ in tqdm(range(cfg.bc_iters), desc="behaviour cloning", unit="it", disable=not self.progress):
@@ -147,6 +146,21 @@ class Trainer:
                 loss = -m.policy.log_prob(acts[idx], feats[idx], c[idx]).mean()
                 opt.zero_grad(); loss.backward(); opt.step()
             self.bc_loss = float(loss.detach())
+        elif m.posterior is not None or cfg.init == "pretrained":
+            from .pretraining import pretrain_policy
+            init_state = {k: v.clone() for k, v in m.policy.state_dict().items()}
+            slices = d.episode_slices()
+            self.pretrain_summary = pretrain_policy(
+                m.policy, m.posterior, feats, acts, slices, np.array([d.scenario[sl.start] for sl in slices]),
+                lr=cfg.pretrain_lr, window=cfg.pretrain_window, batch_windows=cfg.pretrain_batch_windows,
+                max_steps=cfg.pretrain_max_steps, eval_every=cfg.pretrain_eval_every,
+                patience=cfg.pretrain_patience, heldout=cfg.pretrain_heldout, beta=cfg.vae_beta,
+                temp_start=cfg.vae_temp_start, temp_end=cfg.vae_temp_end, temp_steps=cfg.vae_temp_steps,
+                prev_action=cfg.vae_prev_action, seed=cfg.seed, progress=self.progress)
+            self.vae_history = self.pretrain_summary["history"]
+            self.bc_loss = self.pretrain_summary["heldout_neg_log_pi"]
+            if cfg.init == "scratch":          # Alg. 1: Q pretrained, π initialised afresh
+                m.policy.load_state_dict(init_state)
         if m.posterior is not None:
             m.posterior.requires_grad_(False)       # frozen from here on (Alg. 1)
         m.sync_target()

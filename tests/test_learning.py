@@ -21,7 +21,7 @@ def test_gail_from_random_init_learns_hopper(tmp_path):
     demos = tmp_path / "hopper.npz"
     save_demos(collect_demos("hopper", 10, progress=False), demos)
     cfg = preset("gail", suite="hopper", seed=0, steps=60 * 2048, demos=str(demos), eval_every=10,
-                 eval_episodes=3, bc_iters=0, sessions_dir=str(tmp_path), session="gail-hopper")
+                 eval_episodes=3, init="scratch", hidden=(64, 64), sessions_dir=str(tmp_path), session="gail-hopper")
     Trainer(cfg, progress=False).train()
     ev = read_table(tmp_path / "gail-hopper", "evals").groupby("iteration")["mean_return"].mean()
     first, best = ev.loc[0], ev.drop(index=0).max()
@@ -38,12 +38,15 @@ def test_seairl_beats_its_own_vae_initialisation_on_two_ml5_scenarios(tmp_path):
     sampling error. Measured (60k steps, 100 VAE iterations, 25 episodes per scenario every 5
     iterations): seed 0: 0.28 -> 0.54, 0.50, 0.34 (mean 0.46); seed 2: 0.30 -> 0.50, 0.48, 0.28
     (0.42); seed 1's VAE policy already solved both (1.00) and the adversarial phase lost it (0.48
-    at the end), which is why the test also asserts the start is not already solved."""
+    at the end), which is why the test also asserts the start is not already solved.
+    Those numbers are of the whole-episode VAE (100 iterations) used before issue 12; the
+    windowed pretraining with 100 steps and the paper's a_{t-1} stands in for it here and has not
+    been re-measured over seeds yet (issue 12, part 2)."""
     scen = ("door-unlock-v3", "button-press-topdown-v3")
     demos = tmp_path / "ml5.npz"
     save_demos(collect_demos("ml5", 10, scenarios=scen, progress=False), demos)
     cfg = preset("seairl", suite="ml5", scenarios=scen, seed=0, steps=60_000, demos=str(demos),
-                 vae_iters=100, eval_every=5, eval_episodes=25, sessions_dir=str(tmp_path), session="seairl-ml5")
+                 hidden=(64, 64), pretrain_max_steps=100, vae_prev_action="expert", eval_every=5, eval_episodes=25, sessions_dir=str(tmp_path), session="seairl-ml5")
     Trainer(cfg, progress=False).train()
     ev = read_table(tmp_path / "seairl-ml5", "evals").groupby("iteration")["success_rate"].mean()
     first = ev.loc[0]

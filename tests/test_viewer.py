@@ -21,7 +21,7 @@ def suite_sessions(demo_dir, tmp_path_factory):
     root = tmp_path_factory.mktemp("view_sessions")
     out = {}
     for suite in SUITES:
-        cfg = tiny_config("seairl", suite, demo_dir, root, session=f"view-{suite}", steps=64, vae_iters=3)
+        cfg = tiny_config("seairl", suite, demo_dir, root, session=f"view-{suite}", steps=64, pretrain_max_steps=3)
         Trainer(cfg, progress=False).train()
         out[suite] = root / cfg.session
     return out

@@ -35,7 +35,7 @@ def make_trainer(algo: str, suite_name: str, demos: str, num_envs: int, mode: st
     from seairl.config import preset
     from seairl.trainer import Trainer
 
-    cfg = preset(algo, suite=suite_name, demos=demos, vae_iters=5, num_envs=num_envs, env_mode=mode,
+    cfg = preset(algo, suite=suite_name, demos=demos, pretrain_max_steps=5, num_envs=num_envs, env_mode=mode,
                  sessions_dir="/tmp/seairl-bench", session=f"{algo}-{suite_name}")
     tr = Trainer(cfg, progress=False)
     tr.pretrain(); tr._expert_tensors()

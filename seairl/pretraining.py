@@ -1,0 +1,214 @@
+"""One pretraining step for every preset (Alg. 1 line 2), stopped on held-out likelihood.
+
+With a posterior (DIGAIL, SEAIRL) this is the VAE of Alg. 1: encoder Q_ψ(c_t|s_t,a_{t-1},c_{t-1})
+run along expert trajectories with c_{t-1} fed back, decoder π_θ(a|s,c), loss
+−log π(a_t|s_t,c_t) + β KL(Q ‖ uniform). Without one (GAIL, EAIRL: K = 0, c has width 0) the
+same code is behaviour cloning, −log π(a_t|s_t). Same networks, same optimiser, same stopping rule.
+
+How it differs from a whole-episode VAE (``seairl.posterior.pretrain_vae``, kept for comparison):
+
+* **Truncated windows.** A gradient step runs Q along ``window`` steps of ``batch_windows``
+  random windows, not along whole 200/1000-step episodes: many cheap steps instead of few slow
+  ones. The window's c_{t-1} and a_{t-1} at its first step come from a no-grad pass of the
+  current Q along the whole episodes (hard argmax feedback, as at evaluation), refreshed every
+  ``eval_every`` steps.
+* **The decoder sees a hard one-hot c** (straight-through Gumbel-softmax: the forward pass uses
+  the one-hot of the Gumbel sample, the gradient flows through the relaxed sample), which is
+  what it gets in rollouts and at evaluation.
+* **a_{t-1} fed to Q** (``prev_action``): "policy" = the decoder's own mean action at t−1
+  (no gradient), as in evaluation, where Q is fed the policy's own previous action; "expert" =
+  the demonstrated a_{t-1} (the paper's VAE). Measured (docs/results/pretraining.md): with the
+  expert's a_{t-1} Q learns to read the sub-task off the previous action; in closed loop the
+  policy's action follows c, so Q reads back its own c and c stops switching (MT10: 27% of
+  evaluation episodes never change c, 3.5% of the expert episodes) and success collapses.
+* **Early stopping on held-out demonstrations.** ``heldout`` of the episodes (per scenario) are
+  never trained on; every ``eval_every`` steps the held-out −log π is measured with c inferred
+  exactly as at evaluation (argmax Q fed back, a_{t-1} per ``prev_action``); training stops
+  after ``patience`` evaluations without improvement (or at ``max_steps``) and the best state
+  is kept. With a posterior, patience only counts once the Gumbel temperature has reached its
+  end value (``temp_steps``).
+* **Initial log-std from the fit:** the closed-form maximum-likelihood log-std of the held-out
+  residuals a − μ(s,c) per action dimension.
+"""
+from __future__ import annotations
+
+import copy
+import time
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from tqdm.auto import tqdm
+
+from .losses import vae_loss
+from .posterior import pad_episodes
+
+
+def split_episodes(episode_scenario: np.ndarray, heldout: float, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """(train, held-out) episode indices: per scenario round(heldout × n) episodes held out,
+    at least one where a scenario has two or more episodes, none where it has one."""
+    rng = np.random.default_rng(seed + 424242)
+    train, val = [], []
+    for s in np.unique(episode_scenario):
+        eps = np.flatnonzero(episode_scenario == s)
+        eps = eps[rng.permutation(len(eps))]
+        k = 0 if len(eps) < 2 else min(max(1, int(round(heldout * len(eps)))), len(eps) - 1)
+        if heldout <= 0:
+            k = 0
+        val += eps[:k].tolist(); train += eps[k:].tolist()
+    return np.sort(np.array(train, dtype=int)), np.sort(np.array(val, dtype=int))
+
+
+def _st_gumbel(logits: torch.Tensor, temp: float, generator) -> torch.Tensor:
+    """Straight-through Gumbel-softmax: one-hot forward, relaxed-sample gradient."""
+    u = torch.rand(logits.shape, generator=generator).clamp(1e-10, 1 - 1e-10)
+    y = torch.softmax((logits - torch.log(-torch.log(u))) / temp, -1)
+    hard = F.one_hot(y.argmax(-1), logits.shape[-1]).to(y.dtype)
+    return hard - y.detach() + y
+
+
+@torch.no_grad()
+def closed_pass(posterior, policy, S, A, M, prev_action: str):
+    """Run Q along padded episodes [B, T, ·] with hard argmax c fed back (as at evaluation).
+
+    Returns (log π(a_t|s_t,c_t) [B,T], mean μ(s_t,c_t) [B,T,A], c_prev one-hot [B,T,K],
+    a_prev [B,T,A], c [B,T]) — the inputs Q saw at each step and what the decoder did."""
+    B, T, _ = S.shape
+    act_dim = A.shape[-1]
+    if posterior is None:
+        c0 = torch.zeros(B, T, 0)
+        mean = policy.mean_net(torch.cat([S, c0], -1))
+        logp = policy.log_prob(A, S, c0)
+        return logp, mean, c0, torch.zeros(B, T, act_dim), torch.zeros(B, T, dtype=torch.long)
+    K = posterior.latent_dim
+    a_prev = torch.zeros(B, act_dim); c_prev = torch.zeros(B, K)
+    lps, means, cps, aps, cs = [], [], [], [], []
+    for t in range(T):
+        cps.append(c_prev); aps.append(a_prev)
+        c = posterior(S[:, t], a_prev, c_prev).argmax(-1)
+        c1 = F.one_hot(c, K).float()
+        mu = policy.mean_net(torch.cat([S[:, t], c1], -1))
+        lps.append(policy.log_prob(A[:, t], S[:, t], c1)); means.append(mu); cs.append(c)
+        a_prev = A[:, t] if prev_action == "expert" else mu
+        c_prev = c1
+    st = lambda xs: torch.stack(xs, 1)
+    return st(lps), st(means), st(cps), st(aps), st(cs)
+
+
+def _nll(logp, M) -> float:
+    return float(-(logp * M).sum() / M.sum().clamp_min(1.0))
+
+
+def pretrain_policy(policy, posterior, feats: torch.Tensor, actions: torch.Tensor, slices: list[slice],
+                    episode_scenario: np.ndarray, *, lr: float = 2e-3, window: int = 4,
+                    batch_windows: int = 128, max_steps: int = 10_000, eval_every: int = 100,
+                    patience: int = 8, heldout: float = 0.1, beta: float = 0.01,
+                    temp_start: float = 2.0, temp_end: float = 0.5, temp_steps: int = 1000,
+                    prev_action: str = "policy", seed: int = 0, progress: bool = True, log=None) -> dict:
+    """Fit π (and Q, when given) to the demonstrations; see the module docstring.
+
+    Returns a summary: steps, best_step, stopped ("patience" / "max_steps"), seconds,
+    heldout_neg_log_pi (best, with log-std of the fit), train/held-out episode counts,
+    log_std (the initial log-std set from the held-out residuals) and the per-evaluation
+    history (step, held-out −log π, train loss, temperature, c switch rate)."""
+    if prev_action not in ("policy", "expert"):
+        raise ValueError(f"prev_action must be 'policy' or 'expert' (got {prev_action!r})")
+    t0 = time.time()
+    g = torch.Generator().manual_seed(seed)
+    S, A, M = pad_episodes(feats, actions, slices)
+    tr_eps, va_eps = split_episodes(np.asarray(episode_scenario), heldout, seed)
+    if len(va_eps) == 0:          # nothing to hold out: stop on the training episodes themselves
+        va_eps = tr_eps
+    St, At, Mt = S[tr_eps], A[tr_eps], M[tr_eps]
+    Sv, Av, Mv = S[va_eps], A[va_eps], M[va_eps]
+    Bt, T, _ = St.shape
+    K = posterior.latent_dim if posterior is not None else 0
+    W = max(1, min(window, T))
+    params = list(policy.parameters()) + (list(posterior.parameters()) if posterior is not None else [])
+    opt = torch.optim.Adam(params, lr=lr)
+    # window starts: uniform over the training transitions
+    rows = Mt.nonzero()                                   # [n, 2] (episode, t)
+    ar = torch.arange(W)
+    best, best_state, best_step, bad, stopped = float("inf"), None, 0, 0, "max_steps"
+    history = []
+    ctx_c = ctx_a = None
+
+    def refresh():
+        nonlocal ctx_c, ctx_a
+        if K > 0:
+            _, _, ctx_c, ctx_a, _ = closed_pass(posterior, policy, St, At, Mt, prev_action)
+
+    def temperature(step):
+        return temp_start * (temp_end / temp_start) ** min(step / max(temp_steps, 1), 1.0)
+
+    refresh()
+    bar = tqdm(range(max_steps), desc="pretraining", disable=not progress, unit="it")
+    loss_v = float("nan")
+    for step in bar:
+        pick = rows[torch.randint(len(rows), (batch_windows,), generator=g)]
+        e, t_start = pick[:, 0], pick[:, 1]
+        tt = (t_start[:, None] + ar[None]).clamp_max(T - 1)          # [B, W]
+        ee = e[:, None].expand_as(tt)
+        s, a = St[ee, tt], At[ee, tt]
+        m = Mt[ee, tt] * (t_start[:, None] + ar[None] < T).float()
+        if K == 0:
+            logp = policy.log_prob(a, s, torch.zeros(*s.shape[:-1], 0))
+            loss = -(logp * m).sum() / m.sum()
+        else:
+            temp = temperature(step)
+            c_prev, a_prev = ctx_c[e, t_start], ctx_a[e, t_start]
+            logps, logits_all = [], []
+            for j in range(W):
+                logits = posterior(s[:, j], a_prev, c_prev)
+                c = _st_gumbel(logits, temp, g)
+                mu = policy.mean_net(torch.cat([s[:, j], c], -1))
+                log_std = policy.clamped_log_std()
+                z = (a[:, j] - mu) * torch.exp(-log_std)
+                logps.append((-0.5 * z.pow(2) - log_std - 0.5 * np.log(2 * np.pi)).sum(-1))
+                logits_all.append(logits)
+                a_prev = a[:, j] if prev_action == "expert" else mu.detach()
+                c_prev = c
+            loss = vae_loss(torch.stack(logps, 1), torch.stack(logits_all, 1), beta, m)
+        opt.zero_grad()
+        loss.backward()
+        torch.nn.utils.clip_grad_norm_(params, 5.0)
+        opt.step()
+        loss_v = float(loss.detach())
+        last = step == max_steps - 1
+        if (step + 1) % eval_every == 0 or last:
+            lp, _, _, _, cv = closed_pass(posterior, policy, Sv, Av, Mv, prev_action)
+            nll = _nll(lp, Mv)
+            sw = float(((cv[:, 1:] != cv[:, :-1]).float() * Mv[:, 1:]).sum() / Mv[:, 1:].sum().clamp_min(1)) if K else 0.0
+            rec = {"pretrain/step": step + 1, "pretrain/heldout_neg_log_pi": nll, "pretrain/train_loss": loss_v,
+                   "pretrain/temperature": temperature(step) if K else 0.0, "pretrain/heldout_switch_rate": sw}
+            history.append(rec)
+            if log is not None:
+                log(rec)
+            counting = K == 0 or step + 1 >= temp_steps
+            if nll < best:
+                best, best_step, bad = nll, step + 1, 0
+                best_state = (copy.deepcopy(policy.state_dict()),
+                              copy.deepcopy(posterior.state_dict()) if K else None)
+            elif counting:
+                bad += 1
+            bar.set_postfix(heldout=f"{nll:.3f}", best=f"{best:.3f}")
+            if counting and bad >= patience:
+                stopped = "patience"
+                break
+            refresh()
+    bar.close()
+    steps = step + 1
+    if best_state is not None:
+        policy.load_state_dict(best_state[0])
+        if K:
+            posterior.load_state_dict(best_state[1])
+    # the initial log-std: ML value of the held-out residuals (a - μ(s, c)), per dimension
+    lp, mu, _, _, _ = closed_pass(posterior, policy, Sv, Av, Mv, prev_action)
+    sq = (((Av - mu) ** 2) * Mv[..., None]).sum((0, 1)) / Mv.sum().clamp_min(1)
+    with torch.no_grad():
+        policy.log_std.copy_((0.5 * sq.clamp_min(1e-8).log()).clamp(-5, 2))
+    lp, _, _, _, _ = closed_pass(posterior, policy, Sv, Av, Mv, prev_action)
+    return {"steps": steps, "best_step": best_step, "stopped": stopped, "seconds": time.time() - t0,
+            "heldout_neg_log_pi": _nll(lp, Mv), "train_episodes": int(len(tr_eps)),
+            "heldout_episodes": int(len(va_eps)), "log_std": policy.log_std.detach().tolist(),
+            "history": history}
