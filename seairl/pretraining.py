@@ -23,7 +23,10 @@ How it differs from a whole-episode VAE (``seairl.posterior.pretrain_vae``, kept
   evaluation episodes never change c, 3.5% of the expert episodes) and success collapses.
 * **Early stopping on held-out demonstrations.** ``heldout`` of the episodes (per scenario) are
   never trained on; every ``eval_every`` steps the held-out −log π is measured with c inferred
-  exactly as at evaluation (argmax Q fed back, a_{t-1} per ``prev_action``); training stops
+  exactly as at evaluation (argmax Q fed back, a_{t-1} per ``prev_action``) and the std at its
+  held-out maximum-likelihood value (so the criterion judges the mean action, not how far the
+  fitted log-std has shrunk onto the training episodes: with the fitted std, BC stopped on Fetch
+  after 1,500 steps at a held-out −log π of −4.9 while its training −log π was −14); training stops
   after ``patience`` evaluations without improvement (or at ``max_steps``) and the best state
   is kept. With a posterior, patience only counts once the Gumbel temperature has reached its
   end value (``temp_steps``).
@@ -97,6 +100,13 @@ def closed_pass(posterior, policy, S, A, M, prev_action: str):
 
 def _nll(logp, M) -> float:
     return float(-(logp * M).sum() / M.sum().clamp_min(1.0))
+
+
+def profile_nll(A, mean, M) -> float:
+    """Per-step −log π of the actions with each dimension's std at its maximum-likelihood value
+    on these rows (a scale-free measure of the mean fit: 0.5 Σ_d log(2π e MSE_d))."""
+    sq = (((A - mean) ** 2) * M[..., None]).sum((0, 1)) / M.sum().clamp_min(1)
+    return float(0.5 * (sq.clamp_min(1e-8).log() + 1 + np.log(2 * np.pi)).sum())
 
 
 def pretrain_policy(policy, posterior, feats: torch.Tensor, actions: torch.Tensor, slices: list[slice],
@@ -176,8 +186,8 @@ def pretrain_policy(policy, posterior, feats: torch.Tensor, actions: torch.Tenso
         loss_v = float(loss.detach())
         last = step == max_steps - 1
         if (step + 1) % eval_every == 0 or last:
-            lp, _, _, _, cv = closed_pass(posterior, policy, Sv, Av, Mv, prev_action)
-            nll = _nll(lp, Mv)
+            lp, mu, _, _, cv = closed_pass(posterior, policy, Sv, Av, Mv, prev_action)
+            nll = profile_nll(Av, mu, Mv)
             sw = float(((cv[:, 1:] != cv[:, :-1]).float() * Mv[:, 1:]).sum() / Mv[:, 1:].sum().clamp_min(1)) if K else 0.0
             rec = {"pretrain/step": step + 1, "pretrain/heldout_neg_log_pi": nll, "pretrain/train_loss": loss_v,
                    "pretrain/temperature": temperature(step) if K else 0.0, "pretrain/heldout_switch_rate": sw}

@@ -1,0 +1,114 @@
+"""Each preset's start (the policy after pretraining) beside behaviour cloning's final score.
+
+    python -m seairl.bench.pretrain --suites mt10 ml5 fetch hopper --seeds 3
+
+Per suite and seed: the BC row (``--algo bc``: 2x256, bc_iters = 5,000 fixed steps) and the
+iteration-0 policy of GAIL/EAIRL (BC fit, no c) and DIGAIL/SEAIRL (VAE fit), each evaluated as
+the trainer evaluates (deterministic mean action, c = argmax Q fed back; 10 episodes per train
+scenario, the trainer's evaluation seeds). GAIL and EAIRL share their start (same networks, same
+fit, same seed), as do DIGAIL and SEAIRL (tests/test_trainer.py pins that), so one of each pair
+is fitted. Writes docs/results/pretraining.json and .md. One process, one thread.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+SHARED = {"gail": "eairl", "seairl": "digail"}
+
+
+def measure(algo: str, suite: str, seed: int, demos: str, episodes: int, **overrides) -> dict:
+    from seairl.config import preset
+    from seairl.evaluation import evaluate_policy
+    from seairl.trainer import Trainer
+
+    cfg = preset(algo, suite=suite, seed=seed, demos=demos, sessions_dir="/tmp/seairl-bench-pretrain",
+                 session=f"{algo}-{suite}-s{seed}", **overrides)
+    tr = Trainer(cfg, progress=False)
+    t0 = time.time()
+    tr.pretrain()
+    fit_s = time.time() - t0
+    t1 = time.time()
+    res, _ = evaluate_policy(tr.models, tr.suite, tr.scenarios, episodes)
+    key = "success" if tr.suite.metric == "success" else "return"
+    out = {"algo": algo, "suite": suite, "seed": seed, "score": float(np.mean([r[key] for r in res])),
+           "fit_s": fit_s, "eval_s": time.time() - t1, "metric": tr.suite.metric,
+           "log_std": tr.models.policy.log_std.detach().tolist(), "overrides": overrides}
+    s = getattr(tr, "pretrain_summary", None)
+    if s is not None:
+        out.update({k: s[k] for k in ("steps", "best_step", "stopped", "heldout_neg_log_pi",
+                                      "train_episodes", "heldout_episodes")})
+        out["heldout_switch_rate"] = s["history"][-1]["pretrain/heldout_switch_rate"] if s["history"] else None
+    else:
+        out["train_neg_log_pi_last_batch"] = getattr(tr, "bc_loss", None)
+    return out
+
+
+def table(rows: list[dict]) -> str:
+    lines = ["| suite | metric | BC (final) | GAIL / EAIRL start | ratio | DIGAIL / SEAIRL start | ratio | "
+             "fit s (BC / GAIL / SEAIRL) | eval s |", "|---|---|---|---|---|---|---|---|---|"]
+    for suite in dict.fromkeys(r["suite"] for r in rows):
+        R = {a: [r for r in rows if r["suite"] == suite and r["algo"] == a] for a in ("bc", "gail", "seairl")}
+        if not all(R.values()):
+            continue
+        ms = {a: (np.mean([r["score"] for r in v]), np.std([r["score"] for r in v])) for a, v in R.items()}
+        ft = {a: np.mean([r["fit_s"] for r in v]) for a, v in R.items()}
+        ev = np.mean([r["eval_s"] for v in R.values() for r in v])
+        fmt = (lambda m: f"{m[0]:.2f} ± {m[1]:.2f}") if R["bc"][0]["metric"] == "success" else (lambda m: f"{m[0]:.0f} ± {m[1]:.0f}")
+        ratio = lambda a: ms[a][0] / ms["bc"][0] if ms["bc"][0] else float("nan")
+        lines.append(f"| {suite} | {R['bc'][0]['metric']} | {fmt(ms['bc'])} | {fmt(ms['gail'])} | {ratio('gail'):.2f} | "
+                     f"{fmt(ms['seairl'])} | {ratio('seairl'):.2f} | {ft['bc']:.0f} / {ft['gail']:.0f} / "
+                     f"{ft['seairl']:.0f} | {ev:.0f} |")
+    return "\n".join(lines)
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--suites", nargs="+", default=["mt10", "ml5", "fetch", "hopper"])
+    ap.add_argument("--seeds", type=int, default=3)
+    ap.add_argument("--episodes", type=int, default=10)
+    ap.add_argument("--demos-dir", default="data")
+    ap.add_argument("--algos", nargs="+", default=["bc", "gail", "seairl"])
+    ap.add_argument("--out", default="docs/results/pretraining")
+    a = ap.parse_args(argv)
+    torch.set_num_threads(1)
+    out = Path(a.out)
+    done = json.loads(out.with_suffix(".json").read_text())["rows"] if out.with_suffix(".json").exists() else []
+    have = {(r["algo"], r["suite"], r["seed"]) for r in done}
+    rows = list(done)
+    for suite in a.suites:
+        for seed in range(a.seeds):
+            for algo in a.algos:
+                if (algo, suite, seed) in have:
+                    continue
+                r = measure(algo, suite, seed, f"{a.demos_dir}/{suite}_demos.npz", a.episodes)
+                print(json.dumps({k: v for k, v in r.items() if k != "log_std"}), flush=True)
+                rows.append(r)
+                write(out, rows, a)
+    write(out, rows, a)
+
+
+def write(out: Path, rows: list[dict], a) -> None:
+    out.parent.mkdir(parents=True, exist_ok=True)
+    meta = {"command": "python -m seairl.bench.pretrain --suites " + " ".join(a.suites) + f" --seeds {a.seeds}",
+            "episodes_per_scenario": a.episodes, "threads": 1, "host": platform.node(),
+            "date": time.strftime("%Y-%m-%d"), "shared_starts": SHARED}
+    out.with_suffix(".json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=1))
+    md = ["# Each preset's start beside behaviour cloning", "",
+          f"`{meta['command']}` ({meta['date']}, one thread). Mean ± std over seeds; "
+          f"{a.episodes} deterministic evaluation episodes per train scenario (the trainer's iteration-0 "
+          "evaluation: mean action, c = argmax Q fed back). BC = `--algo bc` (5,000 fixed steps). "
+          "GAIL and EAIRL share one start (BC fit with early stopping), DIGAIL and SEAIRL another "
+          "(the windowed VAE). ratio = start / BC. fit s = pretraining wall time on one core.", "",
+          table(rows), ""]
+    out.with_suffix(".md").write_text("\n".join(md))
+
+
+if __name__ == "__main__":
+    main()
