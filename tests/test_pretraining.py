@@ -1,0 +1,126 @@
+"""The pretraining step shared by every preset (seairl/pretraining.py, issue 12)."""
+import numpy as np
+import pytest
+import torch
+
+from seairl.config import TrainConfig
+from seairl.models import Models
+from seairl.networks import GaussianPolicy, Posterior
+from seairl.pretraining import closed_pass, pretrain_policy, profile_nll, split_episodes
+from seairl.posterior import pad_episodes
+from seairl.trainer import Trainer
+
+from conftest import tiny_config
+
+
+def _episodes(n_eps=6, T=12, d=5, signal=True, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    feats = torch.randn(n_eps * T, d, generator=g)
+    noise = torch.randn(n_eps * T, 2, generator=g)
+    acts = (feats[:, :2] * 0.8 + 0.1 * noise) if signal else noise
+    slices = [slice(i * T, (i + 1) * T) for i in range(n_eps)]
+    return feats, acts, slices, np.zeros(n_eps, dtype=int)
+
+
+def test_split_episodes_holds_out_per_scenario():
+    scen = np.array([0] * 10 + [1] * 3 + [2])
+    tr, va = split_episodes(scen, 0.1, seed=0)
+    assert set(tr) | set(va) == set(range(14)) and not set(tr) & set(va)
+    assert sorted(scen[va].tolist()) == [0, 1]          # 1 of 10, 1 of 3, none of a single episode
+    assert list(split_episodes(scen, 0.1, seed=0)[1]) == list(va)
+
+
+def test_early_stopping_stops_on_heldout_likelihood_and_keeps_the_best_state():
+    """Pure-noise actions: a wide net can only overfit, so the held-out −log π rises and
+    patience must end the fit long before max_steps, restoring the best measured state."""
+    torch.manual_seed(0)
+    feats, acts, slices, scen = _episodes(n_eps=10, T=8, signal=False)
+    pol = GaussianPolicy(5, 0, 2, (128, 128), 0.0)
+    out = pretrain_policy(pol, None, feats, acts, slices, scen, lr=1e-2, window=4, batch_windows=16,
+                          max_steps=20_000, eval_every=10, patience=3, heldout=0.2, progress=False)
+    h = [r["pretrain/heldout_neg_log_pi"] for r in out["history"]]
+    assert out["stopped"] == "patience" and out["steps"] < 2_000, out["steps"]
+    assert out["best_step"] == out["history"][int(np.argmin(h))]["pretrain/step"]
+    assert min(h) < h[-1]                                 # it did get worse after the best
+    # the kept state is the best one: its held-out −log π (std profiled out) is the minimum
+    S, A, M = pad_episodes(feats, acts, slices)
+    va = split_episodes(scen, 0.2, 0)[1]
+    _, mu, _, _, _ = closed_pass(None, pol, S[va], A[va], M[va], "policy")
+    assert profile_nll(A[va], mu, M[va]) == pytest.approx(min(h), abs=1e-4)
+    assert out["heldout_neg_log_pi"] == pytest.approx(min(h), abs=1e-4)
+
+
+def test_vae_fit_learns_and_sets_log_std_from_heldout_residuals():
+    torch.manual_seed(0)
+    feats, acts, slices, scen = _episodes(n_eps=8, T=10)
+    pol, q = GaussianPolicy(5, 3, 2, (32, 32), -0.5), Posterior(5, 2, 3, (32, 32))
+    S, A, M = pad_episodes(feats, acts, slices)
+    va = split_episodes(scen, 0.25, 0)[1]
+    _, mu0, _, _, _ = closed_pass(q, pol, S[va], A[va], M[va], "policy")
+    before = profile_nll(A[va], mu0, M[va])
+    out = pretrain_policy(pol, q, feats, acts, slices, scen, max_steps=300, eval_every=50, heldout=0.25,
+                          temp_steps=100, progress=False)
+    _, mu, _, _, _ = closed_pass(q, pol, S[va], A[va], M[va], "policy")
+    assert profile_nll(A[va], mu, M[va]) < before - 1.0
+    ml = 0.5 * (((A[va] - mu) ** 2).mean((0, 1))).log()
+    assert torch.allclose(pol.log_std.detach(), ml, atol=1e-4)
+    with pytest.raises(ValueError, match="prev_action"):
+        pretrain_policy(pol, q, feats, acts, slices, scen, max_steps=1, prev_action="nope", progress=False)
+
+
+def _fresh_policy_state(cfg, tr):
+    torch.manual_seed(cfg.seed)
+    return Models(tr.obs_dim, tr.act_dim, cfg).policy.state_dict()
+
+
+@pytest.mark.parametrize("algo", ["gail", "seairl"])
+def test_init_pretrained_starts_from_the_fit_and_scratch_keeps_the_random_init(algo, demo_dir, tmp_path):
+    fits = {}
+    for init in ("pretrained", "scratch"):
+        cfg = tiny_config(algo, "ml5", demo_dir, tmp_path, init=init, pretrain_max_steps=60,
+                          pretrain_eval_every=20, vae_temp_steps=20, session=f"{algo}-{init}")
+        tr = Trainer(cfg, progress=False)
+        fresh = _fresh_policy_state(cfg, tr)
+        q0 = {k: v.clone() for k, v in tr.models.posterior.state_dict().items()} if tr.models.posterior else None
+        tr.pretrain()
+        pol = tr.models.policy.state_dict()
+        same = all(torch.equal(v, pol[k]) for k, v in fresh.items())
+        if init == "scratch":
+            assert same, "init=scratch must leave π at its random initialisation"
+            assert torch.allclose(pol["log_std"], torch.full_like(pol["log_std"], cfg.init_log_std))
+        else:
+            assert not same
+            # the log-std comes from the fit (held-out residuals), not the config's init_log_std
+            assert not torch.allclose(pol["log_std"], torch.full_like(pol["log_std"], cfg.init_log_std))
+            assert tr.pretrain_summary["steps"] == 60 and tr.pretrain_summary["heldout_episodes"] >= 1
+        if q0 is not None:      # Q is pretrained (and frozen) either way
+            q = tr.models.posterior.state_dict()
+            assert not all(torch.equal(v, q[k]) for k, v in q0.items())
+            assert not any(p.requires_grad for p in tr.models.posterior.parameters())
+        # a pretrained π explains the demonstrations far better than the random one
+        m, d = tr.models, tr.demos
+        f = m.norm.features(torch.as_tensor(d.obs)); a = torch.as_tensor(d.action)
+        tr._expert_tensors()
+        with torch.no_grad():
+            fits[init] = float(m.policy.log_prob(a, f, m.one_hot(tr.E_c)).mean())
+    assert fits["pretrained"] > fits["scratch"] + 1.0, fits
+
+
+def test_presets_that_share_networks_share_their_start(demo_dir, tmp_path):
+    """GAIL/EAIRL and DIGAIL/SEAIRL get the same start from the same seed (seairl.bench.pretrain
+    measures one of each pair)."""
+    starts = {}
+    for algo in ("gail", "eairl", "digail", "seairl"):
+        cfg = tiny_config(algo, "ml5", demo_dir, tmp_path, pretrain_max_steps=20, pretrain_eval_every=10,
+                          session=f"share-{algo}")
+        tr = Trainer(cfg, progress=False)
+        tr.pretrain()
+        starts[algo] = tr.models.policy.state_dict()
+    for a, b in (("gail", "eairl"), ("digail", "seairl")):
+        assert all(torch.equal(v, starts[b][k]) for k, v in starts[a].items()), (a, b)
+
+
+def test_old_config_fields_are_ignored():
+    d = {"algo": "seairl", "bc_init": True, "vae_iters": 400, "vae_lr": 1e-3, "hidden": [64, 64]}
+    cfg = TrainConfig.from_dict(d)
+    assert cfg.hidden == (64, 64) and cfg.init == "pretrained"
