@@ -68,6 +68,33 @@ def table(rows: list[dict]) -> str:
     return "\n".join(lines)
 
 
+DIAGNOSIS = """## Why the old VAE start was weak (MT10, seed 0, 10 episodes per task; measured at main 502a09d)
+
+| policy | fit | per-step −log π on the demonstrations | success | fit s |
+|---|---|---|---|---|
+| BC (`--algo bc`, 2×256, 5,000 steps × 256) | — | −3.38 | 0.70 | 10 |
+| old VAE (2×64, 400 whole-episode iterations × 64 episodes) | c argmax fed back | +0.44 (Gumbel c: +0.56) | 0.18 | 58 |
+| BC 2×64 with the old VAE's step count and batch (400 × 12,800) | — | +0.74 | 0.64 | 6 |
+
+* **Gradient steps / capacity** explain the poor likelihood but *not* the poor success: a BC policy
+  fitted as badly as the VAE decoder (+0.74 vs +0.44) still reaches 0.64.
+* **Gumbel c in training vs argmax at evaluation** is not it: on the demonstrations the decoder's
+  likelihood with c = argmax Q fed back (+0.44) is as good as with Gumbel samples (+0.56).
+* **Q's c switching at every step** is not it either: along the demonstrations argmax c switches at
+  2.9% of the steps (≈ 6 times per 200-step episode) and the three values are used 37/33/30%.
+* **The cause is closed-loop c.** The decoder relies on c (−log π with c fixed to one value: +2.9 to
+  +3.7 vs +0.44), and Q, fed the *expert's* a_{t-1} during the VAE, learns to read the sub-task off
+  the previous action. In evaluation the previous action is the policy's own, which follows c, so Q
+  reads back its own c: c switches at 0.75% of the steps and 27% of the evaluation episodes never
+  change c (3.5% of the demonstrations), and the policy stays in the wrong sub-task.
+
+The fix feeds Q the decoder's own (no-grad) mean action as a_{t-1} while pretraining, as at
+evaluation (`vae_prev_action = "policy"`), and gives the decoder hard one-hot c (straight-through
+Gumbel). With it and the windowed, early-stopped fit, MT10 seed 0 reached 0.71 (2×256; window 4 ×
+128 windows, lr 2e-3, 32 s) to 0.74 (window 8 × 64, 114 s), beside BC's 0.70 and BC-with-early-stopping 0.72.
+"""
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--suites", nargs="+", default=["mt10", "ml5", "fetch", "hopper"])
@@ -106,7 +133,7 @@ def write(out: Path, rows: list[dict], a) -> None:
           "evaluation: mean action, c = argmax Q fed back). BC = `--algo bc` (5,000 fixed steps). "
           "GAIL and EAIRL share one start (BC fit with early stopping), DIGAIL and SEAIRL another "
           "(the windowed VAE). ratio = start / BC. fit s = pretraining wall time on one core.", "",
-          table(rows), ""]
+          table(rows), "", DIAGNOSIS]
     out.with_suffix(".md").write_text("\n".join(md))
 
 
