@@ -91,7 +91,7 @@ DIAGNOSIS = """## Why the old VAE start was weak (MT10, seed 0, 10 episodes per 
 The fix feeds Q the decoder's own (no-grad) mean action as a_{t-1} while pretraining, as at
 evaluation (`vae_prev_action = "policy"`), and gives the decoder hard one-hot c (straight-through
 Gumbel). With it and the windowed, early-stopped fit, MT10 seed 0 reached 0.71 (2×256; window 4 ×
-128 windows, lr 2e-3, 32 s) to 0.74 (window 8 × 64, 114 s), beside BC's 0.70 and BC-with-early-stopping 0.72.
+128 windows, lr 2e-3, 32 s) to 0.74 (window 8 × 64, 114 s), beside BC's 0.70 and BC-with-early-stopping 0.72 (these three with the first stopping criterion, held-out −log π at the fitted std; the table above uses the std profiled out).
 """
 
 
