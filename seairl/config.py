@@ -171,12 +171,10 @@ class TrainConfig:
     @classmethod
     def from_dict(cls, d: dict) -> "TrainConfig":
         names = {f.name for f in dataclasses.fields(cls)}
+        d = {k: v for k, v in d.items() if k not in LEGACY_FIELDS}   # sessions from before issue 12
         unknown = set(d) - names
         if unknown:
             raise ConfigError(f"unknown config fields {sorted(unknown)}")
-        d = dict(d)
-        for k in LEGACY_FIELDS:        # sessions written before the pretraining step (issue 12)
-            d.pop(k, None)
         for k in ("scenarios", "hidden", "reward_hidden"):
             if k in d and isinstance(d[k], list):
                 d[k] = tuple(d[k])
