@@ -19,7 +19,7 @@ if ! .venv/bin/seairl sessions | grep -q finished; then
     if [ -f sessions/quickstart-$algo/config.json ]; then   # an interrupted earlier start: continue it
       .venv/bin/seairl train --resume sessions/quickstart-$algo
     else
-      .venv/bin/seairl train --algo $algo --suite ml5 --scenarios $SCEN --steps 40000 --vae-iters 100 \
+      .venv/bin/seairl train --algo $algo --suite ml5 --scenarios $SCEN --steps 40000 \
           --eval-every 5 --eval-episodes 5 --demos data/quickstart_ml5.npz --session quickstart-$algo
     fi
   done

@@ -243,7 +243,10 @@ RANGES: dict[str, tuple] = {
     "disc_warmup_iters": INT_MIN0, "disc_lr": POS, "disc_updates": INT_MIN1, "disc_batch": INT_MIN1,
     "grad_penalty": NONNEG, "logit_l2": NONNEG, "disc_replay": INT_MIN1, "bc_weight": NONNEG,
     "bc_anneal_iters": INT_MIN0, "target_sync_every": INT_MIN1, "inverse_model_updates": INT_MIN1,
-    "vae_iters": INT_MIN0, "vae_lr": POS, "vae_beta": NONNEG, "vae_temp_start": POS, "vae_temp_end": POS,
+    "pretrain_lr": POS, "pretrain_window": INT_MIN1, "pretrain_batch_windows": INT_MIN1,
+    "pretrain_max_steps": INT_MIN1, "pretrain_eval_every": INT_MIN1, "pretrain_patience": INT_MIN1,
+    "pretrain_heldout": (0, 1, True, False), "vae_temp_steps": INT_MIN0,
+    "vae_beta": NONNEG, "vae_temp_start": POS, "vae_temp_end": POS,
     "bc_iters": INT_MIN0, "eval_every": INT_MIN0, "eval_episodes": INT_MIN1, "checkpoint_every": INT_MIN1,
     "rerun_rollout_every": INT_MIN0, "torch_threads": INT_MIN1, "init_log_std": (-20, 2, True, True),
 }
@@ -273,8 +276,10 @@ def check_ranges(cfg: "TrainConfig") -> None:
     """Every numeric field of ``cfg`` in its range (:data:`RANGES`), ``hidden`` positive widths."""
     for k, r in RANGES.items():
         check_range(k, getattr(cfg, k), *r)
-    if not cfg.hidden or any(isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in cfg.hidden):
-        raise ConfigError(f"--hidden must be one or more layer widths >= 1 (got {cfg.hidden!r})")
+    for k in ("hidden", "reward_hidden"):
+        v = getattr(cfg, k)
+        if not v or any(isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in v):
+            raise ConfigError(f"--{k.replace('_', '-')} must be one or more layer widths >= 1 (got {v!r})")
     if cfg.algo != "bc" and cfg.steps < 1:
         raise ConfigError(f"--steps must be >= 1 for --algo {cfg.algo} (got {cfg.steps}): the adversarial "
                           f"phase needs environment steps (only --algo bc trains with --steps 0)")

@@ -147,7 +147,7 @@ def test_a_failed_start_leaves_sessions_unchanged(demo_dir, tmp_path):
         assert r.returncode == 2 and msg in r.stderr, r.stderr
     assert snapshot(sessions) == before
     # Ctrl-C before the first checkpoint (here: during a long VAE pretraining) removes the folder it made
-    args = train_args(demo_dir, sessions, "interrupted", extra=["--vae-iters", "100000"])
+    args = train_args(demo_dir, sessions, "interrupted", extra=["--pretrain-max-steps", "100000", "--pretrain-patience", "100000"])
     args[2] = "digail"
     p = popen(*args)
     deadline = time.time() + 120
