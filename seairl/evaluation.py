@@ -171,3 +171,30 @@ def evaluate_session(session, checkpoint: str | None = None, episodes: int = 10,
         move_to_trash(dst, session_trash(session), f"{session.name}-eval-{name}")
     write_json(dst, out)
     return out
+
+
+@torch.no_grad()
+def policy_movement(session, start: str | None = None, end: str | None = None) -> float:
+    """How far the adversarial phase moved the policy from its start: the mean ‖μ_end(s, c) −
+    μ_start(s, c)‖ of the deterministic actions over the session's demonstration states (c: the
+    frozen posterior's pseudo-labels along each demonstration). ``start``/``end``: checkpoint file
+    names (default: the first and the last)."""
+    from pathlib import Path
+
+    from .data.demos import load_demos
+    from .posterior import infer_latents
+    from .reward import load_models
+    from .sessions import list_checkpoints
+
+    session = Path(session)
+    ck = list_checkpoints(session)
+    m0, cfg, _ = load_models(session, start or ck[0].name)
+    m1, _, _ = load_models(session, end or ck[-1].name)
+    d = load_demos(Path(cfg.demos), suite=cfg.suite)
+    s = m0.norm.features(torch.as_tensor(d.obs))
+    if m0.posterior is not None:
+        c, _, _ = infer_latents(m0.posterior, s, torch.as_tensor(d.action), d.episode_slices())
+    else:
+        c = torch.zeros(len(s), dtype=torch.long)
+    c1h = m0.one_hot(c)
+    return float((m1.policy.dist(s, c1h).mean - m0.policy.dist(s, c1h).mean).norm(dim=-1).mean())

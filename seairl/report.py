@@ -165,6 +165,50 @@ def reward_spread_table(df: pd.DataFrame) -> str:
     return "\n".join(lines)
 
 
+def start_peak_end(df: pd.DataFrame) -> pd.DataFrame:
+    """Per session, from its in-training evaluations (train scenarios, the same positions at every
+    evaluation): start = iteration 0 (the pretrained policy), peak = the best later evaluation,
+    end = the last one; the metric is return (locomotion) or success."""
+    rows = []
+    for _, r in df.iterrows():
+        t = S.read_table(Path(r["path"]), "evals")
+        if t is None or not len(t):
+            continue
+        key = "mean_return" if r["metric"] == "return" else "success_rate"
+        g = t.groupby("iteration")[key].mean()
+        later = g.drop(index=0) if len(g) > 1 else g
+        rows.append({"session": r["session"], "algo": r["algo"], "suite": r["suite"], "seed": r["seed"],
+                     "metric": r["metric"], "start": float(g.iloc[0]), "peak": float(later.max()),
+                     "end": float(g.iloc[-1]), "moved": r.get("moved_from_start", np.nan)})
+    return pd.DataFrame(rows)
+
+
+def start_end_table(df: pd.DataFrame, algos) -> str:
+    """Start / peak / end of the adversarial phase per (algorithm, suite), mean ± std over seeds, with
+    BC's final score beside and the issue-12 checks: start ≥ 0.9 × BC, end not below start by more
+    than one seed std."""
+    spe = start_peak_end(df)
+    if not len(spe):
+        return "(no in-training evaluations)"
+    lines = ["| algorithm | suite | start | peak | end | end − start | start / BC | end below start − 1 std? | moved |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for s in SUITE_ORDER:
+        bc = spe[(spe.algo == "bc") & (spe.suite == s)]
+        bc_final = bc["end"].mean() if len(bc) else np.nan
+        for a in algos:
+            g = spe[(spe.algo == a) & (spe.suite == s)]
+            if not len(g) or a == "bc":
+                continue
+            fmt = ".0f" if g["metric"].iloc[0] == "return" else ".2f"
+            d = g["end"] - g["start"]
+            below = d.mean() < -g["start"].std(ddof=0) if len(g) > 1 else d.mean() < 0
+            ratio = f"{g['start'].mean() / bc_final:.2f}" if bc_final and np.isfinite(bc_final) else "—"
+            mv = f"{g['moved'].mean():.3f}" if g["moved"].notna().any() else "—"
+            lines.append(f"| {ALGO_LABEL[a]} | {s} | {_cell(g['start'], fmt)} | {_cell(g['peak'], fmt)} | "
+                         f"{_cell(g['end'], fmt)} | {_cell(d, fmt)} | {ratio} | {'**yes**' if below else 'no'} | {mv} |")
+    return "\n".join(lines)
+
+
 # ---------------------------------------------------------------------------- figures
 def _curves(df: pd.DataFrame, suite: str, algo: str) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """Mean and std over seeds of the evaluation metric against env steps (ML5: the transfer run)."""
@@ -382,6 +426,13 @@ def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None 
                   + (f" (paper: best is {ALGO_LABEL[paper_best]})" if paper_best else "") + ".")
     md.append("")
 
+    md += ["## Start, peak and end of the adversarial phase", "",
+           "From each session's in-training evaluations on its train scenarios (same positions every "
+           "time; ML5: the train scenarios, before transfer). start = iteration 0, the pretrained policy; "
+           "peak = the best later evaluation (shown, never used to pick a checkpoint); end = the last. "
+           "start / BC = the start over BC's final score on the same suite. moved = mean ‖μ_end − μ_start‖ "
+           "of the deterministic action on the demonstrations' states (how far fine-tuning moved the "
+           "policy; — for sessions that predate it).", "", start_end_table(df, algos), ""]
     md += ["## Fig. 3 — learning curves", ""]
     add_fig(fig3_learning_curves(df, algos), "fig3_learning_curves", 1900, 380, "Fig. 3")
     f4 = fig4_success_per_scenario(df, algos)
@@ -425,12 +476,21 @@ def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None 
            "On expert samples of the final analysis file; phase = index of the scripted expert's branch "
            "(Meta-World, Fetch) or foot contact (Hopper, Walker). 1 = perfect agreement, 0 = chance.", "",
            ag_md, ""]
-    md += ["## Per session", "", "| session | metric | final | transfer | wall s | attempts |",
-           "|---|---|---|---|---|---|"]
+    md += ["## Per session", "", "start / peak / end: in-training evaluations (see above); final: the "
+           "final evaluation of the tables.", "",
+           "| session | metric | start | peak | end | final | transfer | moved | wall s | attempts |",
+           "|---|---|---|---|---|---|---|---|---|---|"]
+    spe = start_peak_end(df).set_index("session") if len(df) else pd.DataFrame()
     for _, r in df.sort_values(["suite", "algo", "seed"]).iterrows():  # noqa: B007
-        final = f"{r['mean_return']:.1f}" if r["metric"] == "return" else f"{r['success_rate']:.2f}"
+        fmt = ".1f" if r["metric"] == "return" else ".2f"
+        final = f"{r['mean_return']:{fmt}}" if r["metric"] == "return" else f"{r['success_rate']:{fmt}}"
         tr = f"{r['transfer_success']:.2f}" if "transfer_success" in r and pd.notna(r.get("transfer_success")) else ""
-        md.append(f"| {r['session']} | {r['metric']} | {final} | {tr} | {r['wall_s']:.0f} | {int(r['attempts'])} |")
+        sp = spe.loc[r["session"]] if r["session"] in spe.index else None
+        spe_cells = " | ".join(f"{sp[k]:{fmt}}" if sp is not None else "—" for k in ("start", "peak", "end"))
+        mv = r.get("moved_from_start", np.nan)
+        mv = f"{mv:.3f}" if pd.notna(mv) else ""
+        md.append(f"| {r['session']} | {r['metric']} | {spe_cells} | {final} | {tr} | {mv} | {r['wall_s']:.0f} "
+                  f"| {int(r['attempts'])} |")
     md += ["", f"Results files (metrics, evaluations, final analysis; no checkpoints): "
            f"`{data_dir}` — `seairl report {data_dir}` rebuilds this report from them."]
     export(figs)

@@ -182,6 +182,9 @@ def run_job(job: Job) -> dict:
         out.update(transfer_steps=b.transfer_steps, transfer_initial_success=res["initial_success"],
                    transfer_success=res["final_success"],
                    transfer_per_scenario=dict(zip(last["scenario"], last["success_rate"].astype(float))))
+    if job.algo != "bc":        # how far the adversarial phase moved the policy from its start (issue 12)
+        from .evaluation import policy_movement
+        out["moved_from_start"] = policy_movement(root)
     out["wall_s"] = time.time() - t0
     write_json(root / "reproduce.json", out)
     return out
