@@ -62,6 +62,14 @@ def test_smoke_grid_resume_retry_and_report(tmp_path, monkeypatch):
         section = text.split(table)[1].split("\n## ")[0]
         for algo in ("GAIL", "DIGAIL", "EAIRL", "SEAIRL", "BC"):
             assert re.search(rf"^\| {algo} \|", section, re.M), (table, algo)
+    spe = text.split("## Start, peak and end of the adversarial phase")[1].split("\n## ")[0]
+    for algo in ("GAIL", "DIGAIL", "EAIRL", "SEAIRL"):
+        for suite in ("hopper", "walker", "fetch", "mt10", "ml5"):
+            assert re.search(rf"^\| {algo} \| {suite} \| ", spe, re.M), (algo, suite)
+    assert "| BC |" not in spe                       # BC has no adversarial phase: it is the reference
+    per_session = text.split("## Per session")[1]
+    assert re.search(r"^\| seairl-fetch-s0 \| success \| [\d.]+ \| [\d.]+ \| [\d.]+ \| [\d.]+ \| \| \d\.\d{3} \|",
+                     per_session, re.M), per_session[:600]
     agree = text.split("NMI / ARI)")[1]
     for algo in ("DIGAIL", "SEAIRL"):
         for suite in ("hopper", "walker", "fetch", "mt10", "ml5"):
