@@ -4,7 +4,7 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Literal
+from typing import Annotated, Literal
 
 import numpy as np
 import tyro
@@ -19,34 +19,68 @@ def suites() -> None:
         print(f"        scenarios: {', '.join(s.scenarios)}")
         if s.transfer_scenarios:
             print(f"        transfer : {', '.join(s.transfer_scenarios)}")
+    print("gym:<EnvId> metric=return  episode_length=the id's TimeLimit; any Gymnasium continuous-control task,")
+    print("        e.g. gym:HalfCheetah-v5 (no built-in expert: seairl demos --from-sb3 MODEL.zip, or a Minari dataset);")
+    print('        list the ids with python -c "import gymnasium; gymnasium.pprint_registry()"')
 
 
-def demos(suite: str, out: Path, episodes_per_scenario: int = 20, seed: int = 0,
-          scenario: tuple[str, ...] = (), keep_failed: bool = False) -> None:
-    """Write unlabeled expert demonstrations of SUITE to OUT (.npz, see seairl.data.demos).
+def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: int = 0, seed: int = 0,
+          scenario: tuple[str, ...] = (), keep_failed: bool = False, from_sb3: Path | None = None,
+          algo: Literal["auto", "sac", "td3", "ppo"] = "auto", deterministic: bool = True,
+          import_: Annotated[str, tyro.conf.arg(name="import")] = "") -> None:
+    """Write expert demonstrations of SUITE to OUT: a .npz (see seairl.data.demos) or a local Minari
+    dataset (OUT = minari:<dataset-id>, see seairl.data.minari_io).
+
+    Three sources: the suite's built-in expert (default); a Stable-Baselines3 checkpoint
+    (--from-sb3 model.zip, e.g. for --suite gym:<EnvId>); or an existing dataset (--import
+    minari:<dataset-id> or a .npz), converted after checking its spaces against the suite.
 
     Args:
-        suite: hopper, walker, fetch, mt10 or ml5 (ml5: its train scenarios only).
-        out: output file; written atomically.
+        out: output: a .npz file (written atomically) or minari:<dataset-id> (e.g. minari:seairl/mt10-v0;
+            under $MINARI_DATASETS_PATH or ~/.minari/datasets; an existing id is never overwritten).
+        suite: hopper, walker, fetch, mt10, ml5 (its train scenarios) or gym:<EnvId> (with --from-sb3);
+            with --import, default: the suite recorded in the dataset.
         episodes_per_scenario: expert episodes per scenario.
+        episodes: the same as --episodes-per-scenario (for one-scenario suites: the number of episodes).
         seed: base environment seed (episode j of scenario k uses seed + 1000 k + j).
         scenario: restrict to these scenarios (default: all of the suite's train scenarios).
         keep_failed: keep manipulation episodes in which the expert never succeeded
             (default: discard them and try the next seed; the count is kept in the file).
+        from_sb3: roll out this Stable-Baselines3 checkpoint (.zip) instead of the built-in expert;
+            its spaces must match the suite's. No ground-truth phases (true_phase = -1).
+        algo: (--from-sb3) the checkpoint's algorithm; auto = read from the checkpoint.
+        deterministic: (--from-sb3) act with the policy's mean/mode (--no-deterministic samples).
+        import_: convert this dataset (minari:<dataset-id> or a .npz) to OUT instead of collecting.
     """
-    from seairl.config import check_range
-    from seairl.data.demos import collect_demos, save_demos
+    from seairl.config import ConfigError, check_range
+    from seairl.data.demos import DatasetError, collect_demos, is_minari, load_any, save_any
 
     check_range("episodes_per_scenario", episodes_per_scenario, 1)
+    check_range("episodes", episodes, 0)
     check_range("seed", seed, 0)
-
-    d = collect_demos(suite, episodes_per_scenario, seed=seed, scenarios=scenario or None,
-                      keep_failed=keep_failed)
-    save_demos(d, out)
-    import numpy as np
-    print(f"wrote {out}: {len(d)} transitions, {d.num_episodes} episodes, "
+    n = episodes or episodes_per_scenario
+    if is_minari(out):                          # refuse before minutes of rollouts
+        from seairl.data.minari_io import dataset_path
+        if dataset_path(out[len("minari:"):]).exists():
+            raise DatasetError(f"Minari dataset {out[len('minari:'):]!r} already exists at "
+                               f"{dataset_path(out[len('minari:'):])}; choose another id (e.g. a new -v<N>)")
+    if import_:
+        if from_sb3 is not None:
+            raise ConfigError("--import and --from-sb3 are two different sources: give one")
+        d = load_any(import_, suite=suite or None)
+    elif not suite:
+        raise ConfigError("--suite is required (hopper, walker, fetch, mt10, ml5 or gym:<EnvId>)")
+    elif from_sb3 is not None:
+        from seairl.data.sb3 import collect_sb3_demos
+        d = collect_sb3_demos(suite, from_sb3, n, algo=algo, seed=seed, scenarios=scenario or None,
+                              deterministic=deterministic)
+    else:
+        d = collect_demos(suite, n, seed=seed, scenarios=scenario or None, keep_failed=keep_failed)
+    where = save_any(d, out)
+    print(f"wrote {where}: {len(d)} transitions, {d.num_episodes} episodes, "
           f"mean return {np.mean(d.meta['episode_return']):.1f}, "
-          f"success {np.mean(d.meta['episode_success']):.2f}")
+          f"success {np.mean(d.meta['episode_success']):.2f}"
+          + ("" if d.has_true_phases else " (no ground-truth phases)"))
 
 
 def experts(suite: str, episodes: int = 10, seed: int = 10_000,
@@ -333,6 +367,7 @@ def main(argv: list[str] | None = None) -> None:
     from seairl.sessions import SessionError
     from seairl.viewer import ViewerError
     from seairl.report import ReportError
+    from seairl.data.sb3 import ExpertError
 
     argv = sys.argv[1:] if argv is None else argv
     try:
@@ -342,7 +377,8 @@ def main(argv: list[str] | None = None) -> None:
             print("subcommands: train, " + ", ".join(COMMANDS) + "  (each has --help)")
         tyro.extras.subcommand_cli_from_dict(COMMANDS, args=argv,
                                              description="SEAIRL workbench command line")
-    except (UnknownNameError, DatasetError, FileNotFoundError, ConfigError, SessionError, ViewerError, ReportError) as e:
+    except (UnknownNameError, DatasetError, FileNotFoundError, ConfigError, SessionError, ViewerError, ReportError,
+            ExpertError) as e:
         print(f"error: {e}", file=sys.stderr)
         raise SystemExit(2)
 

@@ -34,11 +34,13 @@ class TrainConfig:
     """Algorithm preset; sets reward_form / latent_dim / use_posterior / use_empowerment.
     bc = behaviour cloning on the same demonstrations (no adversarial phase: --steps 0)."""
     suite: str = "mt10"
-    """Benchmark suite: hopper, walker, fetch, mt10, ml5."""
+    """Benchmark suite: hopper, walker, fetch, mt10, ml5, or gym:<EnvId> (any Gymnasium continuous-control
+    task, e.g. gym:HalfCheetah-v5; bring its demonstrations with --demos)."""
     scenarios: tuple[str, ...] = ()
     """Restrict training to these scenarios (default: all train scenarios of the suite)."""
     demos: str = ""
-    """Demonstrations file (.npz from `seairl demos`); default: data/<suite>_demos.npz, made if missing."""
+    """Demonstrations: a .npz from `seairl demos`, or minari:<dataset-id> (a local Minari dataset whose spaces
+    match the suite); default: data/<suite>_demos.npz, made with the built-in expert if missing."""
     demo_episodes_per_scenario: int = 20
     """Episodes per scenario when the default demonstrations file has to be made."""
     seed: int = 0
@@ -172,10 +174,11 @@ class TrainConfig:
 
     def resolved(self) -> "TrainConfig":
         cfg = dataclasses.replace(self)
+        from seairl.envs import suite_slug
         if not cfg.session:
-            cfg.session = f"{cfg.algo}-{cfg.suite}-s{cfg.seed}"
+            cfg.session = f"{cfg.algo}-{suite_slug(cfg.suite)}-s{cfg.seed}"
         if not cfg.demos:
-            cfg.demos = f"data/{cfg.suite}_demos.npz"
+            cfg.demos = f"data/{suite_slug(cfg.suite)}_demos.npz"
         validate(cfg)
         return cfg
 
@@ -297,10 +300,12 @@ def check_session_name(name: str, option: str = "--session") -> None:
 
 def validate(cfg: TrainConfig) -> None:
     """Reject combinations that make no sense, naming the switches that conflict."""
-    from seairl.envs import SUITES
+    from seairl.envs import UnknownNameError, get_suite
 
-    if cfg.suite not in SUITES:
-        raise ConfigError(f"--suite {cfg.suite!r} is unknown; valid: {', '.join(SUITES)}")
+    try:
+        suite = get_suite(cfg.suite)        # the five built-in names or gym:<EnvId> (checked: registered, Box actions)
+    except UnknownNameError as e:
+        raise ConfigError(str(e) if str(e).startswith("--suite") else f"--suite: {e}") from e
     if cfg.schema_version > SCHEMA_VERSION:
         raise ConfigError(f"config schema_version {cfg.schema_version} is newer than this "
                           f"seairl ({SCHEMA_VERSION}); upgrade seairl")
@@ -334,7 +339,7 @@ def validate(cfg: TrainConfig) -> None:
                 raise ConfigError(f"--algo {cfg.algo} sets --{k.replace('_', '-')} {v}, "
                                   f"but it is {getattr(cfg, k)}")
     if cfg.scenarios:
-        SUITES[cfg.suite].resolve_scenarios(cfg.scenarios)
+        suite.resolve_scenarios(cfg.scenarios)
 
 
 # ---------------------------------------------------------------------------- reproduction budgets

@@ -30,7 +30,8 @@ def run_episodes(models, envs: list, seeds: list[int], deterministic: bool = Tru
     traces = [{k: [] for k in ("obs", "action", "c", "log_q", "r", "f", "env_reward", "success",
                                "ee", "xpos", "xquat")} for _ in range(n)] if record else None
     if record:
-        from .mujoco_scene import end_effector, moving_bodies, mujoco_of
+        from .mujoco_scene import end_effector, has_mujoco, moving_bodies, mujoco_of
+        scene = [has_mujoco(e) for e in envs]          # gym: tasks without MuJoCo record no poses
     lows = [e.action_space.low for e in envs]; highs = [e.action_space.high for e in envs]
     while alive.any():
         idx = np.flatnonzero(alive)
@@ -42,7 +43,10 @@ def run_episodes(models, envs: list, seeds: list[int], deterministic: bool = Tru
         nxt = obs.copy()
         terms = np.zeros(len(idx), bool)
         for j, i in enumerate(idx):
-            if record:      # the pose of s_t, before acting
+            if record and not scene[i]:
+                traces[i]["bodies"] = np.zeros(0, int)
+                traces[i]["xpos"].append(np.zeros((0, 3))); traces[i]["xquat"].append(np.zeros((0, 4)))
+            elif record:      # the pose of s_t, before acting
                 model, data = mujoco_of(envs[i])
                 bodies = traces[i].get("bodies")
                 if bodies is None:

@@ -1,19 +1,56 @@
-"""Read the real MuJoCo scene of any suite's environment: model/data, moving bodies, geoms."""
+"""Read the real MuJoCo scene of any suite's environment: model/data, moving bodies, geoms.
+
+Every built-in suite is MuJoCo; a ``gym:<EnvId>`` suite is where its task is (the
+``gymnasium[mujoco]`` tasks). :func:`has_mujoco` tells; :func:`mujoco_of` raises
+:class:`NoMuJoCoScene` otherwise."""
 from __future__ import annotations
 
 import numpy as np
 
 
-def mujoco_of(env):
-    """(model, data) of the MuJoCo simulation behind a suite environment."""
+class NoMuJoCoScene(ValueError):
+    """The environment has no MuJoCo model (e.g. gym:Pendulum-v1): nothing to draw in 3-D."""
+
+
+def _mujoco_env(env):
     u = env.unwrapped
     if hasattr(u, "unwrapped_task_env"):          # Meta-World: the current scenario's env
         u = u.unwrapped_task_env
+    return u
+
+
+def has_mujoco(env) -> bool:
+    import mujoco
+    u = _mujoco_env(env)
+    return isinstance(getattr(u, "model", None), mujoco.MjModel) and isinstance(getattr(u, "data", None), mujoco.MjData)
+
+
+def mujoco_of(env):
+    """(model, data) of the MuJoCo simulation behind a suite environment."""
+    u = _mujoco_env(env)
+    if not has_mujoco(env):
+        spec = getattr(u, "spec", None)
+        raise NoMuJoCoScene(f"environment {getattr(spec, 'id', type(u).__name__)} has no MuJoCo model")
     return u.model, u.data
 
 
+def _gym_env(env):
+    from .envs.gym_suite import GymEnv
+    e = env
+    while e is not None:
+        if isinstance(e, GymEnv):
+            return e
+        e = getattr(e, "env", None)
+    return None
+
+
 def end_effector(env, obs) -> np.ndarray:
-    """The point whose path we draw: the hand / gripper (manipulation) or the foot (locomotion)."""
+    """The point whose path we draw: the hand / gripper (manipulation), the foot (Hopper /
+    Walker2d) or the root body (``gym:`` tasks; the origin where there is no MuJoCo model)."""
+    g = _gym_env(env)
+    if g is not None:
+        p = g.trail_point()
+        return np.zeros(3) if p is None else p
     model, data = mujoco_of(env)
     import mujoco
     bid = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "foot")

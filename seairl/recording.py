@@ -124,7 +124,7 @@ class Recorder:
     def log_rollout(self, iteration: int, scenario: str, trace: dict, model) -> None:
         """One evaluated rollout: body poses, end-effector path coloured by c, c / r / f / log Q per frame."""
         rr = self.rr
-        if scenario not in self._scenes:
+        if scenario not in self._scenes and model is not None:     # None: no MuJoCo model (gym:Pendulum-v1)
             self._log_scene(scenario, model)
             self._scenes.add(scenario)
         base = f"rollout/{scenario}"

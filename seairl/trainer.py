@@ -29,7 +29,7 @@ from tqdm.auto import tqdm
 
 from . import losses as L
 from .config import TrainConfig
-from .data.demos import load_demos
+from .data.demos import is_minari, load_any
 from .envs import get_suite
 from .models import Models
 from .posterior import infer_latents
@@ -86,7 +86,7 @@ class Trainer:
         self.suite = get_suite(cfg.suite)
         self.scenarios = self.suite.resolve_scenarios(cfg.scenarios or None)
         self.writer: SessionWriter | None = None        # made by train(), once the folder is claimed
-        self._load_demos(Path(demos_path or cfg.demos))
+        self._load_demos(str(demos_path or cfg.demos))
         self.models = Models(self.obs_dim, self.act_dim, cfg)
         self.models.norm.fit(torch.as_tensor(self.demos.obs))
         m = self.models
@@ -109,19 +109,27 @@ class Trainer:
         self._disc_replay: list[dict] = []   # the discriminator's earlier rollouts (disc_replay > 1)
 
     # ------------------------------------------------------------------ data
-    def _load_demos(self, path: Path) -> None:
-        if not path.exists() and path == Path(f"data/{self.cfg.suite}_demos.npz"):
-            from .data.demos import collect_demos, save_demos
+    def _load_demos(self, spec: str) -> None:
+        """``spec``: a ``.npz`` file or ``minari:<dataset-id>`` (:func:`seairl.data.demos.load_any`)."""
+        from .envs import suite_slug
+        path = spec if is_minari(spec) else Path(spec)
+        if not is_minari(spec) and not path.exists() and path == Path(f"data/{suite_slug(self.cfg.suite)}_demos.npz"):
+            from .data.demos import DatasetError, collect_demos, save_demos
+            from .envs import gym_id
+            if gym_id(self.cfg.suite) is not None:
+                raise DatasetError(f"{path} does not exist and suite {self.cfg.suite} has no built-in expert to "
+                                   f"make it: pass --demos (a .npz from `seairl demos --suite {self.cfg.suite} "
+                                   f"--from-sb3 MODEL.zip --episodes N --out FILE.npz`, or minari:<dataset-id>)")
             print(f"making default demonstrations {path} "
                   f"({self.cfg.demo_episodes_per_scenario} episodes per scenario)")
             save_demos(collect_demos(self.cfg.suite, self.cfg.demo_episodes_per_scenario,
                                      progress=self.progress), path)
-        d = load_demos(path, suite=self.cfg.suite)
+        d = load_any(path, suite=self.cfg.suite)
         keep = np.isin(np.array(d.meta["all_scenarios"])[d.scenario], self.scenarios)
         missing = set(self.scenarios) - set(np.array(d.meta["all_scenarios"])[d.scenario])
         if missing:
             from .data.demos import DatasetError
-            raise DatasetError(f"demonstrations file {path} has no episodes of {sorted(missing)}")
+            raise DatasetError(f"demonstrations {path} have no episodes of {sorted(missing)}")
         for k in ("obs", "action", "next_obs", "terminated", "truncated", "scenario", "episode", "true_phase"):
             setattr(d, k, getattr(d, k)[keep])
         self.demos = d
@@ -453,9 +461,9 @@ class Trainer:
                 first[r["scenario"]] = (tr, env)
         self._write_rollouts(first)
         if self.recorder is not None and self._record_rollouts_now():
-            from .mujoco_scene import mujoco_of
+            from .mujoco_scene import has_mujoco, mujoco_of
             for scn, (tr, env) in first.items():
-                self.recorder.log_rollout(self.iteration, scn, tr, mujoco_of(env)[0])
+                self.recorder.log_rollout(self.iteration, scn, tr, mujoco_of(env)[0] if has_mujoco(env) else None)
         self._write_analysis(batch)      # (the envs are the evaluation pool's: not closed here)
         return out
 

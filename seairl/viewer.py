@@ -94,7 +94,16 @@ def load(session: str | Path, checkpoint: str | None = None):
         models, cfg, _ = load_models(session, checkpoint)
     except SessionError as e:
         raise ViewerError(str(e)) from e
-    return models, cfg, get_suite(cfg.suite)
+    suite = get_suite(cfg.suite)
+    from .mujoco_scene import has_mujoco
+    env = suite.make_env(suite.resolve_scenarios(cfg.scenarios or None)[0])
+    try:
+        if not has_mujoco(env):
+            raise ViewerError(f"suite {cfg.suite} has no MuJoCo model, so there is no 3-D scene to draw; the "
+                              f"workbench's latent timeline shows its rollouts")
+    finally:
+        env.close()
+    return models, cfg, suite
 
 
 class SceneView:

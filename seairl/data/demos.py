@@ -17,13 +17,19 @@ key              dtype, shape    meaning
 ``scenario``     i16 (N,)        index into ``meta["all_scenarios"]``
 ``episode``      i32 (N,)        episode index
 ``true_phase``   i16 (N,)        the expert's sub-task phase; **ground truth for
-                                 evaluation only — the algorithms never read it**
+                                 evaluation only — the algorithms never read it**;
+                                 optional: -1 = not known (SB3 experts, foreign
+                                 datasets; a file without the key reads as all -1)
 ``meta``         JSON string     format, version, suite, scenarios, phase names,
                                  per-episode return/success, generating command
 ===============  ==============  =====================================================
 
 Writing is atomic (temp file in the same folder, fsync, rename): an interrupted
 run never leaves a file that looks complete.
+
+Other sources (:func:`load_any`): ``minari:<dataset-id>`` reads a local Minari dataset
+(:mod:`seairl.data.minari_io`, which also writes one); demonstrations of a Stable-Baselines3
+checkpoint come from :func:`seairl.data.sb3.collect_sb3_demos`.
 """
 from __future__ import annotations
 
@@ -41,6 +47,9 @@ FORMAT = "seairl-demos"
 VERSION = 1
 ARRAY_KEYS = ("obs", "action", "next_obs", "terminated", "truncated", "reward", "success",
               "scenario", "episode", "true_phase")
+OPTIONAL_KEYS = ("true_phase",)          # a file without it has no ground truth: read as -1
+UNKNOWN_PHASE = -1
+MINARI_PREFIX = "minari:"
 
 
 class DatasetError(ValueError):
@@ -86,6 +95,20 @@ class Demos:
     def arrays(self) -> dict[str, np.ndarray]:
         return {k: getattr(self, k) for k in ARRAY_KEYS}
 
+    @property
+    def has_true_phases(self) -> bool:
+        """Whether any transition carries a ground-truth phase (``true_phase >= 0``)."""
+        return has_ground_truth(self.true_phase)
+
+
+def has_ground_truth(true_phase) -> bool:
+    """Whether ``true_phase`` holds any known phase (-1 = not known)."""
+    return bool(np.any(np.asarray(true_phase) >= 0))
+
+
+NO_GROUND_TRUTH = "no ground truth in this dataset"
+"""What every page / report section that scores c against true phases shows instead of a number."""
+
 
 def _fail(path: Path, what: str) -> DatasetError:
     return DatasetError(f"demonstrations file {path}: {what}")
@@ -127,10 +150,12 @@ def load_demos(path: str | Path, suite: str | None = None) -> Demos:
             if meta.get("version") != VERSION:
                 raise _fail(path, f"format version {meta.get('version')!r}; this seairl reads "
                                   f"version {VERSION} (regenerate it with `seairl demos`)")
-            missing = [k for k in ARRAY_KEYS if k not in z.files]
+            missing = [k for k in ARRAY_KEYS if k not in z.files and k not in OPTIONAL_KEYS]
             if missing:
                 raise _fail(path, f"missing arrays {missing}")
-            arrays = {k: z[k] for k in ARRAY_KEYS}
+            arrays = {k: z[k] for k in ARRAY_KEYS if k in z.files}
+            if "true_phase" not in arrays:
+                arrays["true_phase"] = np.full(len(arrays["obs"]), UNKNOWN_PHASE, np.int16)
     except DatasetError:
         raise
     except (zipfile.BadZipFile, EOFError, OSError, ValueError, KeyError) as e:
@@ -142,6 +167,50 @@ def load_demos(path: str | Path, suite: str | None = None) -> Demos:
     if suite is not None and meta.get("suite") != suite:
         raise _fail(path, f"holds suite {meta.get('suite')!r} demonstrations, not {suite!r}")
     return Demos(**arrays, meta=meta)
+
+
+def is_minari(spec) -> bool:
+    return isinstance(spec, str) and spec.startswith(MINARI_PREFIX)
+
+
+def load_any(spec: str | Path, suite: str | None = None) -> Demos:
+    """A ``.npz`` path (:func:`load_demos`) or ``minari:<dataset-id>`` (a local Minari dataset,
+    :func:`seairl.data.minari_io.load_minari`), validated against ``suite``."""
+    if is_minari(str(spec)):
+        from .minari_io import load_minari
+        return load_minari(str(spec)[len(MINARI_PREFIX):], suite=suite)
+    return load_demos(spec, suite=suite)
+
+
+def save_any(demos: Demos, spec: str | Path) -> str:
+    """Write to a ``.npz`` path or to ``minari:<dataset-id>``; returns where it went."""
+    if is_minari(str(spec)):
+        from .minari_io import save_minari
+        return str(save_minari(demos, str(spec)[len(MINARI_PREFIX):]))
+    return str(save_demos(demos, spec))
+
+
+def demos_from_episodes(episodes: list[dict], meta: dict) -> Demos:
+    """Concatenate per-episode columns (keys of :data:`ARRAY_KEYS` but ``episode``) into a
+    :class:`Demos`, numbering episodes in order, with the file's dtypes."""
+    cols: dict[str, list] = {k: [] for k in ARRAY_KEYS}
+    for i, ep in enumerate(episodes):
+        n = len(ep["obs"])
+        for k in ARRAY_KEYS:
+            cols[k].append(np.full(n, i) if k == "episode" else np.asarray(ep[k]))
+    arrays = {}
+    for k, dt in DTYPES.items():
+        if cols[k]:
+            arrays[k] = np.concatenate(cols[k]).astype(dt)
+        else:
+            arrays[k] = np.zeros((0,), dt)
+    return Demos(**arrays, meta=meta)
+
+
+DTYPES = {"obs": np.float32, "action": np.float32, "next_obs": np.float32,
+          "terminated": bool, "truncated": bool, "reward": np.float32,
+          "success": np.float32, "scenario": np.int16, "episode": np.int32,
+          "true_phase": np.int16}
 
 
 def collect_demos(suite_name: str, episodes_per_scenario: int, seed: int = 0,
@@ -157,9 +226,13 @@ def collect_demos(suite_name: str, episodes_per_scenario: int, seed: int = 0,
     """
     from tqdm.auto import tqdm
 
-    from seairl.envs import get_suite
+    from seairl.envs import get_suite, gym_id
     from seairl.experts import get_expert
 
+    if gym_id(suite_name) is not None:
+        raise DatasetError(f"suite {suite_name} has no built-in expert: make demonstrations with "
+                           f"`seairl demos --suite {suite_name} --from-sb3 MODEL.zip --episodes N --out FILE.npz` "
+                           f"or bring a Minari dataset (`--demos minari:<dataset-id>`)")
     if episodes_per_scenario < 1:
         raise ValueError(f"--episodes-per-scenario must be >= 1, got {episodes_per_scenario}")
     suite = get_suite(suite_name)
@@ -209,11 +282,7 @@ def collect_demos(suite_name: str, episodes_per_scenario: int, seed: int = 0,
             bar.set_postfix(ret=f"{np.mean(ep_returns):.1f}", success=f"{np.mean(ep_success):.2f}")
         env.close()
     bar.close()
-    dtypes = {"obs": np.float32, "action": np.float32, "next_obs": np.float32,
-              "terminated": bool, "truncated": bool, "reward": np.float32,
-              "success": np.float32, "scenario": np.int16, "episode": np.int32,
-              "true_phase": np.int16}
-    arrays = {k: np.asarray(v, dtype=dtypes[k]) for k, v in cols.items()}
+    arrays = {k: np.asarray(v, dtype=DTYPES[k]) for k, v in cols.items()}
     meta = {"suite": suite_name, "scenarios": list(names), "all_scenarios": list(suite.all_scenarios),
             "episodes_per_scenario": episodes_per_scenario, "seed": seed,
             "episode_length": suite.episode_length, "append_task_id": suite.append_task_id,

@@ -1,14 +1,18 @@
-"""The paper's five benchmark suites behind one interface (see :mod:`seairl.envs.base`).
+"""The paper's five benchmark suites behind one interface (see :mod:`seairl.envs.base`),
+and any Gymnasium continuous-control task as ``gym:<EnvId>`` (:mod:`seairl.envs.gym_suite`).
 
 >>> from seairl.envs import get_suite
 >>> suite = get_suite("mt10")
 >>> envs = suite.make_vec(2)              # each reset draws one of the 10 scenarios
 >>> env = suite.make_env("push-v3", seed=3)
+>>> get_suite("gym:HalfCheetah-v5").episode_length
+1000
 """
 from __future__ import annotations
 
 from .base import Suite, TaskIdObservation, UnknownNameError
 from .fetch import FetchEnv
+from .gym_suite import LIST_HINT, PREFIX as GYM_PREFIX, gym_id, gym_suite
 from .locomotion import LocomotionEnv
 from .metaworld_suites import ML5_TRAIN, ML5_TRANSFER, MT10, MetaWorldEnv
 
@@ -24,11 +28,21 @@ SUITES: dict[str, Suite] = {
 
 
 def get_suite(name: str, **options) -> Suite:
-    """The suite called ``name``; keyword options (e.g. ``append_task_id=True``) override its defaults."""
-    if name not in SUITES:
-        raise UnknownNameError(f"unknown suite {name!r}; valid: {', '.join(SUITES)}")
-    suite = SUITES[name]
+    """The suite called ``name`` (one of :data:`SUITES` or ``gym:<EnvId>``); keyword options
+    (e.g. ``append_task_id=True``) override its defaults."""
+    if isinstance(name, str) and name.startswith(GYM_PREFIX):
+        suite = gym_suite(name[len(GYM_PREFIX):])
+    elif name not in SUITES:
+        raise UnknownNameError(f"unknown suite {name!r}; valid: {', '.join(SUITES)}, or gym:<EnvId> for any "
+                               f"Gymnasium continuous-control task (e.g. gym:HalfCheetah-v5; {LIST_HINT})")
+    else:
+        suite = SUITES[name]
     return suite.with_options(**options) if options else suite
 
 
-__all__ = ["SUITES", "Suite", "UnknownNameError", "TaskIdObservation", "MetaWorldEnv", "get_suite"]
+def suite_slug(name: str) -> str:
+    """``name`` as one file-name part: ``gym:HalfCheetah-v5`` -> ``gym-HalfCheetah-v5``."""
+    return name.replace(":", "-").replace("/", "-")
+
+
+__all__ = ["SUITES", "suite_slug", "gym_id", "Suite", "UnknownNameError", "TaskIdObservation", "MetaWorldEnv", "get_suite"]
