@@ -305,7 +305,10 @@ def validate(cfg: TrainConfig) -> None:
     try:
         suite = get_suite(cfg.suite)        # the five built-in names or gym:<EnvId> (checked: registered, Box actions)
     except UnknownNameError as e:
-        raise ConfigError(str(e) if str(e).startswith("--suite") else f"--suite: {e}") from e
+        msg = str(e)
+        if msg.startswith(f"unknown suite {cfg.suite!r}"):
+            msg = f"--suite {cfg.suite!r} is unknown" + msg[len(f"unknown suite {cfg.suite!r}"):]
+        raise ConfigError(msg) from e
     if cfg.schema_version > SCHEMA_VERSION:
         raise ConfigError(f"config schema_version {cfg.schema_version} is newer than this "
                           f"seairl ({SCHEMA_VERSION}); upgrade seairl")

@@ -99,24 +99,40 @@ def cluster_scatter(Y: np.ndarray, labels: np.ndarray, title: str, color_of, nam
 
 
 def cluster_figures(Y: np.ndarray, meta: dict, scenario_names) -> list[go.Figure]:
-    """The three panels of Fig. 6: coloured by scenario, by inferred c, by the expert's true phase."""
+    """The three panels of Fig. 6: coloured by scenario, by inferred c, by the expert's true phase
+    (a dataset without phases: the third panel says so, its points grey)."""
+    from .data.demos import NO_GROUND_TRUTH
     phase = np.where(meta["source"] == "expert", meta["true_phase"], -1)
+    known = bool(np.any(phase >= 0))
     return [
         cluster_scatter(Y, meta["scenario"], "coloured by scenario",
                         lambda s: SCENARIO_PALETTE[int(s) % 10], lambda s: scenario_names[int(s)]),
         cluster_scatter(Y, meta["c"], "coloured by inferred c", latent_hex, latent_label),
-        cluster_scatter(Y, phase, "coloured by true expert phase",
+        cluster_scatter(Y, phase, "coloured by true expert phase" if known else f"true expert phase: {NO_GROUND_TRUTH}",
                         lambda p: "#cccccc" if p < 0 else SCENARIO_PALETTE[(int(p) + 3) % 10],
-                        lambda p: "policy (no label)" if p < 0 else f"phase {int(p)}"),
+                        lambda p: ("policy (no label)" if known else NO_GROUND_TRUTH) if p < 0 else f"phase {int(p)}"),
     ]
 
 
 def phase_agreement(c: np.ndarray, phase: np.ndarray, scenario: np.ndarray) -> dict[str, float]:
-    """Agreement of the inferred c with the expert's true phases on expert samples (1 = perfect, 0 = chance)."""
+    """Agreement of the inferred c with the expert's true phases on expert samples (1 = perfect, 0 = chance).
+
+    Scored on the samples whose phase is known (``phase >= 0``); ``has_ground_truth`` is False (and
+    the phase scores NaN) when there is none — a dataset without phases (SB3 experts, Minari datasets
+    of other tools), which callers show as :data:`seairl.data.demos.NO_GROUND_TRUTH`, not a number."""
     from sklearn.metrics import adjusted_rand_score, normalized_mutual_info_score
 
+    c, phase, scenario = np.asarray(c), np.asarray(phase), np.asarray(scenario)
+    nmi_scenario = float(normalized_mutual_info_score(scenario, c)) if len(c) else float("nan")
+    known = phase >= 0
+    if not known.any():
+        nan = float("nan")
+        return {"has_ground_truth": False, "nmi_phase": nan, "ari_phase": nan, "nmi_scenario_phase": nan,
+                "nmi_scenario": nmi_scenario}
+    c, phase, scenario = c[known], phase[known], scenario[known]
     joint = scenario.astype(np.int64) * 100 + phase
-    return {"nmi_phase": float(normalized_mutual_info_score(phase, c)),
+    return {"has_ground_truth": True,
+            "nmi_phase": float(normalized_mutual_info_score(phase, c)),
             "ari_phase": float(adjusted_rand_score(phase, c)),
             "nmi_scenario_phase": float(normalized_mutual_info_score(joint, c)),
-            "nmi_scenario": float(normalized_mutual_info_score(scenario, c))}
+            "nmi_scenario": nmi_scenario}

@@ -21,6 +21,7 @@ import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
 from .config import ALL_ALGOS
+from .data.demos import NO_GROUND_TRUTH
 from .figures import cluster_figures, phase_agreement, reward_figure, tsne_embedding
 from .paper import TABLE_I, TABLE_II
 from .reproduce import SUITE_ORDER
@@ -132,13 +133,19 @@ def agreement_table(df: pd.DataFrame) -> tuple[str, pd.DataFrame]:
     ag = pd.DataFrame(rows)
     lines = ["| algorithm | suite | NMI(c, phase) | ARI(c, phase) | NMI(c, scenario × phase) | NMI(c, scenario) |",
              "|---|---|---|---|---|---|"]
+    extra = sorted(set(ag["suite"]) - set(SUITE_ORDER)) if len(ag) else []      # e.g. gym:<EnvId> sessions
     for a in ("digail", "seairl"):
-        for s in SUITE_ORDER:
+        for s in list(SUITE_ORDER) + extra:
             sub = ag[(ag.algo == a) & (ag.suite == s)] if len(ag) else ag
             if not len(sub):
                 continue
+            known = sub[sub["has_ground_truth"]]
+            if not len(known):        # demonstrations without phases (SB3 expert, another tool's dataset)
+                lines.append(f"| {ALGO_LABEL[a]} | {s} | " + " | ".join([NO_GROUND_TRUTH] * 3)
+                             + f" | {_cell(sub['nmi_scenario'], '.3f')} |")
+                continue
             lines.append(f"| {ALGO_LABEL[a]} | {s} | " + " | ".join(
-                _cell(sub[k], ".3f") for k in ("nmi_phase", "ari_phase", "nmi_scenario_phase", "nmi_scenario")) + " |")
+                _cell(known[k], ".3f") for k in ("nmi_phase", "ari_phase", "nmi_scenario_phase", "nmi_scenario")) + " |")
     return "\n".join(lines), ag
 
 

@@ -229,6 +229,7 @@ def collect_demos(suite_name: str, episodes_per_scenario: int, seed: int = 0,
     from seairl.envs import get_suite, gym_id
     from seairl.experts import get_expert
 
+    get_suite(suite_name)               # an unknown name / gym id is an error naming it first
     if gym_id(suite_name) is not None:
         raise DatasetError(f"suite {suite_name} has no built-in expert: make demonstrations with "
                            f"`seairl demos --suite {suite_name} --from-sb3 MODEL.zip --episodes N --out FILE.npz` "

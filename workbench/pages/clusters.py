@@ -4,6 +4,7 @@ from pathlib import Path
 
 import streamlit as st
 
+from seairl.data.demos import NO_GROUND_TRUTH
 from seairl.figures import cluster_figures, phase_agreement, tsne_embedding
 from workbench.common import S, session_and_iteration
 
@@ -26,10 +27,16 @@ for col, fig in zip(cols, cluster_figures(Y, m, names)):
 
 expert = m["source"] == "expert"
 agree = phase_agreement(m["c"][expert], m["true_phase"][expert], m["scenario"][expert])
-a, b, cc, d = st.columns(4)
-a.metric("NMI(c, phase)", f"{agree['nmi_phase']:.3f}")
-b.metric("ARI(c, phase)", f"{agree['ari_phase']:.3f}")
-cc.metric("NMI(c, scenario×phase)", f"{agree['nmi_scenario_phase']:.3f}")
-d.metric("NMI(c, scenario)", f"{agree['nmi_scenario']:.3f}")
-st.caption("Phase = index of the scripted expert's branch (0 = the first, typically 'reach'); shared sub-tasks across "
-           "scenarios have the same index. Scores are on expert samples only; 1 = perfect agreement, 0 = chance.")
+if agree["has_ground_truth"]:
+    a, b, cc, d = st.columns(4)
+    a.metric("NMI(c, phase)", f"{agree['nmi_phase']:.3f}")
+    b.metric("ARI(c, phase)", f"{agree['ari_phase']:.3f}")
+    cc.metric("NMI(c, scenario×phase)", f"{agree['nmi_scenario_phase']:.3f}")
+    d.metric("NMI(c, scenario)", f"{agree['nmi_scenario']:.3f}")
+    st.caption("Phase = index of the scripted expert's branch (0 = the first, typically 'reach'); shared sub-tasks "
+               "across scenarios have the same index. Scores are on expert samples only (those with a known phase); "
+               "1 = perfect agreement, 0 = chance.")
+else:
+    st.info(f"NMI / ARI of c against the true phases: **{NO_GROUND_TRUTH}** (its expert's phases are not "
+            f"known: true_phase = -1, e.g. a Stable-Baselines3 expert or another tool's Minari dataset).")
+    st.metric("NMI(c, scenario)", f"{agree['nmi_scenario']:.3f}")

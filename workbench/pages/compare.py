@@ -54,10 +54,11 @@ def success_at(r, it):
     if e is None:
         return pd.Series(dtype=float)
     e = e[e["iteration"] == e[e["iteration"] <= it]["iteration"].max()]
-    return e.set_index("scenario")["success_rate"]
+    return e.set_index("scenario")[metric_key]
 
 
-st.subheader("Success per scenario")
+metric_key = "success_rate" if ra.get("suite") in ("fetch", "mt10", "ml5") else "mean_return"
+st.subheader("Success per scenario" if metric_key == "success_rate" else "Return per scenario")
 sa, sb = success_at(ra, ia), success_at(rb, ib)
 sc = pd.DataFrame({"A": sa, "B": sb})
 sc["B − A"] = sc["B"] - sc["A"]

@@ -1,4 +1,5 @@
-"""Success per scenario for each algorithm (paper Fig. 4) and Table II beside ours."""
+"""Success per scenario for each algorithm (paper Fig. 4) and Table II beside ours; for suites whose
+metric is the return (hopper, walker, gym:<EnvId>) the final return per scenario instead."""
 import pandas as pd
 import plotly.graph_objects as go
 import streamlit as st
@@ -8,11 +9,14 @@ from workbench.common import ALGO_COLORS, evals, mtime, no_sessions_message, ses
 
 st.title("Success per scenario")
 root = sessions_dir()
-rows = [r for r in usable_sessions(root) if r.get("suite") in ("fetch", "mt10", "ml5")]
+rows = [r for r in usable_sessions(root) if r.get("suite")]
 if not rows:
     no_sessions_message(root)
     st.stop()
-suite = st.selectbox("Suite", sorted({r["suite"] for r in rows}))
+suites = sorted({r["suite"] for r in rows}, key=lambda s: (s not in ("fetch", "mt10", "ml5"), s))
+suite = st.selectbox("Suite", suites)
+by_return = suite not in ("fetch", "mt10", "ml5")     # locomotion and gym:<EnvId>: the metric is the return
+key = "mean_return" if by_return else "success_rate"
 final = []
 for r in rows:
     if r["suite"] != suite:
@@ -23,19 +27,27 @@ for r in rows:
     last = e[e["iteration"] == e["iteration"].max()]
     for _, row in last.iterrows():
         final.append({"algo": r["algo"], "session": r["name"], "scenario": row["scenario"],
-                      "success_rate": row["success_rate"], "episodes": row["episodes"]})
+                      key: row[key], "episodes": row["episodes"]})
 if not final:
     st.info("No evaluations yet.")
     st.stop()
 df = pd.DataFrame(final)
-agg = df.groupby(["algo", "scenario"])["success_rate"].agg(["mean", "std", "count"]).reset_index()
+agg = df.groupby(["algo", "scenario"])[key].agg(["mean", "std", "count"]).reset_index()
 fig = go.Figure()
 for algo, g in agg.groupby("algo"):
     fig.add_trace(go.Bar(x=g["scenario"], y=g["mean"], error_y=dict(type="data", array=g["std"].fillna(0)),
                          name=algo, marker_color=ALGO_COLORS.get(algo)))
-fig.update_layout(barmode="group", yaxis=dict(range=[0, 1.05], title="success rate (final evaluation)"),
-                  height=450, title=f"{suite}: success per scenario (mean over seeds)")
+if by_return:
+    fig.update_layout(barmode="group", yaxis=dict(title="return (final evaluation)"), height=450,
+                      title=f"{suite}: episode return (its metric) per scenario, mean over seeds")
+else:
+    fig.update_layout(barmode="group", yaxis=dict(range=[0, 1.05], title="success rate (final evaluation)"),
+                      height=450, title=f"{suite}: success per scenario (mean over seeds)")
 st.plotly_chart(fig, width="stretch")
+if by_return:
+    st.caption(f"{suite} reports the episode return, not a success flag (Table I of the paper for hopper/walker). "
+               "Mean over seeds of the final deterministic evaluation (c from the posterior).")
+    st.stop()
 
 st.subheader("Table II: the paper's numbers beside ours")
 ours = df.groupby(["algo", "session"])["success_rate"].mean().groupby("algo").agg(["mean", "std", "count"])
