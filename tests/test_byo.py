@@ -78,6 +78,7 @@ def test_minari_round_trip_trains_the_same_session(minari_root, tmp_path):
         x = _learning_columns(pd.read_parquet(sessions / "from-npz" / f"{table}.parquet"))
         y = _learning_columns(pd.read_parquet(sessions / "from-minari" / f"{table}.parquet"))
         assert len(x) == 3 if table == "metrics" else len(x) == 6
+        assert table == "evals" or {"losses/discriminator", "losses/policy", "reward/r_hat_mean"} <= set(x.columns)
         pd.testing.assert_frame_equal(x, y, check_exact=False, rtol=1e-6, atol=1e-9)
     assert json.loads((sessions / "from-minari" / "config.json").read_text())["demos"] == "minari:seairl/mt10-v0"
 
@@ -310,3 +311,5 @@ def test_unknown_or_discrete_gym_ids(tmp_path, capsys):
     # a gym suite has no built-in expert: the error says how to bring demonstrations
     err = cli_error(["train", "--algo", "gail", "--suite", "gym:Swimmer-v5", "--sessions-dir", str(tmp_path)], capsys)
     assert "--from-sb3" in err and not list(tmp_path.iterdir())
+    err = cli_error(["experts", "--suite", "gym:Swimmer-v5", "--episodes", "1"], capsys)
+    assert "no built-in expert" in err

@@ -10,8 +10,13 @@ def get_expert(suite: str, scenario: str):
     """The expert of ``scenario`` in ``suite`` (a name from :mod:`seairl.envs`)."""
     from seairl.envs import get_suite
 
+    from seairl.envs import UnknownNameError, gym_id
+
     s = get_suite(suite)
     s.scenario_index(scenario)
+    if gym_id(suite) is not None:
+        raise UnknownNameError(f"suite {suite} has no built-in expert; bring one: "
+                               f"`seairl demos --suite {suite} --from-sb3 MODEL.zip --episodes N --out FILE`")
     if suite in ("hopper", "walker"):
         from .locomotion_expert import LocomotionExpert
         return LocomotionExpert(suite)
