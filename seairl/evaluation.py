@@ -185,7 +185,7 @@ def policy_movement(session, start: str | None = None, end: str | None = None) -
     names (default: the first and the last)."""
     from pathlib import Path
 
-    from .data.demos import load_demos
+    from .data.demos import load_any
     from .posterior import infer_latents
     from .reward import load_models
     from .sessions import list_checkpoints
@@ -194,7 +194,7 @@ def policy_movement(session, start: str | None = None, end: str | None = None) -
     ck = list_checkpoints(session)
     m0, cfg, _ = load_models(session, start or ck[0].name)
     m1, _, _ = load_models(session, end or ck[-1].name)
-    d = load_demos(Path(cfg.demos), suite=cfg.suite)
+    d = load_any(cfg.demos, suite=cfg.suite)          # a .npz or minari:<dataset-id>
     s = m0.norm.features(torch.as_tensor(d.obs))
     if m0.posterior is not None:
         c, _, _ = infer_latents(m0.posterior, s, torch.as_tensor(d.action), d.episode_slices())

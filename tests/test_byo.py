@@ -141,6 +141,8 @@ def test_sb3_demos_and_gym_suite(cheetah_session, sb3_models, tmp_path):
     m = read_table(cheetah_session, "metrics")
     assert list(m["iteration"]) == [0, 1, 2] and np.isfinite(m["eval/mean_return"]).all()
     assert (cheetah_session / "recording.rrd").stat().st_size > 0
+    from seairl.evaluation import policy_movement          # re-reads the session's minari:<id> demonstrations
+    assert np.isfinite(policy_movement(cheetah_session))
 
 
 def test_gym_early_termination_uses_the_absorbing_state(sb3_models, tmp_path):
