@@ -201,10 +201,14 @@ def test_every_workbench_page_renders_the_gym_session(cheetah_session):
     assert any("Return per scenario" in h.value for h in at["compare"].subheader)
 
 
-def test_phase_agreement_and_report_without_ground_truth():
-    import pandas as pd
-
+def test_phase_agreement_and_report_without_ground_truth(cheetah_session):
     from seairl.figures import phase_agreement
+    from seairl.report import agreement_table
+
+    md, ag = agreement_table(pd.DataFrame([{"algo": "seairl", "suite": "gym:HalfCheetah-v5", "seed": 0,
+                                            "path": str(cheetah_session)}]))
+    row = next(line for line in md.splitlines() if "gym:HalfCheetah-v5" in line)
+    assert row.count(NO_GROUND_TRUTH) == 3 and not ag["has_ground_truth"].any()
 
     c = np.array([0, 1, 1, 2, 0, 1])
     none = phase_agreement(c, np.full(6, -1), np.zeros(6, int))
