@@ -143,6 +143,11 @@ def test_sb3_demos_and_gym_suite(cheetah_session, sb3_models, tmp_path):
     assert (cheetah_session / "recording.rrd").stat().st_size > 0
     from seairl.evaluation import policy_movement          # re-reads the session's minari:<id> demonstrations
     assert np.isfinite(policy_movement(cheetah_session))
+    import shutil                                          # and so does --resume
+    copy = tmp_path / "sessions" / "resumed"
+    shutil.copytree(cheetah_session, copy)
+    main(["train", "--resume", str(copy), "--steps", "192"])
+    assert list(read_table(copy, "metrics")["iteration"]) == [0, 1, 2, 3]
 
 
 def test_gym_early_termination_uses_the_absorbing_state(sb3_models, tmp_path):
@@ -279,6 +284,46 @@ def test_bad_minari_datasets_are_refused_naming_the_field(case, field, minari_ro
                      "--sessions-dir", str(sessions), "--session", "never"], capsys)
     assert f"Minari dataset '{ds}'" in err and field in err
     assert not (sessions / "never").exists()
+
+
+def test_a_foreign_minari_dataset_with_matching_spaces(minari_root, tmp_path, capsys):
+    """A dataset another tool wrote (no seairl metadata, no infos): read with --suite, no ground truth."""
+    import gymnasium as gym
+
+    eps = [_episode(T, (17,), np.full((T, 6), 0.5, np.float32)) for T in (4, 7)]
+    eps[0]["terminations"][-1], eps[0]["truncations"][-1] = True, False
+    _write_minari("other/cheetah-v0", gym.spaces.Box(-np.inf, np.inf, (17,), np.float64),
+                  gym.spaces.Box(-1, 1, (6,), np.float32), eps)
+    err = cli_error(["demos", "--import", "minari:other/cheetah-v0", "--out", str(tmp_path / "x.npz")], capsys)
+    assert "names no suite: pass --suite" in err
+    out = tmp_path / "cheetah.npz"
+    main(["demos", "--import", "minari:other/cheetah-v0", "--suite", "gym:HalfCheetah-v5", "--out", str(out)])
+    d = load_demos(out, suite="gym:HalfCheetah-v5")
+    assert len(d) == 11 and d.num_episodes == 2 and not d.has_true_phases and (d.scenario == 0).all()
+    assert d.terminated.tolist() == [False] * 3 + [True] + [False] * 7 and d.truncated[-1]
+    np.testing.assert_array_equal(d.next_obs[:3], d.obs[1:4])
+    assert d.meta["source"] == "minari:other/cheetah-v0"
+
+
+def test_a_gym_task_without_mujoco(tmp_path, capsys):
+    """gym:Pendulum-v1 trains and evaluates (no poses to record); the viewer says there is no scene."""
+    import gymnasium as gym
+    from stable_baselines3 import PPO
+
+    from seairl.sessions import load_rollouts, list_rollouts
+    from seairl.viewer import ViewerError, Viewer
+
+    PPO("MlpPolicy", gym.make("Pendulum-v1"), n_steps=64, batch_size=32, n_epochs=1, seed=0, device="cpu",
+        policy_kwargs=dict(net_arch=[16])).save(tmp_path / "pend.zip")
+    main(["demos", "--suite", "gym:Pendulum-v1", "--from-sb3", str(tmp_path / "pend.zip"), "--episodes", "2",
+          "--out", str(tmp_path / "pend.npz")])
+    main(["train", "--algo", "gail", "--suite", "gym:Pendulum-v1", *TINY, "--demos", str(tmp_path / "pend.npz"),
+          "--sessions-dir", str(tmp_path / "s"), "--session", "pend"])
+    sess = tmp_path / "s" / "pend"
+    roll = load_rollouts(sess, list_rollouts(sess)[-1])["Pendulum-v1"]
+    assert len(roll["c"]) == 200
+    with pytest.raises(ViewerError, match="no MuJoCo model"):
+        Viewer(sess, port=0)
 
 
 def test_missing_and_existing_minari_ids(minari_root, tmp_path, capsys):
