@@ -348,6 +348,19 @@ def test_sb3_checkpoint_of_another_task_is_refused(sb3_models, tmp_path, capsys)
     assert "does not exist" in err
 
 
+def test_goal_dict_tasks_are_flattened():
+    """gymnasium-robotics' goal dicts: observation | achieved_goal | desired_goal, as the fetch suite."""
+    from seairl.envs import get_suite
+
+    s = get_suite("gym:FetchReach-v4")
+    env = s.make_env()
+    obs, info = env.reset(seed=0)
+    assert s.episode_length == 50 and obs.shape == (10 + 3 + 3,) and obs.dtype == np.float32
+    raw = env.unwrapped._get_obs()
+    np.testing.assert_allclose(obs[-3:], raw["desired_goal"], rtol=1e-6)
+    assert "success" in env.step(env.action_space.sample())[4]
+
+
 def test_unknown_or_discrete_gym_ids(tmp_path, capsys):
     hint = "gymnasium.pprint_registry()"
     err = cli_error(["train", "--algo", "gail", "--suite", "gym:NoSuchTask-v0", "--sessions-dir", str(tmp_path)],

@@ -2,7 +2,9 @@
 
 ``gym:HalfCheetah-v5``, ``gym:Ant-v5``, ``gym:Swimmer-v5``, ``gym:Pendulum-v1``, … — every
 registered id whose action space is a 1-D :class:`~gymnasium.spaces.Box` and whose observation
-is a flat Box. The suite has one scenario (the id), metric = episode return, and the episode
+is a flat Box, or a goal dict ``observation | achieved_goal | desired_goal`` (gymnasium-robotics'
+``FetchReach-v4``…), flattened in that order as the fetch suite is (``info["is_success"]`` becomes
+``info["success"]``). The suite has one scenario (the id), metric = episode return, and the episode
 length of the id's own ``TimeLimit`` (``max_episode_steps`` in its spec). Episodes that end
 early (``terminated``: Ant, Hopper-like tasks falling) are kept and modelled with the absorbing
 state exactly as the built-in Hopper suite is (:mod:`seairl.trainer`). There is no built-in
@@ -45,11 +47,21 @@ def _spec(env_id: str):
                                f"{LIST_HINT}") from e
 
 
+GOAL_KEYS = ("observation", "achieved_goal", "desired_goal")
+
+
+def _is_goal_dict(space) -> bool:
+    return (isinstance(space, gym.spaces.Dict) and set(space.spaces) == set(GOAL_KEYS)
+            and all(isinstance(space[k], gym.spaces.Box) and len(space[k].shape) == 1 for k in GOAL_KEYS))
+
+
 def check_spaces(env_id: str, obs_space, act_space) -> None:
-    """A seairl suite needs a flat Box observation and a 1-D Box (continuous) action."""
+    """A seairl suite needs a flat Box (or goal-dict) observation and a 1-D Box (continuous) action."""
     if not isinstance(act_space, gym.spaces.Box) or len(act_space.shape) != 1:
         raise UnknownNameError(f"--suite gym:{env_id}: its action space is {act_space}; seairl needs a "
                                f"continuous-control task (a 1-D Box action space)")
+    if _is_goal_dict(obs_space):
+        return
     if not isinstance(obs_space, gym.spaces.Box) or len(obs_space.shape) != 1:
         raise UnknownNameError(f"--suite gym:{env_id}: its observation space is {obs_space}; seairl needs "
                                f"a flat (1-D Box) observation, not images or dicts")
@@ -87,6 +99,7 @@ class GymEnv(gym.Wrapper):
     def __init__(self, suite, scenarios, seed: int):
         env_id = scenarios[0]
         kw = dict(max_episode_steps=suite.episode_length)
+        _spec(env_id)           # registers plugin ids in a fresh (e.g. AsyncVectorEnv worker) process
         env = None
         if not suite.early_termination:
             try:
@@ -95,7 +108,10 @@ class GymEnv(gym.Wrapper):
                 env = None
         env = env or gym.make(env_id, **kw)
         super().__init__(env)
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, env.observation_space.shape, np.float32)
+        self._goal = _is_goal_dict(env.observation_space)
+        dim = sum(env.observation_space[k].shape[0] for k in GOAL_KEYS) if self._goal else \
+            env.observation_space.shape[0]
+        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (dim,), np.float32)
         self._seed = seed
         self._seeded = False
 
@@ -104,13 +120,22 @@ class GymEnv(gym.Wrapper):
             seed = self._seed
         self._seeded = True
         obs, info = self.env.reset(seed=seed, options=options)
-        info["scenario"] = 0
-        return np.asarray(obs, dtype=np.float32), info
+        return self._obs(obs), self._info(info)
 
     def step(self, action):
         obs, r, term, trunc, info = self.env.step(action)
+        return self._obs(obs), float(r), term, trunc, self._info(info)
+
+    def _obs(self, obs) -> np.ndarray:
+        if self._goal:
+            obs = np.concatenate([obs[k] for k in GOAL_KEYS])
+        return np.asarray(obs, dtype=np.float32)
+
+    def _info(self, info: dict) -> dict:
         info["scenario"] = 0
-        return np.asarray(obs, dtype=np.float32), float(r), term, trunc, info
+        if "is_success" in info:
+            info["success"] = float(info["is_success"])
+        return info
 
     def trail_point(self) -> np.ndarray | None:
         """World position of the root body (``torso`` if named so); None without a MuJoCo model."""
