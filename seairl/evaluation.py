@@ -30,7 +30,8 @@ def run_episodes(models, envs: list, seeds: list[int], deterministic: bool = Tru
     traces = [{k: [] for k in ("obs", "action", "c", "log_q", "r", "f", "env_reward", "success",
                                "ee", "xpos", "xquat")} for _ in range(n)] if record else None
     if record:
-        from .mujoco_scene import end_effector, moving_bodies, mujoco_of
+        from .mujoco_scene import end_effector, has_mujoco, moving_bodies, mujoco_of
+        scene = [has_mujoco(e) for e in envs]          # gym: tasks without MuJoCo record no poses
     lows = [e.action_space.low for e in envs]; highs = [e.action_space.high for e in envs]
     while alive.any():
         idx = np.flatnonzero(alive)
@@ -42,7 +43,10 @@ def run_episodes(models, envs: list, seeds: list[int], deterministic: bool = Tru
         nxt = obs.copy()
         terms = np.zeros(len(idx), bool)
         for j, i in enumerate(idx):
-            if record:      # the pose of s_t, before acting
+            if record and not scene[i]:
+                traces[i]["bodies"] = np.zeros(0, int)
+                traces[i]["xpos"].append(np.zeros((0, 3))); traces[i]["xquat"].append(np.zeros((0, 4)))
+            elif record:      # the pose of s_t, before acting
                 model, data = mujoco_of(envs[i])
                 bodies = traces[i].get("bodies")
                 if bodies is None:
@@ -181,7 +185,7 @@ def policy_movement(session, start: str | None = None, end: str | None = None) -
     names (default: the first and the last)."""
     from pathlib import Path
 
-    from .data.demos import load_demos
+    from .data.demos import load_any
     from .posterior import infer_latents
     from .reward import load_models
     from .sessions import list_checkpoints
@@ -190,7 +194,7 @@ def policy_movement(session, start: str | None = None, end: str | None = None) -
     ck = list_checkpoints(session)
     m0, cfg, _ = load_models(session, start or ck[0].name)
     m1, _, _ = load_models(session, end or ck[-1].name)
-    d = load_demos(Path(cfg.demos), suite=cfg.suite)
+    d = load_any(cfg.demos, suite=cfg.suite)          # a .npz or minari:<dataset-id>
     s = m0.norm.features(torch.as_tensor(d.obs))
     if m0.posterior is not None:
         c, _, _ = infer_latents(m0.posterior, s, torch.as_tensor(d.action), d.episode_slices())
