@@ -1,6 +1,7 @@
 """Fine-tuning ablation (issue 12): what each ingredient does to the adversarial phase.
 
     python -m seairl.bench.finetune --suites fetch ml5 --algos seairl --seeds 3 --workers 2
+    python -m seairl.bench.finetune table          # rebuild the results files from the finished sessions
 
 Every (variant, algorithm, suite, seed) is one session at the ``small`` budget's steps for the
 suite (ML5: its train scenarios only), trained from the same pretrained start. For each session
@@ -122,17 +123,24 @@ def main(suites=("fetch", "ml5"), algos=("seairl",), variants=tuple(VARIANTS), s
     jobs = [(v, a, s, seed, str(work), str(demos[s])) for s in suites for a in algos for v in variants
             for seed in range(seeds)]
     t0 = time.time()
-    rows = []
     with mp.get_context("spawn").Pool(workers, maxtasksperchild=1) as pool:
         for i, r in enumerate(pool.imap_unordered(_job, jobs), 1):
-            rows.append(r)
             print(f"[{i}/{len(jobs)} {time.time() - t0:.0f}s] {r['variant']} {r['algo']} {r['suite']} s{r['seed']}: "
                   f"start {r['start']:.2f} end {r['end']:.2f} moved {r['moved']:.3f} ({r['wall_s']:.0f}s)", flush=True)
-    order = {(v, a, s): i for i, (v, a, s) in enumerate((v, a, s) for s in suites for a in algos for v in variants)}
-    rows.sort(key=lambda r: (order[(r["variant"], r["algo"], r["suite"])], r["seed"]))
+    return write_results(work, out, workers)
+
+
+def write_results(work: Path = Path("sessions/ablation-finetune"), out: Path = Path("docs/results/finetune_ablation.json"),
+                  workers: int = 2) -> list[dict]:
+    """The table of every finished session under ``work`` (``*/ablation.json``), all suites together."""
+    rows = [json.loads(p.read_text()) for p in sorted(Path(work).glob("*/ablation.json"))]
+    vorder = {v: i for i, v in enumerate(VARIANTS)}
+    sorder = {s: i for i, s in enumerate(("hopper", "walker", "fetch", "mt10", "ml5"))}
+    rows.sort(key=lambda r: (sorder.get(r["suite"], 9), r["algo"], vorder.get(r["variant"], 99), r["seed"]))
     import platform
     meta = {"machine": f"{platform.machine()}, {os.cpu_count()} CPUs", "workers": workers,
-            "total_wall_s": time.time() - t0, "tuning_seed": TUNING_SEED, "date": time.strftime("%Y-%m-%d")}
+            "sessions_wall_s": sum(r["wall_s"] for r in rows), "tuning_seed": TUNING_SEED,
+            "date": time.strftime("%Y-%m-%d")}
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps({"meta": meta, "rows": rows}, indent=2))
@@ -147,5 +155,10 @@ def main(suites=("fetch", "ml5"), algos=("seairl",), variants=tuple(VARIANTS), s
 
 
 if __name__ == "__main__":
+    import sys
+
     import tyro
-    tyro.cli(main)
+    if sys.argv[1:2] == ["table"]:          # python -m seairl.bench.finetune table: rebuild the results files
+        tyro.cli(write_results, args=sys.argv[2:])
+    else:
+        tyro.cli(main)
