@@ -16,7 +16,9 @@ import json
 from dataclasses import dataclass
 from typing import Literal
 
-SCHEMA_VERSION = 1
+SCHEMA_VERSION = 2
+"""2 (2026-12-15): ``reward_latent`` (DIGAIL's discriminator no longer sees c). A version-1 config
+is read with ``reward_latent = latent_dim > 0``: c entered every preset's reward then."""
 ALGOS = ("gail", "digail", "eairl", "seairl")          # the adversarial presets
 ALL_ALGOS = ALGOS + ("bc",)                             # + behaviour cloning, the floor
 
@@ -59,6 +61,9 @@ class TrainConfig:
     """Pretrain Q as a VAE encoder (Alg. 1 line 2), drive c with it, add λ_q log Q to the reward."""
     use_empowerment: bool = True
     """Train the inverse model Ω and potential Φ (Eqs. 8-9) and add -λ_I l_I to the policy loss."""
+    reward_latent: bool = True
+    """c enters the reward r_ξ(s,a,c) (SEAIRL, Eq. 10) or not (DIGAIL's discriminator D(s,a), as in
+    the DIGAIL paper; without a latent it makes no difference). Set by the preset."""
     gail_reward: Literal["neg_log_one_minus_d", "log_d"] = "neg_log_one_minus_d"
     """GAIL policy reward: -log(1 - D) or log D (expert is labelled 1)."""
 
@@ -189,6 +194,8 @@ class TrainConfig:
     def from_dict(cls, d: dict) -> "TrainConfig":
         names = {f.name for f in dataclasses.fields(cls)}
         d = {k: v for k, v in d.items() if k not in LEGACY_FIELDS}   # sessions from before issue 12
+        if "reward_latent" not in d:    # schema 1: c entered the reward of every preset with a latent
+            d["reward_latent"] = int(d.get("latent_dim", 3)) > 0
         unknown = set(d) - names
         if unknown:
             raise ConfigError(f"unknown config fields {sorted(unknown)}")
@@ -204,11 +211,11 @@ were trained with the whole-episode VAE, 2x64 nets)."""
 
 
 PRESETS: dict[str, dict] = {
-    "gail": dict(reward_form="gail", latent_dim=0, use_posterior=False, use_empowerment=False),
-    "digail": dict(reward_form="gail", latent_dim=3, use_posterior=True, use_empowerment=False),
-    "eairl": dict(reward_form="airl", latent_dim=0, use_posterior=False, use_empowerment=True),
-    "seairl": dict(reward_form="airl", latent_dim=3, use_posterior=True, use_empowerment=True),
-    "bc": dict(reward_form="gail", latent_dim=0, use_posterior=False, use_empowerment=False),
+    "gail": dict(reward_form="gail", latent_dim=0, use_posterior=False, use_empowerment=False, reward_latent=False),
+    "digail": dict(reward_form="gail", latent_dim=3, use_posterior=True, use_empowerment=False, reward_latent=False),
+    "eairl": dict(reward_form="airl", latent_dim=0, use_posterior=False, use_empowerment=True, reward_latent=False),
+    "seairl": dict(reward_form="airl", latent_dim=3, use_posterior=True, use_empowerment=True, reward_latent=True),
+    "bc": dict(reward_form="gail", latent_dim=0, use_posterior=False, use_empowerment=False, reward_latent=False),
 }
 
 
@@ -337,6 +344,8 @@ def validate(cfg: TrainConfig) -> None:
     if cfg.algo in PRESETS:
         for k, v in PRESETS[cfg.algo].items():
             if k == "latent_dim" and cfg.use_posterior and getattr(cfg, k) >= 2:
+                continue
+            if k == "reward_latent" and cfg.schema_version < 2:     # read as it was trained (schema 1)
                 continue
             if getattr(cfg, k) != v:
                 raise ConfigError(f"--algo {cfg.algo} sets --{k.replace('_', '-')} {v}, "

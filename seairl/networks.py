@@ -106,14 +106,17 @@ class StateLatentNet(nn.Module):
 
 
 class RewardNet(nn.Module):
-    """r_ξ(s,a,c). For GAIL/DIGAIL its output is the discriminator logit of D(s,a)."""
+    """r_ξ(s,a,c) (SEAIRL) or r_ξ(s,a) (``latent_dim`` 0: GAIL, EAIRL, and DIGAIL, whose discriminator
+    is D(s,a) as in the DIGAIL paper). For the GAIL forms its output is the discriminator logit.
+    ``forward`` always takes c and ignores it when the net has no latent input."""
 
     def __init__(self, feat_dim: int, latent_dim: int, act_dim: int, hidden):
         super().__init__()
+        self.latent_dim = latent_dim
         self.net = mlp(feat_dim + act_dim + latent_dim, hidden, 1)
 
     def forward(self, s, a, c):
-        return self.net(torch.cat([s, a, c], -1)).squeeze(-1)
+        return self.net(torch.cat([s, a, c[..., :self.latent_dim]], -1)).squeeze(-1)
 
 
 class InverseModel(nn.Module):

@@ -230,3 +230,26 @@ def test_with_empowerment_the_discriminator_does_not_train_the_potential(algo, d
         z = m.reward(f["s"], f["a"], f["c1h"]) + m.disc_logit_offset(f["s"], f["a"], f["c1h"], f["s_next"],
                                                                       f["cn1h"], f["done"])
         assert torch.allclose(z, cached - m.policy.log_prob(f["a"], f["s"], f["c1h"]), atol=1e-5)
+
+
+def test_only_seairl_reward_sees_c_digail_discriminator_is_d_of_s_a(demo_dir, tmp_path):
+    """DESIGN.md §3 / the DIGAIL paper: DIGAIL's D is D(s,a); only SEAIRL's r(s,a,c) takes c.
+    (Before schema 2 every preset with a latent fed c to the reward; such configs still load so.)"""
+    import dataclasses
+
+    from seairl.config import TrainConfig
+    from seairl.models import Models
+    for algo, sees_c in (("digail", False), ("seairl", True)):
+        tr = Trainer(tiny_config(algo, "ml5", demo_dir, tmp_path), progress=False)
+        m = tr.models
+        s = m.norm.features(torch.as_tensor(tr.demos.obs[:64]))
+        a = torch.as_tensor(tr.demos.action[:64])
+        c0, c1 = m.one_hot(torch.zeros(64, dtype=torch.long)), m.one_hot(torch.full((64,), 2))
+        with torch.no_grad():
+            differs = not torch.allclose(m.reward(s, a, c0), m.reward(s, a, c1))
+        assert differs == sees_c, algo
+        assert m.reward.net[0].in_features == s.shape[1] + a.shape[1] + (3 if sees_c else 0)
+    old = dataclasses.asdict(tiny_config("digail", "ml5", demo_dir, tmp_path))
+    old.pop("reward_latent"); old["schema_version"] = 1
+    cfg = TrainConfig.from_dict(old).resolved()
+    assert cfg.reward_latent and Models(39, 4, cfg).reward.net[0].in_features == 40 + 4 + 3
