@@ -50,7 +50,10 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     from .config import check_range
     check_range("steps", steps, 1)
     check_range("eval_every", eval_every, 0)
-    models, cfg, _ = load_models(session_dir, checkpoint)
+    models, cfg, st = load_models(session_dir, checkpoint)
+    # PPO sees r̂ / σ as in phase 1 (σ: the session's running reward scale at the checkpoint), so the
+    # phase-1 value net it may start from is on the scale of the returns it now fits
+    scale = float(st.get("reward_scale") or 1.0) if cfg.normalize_rewards else 1.0
     suite = get_suite(cfg.suite)
     if not suite.transfer_scenarios:
         raise ValueError(f"session {session_dir} is on suite {cfg.suite!r}, which has no transfer "
@@ -68,7 +71,7 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
                          ways_on=f"Choose another --name, or --overwrite to move it to {session_trash(session_dir)}/ "
                                  f"(nothing is deleted).")
     try:
-        return _transfer(models, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
+        return _transfer(models, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress, scale,
                          final_episodes)
     except BaseException:
         if not (out_dir / "evals.parquet").exists():
@@ -78,7 +81,7 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
         claim.release()
 
 
-def _transfer(models, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
+def _transfer(models, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress, scale,
               final_episodes) -> dict:
     K, S, A = models.latent_dim, models.obs_dim, models.act_dim
     feat = S + 1
@@ -143,12 +146,12 @@ def _transfer(models, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
             obs = obs2
         env_steps += N * T
         B = {k: torch.stack(v) for k, v in buf.items()}
-        adv, ret = L.gae(B["r"], B["v"], B["v_next"], B["term"], B["end"], cfg.gamma, cfg.gae_lambda)
+        adv, ret = L.gae(B["r"] / scale, B["v"], B["v_next"], B["term"], B["end"], cfg.gamma, cfg.gae_lambda)
         flat = lambda x: x.reshape(N * T, *x.shape[2:])
         st = ppo_update(policy, value, opt, flat(B["s"]), flat(B["c"]), flat(B["a"]), flat(B["logp"]),
                         flat(adv), flat(ret), cfg, gen)
         row = {"iteration": it, "env_step": env_steps, "wall_time": time.time() - t0,
-               "reward/r_hat_mean": float(B["r"].mean()),
+               "reward/r_hat_mean": float(B["r"].mean()), "reward/scale": scale,
                **{k: float(v) for k, v in st.items()}}
         if (eval_every and it % eval_every == 0) or it == iters:
             row["eval/success_rate"] = run_eval(it, env_steps, final_episodes or episodes if it == iters else episodes)

@@ -80,3 +80,26 @@ def test_transfer_rejects_non_ml5(demo_dir, tmp_path):
     r = subprocess.run([sys.executable, "-m", "seairl.cli", "transfer", str(tmp_path / cfg.session),
                         "--suite", "ml5"], capture_output=True, text=True, timeout=120)
     assert r.returncode != 0 and "trained on 'fetch'" in (r.stderr + r.stdout)
+
+
+def test_transfer_fits_returns_on_the_phase1_reward_scale(ml5_sessions, monkeypatch):
+    """PPO in the transfer phase sees r̂ / σ (σ = the session's reward scale at the checkpoint), as
+    phase 1's PPO did, so the phase-1 value net it starts from fits returns on its own scale
+    (before: it was fitted on r̂ / σ and then asked for returns of the raw r̂)."""
+    import seairl.transfer as T
+    session = ml5_sessions["seairl"]
+    _, _, st = load_models(session)
+    sigma = float(st["reward_scale"])
+    assert sigma > 0 and abs(sigma - 1.0) > 1e-3          # else the test could not tell
+    seen = []
+    real_gae = T.L.gae
+
+    def spy(r, *a, **kw):
+        seen.append(r.clone())
+        return real_gae(r, *a, **kw)
+    monkeypatch.setattr(T.L, "gae", spy)
+    T.transfer(session, steps=64, init="phase1", seed=0, eval_every=0, progress=False, name="scale-check")
+    m = read_table(session / "transfer" / "scale-check", "metrics")
+    raw_mean = float(m.loc[m.iteration == 1, "reward/r_hat_mean"].iloc[0])
+    assert float(seen[0].mean()) == pytest.approx(raw_mean / sigma, rel=1e-5)
+    assert float(m.loc[m.iteration == 1, "reward/scale"].iloc[0]) == pytest.approx(sigma)
