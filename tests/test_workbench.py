@@ -74,6 +74,25 @@ def test_success_page(sessions_root):
     assert any("paper ml5" in str(df.value.columns.tolist()) for df in at.dataframe)
 
 
+def test_success_page_compares_the_papers_ml5_number_with_transfer_success(sessions_root, tmp_path):
+    """The paper's ML5 number is success on the transfer scenarios after transfer: it sits beside
+    our transfer runs, never beside our success on the ML5 train scenarios."""
+    import pandas as pd
+
+    from seairl.transfer import transfer
+    root = tmp_path / "with-transfer"
+    shutil.copytree(sessions_root / "wb-seairl", root / "wb-seairl")
+    transfer(root / "wb-seairl", steps=64, eval_every=0, progress=False)
+    t = pd.read_parquet(root / "wb-seairl" / "transfer" / "phase1" / "evals.parquet")
+    want = float(t[t.iteration == t.iteration.max()]["success_rate"].mean())
+    at = run_page("success", root)
+    (tab,) = [df.value for df in at.dataframe if "paper ml5" in df.value.columns]
+    row = tab[tab.method == "seairl"].iloc[0]
+    assert row["ours ml5 (transfer scenarios, after transfer)"] == pytest.approx(want, abs=1e-3)
+    assert row["transfer runs"] == 1
+    assert "ours ml5" not in tab.columns          # no unlabelled train-scenario number beside the paper's
+
+
 def test_reward_page(sessions_root):
     at = run_page("reward", sessions_root)
     figs = figures(at)

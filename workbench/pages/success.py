@@ -1,11 +1,14 @@
 """Success per scenario for each algorithm (paper Fig. 4) and Table II beside ours; for suites whose
 metric is the return (hopper, walker, gym:<EnvId>) the final return per scenario instead."""
+from pathlib import Path
+
+import numpy as np
 import pandas as pd
 import plotly.graph_objects as go
 import streamlit as st
 
 from seairl.paper import TABLE_II
-from workbench.common import ALGO_COLORS, evals, mtime, no_sessions_message, sessions_dir, usable_sessions
+from workbench.common import ALGO_COLORS, S, evals, mtime, no_sessions_message, sessions_dir, usable_sessions
 
 st.title("Success per scenario")
 root = sessions_dir()
@@ -51,14 +54,32 @@ if by_return:
 
 st.subheader("Table II: the paper's numbers beside ours")
 ours = df.groupby(["algo", "session"])["success_rate"].mean().groupby("algo").agg(["mean", "std", "count"])
+transfer = {}           # ML5: the paper's number is success on the *transfer* scenarios after transfer
+if suite == "ml5":
+    for r in rows:
+        if r["suite"] != suite:
+            continue
+        t = S.transfer_results(Path(r["path"])).get("phase1")
+        if t is not None and len(t):
+            transfer.setdefault(r["algo"], []).append(float(t[t["iteration"] == t["iteration"].max()]["success_rate"].mean()))
 tab = []
 for algo in ["gail", "digail", "eairl", "seairl", "bc"]:
     paper = TABLE_II.get(algo, {}).get(suite)
     o = ours.loc[algo] if algo in ours.index else None
-    tab.append({"method": algo, f"paper {suite}": paper,
-                f"ours {suite}": None if o is None else round(float(o["mean"]), 3),
-                "ours std over seeds": None if o is None or o["count"] < 2 else round(float(o["std"]), 3),
-                "seeds": 0 if o is None else int(o["count"])})
+    row = {"method": algo, f"paper {suite}": paper}
+    if suite == "ml5":
+        tr = transfer.get(algo, [])
+        row["ours ml5 (transfer scenarios, after transfer)"] = round(float(np.mean(tr)), 3) if tr else None
+        row["transfer runs"] = len(tr)
+        row["ours ml5 train scenarios (not the paper's number)"] = None if o is None else round(float(o["mean"]), 3)
+    else:
+        row[f"ours {suite}"] = None if o is None else round(float(o["mean"]), 3)
+        row["ours std over seeds"] = None if o is None or o["count"] < 2 else round(float(o["std"]), 3)
+    row["seeds"] = 0 if o is None else int(o["count"])
+    tab.append(row)
 st.dataframe(pd.DataFrame(tab), hide_index=True)
 st.caption("Ours: mean over seeds of the final deterministic evaluation (c from the posterior). "
-           "The paper evaluates 100 episodes at its own budget; ours are at whatever budget the sessions ran.")
+           "The paper evaluates 100 episodes at its own budget; ours are at whatever budget the sessions ran."
+           + (" ML5: the paper's number is the success on the five transfer scenarios after training a policy on "
+              "the frozen learned reward, so it is compared with our transfer runs (`seairl transfer SESSION`, "
+              "`transfer/phase1/`); the bars above are the *train* scenarios." if suite == "ml5" else ""))
