@@ -46,11 +46,13 @@ class TrainConfig:
     demo_episodes_per_scenario: int = 20
     """Episodes per scenario when the default demonstrations file has to be made."""
     seed: int = 0
+    """Seed of networks, rollouts and pretraining (environments: seed × 10,000 + …)."""
     steps: int = 200_000
     """Total environment steps of the adversarial phase."""
     session: str = ""
     """Session name under sessions_dir (default: <algo>-<suite>-s<seed>)."""
     sessions_dir: str = "sessions"
+    """Folder the session folder goes in."""
 
     # --- algorithm switches (set by the preset; override only knowingly) ---
     reward_form: Literal["gail", "airl"] = "airl"
@@ -79,17 +81,31 @@ class TrainConfig:
 
     # --- rollouts / PPO ---
     num_envs: int = 8
+    """Environments stepped per iteration (in-process unless --env-mode async)."""
     rollout_steps: int = 256
     """Steps per environment per iteration (batch = num_envs * rollout_steps)."""
     env_mode: Literal["sync", "async"] = "sync"
+    """sync: all environments in this process (faster here: the simulators step in < 1 ms); async:
+    one worker process each."""
     gamma: float = 0.99
+    """Discount γ (PPO returns, the shaping term γΦ'(s',c') of f, the absorbing value r̂(s_a)/(1 − γ))."""
     gae_lambda: float = 0.95
+    """λ of generalised advantage estimation."""
     lr: float = 3e-4
+    """Adam learning rate of the policy π and the value V (PPO). Ω and Φ use aux_lr."""
+    aux_lr: float = 3e-4
+    """Adam learning rate of the inverse model Ω and the potential Φ (Eqs. 8-9), the same for every
+    preset (before 2026-12-15 they silently followed lr, so SEAIRL trained them at 1e-4, EAIRL at 3e-4)."""
     ppo_epochs: int = 10
+    """PPO epochs over each rollout."""
     minibatch_size: int = 256
+    """PPO minibatch size (transitions)."""
     clip: float = 0.2
+    """PPO clip range ε of the probability ratio."""
     value_coef: float = 0.5
+    """Weight of the value loss in the PPO loss."""
     max_grad_norm: float = 0.5
+    """Gradient-norm clip of the PPO update."""
     lambda_h: float = 0.0
     """Entropy bonus λ_h H(π) (Eq. 13)."""
     lambda_I: float = 1e-3
@@ -97,6 +113,7 @@ class TrainConfig:
     lambda_q: float = 0.1
     """Weight of the posterior bonus λ_q log Q(c_t|s_t,a_{t-1},c_{t-1}) in r̂ (Eq. 13)."""
     normalize_advantages: bool = True
+    """Standardise advantages per PPO minibatch."""
     normalize_rewards: bool = True
     """Divide r̂ by a running estimate of its standard deviation before PPO (scale only)."""
     disc_warmup_iters: int = 0
@@ -106,9 +123,11 @@ class TrainConfig:
 
     # --- discriminator / reward ---
     disc_lr: float = 1e-3
+    """Adam learning rate of the reward / discriminator r_ξ."""
     disc_updates: int = 20
     """Discriminator gradient steps per iteration."""
     disc_batch: int = 512
+    """Policy and expert samples per discriminator update (each)."""
     grad_penalty: float = 0.0
     """Weight of the WGAN-GP gradient penalty on the discriminator (E[(‖∇ r_ξ‖ − 1)²] at random
     interpolates of expert and policy (s, a, c) rows; DAC uses 10). 0 = off."""
@@ -127,6 +146,7 @@ class TrainConfig:
     target_sync_every: int = 5
     """Copy Φ into the target Φ' every n iterations (EAIRL: 5)."""
     inverse_model_updates: int = 5
+    """Gradient steps per iteration of Ω (l_q, Eq. 8) and of Φ (l_I, Eq. 9)."""
 
     # --- pretraining (Alg. 1 line 2; seairl/pretraining.py) ---
     init: Literal["pretrained", "scratch"] = "pretrained"
@@ -156,6 +176,7 @@ class TrainConfig:
     vae_beta: float = 0.01
     """β of KL(Q || uniform categorical)."""
     vae_temp_start: float = 2.0
+    """Gumbel-softmax temperature at the start of pretraining (annealed to vae_temp_end)."""
     vae_temp_end: float = 0.5
     """Gumbel-softmax temperature, annealed geometrically from start to end over vae_temp_steps."""
     vae_temp_steps: int = 1000
@@ -171,11 +192,14 @@ class TrainConfig:
     eval_episodes: int = 4
     """Episodes per scenario at each evaluation."""
     checkpoint_every: int = 5
+    """Write a checkpoint every n iterations (and at the end); the newest 3 and every 50th are kept."""
     rerun_rollout_every: int = 5
     """Log evaluated rollouts (body poses, path, c) to the Rerun recording every n evaluations
     (and always at the first and last); 0 = first and last only. Scalars are logged every iteration."""
     torch_threads: int = 1
+    """torch intra-op threads (1: the networks are small; the cores go to environments and other sessions)."""
     schema_version: int = SCHEMA_VERSION
+    """Version of this config's layout (written to config.json; newer versions are refused when read)."""
 
     def resolved(self) -> "TrainConfig":
         cfg = dataclasses.replace(self)
@@ -248,7 +272,7 @@ INT_MIN0, INT_MIN1, POS, NONNEG = (0, None, True, True), (1, None, True, True), 
 RANGES: dict[str, tuple] = {
     "demo_episodes_per_scenario": INT_MIN1, "seed": INT_MIN0, "steps": INT_MIN0, "latent_dim": INT_MIN0,
     "num_envs": INT_MIN1, "rollout_steps": INT_MIN1, "gamma": (0, 1, False, False), "gae_lambda": (0, 1, True, True),
-    "lr": POS, "ppo_epochs": INT_MIN1, "minibatch_size": INT_MIN1, "clip": POS, "value_coef": NONNEG,
+    "lr": POS, "aux_lr": POS, "ppo_epochs": INT_MIN1, "minibatch_size": INT_MIN1, "clip": POS, "value_coef": NONNEG,
     "max_grad_norm": POS, "lambda_h": NONNEG, "lambda_I": NONNEG, "lambda_q": NONNEG,
     "disc_warmup_iters": INT_MIN0, "disc_lr": POS, "disc_updates": INT_MIN1, "disc_batch": INT_MIN1,
     "grad_penalty": NONNEG, "logit_l2": NONNEG, "disc_replay": INT_MIN1, "bc_weight": NONNEG,

@@ -93,8 +93,8 @@ class Trainer:
         self.opt_policy = torch.optim.Adam(list(m.policy.parameters()) + list(m.value.parameters()), lr=cfg.lr, fused=True)
         # D trains r_ξ only: Φ is trained by l_I (Eq. 9; airl always comes with empowerment, config.validate)
         self.opt_disc = torch.optim.Adam(m.reward.parameters(), lr=cfg.disc_lr, fused=True)
-        self.opt_inverse = torch.optim.Adam(m.inverse.parameters(), lr=cfg.lr, fused=True)
-        self.opt_potential = torch.optim.Adam(m.potential.parameters(), lr=cfg.lr, fused=True)
+        self.opt_inverse = torch.optim.Adam(m.inverse.parameters(), lr=cfg.aux_lr, fused=True)
+        self.opt_potential = torch.optim.Adam(m.potential.parameters(), lr=cfg.aux_lr, fused=True)
         self.iteration = 0
         self.reward_scale = 0.0
         self.env_steps = 0

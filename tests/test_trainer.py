@@ -253,3 +253,30 @@ def test_only_seairl_reward_sees_c_digail_discriminator_is_d_of_s_a(demo_dir, tm
     old.pop("reward_latent"); old["schema_version"] = 1
     cfg = TrainConfig.from_dict(old).resolved()
     assert cfg.reward_latent and Models(39, 4, cfg).reward.net[0].in_features == 40 + 4 + 3
+
+
+def test_every_config_field_is_documented_in_train_help():
+    """Each TrainConfig field has a docstring, and `seairl train --help` shows it (not a section comment)."""
+    import ast
+    import dataclasses
+    import inspect
+    import subprocess
+    import sys
+
+    from seairl import config
+    body = next(n for n in ast.parse(inspect.getsource(config)).body
+                if isinstance(n, ast.ClassDef) and n.name == "TrainConfig").body
+    docs = {}
+    for i, n in enumerate(body):
+        if isinstance(n, ast.AnnAssign):
+            nxt = body[i + 1] if i + 1 < len(body) else None
+            if isinstance(nxt, ast.Expr) and isinstance(nxt.value, ast.Constant) and isinstance(nxt.value.value, str):
+                docs[n.target.id] = nxt.value.value
+    missing = [f.name for f in dataclasses.fields(config.TrainConfig) if f.name not in docs]
+    assert not missing, f"TrainConfig fields without a docstring: {missing}"
+    out = subprocess.run([sys.executable, "-m", "seairl.cli", "train", "--help"], capture_output=True, text=True,
+                         env={**__import__("os").environ, "COLUMNS": "200"}).stdout
+    flat = " ".join(out.replace("│", " ").split())
+    for name in ("aux_lr", "pretrain_patience", "grad_penalty", "vae_temp_start"):
+        first_words = " ".join(docs[name].split()[:5])
+        assert first_words in flat, (name, first_words)
