@@ -192,11 +192,16 @@ class Viewer:
             if cfg2.suite != self.cfg.suite:
                 raise ViewerError(f"--compare session {sess2} is on suite {cfg2.suite!r}, not {self.cfg.suite!r}")
             self.other = (m2, suite2)
-        self.view = SceneView(host, port, label=f"seairl {Path(session).name}")
-        self.view2 = SceneView(host, 0, label=f"seairl compare {Path(str(compare)).name}") if compare else None
-        self._playing = False
-        self._build_gui()
-        self.load_scenario(self.scenario)
+        self.view = self.view2 = None
+        try:        # a failure once a server runs (a rollout that cannot be recorded, ...) stops the servers
+            self.view = SceneView(host, port, label=f"seairl {Path(session).name}")
+            self.view2 = SceneView(host, 0, label=f"seairl compare {Path(str(compare)).name}") if compare else None
+            self._playing = False
+            self._build_gui()
+            self.load_scenario(self.scenario)
+        except BaseException:
+            self.stop()
+            raise
 
     # -- rollouts
     def load_scenario(self, scenario: str) -> None:
@@ -269,6 +274,6 @@ class Viewer:
 
     def stop(self) -> None:
         self._stop = True
-        self.view.stop()
-        if self.view2 is not None:
-            self.view2.stop()
+        for v in (self.view, self.view2):
+            if v is not None:
+                v.stop()

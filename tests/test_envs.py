@@ -28,12 +28,14 @@ def test_suite_env_contract(name):
 def test_vector_envs_draw_every_scenario(mode):
     suite = get_suite("mt10")
     envs = suite.make_vec(2, seed=0, mode=mode)
-    seen = set()
-    for s in range(12):
+    seen = []
+    for s in range(40):
         _, info = envs.reset(seed=s)
-        seen.update(int(i) for i in info["scenario"])
+        seen += [int(i) for i in info["scenario"]]
     envs.close()
-    assert len(seen) >= 6
+    # 80 seeded draws over 10 scenarios: every one appears, none dominates (a fixed or stuck draw fails)
+    counts = np.bincount(seen, minlength=10)
+    assert (counts >= 1).all() and counts.max() <= 20, counts
 
 
 def test_single_scenario_and_positions_randomized():

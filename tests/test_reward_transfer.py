@@ -44,11 +44,27 @@ def test_learned_reward_is_the_trainers_reward(ml5_sessions):
 
 
 def test_learned_reward_trains_with_stable_baselines3(ml5_sessions):
+    """SB3's PPO trains on the learned reward: the rewards in its rollout buffer are the wrapper's
+    r̂ (not the environment's reward), and its policy changes."""
+    import gymnasium as gym
     from stable_baselines3 import PPO
-    env = LearnedReward.from_session(ml5_sessions["gail"], env=get_suite("ml5").make_env(transfer=True, seed=1))
-    model = PPO("MlpPolicy", env, n_steps=64, batch_size=32, n_epochs=1, verbose=0, device="cpu")
+
+    class Record(gym.Wrapper):
+        def step(self, a):
+            out = super().step(a)
+            log.append((out[1], out[4]["env_reward"]))
+            return out
+    log = []
+    env = Record(LearnedReward.from_session(ml5_sessions["gail"], env=get_suite("ml5").make_env(transfer=True, seed=1)))
+    model = PPO("MlpPolicy", env, n_steps=64, batch_size=32, n_epochs=1, verbose=0, device="cpu", seed=0)
+    before = [p.detach().clone() for p in model.policy.parameters()]
     model.learn(128)
-    assert model.num_timesteps >= 128
+    buf = model.rollout_buffer.rewards[:, 0]                  # the last rollout: steps 64..127
+    learned = np.array([r for r, _ in log[64:128]], np.float32)
+    env_r = np.array([e for _, e in log[64:128]], np.float32)
+    np.testing.assert_allclose(buf, learned, rtol=1e-6)
+    assert not np.allclose(learned, env_r)
+    assert any(not torch.equal(b, p) for b, p in zip(before, model.policy.parameters()))
 
 
 @pytest.mark.parametrize("algo,init", [("seairl", "phase1"), ("gail", "phase1"), ("seairl", "scratch")])

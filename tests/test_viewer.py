@@ -79,8 +79,33 @@ def test_errors_leave_no_server(suite_sessions, tmp_path):
         Viewer(empty)
     with pytest.raises(ViewerError, match="unknown scenario 'push-v3'.*valid: door-unlock-v3"):
         Viewer(suite_sessions["ml5"], scenario="push-v3")
-    time.sleep(0.2)
+    # a failure after the servers started (here: the rollout cannot be recorded) stops them: the
+    # ports are free again and no server thread is left
+    import socket
+
+    import seairl.viewer as V
+    ports = [_free_port_pair()]
+
+    def broken(*a, **kw):
+        raise RuntimeError("simulated rollout failure")
+    orig = V.record_rollout
+    V.record_rollout = broken
+    try:
+        with pytest.raises(RuntimeError, match="simulated rollout failure"):
+            Viewer(suite_sessions["ml5"], compare=str(suite_sessions["ml5"]), port=ports[0])
+    finally:
+        V.record_rollout = orig
+    time.sleep(0.5)
     assert {t.name for t in threading.enumerate()} <= before | {"MainThread"}
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", ports[0]))           # the first server's port is free again
+
+
+def _free_port_pair() -> int:
+    import socket
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
 
 
 CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
