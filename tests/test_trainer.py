@@ -23,7 +23,8 @@ def test_every_algo_every_suite_runs_two_iterations(algo, suite, demo_dir, tmp_p
     assert json.loads((root / "status.json").read_text())["state"] == "finished"
     m = read_table(root, "metrics")
     assert list(m["iteration"]) == [0, 1, 2]
-    assert np.isfinite(m["losses/discriminator"].iloc[1:]).all()
+    d = m["losses/discriminator"].iloc[1:]          # BCE of two classes: positive, near 2 log 2 untrained
+    assert ((d > 0) & (d < 5)).all(), d.tolist()
     assert ("losses/l_I" in m) == (algo in ("eairl", "seairl"))
     assert ("posterior/c0_fraction" in m) == (algo in ("digail", "seairl"))
     ev = read_table(root, "evals")
@@ -280,3 +281,38 @@ def test_every_config_field_is_documented_in_train_help():
     for name in ("aux_lr", "pretrain_patience", "grad_penalty", "vae_temp_start"):
         first_words = " ".join(docs[name].split()[:5])
         assert first_words in flat, (name, first_words)
+
+
+def test_reward_scale_absorbing_bootstrap_and_gae_by_hand(demo_dir, tmp_path, monkeypatch):
+    """The chain the learner sees, on a 3-step rollout that ends in the absorbing state, against
+    numbers computed by hand: r̂ = (1, 2, 4) → ÷σ (σ = their std, the first running scale) → the
+    terminal step bootstraps from V(s_a) = r̂(s_a)/(1 − γ) (here 4.0, also ÷σ), not from 0 →
+    GAE with γ = 0.99, λ = 0.95, V ≡ 0.5."""
+    import seairl.trainer as T
+    cfg = tiny_config("gail", "hopper", demo_dir, tmp_path, num_envs=1, rollout_steps=3, minibatch_size=3)
+    tr = Trainer(cfg, progress=False)
+    tr.pretrain(); tr._expert_tensors()
+    b = tr.collect()
+    b.terminal = torch.tensor([[0.0], [0.0], [1.0]]); b.end = b.terminal.clone()
+    b.value = torch.full((3, 1), 0.5)
+    m = tr.models
+    monkeypatch.setattr(m, "policy_reward", lambda *a, **k: torch.tensor([1.0, 2.0, 4.0]))
+    monkeypatch.setattr(m.value, "forward", lambda s, c: torch.full((s.shape[0],), 0.5))
+    monkeypatch.setattr(m, "absorbing_value", lambda c: torch.full((c.shape[0],), 4.0))
+    seen = {}
+
+    def spy(policy, value, opt, s, c1h, a, logp, adv, ret, *rest):
+        seen["adv"], seen["ret"] = adv.clone(), ret.clone()
+        return {"losses/policy": torch.tensor(0.0), "losses/value": torch.tensor(0.0),
+                "losses/entropy": torch.tensor(0.0)}
+    monkeypatch.setattr(T, "ppo_update", spy)
+    tr.update(b)
+    g, lam = 0.99, 0.95
+    sigma = float(np.std([1.0, 2.0, 4.0], ddof=1))
+    r = np.array([1.0, 2.0, 4.0]) / sigma
+    v_next = np.array([0.5, 0.5, 4.0 / sigma])           # absorbing: bootstrapped, not cut
+    delta = r + g * v_next - 0.5
+    a2 = delta[2]; a1 = delta[1] + g * lam * a2; a0 = delta[0] + g * lam * a1
+    assert tr.reward_scale == pytest.approx(sigma, rel=1e-6)
+    np.testing.assert_allclose(seen["adv"].numpy(), [a0, a1, a2], rtol=1e-5)
+    np.testing.assert_allclose(seen["ret"].numpy(), np.array([a0, a1, a2]) + 0.5, rtol=1e-5)
