@@ -316,3 +316,23 @@ def test_reward_scale_absorbing_bootstrap_and_gae_by_hand(demo_dir, tmp_path, mo
     assert tr.reward_scale == pytest.approx(sigma, rel=1e-6)
     np.testing.assert_allclose(seen["adv"].numpy(), [a0, a1, a2], rtol=1e-5)
     np.testing.assert_allclose(seen["ret"].numpy(), np.array([a0, a1, a2]) + 0.5, rtol=1e-5)
+
+
+def test_f_uses_the_target_potential_on_s_next_and_the_online_one_on_s(demo_dir, tmp_path):
+    """f = r(s,a,c) + γ Φ'(s',c') − Φ(s,c) with the *target* Φ' on s' (EAIRL's code uses the online Φ
+    on both sides — DESIGN.md §2): with Φ' ≠ Φ, f must match the target on s' and the online on s."""
+    tr = Trainer(tiny_config("seairl", "ml5", demo_dir, tmp_path), progress=False)
+    m = tr.models
+    with torch.no_grad():
+        for p in m.potential_target.parameters():
+            p.add_(0.3 * torch.randn_like(p))          # Φ' ≠ Φ, as between two target syncs
+    s = m.norm.features(torch.as_tensor(tr.demos.obs[:32]))
+    sn = m.norm.features(torch.as_tensor(tr.demos.next_obs[:32]))
+    a = torch.as_tensor(tr.demos.action[:32])
+    c = m.one_hot(torch.randint(3, (32,)))
+    cn = m.one_hot(torch.randint(3, (32,)))
+    with torch.no_grad():
+        f = m.disc_out(s, a, c, sn, cn, torch.zeros(32))
+        want = m.reward(s, a, c) + tr.cfg.gamma * m.potential_target(sn, cn) - m.potential(s, c)
+        wrong = m.reward(s, a, c) + tr.cfg.gamma * m.potential(sn, cn) - m.potential(s, c)
+    assert torch.allclose(f, want, atol=1e-6) and not torch.allclose(f, wrong, atol=1e-3)
