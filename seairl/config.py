@@ -142,7 +142,8 @@ class TrainConfig:
     posterior's pseudo-labels) added to the policy loss, annealed linearly to 0 over bc_anneal_iters.
     A documented deviation from the paper (keeps the pretrained start); 0 = off."""
     bc_anneal_iters: int = 0
-    """Iterations over which bc_weight falls linearly to 0 (0 = constant weight)."""
+    """Iterations over which bc_weight falls linearly to 0 (0 = constant weight; -1 = over the whole
+    run, i.e. steps / (num_envs × rollout_steps) iterations)."""
     target_sync_every: int = 5
     """Copy Φ into the target Φ' every n iterations (EAIRL: 5)."""
     inverse_model_updates: int = 5
@@ -276,7 +277,7 @@ RANGES: dict[str, tuple] = {
     "max_grad_norm": POS, "lambda_h": NONNEG, "lambda_I": NONNEG, "lambda_q": NONNEG,
     "disc_warmup_iters": INT_MIN0, "disc_lr": POS, "disc_updates": INT_MIN1, "disc_batch": INT_MIN1,
     "grad_penalty": NONNEG, "logit_l2": NONNEG, "disc_replay": INT_MIN1, "bc_weight": NONNEG,
-    "bc_anneal_iters": INT_MIN0, "target_sync_every": INT_MIN1, "inverse_model_updates": INT_MIN1,
+    "bc_anneal_iters": (-1, None, True, True), "target_sync_every": INT_MIN1, "inverse_model_updates": INT_MIN1,
     "pretrain_lr": POS, "pretrain_window": INT_MIN1, "pretrain_batch_windows": INT_MIN1,
     "pretrain_max_steps": INT_MIN1, "pretrain_eval_every": INT_MIN1, "pretrain_patience": INT_MIN1,
     "pretrain_heldout": (0, 1, True, False), "vae_temp_steps": INT_MIN0,

@@ -685,9 +685,10 @@ class Trainer:
         cfg = self.cfg
         if cfg.bc_weight <= 0:
             return 0.0
-        if cfg.bc_anneal_iters <= 0:
+        if cfg.bc_anneal_iters == 0:
             return cfg.bc_weight
-        return cfg.bc_weight * max(0.0, 1.0 - self.iteration / cfg.bc_anneal_iters)
+        T = cfg.bc_anneal_iters if cfg.bc_anneal_iters > 0 else math.ceil(cfg.steps / (cfg.num_envs * cfg.rollout_steps))
+        return cfg.bc_weight * max(0.0, 1.0 - self.iteration / T)
 
     def _ways_on(self) -> str:
         return (f"Continue it with `seairl train --resume {self.root}`, train beside it with another "

@@ -67,6 +67,9 @@ def test_bc_term_anneals_and_pulls_the_policy_to_the_demonstrations(demo_dir, tm
     assert tr.bc_weight_now() == 1.0
     tr.iteration = 12
     assert tr.bc_weight_now() == 0.0
+    whole = _trainer(demo_dir, tmp_path, bc_weight=2.0, bc_anneal_iters=-1, steps=8 * 64)   # 8 iterations
+    whole.iteration = 2
+    assert whole.bc_weight_now() == 1.5
 
     def expert_nll_after(bc_weight):
         t = _trainer(demo_dir, tmp_path, bc_weight=bc_weight, ppo_epochs=4)
