@@ -137,11 +137,13 @@ class TrainConfig:
     disc_replay: int = 1
     """Rollouts the discriminator draws its policy samples from: the latest and the n − 1 before it
     (their log π and Φ terms recomputed with the current networks). 1 = the latest only (Alg. 1)."""
-    bc_weight: float = 0.0
+    bc_weight: float = 1.0
     """Weight of a behaviour-cloning term −log π(a_E|s_E,c_E) on expert minibatches (c_E: the
     posterior's pseudo-labels) added to the policy loss, annealed linearly to 0 over bc_anneal_iters.
-    A documented deviation from the paper (keeps the pretrained start); 0 = off."""
-    bc_anneal_iters: int = 0
+    **A documented deviation from the paper**, on by default because it measured best
+    (docs/results/finetune_ablation.md: SEAIRL on Fetch and MT10, 3 seeds, tuning positions: the only
+    ingredient whose end is above its start on both); 0 = off (the paper's objective)."""
+    bc_anneal_iters: int = -1
     """Iterations over which bc_weight falls linearly to 0 (0 = constant weight; -1 = over the whole
     run, i.e. steps / (num_envs × rollout_steps) iterations)."""
     target_sync_every: int = 5

@@ -11,7 +11,7 @@ from seairl.trainer import Trainer
 
 @pytest.mark.slow
 def test_gail_from_random_init_learns_hopper(tmp_path):
-    """The adversarial phase itself learns: no BC/VAE initialisation.
+    """The adversarial phase itself learns: no BC/VAE initialisation and no BC term (bc_weight 0).
 
     GAIL on Hopper oscillates (returns rise, collapse and recover between evaluations), so the
     test asks whether the run *reaches* a return far above the untrained policy's, not where the
@@ -21,7 +21,7 @@ def test_gail_from_random_init_learns_hopper(tmp_path):
     demos = tmp_path / "hopper.npz"
     save_demos(collect_demos("hopper", 10, progress=False), demos)
     cfg = preset("gail", suite="hopper", seed=0, steps=60 * 2048, demos=str(demos), eval_every=10,
-                 eval_episodes=3, init="scratch", hidden=(64, 64), sessions_dir=str(tmp_path), session="gail-hopper")
+                 eval_episodes=3, init="scratch", hidden=(64, 64), bc_weight=0.0, sessions_dir=str(tmp_path), session="gail-hopper")
     Trainer(cfg, progress=False).train()
     ev = read_table(tmp_path / "gail-hopper", "evals").groupby("iteration")["mean_return"].mean()
     first, best = ev.loc[0], ev.drop(index=0).max()
@@ -46,7 +46,7 @@ def test_seairl_beats_its_own_vae_initialisation_on_two_ml5_scenarios(tmp_path):
     demos = tmp_path / "ml5.npz"
     save_demos(collect_demos("ml5", 10, scenarios=scen, progress=False), demos)
     cfg = preset("seairl", suite="ml5", scenarios=scen, seed=0, steps=60_000, demos=str(demos),
-                 hidden=(64, 64), pretrain_max_steps=100, vae_prev_action="expert", eval_every=5, eval_episodes=25, sessions_dir=str(tmp_path), session="seairl-ml5")
+                 hidden=(64, 64), pretrain_max_steps=100, vae_prev_action="expert", bc_weight=0.0, eval_every=5, eval_episodes=25, sessions_dir=str(tmp_path), session="seairl-ml5")
     Trainer(cfg, progress=False).train()
     ev = read_table(tmp_path / "seairl-ml5", "evals").groupby("iteration")["success_rate"].mean()
     first = ev.loc[0]

@@ -31,13 +31,14 @@ import numpy as np
 
 TUNING_SEED = 5_000_000
 
+OFF = dict(bc_weight=0.0)        # every ingredient off (the BC term is on by default since this ablation)
 VARIANTS: dict[str, dict] = {
-    "base": {},
-    "value-warmup": dict(disc_warmup_iters=3),
-    "grad-penalty": dict(grad_penalty=10.0),
-    "replay": dict(disc_replay=3),
-    "entropy": dict(lambda_h=1e-3),
-    "bc": dict(bc_weight=1.0, bc_anneal_iters=-1),        # -1: anneal over the whole run
+    "base": dict(OFF),
+    "value-warmup": dict(OFF, disc_warmup_iters=3),
+    "grad-penalty": dict(OFF, grad_penalty=10.0),
+    "replay": dict(OFF, disc_replay=3),
+    "entropy": dict(OFF, lambda_h=1e-3),
+    "bc": dict(bc_weight=1.0, bc_anneal_iters=-1),        # -1: anneal over the whole run (the default now)
 }
 
 
