@@ -22,14 +22,16 @@ class Models(nn.Module):
         self.obs_dim, self.act_dim, self.latent_dim = obs_dim, act_dim, K
         self.cfg = cfg
         self.norm = ObsNormalizer(obs_dim)
+        # π, V and Q first: presets that share them (GAIL/EAIRL, DIGAIL/SEAIRL) draw the same initial
+        # weights from the same seed whatever their reward/potential nets look like
         self.policy = GaussianPolicy(feat, K, act_dim, h, cfg.init_log_std)
         self.value = StateLatentNet(feat, K, h)
+        self.posterior = Posterior(feat, act_dim, K, h) if K > 0 else None
         # c enters the reward only where the preset says so (SEAIRL's r(s,a,c); DIGAIL's D is D(s,a))
         self.reward = RewardNet(feat, K if getattr(cfg, "reward_latent", True) else 0, act_dim, hr)
         self.potential = StateLatentNet(feat, K, hr)
         self.potential_target = copy.deepcopy(self.potential).requires_grad_(False)
         self.inverse = InverseModel(feat, K, act_dim, hr)
-        self.posterior = Posterior(feat, act_dim, K, h) if K > 0 else None
 
     # --- latent helpers ---
     def one_hot(self, c: torch.Tensor) -> torch.Tensor:

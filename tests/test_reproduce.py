@@ -68,7 +68,7 @@ def test_smoke_grid_resume_retry_and_report(tmp_path, monkeypatch):
             assert re.search(rf"^\| {algo} \| {suite} \| ", spe, re.M), (algo, suite)
     assert "| BC |" not in spe                       # BC has no adversarial phase: it is the reference
     per_session = text.split("## Per session")[1]
-    assert re.search(r"^\| seairl-fetch-s0 \| success \| [\d.]+ \| [\d.]+ \| [\d.]+ \| [\d.]+ \| \| \d\.\d{3} \|",
+    assert re.search(r"^\| seairl-fetch-s0 \| success \| [\d.]+ \| [\d.]+ \| [\d.]+ \| [\d.]+ \|\s*\| \d\.\d{3} \|",
                      per_session, re.M), per_session[:600]
     agree = text.split("NMI / ARI)")[1]
     for algo in ("DIGAIL", "SEAIRL"):
