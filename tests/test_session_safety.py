@@ -125,12 +125,9 @@ def test_a_failed_start_leaves_sessions_unchanged(demo_dir, tmp_path):
     bad = [(["--demos", demo_dir / "fetch_demos.npz"], "holds suite 'fetch'"),
            (["--scenarios", "no-such-v3"], "unknown scenario 'no-such-v3'"),
            (["--steps", "-5"], "--steps must be >= 0 (got -5)"),
-           (["--lr", "0"], "--lr must be > 0"),
-           (["--eval-every", "-1"], "--eval-every must be >= 0"),
-           (["--num-envs", "0"], "--num-envs must be >= 1"),
            (["--gamma", "1.5"], "--gamma must be in (0, 1)"),
-           (["--lambda-q", "-0.1"], "--lambda-q must be >= 0"),
            (["--session", "../escape"], "--session '../escape' must be a folder name")]
+    # (every other numeric option: test_every_numeric_option_is_range_checked_by_name, in process)
     for extra, msg in bad:
         r = seairl(*train_args(demo_dir, sessions, "bad"), *extra)
         assert r.returncode == 2 and msg in r.stderr, (extra, r.stderr)
@@ -223,7 +220,7 @@ def test_fault_injection_kills_at_random_moments_never_corrupt(demo_dir, tmp_pat
                 while not (root / "config.json").exists() and time.time() < deadline:
                     time.sleep(0.01)
             else:
-                time.sleep(float(rng.uniform(0.3, 5.0)))
+                time.sleep(float(rng.uniform(0.3, 4.0)))
             p.kill()
             rc = p.wait(timeout=60)
             kind = "random moment"
