@@ -260,7 +260,8 @@ def test_fault_injection_kills_at_random_moments_never_corrupt(demo_dir, tmp_pat
     for k, v in sorted(outcomes.items()):
         print(f"  {v:3d}  {k}")
     assert sum(outcomes.values()) == trials
-    assert outcomes["random moment: before the first checkpoint"] == 1
+    # the first kill lands before the first checkpoint (sometimes inside the config/status write)
+    assert sum(v for k, v in outcomes.items() if k.startswith("random moment: before the first checkpoint")) == 1
     assert sum(v for k, v in outcomes.items() if k.startswith("injected") and "temp file left" in k) >= 8
 
 
