@@ -152,7 +152,7 @@ def _transfer(models, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
                         flat(adv), flat(ret), cfg, gen)
         row = {"iteration": it, "env_step": env_steps, "wall_time": time.time() - t0,
                "reward/r_hat_mean": float(B["r"].mean()), "reward/scale": scale,
-               **{k: float(v) for k, v in st.items()}}
+               **{k: float(v.detach()) for k, v in st.items()}}
         if (eval_every and it % eval_every == 0) or it == iters:
             row["eval/success_rate"] = run_eval(it, env_steps, final_episodes or episodes if it == iters else episodes)
             bar.set_postfix(success=f"{row['eval/success_rate']:.2f}")
