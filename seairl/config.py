@@ -165,6 +165,10 @@ class TrainConfig:
     """Windows per gradient step (pretrain_window x this = transitions per step)."""
     pretrain_max_steps: int = 10_000
     """Upper bound on pretraining gradient steps (normally early stopping ends it first)."""
+    pretrain_min_steps: int = 2500
+    """Gradient steps before early stopping may end the fit or pick its best state: 2,500 × 512
+    transitions = the BC row's 5,000 × 256 (held-out likelihood peaked far earlier than return
+    on Walker2d; docs/results/pretraining.md)."""
     pretrain_eval_every: int = 100
     """Measure the held-out −log π (and refresh the windows' c_{t-1} context) every n steps."""
     pretrain_patience: int = 8
@@ -281,7 +285,7 @@ RANGES: dict[str, tuple] = {
     "grad_penalty": NONNEG, "logit_l2": NONNEG, "disc_replay": INT_MIN1, "bc_weight": NONNEG,
     "bc_anneal_iters": (-1, None, True, True), "target_sync_every": INT_MIN1, "inverse_model_updates": INT_MIN1,
     "pretrain_lr": POS, "pretrain_window": INT_MIN1, "pretrain_batch_windows": INT_MIN1,
-    "pretrain_max_steps": INT_MIN1, "pretrain_eval_every": INT_MIN1, "pretrain_patience": INT_MIN1,
+    "pretrain_max_steps": INT_MIN1, "pretrain_min_steps": INT_MIN0, "pretrain_eval_every": INT_MIN1, "pretrain_patience": INT_MIN1,
     "pretrain_heldout": (0, 1, True, False), "vae_temp_steps": INT_MIN0,
     "vae_beta": NONNEG, "vae_temp_start": POS, "vae_temp_end": POS,
     "bc_iters": INT_MIN0, "eval_every": INT_MIN0, "eval_episodes": INT_MIN1, "checkpoint_every": INT_MIN1,

@@ -84,6 +84,12 @@ class GaussianPolicy(nn.Module):
         logp = (-0.5 * eps.pow(2) - log_std - 0.5 * LOG_2PI).sum(-1)
         return a, logp, mean
 
+    def log_prob_of_mean(self, a: torch.Tensor, mean: torch.Tensor) -> torch.Tensor:
+        """log π(a|s,c) for rows whose mean μ(s,c) is already computed."""
+        log_std = self.clamped_log_std()
+        z = (a - mean) * torch.exp(-log_std)
+        return (-0.5 * z.pow(2) - log_std - 0.5 * LOG_2PI).sum(-1)
+
     def log_prob_entropy(self, a: torch.Tensor, s: torch.Tensor, c: torch.Tensor):
         """(log π(a|s,c), H(π(·|s,c))) per row."""
         mean = self.mean_net(torch.cat([s, c], -1))

@@ -28,7 +28,9 @@ How it differs from a whole-episode VAE (``seairl.posterior.pretrain_vae``, kept
   fitted log-std has shrunk onto the training episodes: with the fitted std, BC stopped on Fetch
   after 1,500 steps at a held-out −log π of −4.9 while its training −log π was −14); training stops
   after ``patience`` evaluations without improvement (or at ``max_steps``) and the best state
-  is kept. With a posterior, patience only counts once the Gumbel temperature has reached its
+  is kept. Evaluations before ``min_steps`` neither stop the fit nor count as its best state:
+  held-out likelihood is a proxy, and on Walker2d it peaked after 600 steps while the policy's
+  return kept rising (BC stopped there: 2,201 vs 2,810 for the fixed 5,000-step BC row). With a posterior, patience only counts once the Gumbel temperature has reached its
   end value (``temp_steps``).
 * **Initial log-std from the fit:** the closed-form maximum-likelihood log-std of the held-out
   residuals a − μ(s,c) per action dimension.
@@ -85,17 +87,18 @@ def closed_pass(posterior, policy, S, A, M, prev_action: str):
         return logp, mean, c0, torch.zeros(B, T, act_dim), torch.zeros(B, T, dtype=torch.long)
     K = posterior.latent_dim
     a_prev = torch.zeros(B, act_dim); c_prev = torch.zeros(B, K)
-    lps, means, cps, aps, cs = [], [], [], [], []
+    means, cps, aps, cs = [], [], [], []
     for t in range(T):
         cps.append(c_prev); aps.append(a_prev)
         c = posterior(S[:, t], a_prev, c_prev).argmax(-1)
         c1 = F.one_hot(c, K).float()
         mu = policy.mean_net(torch.cat([S[:, t], c1], -1))
-        lps.append(policy.log_prob(A[:, t], S[:, t], c1)); means.append(mu); cs.append(c)
+        means.append(mu); cs.append(c)
         a_prev = A[:, t] if prev_action == "expert" else mu
         c_prev = c1
     st = lambda xs: torch.stack(xs, 1)
-    return st(lps), st(means), st(cps), st(aps), st(cs)
+    means = st(means)
+    return policy.log_prob_of_mean(A, means), means, st(cps), st(aps), st(cs)
 
 
 def _nll(logp, M) -> float:
@@ -111,7 +114,7 @@ def profile_nll(A, mean, M) -> float:
 
 def pretrain_policy(policy, posterior, feats: torch.Tensor, actions: torch.Tensor, slices: list[slice],
                     episode_scenario: np.ndarray, *, lr: float = 2e-3, window: int = 4,
-                    batch_windows: int = 128, max_steps: int = 10_000, eval_every: int = 100,
+                    batch_windows: int = 128, max_steps: int = 10_000, min_steps: int = 0, eval_every: int = 100,
                     patience: int = 8, heldout: float = 0.1, beta: float = 0.01,
                     temp_start: float = 2.0, temp_end: float = 0.5, temp_steps: int = 1000,
                     prev_action: str = "policy", seed: int = 0, progress: bool = True, log=None) -> dict:
@@ -194,8 +197,9 @@ def pretrain_policy(policy, posterior, feats: torch.Tensor, actions: torch.Tenso
             history.append(rec)
             if log is not None:
                 log(rec)
-            counting = K == 0 or step + 1 >= temp_steps
-            if nll < best:
+            eligible = step + 1 >= min(min_steps, max_steps)   # no stopping, no best state before min_steps
+            counting = eligible and (K == 0 or step + 1 >= temp_steps)
+            if eligible and nll < best:
                 best, best_step, bad = nll, step + 1, 0
                 best_state = (copy.deepcopy(policy.state_dict()),
                               copy.deepcopy(posterior.state_dict()) if K else None)

@@ -175,7 +175,7 @@ class Trainer:
             self.pretrain_summary = pretrain_policy(
                 m.policy, m.posterior, feats, acts, slices, np.array([d.scenario[sl.start] for sl in slices]),
                 lr=cfg.pretrain_lr, window=cfg.pretrain_window, batch_windows=cfg.pretrain_batch_windows,
-                max_steps=cfg.pretrain_max_steps, eval_every=cfg.pretrain_eval_every,
+                max_steps=cfg.pretrain_max_steps, min_steps=cfg.pretrain_min_steps, eval_every=cfg.pretrain_eval_every,
                 patience=cfg.pretrain_patience, heldout=cfg.pretrain_heldout, beta=cfg.vae_beta,
                 temp_start=cfg.vae_temp_start, temp_end=cfg.vae_temp_end, temp_steps=cfg.vae_temp_steps,
                 prev_action=cfg.vae_prev_action, seed=cfg.seed, progress=self.progress)

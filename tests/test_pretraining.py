@@ -50,6 +50,21 @@ def test_early_stopping_stops_on_heldout_likelihood_and_keeps_the_best_state():
     assert out["heldout_neg_log_pi"] == pytest.approx(min(h), abs=1e-4)
 
 
+def test_min_steps_delays_stopping_and_the_best_state():
+    """The same overfitting case with min_steps: no stop and no kept state before min_steps,
+    although held-out −log π was lowest earlier (the fit above stops after a few hundred steps)."""
+    torch.manual_seed(0)
+    feats, acts, slices, scen = _episodes(n_eps=10, T=8, signal=False)
+    pol = GaussianPolicy(5, 0, 2, (128, 128), 0.0)
+    out = pretrain_policy(pol, None, feats, acts, slices, scen, lr=1e-2, window=4, batch_windows=16,
+                          max_steps=20_000, min_steps=1_000, eval_every=10, patience=3, heldout=0.2,
+                          progress=False)
+    h = {r["pretrain/step"]: r["pretrain/heldout_neg_log_pi"] for r in out["history"]}
+    assert min(h, key=h.get) < 1_000                      # the raw best came early ...
+    assert out["best_step"] >= 1_000 and out["steps"] >= 1_000 + 3 * 10   # ... and was not used
+    assert out["best_step"] == min((k for k in h if k >= 1_000), key=h.get)
+
+
 def test_vae_fit_learns_and_sets_log_std_from_heldout_residuals():
     torch.manual_seed(0)
     feats, acts, slices, scen = _episodes(n_eps=8, T=10)

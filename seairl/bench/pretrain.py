@@ -23,23 +23,45 @@ import torch
 SHARED = {"gail": "eairl", "seairl": "digail"}
 
 
-def measure(algo: str, suite: str, seed: int, demos: str, episodes: int, **overrides) -> dict:
+MIN_EPISODES = 50         # per suite: 10 episodes of one scenario are ±0.15 of success
+TUNING_SEED = 5_000_000   # evaluation positions for choosing defaults (the curves use 1,000,000)
+
+
+def measure(algo: str, suite: str, seed: int, demos: str, episodes: int, eval_seed: int = TUNING_SEED,
+            **overrides) -> dict:
     from seairl.config import preset
     from seairl.evaluation import evaluate_policy
     from seairl.trainer import Trainer
 
-    cfg = preset(algo, suite=suite, seed=seed, demos=demos, sessions_dir="/tmp/seairl-bench-pretrain",
+    import shutil
+    import tempfile
+
+    scratch = tempfile.mkdtemp(prefix="seairl-bench-pretrain-")   # a fresh folder per fit, removed after
+    try:
+        return _measure(algo, suite, seed, demos, episodes, scratch, eval_seed, **overrides)
+    finally:
+        shutil.rmtree(scratch, ignore_errors=True)
+
+
+def _measure(algo, suite, seed, demos, episodes, scratch, eval_seed, **overrides) -> dict:
+    from seairl.config import preset
+    from seairl.evaluation import evaluate_policy
+    from seairl.trainer import Trainer
+
+    cfg = preset(algo, suite=suite, seed=seed, demos=demos, sessions_dir=scratch,
                  session=f"{algo}-{suite}-s{seed}", **overrides)
     tr = Trainer(cfg, progress=False)
     t0 = time.time()
     tr.pretrain()
     fit_s = time.time() - t0
     t1 = time.time()
-    res, _ = evaluate_policy(tr.models, tr.suite, tr.scenarios, episodes)
+    episodes = max(episodes, -(-MIN_EPISODES // len(tr.scenarios)))   # >= 50 per suite (Fetch, Hopper: 1 scenario)
+    res, _ = evaluate_policy(tr.models, tr.suite, tr.scenarios, episodes, seed=eval_seed)
     key = "success" if tr.suite.metric == "success" else "return"
     out = {"algo": algo, "suite": suite, "seed": seed, "score": float(np.mean([r[key] for r in res])),
            "fit_s": fit_s, "eval_s": time.time() - t1, "metric": tr.suite.metric,
-           "log_std": tr.models.policy.log_std.detach().tolist(), "overrides": overrides}
+           "log_std": tr.models.policy.log_std.detach().tolist(), "overrides": overrides, "eval_seed": eval_seed,
+           "episodes": episodes}
     s = getattr(tr, "pretrain_summary", None)
     if s is not None:
         out.update({k: s[k] for k in ("steps", "best_step", "stopped", "heldout_neg_log_pi",
@@ -103,8 +125,18 @@ def main(argv=None):
     ap.add_argument("--demos-dir", default="data")
     ap.add_argument("--algos", nargs="+", default=["bc", "gail", "seairl"])
     ap.add_argument("--out", default="docs/results/pretraining")
+    ap.add_argument("--eval-seed", type=int, default=TUNING_SEED,
+                    help="first evaluation position (default: the tuning positions, never the curves' 1,000,000)")
+    ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
+                    help="config overrides for the GAIL/SEAIRL fits (e.g. vae_beta=0); BC is never changed")
     a = ap.parse_args(argv)
     torch.set_num_threads(1)
+    sets = {}
+    for kv in a.set:
+        k, sep, v = kv.partition("=")
+        if not sep:
+            raise SystemExit(f"--set {kv!r}: expected FIELD=VALUE")
+        sets[k] = json.loads(v) if v[:1] in "-0123456789[{tn" else v
     out = Path(a.out)
     done = json.loads(out.with_suffix(".json").read_text())["rows"] if out.with_suffix(".json").exists() else []
     have = {(r["algo"], r["suite"], r["seed"]) for r in done}
@@ -114,7 +146,8 @@ def main(argv=None):
             for algo in a.algos:
                 if (algo, suite, seed) in have:
                     continue
-                r = measure(algo, suite, seed, f"{a.demos_dir}/{suite}_demos.npz", a.episodes)
+                over = {} if algo == "bc" else sets
+                r = measure(algo, suite, seed, f"{a.demos_dir}/{suite}_demos.npz", a.episodes, a.eval_seed, **over)
                 print(json.dumps({k: v for k, v in r.items() if k != "log_std"}), flush=True)
                 rows.append(r)
                 write(out, rows, a)
@@ -123,14 +156,16 @@ def main(argv=None):
 
 def write(out: Path, rows: list[dict], a) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
-    meta = {"command": "python -m seairl.bench.pretrain --suites " + " ".join(a.suites) + f" --seeds {a.seeds}",
+    meta = {"command": "python -m seairl.bench.pretrain --suites " + " ".join(a.suites) + f" --seeds {a.seeds}"
+            + (" --set " + " ".join(a.set) if a.set else ""), "eval_seed": a.eval_seed,
             "episodes_per_scenario": a.episodes, "threads": 1, "host": platform.node(),
             "date": time.strftime("%Y-%m-%d"), "shared_starts": SHARED}
     out.with_suffix(".json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=1))
     md = ["# Each preset's start beside behaviour cloning", "",
           f"`{meta['command']}` ({meta['date']}, one thread). Mean ± std over seeds; "
-          f"{a.episodes} deterministic evaluation episodes per train scenario (the trainer's iteration-0 "
-          "evaluation: mean action, c = argmax Q fed back). BC = `--algo bc` (5,000 fixed steps). "
+          f"{a.episodes} deterministic evaluation episodes per train scenario (at least {MIN_EPISODES} per suite) from position {a.eval_seed:,} "
+          "(the tuning positions; the curves' evaluations start at 1,000,000), evaluated as the trainer's "
+          "iteration-0 evaluation: mean action, c = argmax Q fed back. BC = `--algo bc` (5,000 fixed steps). "
           "GAIL and EAIRL share one start (BC fit with early stopping), DIGAIL and SEAIRL another "
           "(the windowed VAE). ratio = start / BC. fit s = pretraining wall time on one core.", "",
           table(rows), "", DIAGNOSIS]
