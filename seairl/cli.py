@@ -144,7 +144,7 @@ TRAIN_HELP = ("Train GAIL / DIGAIL / EAIRL / SEAIRL / BC (one trainer, four pres
 def train_cli(argv: list[str]) -> None:
     """``seairl train --algo {gail,digail,eairl,seairl,bc} --suite S --seed N --steps N --session NAME
     [--overwrite]`` or ``seairl train --resume SESSION [--steps N]``."""
-    from seairl.config import PRESET_DEFAULTS, PRESETS, ConfigError, TrainConfig, check_range
+    from seairl.config import PRESETS, ConfigError, TrainConfig, check_range, preset_defaults
 
     if "--resume" in argv:
         i = argv.index("--resume")
@@ -170,15 +170,19 @@ def train_cli(argv: list[str]) -> None:
         return
     overwrite = "--overwrite" in argv
     argv = [a for a in argv if a != "--overwrite"]
-    algo = "seairl"
+    algo, init = "seairl", "pretrained"
     for j, a in enumerate(argv):
         if a == "--algo" and j + 1 < len(argv):
             algo = argv[j + 1]
         elif a.startswith("--algo="):
             algo = a.split("=", 1)[1]
+        elif a == "--init" and j + 1 < len(argv):
+            init = argv[j + 1]
+        elif a.startswith("--init="):
+            init = a.split("=", 1)[1]
     if algo not in PRESETS:
         raise SystemExit(f"error: --algo {algo!r} is unknown; valid: {', '.join(PRESETS)}")
-    base = TrainConfig(algo=algo, **PRESETS[algo], **PRESET_DEFAULTS[algo])
+    base = TrainConfig(algo=algo, **PRESETS[algo], **preset_defaults(algo, init))   # PPO's rates follow --init
     cfg = tyro.cli(TrainConfig, default=base, args=argv, prog="seairl train [--overwrite]",
                    description=TRAIN_HELP)
     cfg = cfg.resolved()                        # bad numbers and switches fail here, in a fraction of a second

@@ -92,12 +92,13 @@ class TrainConfig:
     gae_lambda: float = 0.95
     """λ of generalised advantage estimation."""
     lr: float = 3e-4
-    """Adam learning rate of the policy π and the value V (PPO). Ω and Φ use aux_lr."""
+    """Adam learning rate of the policy π and the value V (PPO). Ω and Φ use aux_lr. The presets
+    (``seairl train``, ``preset()``) use 1e-4 from a pretrained start, 3e-4 with --init scratch."""
     aux_lr: float = 3e-4
     """Adam learning rate of the inverse model Ω and the potential Φ (Eqs. 8-9), the same for every
     preset (before 2026-12-15 they silently followed lr, so SEAIRL trained them at 1e-4, EAIRL at 3e-4)."""
     ppo_epochs: int = 10
-    """PPO epochs over each rollout."""
+    """PPO epochs over each rollout. The presets use 4 from a pretrained start, 10 with --init scratch."""
     minibatch_size: int = 256
     """PPO minibatch size (transitions)."""
     clip: float = 0.2
@@ -251,16 +252,27 @@ PRESETS: dict[str, dict] = {
 
 
 # Defaults that differ per algorithm but are free to override (unlike the switches above).
-# DIGAIL and SEAIRL start PPO from the VAE decoder; fine-tuning it at the from-scratch
-# learning rate 3e-4 with 10 epochs undid the pretraining (measured on two ML5 scenarios:
-# success 0.70 -> 0.50 after 40k steps at 3e-4, 0.70 -> 1.00 at 1e-4 with 4 epochs; README).
 PRESET_DEFAULTS: dict[str, dict] = {
-    "gail": {}, "eairl": {},
-    "digail": dict(lr=1e-4, ppo_epochs=4),
-    "seairl": dict(lr=1e-4, ppo_epochs=4),
+    "gail": {}, "digail": {}, "eairl": {}, "seairl": {},
     # what a user tries first: a plain 2x256 MLP fit by maximum likelihood, no task id
     "bc": dict(steps=0, bc_iters=5000, hidden=(256, 256)),
 }
+# PPO's rates depend on where π starts, the same rule for every preset. From a pretrained start
+# (the default): lr 1e-4, 4 epochs. Fine-tuning the VAE decoder at the from-scratch rates undid the
+# pretraining (two ML5 scenarios: success 0.70 -> 0.50 after 40k steps at 3e-4 x 10 epochs,
+# 0.70 -> 1.00 at 1e-4 x 4; README); since issue 12 GAIL and EAIRL start pretrained too and take the
+# same rates (not measured separately for them). From scratch (--init scratch): the DIGAIL/EAIRL
+# papers' PPO, 3e-4 x 10 epochs (the TrainConfig field defaults).
+FINETUNE_RATES = dict(lr=1e-4, ppo_epochs=4)
+SCRATCH_RATES = dict(lr=3e-4, ppo_epochs=10)
+
+
+def preset_defaults(algo: str, init: str = "pretrained") -> dict:
+    """The defaults ``preset``/``seairl train`` apply under the user's overrides: the algorithm's
+    own (:data:`PRESET_DEFAULTS`) and PPO's rates for ``init`` (:data:`FINETUNE_RATES` for a
+    pretrained start, :data:`SCRATCH_RATES` for a random one)."""
+    rates = SCRATCH_RATES if init == "scratch" else FINETUNE_RATES
+    return {**rates, **PRESET_DEFAULTS[algo]}
 
 
 def preset(algo: str, **overrides) -> TrainConfig:
@@ -268,7 +280,7 @@ def preset(algo: str, **overrides) -> TrainConfig:
     if algo not in PRESETS:
         raise ConfigError(f"unknown algo {algo!r}; valid: {', '.join(ALL_ALGOS)}")
     fields = dict(PRESETS[algo])
-    fields.update(PRESET_DEFAULTS[algo])
+    fields.update(preset_defaults(algo, overrides.get("init", "pretrained")))
     fields.update(overrides)
     return TrainConfig(algo=algo, **fields).resolved()
 

@@ -336,3 +336,23 @@ def test_f_uses_the_target_potential_on_s_next_and_the_online_one_on_s(demo_dir,
         want = m.reward(s, a, c) + tr.cfg.gamma * m.potential_target(sn, cn) - m.potential(s, c)
         wrong = m.reward(s, a, c) + tr.cfg.gamma * m.potential(sn, cn) - m.potential(s, c)
     assert torch.allclose(f, want, atol=1e-6) and not torch.allclose(f, wrong, atol=1e-3)
+
+
+def test_ppo_rates_follow_init_for_every_preset():
+    """A pretrained start is fine-tuned at 1e-4 x 4 epochs, a random one trained at 3e-4 x 10
+    (config.FINETUNE_RATES / SCRATCH_RATES), the same for all four presets; explicit values win;
+    `seairl train --help` shows the default the chosen --init gets."""
+    import subprocess
+    import sys
+
+    from seairl.config import preset
+    for algo in ("gail", "digail", "eairl", "seairl"):
+        assert (preset(algo).lr, preset(algo).ppo_epochs) == (1e-4, 4), algo
+        assert (preset(algo, init="scratch").lr, preset(algo, init="scratch").ppo_epochs) == (3e-4, 10), algo
+    assert preset("gail", lr=5e-4).lr == 5e-4 and preset("seairl", init="scratch", ppo_epochs=3).ppo_epochs == 3
+    env = {**__import__("os").environ, "COLUMNS": "200"}
+    for init, want in (("pretrained", "(default: 4)"), ("scratch", "(default: 10)")):
+        out = subprocess.run([sys.executable, "-m", "seairl.cli", "train", "--algo", "eairl", "--init", init, "--help"],
+                             capture_output=True, text=True, env=env).stdout
+        line = next(ln for ln in out.splitlines() if "--ppo-epochs" in ln)
+        assert want in line, (init, line)
