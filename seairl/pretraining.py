@@ -5,7 +5,8 @@ run along expert trajectories with c_{t-1} fed back, decoder π_θ(a|s,c), loss
 −log π(a_t|s_t,c_t) + β KL(Q ‖ uniform). Without one (GAIL, EAIRL: K = 0, c has width 0) the
 same code is behaviour cloning, −log π(a_t|s_t). Same networks, same optimiser, same stopping rule.
 
-How it differs from a whole-episode VAE (``seairl.posterior.pretrain_vae``, kept for comparison):
+How it differs from the whole-episode VAE used before issue 12 (``seairl.posterior.pretrain_vae`` at
+commit 502a09d):
 
 * **Truncated windows.** A gradient step runs Q along ``window`` steps of ``batch_windows``
   random windows, not along whole 200/1000-step episodes: many cheap steps instead of few slow
@@ -46,6 +47,7 @@ import torch.nn.functional as F
 from tqdm.auto import tqdm
 
 from .losses import vae_loss
+from .networks import gumbel_softmax
 from .posterior import pad_episodes
 
 
@@ -66,8 +68,7 @@ def split_episodes(episode_scenario: np.ndarray, heldout: float, seed: int) -> t
 
 def _st_gumbel(logits: torch.Tensor, temp: float, generator) -> torch.Tensor:
     """Straight-through Gumbel-softmax: one-hot forward, relaxed-sample gradient."""
-    u = torch.rand(logits.shape, generator=generator).clamp(1e-10, 1 - 1e-10)
-    y = torch.softmax((logits - torch.log(-torch.log(u))) / temp, -1)
+    y = gumbel_softmax(logits, temp, generator)
     hard = F.one_hot(y.argmax(-1), logits.shape[-1]).to(y.dtype)
     return hard - y.detach() + y
 

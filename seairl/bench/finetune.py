@@ -49,8 +49,7 @@ def _job(args) -> dict:
     import torch
 
     from seairl.config import BUDGETS, preset
-    from seairl.evaluation import evaluate_session
-    from seairl.reward import load_models
+    from seairl.evaluation import evaluate_session, policy_movement
     from seairl.sessions import list_checkpoints
     from seairl.trainer import Trainer
 
@@ -76,11 +75,8 @@ def _job(args) -> dict:
     ck = list_checkpoints(root)
     start = evaluate_session(root, ck[0].name, episodes=10, seed=TUNING_SEED, name="tune-start", overwrite=True)
     end = evaluate_session(root, ck[-1].name, episodes=10, seed=TUNING_SEED, name="tune-end", overwrite=True)
-    m0, _, _ = load_models(root, ck[0])
-    m1, _, _ = load_models(root, ck[-1])
     with torch.no_grad():
-        s, c = tr.E_s, m0.one_hot(tr.E_c)
-        moved = float((m1.policy.dist(s, c).mean - m0.policy.dist(s, c).mean).norm(dim=-1).mean())
+        moved = policy_movement(root, ck[0].name, ck[-1].name)
     import pandas as pd
     ev = pd.read_parquet(root / "evals.parquet")
     key = "success_rate" if start["metric"] == "success" else "mean_return"
