@@ -417,6 +417,8 @@ class Budget:
     """Episodes per scenario of the final evaluation (the tables). The paper uses 100."""
     evals: int
     """In-training evaluations per session (learning-curve points besides iteration 0 and the end)."""
+    min_curve_episodes: int = 10
+    """At least this many in-training evaluation episodes per suite (spread over its scenarios)."""
     overrides: dict = dataclasses.field(default_factory=dict)
     """TrainConfig overrides for every algorithm of this budget (``"bc"``: only for BC)."""
     purpose: str = ""
@@ -426,7 +428,7 @@ BUDGETS: dict[str, Budget] = {
     # One tiny iteration of everything: checks that the grid, Ray, resume and the report work.
     "smoke": Budget(
         "smoke", steps={"hopper": 256, "walker": 256, "fetch": 256, "mt10": 256, "ml5": 256},
-        transfer_steps=256, seeds=1, demo_episodes=2, eval_episodes=1, final_episodes=1, evals=0,
+        transfer_steps=256, seeds=1, demo_episodes=2, eval_episodes=1, final_episodes=1, evals=0, min_curve_episodes=1,
         overrides={"all": dict(num_envs=2, rollout_steps=128, minibatch_size=128, pretrain_max_steps=10,
                                disc_updates=2, ppo_epochs=1), "bc": dict(bc_iters=20)},
         purpose="wiring check (a test runs it); numbers mean nothing"),

@@ -60,7 +60,7 @@ class Job:
         else:
             over["steps"] = b.steps[self.suite]
         over.update(suite=self.suite, seed=self.seed, session=self.name, sessions_dir=self.grid_dir,
-                    demos=self.demos, eval_episodes=b.eval_episodes)
+                    demos=self.demos, eval_episodes=curve_episodes(b, self.suite))
         cfg = preset(self.algo, **over)
         batch = cfg.num_envs * cfg.rollout_steps
         iters = max(1, -(-cfg.steps // batch))
@@ -73,6 +73,15 @@ class Job:
         steps = 0 if self.algo == "bc" else b.steps[self.suite]
         steps += b.transfer_steps if self.suite == "ml5" else 0
         return _FIXED_S + steps / _TRAIN_RATE[self.suite]
+
+
+def curve_episodes(budget: Budget, suite: str) -> int:
+    """Episodes per scenario of the in-training evaluations: the budget's, but at least
+    ``budget.min_curve_episodes`` per suite (Fetch and the locomotion suites have one scenario:
+    3 episodes of it make the start/peak/end of the report ±0.3 of success)."""
+    from .envs import get_suite
+    n = len(get_suite(suite).scenarios)
+    return max(budget.eval_episodes, -(-budget.min_curve_episodes // n))
 
 
 def demos_path(grid_dir: Path, budget: Budget, suite: str) -> Path:

@@ -25,6 +25,9 @@ def test_grid_config_errors(tmp_path):
     cfg = next(j for j in jobs if j.name == "gail-hopper-s0").config()
     assert cfg.steps == BUDGETS["small"].steps["hopper"] and cfg.eval_every >= 1
     assert next(j for j in jobs if j.algo == "bc").config().steps == 0
+    # in-training evaluations: >= 10 episodes per suite (Fetch/Hopper have one scenario), else the budget's 3
+    small = {j.suite: j.config().eval_episodes for j in make_jobs("small", ["hopper", "fetch", "ml5", "mt10"], ["gail"], 1, tmp_path)}
+    assert small == {"hopper": 10, "fetch": 10, "ml5": 3, "mt10": 3}, small
 
 
 def _png_not_blank(path: Path) -> bool:
