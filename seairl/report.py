@@ -190,14 +190,22 @@ def start_peak_end(df: pd.DataFrame) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
+def start_end_verdict(d) -> str:
+    """end − start over seeds → "**below**" / "**above**" when its mean is beyond one std (ddof 0)
+    of these paired differences, else "within" (one seed: beyond 0)."""
+    d = np.asarray(d, dtype=float)
+    sd = d.std() if len(d) > 1 else 0.0
+    return "**below**" if d.mean() < -sd else ("**above**" if d.mean() > sd else "within")
+
+
 def start_end_table(df: pd.DataFrame, algos) -> str:
     """Start / peak / end of the adversarial phase per (algorithm, suite), mean ± std over seeds, with
-    BC's final score beside and the issue-12 checks: start ≥ 0.9 × BC, end not below start by more
-    than one seed std."""
+    BC's final score beside and the issue-12 checks: start ≥ 0.9 × BC, and whether the end is below
+    / above the start by more than one seed std of the paired differences end − start."""
     spe = start_peak_end(df)
     if not len(spe):
         return "(no in-training evaluations)"
-    lines = ["| algorithm | suite | start | peak | end | end − start | start / BC | end below start − 1 std? | moved |",
+    lines = ["| algorithm | suite | start | peak | end | end − start | start / BC | end vs start (1 std) | moved |",
              "|---|---|---|---|---|---|---|---|---|"]
     for s in SUITE_ORDER:
         bc = spe[(spe.algo == "bc") & (spe.suite == s)]
@@ -208,11 +216,11 @@ def start_end_table(df: pd.DataFrame, algos) -> str:
                 continue
             fmt = ".0f" if g["metric"].iloc[0] == "return" else ".2f"
             d = g["end"] - g["start"]
-            below = d.mean() < -g["start"].std(ddof=0) if len(g) > 1 else d.mean() < 0
+            verdict = start_end_verdict(d)
             ratio = f"{g['start'].mean() / bc_final:.2f}" if bc_final and np.isfinite(bc_final) else "—"
             mv = f"{g['moved'].mean():.3f}" if g["moved"].notna().any() else "—"
             lines.append(f"| {ALGO_LABEL[a]} | {s} | {_cell(g['start'], fmt)} | {_cell(g['peak'], fmt)} | "
-                         f"{_cell(g['end'], fmt)} | {_cell(d, fmt)} | {ratio} | {'**yes**' if below else 'no'} | {mv} |")
+                         f"{_cell(g['end'], fmt)} | {_cell(d, fmt)} | {ratio} | {verdict} | {mv} |")
     return "\n".join(lines)
 
 
@@ -439,7 +447,8 @@ def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None 
            "peak = the best later evaluation (shown, never used to pick a checkpoint); end = the last. "
            "start / BC = the start over BC's final score on the same suite. moved = mean ‖μ_end − μ_start‖ "
            "of the deterministic action on the demonstrations' states (how far fine-tuning moved the "
-           "policy; — for sessions that predate it).", "", start_end_table(df, algos), ""]
+           "policy; — for sessions that predate it). end vs start: **below** / **above** when the mean of "
+           "end − start is beyond one seed std of those paired differences, else within.", "", start_end_table(df, algos), ""]
     md += ["## Fig. 3 — learning curves", ""]
     add_fig(fig3_learning_curves(df, algos), "fig3_learning_curves", 1900, 380, "Fig. 3")
     f4 = fig4_success_per_scenario(df, algos)

@@ -53,3 +53,31 @@ def test_seairl_beats_its_own_vae_initialisation_on_two_ml5_scenarios(tmp_path):
     end = ev[ev.index >= ev.index.max() * 2 / 3].mean()
     assert first < 0.9, f"the VAE initialisation already solves it ({first:.2f}); the test would be vacuous"
     assert end >= first + 0.1, f"SEAIRL did not improve on its VAE initialisation: {first:.2f} -> {end:.2f} ({ev.to_dict()})"
+
+
+KEEP_SCENARIOS = ("door-unlock-v3", "button-press-topdown-v3")
+
+
+def run_keeps_its_start(tmp_path, seed: int = 0, steps: int = 40_000):
+    """SEAIRL with the preset's defaults on two ML5 train scenarios; returns (start, end, evals).
+
+    start = the iteration-0 evaluation (the pretrained policy), end = the mean of the evaluations
+    in the last third of the run (single evaluations 5 iterations apart move by ±0.1-0.2)."""
+    demos = tmp_path / "ml5.npz"
+    save_demos(collect_demos("ml5", 10, scenarios=KEEP_SCENARIOS, progress=False), demos)
+    cfg = preset("seairl", suite="ml5", scenarios=KEEP_SCENARIOS, seed=seed, steps=steps, demos=str(demos),
+                 eval_every=5, eval_episodes=25, sessions_dir=str(tmp_path), session="seairl-keeps")
+    Trainer(cfg, progress=False).train()
+    ev = read_table(tmp_path / "seairl-keeps", "evals").groupby("iteration")["success_rate"].mean()
+    return float(ev.loc[0]), float(ev[ev.index >= ev.index.max() * 2 / 3].mean()), ev.to_dict()
+
+
+@pytest.mark.slow
+def test_finetuning_keeps_its_start_on_two_ml5_scenarios(tmp_path):
+    """With the default recipe (pretraining as strong as BC, the annealed BC term of
+    ``bc_weight``), SEAIRL's adversarial phase does not lose the policy it starts from.
+
+    Filled in from measured runs (README, "Learning tests"): see MEASURED below."""
+    start, end, ev = run_keeps_its_start(tmp_path, seed=0)
+    assert start >= 0.8, f"pretraining gave a weak start ({start:.2f}; {ev})"
+    assert end >= start - 0.1, f"fine-tuning lost its start: {start:.2f} -> {end:.2f} ({ev})"

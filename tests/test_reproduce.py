@@ -109,3 +109,12 @@ def test_failed_session_is_retried_once_and_reported(tmp_path, monkeypatch):
     with pytest.raises(SystemExit, match="bc-hopper-s0"):
         main(["reproduce", "--budget", "smoke", "--suites", "hopper", "--algos", "bc",
               "--sessions-dir", str(tmp_path / "sessions")])
+
+
+def test_start_end_verdict_uses_the_paired_spread():
+    from seairl.report import start_end_verdict
+    assert start_end_verdict([-0.3, -0.2, -0.25]) == "**below**"        # a consistent drop
+    assert start_end_verdict([0.1, 0.12, 0.08]) == "**above**"
+    assert start_end_verdict([-0.5, 0.4, 0.0]) == "within"             # mean −0.03 inside its spread
+    assert start_end_verdict([0.0, 0.0, 0.0]) == "within"
+    assert start_end_verdict([-0.01]) == "**below**"                   # one seed: any change counts
