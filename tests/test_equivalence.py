@@ -1,0 +1,148 @@
+"""Fixed-seed equivalence: a short run of every preset gives the numbers recorded in
+``tests/data/equivalence.json`` (issue 13: the core was restructured under this test).
+
+Each case trains two iterations (2 envs × 128 steps) on tiny demonstrations made by
+:func:`seairl.data.demos.collect_demos`, with one torch thread; the metrics rows (losses, reward
+statistics, evaluation numbers; not wall times) and the evaluation table must match the reference
+to float tolerance. The seairl ML5 case is followed by a short transfer run and one step of the
+public :class:`seairl.reward.LearnedReward`, so those paths are pinned too.
+
+The reference stores the full resolved config each case ran with, and the test rebuilds the config
+from it, so a change of a default elsewhere does not change what is compared. Re-record (only when
+a change is *meant* to alter numbers, and say so in the commit) with::
+
+    python -m tests.test_equivalence --record
+"""
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+REFERENCE = Path(__file__).parent / "data" / "equivalence.json"
+RTOL, ATOL = 1e-5, 1e-6
+CASES = [("gail", "hopper"), ("digail", "hopper"), ("eairl", "hopper"), ("seairl", "hopper"),
+         ("seairl", "ml5")]
+SKIP_KEYS = ("wall_time", "time/")
+ML5_SCENARIOS = ("door-unlock-v3",)
+
+
+def _config(algo, suite, demos, sessions):
+    from seairl.config import preset
+    return preset(algo, suite=suite, seed=0, steps=2 * 2 * 128, num_envs=2, rollout_steps=128,
+                  minibatch_size=64, ppo_epochs=2, disc_updates=2, inverse_model_updates=2,
+                  pretrain_max_steps=4, pretrain_eval_every=2, eval_episodes=1, eval_every=1,
+                  checkpoint_every=1, torch_threads=1, demos=str(demos), sessions_dir=str(sessions),
+                  session=f"{algo}-{suite}", scenarios=ML5_SCENARIOS if suite == "ml5" else ())
+
+
+def _clean(rows):
+    out = []
+    for r in rows:
+        out.append({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in r.items()
+                    if not any(k.startswith(p) for p in SKIP_KEYS)})
+    return out
+
+
+def _demos(suite, tmp):
+    from seairl.data.demos import collect_demos, save_demos
+    path = Path(tmp) / f"{suite}_demos.npz"
+    if not path.exists():
+        save_demos(collect_demos(suite, 1, progress=False,
+                                 scenarios=ML5_SCENARIOS if suite == "ml5" else None), path)
+    return path
+
+
+def run_case(algo, suite, tmp, cfg_dict=None) -> dict:
+    """One case's numbers: metrics rows, evaluation rows, the final reward scale and (ML5 SEAIRL)
+    a transfer run's metrics and one LearnedReward step."""
+    import torch
+
+    from seairl.config import TrainConfig
+    from seairl.sessions import list_checkpoints, load_checkpoint, read_table
+    from seairl.trainer import Trainer
+
+    torch.set_num_threads(1)
+    demos, sessions = _demos(suite, tmp), Path(tmp) / "sessions"
+    if cfg_dict is None:
+        cfg = _config(algo, suite, demos, sessions)
+    else:
+        cfg = TrainConfig.from_dict({**cfg_dict, "demos": str(demos), "sessions_dir": str(sessions)})
+    tr = Trainer(cfg, progress=False)
+    tr.train()
+    root = sessions / cfg.session
+    st = load_checkpoint(list_checkpoints(root)[-1])
+    out = {"config": {k: v for k, v in dataclasses.asdict(tr.cfg).items() if k not in ("demos", "sessions_dir")},
+           "metrics": _clean(tr.metrics), "evals": _clean(read_table(root, "evals").to_dict("records")),
+           "reward_scale": float(st["reward_scale"])}
+    if suite == "ml5" and algo == "seairl":
+        from seairl.envs import get_suite
+        from seairl.reward import LearnedReward
+        from seairl.transfer import transfer
+        transfer(root, steps=256, init="phase1", seed=0, eval_every=0, eval_episodes=1, progress=False)
+        out["transfer"] = _clean(read_table(root / "transfer" / "phase1", "metrics").to_dict("records"))
+        env = LearnedReward.from_session(root, env=get_suite("ml5").make_env(transfer=True, seed=0))
+        env.reset(seed=0)
+        rs = []
+        for a in (np.array([0.1, -0.2, 0.3, 0.5], np.float32), np.array([-0.4, 0.2, 0.0, -0.5], np.float32)):
+            _, r, _, _, info = env.step(a)
+            rs.append([float(r), int(info["latent"])])
+        out["learned_reward_steps"] = rs
+        env.close()
+    return out
+
+
+def _compare(got, want, where=""):
+    if isinstance(want, dict):
+        assert set(got) == set(want), (where, sorted(set(got) ^ set(want)))
+        for k in want:
+            _compare(got[k], want[k], f"{where}/{k}")
+    elif isinstance(want, list):
+        assert len(got) == len(want), (where, len(got), len(want))
+        for i, (g, w) in enumerate(zip(got, want)):
+            _compare(g, w, f"{where}[{i}]")
+    elif isinstance(want, float) and not isinstance(want, bool):
+        assert got is not None and math.isclose(got, want, rel_tol=RTOL, abs_tol=ATOL), (where, got, want)
+    else:
+        assert got == want, (where, got, want)
+
+
+def _cases():
+    return [f"{a}-{s}" for a, s in CASES]
+
+
+def test_every_preset_matches_the_recorded_reference(tmp_path):
+    os.environ.setdefault("SEAIRL_RERUN", "off")
+    ref = json.loads(REFERENCE.read_text())
+    assert sorted(ref) == sorted(_cases())
+    for algo, suite in CASES:
+        want = ref[f"{algo}-{suite}"]
+        got = run_case(algo, suite, tmp_path, cfg_dict=want["config"])
+        got = json.loads(json.dumps(got))           # the same float/None round trip as the reference
+        _compare({k: v for k, v in got.items() if k != "config"},
+                 {k: v for k, v in want.items() if k != "config"}, f"{algo}-{suite}")
+
+
+def record() -> None:
+    """Run every case with the current code and write the reference."""
+    import tempfile
+    os.environ["SEAIRL_RERUN"] = "off"
+    ref = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for algo, suite in CASES:
+            ref[f"{algo}-{suite}"] = run_case(algo, suite, tmp)
+    REFERENCE.parent.mkdir(parents=True, exist_ok=True)
+    REFERENCE.write_text(json.dumps(ref, indent=1, sort_keys=True) + "\n")
+    print(f"wrote {REFERENCE}")
+
+
+if __name__ == "__main__":
+    if "--record" in sys.argv:
+        record()
+    else:
+        print(__doc__)
