@@ -8,6 +8,8 @@ from __future__ import annotations
 import numpy as np
 import torch
 
+from .rollout import RolloutStepper
+
 
 @torch.no_grad()
 def run_episodes(models, envs: list, seeds: list[int], deterministic: bool = True,
@@ -23,23 +25,22 @@ def run_episodes(models, envs: list, seeds: list[int], deterministic: bool = Tru
     first = [e.reset(seed=s) for e, s in zip(envs, seeds)]
     obs = np.stack([o for o, _ in first])
     scen = [i["scenario"] for _, i in first]
-    a_prev = torch.zeros(n, m.act_dim)
-    c_prev = torch.zeros(n, m.latent_dim)
+    # c_t ~ Q then a_t ~ π (argmax / mean when deterministic), (a_{t-1}, c_{t-1}) per env
+    stepper = RolloutStepper(m, n, sample_c=not deterministic, sample_a=not deterministic, generator=generator)
     alive = np.ones(n, bool)
     ret = np.zeros(n); succ = np.zeros(n); length = np.zeros(n, int)
     traces = [{k: [] for k in ("obs", "action", "c", "log_q", "r", "f", "env_reward", "success",
                                "ee", "xpos", "xquat")} for _ in range(n)] if record else None
     if record:
         from .mujoco_scene import end_effector, has_mujoco, moving_bodies, mujoco_of
+        from .reward import Reward, Transitions
+        reward = Reward(m, m.cfg)          # r and f only (unscaled): σ plays no part
         scene = [has_mujoco(e) for e in envs]          # gym: tasks without MuJoCo record no poses
     lows = [e.action_space.low for e in envs]; highs = [e.action_space.high for e in envs]
     while alive.any():
         idx = np.flatnonzero(alive)
-        s = m.norm.features(torch.as_tensor(obs[idx], dtype=torch.float32))
-        c, lq = m.posterior_step(s, a_prev[idx], c_prev[idx], sample=not deterministic, generator=generator)
-        c1h = m.one_hot(c)
-        dist = m.policy.dist(s, c1h)
-        a = dist.mean if deterministic else dist.sample()
+        st = stepper.act(obs[idx], rows=idx)
+        s, c, lq, c1h, a = st.s, st.c, st.log_q, st.c1h, st.a
         nxt = obs.copy()
         terms = np.zeros(len(idx), bool)
         for j, i in enumerate(idx):
@@ -69,12 +70,11 @@ def run_episodes(models, envs: list, seeds: list[int], deterministic: bool = Tru
         if record:
             s_next = m.norm.features(torch.as_tensor(nxt[idx], dtype=torch.float32),
                                      torch.as_tensor(terms, dtype=torch.float32) if m.cfg.absorbing else None)
-            r_unshaped = m.reward(s, a, c1h)
-            f = m.disc_out(s, a, c1h, s_next, c1h)
+            r_unshaped = reward.base(s, a, c1h)
+            f = reward.f(Transitions(s, a, c1h, s_next, c1h))
             for j, i in enumerate(idx):
                 traces[i]["r"].append(float(r_unshaped[j])); traces[i]["f"].append(float(f[j]))
-        a_prev[idx] = a
-        c_prev[idx] = c1h
+        stepper.advance(a, c1h, rows=idx)       # episodes end once here: no reset needed
         obs = nxt
     out = [{"scenario_index": int(scen[i]), "return": float(ret[i]), "success": float(succ[i]),
             "length": int(length[i]), "seed": int(seeds[i])} for i in range(n)]

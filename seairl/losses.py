@@ -94,6 +94,31 @@ def policy_reward(reward_form: str, disc_out: torch.Tensor, log_q: torch.Tensor,
     return base + lambda_q * log_q
 
 
+def running_scale(prev: float, r_hat: torch.Tensor) -> float:
+    """The running reward scale σ the learner divides r̂ by (``normalize_rewards``):
+    σ ← std(r̂) at the first rollout (``prev`` 0), then σ ← 0.9 σ + 0.1 std(r̂); std ≥ 1e-3.
+    No shift: adding a constant would change what ending an episode is worth."""
+    std = float(r_hat.std().clamp_min(1e-3))
+    return 0.9 * prev + 0.1 * std if prev else std
+
+
+def learner_reward(r_hat: torch.Tensor, terminal: torch.Tensor | None, absorbing_value: torch.Tensor | None,
+                   gamma: float, scale: float = 1.0) -> torch.Tensor:
+    """What the learner optimises per transition, from r̂ (Eq. 13):
+
+    r_learn = r̂ / σ + γ · terminal · V(s_a) / σ,   V(s_a) = r̂(s_a, 0, c, s_a, c) / (1 − γ),
+
+    the second term being the absorbing-state tail (DAC, Kostrikov et al. 2019): a terminal
+    transition enters s_a, which loops on itself forever, so the return after it is exactly
+    γ V(s_a). With the tail in the reward the learner cuts its bootstrap at ``terminal`` (as for a
+    real termination) and sees the return the absorbing chain would give. ``terminal`` /
+    ``absorbing_value`` None: no tail (no absorbing state). σ = 1 without ``normalize_rewards``."""
+    r = r_hat / scale
+    if terminal is None or absorbing_value is None:
+        return r
+    return r + gamma * terminal * (absorbing_value / scale)
+
+
 def inverse_model_loss(pred_action_mean: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
     """l_q = |Ω_ϕ(â | s, c, s') − a|²  (Eq. 8): squared error summed over action dims, batch mean."""
     return ((pred_action_mean - action) ** 2).sum(-1).mean()

@@ -1,5 +1,5 @@
-"""The networks of one session, and the discriminator/reward computations shared by
-the trainer and :class:`seairl.reward.LearnedReward`."""
+"""The networks of one session (their state dict is the checkpoint's ``models``). The reward
+built from them is composed in :class:`seairl.reward.Reward`."""
 from __future__ import annotations
 
 import copy
@@ -8,7 +8,6 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .losses import airl_logit, policy_reward, shaped_reward
 from .networks import GaussianPolicy, InverseModel, ObsNormalizer, Posterior, RewardNet, StateLatentNet
 
 
@@ -44,53 +43,6 @@ class Models(nn.Module):
 
     def sync_target(self) -> None:
         self.potential_target.load_state_dict(self.potential.state_dict())
-
-    # --- the discriminator ---
-    def potential_terms(self, s, c1h, s_next, c_next1h) -> tuple[torch.Tensor, torch.Tensor]:
-        """(Φ_φ(s,c), Φ_φ'(s',c')): the shaping terms of f."""
-        return self.potential(s, c1h), self.potential_target(s_next, c_next1h)
-
-    def disc_out(self, s, a, c1h, s_next, c_next1h, done=None, phi=None) -> torch.Tensor:
-        """What the policy reward is built from: f (airl) or the logit of D (gail).
-
-        ``phi``: :meth:`potential_terms` of these transitions if the caller has them (with
-        empowerment Φ is trained by l_I, so it is a constant while D and r̂ are computed)."""
-        r = self.reward(s, a, c1h)
-        if self.cfg.reward_form == "gail":
-            return r
-        phi_s, phi_next = phi if phi is not None else self.potential_terms(s, c1h, s_next, c_next1h)
-        return shaped_reward(r, phi_s, phi_next, self.cfg.gamma, done)
-
-    def disc_logit_offset(self, s, a, c1h, s_next, c_next1h, done=None, log_pi=None, phi=None) -> torch.Tensor:
-        """The logit of D (expert = 1) is z = r_ξ(s,a,c) + this offset:
-        airl z = f − log π(a|s,c) (Eq. 10), so the offset is γ(1 − done) Φ'(s',c') − Φ(s,c) − log π(a|s,c)
-        (f of Sec. IV-B); gail z = r_ξ(s,a,c), offset 0.
-
-        Φ is trained by l_I and π is fixed while D learns, so this is a constant per sample.
-        ``log_pi``: log π(a|s,c) if the caller has it; ``phi``: as in :meth:`disc_out`."""
-        if self.cfg.reward_form == "gail":
-            return torch.zeros(s.shape[:-1])
-        phi_s, phi_next = phi if phi is not None else self.potential_terms(s, c1h, s_next, c_next1h)
-        if log_pi is None:
-            with torch.no_grad():
-                log_pi = self.policy.log_prob(a, s, c1h)
-        return airl_logit(shaped_reward(torch.zeros_like(phi_s), phi_s, phi_next, self.cfg.gamma, done),
-                          log_pi.detach())
-
-    @torch.no_grad()
-    def policy_reward(self, s, a, c1h, s_next, c_next1h, log_q, done=None, phi=None) -> torch.Tensor:
-        """r̂ for these transitions: :func:`seairl.losses.policy_reward` on this session's nets."""
-        out = self.disc_out(s, a, c1h, s_next, c_next1h, done, phi)
-        lq = self.cfg.lambda_q if self.latent_dim > 0 else 0.0
-        return policy_reward(self.cfg.reward_form, out, log_q, lq, self.cfg.gail_reward)
-
-    @torch.no_grad()
-    def absorbing_value(self, c1h: torch.Tensor) -> torch.Tensor:
-        """Exact value of the absorbing state: r̂(s_a, 0, c, s_a, c) / (1 − γ) (self-loop forever)."""
-        n = c1h.shape[0]
-        s_abs = self.absorbing_features(n)
-        r = self.policy_reward(s_abs, torch.zeros(n, self.act_dim), c1h, s_abs, c1h, torch.zeros(n))
-        return r / (1.0 - self.cfg.gamma)
 
     # --- acting ---
     @torch.no_grad()

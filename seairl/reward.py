@@ -1,25 +1,174 @@
-"""The learned reward as a reusable part: a gymnasium wrapper built from a session.
+"""The learned reward, composed once, and the public wrapper that serves it.
+
+:class:`Reward` is the one place the reward is put together from a session's networks and config
+(in the spirit of imitation's ``ShapedRewardNet``): a base r_ξ(s,a[,c]), shaped by the potential
+Φ_φ(s,c) and its target copy Φ_φ'(s',c') for the AIRL form (Sec. IV-B) and unshaped for the GAIL
+form, chosen once from ``cfg.reward_form``. It gives
+
+* :meth:`Reward.logit` — the discriminator's logit z, D = sigmoid(z) (Eq. 10), for the BCE;
+* :meth:`Reward.r_hat` — r̂ of Eq. 13, unscaled (what analysis and the figures show);
+* :meth:`Reward.policy_reward` — **exactly what the learner optimises**: r̂ divided by the running
+  scale σ, plus the absorbing-state tail at terminal steps. The trainer's PPO, the transfer phase
+  and :class:`LearnedReward` (so any RL library) all take their reward from it.
 
 >>> env = LearnedReward.from_session("sessions/seairl-ml5-s0", env=get_suite("ml5").make_env(transfer=True))
 
-The wrapper replaces the environment's reward with the session's r̂ (Eq. 13; computed by
-:meth:`seairl.models.Models.policy_reward`, the same function the trainer's PPO uses),
-running the session's frozen posterior Q for c. Any RL library can train on it
-(stable-baselines3, cleanrl, ...). With ``append_latent=True`` (default) the one-hot
-c_t the posterior inferred is appended to the observation, so a c-conditioned policy
-can use it. The environment's own reward stays in ``info["env_reward"]``.
+The wrapper replaces the environment's reward with the session's :meth:`Reward.policy_reward`
+(with the session's σ at the checkpoint), running the session's frozen posterior Q for c. Any RL
+library can train on it (stable-baselines3, cleanrl, ...). With ``append_latent=True`` (default)
+the one-hot c_t the posterior inferred is appended to the observation, so a c-conditioned policy
+can use it. The environment's own reward stays in ``info["env_reward"]``, the unscaled r̂ in
+``info["r_hat"]``.
 
-Termination: the session modelled it with an absorbing state, so the terminal step's
-reward includes the absorbing tail γ · r̂(s_a)/(1 − γ); a library that stops
+Termination: the session modelled it with an absorbing state, so the terminal step's reward
+includes the absorbing tail γ · V(s_a) (:func:`seairl.losses.learner_reward`); a library that stops
 bootstrapping at ``terminated`` then sees exactly the return the trainer saw.
 """
 from __future__ import annotations
 
+from dataclasses import dataclass
 from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import torch
+
+from . import losses as L
+from .rollout import RolloutStepper
+
+
+@dataclass
+class Transitions:
+    """Transitions (s, a, c, s', c') as the reward reads them; rows along the first axis.
+
+    ``c1h``/``cn1h`` are one-hot c_t and c' ([n, K], K = 0 without a latent); ``s_next`` holds the
+    absorbing state's features where the episode terminated and the session uses one."""
+    s: torch.Tensor
+    a: torch.Tensor
+    c1h: torch.Tensor
+    s_next: torch.Tensor
+    cn1h: torch.Tensor
+    terminal: torch.Tensor | None = None   # 1 where the environment terminated at s' (None: never)
+    log_q: torch.Tensor | None = None      # log Q(c_t|s_t,a_{t-1},c_{t-1}) (None: 0)
+    log_pi: torch.Tensor | None = None     # log π(a|s,c) at collection (None: the current π's)
+
+    def __len__(self) -> int:
+        return self.s.shape[0]
+
+
+class Reward:
+    """The reward of one session (networks from :class:`seairl.models.Models`), composed once.
+
+    ``scale`` is the running σ of :func:`seairl.losses.running_scale` (0 = not yet set, which acts
+    as 1); the trainer updates it, a frozen reward (transfer, :class:`LearnedReward`) keeps the
+    checkpoint's."""
+
+    def __init__(self, models, cfg, scale: float = 0.0):
+        self.models = models
+        self.shaped = cfg.reward_form == "airl"     # f = r + γΦ' − Φ (Sec. IV-B); gail: r_ξ is D's logit
+        if cfg.reward_form not in ("airl", "gail"):
+            raise ValueError(f"unknown reward form {cfg.reward_form!r}")
+        self.reward_form, self.gail_form = cfg.reward_form, cfg.gail_reward
+        self.gamma = cfg.gamma
+        self.lambda_q = cfg.lambda_q if models.latent_dim > 0 else 0.0
+        self.absorbing = cfg.absorbing
+        self.normalize = cfg.normalize_rewards
+        self.scale = float(scale)
+
+    @classmethod
+    def from_checkpoint(cls, models, cfg, state: dict) -> "Reward":
+        """The frozen reward of a checkpoint, with its σ (old checkpoints without one: σ = 1)."""
+        return cls(models, cfg, float(state.get("reward_scale") or 0.0))
+
+    @property
+    def sigma(self) -> float:
+        """The σ r̂ is divided by: the running scale, or 1 (``normalize_rewards`` off, or not yet set)."""
+        return self.scale if self.normalize and self.scale else 1.0
+
+    # --- pieces ---
+    def done(self, b: Transitions) -> torch.Tensor:
+        """1 where s' ends the return (Φ'(s') = 0): a termination without an absorbing state; with one,
+        s' = s_a carries on and keeps its potential."""
+        if b.terminal is None or self.absorbing:
+            return torch.zeros(b.s.shape[:-1])
+        return b.terminal
+
+    def base(self, s, a, c1h) -> torch.Tensor:
+        """r_ξ(s,a,c) (or r_ξ(s,a) where the reward takes no c): the unshaped reward."""
+        return self.models.reward(s, a, c1h)
+
+    def potential_terms(self, b: Transitions) -> tuple[torch.Tensor, torch.Tensor]:
+        """(Φ_φ(s,c), Φ_φ'(s',c')): the online potential on s, the target copy on s'."""
+        m = self.models
+        return m.potential(b.s, b.c1h), m.potential_target(b.s_next, b.cn1h)
+
+    def f(self, b: Transitions, phi=None) -> torch.Tensor:
+        """f = r_ξ(s,a,c) + γ(1 − done) Φ_φ'(s',c') − Φ_φ(s,c) for the AIRL form (Sec. IV-B); the
+        unshaped r_ξ (D's logit) for the GAIL form. ``phi``: :meth:`potential_terms` of these
+        transitions if the caller has them (Φ is trained by l_I, a constant while D and r̂ are computed)."""
+        r = self.base(b.s, b.a, b.c1h)
+        if not self.shaped:
+            return r
+        phi_s, phi_next = phi if phi is not None else self.potential_terms(b)
+        return L.shaped_reward(r, phi_s, phi_next, self.gamma, self.done(b))
+
+    def logit_offset(self, b: Transitions, phi=None) -> torch.Tensor:
+        """The logit of D is z = r_ξ(s,a,c) + this offset: airl z = f − log π(a|s,c) (Eq. 10), so the
+        offset is γ(1 − done) Φ'(s',c') − Φ(s,c) − log π(a|s,c); gail z = r_ξ, offset 0.
+
+        Φ is trained by l_I and π is fixed while D learns, so it is a constant per sample (the
+        trainer computes it once per iteration). log π is ``b.log_pi`` or the current π's."""
+        if not self.shaped:
+            return torch.zeros(b.s.shape[:-1])
+        phi_s, phi_next = phi if phi is not None else self.potential_terms(b)
+        log_pi = b.log_pi
+        if log_pi is None:
+            with torch.no_grad():
+                log_pi = self.models.policy.log_prob(b.a, b.s, b.c1h)
+        return L.airl_logit(L.shaped_reward(torch.zeros_like(phi_s), phi_s, phi_next, self.gamma, self.done(b)),
+                            log_pi.detach())
+
+    def logit(self, b: Transitions, phi=None) -> torch.Tensor:
+        """The discriminator's logit z, D = sigmoid(z), expert = 1 (Eqs. 10-11): f − log π (airl) or
+        r_ξ (gail). Differentiable in r_ξ."""
+        return self.base(b.s, b.a, b.c1h) + self.logit_offset(b, phi)
+
+    # --- what the policy sees ---
+    @torch.no_grad()
+    def r_hat(self, b: Transitions, phi=None) -> torch.Tensor:
+        """r̂ (Eq. 13, :func:`seairl.losses.policy_reward`): f + λ_q log Q (airl), −log(1 − D) or
+        log D + λ_q log Q (gail); unscaled, no absorbing tail."""
+        log_q = b.log_q if b.log_q is not None else torch.zeros(b.s.shape[:-1])
+        return L.policy_reward(self.reward_form, self.f(b, phi), log_q, self.lambda_q, self.gail_form)
+
+    @torch.no_grad()
+    def absorbing_value(self, c1h: torch.Tensor) -> torch.Tensor:
+        """V(s_a) = r̂(s_a, 0, c, s_a, c) / (1 − γ): the absorbing state loops on itself forever (unscaled)."""
+        m, n = self.models, c1h.shape[0]
+        s_abs = m.absorbing_features(n)
+        r = self.r_hat(Transitions(s_abs, torch.zeros(n, m.act_dim), c1h, s_abs, c1h))
+        return r / (1.0 - self.gamma)
+
+    @torch.no_grad()
+    def policy_reward(self, b: Transitions, phi=None, r_hat: torch.Tensor | None = None,
+                      update_scale: bool = False) -> torch.Tensor:
+        """**The** reward the learner optimises (:func:`seairl.losses.learner_reward`):
+
+        r_learn = r̂ / σ + γ · terminal · V(s_a) / σ   (r̂ of Eq. 13; the tail only with an absorbing state).
+
+        ``update_scale`` first moves the running σ with this batch's r̂ (the trainer, once per
+        rollout); ``r_hat``: :meth:`r_hat` of ``b`` if the caller already has it."""
+        if r_hat is None:
+            r_hat = self.r_hat(b, phi)
+        if update_scale and self.normalize:
+            self.scale = L.running_scale(self.scale, r_hat)
+        tail = None
+        if self.absorbing and b.terminal is not None:
+            tail = torch.zeros_like(r_hat)
+            tmask = b.terminal.bool()
+            if tmask.any():
+                tail[tmask] = self.absorbing_value(b.c1h[tmask])
+        return L.learner_reward(r_hat, b.terminal if tail is not None else None, tail, self.gamma, self.sigma)
 
 
 def load_models(session_dir: str | Path, checkpoint: str | Path | None = None):
@@ -49,11 +198,15 @@ def load_models(session_dir: str | Path, checkpoint: str | Path | None = None):
 
 
 class LearnedReward(gym.Wrapper):
-    """Replace the reward with a session's learned r̂ and expose the posterior's c."""
+    """Replace the reward with a session's :meth:`Reward.policy_reward` and expose the posterior's c."""
 
-    def __init__(self, env: gym.Env, models, append_latent: bool = True, sample_latent: bool = False):
+    def __init__(self, env: gym.Env, reward: Reward, append_latent: bool = True, sample_latent: bool = False):
         super().__init__(env)
-        self.models = models
+        if not isinstance(reward, Reward):
+            raise TypeError(f"LearnedReward takes a seairl.reward.Reward (Reward.from_checkpoint(*load_models(...))), "
+                            f"not {type(reward).__name__}")
+        self.reward = reward
+        self.models = models = reward.models
         self.append_latent = append_latent and models.latent_dim > 0
         self.sample_latent = sample_latent
         K = models.latent_dim
@@ -62,23 +215,25 @@ class LearnedReward(gym.Wrapper):
             high = np.concatenate([env.observation_space.high, np.ones(K, np.float32)])
             self.observation_space = gym.spaces.Box(low, high, dtype=np.float32)
         self._s = None
+        # the c ~ Q half of the rollout step (the policy acting on this env is the caller's)
+        self._stepper = RolloutStepper(models, 1, sample_c=sample_latent, sample_a=False)
 
     @classmethod
     def from_session(cls, session_dir, env: gym.Env | None = None, checkpoint=None, **kw) -> "LearnedReward":
         """Build from ``sessions/<name>``; ``env`` defaults to the session's suite and scenarios."""
-        models, cfg, _ = load_models(session_dir, checkpoint)
+        models, cfg, st = load_models(session_dir, checkpoint)
         if env is None:
             from .envs import get_suite
             env = get_suite(cfg.suite).make_env(cfg.scenarios or None)
-        return cls(env, models, **kw)
+        return cls(env, Reward.from_checkpoint(models, cfg, st), **kw)
 
     def _feat(self, obs, absorbing=False):
         t = torch.as_tensor(np.asarray(obs, np.float32))[None]
         return self.models.norm.features(t, torch.tensor([float(absorbing)]))
 
     def _infer(self, s):
-        c, lq = self.models.posterior_step(s, self._a_prev, self._c_prev, self.sample_latent)
-        return c, lq
+        st = self._stepper.latent(s)
+        return st.c, st.log_q
 
     def _obs(self, obs):
         if not self.append_latent:
@@ -92,9 +247,7 @@ class LearnedReward(gym.Wrapper):
 
     def reset(self, **kw):
         obs, info = self.env.reset(**kw)
-        m = self.models
-        self._a_prev = torch.zeros(1, m.act_dim)
-        self._c_prev = torch.zeros(1, m.latent_dim)
+        self._stepper.reset()              # a_{t-1} = 0, c_{t-1} = 0
         self._s = self._feat(obs)
         self._c, self._lq = self._infer(self._s)
         info["latent"] = self.latent
@@ -108,14 +261,14 @@ class LearnedReward(gym.Wrapper):
         absorbing = bool(term) and m.cfg.absorbing
         s_next = self._feat(obs, absorbing)
         c1h = m.one_hot(self._c)
-        self._a_prev, self._c_prev = a, c1h
+        self._stepper.advance(a, c1h)
         c_next, lq_next = self._infer(self._feat(obs))
         cn1h = c1h if absorbing else m.one_hot(c_next)
-        done = torch.tensor([float(term and not m.cfg.absorbing)])
-        r = m.policy_reward(self._s, a, c1h, s_next, cn1h, self._lq, done)
-        if absorbing:
-            r = r + m.cfg.gamma * m.absorbing_value(c1h)
+        b = Transitions(self._s, a, c1h, s_next, cn1h, terminal=torch.tensor([float(term)]), log_q=self._lq)
+        r_hat = self.reward.r_hat(b)
+        r = self.reward.policy_reward(b, r_hat=r_hat)
         info["env_reward"] = env_r
+        info["r_hat"] = float(r_hat[0])
         self._s, self._c, self._lq = self._feat(obs), c_next, lq_next
         info["latent"] = self.latent
         return self._obs(obs), float(r[0]), term, trunc, info

@@ -34,6 +34,8 @@ from .envs import get_suite
 from .models import Models
 from .posterior import infer_latents
 from .ppo import ppo_update
+from .reward import Reward, Transitions
+from .rollout import RolloutStepper, step_envs
 from .sessions import (Claim, SessionWriter, check_free, claim_folder, list_checkpoints, load_checkpoint,
                        session_trash)
 
@@ -90,20 +92,20 @@ class Trainer:
         self.models = Models(self.obs_dim, self.act_dim, cfg)
         self.models.norm.fit(torch.as_tensor(self.demos.obs))
         m = self.models
+        self.reward = Reward(m, cfg)          # r_ξ (shaped by Φ/Φ' for airl), D's logit, r̂ and what PPO sees
         self.opt_policy = torch.optim.Adam(list(m.policy.parameters()) + list(m.value.parameters()), lr=cfg.lr, fused=True)
         # D trains r_ξ only: Φ is trained by l_I (Eq. 9; airl always comes with empowerment, config.validate)
         self.opt_disc = torch.optim.Adam(m.reward.parameters(), lr=cfg.disc_lr, fused=True)
         self.opt_inverse = torch.optim.Adam(m.inverse.parameters(), lr=cfg.aux_lr, fused=True)
         self.opt_potential = torch.optim.Adam(m.potential.parameters(), lr=cfg.aux_lr, fused=True)
         self.iteration = 0
-        self.reward_scale = 0.0
         self.env_steps = 0
         self.wall_time = 0.0
         self.metrics: list[dict] = []
         self.evals: list[dict] = []
         self.vae_history: list[dict] = []
         self.envs = None
-        self._np_actor = None            # the rollout's numpy actor (self._actor())
+        self._stepper: RolloutStepper | None = None    # made with the rollout's envs
         self._eval_envs = None
         self.episode_log: list[dict] = []
         self._disc_replay: list[dict] = []   # the discriminator's earlier rollouts (disc_replay > 1)
@@ -142,7 +144,6 @@ class Trainer:
         self.E_s = m.norm.features(torch.as_tensor(d.obs))
         self.E_a = torch.as_tensor(d.action)
         self.E_s_next = m.norm.features(torch.as_tensor(d.next_obs), term if cfg.absorbing else None)
-        self.E_done = term if not cfg.absorbing else torch.zeros_like(term)
         self.E_term = term
         self.E_c, self.E_logq, self.E_c_next = infer_latents(m.posterior, self.E_s, self.E_a, d.episode_slices(),
                                                              self.E_s_next) if m.posterior is not None else (
@@ -196,21 +197,13 @@ class Trainer:
             obs, info = self.envs.reset(seed=self.cfg.seed * 10_000 + self.iteration)
             self._obs = obs
             self._scn = np.asarray(info["scenario"]).copy()
-            self._a_prev = np.zeros((self.cfg.num_envs, self.act_dim), np.float32)
-            self._c_prev = np.zeros((self.cfg.num_envs, self.models.latent_dim), np.float32)
+            # (a_{t-1}, c_{t-1}) per env, reset where an episode ends; the numpy fast path
+            self._stepper = RolloutStepper(self.models, self.cfg.num_envs, sample_c=self.cfg.posterior_sample,
+                                           sample_a=True, fast=True, rng=self.rng)
             self._ep_ret = np.zeros(self.cfg.num_envs)
             self._ep_len = np.zeros(self.cfg.num_envs, dtype=int)
             self._ep_succ = np.zeros(self.cfg.num_envs)
         return self.envs
-
-    def _actor(self):
-        """The rollout's numpy actor, with the current weights."""
-        from .actor import NumpyActor
-        if self._np_actor is None:
-            self._np_actor = NumpyActor(self.models)
-        else:
-            self._np_actor.refresh()
-        return self._np_actor
 
     @torch.no_grad()
     def collect(self) -> Batch:
@@ -218,40 +211,26 @@ class Trainer:
         envs = self._make_envs()
         T, N, K = cfg.rollout_steps, cfg.num_envs, m.latent_dim
         S, A, C, LP, V, LQ, SN, TERM, END, LEFT, SCN = ([] for _ in range(11))
-        low, high = envs.single_action_space.low, envs.single_action_space.high
-        zeros = np.zeros(N)
-        actor = self._actor()           # numpy snapshot of normaliser, Q, π, V (seairl.actor)
+        stepper = self._stepper
+        stepper.refresh()               # numpy snapshot of normaliser, Q, π, V with the current weights
         for t in range(T):
-            s, c, lq, c1h, a, logp, v = actor.act(self._obs, self._a_prev, self._c_prev, cfg.posterior_sample,
-                                                  self.rng)
+            st = stepper.act(self._obs)                       # c_t ~ Q, a_t ~ π (seairl.rollout)
             SCN.append(self._scn)
-            obs, r, term, trunc, info = envs.step(np.clip(a, low, high))
-            done = term | trunc
-            self._scn = np.asarray(info["scenario"]).copy()
-            real_next = obs
-            success = np.asarray(info.get("success", zeros), dtype=float)
-            if done.any():
-                real_next, success = np.array(obs, copy=True), success.copy()
-                for i in np.flatnonzero(done):
-                    real_next[i] = info["final_obs"][i]
-                    if "final_info" in info and "success" in info["final_info"]:
-                        success[i] = info["final_info"]["success"][i]
-            S.append(s); A.append(a); C.append(c); LP.append(logp); V.append(v); LQ.append(lq)
-            SN.append(np.asarray(real_next, dtype=np.float32)); TERM.append(term); END.append(done)
-            self._ep_ret += r; self._ep_len += 1
+            e = step_envs(envs, st.a)
+            done = e.done
+            self._scn = np.asarray(e.info["scenario"]).copy()
+            S.append(st.s); A.append(st.a); C.append(st.c); LP.append(st.logp); V.append(st.value); LQ.append(st.log_q)
+            SN.append(np.asarray(e.real_next, dtype=np.float32)); TERM.append(e.terminated); END.append(done)
+            self._ep_ret += e.reward; self._ep_len += 1
             LEFT.append(self.suite.episode_length - self._ep_len)
-            self._ep_succ = np.maximum(self._ep_succ, success)
-            if done.any():
-                for i in np.flatnonzero(done):
-                    self.episode_log.append({"return": float(self._ep_ret[i]), "length": int(self._ep_len[i]),
-                                             "success": float(self._ep_succ[i]),
-                                             "env_step": self.env_steps + (t + 1) * N})
-                    self._ep_ret[i] = 0; self._ep_len[i] = 0; self._ep_succ[i] = 0
-                keep = (~done).astype(np.float32)[:, None]
-                self._a_prev, self._c_prev = a * keep, c1h * keep
-            else:
-                self._a_prev, self._c_prev = a, c1h
-            self._obs = obs
+            self._ep_succ = np.maximum(self._ep_succ, e.success)
+            for i in np.flatnonzero(done):
+                self.episode_log.append({"return": float(self._ep_ret[i]), "length": int(self._ep_len[i]),
+                                         "success": float(self._ep_succ[i]),
+                                         "env_step": self.env_steps + (t + 1) * N})
+                self._ep_ret[i] = 0; self._ep_len[i] = 0; self._ep_succ[i] = 0
+            stepper.advance(st.a, st.c1h, done)
+            self._obs = e.obs
         S, A, C, LP, V, LQ = (torch.from_numpy(np.stack(x)) for x in (S, A, C, LP, V, LQ))
         # s' features for the whole rollout in one call (the absorbing flag where terminal)
         term_all = torch.as_tensor(np.stack(TERM), dtype=torch.float32)
@@ -278,9 +257,14 @@ class Trainer:
         f = {k: b.flat(getattr(b, k)) for k in ("s", "a", "c", "s_next", "c_next", "terminal", "log_q", "logp",
                                                 "steps_left")}
         f["c1h"], f["cn1h"] = m.one_hot(f["c"]), m.one_hot(f["c_next"])
-        f["done"] = f["terminal"] if not cfg.absorbing else torch.zeros_like(f["terminal"])
         f["n"] = b.T * b.N
         return f
+
+    @staticmethod
+    def _transitions(f: dict, log_pi: bool = False) -> Transitions:
+        """The reward's view of flat rollout rows ``f`` (:meth:`_flat`, or a replayed rollout)."""
+        return Transitions(f["s"], f["a"], f["c1h"], f["s_next"], f["cn1h"], terminal=f["terminal"],
+                           log_q=f.get("log_q"), log_pi=f["logp"] if log_pi else None)
 
     def update_empowerment(self, f: dict) -> dict:
         """Ω by l_q (Eq. 8), then Φ by l_I (Eq. 9), on the policy's transitions (Alg. 1)."""
@@ -301,18 +285,19 @@ class Trainer:
             self.opt_potential.zero_grad(); l_I.backward(); self.opt_potential.step()
         return {"losses/l_q": _check("l_q", l_q, it), "losses/l_I": _check("l_I", l_I, it)}
 
-    REPLAY_KEYS = ("s", "a", "c1h", "s_next", "cn1h", "done", "terminal", "steps_left")
+    REPLAY_KEYS = ("s", "a", "c1h", "s_next", "cn1h", "terminal", "steps_left")
 
     def update_discriminator(self, f: dict, updates: int | None = None) -> dict:
         """The reward r_ξ by the discriminator BCE, expert = 1 and policy = 0 (Eqs. 10-11), with the
         optional WGAN-GP gradient penalty (``grad_penalty``), logit L2 (``logit_l2``) and policy
         samples from the last ``disc_replay`` rollouts."""
         cfg, m, it, n = self.cfg, self.models, self.iteration, f["n"]
-        airl = cfg.reward_form == "airl"
+        R_ = self.reward
+        airl = R_.shaped
         old = self._disc_replay[: cfg.disc_replay - 1]
         # the policy rows D sees: this rollout's, then the replayed ones (newest first)
         P = f if not old else {k: torch.cat([f[k]] + [o[k] for o in old]) for k in self.REPLAY_KEYS}
-        s, a, c1h, s_next, cn1h, done, terminal = (P[k] for k in ("s", "a", "c1h", "s_next", "cn1h", "done", "terminal"))
+        s, a, c1h, s_next, cn1h, terminal = (P[k] for k in ("s", "a", "c1h", "s_next", "cn1h", "terminal"))
         nP = len(s)
         ti = terminal.nonzero()[:, 0] if cfg.absorbing else terminal.new_zeros(0, dtype=torch.long)
         E_n = len(self.E_a)
@@ -341,22 +326,22 @@ class Trainer:
                 # the offset of each source once: the policy's over the rollout (with the rollout's
                 # own log π; Φ terms kept for r̂), replayed rollouts' (log π and Φ of the current
                 # networks), the absorbing self-loop's, the expert minibatches'
-                f["phi"] = m.potential_terms(f["s"], f["c1h"], f["s_next"], f["cn1h"])
-                off_pi = [m.disc_logit_offset(f["s"], f["a"], f["c1h"], f["s_next"], f["cn1h"], f["done"],
-                                              f["logp"], f["phi"])]
-                off_pi += [m.disc_logit_offset(o["s"], o["a"], o["c1h"], o["s_next"], o["cn1h"], o["done"])
-                           for o in old]
+                rollout = self._transitions(f, log_pi=True)
+                f["phi"] = R_.potential_terms(rollout)
+                off_pi = [R_.logit_offset(rollout, f["phi"])]
+                off_pi += [R_.logit_offset(self._transitions(o)) for o in old]
                 offset = rows(torch.cat(off_pi),
-                              m.disc_logit_offset(s_abs, a_abs, c1h[ti], s_abs, c1h[ti]),
-                              m.disc_logit_offset(E_s, E_a, E_c1h, self.E_s_next[all_ei],
-                                                  m.one_hot(self.E_c_next[all_ei]), self.E_done[all_ei]))
+                              R_.logit_offset(Transitions(s_abs, a_abs, c1h[ti], s_abs, c1h[ti])),
+                              R_.logit_offset(Transitions(E_s, E_a, E_c1h, self.E_s_next[all_ei],
+                                                          m.one_hot(self.E_c_next[all_ei]),
+                                                          terminal=self.E_term[all_ei])))
         weight = torch.cat([torch.ones(B), w_abs]) if nA else None
         G = min(B, EB)          # gradient-penalty pairs per update: policy rows 0..G, expert rows 0..G
         fs, A = s.shape[-1], self.act_dim
-        reward_of_rows = lambda x: m.reward(x[:, :fs], x[:, fs:fs + A], x[:, fs + A:])  # noqa: E731
+        reward_of_rows = lambda x: R_.base(x[:, :fs], x[:, fs:fs + A], x[:, fs + A:])  # noqa: E731
         stats = {}
         for u in range(U):
-            z = m.reward(R["s"][u], R["a"][u], R["c"][u])       # gail: z = r_ξ
+            z = R_.base(R["s"][u], R["a"][u], R["c"][u])        # gail: z = r_ξ
             if airl:                                            # airl: z = f − log π (Eq. 10)
                 z = z + offset[u]
             z_pi, z_E = z[:B + nA], z[B + nA:]
@@ -387,27 +372,21 @@ class Trainer:
         if cfg.use_empowerment:
             stats.update(self.update_empowerment(f))
         stats.update(self.update_discriminator(f))
-        s, a, c, c1h, s_next, cn1h, terminal, done = (f[k] for k in ("s", "a", "c", "c1h", "s_next", "cn1h", "terminal", "done"))
-        n_abs = int(terminal.sum()) if cfg.absorbing else 0
+        s, a, c, c1h, s_next, cn1h, terminal = (f[k] for k in ("s", "a", "c", "c1h", "s_next", "cn1h", "terminal"))
         log_omega = f.get("log_omega")
 
-        # 4. r̂ with the updated reward, GAE, PPO
+        # 4. the learner's reward (r̂ / σ + the absorbing tail) with the updated r_ξ, GAE, PPO
         with torch.no_grad():
-            r_hat = m.policy_reward(s, a, c1h, s_next, cn1h, b.flat(b.log_q), done, f.get("phi"))
+            rollout = self._transitions(f)
+            r_hat = self.reward.r_hat(rollout, f.get("phi"))
             stats["reward/r_hat_mean"] = float(r_hat.mean())
-            if cfg.normalize_rewards:   # PPO sees r̂ / σ (a running scale; no shift, which would
-                # change what ending an episode is worth)
-                self.reward_scale = 0.9 * self.reward_scale + 0.1 * float(r_hat.std().clamp_min(1e-3)) \
-                    if self.reward_scale else float(r_hat.std().clamp_min(1e-3))
-                r_hat = r_hat / self.reward_scale
-                stats["reward/scale"] = self.reward_scale
+            r_learn = self.reward.policy_reward(rollout, r_hat=r_hat, update_scale=True)
+            if cfg.normalize_rewards:
+                stats["reward/scale"] = self.reward.scale
+            # the absorbing tail is in r_learn, so a terminal step's bootstrap is cut like a real end's
             v_next = m.value(s_next, cn1h)
-            if cfg.absorbing and n_abs:
-                tmask = terminal.bool()
-                v_next[tmask] = m.absorbing_value(c1h[tmask]) / (self.reward_scale if cfg.normalize_rewards else 1.0)
-            boot_terminal = terminal if not cfg.absorbing else torch.zeros_like(terminal)
             shape = (b.T, b.N)
-            adv, ret = L.gae(r_hat.view(shape), b.value, v_next.view(shape), boot_terminal.view(shape),
+            adv, ret = L.gae(r_learn.view(shape), b.value, v_next.view(shape), terminal.view(shape),
                              b.end, cfg.gamma, cfg.gae_lambda)
             adv, ret = adv.reshape(n), ret.reshape(n)
             if cfg.use_empowerment:
@@ -497,8 +476,8 @@ class Trainer:
         rows, arrays = [], {}
         for name, s, a, c, sn, cn, scn, phase in srcs:
             c1h, cn1h = m.one_hot(c), m.one_hot(cn)
-            r = m.reward(s, a, c1h)
-            fval = m.disc_out(s, a, c1h, sn, cn1h)
+            r = self.reward.base(s, a, c1h)
+            fval = self.reward.f(Transitions(s, a, c1h, sn, cn1h))
             for k in sorted(set(c.tolist())):
                 sel = c == k
                 rows.append({"iteration": self.iteration, "env_step": self.env_steps, "source": name, "c": int(k),
@@ -533,7 +512,7 @@ class Trainer:
                 "iteration": self.iteration, "env_steps": self.env_steps, "wall_time": self.wall_time,
                 "torch_rng": torch.get_rng_state(), "gen_rng": self.gen.get_state(),
                 "np_rng": self.rng.bit_generator.state,
-                "gumbel_temperature": float(self.cfg.vae_temp_end), "reward_scale": self.reward_scale,
+                "gumbel_temperature": float(self.cfg.vae_temp_end), "reward_scale": self.reward.scale,
                 "disc_replay": self._disc_replay,
                 "schema_version": 1}
 
@@ -550,7 +529,7 @@ class Trainer:
         torch.set_rng_state(st["torch_rng"])
         self.gen.set_state(st["gen_rng"])
         self.rng.bit_generator.state = st["np_rng"]
-        self.reward_scale = float(st.get("reward_scale", 0.0))
+        self.reward.scale = float(st.get("reward_scale", 0.0))
         self._disc_replay = list(st.get("disc_replay", []))
 
     @classmethod

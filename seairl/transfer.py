@@ -24,16 +24,17 @@ from .envs import get_suite
 from .evaluation import evaluate_policy
 from .networks import GaussianPolicy, StateLatentNet
 from .ppo import ppo_update
-from .reward import LearnedReward, load_models
+from .reward import LearnedReward, Reward, load_models
+from .rollout import step_envs
 from .sessions import claim_folder, session_trash, write_table
 
 
 class _WrappedFn:
-    def __init__(self, suite, models, seed):
-        self.suite, self.models, self.seed = suite, models, seed
+    def __init__(self, suite, reward, seed):
+        self.suite, self.reward, self.seed = suite, reward, seed
 
     def __call__(self):
-        return LearnedReward(self.suite.make_env(transfer=True, seed=self.seed), self.models)
+        return LearnedReward(self.suite.make_env(transfer=True, seed=self.seed), self.reward)
 
 
 def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed: int = 0,
@@ -51,9 +52,9 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     check_range("steps", steps, 1)
     check_range("eval_every", eval_every, 0)
     models, cfg, st = load_models(session_dir, checkpoint)
-    # PPO sees r̂ / σ as in phase 1 (σ: the session's running reward scale at the checkpoint), so the
-    # phase-1 value net it may start from is on the scale of the returns it now fits
-    scale = float(st.get("reward_scale") or 1.0) if cfg.normalize_rewards else 1.0
+    # PPO sees Reward.policy_reward, r̂ / σ as in phase 1 (σ: the session's running reward scale at the
+    # checkpoint), so the phase-1 value net it may start from is on the scale of the returns it now fits
+    reward = Reward.from_checkpoint(models, cfg, st)
     suite = get_suite(cfg.suite)
     if not suite.transfer_scenarios:
         raise ValueError(f"session {session_dir} is on suite {cfg.suite!r}, which has no transfer "
@@ -71,7 +72,7 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
                          ways_on=f"Choose another --name, or --overwrite to move it to {session_trash(session_dir)}/ "
                                  f"(nothing is deleted).")
     try:
-        return _transfer(models, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress, scale,
+        return _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
                          final_episodes)
     except BaseException:
         if not (out_dir / "evals.parquet").exists():
@@ -81,8 +82,9 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
         claim.release()
 
 
-def _transfer(models, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress, scale,
+def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
               final_episodes) -> dict:
+    models, scale = reward.models, reward.sigma
     K, S, A = models.latent_dim, models.obs_dim, models.act_dim
     feat = S + 1
     gen = torch.Generator().manual_seed(seed)
@@ -96,7 +98,7 @@ def _transfer(models, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
     eval_models = copy.copy(models)
     eval_models.policy = policy                    # Q still drives c at evaluation
     N, T = cfg.num_envs, cfg.rollout_steps
-    envs = gym.vector.SyncVectorEnv([_WrappedFn(suite, models, seed * 10_000 + i) for i in range(N)],
+    envs = gym.vector.SyncVectorEnv([_WrappedFn(suite, reward, seed * 10_000 + i) for i in range(N)],
                                     autoreset_mode="SameStep")
     episodes = eval_episodes or cfg.eval_episodes
     metrics, evals = [], []
@@ -119,7 +121,6 @@ def _transfer(models, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
     succ0 = run_eval(0, 0)
     metrics.append({"iteration": 0, "env_step": 0, "eval/success_rate": succ0})
     iters = math.ceil(steps / (N * T))
-    low, high = envs.single_action_space.low, envs.single_action_space.high
     bar = tqdm(range(1, iters + 1), desc=f"transfer ({init})", disable=not progress)
     env_steps, t0 = 0, time.time()
     for it in bar:
@@ -130,28 +131,26 @@ def _transfer(models, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
                 dist = policy.dist(s, c1h)
                 a = dist.sample()
                 v = value(s, c1h)
-            obs2, r, term, trunc, info = envs.step(np.clip(a.numpy(), low, high))
-            real = np.array(obs2, copy=True)
-            done = term | trunc
-            for i in np.flatnonzero(done):
-                real[i] = info["final_obs"][i]
+            e = step_envs(envs, a.numpy())          # real s' (final_obs) where an episode ended
+            r, term, done = e.reward, e.terminated, e.done
             with torch.no_grad():
-                sn, cn = split(real)
+                sn, cn = split(e.real_next)
                 v_next = value(sn, cn)
             for k, x in (("s", s), ("c", c1h), ("a", a), ("logp", dist.log_prob(a).sum(-1)), ("v", v),
                          ("r", torch.as_tensor(r, dtype=torch.float32)), ("v_next", v_next),
                          ("term", torch.as_tensor(term, dtype=torch.float32)),
                          ("end", torch.as_tensor(done, dtype=torch.float32))):
                 buf[k].append(x)
-            obs = obs2
+            obs = e.obs
         env_steps += N * T
         B = {k: torch.stack(v) for k, v in buf.items()}
-        adv, ret = L.gae(B["r"] / scale, B["v"], B["v_next"], B["term"], B["end"], cfg.gamma, cfg.gae_lambda)
+        # B["r"] is Reward.policy_reward (÷σ, absorbing tail at terminal steps): the bootstrap is cut there
+        adv, ret = L.gae(B["r"], B["v"], B["v_next"], B["term"], B["end"], cfg.gamma, cfg.gae_lambda)
         flat = lambda x: x.reshape(N * T, *x.shape[2:])
         st = ppo_update(policy, value, opt, flat(B["s"]), flat(B["c"]), flat(B["a"]), flat(B["logp"]),
                         flat(adv), flat(ret), cfg, gen)
         row = {"iteration": it, "env_step": env_steps, "wall_time": time.time() - t0,
-               "reward/r_hat_mean": float(B["r"].mean()), "reward/scale": scale,
+               "reward/r_hat_mean": float(B["r"].mean()) * scale, "reward/scale": scale,
                **{k: float(v.detach()) for k, v in st.items()}}
         if (eval_every and it % eval_every == 0) or it == iters:
             row["eval/success_rate"] = run_eval(it, env_steps, final_episodes or episodes if it == iters else episodes)

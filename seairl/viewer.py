@@ -47,30 +47,24 @@ class ViewerError(ValueError):
 
 def record_rollout(models, suite, scenario: str, seed: int = 1_000_000) -> Rollout:
     """One deterministic episode with c from the posterior, keeping the MuJoCo state per frame."""
-    import torch
-
     from .mujoco_scene import end_effector, mujoco_of
+    from .rollout import RolloutStepper
 
     env = suite.make_env(scenario, seed=seed)
     obs, _ = env.reset(seed=seed)
-    m = models
-    a_prev, c_prev = torch.zeros(1, m.act_dim), torch.zeros(1, m.latent_dim)
+    stepper = RolloutStepper(models, 1, sample_c=False, sample_a=False)     # argmax c, mean a
     cs, ee, qp, qv, mp, mq, succ = [], [], [], [], [], [], 0.0
     done = False
-    with torch.no_grad():
-        while not done:
-            s = m.norm.features(torch.as_tensor(obs[None], dtype=torch.float32))
-            c, _ = m.posterior_step(s, a_prev, c_prev, sample=False)
-            c1h = m.one_hot(c)
-            a = m.policy.dist(s, c1h).mean
-            _, data = mujoco_of(env)
-            cs.append(int(c[0])); ee.append(end_effector(env, obs))
-            qp.append(data.qpos.copy()); qv.append(data.qvel.copy())
-            mp.append(data.mocap_pos.copy()); mq.append(data.mocap_quat.copy())
-            obs, r, term, trunc, info = env.step(np.clip(a[0].numpy(), env.action_space.low, env.action_space.high))
-            succ = max(succ, float(info.get("success", 0.0)))
-            a_prev, c_prev = a, c1h
-            done = term or trunc
+    while not done:
+        st = stepper.act(obs[None])
+        _, data = mujoco_of(env)
+        cs.append(int(st.c[0])); ee.append(end_effector(env, obs))
+        qp.append(data.qpos.copy()); qv.append(data.qvel.copy())
+        mp.append(data.mocap_pos.copy()); mq.append(data.mocap_quat.copy())
+        obs, r, term, trunc, info = env.step(np.clip(st.a[0].numpy(), env.action_space.low, env.action_space.high))
+        succ = max(succ, float(info.get("success", 0.0)))
+        stepper.advance(st.a, st.c1h)
+        done = term or trunc
     return Rollout(scenario, np.array(cs), np.array(ee), np.array(qp), np.array(qv), np.array(mp), np.array(mq),
                    succ, env)
 

@@ -91,7 +91,10 @@ def run_case(algo, suite, tmp, cfg_dict=None) -> dict:
         rs = []
         for a in (np.array([0.1, -0.2, 0.3, 0.5], np.float32), np.array([-0.4, 0.2, 0.0, -0.5], np.float32)):
             _, r, _, _, info = env.step(a)
-            rs.append([float(r), int(info["latent"])])
+            # the reference (462dd03) recorded the wrapper's reward, then the unscaled r̂; since the
+            # reward was composed once the wrapper gives r̂ / σ (what PPO optimised) and r̂ in info
+            assert math.isclose(r, info["r_hat"] / out["reward_scale"], rel_tol=1e-5)
+            rs.append([float(info["r_hat"]), int(info["latent"])])
         out["learned_reward_steps"] = rs
         env.close()
     return out

@@ -38,8 +38,15 @@ def test_learned_reward_is_the_trainers_reward(ml5_sessions):
     s2 = models.norm.features(torch.as_tensor(obs2[None, :39]))
     c1h = models.one_hot(c)
     c2, _ = models.posterior_step(s2, torch.as_tensor(a[None]), c1h, sample=False)
-    expect = models.policy_reward(s, torch.as_tensor(a[None]), c1h, s2, models.one_hot(c2), lq)
-    assert r == pytest.approx(float(expect), rel=1e-5)
+    from seairl.reward import Reward, Transitions
+    _, cfg, st = load_models(session)
+    tb = Transitions(s, torch.as_tensor(a[None]), c1h, s2, models.one_hot(c2), log_q=lq)
+    r_hat = float(Reward(models, cfg).r_hat(tb))
+    # the wrapper gives what the trainer's PPO optimised, r̂ / σ (no termination here), and r̂ in info
+    sigma = float(st["reward_scale"])
+    assert sigma > 0 and abs(sigma - 1) > 1e-3
+    assert info2["r_hat"] == pytest.approx(r_hat, rel=1e-5)
+    assert r == pytest.approx(r_hat / sigma, rel=1e-5)
     assert "env_reward" in info2 and info2["latent"] == int(c2)
 
 

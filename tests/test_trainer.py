@@ -8,6 +8,7 @@ from conftest import tiny_config
 from seairl.config import ALGOS, ConfigError, preset
 from seairl.envs import SUITES
 from seairl.sessions import list_checkpoints, load_checkpoint, read_table
+from seairl.reward import Transitions
 from seairl.trainer import Trainer
 
 
@@ -61,22 +62,28 @@ def test_absorbing_state_on_hopper(demo_dir, tmp_path):
     assert torch.all(b.s[:, :, -1] == 0)
     # learning that absorbing = policy makes ending an episode worth less than its value so far
     f = tr._flat(b)
-    m = tr.models
+    m, R = tr.models, tr.reward
 
     def r_absorbing():
         s_a = m.absorbing_features(1)
         c0 = m.one_hot(torch.zeros(1, dtype=torch.long))
-        return float(m.policy_reward(s_a, torch.zeros(1, m.act_dim), c0, s_a, c0, torch.zeros(1)))
+        return float(R.r_hat(Transitions(s_a, torch.zeros(1, m.act_dim), c0, s_a, c0)))
 
     before = r_absorbing()
     tr.update_discriminator(f, updates=100)
     c = m.one_hot(torch.zeros(4, dtype=torch.long))
-    v_abs = m.absorbing_value(c)
+    v_abs = R.absorbing_value(c)
     assert torch.allclose(v_abs, v_abs[0].expand(4))
     # the value used for a terminal step is r̂(s_a)/(1-γ): check against the definition
     s_a = m.absorbing_features(1)
-    r_a = m.policy_reward(s_a, torch.zeros(1, m.act_dim), c[:1], s_a, c[:1], torch.zeros(1))
+    r_a = R.r_hat(Transitions(s_a, torch.zeros(1, m.act_dim), c[:1], s_a, c[:1]))
     assert torch.allclose(v_abs[:1], r_a / (1 - cfg.gamma))
+    # and the learner's reward at a terminal step carries the tail γ V(s_a), elsewhere none
+    R.scale = 2.0
+    tb = Transitions(f["s"][:2], f["a"][:2], c[:2], torch.cat([s_a, s_a]), c[:2], terminal=torch.tensor([0.0, 1.0]))
+    r_hat = R.r_hat(tb)
+    np.testing.assert_allclose(R.policy_reward(tb).numpy(),
+                               (r_hat / 2.0 + torch.tensor([0.0, cfg.gamma]) * v_abs[:2] / 2.0).numpy(), rtol=1e-6)
     # only the policy ever reaches s_a: the discriminator learns that, so ending an episode
     # early is worth less (GAIL reward −log(1 − D) → 0 at s_a)
     assert float(r_a) < 0.5 * before, (before, float(r_a))
@@ -222,15 +229,19 @@ def test_with_empowerment_the_discriminator_does_not_train_the_potential(algo, d
     tr.update_discriminator(f, updates=5)
     assert all(torch.equal(v, m.potential.state_dict()[k]) for k, v in phi_before.items())
     assert not all(torch.equal(v, m.reward.state_dict()[k]) for k, v in r_before.items())
+    R, tb = tr.reward, tr._transitions(f)
     with torch.no_grad():
-        fresh = m.potential_terms(f["s"], f["c1h"], f["s_next"], f["cn1h"])
+        fresh = R.potential_terms(tb)
         assert all(torch.equal(a, b) for a, b in zip(fresh, f["phi"]))
-        cached = m.disc_out(f["s"], f["a"], f["c1h"], f["s_next"], f["cn1h"], f["done"], phi=f["phi"])
-        assert torch.allclose(cached, m.disc_out(f["s"], f["a"], f["c1h"], f["s_next"], f["cn1h"], f["done"]))
+        cached = R.f(tb, phi=f["phi"])
+        assert torch.allclose(cached, R.f(tb))
         # D's logit as the trainer builds it, r_ξ + offset, is f − log π (Eq. 10)
-        z = m.reward(f["s"], f["a"], f["c1h"]) + m.disc_logit_offset(f["s"], f["a"], f["c1h"], f["s_next"],
-                                                                      f["cn1h"], f["done"])
+        z = R.logit(tb)
         assert torch.allclose(z, cached - m.policy.log_prob(f["a"], f["s"], f["c1h"]), atol=1e-5)
+        # by hand: r + γ Φ'(s') − Φ(s) − log π (no termination on ML5)
+        want = (m.reward(f["s"], f["a"], f["c1h"]) + cfg.gamma * m.potential_target(f["s_next"], f["cn1h"])
+                - m.potential(f["s"], f["c1h"]) - m.policy.log_prob(f["a"], f["s"], f["c1h"]))
+        assert torch.allclose(z, want, atol=1e-5)
 
 
 def test_only_seairl_reward_sees_c_digail_discriminator_is_d_of_s_a(demo_dir, tmp_path):
@@ -296,9 +307,9 @@ def test_reward_scale_absorbing_bootstrap_and_gae_by_hand(demo_dir, tmp_path, mo
     b.terminal = torch.tensor([[0.0], [0.0], [1.0]]); b.end = b.terminal.clone()
     b.value = torch.full((3, 1), 0.5)
     m = tr.models
-    monkeypatch.setattr(m, "policy_reward", lambda *a, **k: torch.tensor([1.0, 2.0, 4.0]))
+    monkeypatch.setattr(tr.reward, "r_hat", lambda *a, **k: torch.tensor([1.0, 2.0, 4.0]))
     monkeypatch.setattr(m.value, "forward", lambda s, c: torch.full((s.shape[0],), 0.5))
-    monkeypatch.setattr(m, "absorbing_value", lambda c: torch.full((c.shape[0],), 4.0))
+    monkeypatch.setattr(tr.reward, "absorbing_value", lambda c: torch.full((c.shape[0],), 4.0))
     seen = {}
 
     def spy(policy, value, opt, s, c1h, a, logp, adv, ret, *rest):
@@ -313,7 +324,7 @@ def test_reward_scale_absorbing_bootstrap_and_gae_by_hand(demo_dir, tmp_path, mo
     v_next = np.array([0.5, 0.5, 4.0 / sigma])           # absorbing: bootstrapped, not cut
     delta = r + g * v_next - 0.5
     a2 = delta[2]; a1 = delta[1] + g * lam * a2; a0 = delta[0] + g * lam * a1
-    assert tr.reward_scale == pytest.approx(sigma, rel=1e-6)
+    assert tr.reward.scale == pytest.approx(sigma, rel=1e-6)
     np.testing.assert_allclose(seen["adv"].numpy(), [a0, a1, a2], rtol=1e-5)
     np.testing.assert_allclose(seen["ret"].numpy(), np.array([a0, a1, a2]) + 0.5, rtol=1e-5)
 
@@ -332,7 +343,7 @@ def test_f_uses_the_target_potential_on_s_next_and_the_online_one_on_s(demo_dir,
     c = m.one_hot(torch.randint(3, (32,)))
     cn = m.one_hot(torch.randint(3, (32,)))
     with torch.no_grad():
-        f = m.disc_out(s, a, c, sn, cn, torch.zeros(32))
+        f = tr.reward.f(Transitions(s, a, c, sn, cn, terminal=torch.zeros(32)))
         want = m.reward(s, a, c) + tr.cfg.gamma * m.potential_target(sn, cn) - m.potential(s, c)
         wrong = m.reward(s, a, c) + tr.cfg.gamma * m.potential(sn, cn) - m.potential(s, c)
     assert torch.allclose(f, want, atol=1e-6) and not torch.allclose(f, wrong, atol=1e-3)
