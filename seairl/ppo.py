@@ -1,11 +1,93 @@
-"""The PPO update shared by the adversarial trainer and the transfer phase."""
+"""The learner as a part: PPO behind a small interface, shared by the adversarial trainer and the
+transfer phase.
+
+A learner turns what the reward says about collected transitions into policy updates; it knows
+nothing of the discriminator, the potential or the posterior. The trainer's loop is
+
+    batch = collect(learner.rollout_steps)            # c ~ Q, a ~ π (seairl.rollout)
+    ... update Ω, Φ, r_ξ ...
+    r = reward.policy_reward(...)                     # seairl.reward: r̂ / σ + absorbing tail
+    stats = learner.update(LearnerBatch(..., reward=r, ...), extra_loss)
+    checkpoint["..."] = learner.state_dict()          # load_state_dict on resume
+
+:class:`PPO` is the on-policy learner of the paper (Alg. 1): GAE(λ) on the rollout, then clipped-
+surrogate epochs with the value loss and the entropy bonus λ_h H(π). A second learner (an off-policy
+one with a replay buffer) implements the same four members.
+"""
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Callable
 
 import torch
 
 from . import losses as L
+
+
+@dataclass
+class LearnerBatch:
+    """One rollout as the learner sees it. Flat rows (``[T·N, ·]``, time-major): ``s``, ``c1h``, ``a``,
+    ``logp`` (log π at collection); ``[T, N]``: ``reward`` (what the learner optimises,
+    :meth:`seairl.reward.Reward.policy_reward`), ``value`` (V(s_t, c_t) at collection), ``terminal``
+    (cut the bootstrap: the absorbing tail, if any, is in ``reward``) and ``end`` (terminal or
+    truncated: cut the advantage recursion). V(s', c') comes from ``v_next`` ([T, N]) if given, else
+    from the learner's value net on ``s_next``/``cn1h`` (flat rows, the real s' also at truncations)."""
+    s: torch.Tensor
+    c1h: torch.Tensor
+    a: torch.Tensor
+    logp: torch.Tensor
+    reward: torch.Tensor
+    value: torch.Tensor
+    terminal: torch.Tensor
+    end: torch.Tensor
+    s_next: torch.Tensor | None = None
+    cn1h: torch.Tensor | None = None
+    v_next: torch.Tensor | None = None
+
+
+class PPO:
+    """PPO on π_θ(a|s,c) and V(s,c) with one Adam over both (``cfg.lr``); ``generator`` shuffles the
+    minibatches. Checkpoint state: ``{"opt_policy": Adam state}`` (the key older checkpoints hold)."""
+
+    def __init__(self, policy, value, cfg, generator: torch.Generator, lr: float | None = None):
+        self.policy, self.value, self.cfg, self.generator = policy, value, cfg, generator
+        self.opt = torch.optim.Adam(list(policy.parameters()) + list(value.parameters()),
+                                    lr=cfg.lr if lr is None else lr, fused=True)
+
+    @property
+    def rollout_steps(self) -> int:
+        """Environment steps per env collected before each update (on-policy: one rollout)."""
+        return self.cfg.rollout_steps
+
+    def advantages(self, b: LearnerBatch) -> tuple[torch.Tensor, torch.Tensor]:
+        """GAE(γ, λ) over the [T, N] rollout (:func:`seairl.losses.gae`); returns flat (A, returns)."""
+        with torch.no_grad():
+            shape = b.reward.shape
+            v_next = b.v_next if b.v_next is not None else self.value(b.s_next, b.cn1h).view(shape)
+            adv, ret = L.gae(b.reward, b.value, v_next, b.terminal, b.end, self.cfg.gamma, self.cfg.gae_lambda)
+        n = b.s.shape[0]
+        return adv.reshape(n), ret.reshape(n)
+
+    def update(self, b: LearnerBatch, extra_loss: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = None,
+               policy_frozen: bool = False) -> dict:
+        """GAE, then ``cfg.ppo_epochs`` epochs of :func:`ppo_update` (``extra_loss(idx, log_prob)`` is
+        added to each minibatch's loss, e.g. λ_I l_I). ``policy_frozen``: fit V only (the
+        discriminator's warm-up). Returns the last minibatch's losses (tensors)."""
+        adv, ret = self.advantages(b)
+        if policy_frozen:
+            for _ in range(self.cfg.ppo_epochs):
+                l_v = ((self.value(b.s, b.c1h) - ret) ** 2).mean()
+                self.opt.zero_grad(); l_v.backward(); self.opt.step()
+            return {"losses/policy": torch.tensor(0.0), "losses/value": l_v,
+                    "losses/entropy": self.policy.dist(b.s[:1], b.c1h[:1]).entropy().sum()}
+        return ppo_update(self.policy, self.value, self.opt, b.s, b.c1h, b.a, b.logp, adv, ret, self.cfg,
+                          self.generator, extra_loss)
+
+    def state_dict(self) -> dict:
+        return {"opt_policy": self.opt.state_dict()}
+
+    def load_state_dict(self, st: dict) -> None:
+        self.opt.load_state_dict(st["opt_policy"])
 
 
 def ppo_update(policy, value, opt, s, c1h, a, old_logp, adv, ret, cfg, generator,

@@ -6,13 +6,18 @@ Per iteration (Alg. 1):
    a_t ~ π(·|s_t,c_t);
 2. (empowerment) update Ω with l_q (Eq. 8), then Φ with l_I (Eq. 9);
 3. update the reward r_ξ with the discriminator BCE (expert = 1, policy = 0);
-4. compute r̂ with the *updated* reward (:meth:`Models.policy_reward`, Eq. 13) and run
-   PPO on it with entropy bonus λ_h H(π) and the −λ_I l_I term;
+4. compute the learner's reward with the *updated* reward net
+   (:meth:`seairl.reward.Reward.policy_reward`: r̂ of Eq. 13, ÷ the running scale σ, plus the
+   absorbing tail) and run the learner (:class:`seairl.ppo.PPO`) on it with entropy bonus
+   λ_h H(π) and the −λ_I l_I term;
 5. every ``target_sync_every`` iterations copy Φ into Φ'.
+
+Rollouts go through :class:`seairl.rollout.RolloutStepper` (c ~ Q, then a ~ π; the numpy fast path).
 
 **Early termination** (Hopper, Walker2d) is modelled with an absorbing state
 (Kostrikov et al., DAC): a terminal transition goes to s_a (all-zero features, flag 1),
-whose value is exactly r̂(s_a)/(1 − γ); the discriminator sees policy absorbing samples,
+whose value is exactly V(s_a) = r̂(s_a)/(1 − γ), added to the terminal step's reward as γ V(s_a)
+(the learner then cuts its bootstrap there); the discriminator sees policy absorbing samples,
 so it decides what ending an episode is worth instead of the episode length deciding.
 """
 from __future__ import annotations
@@ -33,7 +38,7 @@ from .data.demos import is_minari, load_any
 from .envs import get_suite
 from .models import Models
 from .posterior import infer_latents
-from .ppo import ppo_update
+from .ppo import PPO, LearnerBatch
 from .reward import Reward, Transitions
 from .rollout import RolloutStepper, step_envs
 from .sessions import (Claim, SessionWriter, check_free, claim_folder, list_checkpoints, load_checkpoint,
@@ -93,7 +98,7 @@ class Trainer:
         self.models.norm.fit(torch.as_tensor(self.demos.obs))
         m = self.models
         self.reward = Reward(m, cfg)          # r_ξ (shaped by Φ/Φ' for airl), D's logit, r̂ and what PPO sees
-        self.opt_policy = torch.optim.Adam(list(m.policy.parameters()) + list(m.value.parameters()), lr=cfg.lr, fused=True)
+        self.learner = PPO(m.policy, m.value, cfg, self.gen)    # π, V and their optimiser (seairl.ppo)
         # D trains r_ξ only: Φ is trained by l_I (Eq. 9; airl always comes with empowerment, config.validate)
         self.opt_disc = torch.optim.Adam(m.reward.parameters(), lr=cfg.disc_lr, fused=True)
         self.opt_inverse = torch.optim.Adam(m.inverse.parameters(), lr=cfg.aux_lr, fused=True)
@@ -209,7 +214,7 @@ class Trainer:
     def collect(self) -> Batch:
         cfg, m = self.cfg, self.models
         envs = self._make_envs()
-        T, N, K = cfg.rollout_steps, cfg.num_envs, m.latent_dim
+        T, N, K = self.learner.rollout_steps, cfg.num_envs, m.latent_dim
         S, A, C, LP, V, LQ, SN, TERM, END, LEFT, SCN = ([] for _ in range(11))
         stepper = self._stepper
         stepper.refresh()               # numpy snapshot of normaliser, Q, π, V with the current weights
@@ -384,11 +389,9 @@ class Trainer:
             if cfg.normalize_rewards:
                 stats["reward/scale"] = self.reward.scale
             # the absorbing tail is in r_learn, so a terminal step's bootstrap is cut like a real end's
-            v_next = m.value(s_next, cn1h)
             shape = (b.T, b.N)
-            adv, ret = L.gae(r_learn.view(shape), b.value, v_next.view(shape), terminal.view(shape),
-                             b.end, cfg.gamma, cfg.gae_lambda)
-            adv, ret = adv.reshape(n), ret.reshape(n)
+            learner_batch = LearnerBatch(s, c1h, a, f["logp"], r_learn.view(shape), b.value, terminal.view(shape),
+                                         b.end, s_next=s_next, cn1h=cn1h)
             if cfg.use_empowerment:
                 phi_detached = f["phi"][0]
             stats["reward/log_q_mean"] = float(b.log_q.mean())
@@ -407,15 +410,8 @@ class Trainer:
                 return -w_bc * m.policy.log_prob(self.E_a[ei], self.E_s[ei], E_c1h_all[ei]).mean()
             terms.append(bc_term)
         extra = None if not terms else (lambda idx, logp: sum(t(idx, logp) for t in terms))
-        if self.iteration < cfg.disc_warmup_iters:     # let the reward catch up first: π frozen
-            for _ in range(cfg.ppo_epochs):
-                l_v = ((m.value(s, c1h) - ret) ** 2).mean()
-                self.opt_policy.zero_grad(); l_v.backward(); self.opt_policy.step()
-            ppo = {"losses/policy": torch.tensor(0.0), "losses/value": l_v,
-                   "losses/entropy": m.policy.dist(s[:1], c1h[:1]).entropy().sum()}
-        else:
-            ppo = ppo_update(m.policy, m.value, self.opt_policy, s, c1h, a, b.flat(b.logp), adv, ret,
-                             cfg, self.gen, extra)
+        # let the reward catch up first (disc_warmup_iters): π frozen, V fitted
+        ppo = self.learner.update(learner_batch, extra, policy_frozen=self.iteration < cfg.disc_warmup_iters)
         l_clip, l_v, ent = ppo["losses/policy"], ppo["losses/value"], ppo["losses/entropy"]
         stats["losses/policy"] = _check("policy", l_clip, it)
         stats["losses/value"] = _check("value", l_v, it)
@@ -507,7 +503,7 @@ class Trainer:
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict:
         return {"models": self.models.state_dict(),
-                "opt_policy": self.opt_policy.state_dict(), "opt_disc": self.opt_disc.state_dict(),
+                **self.learner.state_dict(), "opt_disc": self.opt_disc.state_dict(),
                 "opt_inverse": self.opt_inverse.state_dict(), "opt_potential": self.opt_potential.state_dict(),
                 "iteration": self.iteration, "env_steps": self.env_steps, "wall_time": self.wall_time,
                 "torch_rng": torch.get_rng_state(), "gen_rng": self.gen.get_state(),
@@ -523,7 +519,8 @@ class Trainer:
         self.models.load_state_dict(st["models"])
         if self.models.posterior is not None:
             self.models.posterior.requires_grad_(False)
-        for k in ("opt_policy", "opt_disc", "opt_inverse", "opt_potential"):
+        self.learner.load_state_dict(st)
+        for k in ("opt_disc", "opt_inverse", "opt_potential"):
             getattr(self, k).load_state_dict(st[k])
         self.iteration, self.env_steps, self.wall_time = int(st["iteration"]), int(st["env_steps"]), float(st["wall_time"])
         torch.set_rng_state(st["torch_rng"])

@@ -19,11 +19,10 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from . import losses as L
 from .envs import get_suite
 from .evaluation import evaluate_policy
 from .networks import GaussianPolicy, StateLatentNet
-from .ppo import ppo_update
+from .ppo import PPO, LearnerBatch
 from .reward import LearnedReward, Reward, load_models
 from .rollout import step_envs
 from .sessions import claim_folder, session_trash, write_table
@@ -94,10 +93,10 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
         policy = GaussianPolicy(feat, K, A, tuple(cfg.hidden), cfg.init_log_std)
         value = StateLatentNet(feat, K, tuple(cfg.hidden))
     policy.requires_grad_(True); value.requires_grad_(True)
-    opt = torch.optim.Adam(list(policy.parameters()) + list(value.parameters()), lr=cfg.lr, fused=True)
+    learner = PPO(policy, value, cfg, gen)          # the same learner as phase 1 (seairl.ppo)
     eval_models = copy.copy(models)
     eval_models.policy = policy                    # Q still drives c at evaluation
-    N, T = cfg.num_envs, cfg.rollout_steps
+    N, T = cfg.num_envs, learner.rollout_steps
     envs = gym.vector.SyncVectorEnv([_WrappedFn(suite, reward, seed * 10_000 + i) for i in range(N)],
                                     autoreset_mode="SameStep")
     episodes = eval_episodes or cfg.eval_episodes
@@ -145,10 +144,9 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
         env_steps += N * T
         B = {k: torch.stack(v) for k, v in buf.items()}
         # B["r"] is Reward.policy_reward (÷σ, absorbing tail at terminal steps): the bootstrap is cut there
-        adv, ret = L.gae(B["r"], B["v"], B["v_next"], B["term"], B["end"], cfg.gamma, cfg.gae_lambda)
         flat = lambda x: x.reshape(N * T, *x.shape[2:])
-        st = ppo_update(policy, value, opt, flat(B["s"]), flat(B["c"]), flat(B["a"]), flat(B["logp"]),
-                        flat(adv), flat(ret), cfg, gen)
+        st = learner.update(LearnerBatch(flat(B["s"]), flat(B["c"]), flat(B["a"]), flat(B["logp"]), B["r"], B["v"],
+                                         B["term"], B["end"], v_next=B["v_next"]))
         row = {"iteration": it, "env_step": env_steps, "wall_time": time.time() - t0,
                "reward/r_hat_mean": float(B["r"].mean()) * scale, "reward/scale": scale,
                **{k: float(v.detach()) for k, v in st.items()}}

@@ -109,18 +109,19 @@ def test_transfer_fits_returns_on_the_phase1_reward_scale(ml5_sessions, monkeypa
     """PPO in the transfer phase sees r̂ / σ (σ = the session's reward scale at the checkpoint), as
     phase 1's PPO did, so the phase-1 value net it starts from fits returns on its own scale
     (before: it was fitted on r̂ / σ and then asked for returns of the raw r̂)."""
+    import seairl.losses as L
     import seairl.transfer as T
     session = ml5_sessions["seairl"]
     _, _, st = load_models(session)
     sigma = float(st["reward_scale"])
     assert sigma > 0 and abs(sigma - 1.0) > 1e-3          # else the test could not tell
     seen = []
-    real_gae = T.L.gae
+    real_gae = L.gae
 
     def spy(r, *a, **kw):
         seen.append(r.clone())
         return real_gae(r, *a, **kw)
-    monkeypatch.setattr(T.L, "gae", spy)
+    monkeypatch.setattr(L, "gae", spy)           # the PPO learner's GAE
     T.transfer(session, steps=64, init="phase1", seed=0, eval_every=0, progress=False, name="scale-check")
     m = read_table(session / "transfer" / "scale-check", "metrics")
     raw_mean = float(m.loc[m.iteration == 1, "reward/r_hat_mean"].iloc[0])

@@ -123,7 +123,7 @@ def test_resume_continues_the_same_run(demo_dir, tmp_path):
     assert tr2.iteration == 2 and tr2.env_steps == 128
     # optimizer state came back (Adam's step counters, moments)
     s1 = before["opt_policy"]["state"][0]
-    s2 = tr2.opt_policy.state_dict()["state"][0]
+    s2 = tr2.learner.state_dict()["opt_policy"]["state"][0]
     assert torch.equal(s1["step"], s2["step"]) and torch.equal(s1["exp_avg"], s2["exp_avg"])
     for k, v in before["models"].items():
         assert torch.equal(v, tr2.models.state_dict()[k]), k
@@ -299,7 +299,7 @@ def test_reward_scale_absorbing_bootstrap_and_gae_by_hand(demo_dir, tmp_path, mo
     numbers computed by hand: r̂ = (1, 2, 4) → ÷σ (σ = their std, the first running scale) → the
     terminal step bootstraps from V(s_a) = r̂(s_a)/(1 − γ) (here 4.0, also ÷σ), not from 0 →
     GAE with γ = 0.99, λ = 0.95, V ≡ 0.5."""
-    import seairl.trainer as T
+    import seairl.ppo as P
     cfg = tiny_config("gail", "hopper", demo_dir, tmp_path, num_envs=1, rollout_steps=3, minibatch_size=3)
     tr = Trainer(cfg, progress=False)
     tr.pretrain(); tr._expert_tensors()
@@ -316,7 +316,7 @@ def test_reward_scale_absorbing_bootstrap_and_gae_by_hand(demo_dir, tmp_path, mo
         seen["adv"], seen["ret"] = adv.clone(), ret.clone()
         return {"losses/policy": torch.tensor(0.0), "losses/value": torch.tensor(0.0),
                 "losses/entropy": torch.tensor(0.0)}
-    monkeypatch.setattr(T, "ppo_update", spy)
+    monkeypatch.setattr(P, "ppo_update", spy)       # what the PPO learner runs after its GAE
     tr.update(b)
     g, lam = 0.99, 0.95
     sigma = float(np.std([1.0, 2.0, 4.0], ddof=1))
