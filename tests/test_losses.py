@@ -1,6 +1,7 @@
 """Every loss against hand-computed numbers, signs and conventions included."""
 import math
 
+import numpy as np
 import pytest
 import torch
 
@@ -59,6 +60,20 @@ def test_policy_reward_eq13_sign_of_posterior_bonus():
     assert torch.allclose(L.policy_reward("gail", z, t(-1.0), 0.1), t(math.log(2) - 0.1))
     with pytest.raises(ValueError):
         L.policy_reward("bogus", z, z, 0.1)
+
+
+def test_running_scale_and_learner_reward_by_hand():
+    """σ: std of the first rollout's r̂, then 0.9 σ + 0.1 std; the learner's reward is r̂ / σ plus the
+    absorbing tail γ V(s_a) / σ at terminal steps only."""
+    r1, r2 = t(1.0, 2.0, 4.0), t(0.0, 0.0, 3.0)
+    s1 = L.running_scale(0.0, r1)
+    assert s1 == pytest.approx(float(np.std([1.0, 2.0, 4.0], ddof=1)))
+    assert L.running_scale(s1, r2) == pytest.approx(0.9 * s1 + 0.1 * float(np.std([0.0, 0.0, 3.0], ddof=1)))
+    assert L.running_scale(0.0, t(2.0, 2.0)) == pytest.approx(1e-3)          # floored, never 0
+    term, v_abs = t(0.0, 0.0, 1.0), t(0.0, 0.0, 10.0)
+    got = L.learner_reward(r1, term, v_abs, 0.9, scale=2.0)
+    assert torch.allclose(got, t(0.5, 1.0, 2.0 + 0.9 * 10.0 / 2.0))
+    assert torch.allclose(L.learner_reward(r1, None, None, 0.9, scale=2.0), r1 / 2.0)
 
 
 def test_inverse_model_loss_eq8():
