@@ -7,8 +7,9 @@ Hopper, those calls took as long as the simulator itself. The same forward passe
 cost a fraction of that. π's and V's first layers read the same input [s, c] and are stacked
 into one matrix; their later layers are block-diagonal, so both networks are three matrix
 products. The snapshot is refreshed after every update and is tested equal to the torch
-modules (``tests/test_networks.py``). It holds no state of its own: sampling uses the
-trainer's numpy generator, which is checkpointed.
+modules (``tests/test_networks.py``). It holds no state of its own: the recurrent
+(a_{t-1}, c_{t-1}) is :class:`seairl.rollout.RolloutStepper`'s, whose fast path this is, and
+sampling uses the trainer's numpy generator, which is checkpointed.
 """
 from __future__ import annotations
 

@@ -297,8 +297,8 @@ class Trainer:
         optional WGAN-GP gradient penalty (``grad_penalty``), logit L2 (``logit_l2``) and policy
         samples from the last ``disc_replay`` rollouts."""
         cfg, m, it, n = self.cfg, self.models, self.iteration, f["n"]
-        R_ = self.reward
-        airl = R_.shaped
+        reward = self.reward
+        airl = reward.shaped
         old = self._disc_replay[: cfg.disc_replay - 1]
         # the policy rows D sees: this rollout's, then the replayed ones (newest first)
         P = f if not old else {k: torch.cat([f[k]] + [o[k] for o in old]) for k in self.REPLAY_KEYS}
@@ -332,21 +332,21 @@ class Trainer:
                 # own log π; Φ terms kept for r̂), replayed rollouts' (log π and Φ of the current
                 # networks), the absorbing self-loop's, the expert minibatches'
                 rollout = self._transitions(f, log_pi=True)
-                f["phi"] = R_.potential_terms(rollout)
-                off_pi = [R_.logit_offset(rollout, f["phi"])]
-                off_pi += [R_.logit_offset(self._transitions(o)) for o in old]
+                f["phi"] = reward.potential_terms(rollout)
+                off_pi = [reward.logit_offset(rollout, f["phi"])]
+                off_pi += [reward.logit_offset(self._transitions(o)) for o in old]
                 offset = rows(torch.cat(off_pi),
-                              R_.logit_offset(Transitions(s_abs, a_abs, c1h[ti], s_abs, c1h[ti])),
-                              R_.logit_offset(Transitions(E_s, E_a, E_c1h, self.E_s_next[all_ei],
+                              reward.logit_offset(Transitions(s_abs, a_abs, c1h[ti], s_abs, c1h[ti])),
+                              reward.logit_offset(Transitions(E_s, E_a, E_c1h, self.E_s_next[all_ei],
                                                           m.one_hot(self.E_c_next[all_ei]),
                                                           terminal=self.E_term[all_ei])))
         weight = torch.cat([torch.ones(B), w_abs]) if nA else None
         G = min(B, EB)          # gradient-penalty pairs per update: policy rows 0..G, expert rows 0..G
         fs, A = s.shape[-1], self.act_dim
-        reward_of_rows = lambda x: R_.base(x[:, :fs], x[:, fs:fs + A], x[:, fs + A:])  # noqa: E731
+        reward_of_rows = lambda x: reward.base(x[:, :fs], x[:, fs:fs + A], x[:, fs + A:])  # noqa: E731
         stats = {}
         for u in range(U):
-            z = R_.base(R["s"][u], R["a"][u], R["c"][u])        # gail: z = r_ξ
+            z = reward.base(R["s"][u], R["a"][u], R["c"][u])        # gail: z = r_ξ
             if airl:                                            # airl: z = f − log π (Eq. 10)
                 z = z + offset[u]
             z_pi, z_E = z[:B + nA], z[B + nA:]
