@@ -181,8 +181,12 @@ class TrainConfig:
     """The a_{t-1} fed to Q while pretraining: the decoder's own mean action (as Q is fed at
     evaluation) or the demonstrated one (the paper's VAE; with it c stops switching in closed
     loop, docs/results/pretraining.md). Pseudo-labels and rollouts always feed the real a_{t-1}."""
-    vae_beta: float = 0.01
-    """β of KL(Q || uniform categorical)."""
+    vae_beta: float = 0.0
+    """β of KL(Q || uniform categorical) in the VAE loss. 0 by default, a deviation from the ELBO
+    (which has β = 1; we used 0.01 before): pushing Q towards uniform made its argmax c flicker
+    (Fetch: c changed at 28-65% of held-out steps) and the decoder's closed-loop start weak. Start on
+    tuning positions, 3 seeds (docs/results/pretraining.md), β 0.01 → 0: Fetch 0.29 → 0.52 (BC 0.60),
+    Walker2d 2,289 → 2,779 (BC 2,490), MT10 0.72 → 0.69 (BC 0.72), ML5 train 1.00 → 1.00."""
     vae_temp_start: float = 2.0
     """Gumbel-softmax temperature at the start of pretraining (annealed to vae_temp_end)."""
     vae_temp_end: float = 0.5
