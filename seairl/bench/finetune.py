@@ -120,6 +120,11 @@ def main(suites=("fetch", "ml5"), algos=("seairl",), variants=tuple(VARIANTS), s
     jobs = [(v, a, s, seed, str(work), str(demos[s])) for s in suites for a in algos for v in variants
             for seed in range(seeds)]
     t0 = time.time()
+    import signal
+    import sys
+    # SIGTERM (kill, pkill) ends the driver through the pool's context manager, which terminates
+    # the worker processes too (by default they were left running without their driver)
+    signal.signal(signal.SIGTERM, lambda *_: sys.exit(143))
     with mp.get_context("spawn").Pool(workers, maxtasksperchild=1) as pool:
         for i, r in enumerate(pool.imap_unordered(_job, jobs), 1):
             print(f"[{i}/{len(jobs)} {time.time() - t0:.0f}s] {r['variant']} {r['algo']} {r['suite']} s{r['seed']}: "
