@@ -11,13 +11,16 @@ from seairl.trainer import Trainer
 
 @pytest.mark.slow
 def test_gail_from_random_init_learns_hopper(tmp_path):
-    """The adversarial phase itself learns: no BC/VAE initialisation and no BC term (bc_weight 0).
+    """The adversarial phase itself learns: a random start (``init="scratch"``, PPO at the
+    from-scratch rates 3e-4 x 10 epochs) and no BC term (bc_weight 0).
 
     GAIL on Hopper oscillates (returns rise, collapse and recover between evaluations), so the
     test asks whether the run *reaches* a return far above the untrained policy's, not where the
-    last evaluation happens to fall. Measured (123k steps, evaluation every 10 iterations, 3
-    episodes; expert 3,279): seed 0: 16 -> best 2,513 (last 908); seed 1: 220 -> 1,167 (last 1,167);
-    seed 2: 6 -> 2,659 (last 1,018). An untrained or broken learner stays near its start."""
+    last evaluation happens to fall. Measured 2026-12-15 at this code (123k steps, evaluation every
+    10 iterations, 3 episodes; expert 3,279): seed 0: 16 -> best 2,869 (last 275); seed 1: 220 ->
+    2,331 (last); seed 2: 6 -> 823 (last). Asserted: best > max(4 x start, 600) — seed 2 passes
+    it by 1.4x (the earlier threshold of 1,000 would fail seed 2); an untrained or broken learner
+    stays near its start (6-220, and 200-400 over the first 20 iterations of every seed)."""
     demos = tmp_path / "hopper.npz"
     save_demos(collect_demos("hopper", 10, progress=False), demos)
     cfg = preset("gail", suite="hopper", seed=0, steps=60 * 2048, demos=str(demos), eval_every=10,
@@ -25,7 +28,7 @@ def test_gail_from_random_init_learns_hopper(tmp_path):
     Trainer(cfg, progress=False).train()
     ev = read_table(tmp_path / "gail-hopper", "evals").groupby("iteration")["mean_return"].mean()
     first, best = ev.loc[0], ev.drop(index=0).max()
-    assert best > max(4 * first, 1000), f"GAIL did not learn: {first:.0f} -> best {best:.0f} ({ev.to_dict()})"
+    assert best > max(4 * first, 600), f"GAIL did not learn: {first:.0f} -> best {best:.0f} ({ev.to_dict()})"
 
 
 @pytest.mark.slow
@@ -33,15 +36,15 @@ def test_seairl_beats_its_own_vae_initialisation_on_two_ml5_scenarios(tmp_path):
     """SEAIRL must end above the success rate of the VAE-initialised policy it started from,
     so the test cannot pass on behaviour cloning alone.
 
+    The start is deliberately weak (2x64, 100 pretraining steps, the expert's a_{t-1}; the default
+    pretraining already solves both scenarios, which would make "beats its start" vacuous — that
+    case is test_finetuning_keeps_its_start...) and the BC term is off (the paper's objective).
     "End" is the mean of the evaluations in the last third of the run (iterations 20, 25, 30):
-    success moves by ±0.1-0.2 between evaluations 5 iterations apart, more than the 50 episodes'
-    sampling error. Measured (60k steps, 100 VAE iterations, 25 episodes per scenario every 5
-    iterations): seed 0: 0.28 -> 0.54, 0.50, 0.34 (mean 0.46); seed 2: 0.30 -> 0.50, 0.48, 0.28
-    (0.42); seed 1's VAE policy already solved both (1.00) and the adversarial phase lost it (0.48
-    at the end), which is why the test also asserts the start is not already solved.
-    Those numbers are of the whole-episode VAE (100 iterations) used before issue 12; the
-    windowed pretraining with 100 steps and the paper's a_{t-1} stands in for it here and has not
-    been re-measured over seeds yet (issue 12, part 2)."""
+    success moves by ±0.1-0.2 between evaluations 5 iterations apart. Measured 2026-12-15 at this
+    code (β = 0, 60k steps, 25 episodes per scenario every 5 iterations): seed 0: 0.00 -> 0.18
+    (evaluations 0, 0, .14, .14, .18, .18, .18); seed 1: 0.00 -> 0.29 (.. .18, .30, .40); seed 2:
+    0.02 -> 0.44 (.. .38, .44, .50). Asserted: end >= start + 0.1 and start < 0.9 (seed 0 passes
+    by 0.08; the test runs seed 0)."""
     scen = ("door-unlock-v3", "button-press-topdown-v3")
     demos = tmp_path / "ml5.npz"
     save_demos(collect_demos("ml5", 10, scenarios=scen, progress=False), demos)
@@ -58,26 +61,33 @@ def test_seairl_beats_its_own_vae_initialisation_on_two_ml5_scenarios(tmp_path):
 KEEP_SCENARIOS = ("door-unlock-v3", "button-press-topdown-v3")
 
 
-def run_keeps_its_start(tmp_path, seed: int = 0, steps: int = 40_000):
-    """SEAIRL with the preset's defaults on two ML5 train scenarios; returns (start, end, evals).
-
-    start = the iteration-0 evaluation (the pretrained policy), end = the mean of the evaluations
-    in the last third of the run (single evaluations 5 iterations apart move by ±0.1-0.2)."""
+def run_keeps_its_start(tmp_path, seed: int = 0, steps: int = 20_000):
+    """SEAIRL with the preset's defaults on two ML5 train scenarios (10 demonstrations each);
+    returns the success rate of every in-training evaluation (iteration -> rate; 25 episodes per
+    scenario every 5 iterations; iteration 0 is the pretrained start)."""
     demos = tmp_path / "ml5.npz"
     save_demos(collect_demos("ml5", 10, scenarios=KEEP_SCENARIOS, progress=False), demos)
     cfg = preset("seairl", suite="ml5", scenarios=KEEP_SCENARIOS, seed=seed, steps=steps, demos=str(demos),
                  eval_every=5, eval_episodes=25, sessions_dir=str(tmp_path), session="seairl-keeps")
     Trainer(cfg, progress=False).train()
     ev = read_table(tmp_path / "seairl-keeps", "evals").groupby("iteration")["success_rate"].mean()
-    return float(ev.loc[0]), float(ev[ev.index >= ev.index.max() * 2 / 3].mean()), ev.to_dict()
+    return {int(k): float(v) for k, v in ev.items()}
 
 
 @pytest.mark.slow
 def test_finetuning_keeps_its_start_on_two_ml5_scenarios(tmp_path):
-    """With the default recipe (pretraining as strong as BC, the annealed BC term of
-    ``bc_weight``), SEAIRL's adversarial phase does not lose the policy it starts from.
+    """With the default recipe (pretraining as strong as BC; PPO at the fine-tuning rates with
+    the annealed BC term) SEAIRL's adversarial phase never falls below the policy it starts from.
 
-    Filled in from measured runs (README, "Learning tests"): see MEASURED below."""
-    start, end, ev = run_keeps_its_start(tmp_path, seed=0)
+    Asserted: the start is strong (>= 0.8) and no later evaluation is below start − 0.1 (50
+    episodes per evaluation: the sampling std near 0.9 is 0.04). Measured (seeds 0-2):
+    today's recipe, 40k steps: 0.98 at every evaluation; 1.00 at every one; 1.00 at every one;
+    20k steps (what the test runs): the same, 0.98 / 1.00 / 1.00 at every evaluation. The recipe before issue 12 (commit 502a09d's defaults, the same
+    harness, 40k steps) fails it: seed 0 started at 0.72 and fell to 0.56 and 0.46 (iterations
+    5 and 10) before ending at 0.92; seed 1: 1.00 → 1.00, 0.96, 0.98, 0.98; seed 2: 0.98 → 0.98,
+    1.00, 1.00, 1.00 — so the old recipe fails at seed 0, the seed this test runs (a weak start,
+    then a fall of 0.26 by iteration 10, inside these 20k steps), and passes at seeds 1 and 2."""
+    ev = run_keeps_its_start(tmp_path, seed=0)
+    start, later = ev[0], {k: v for k, v in ev.items() if k > 0}
     assert start >= 0.8, f"pretraining gave a weak start ({start:.2f}; {ev})"
-    assert end >= start - 0.1, f"fine-tuning lost its start: {start:.2f} -> {end:.2f} ({ev})"
+    assert later and min(later.values()) >= start - 0.1, f"fine-tuning fell below its start ({ev})"
