@@ -1,13 +1,18 @@
 """One flat training config; the four algorithms are presets of it (DESIGN.md §3).
 
-| algo   | reward_form | latent_dim | posterior (VAE, log Q bonus) | empowerment (Ω, Φ, l_I) |
-|--------|-------------|------------|------------------------------|-------------------------|
-| gail   | gail        | 0          | off                          | off                     |
-| digail | gail        | K          | on                           | off                     |
-| eairl  | airl        | 0          | off                          | on                      |
-| seairl | airl        | K          | on                           | on                      |
+An algorithm is two switches (:class:`Algorithm`): the reward form, and where the sub-task latent
+c enters.
 
-A latent of width 0 makes "no c" the same code path as "c".
+| algo   | reward_form | latent | posterior Q (VAE, λ_q log Q) | empowerment (Ω, Φ, l_I) | reward |
+|--------|-------------|--------|------------------------------|-------------------------|-----------|
+| gail   | gail        | none   | off                          | off                     | D(s,a)    |
+| digail | gail        | policy | on (c in π, V)               | off                     | D(s,a)    |
+| eairl  | airl        | none   | off                          | on                      | r(s,a)    |
+| seairl | airl        | reward | on (c in π, V, Φ, Ω)         | on                      | r(s,a,c)  |
+
+``airl`` implies empowerment: Φ is the potential of the shaped reward f and is trained by l_I
+(Eq. 9), so there is no airl without it and nothing for Ω/Φ to do under gail. ``latent`` none
+means K = 0 (``latent_dim`` 0): "no c" is the same code path as "c" with a latent of width 0.
 """
 from __future__ import annotations
 
@@ -16,11 +21,47 @@ import json
 from dataclasses import dataclass
 from typing import Literal
 
-SCHEMA_VERSION = 2
-"""2 (2026-12-15): ``reward_latent`` (DIGAIL's discriminator no longer sees c). A version-1 config
-is read with ``reward_latent = latent_dim > 0``: c entered every preset's reward then."""
+SCHEMA_VERSION = 3
+"""3 (2026-12-15): ``latent`` (none / policy / reward) replaces ``use_posterior`` and ``reward_latent``;
+``use_empowerment`` is gone (it always equalled ``reward_form == "airl"``). Older files are mapped
+when read (:meth:`TrainConfig.from_dict`) and keep their ``schema_version``, which says under which
+rules they were trained. 2: ``reward_latent`` (DIGAIL's discriminator no longer sees c); a version-1
+config is read with c in the reward wherever there is a latent: c entered every preset's reward then."""
 ALGOS = ("gail", "digail", "eairl", "seairl")          # the adversarial presets
 ALL_ALGOS = ALGOS + ("bc",)                             # + behaviour cloning, the floor
+
+
+@dataclass(frozen=True)
+class Algorithm:
+    """The switches that make an algorithm (the table above); :attr:`TrainConfig.spec` of a config.
+    Every part of the core asks these, and nothing else, which algorithm it is running."""
+
+    reward_form: str
+    """gail: D = sigmoid(r_ξ); airl: D = sigmoid(f − log π), f = r_ξ + γΦ'(s',c') − Φ(s,c) (Eq. 10)."""
+    latent: str
+    """Where c enters: none; policy (Q, π(a|s,c), V(s,c), λ_q log Q in r̂); reward (also r_ξ, Φ, Ω)."""
+
+    @property
+    def empowerment(self) -> bool:
+        """Ω by l_q (Eq. 8), Φ by l_I (Eq. 9), −λ_I l_I in the policy loss: the airl form's potential."""
+        return self.reward_form == "airl"
+
+    @property
+    def posterior(self) -> bool:
+        """Q is pretrained (Alg. 1 line 2), frozen, drives c in rollouts and gives the λ_q log Q bonus."""
+        return self.latent != "none"
+
+    @property
+    def reward_sees_c(self) -> bool:
+        """r_ξ(s,a,c) (SEAIRL) rather than r_ξ(s,a) (DIGAIL's D(s,a), GAIL, EAIRL)."""
+        return self.latent == "reward"
+
+
+ALGORITHMS: dict[str, Algorithm] = {
+    "gail": Algorithm("gail", "none"), "digail": Algorithm("gail", "policy"),
+    "eairl": Algorithm("airl", "none"), "seairl": Algorithm("airl", "reward"),
+    "bc": Algorithm("gail", "none"),        # no adversarial phase; the fields only keep the config whole
+}
 
 
 class ConfigError(ValueError):
@@ -33,7 +74,7 @@ class TrainConfig:
 
     # --- what ---
     algo: Literal["gail", "digail", "eairl", "seairl", "bc"] = "seairl"
-    """Algorithm preset; sets reward_form / latent_dim / use_posterior / use_empowerment.
+    """Algorithm preset; sets reward_form / latent / latent_dim (:data:`ALGORITHMS`).
     bc = behaviour cloning on the same demonstrations (no adversarial phase: --steps 0)."""
     suite: str = "mt10"
     """Benchmark suite: hopper, walker, fetch, mt10, ml5, or gym:<EnvId> (any Gymnasium continuous-control
@@ -56,16 +97,14 @@ class TrainConfig:
 
     # --- algorithm switches (set by the preset; override only knowingly) ---
     reward_form: Literal["gail", "airl"] = "airl"
-    """gail: D(s,a) = sigmoid(r(s,a,c)); airl: D = sigmoid(f - log pi) with f = r + γΦ'(s',c') - Φ(s,c) (Eq. 10)."""
+    """gail: D(s,a) = sigmoid(r(s,a)); airl: D = sigmoid(f - log pi) with f = r + γΦ'(s',c') - Φ(s,c) (Eq. 10).
+    airl also trains the inverse model Ω and the potential Φ (Eqs. 8-9) and adds -λ_I l_I to the policy loss."""
+    latent: Literal["none", "policy", "reward"] = "reward"
+    """Where the sub-task latent c enters. none: nowhere (GAIL, EAIRL). policy: the posterior Q is pretrained
+    as a VAE encoder (Alg. 1 line 2) and drives c, c enters π and V, and λ_q log Q is added to the reward
+    (DIGAIL; its discriminator is D(s,a)). reward: also r(s,a,c), Φ and Ω (SEAIRL, Eq. 10). Set by the preset."""
     latent_dim: int = 3
-    """K, the number of sub-task values c can take; 0 = no latent."""
-    use_posterior: bool = True
-    """Pretrain Q as a VAE encoder (Alg. 1 line 2), drive c with it, add λ_q log Q to the reward."""
-    use_empowerment: bool = True
-    """Train the inverse model Ω and potential Φ (Eqs. 8-9) and add -λ_I l_I to the policy loss."""
-    reward_latent: bool = True
-    """c enters the reward r_ξ(s,a,c) (SEAIRL, Eq. 10) or not (DIGAIL's discriminator D(s,a), as in
-    the DIGAIL paper; without a latent it makes no difference). Set by the preset."""
+    """K, the number of sub-task values c can take (>= 2 with a latent); 0 with --latent none."""
     gail_reward: Literal["neg_log_one_minus_d", "log_d"] = "neg_log_one_minus_d"
     """GAIL policy reward: -log(1 - D) or log D (expert is labelled 1)."""
 
@@ -228,10 +267,23 @@ class TrainConfig:
 
     @classmethod
     def from_dict(cls, d: dict) -> "TrainConfig":
+        """A config from a ``config.json`` dict, older layouts mapped (:data:`SCHEMA_VERSION`,
+        :data:`LEGACY_FIELDS`); the file's ``schema_version`` is kept."""
         names = {f.name for f in dataclasses.fields(cls)}
-        d = {k: v for k, v in d.items() if k not in LEGACY_FIELDS}   # sessions from before issue 12
-        if "reward_latent" not in d:    # schema 1: c entered the reward of every preset with a latent
-            d["reward_latent"] = int(d.get("latent_dim", 3)) > 0
+        d = dict(d)
+        K = int(d.get("latent_dim", 3))
+        if "latent" not in d:           # schema 1-2: use_posterior (= K > 0) and reward_latent
+            # schema 1 had no reward_latent: c entered the reward of every preset with a latent
+            d["latent"] = "none" if K == 0 else ("reward" if d.get("reward_latent", True) else "policy")
+        if "use_empowerment" in d and bool(d["use_empowerment"]) != (d.get("reward_form", "airl") == "airl"):
+            raise ConfigError(f"config has use_empowerment {d['use_empowerment']} with reward_form "
+                              f"{d.get('reward_form', 'airl')!r}: empowerment is the airl form's potential")
+        if "init" not in d and "bc_init" in d:
+            # before issue 12: π started from the VAE decoder where there was a posterior and bc_init,
+            # from a BC fit where there was none and bc_iters > 0, else at random (bc_init was ignored)
+            fitted = bool(d["bc_init"]) if K > 0 else int(d.get("bc_iters", 0)) > 0
+            d["init"] = "pretrained" if fitted or d.get("algo") == "bc" else "scratch"
+        d = {k: v for k, v in d.items() if k not in LEGACY_FIELDS}
         unknown = set(d) - names
         if unknown:
             raise ConfigError(f"unknown config fields {sorted(unknown)}")
@@ -240,19 +292,22 @@ class TrainConfig:
                 d[k] = tuple(d[k])
         return cls(**d)
 
+    @property
+    def spec(self) -> Algorithm:
+        """The algorithm these switches make (:class:`Algorithm`)."""
+        return Algorithm(self.reward_form, self.latent)
 
-LEGACY_FIELDS = ("bc_init", "vae_iters", "vae_lr")
-"""Fields of older config.json files that no longer exist; ignored when read (old sessions
-were trained with the whole-episode VAE, 2x64 nets)."""
+
+LEGACY_FIELDS = ("bc_init", "vae_iters", "vae_lr", "use_posterior", "use_empowerment", "reward_latent")
+"""Fields of older config.json files that no longer exist; mapped, then dropped, when read.
+bc_init, vae_iters, vae_lr: before issue 12 (the whole-episode VAE, 2x64 nets; bc_init → init).
+use_posterior, use_empowerment, reward_latent: schema 1-2 (→ latent; empowerment = airl)."""
 
 
 PRESETS: dict[str, dict] = {
-    "gail": dict(reward_form="gail", latent_dim=0, use_posterior=False, use_empowerment=False, reward_latent=False),
-    "digail": dict(reward_form="gail", latent_dim=3, use_posterior=True, use_empowerment=False, reward_latent=False),
-    "eairl": dict(reward_form="airl", latent_dim=0, use_posterior=False, use_empowerment=True, reward_latent=False),
-    "seairl": dict(reward_form="airl", latent_dim=3, use_posterior=True, use_empowerment=True, reward_latent=True),
-    "bc": dict(reward_form="gail", latent_dim=0, use_posterior=False, use_empowerment=False, reward_latent=False),
-}
+    name: dict(reward_form=a.reward_form, latent=a.latent, latent_dim=3 if a.posterior else 0)
+    for name, a in ALGORITHMS.items()}
+"""The fields each preset sets (:data:`ALGORITHMS`, K = 3 as in the paper's figures)."""
 
 
 # Defaults that differ per algorithm but are free to override (unlike the switches above).
@@ -368,20 +423,12 @@ def validate(cfg: TrainConfig) -> None:
                           f"seairl ({SCHEMA_VERSION}); upgrade seairl")
     check_ranges(cfg)
     check_session_name(cfg.session)
-    if cfg.use_posterior and cfg.latent_dim < 2:
-        raise ConfigError(f"--use-posterior needs --latent-dim >= 2 (got {cfg.latent_dim}): "
+    if cfg.latent != "none" and cfg.latent_dim < 2:
+        raise ConfigError(f"--latent {cfg.latent} needs --latent-dim >= 2 (got {cfg.latent_dim}): "
                           f"a posterior over fewer than two sub-tasks infers nothing")
-    if not cfg.use_posterior and cfg.latent_dim > 0:
-        raise ConfigError(f"--latent-dim {cfg.latent_dim} needs --use-posterior: without Q "
-                          f"nothing chooses c (algo {cfg.algo})")
-    if cfg.use_empowerment and cfg.reward_form != "airl":
-        raise ConfigError("--use-empowerment needs --reward-form airl: the potential Φ only "
-                          "enters through the AIRL shaped reward f")
-    if cfg.reward_form == "airl" and not cfg.use_empowerment:
-        raise ConfigError("--reward-form airl needs --use-empowerment: Φ is the empowerment potential "
-                          "trained by l_I (Eq. 9); plain AIRL, with Φ trained by the discriminator, is not a preset")
-    if cfg.lambda_q != 0 and not cfg.use_posterior and cfg.algo in ("digail", "seairl"):
-        raise ConfigError("--lambda-q is set but --use-posterior is off")
+    if cfg.latent == "none" and cfg.latent_dim > 0:
+        raise ConfigError(f"--latent-dim {cfg.latent_dim} needs --latent policy or reward: without the "
+                          f"posterior Q nothing chooses c (algo {cfg.algo})")
     if cfg.algo == "bc" and (cfg.steps != 0 or cfg.bc_iters < 1):
         raise ConfigError(f"--algo bc has no adversarial phase: it needs --steps 0 (got {cfg.steps}) "
                           f"and --bc-iters >= 1 (got {cfg.bc_iters})")
@@ -390,9 +437,9 @@ def validate(cfg: TrainConfig) -> None:
                           f"--num-envs x --rollout-steps = {cfg.num_envs * cfg.rollout_steps}")
     if cfg.algo in PRESETS:
         for k, v in PRESETS[cfg.algo].items():
-            if k == "latent_dim" and cfg.use_posterior and getattr(cfg, k) >= 2:
+            if k == "latent_dim" and cfg.latent != "none" and getattr(cfg, k) >= 2:
                 continue
-            if k == "reward_latent" and cfg.schema_version < 2:     # read as it was trained (schema 1)
+            if k == "latent" and cfg.schema_version < 2 and cfg.latent == "reward":   # schema 1: as trained
                 continue
             if getattr(cfg, k) != v:
                 raise ConfigError(f"--algo {cfg.algo} sets --{k.replace('_', '-')} {v}, "

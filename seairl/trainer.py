@@ -374,7 +374,7 @@ class Trainer:
         f = self._flat(b)
         n = f["n"]
         stats: dict = {}
-        if cfg.use_empowerment:
+        if cfg.spec.empowerment:
             stats.update(self.update_empowerment(f))
         stats.update(self.update_discriminator(f))
         s, a, c, c1h, s_next, cn1h, terminal = (f[k] for k in ("s", "a", "c", "c1h", "s_next", "cn1h", "terminal"))
@@ -392,11 +392,11 @@ class Trainer:
             shape = (b.T, b.N)
             learner_batch = LearnerBatch(s, c1h, a, f["logp"], r_learn.view(shape), b.value, terminal.view(shape),
                                          b.end, s_next=s_next, cn1h=cn1h)
-            if cfg.use_empowerment:
+            if cfg.spec.empowerment:
                 phi_detached = f["phi"][0]
             stats["reward/log_q_mean"] = float(b.log_q.mean())
         terms = []
-        if cfg.use_empowerment and cfg.lambda_I > 0:
+        if cfg.spec.empowerment and cfg.lambda_I > 0:
             def l_I_term(idx, logp):     # −λ_I l_I in the objective (Eq. 13): Ω and Φ detached
                 return cfg.lambda_I * L.empowerment_loss(log_omega[idx], logp, phi_detached[idx])
             terms.append(l_I_term)

@@ -135,7 +135,15 @@ def test_presets_that_share_networks_share_their_start(demo_dir, tmp_path):
         assert all(torch.equal(v, starts[b][k]) for k, v in starts[a].items()), (a, b)
 
 
-def test_old_config_fields_are_ignored():
+def test_old_config_fields_are_mapped():
+    """Pre-issue-12 configs: bc_init / vae_iters / vae_lr are dropped; where π started is read from
+    what that code did (the VAE decoder with a posterior and bc_init, a BC fit only with bc_iters > 0)."""
     d = {"algo": "seairl", "bc_init": True, "vae_iters": 400, "vae_lr": 1e-3, "hidden": [64, 64]}
     cfg = TrainConfig.from_dict(d)
     assert cfg.hidden == (64, 64) and cfg.init == "pretrained"
+    assert TrainConfig.from_dict({**d, "bc_init": False}).init == "scratch"
+    gail = {"algo": "gail", "reward_form": "gail", "latent_dim": 0, "use_posterior": False,
+            "use_empowerment": False, "bc_init": True}
+    assert TrainConfig.from_dict(gail).init == "scratch"            # bc_init was ignored without Q
+    assert TrainConfig.from_dict({**gail, "bc_iters": 500}).init == "pretrained"
+    assert TrainConfig.from_dict(gail).latent == "none"

@@ -99,14 +99,14 @@ def test_no_early_termination_option(demo_dir):
 
 
 def test_config_rejects_conflicts():
-    with pytest.raises(ConfigError, match="--use-posterior needs --latent-dim"):
-        preset("gail", use_posterior=True)
-    with pytest.raises(ConfigError, match="--use-empowerment needs --reward-form airl"):
-        preset("digail", use_empowerment=True)
+    with pytest.raises(ConfigError, match="--latent-dim 3 needs --latent policy or reward"):
+        preset("gail", latent_dim=3)
+    with pytest.raises(ConfigError, match="--latent policy needs --latent-dim >= 2"):
+        preset("digail", latent_dim=1)
     with pytest.raises(ConfigError, match="--algo eairl sets --reward-form airl"):
-        preset("eairl", reward_form="gail", use_empowerment=False)
-    with pytest.raises(ConfigError, match="--reward-form airl needs --use-empowerment"):
-        preset("eairl", use_empowerment=False)
+        preset("eairl", reward_form="gail")
+    with pytest.raises(ConfigError, match="--algo digail sets --latent policy"):
+        preset("digail", latent="reward")
     with pytest.raises(ConfigError, match="unknown algo"):
         preset("bc2")
     with pytest.raises(ConfigError, match="cheetah"):
@@ -262,9 +262,31 @@ def test_only_seairl_reward_sees_c_digail_discriminator_is_d_of_s_a(demo_dir, tm
         assert differs == sees_c, algo
         assert m.reward.net[0].in_features == s.shape[1] + a.shape[1] + (3 if sees_c else 0)
     old = dataclasses.asdict(tiny_config("digail", "ml5", demo_dir, tmp_path))
-    old.pop("reward_latent"); old["schema_version"] = 1
+    old.pop("latent"); old["schema_version"] = 1
+    old.update(use_posterior=True, use_empowerment=False)
     cfg = TrainConfig.from_dict(old).resolved()
-    assert cfg.reward_latent and Models(39, 4, cfg).reward.net[0].in_features == 40 + 4 + 3
+    assert cfg.latent == "reward" and cfg.spec.reward_sees_c and cfg.schema_version == 1
+    assert Models(39, 4, cfg).reward.net[0].in_features == 40 + 4 + 3
+
+
+@pytest.mark.parametrize("algo", ALGOS)
+def test_schema_2_configs_load_as_the_same_algorithm(algo, demo_dir, tmp_path):
+    """A schema-2 config.json (use_posterior / use_empowerment / reward_latent) reads as the preset
+    it was, and writing it back keeps its layout readable (the mapping keys on the fields present)."""
+    import dataclasses
+
+    from seairl.config import ALGORITHMS, LEGACY_FIELDS, TrainConfig
+    new = dataclasses.asdict(tiny_config(algo, "ml5", demo_dir, tmp_path))
+    a = ALGORITHMS[algo]
+    old = {k: v for k, v in new.items() if k != "latent"}
+    old.update(schema_version=2, use_posterior=a.posterior, use_empowerment=a.empowerment,
+               reward_latent=a.reward_sees_c)
+    cfg = TrainConfig.from_dict(json.loads(json.dumps(old))).resolved()
+    assert cfg.spec == a and cfg.latent_dim == new["latent_dim"] and cfg.schema_version == 2
+    again = TrainConfig.from_dict(json.loads(json.dumps(dataclasses.asdict(cfg)))).resolved()
+    assert again == cfg and not set(LEGACY_FIELDS) & set(dataclasses.asdict(cfg))
+    with pytest.raises(ConfigError, match="use_empowerment"):
+        TrainConfig.from_dict({**old, "use_empowerment": not a.empowerment})
 
 
 def test_every_config_field_is_documented_in_train_help():
