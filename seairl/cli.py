@@ -164,7 +164,10 @@ def train_cli(argv: list[str]) -> None:
         if rest:
             raise ConfigError(f"with --resume only --steps may be given (got {' '.join(rest)}); the rest "
                               f"comes from {session / 'config.json'}")
+        from seairl.data.demos import ensure_demos
+        from seairl.sessions import read_config
         from seairl.trainer import Trainer
+        ensure_demos(read_config(session))      # a deleted default file is made again, as for a new session
         tr = Trainer.resume(session, steps=steps)
         print(json.dumps(tr.train(), indent=1, default=float))
         return
@@ -186,7 +189,12 @@ def train_cli(argv: list[str]) -> None:
     cfg = tyro.cli(TrainConfig, default=base, args=argv, prog="seairl train [--overwrite]",
                    description=TRAIN_HELP)
     cfg = cfg.resolved()                        # bad numbers and switches fail here, in a fraction of a second
+    from seairl.data.demos import ensure_demos
+    from seairl.recorder import SessionRecorder
     from seairl.trainer import Trainer
+    # refuse a taken folder before making demonstrations (minutes), then make the default file if missing
+    SessionRecorder(Path(cfg.sessions_dir) / cfg.session, cfg, cfg.latent_dim, overwrite=overwrite).check_free()
+    ensure_demos(cfg)
     tr = Trainer(cfg, overwrite=overwrite)      # validates demonstrations and scenarios; writes nothing
     print(f"session {Path(cfg.sessions_dir) / cfg.session}")
     print(json.dumps(tr.train(), indent=1, default=float))

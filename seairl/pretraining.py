@@ -227,3 +227,40 @@ def pretrain_policy(policy, posterior, feats: torch.Tensor, actions: torch.Tenso
             "heldout_neg_log_pi": _nll(lp, Mv), "train_episodes": int(len(tr_eps)),
             "heldout_episodes": int(len(va_eps)), "log_std": policy.log_std.detach().tolist(),
             "history": history}
+
+
+def initialise(models, demos, cfg, generator: torch.Generator, progress: bool = True) -> tuple[float | None, dict | None]:
+    """Alg. 1 line 2 for a session's ``models`` on its ``demos``, the same step for every preset:
+    :func:`pretrain_policy` (the VAE with a posterior, behaviour cloning without), then π keeps the
+    fit (``init`` pretrained) or is put back to its random init (``init`` scratch; Q stays
+    pretrained); the posterior is frozen from here on. ``--algo bc`` keeps its fixed-length fit
+    (``bc_iters`` steps, batch 256, lr 1e-3), the reference row. Returns (−log π of the fit —
+    held-out for :func:`pretrain_policy`, the last batch's for bc; None without a fit, the fit's summary)."""
+    m, d = models, demos
+    feats = m.norm.features(torch.as_tensor(d.obs))
+    acts = torch.as_tensor(d.action)
+    neg_log_pi, summary = None, None
+    if cfg.algo == "bc":       # behaviour cloning: maximum likelihood on the expert's (s, a)
+        opt = torch.optim.Adam(m.policy.parameters(), lr=1e-3, fused=True)
+        c = m.one_hot(torch.zeros(len(acts), dtype=torch.long))
+        for _ in tqdm(range(cfg.bc_iters), desc="behaviour cloning", unit="it", disable=not progress):
+            idx = torch.randint(len(acts), (256,), generator=generator)
+            loss = -m.policy.log_prob(acts[idx], feats[idx], c[idx]).mean()
+            opt.zero_grad(); loss.backward(); opt.step()
+        neg_log_pi = float(loss.detach())
+    elif m.posterior is not None or cfg.init == "pretrained":
+        init_state = {k: v.clone() for k, v in m.policy.state_dict().items()}
+        slices = d.episode_slices()
+        summary = pretrain_policy(
+            m.policy, m.posterior, feats, acts, slices, np.array([d.scenario[sl.start] for sl in slices]),
+            lr=cfg.pretrain_lr, window=cfg.pretrain_window, batch_windows=cfg.pretrain_batch_windows,
+            max_steps=cfg.pretrain_max_steps, min_steps=cfg.pretrain_min_steps, eval_every=cfg.pretrain_eval_every,
+            patience=cfg.pretrain_patience, heldout=cfg.pretrain_heldout, beta=cfg.vae_beta,
+            temp_start=cfg.vae_temp_start, temp_end=cfg.vae_temp_end, temp_steps=cfg.vae_temp_steps,
+            prev_action=cfg.vae_prev_action, seed=cfg.seed, progress=progress)
+        neg_log_pi = summary["heldout_neg_log_pi"]
+        if cfg.init == "scratch":          # Alg. 1: Q pretrained, π initialised afresh
+            m.policy.load_state_dict(init_state)
+    if m.posterior is not None:
+        m.posterior.requires_grad_(False)       # frozen from here on (Alg. 1)
+    return neg_log_pi, summary

@@ -13,6 +13,8 @@ where an episode ends. It runs on one of two backends, chosen when it is made:
 Without a posterior (K = 0) c is 0 and its one-hot has width 0, so the same code runs for every preset.
 :func:`step_envs` steps a gymnasium vector environment and returns the *real* s' of every row (the
 ``final_obs`` of rows that just ended, not the next episode's first observation) with their success.
+:class:`Collector` runs both for the trainer: one rollout of ``T`` steps in each of its environments,
+returned as a :class:`Batch` (with c' and the absorbing flag), and the episodes that ended in it.
 """
 from __future__ import annotations
 
@@ -152,3 +154,112 @@ def step_envs(envs, action: np.ndarray) -> EnvStep:
             if "final_info" in info and "success" in info["final_info"]:
                 success[i] = info["final_info"]["success"][i]
     return EnvStep(obs, real_next, r, term, trunc, done, success, info)
+
+
+@dataclass
+class Batch:
+    """One training rollout, ``[T, N, ·]`` time-major (:meth:`Collector.collect`); ``s``, ``s_next``
+    are features (``s_next`` = the absorbing state where the episode terminated, with one)."""
+    s: torch.Tensor; a: torch.Tensor; c: torch.Tensor; logp: torch.Tensor; value: torch.Tensor
+    log_q: torch.Tensor; s_next: torch.Tensor; c_next: torch.Tensor
+    terminal: torch.Tensor; end: torch.Tensor          # [T, N] floats
+    T: int; N: int
+    steps_left: torch.Tensor | None = None             # [T, N] horizon − steps taken so far
+    scenario: torch.Tensor | None = None               # [T, N] index into suite.all_scenarios
+
+    def flat(self, x):
+        return x.reshape(self.T * self.N, *x.shape[2:])
+
+    def rows(self, models) -> dict:
+        """Flat rows ``[T·N, ·]`` of the rollout, with one-hot ``c1h``/``cn1h`` and ``n``: what the
+        discriminator, Ω/Φ and the learner's reward read (:mod:`seairl.adversarial`)."""
+        f = {k: self.flat(getattr(self, k)) for k in ("s", "a", "c", "s_next", "c_next", "terminal", "log_q",
+                                                      "logp", "steps_left", "scenario")}
+        f["c1h"], f["cn1h"] = models.one_hot(f["c"]), models.one_hot(f["c_next"])
+        f["n"] = self.T * self.N
+        return f
+
+
+class Collector:
+    """The trainer's environments and rollouts: ``cfg.num_envs`` environments of ``scenarios``
+    (made at the first :meth:`collect`, or :meth:`start`), stepped with the numpy fast path of a
+    :class:`RolloutStepper` (c_t ~ Q sampled if ``cfg.posterior_sample``, a_t ~ π). ``episode_log``
+    holds every finished episode's return, length and success."""
+
+    def __init__(self, models, suite, scenarios, cfg, rng: np.random.Generator):
+        self.models, self.suite, self.scenarios, self.cfg, self.rng = models, suite, scenarios, cfg, rng
+        self.envs = None
+        self.episode_log: list[dict] = []
+
+    def start(self, iteration: int):
+        """Make the environments (seeded by ``iteration``: a resumed run gets fresh positions) if
+        they are not there yet; returns them."""
+        if self.envs is None:
+            cfg, N = self.cfg, self.cfg.num_envs
+            self.envs = self.suite.make_vec(N, self.scenarios, seed=cfg.seed * 10_000 + 7919 * iteration,
+                                            mode=cfg.env_mode)
+            obs, info = self.envs.reset(seed=cfg.seed * 10_000 + iteration)
+            self._obs = obs
+            self._scn = np.asarray(info["scenario"]).copy()
+            # (a_{t-1}, c_{t-1}) per env, reset where an episode ends; the numpy fast path
+            self.stepper = RolloutStepper(self.models, N, sample_c=cfg.posterior_sample, sample_a=True, fast=True,
+                                          rng=self.rng)
+            self._ep_ret, self._ep_len, self._ep_succ = np.zeros(N), np.zeros(N, dtype=int), np.zeros(N)
+        return self.envs
+
+    @torch.no_grad()
+    def collect(self, T: int, iteration: int, env_steps: int) -> Batch:
+        """``T`` steps of every environment with the current networks; ``env_steps`` (before this
+        rollout) stamps the episodes that end in it. c' is c_{t+1} inside an episode; at episode ends
+        (and the rollout's last step) the posterior's argmax at s' given (a_t, c_t); at terminal steps
+        with an absorbing state c' = c (s_a keeps the sub-task)."""
+        cfg, m = self.cfg, self.models
+        envs = self.start(iteration)
+        N, K = cfg.num_envs, m.latent_dim
+        S, A, C, LP, V, LQ, SN, TERM, END, LEFT, SCN = ([] for _ in range(11))
+        stepper = self.stepper
+        stepper.refresh()               # numpy snapshot of normaliser, Q, π, V with the current weights
+        for t in range(T):
+            st = stepper.act(self._obs)                       # c_t ~ Q, a_t ~ π
+            SCN.append(self._scn)
+            e = step_envs(envs, st.a)
+            done = e.done
+            self._scn = np.asarray(e.info["scenario"]).copy()
+            S.append(st.s); A.append(st.a); C.append(st.c); LP.append(st.logp); V.append(st.value); LQ.append(st.log_q)
+            SN.append(np.asarray(e.real_next, dtype=np.float32)); TERM.append(e.terminated); END.append(done)
+            self._ep_ret += e.reward; self._ep_len += 1
+            LEFT.append(self.suite.episode_length - self._ep_len)
+            self._ep_succ = np.maximum(self._ep_succ, e.success)
+            for i in np.flatnonzero(done):
+                self.episode_log.append({"return": float(self._ep_ret[i]), "length": int(self._ep_len[i]),
+                                         "success": float(self._ep_succ[i]), "env_step": env_steps + (t + 1) * N})
+                self._ep_ret[i] = 0; self._ep_len[i] = 0; self._ep_succ[i] = 0
+            stepper.advance(st.a, st.c1h, done)
+            self._obs = e.obs
+        S, A, C, LP, V, LQ = (torch.from_numpy(np.stack(x)) for x in (S, A, C, LP, V, LQ))
+        # s' features for the whole rollout in one call (the absorbing flag where terminal)
+        term_all = torch.as_tensor(np.stack(TERM), dtype=torch.float32)
+        SN = m.norm.features(torch.as_tensor(np.stack(SN)), term_all if cfg.absorbing else None)
+        b = Batch(S, A, C, LP, V, LQ, SN, torch.zeros(T, N, dtype=torch.long),
+                  term_all, torch.as_tensor(np.stack(END), dtype=torch.float32), T, N,
+                  torch.as_tensor(np.stack(LEFT), dtype=torch.float32), torch.as_tensor(np.stack(SCN)))
+        b.c_next[:-1] = b.c[1:]
+        boundary = b.end.bool().clone()
+        boundary[-1] = True
+        if K > 0 and boundary.any():
+            idx = boundary.nonzero(as_tuple=True)
+            cn, _ = m.posterior_step(b.s_next[idx], b.a[idx], m.one_hot(b.c[idx]), sample=False)
+            b.c_next[idx] = cn
+        b.c_next[b.terminal.bool()] = b.c[b.terminal.bool()]
+        return b
+
+    def episode_stats(self, last: int = 20) -> dict:
+        """Mean return and success of the last ``last`` finished episodes (NaN before the first)."""
+        recent = self.episode_log[-last:]
+        return {"charts/episode_return": float(np.mean([e["return"] for e in recent])) if recent else np.nan,
+                "charts/episode_success": float(np.mean([e["success"] for e in recent])) if recent else np.nan}
+
+    def close(self) -> None:
+        if self.envs is not None:
+            self.envs.close()
+            self.envs = None

@@ -163,8 +163,8 @@ def test_gym_early_termination_uses_the_absorbing_state(sb3_models, tmp_path):
     tr = Trainer(tiny_config("gail", "gym:InvertedPendulum-v5", tmp_path, tmp_path / "s", demos=str(out), session="pend"),
                  progress=False)
     assert tr.cfg.absorbing and tr.suite.early_termination
-    tr._expert_tensors()
-    assert float(tr.E_s_next[:, -1].sum()) == 6.0          # the absorbing flag on each terminal s'
+    tr.pretrain()
+    assert float(tr.expert.s_next[:, -1].sum()) == 6.0          # the absorbing flag on each terminal s'
 
 
 def test_viewer_draws_a_gym_task(cheetah_session, tmp_path):

@@ -25,7 +25,7 @@ def test_gradient_penalty_of_a_linear_logit_is_its_slope_minus_one_squared():
 
 def _trainer(demo_dir, tmp_path, algo="eairl", **kw):
     tr = Trainer(tiny_config(algo, "hopper", demo_dir, tmp_path, **kw), progress=False)
-    tr.pretrain(); tr._expert_tensors()
+    tr.pretrain()
     return tr
 
 
@@ -35,10 +35,10 @@ def test_gradient_penalty_flattens_the_reward_between_expert_and_policy(demo_dir
     def slope_after(gp):
         tr = _trainer(demo_dir, tmp_path, algo="gail", grad_penalty=gp, disc_updates=60, disc_lr=3e-3)
         b = tr.collect()
-        f = tr._flat(b)
-        stats = tr.update_discriminator(f)
-        x = torch.cat([tr.E_s[:256], tr.E_a[:256], tr.models.one_hot(tr.E_c[:256])], -1).requires_grad_(True)
-        fs, A = tr.E_s.shape[1], tr.act_dim
+        f = b.rows(tr.models)
+        stats = tr.discriminator.update(f, tr.expert, tr.iteration)
+        x = torch.cat([tr.expert.s[:256], tr.expert.a[:256], tr.models.one_hot(tr.expert.c[:256])], -1).requires_grad_(True)
+        fs, A = tr.expert.s.shape[1], tr.act_dim
         out = tr.models.reward(x[:, :fs], x[:, fs:fs + A], x[:, fs + A:]).sum()
         (g,) = torch.autograd.grad(out, x)
         return float(((g.norm(dim=-1) - 1) ** 2).mean()), stats
@@ -52,11 +52,11 @@ def test_discriminator_replay_keeps_earlier_rollouts_and_survives_resume(demo_di
     cfg = tiny_config("eairl", "hopper", demo_dir, tmp_path, disc_replay=3, steps=4 * 64)
     tr = Trainer(cfg, progress=False)
     tr.train()
-    assert len(tr._disc_replay) == 2            # the two rollouts before the latest
-    assert all(len(o["s"]) == 64 for o in tr._disc_replay)
+    assert len(tr.discriminator.replay) == 2            # the two rollouts before the latest
+    assert all(len(o["s"]) == 64 for o in tr.discriminator.replay)
     tr2 = Trainer.resume(tmp_path / cfg.session, progress=False, steps=5 * 64)
-    assert len(tr2._disc_replay) == 2
-    assert torch.equal(tr2._disc_replay[0]["s"], tr._disc_replay[0]["s"])
+    assert len(tr2.discriminator.replay) == 2
+    assert torch.equal(tr2.discriminator.replay[0]["s"], tr.discriminator.replay[0]["s"])
     tr2.train()
 
 
@@ -75,5 +75,5 @@ def test_bc_term_anneals_and_pulls_the_policy_to_the_demonstrations(demo_dir, tm
         t = _trainer(demo_dir, tmp_path, bc_weight=bc_weight, ppo_epochs=4)
         t.update(t.collect())
         with torch.no_grad():
-            return float(-t.models.policy.log_prob(t.E_a, t.E_s, t.models.one_hot(t.E_c)).mean())
+            return float(-t.models.policy.log_prob(t.expert.a, t.expert.s, t.models.one_hot(t.expert.c)).mean())
     assert expert_nll_after(5.0) < expert_nll_after(0.0) - 0.05

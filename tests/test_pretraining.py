@@ -115,9 +115,8 @@ def test_init_pretrained_starts_from_the_fit_and_scratch_keeps_the_random_init(a
         # a pretrained π explains the demonstrations far better than the random one
         m, d = tr.models, tr.demos
         f = m.norm.features(torch.as_tensor(d.obs)); a = torch.as_tensor(d.action)
-        tr._expert_tensors()
         with torch.no_grad():
-            fits[init] = float(m.policy.log_prob(a, f, m.one_hot(tr.E_c)).mean())
+            fits[init] = float(m.policy.log_prob(a, f, m.one_hot(tr.expert.c)).mean())
     assert fits["pretrained"] > fits["scratch"] + 1.0, fits
 
 

@@ -8,6 +8,7 @@ from conftest import tiny_config
 from seairl.config import ALGOS, ConfigError, preset
 from seairl.envs import SUITES
 from seairl.sessions import list_checkpoints, load_checkpoint, read_table
+from seairl.adversarial import transitions
 from seairl.reward import Transitions
 from seairl.trainer import Trainer
 
@@ -40,11 +41,10 @@ def test_discriminator_loss_falls_on_fixed_data(algo, demo_dir, tmp_path):
     cfg = tiny_config(algo, "ml5", demo_dir, tmp_path, disc_batch=256, rollout_steps=128, num_envs=2)
     tr = Trainer(cfg, progress=False)
     tr.pretrain()
-    tr._expert_tensors()
     batch = tr.collect()
-    f = tr._flat(batch)
-    first = tr.update_discriminator(f, updates=1)["losses/discriminator"]
-    later = tr.update_discriminator(f, updates=60)["losses/discriminator"]
+    f = batch.rows(tr.models)
+    first = tr.discriminator.update(f, tr.expert, tr.iteration, updates=1)["losses/discriminator"]
+    later = tr.discriminator.update(f, tr.expert, tr.iteration, updates=60)["losses/discriminator"]
     assert later < 0.8 * first, (first, later)
 
 
@@ -52,7 +52,7 @@ def test_absorbing_state_on_hopper(demo_dir, tmp_path):
     """Early termination goes to an absorbing state that the discriminator scores."""
     cfg = tiny_config("gail", "hopper", demo_dir, tmp_path, rollout_steps=256)
     tr = Trainer(cfg, progress=False)
-    tr.pretrain(); tr._expert_tensors()
+    tr.pretrain()
     b = tr.collect()
     term = b.terminal.bool()
     assert term.any(), "an untrained hopper falls within 256 steps"
@@ -61,7 +61,7 @@ def test_absorbing_state_on_hopper(demo_dir, tmp_path):
     assert torch.all(s_abs[:, -1] == 1) and torch.all(s_abs[:, :-1] == 0)
     assert torch.all(b.s[:, :, -1] == 0)
     # learning that absorbing = policy makes ending an episode worth less than its value so far
-    f = tr._flat(b)
+    f = b.rows(tr.models)
     m, R = tr.models, tr.reward
 
     def r_absorbing():
@@ -70,7 +70,7 @@ def test_absorbing_state_on_hopper(demo_dir, tmp_path):
         return float(R.r_hat(Transitions(s_a, torch.zeros(1, m.act_dim), c0, s_a, c0)))
 
     before = r_absorbing()
-    tr.update_discriminator(f, updates=100)
+    tr.discriminator.update(f, tr.expert, tr.iteration, updates=100)
     c = m.one_hot(torch.zeros(4, dtype=torch.long))
     v_abs = R.absorbing_value(c)
     assert torch.allclose(v_abs, v_abs[0].expand(4))
@@ -139,16 +139,16 @@ def test_nan_stops_with_message_and_keeps_last_checkpoint(demo_dir, tmp_path):
     from seairl.trainer import TrainingDiverged
     cfg = tiny_config("eairl", "ml5", demo_dir, tmp_path, steps=6 * 64)
     tr = Trainer(cfg, progress=False)
-    orig = tr.update_discriminator
+    orig = tr.discriminator.update
 
-    def poisoned(f, updates=None):
+    def poisoned(f, expert, iteration, updates=None):
         if tr.iteration == 2:
             with torch.no_grad():
                 for p in tr.models.reward.parameters():
                     p.fill_(float("nan"))
-        return orig(f, updates)
+        return orig(f, expert, iteration, updates)
 
-    tr.update_discriminator = poisoned
+    tr.discriminator.update = poisoned
     with pytest.raises(TrainingDiverged, match="loss discriminator is nan at iteration 2"):
         tr.train()
     root = tmp_path / cfg.session
@@ -170,7 +170,7 @@ def test_missing_or_wrong_suite_demos(demo_dir, tmp_path):
 def test_disc_warmup_keeps_the_policy_fixed(demo_dir, tmp_path):
     cfg = tiny_config("seairl", "ml5", demo_dir, tmp_path, disc_warmup_iters=1, steps=64)
     tr = Trainer(cfg, progress=False)
-    tr.pretrain(); tr._expert_tensors()
+    tr.pretrain()
     before = {k: v.clone() for k, v in tr.models.policy.state_dict().items()}
     reward_before = {k: v.clone() for k, v in tr.models.reward.state_dict().items()}
     tr.update(tr.collect())
@@ -221,15 +221,15 @@ def test_with_empowerment_the_discriminator_does_not_train_the_potential(algo, d
     use (computed once per iteration) are those of the current Φ, Φ'."""
     cfg = tiny_config(algo, "ml5", demo_dir, tmp_path, rollout_steps=128, num_envs=2)
     tr = Trainer(cfg, progress=False)
-    tr.pretrain(); tr._expert_tensors()
+    tr.pretrain()
     m = tr.models
-    f = tr._flat(tr.collect())
+    f = tr.collect().rows(tr.models)
     phi_before = {k: v.clone() for k, v in m.potential.state_dict().items()}
     r_before = {k: v.clone() for k, v in m.reward.state_dict().items()}
-    tr.update_discriminator(f, updates=5)
+    tr.discriminator.update(f, tr.expert, tr.iteration, updates=5)
     assert all(torch.equal(v, m.potential.state_dict()[k]) for k, v in phi_before.items())
     assert not all(torch.equal(v, m.reward.state_dict()[k]) for k, v in r_before.items())
-    R, tb = tr.reward, tr._transitions(f)
+    R, tb = tr.reward, transitions(f)
     with torch.no_grad():
         fresh = R.potential_terms(tb)
         assert all(torch.equal(a, b) for a, b in zip(fresh, f["phi"]))
@@ -324,7 +324,7 @@ def test_reward_scale_absorbing_bootstrap_and_gae_by_hand(demo_dir, tmp_path, mo
     import seairl.ppo as P
     cfg = tiny_config("gail", "hopper", demo_dir, tmp_path, num_envs=1, rollout_steps=3, minibatch_size=3)
     tr = Trainer(cfg, progress=False)
-    tr.pretrain(); tr._expert_tensors()
+    tr.pretrain()
     b = tr.collect()
     b.terminal = torch.tensor([[0.0], [0.0], [1.0]]); b.end = b.terminal.clone()
     b.value = torch.full((3, 1), 0.5)

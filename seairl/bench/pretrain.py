@@ -30,6 +30,7 @@ TUNING_SEED = 5_000_000   # evaluation positions for choosing defaults (the curv
 def measure(algo: str, suite: str, seed: int, demos: str, episodes: int, eval_seed: int = TUNING_SEED,
             **overrides) -> dict:
     from seairl.config import preset
+    from seairl.data.demos import ensure_demos
     from seairl.evaluation import evaluate_policy
     from seairl.trainer import Trainer
 
@@ -45,11 +46,13 @@ def measure(algo: str, suite: str, seed: int, demos: str, episodes: int, eval_se
 
 def _measure(algo, suite, seed, demos, episodes, scratch, eval_seed, **overrides) -> dict:
     from seairl.config import preset
+    from seairl.data.demos import ensure_demos
     from seairl.evaluation import evaluate_policy
     from seairl.trainer import Trainer
 
     cfg = preset(algo, suite=suite, seed=seed, demos=demos, sessions_dir=scratch,
                  session=f"{algo}-{suite}-s{seed}", **overrides)
+    ensure_demos(cfg, progress=False)
     tr = Trainer(cfg, progress=False)
     t0 = time.time()
     tr.pretrain()
@@ -62,13 +65,13 @@ def _measure(algo, suite, seed, demos, episodes, scratch, eval_seed, **overrides
            "fit_s": fit_s, "eval_s": time.time() - t1, "metric": tr.suite.metric,
            "log_std": tr.models.policy.log_std.detach().tolist(), "overrides": overrides, "eval_seed": eval_seed,
            "episodes": episodes}
-    s = getattr(tr, "pretrain_summary", None)
+    s = tr.pretrain_summary
     if s is not None:
         out.update({k: s[k] for k in ("steps", "best_step", "stopped", "heldout_neg_log_pi",
                                       "train_episodes", "heldout_episodes")})
         out["heldout_switch_rate"] = s["history"][-1]["pretrain/heldout_switch_rate"] if s["history"] else None
     else:
-        out["train_neg_log_pi_last_batch"] = getattr(tr, "bc_loss", None)
+        out["train_neg_log_pi_last_batch"] = tr.bc_loss
     return out
 
 

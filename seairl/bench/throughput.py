@@ -38,8 +38,8 @@ def make_trainer(algo: str, suite_name: str, demos: str, num_envs: int, mode: st
     cfg = preset(algo, suite=suite_name, demos=demos, pretrain_max_steps=5, num_envs=num_envs, env_mode=mode,
                  sessions_dir="/tmp/seairl-bench", session=f"{algo}-{suite_name}")
     tr = Trainer(cfg, progress=False)
-    tr.pretrain(); tr._expert_tensors()
-    prebuild(tr.suite, tr._make_envs())
+    tr.pretrain()
+    prebuild(tr.suite, tr.collector.start(tr.iteration))
     for _ in range(2):                                      # warm-up iterations
         tr.update(tr.collect())
     return tr
@@ -76,7 +76,7 @@ def main(out: Path, suites=("hopper", "mt10"), algos=("gail", "digail", "eairl",
                 r, tro, tu = time_iterations(tr, iters)
                 raws.append(raw); rates += r; t_roll += tro; t_upd += tu
                 ratios.append(statistics.median(r) / raw)
-            tr.envs.close()
+            tr.close()
             row = {"suite": sname, "algo": algo, "median_steps_per_s": statistics.median(rates),
                    "raw_env_steps_per_s": statistics.median(raws), "ratio": statistics.median(ratios),
                    "all_ratios": ratios, "all_steps_per_s": rates, "all_raw_steps_per_s": raws,

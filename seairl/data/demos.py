@@ -292,3 +292,47 @@ def collect_demos(suite_name: str, episodes_per_scenario: int, seed: int = 0,
             "keep_failed": keep_failed, "created_unix": time.time(),
             "command": " ".join(sys.argv)}
     return Demos(**arrays, meta=meta)
+
+
+def default_demos_path(suite_name: str) -> Path:
+    """``data/<suite>_demos.npz``: where a config without ``demos`` reads its demonstrations."""
+    from seairl.envs import suite_slug
+    return Path(f"data/{suite_slug(suite_name)}_demos.npz")
+
+
+def ensure_demos(cfg, progress: bool = True) -> None:
+    """Make ``cfg.demos`` if it is the suite's default file (:func:`default_demos_path`) and missing:
+    ``cfg.demo_episodes_per_scenario`` episodes per scenario of the built-in expert. What ``seairl train``
+    (and the grid, the benches) call before building a :class:`seairl.trainer.Trainer`, which only reads
+    demonstrations. Any other missing file is left to the trainer's error naming it; a ``gym:`` suite has
+    no built-in expert (:class:`DatasetError` saying how to bring demonstrations)."""
+    from seairl.envs import gym_id
+
+    spec = cfg.demos or str(default_demos_path(cfg.suite))
+    if is_minari(spec) or Path(spec).exists() or Path(spec) != default_demos_path(cfg.suite):
+        return
+    if gym_id(cfg.suite) is not None:
+        raise DatasetError(f"{spec} does not exist and suite {cfg.suite} has no built-in expert to "
+                           f"make it: pass --demos (a .npz from `seairl demos --suite {cfg.suite} "
+                           f"--from-sb3 MODEL.zip --episodes N --out FILE.npz`, or minari:<dataset-id>)")
+    print(f"making default demonstrations {spec} ({cfg.demo_episodes_per_scenario} episodes per scenario)")
+    save_demos(collect_demos(cfg.suite, cfg.demo_episodes_per_scenario, progress=progress), spec)
+
+
+def load_training_demos(spec: str, suite: str, scenarios) -> Demos:
+    """The demonstrations a session trains on: ``spec`` (a ``.npz`` or ``minari:<dataset-id>``,
+    :func:`load_any`) of ``suite``, restricted to the episodes of ``scenarios`` (each must have some).
+    A missing file is a :class:`DatasetError` naming it and how to make it."""
+    if not is_minari(spec) and not Path(spec).exists():
+        how = (f"`seairl train` makes it, or call seairl.data.demos.ensure_demos(cfg) first"
+               if Path(spec) == default_demos_path(suite) else f"make one with `seairl demos --suite {suite} --out {spec}`")
+        raise _fail(Path(spec), f"does not exist ({how})")
+    d = load_any(spec, suite=suite)
+    names = np.array(d.meta["all_scenarios"])[d.scenario]
+    missing = set(scenarios) - set(names)
+    if missing:
+        raise DatasetError(f"demonstrations {spec} have no episodes of {sorted(missing)}")
+    keep = np.isin(names, scenarios)
+    for k in ("obs", "action", "next_obs", "terminated", "truncated", "scenario", "episode", "true_phase"):
+        setattr(d, k, getattr(d, k)[keep])
+    return d
