@@ -78,6 +78,29 @@ class ExpertTransitions:
     def __len__(self) -> int:
         return len(self.a)
 
+    def bc_term(self, models, weight: float, generator: torch.Generator):
+        """w · −log π(a_E|s_E,c_E) on expert rows drawn per policy minibatch, for the policy loss
+        (``bc_weight``: a documented deviation from the paper); None when w = 0."""
+        if weight <= 0:
+            return None
+        c1h = models.one_hot(self.c)
+
+        def term(idx, logp):
+            ei = torch.randint(len(self), (len(idx),), generator=generator)
+            return -weight * models.policy.log_prob(self.a[ei], self.s[ei], c1h[ei]).mean()
+        return term
+
+
+def bc_weight(cfg, iteration: int) -> float:
+    """The behaviour-cloning weight at ``iteration``: ``bc_weight``, falling linearly to 0 over
+    ``bc_anneal_iters`` (0 = constant; -1 = the whole run, steps / (num_envs × rollout_steps))."""
+    if cfg.bc_weight <= 0:
+        return 0.0
+    if cfg.bc_anneal_iters == 0:
+        return cfg.bc_weight
+    T = cfg.bc_anneal_iters if cfg.bc_anneal_iters > 0 else math.ceil(cfg.steps / (cfg.num_envs * cfg.rollout_steps))
+    return cfg.bc_weight * max(0.0, 1.0 - iteration / T)
+
 
 class Empowerment:
     """Ω_ϕ(a|s,c,s') and Φ_φ(s,c) with their optimisers (``aux_lr``); ``generator`` draws minibatches.

@@ -19,6 +19,7 @@ The analysis export per evaluation (read by the workbench through :mod:`seairl.s
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 
 import numpy as np
@@ -40,6 +41,7 @@ class SessionRecorder:
         self.subtask_rows: list[dict] = []
         self.writer: SessionWriter | None = None
         self.rerun = None
+        self.bar = None
         self._claim: Claim | None = None
 
     def ways_on(self) -> str:
@@ -90,18 +92,34 @@ class SessionRecorder:
     def set_status(self, state: str, **extra) -> None:
         self.writer.set_status(state, **extra)
 
+    def start_progress(self, iteration: int, show: bool = True) -> None:
+        """A progress bar over the run's iterations, from ``iteration``; :meth:`log` moves it."""
+        from tqdm.auto import tqdm
+        cfg = self.cfg
+        self.bar = tqdm(total=math.ceil(cfg.steps / (cfg.num_envs * cfg.rollout_steps)), initial=iteration,
+                        desc=f"{cfg.algo} {cfg.suite}", unit="it", disable=not show)
+
     def log(self, row: dict) -> None:
-        """One metrics row (``iteration``, ``env_step``, namespaced scalars): the table and Rerun."""
+        """One metrics row (``iteration``, ``env_step``, namespaced scalars): the table, Rerun and
+        the progress bar (if started)."""
         self.metrics.append(row)
         self.writer.write_metrics(self.metrics)
         if self.rerun is not None:
             self.rerun.log_scalars(row["iteration"], row["env_step"], row)
+        if self.bar is not None:
+            self.bar.update(1)
+            self.bar.set_postfix({k.split("/")[-1]: f"{v:.2f}" for k, v in row.items()
+                                  if k in ("charts/episode_return", "eval/success_rate", "losses/discriminator")
+                                  and isinstance(v, float) and not math.isnan(v)})
 
     def save_checkpoint(self, iteration: int, state: dict) -> Path:
         return self.writer.save_checkpoint(iteration, state)
 
     def close(self) -> None:
-        """Close the Rerun recording and release the folder's lock."""
+        """Close the progress bar and the Rerun recording, release the folder's lock."""
+        if self.bar is not None:
+            self.bar.close()
+            self.bar = None
         self._close_rerun()
         if self._claim is not None:
             self._claim.release()

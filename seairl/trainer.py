@@ -28,24 +28,24 @@ Demonstrations are read, never made, here: ``seairl train`` makes the default fi
 """
 from __future__ import annotations
 
-import math
 import time
 from pathlib import Path
 
 import numpy as np
 import torch
-from tqdm.auto import tqdm
 
-from .adversarial import Discriminator, Empowerment, ExpertTransitions, TrainingDiverged, finite, transitions
-from .config import TrainConfig
+from .adversarial import (Discriminator, Empowerment, ExpertTransitions, TrainingDiverged, bc_weight, finite,
+                          transitions)
+from .config import TrainConfig, check_range
 from .data.demos import load_training_demos
 from .envs import get_suite
 from .models import Models
 from .ppo import PPO, LearnerBatch
+from .pretraining import initialise
 from .recorder import SessionRecorder
 from .reward import Reward
 from .rollout import Batch, Collector
-from .sessions import list_checkpoints, load_checkpoint
+from .sessions import list_checkpoints, load_checkpoint, read_config
 
 __all__ = ["Trainer", "TrainingDiverged"]
 
@@ -92,7 +92,6 @@ class Trainer:
     def pretrain(self) -> None:
         """Alg. 1 line 2 (:func:`seairl.pretraining.initialise`: Q and π fitted, Q frozen), Φ' ← Φ,
         and the expert transitions labelled with the frozen Q (:attr:`expert`)."""
-        from .pretraining import initialise
         self.bc_loss, self.pretrain_summary = initialise(self.models, self.demos, self.cfg, self.gen, self.progress)
         self.models.sync_target()
         self.expert = ExpertTransitions.label(self.models, self.demos, self.cfg.absorbing)
@@ -122,43 +121,26 @@ class Trainer:
             batch = LearnerBatch(f["s"], f["c1h"], f["a"], f["logp"], r_learn, b.value, b.terminal, b.end,
                                  s_next=f["s_next"], cn1h=f["cn1h"])
             stats["reward/log_q_mean"] = float(b.log_q.mean())
-        terms = [self.empowerment.policy_term(f) if self.empowerment else None, self._bc_term(stats)]
-        terms = [t for t in terms if t is not None]      # −λ_I l_I (Eq. 13), then the BC term
+        w_bc = self.bc_weight_now()
+        if w_bc > 0:
+            stats["losses/bc_weight"] = w_bc
+        terms = [self.empowerment.policy_term(f) if self.empowerment else None, self.expert.bc_term(m, w_bc, self.gen)]
+        terms = [t for t in terms if t is not None]      # λ_I l_I (Eq. 13: −λ_I l_I in the objective), BC
         extra = None if not terms else (lambda idx, logp: sum(t(idx, logp) for t in terms))
         # let the reward catch up first (disc_warmup_iters): π frozen, V fitted
         ppo = self.learner.update(batch, extra, policy_frozen=it < cfg.disc_warmup_iters)
-        stats["losses/policy"] = finite("policy", ppo["losses/policy"], it)
-        stats["losses/value"] = finite("value", ppo["losses/value"], it)
-        stats["losses/entropy"] = float(ppo["losses/entropy"].detach())
-        stats["policy/log_std_mean"] = float(m.policy.log_std.detach().mean())
+        stats.update({"losses/policy": finite("policy", ppo["losses/policy"], it),
+                      "losses/value": finite("value", ppo["losses/value"], it),
+                      "losses/entropy": float(ppo["losses/entropy"].detach()),
+                      "policy/log_std_mean": float(m.policy.log_std.detach().mean())})
         if m.latent_dim:
             frac = torch.bincount(f["c"], minlength=m.latent_dim).float() / f["n"]
             stats.update({f"posterior/c{k}_fraction": float(frac[k]) for k in range(m.latent_dim)})
         return stats
 
     def bc_weight_now(self) -> float:
-        """The behaviour-cloning weight at this iteration: bc_weight, falling linearly to 0 over
-        bc_anneal_iters (0 = constant; -1 = the whole run)."""
-        cfg = self.cfg
-        if cfg.bc_weight <= 0:
-            return 0.0
-        if cfg.bc_anneal_iters == 0:
-            return cfg.bc_weight
-        T = cfg.bc_anneal_iters if cfg.bc_anneal_iters > 0 else math.ceil(cfg.steps / (cfg.num_envs * cfg.rollout_steps))
-        return cfg.bc_weight * max(0.0, 1.0 - self.iteration / T)
-
-    def _bc_term(self, stats: dict):
-        """−w log π(a_E|s_E,c_E) on expert rows drawn per minibatch (config.bc_weight: a deviation from the paper)."""
-        w, m, E = self.bc_weight_now(), self.models, self.expert
-        if w <= 0:
-            return None
-        stats["losses/bc_weight"] = w
-        E_c1h = m.one_hot(E.c)
-
-        def bc_term(idx, logp):
-            ei = torch.randint(len(E), (len(idx),), generator=self.gen)
-            return -w * m.policy.log_prob(E.a[ei], E.s[ei], E_c1h[ei]).mean()
-        return bc_term
+        """The behaviour-cloning weight at this iteration (:func:`seairl.adversarial.bc_weight`)."""
+        return bc_weight(self.cfg, self.iteration)
 
     def evaluate(self, batch: Batch | None = None) -> dict:
         """Evaluate and write the analysis export (:meth:`seairl.recorder.SessionRecorder.evaluate`)."""
@@ -182,11 +164,10 @@ class Trainer:
                 rec.log(row0 if self.bc_loss is None else {**row0, "losses/bc_neg_log_pi": self.bc_loss})
                 self.save()
         except BaseException as e:
-            self.close()
+            self.collector.close()
             rec.abort(e, self.iteration)
             raise
-        bar = tqdm(total=math.ceil(cfg.steps / (cfg.num_envs * cfg.rollout_steps)), initial=self.iteration,
-                   desc=f"{cfg.algo} {cfg.suite}", unit="it", disable=not self.progress)
+        rec.start_progress(self.iteration, self.progress)
         try:
             while self.env_steps < cfg.steps:
                 t0 = time.time()
@@ -207,28 +188,22 @@ class Trainer:
                 if self.iteration % cfg.checkpoint_every == 0 or last:
                     self.save()
                 rec.set_status("running", iteration=self.iteration, env_steps=self.env_steps)
-                bar.update(1)
-                bar.set_postfix({k.split("/")[-1]: f"{v:.2f}" for k, v in row.items()
-                                 if k in ("charts/episode_return", "eval/success_rate", "losses/discriminator")
-                                 and isinstance(v, float) and not math.isnan(v)})
             rec.set_status("finished", iteration=self.iteration, env_steps=self.env_steps)
         except BaseException as e:
             rec.set_status("crashed", iteration=self.iteration, error=f"{type(e).__name__}: {e}")
             raise
         finally:
-            bar.close()
-            self.close()
+            self.collector.close()
             rec.close()
         return self.metrics[-1]
 
-    def close(self) -> None:
-        """Close the rollout environments (they are made again by the next :meth:`collect`)."""
-        self.collector.close()
-
     # ------------------------------------------------------------------ checkpoints
+    def _parts(self) -> list:
+        """The learner, the discriminator and (airl) the empowerment nets: their optimisers' checkpoint state."""
+        return [p for p in (self.learner, self.discriminator, self.empowerment) if p is not None]
+
     def state_dict(self) -> dict:
-        return {"models": self.models.state_dict(), **self.learner.state_dict(), **self.discriminator.state_dict(),
-                **(self.empowerment.state_dict() if self.empowerment else {}),
+        return {"models": self.models.state_dict(), **{k: v for p in self._parts() for k, v in p.state_dict().items()},
                 "iteration": self.iteration, "env_steps": self.env_steps, "wall_time": self.wall_time,
                 "torch_rng": torch.get_rng_state(), "gen_rng": self.gen.get_state(),
                 "np_rng": self.rng.bit_generator.state, "gumbel_temperature": float(self.cfg.vae_temp_end),
@@ -241,10 +216,8 @@ class Trainer:
         self.models.load_state_dict(st["models"])
         if self.models.posterior is not None:
             self.models.posterior.requires_grad_(False)
-        self.learner.load_state_dict(st)
-        self.discriminator.load_state_dict(st)
-        if self.empowerment is not None:
-            self.empowerment.load_state_dict(st)
+        for part in self._parts():
+            part.load_state_dict(st)
         self.iteration, self.env_steps, self.wall_time = int(st["iteration"]), int(st["env_steps"]), float(st["wall_time"])
         torch.set_rng_state(st["torch_rng"])
         self.gen.set_state(st["gen_rng"])
@@ -253,12 +226,9 @@ class Trainer:
 
     @classmethod
     def resume(cls, session_dir: Path, progress: bool = True, steps: int | None = None) -> "Trainer":
-        """Continue ``session_dir`` from its last checkpoint, holding its lock from here on
-        (:class:`~seairl.sessions.SessionBusy` if another process writes it). A session killed
-        before its first checkpoint starts again from its saved config. ``steps`` replaces the
-        total environment steps."""
-        from .config import check_range
-        from .sessions import read_config
+        """Continue ``session_dir`` from its last checkpoint, holding its lock from here on (``SessionBusy``
+        if another process writes it); one killed before its first checkpoint starts again from its
+        config. ``steps`` replaces the total environment steps."""
         cfg = read_config(session_dir)
         if steps is not None:
             check_range("steps", steps, 0)

@@ -76,7 +76,7 @@ def main(out: Path, suites=("hopper", "mt10"), algos=("gail", "digail", "eairl",
                 r, tro, tu = time_iterations(tr, iters)
                 raws.append(raw); rates += r; t_roll += tro; t_upd += tu
                 ratios.append(statistics.median(r) / raw)
-            tr.close()
+            tr.collector.close()
             row = {"suite": sname, "algo": algo, "median_steps_per_s": statistics.median(rates),
                    "raw_env_steps_per_s": statistics.median(raws), "ratio": statistics.median(ratios),
                    "all_ratios": ratios, "all_steps_per_s": rates, "all_raw_steps_per_s": raws,
