@@ -165,6 +165,8 @@ class Discriminator:
         policy rows from this rollout and the replayed ones, plus the absorbing self-loop s_a → s_a once
         per terminated episode (weighted for the rest of the horizon, DAC's padding). Leaves ``f["phi"]``
         (airl: Φ(s,c), Φ'(s',c') on this rollout, reused by r̂)."""
+        if expert is None:
+            raise ValueError("the discriminator needs the expert transitions: Trainer.pretrain() (or resume) labels them")
         cfg, m, gen = self.cfg, self.models, self.generator
         reward = self.reward
         airl = reward.shaped

@@ -106,7 +106,7 @@ class TrainConfig:
     latent_dim: int = 3
     """K, the number of sub-task values c can take (>= 2 with a latent); 0 with --latent none."""
     gail_reward: Literal["neg_log_one_minus_d", "log_d"] = "neg_log_one_minus_d"
-    """GAIL policy reward: -log(1 - D) or log D (expert is labelled 1)."""
+    """GAIL policy reward: -log(1 - D) or log D (expert is labelled 1); --reward-form gail only."""
 
     # --- networks ---
     hidden: tuple[int, ...] = (256, 256)
@@ -134,7 +134,7 @@ class TrainConfig:
     """Adam learning rate of the policy π and the value V (PPO). Ω and Φ use aux_lr. The presets
     (``seairl train``, ``preset()``) use 1e-4 from a pretrained start, 3e-4 with --init scratch."""
     aux_lr: float = 3e-4
-    """Adam learning rate of the inverse model Ω and the potential Φ (Eqs. 8-9), the same for every
+    """Adam learning rate of the inverse model Ω and the potential Φ (Eqs. 8-9; airl only), the same for every
     preset (before 2026-12-15 they silently followed lr, so SEAIRL trained them at 1e-4, EAIRL at 3e-4)."""
     ppo_epochs: int = 10
     """PPO epochs over each rollout. The presets use 4 from a pretrained start, 10 with --init scratch."""
@@ -149,9 +149,9 @@ class TrainConfig:
     lambda_h: float = 0.0
     """Entropy bonus λ_h H(π) (Eq. 13)."""
     lambda_I: float = 1e-3
-    """Weight of the empowerment regulariser l_I in the policy loss (Eq. 13)."""
+    """Weight of the empowerment regulariser l_I in the policy loss (Eq. 13); --reward-form airl only."""
     lambda_q: float = 0.1
-    """Weight of the posterior bonus λ_q log Q(c_t|s_t,a_{t-1},c_{t-1}) in r̂ (Eq. 13)."""
+    """Weight of the posterior bonus λ_q log Q(c_t|s_t,a_{t-1},c_{t-1}) in r̂ (Eq. 13); none with --latent none."""
     normalize_advantages: bool = True
     """Standardise advantages per PPO minibatch."""
     normalize_rewards: bool = True
@@ -187,9 +187,9 @@ class TrainConfig:
     """Iterations over which bc_weight falls linearly to 0 (0 = constant weight; -1 = over the whole
     run, i.e. steps / (num_envs × rollout_steps) iterations)."""
     target_sync_every: int = 5
-    """Copy Φ into the target Φ' every n iterations (EAIRL: 5)."""
+    """Copy Φ into the target Φ' every n iterations (EAIRL: 5); Φ' enters f only with --reward-form airl."""
     inverse_model_updates: int = 5
-    """Gradient steps per iteration of Ω (l_q, Eq. 8) and of Φ (l_I, Eq. 9)."""
+    """Gradient steps per iteration of Ω (l_q, Eq. 8) and of Φ (l_I, Eq. 9); --reward-form airl only."""
 
     # --- pretraining (Alg. 1 line 2; seairl/pretraining.py) ---
     init: Literal["pretrained", "scratch"] = "pretrained"
