@@ -90,3 +90,38 @@ def test_cli_errors_are_clear(tmp_path):
                         "--scenario", "push-v9", "--out", str(tmp_path / "x.npz")],
                        capture_output=True, text=True)
     assert r.returncode == 2 and "push-v9" in r.stderr and "valid:" in r.stderr
+
+
+def test_ensure_demos_makes_only_the_default_file_and_the_trainer_only_reads(ml5_demos, tmp_path, monkeypatch):
+    """`seairl train` (and Python callers) make data/<suite>_demos.npz with ensure_demos; the trainer
+    itself never makes demonstrations: a missing file is an error naming it and how to make it."""
+    from seairl.config import preset
+    from seairl.data.demos import ensure_demos, load_training_demos
+    from seairl.trainer import Trainer
+
+    monkeypatch.chdir(tmp_path)
+    cfg = preset("gail", suite="ml5", demo_episodes_per_scenario=1, sessions_dir=str(tmp_path / "s"))
+    assert cfg.demos == "data/ml5_demos.npz"
+    with pytest.raises(DatasetError, match=r"data/ml5_demos.npz: does not exist .*ensure_demos"):
+        Trainer(cfg, progress=False)
+    assert not (tmp_path / "data").exists()
+    elsewhere = preset("gail", suite="ml5", demos=str(tmp_path / "other.npz"))
+    ensure_demos(elsewhere, progress=False)             # not the default file: left to the trainer's error
+    assert not (tmp_path / "other.npz").exists()
+    with pytest.raises(DatasetError, match="other.npz: does not exist .*seairl demos --suite ml5"):
+        Trainer(elsewhere, progress=False)
+    ensure_demos(cfg, progress=False)
+    d = load_demos(tmp_path / "data" / "ml5_demos.npz", suite="ml5")
+    assert d.num_episodes == 5
+    mtime = (tmp_path / "data" / "ml5_demos.npz").stat().st_mtime_ns
+    ensure_demos(cfg, progress=False)                   # an existing file is kept
+    assert (tmp_path / "data" / "ml5_demos.npz").stat().st_mtime_ns == mtime
+    assert Trainer(cfg, progress=False).demos.num_episodes == 5
+    # restricted to the configured scenarios; a scenario without episodes is named
+    p = save_demos(ml5_demos, tmp_path / "d.npz")
+    one = load_training_demos(str(p), "ml5", ("door-unlock-v3",))
+    assert set(np.array(one.meta["all_scenarios"])[one.scenario]) == {"door-unlock-v3"} and one.num_episodes == 1
+    with pytest.raises(DatasetError, match="no episodes of \\['door-lock-v3'\\]"):
+        load_training_demos(str(p), "ml5", ("door-unlock-v3", "door-lock-v3"))
+    with pytest.raises(DatasetError, match="no built-in expert"):
+        ensure_demos(preset("gail", suite="gym:InvertedPendulum-v5"), progress=False)

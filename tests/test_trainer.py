@@ -167,6 +167,16 @@ def test_missing_or_wrong_suite_demos(demo_dir, tmp_path):
                 progress=False)
 
 
+def test_update_before_pretrain_names_the_step(demo_dir, tmp_path):
+    """The loop's steps are public in one order: pretrain() labels the expert rows update() needs."""
+    tr = Trainer(tiny_config("gail", "ml5", demo_dir, tmp_path), progress=False)
+    b = tr.collect()
+    with pytest.raises(ValueError, match=r"Trainer.pretrain\(\)"):
+        tr.update(b)
+    tr.pretrain()
+    assert len(tr.expert) == len(tr.demos) and "losses/discriminator" in tr.update(b)
+
+
 def test_disc_warmup_keeps_the_policy_fixed(demo_dir, tmp_path):
     cfg = tiny_config("seairl", "ml5", demo_dir, tmp_path, disc_warmup_iters=1, steps=64)
     tr = Trainer(cfg, progress=False)
