@@ -15,7 +15,10 @@ def __getattr__(name):
     if name == "Trainer":
         from .trainer import Trainer
         return Trainer
+    if name == "ensure_demos":      # make the default demonstrations file before Trainer(cfg) reads it
+        from .data.demos import ensure_demos
+        return ensure_demos
     raise AttributeError(name)
 
 
-__all__ = ["LearnedReward", "TrainConfig", "Trainer", "preset"]
+__all__ = ["LearnedReward", "TrainConfig", "Trainer", "ensure_demos", "preset"]
