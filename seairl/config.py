@@ -435,15 +435,16 @@ def validate(cfg: TrainConfig) -> None:
     if cfg.minibatch_size > cfg.num_envs * cfg.rollout_steps:
         raise ConfigError(f"--minibatch-size {cfg.minibatch_size} exceeds the rollout batch "
                           f"--num-envs x --rollout-steps = {cfg.num_envs * cfg.rollout_steps}")
-    if cfg.algo in PRESETS:
-        for k, v in PRESETS[cfg.algo].items():
-            if k == "latent_dim" and cfg.latent != "none" and getattr(cfg, k) >= 2:
-                continue
-            if k == "latent" and cfg.schema_version < 2 and cfg.latent == "reward":   # schema 1: as trained
-                continue
-            if getattr(cfg, k) != v:
-                raise ConfigError(f"--algo {cfg.algo} sets --{k.replace('_', '-')} {v}, "
-                                  f"but it is {getattr(cfg, k)}")
+    if cfg.algo not in PRESETS:         # (a config.json is not checked against the Literal types)
+        raise ConfigError(f"unknown algo {cfg.algo!r}; valid: {', '.join(ALL_ALGOS)}")
+    for k, v in PRESETS[cfg.algo].items():
+        if k == "latent_dim" and cfg.latent != "none" and getattr(cfg, k) >= 2:
+            continue
+        if k == "latent" and cfg.schema_version < 2 and cfg.latent == "reward":   # schema 1: as trained
+            continue
+        if getattr(cfg, k) != v:
+            raise ConfigError(f"--algo {cfg.algo} sets --{k.replace('_', '-')} {v}, "
+                              f"but it is {getattr(cfg, k)}")
     if cfg.scenarios:
         suite.resolve_scenarios(cfg.scenarios)
 

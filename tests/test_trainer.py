@@ -109,6 +109,11 @@ def test_config_rejects_conflicts():
         preset("digail", latent="reward")
     with pytest.raises(ConfigError, match="unknown algo"):
         preset("bc2")
+    from seairl.config import TrainConfig
+    with pytest.raises(ConfigError, match="unknown algo 'bc2'"):       # a hand-edited config.json
+        TrainConfig.from_dict({"algo": "bc2"}).resolved()
+    with pytest.raises(ConfigError, match="--algo seairl sets --latent reward, but it is sometimes"):
+        TrainConfig.from_dict({"algo": "seairl", "latent": "sometimes"}).resolved()
     with pytest.raises(ConfigError, match="cheetah"):
         preset("gail", suite="cheetah")
 
