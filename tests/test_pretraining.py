@@ -115,9 +115,8 @@ def test_init_pretrained_starts_from_the_fit_and_scratch_keeps_the_random_init(a
         # a pretrained π explains the demonstrations far better than the random one
         m, d = tr.models, tr.demos
         f = m.norm.features(torch.as_tensor(d.obs)); a = torch.as_tensor(d.action)
-        tr._expert_tensors()
         with torch.no_grad():
-            fits[init] = float(m.policy.log_prob(a, f, m.one_hot(tr.E_c)).mean())
+            fits[init] = float(m.policy.log_prob(a, f, m.one_hot(tr.expert.c)).mean())
     assert fits["pretrained"] > fits["scratch"] + 1.0, fits
 
 
@@ -135,7 +134,15 @@ def test_presets_that_share_networks_share_their_start(demo_dir, tmp_path):
         assert all(torch.equal(v, starts[b][k]) for k, v in starts[a].items()), (a, b)
 
 
-def test_old_config_fields_are_ignored():
+def test_old_config_fields_are_mapped():
+    """Pre-issue-12 configs: bc_init / vae_iters / vae_lr are dropped; where π started is read from
+    what that code did (the VAE decoder with a posterior and bc_init, a BC fit only with bc_iters > 0)."""
     d = {"algo": "seairl", "bc_init": True, "vae_iters": 400, "vae_lr": 1e-3, "hidden": [64, 64]}
     cfg = TrainConfig.from_dict(d)
     assert cfg.hidden == (64, 64) and cfg.init == "pretrained"
+    assert TrainConfig.from_dict({**d, "bc_init": False}).init == "scratch"
+    gail = {"algo": "gail", "reward_form": "gail", "latent_dim": 0, "use_posterior": False,
+            "use_empowerment": False, "bc_init": True}
+    assert TrainConfig.from_dict(gail).init == "scratch"            # bc_init was ignored without Q
+    assert TrainConfig.from_dict({**gail, "bc_iters": 500}).init == "pretrained"
+    assert TrainConfig.from_dict(gail).latent == "none"

@@ -8,6 +8,7 @@ from conftest import tiny_config
 from seairl.config import ALGOS, ConfigError, preset
 from seairl.envs import SUITES
 from seairl.sessions import list_checkpoints, load_checkpoint, read_table
+from seairl.adversarial import transitions
 from seairl.reward import Transitions
 from seairl.trainer import Trainer
 
@@ -40,11 +41,10 @@ def test_discriminator_loss_falls_on_fixed_data(algo, demo_dir, tmp_path):
     cfg = tiny_config(algo, "ml5", demo_dir, tmp_path, disc_batch=256, rollout_steps=128, num_envs=2)
     tr = Trainer(cfg, progress=False)
     tr.pretrain()
-    tr._expert_tensors()
     batch = tr.collect()
-    f = tr._flat(batch)
-    first = tr.update_discriminator(f, updates=1)["losses/discriminator"]
-    later = tr.update_discriminator(f, updates=60)["losses/discriminator"]
+    f = batch.rows(tr.models)
+    first = tr.discriminator.update(f, tr.expert, tr.iteration, updates=1)["losses/discriminator"]
+    later = tr.discriminator.update(f, tr.expert, tr.iteration, updates=60)["losses/discriminator"]
     assert later < 0.8 * first, (first, later)
 
 
@@ -52,7 +52,7 @@ def test_absorbing_state_on_hopper(demo_dir, tmp_path):
     """Early termination goes to an absorbing state that the discriminator scores."""
     cfg = tiny_config("gail", "hopper", demo_dir, tmp_path, rollout_steps=256)
     tr = Trainer(cfg, progress=False)
-    tr.pretrain(); tr._expert_tensors()
+    tr.pretrain()
     b = tr.collect()
     term = b.terminal.bool()
     assert term.any(), "an untrained hopper falls within 256 steps"
@@ -61,7 +61,7 @@ def test_absorbing_state_on_hopper(demo_dir, tmp_path):
     assert torch.all(s_abs[:, -1] == 1) and torch.all(s_abs[:, :-1] == 0)
     assert torch.all(b.s[:, :, -1] == 0)
     # learning that absorbing = policy makes ending an episode worth less than its value so far
-    f = tr._flat(b)
+    f = b.rows(tr.models)
     m, R = tr.models, tr.reward
 
     def r_absorbing():
@@ -70,7 +70,7 @@ def test_absorbing_state_on_hopper(demo_dir, tmp_path):
         return float(R.r_hat(Transitions(s_a, torch.zeros(1, m.act_dim), c0, s_a, c0)))
 
     before = r_absorbing()
-    tr.update_discriminator(f, updates=100)
+    tr.discriminator.update(f, tr.expert, tr.iteration, updates=100)
     c = m.one_hot(torch.zeros(4, dtype=torch.long))
     v_abs = R.absorbing_value(c)
     assert torch.allclose(v_abs, v_abs[0].expand(4))
@@ -99,16 +99,21 @@ def test_no_early_termination_option(demo_dir):
 
 
 def test_config_rejects_conflicts():
-    with pytest.raises(ConfigError, match="--use-posterior needs --latent-dim"):
-        preset("gail", use_posterior=True)
-    with pytest.raises(ConfigError, match="--use-empowerment needs --reward-form airl"):
-        preset("digail", use_empowerment=True)
+    with pytest.raises(ConfigError, match="--latent-dim 3 needs --latent policy or reward"):
+        preset("gail", latent_dim=3)
+    with pytest.raises(ConfigError, match="--latent policy needs --latent-dim >= 2"):
+        preset("digail", latent_dim=1)
     with pytest.raises(ConfigError, match="--algo eairl sets --reward-form airl"):
-        preset("eairl", reward_form="gail", use_empowerment=False)
-    with pytest.raises(ConfigError, match="--reward-form airl needs --use-empowerment"):
-        preset("eairl", use_empowerment=False)
+        preset("eairl", reward_form="gail")
+    with pytest.raises(ConfigError, match="--algo digail sets --latent policy"):
+        preset("digail", latent="reward")
     with pytest.raises(ConfigError, match="unknown algo"):
         preset("bc2")
+    from seairl.config import TrainConfig
+    with pytest.raises(ConfigError, match="unknown algo 'bc2'"):       # a hand-edited config.json
+        TrainConfig.from_dict({"algo": "bc2"}).resolved()
+    with pytest.raises(ConfigError, match="--algo seairl sets --latent reward, but it is sometimes"):
+        TrainConfig.from_dict({"algo": "seairl", "latent": "sometimes"}).resolved()
     with pytest.raises(ConfigError, match="cheetah"):
         preset("gail", suite="cheetah")
 
@@ -139,16 +144,16 @@ def test_nan_stops_with_message_and_keeps_last_checkpoint(demo_dir, tmp_path):
     from seairl.trainer import TrainingDiverged
     cfg = tiny_config("eairl", "ml5", demo_dir, tmp_path, steps=6 * 64)
     tr = Trainer(cfg, progress=False)
-    orig = tr.update_discriminator
+    orig = tr.discriminator.update
 
-    def poisoned(f, updates=None):
+    def poisoned(f, expert, iteration, updates=None):
         if tr.iteration == 2:
             with torch.no_grad():
                 for p in tr.models.reward.parameters():
                     p.fill_(float("nan"))
-        return orig(f, updates)
+        return orig(f, expert, iteration, updates)
 
-    tr.update_discriminator = poisoned
+    tr.discriminator.update = poisoned
     with pytest.raises(TrainingDiverged, match="loss discriminator is nan at iteration 2"):
         tr.train()
     root = tmp_path / cfg.session
@@ -167,10 +172,20 @@ def test_missing_or_wrong_suite_demos(demo_dir, tmp_path):
                 progress=False)
 
 
+def test_update_before_pretrain_names_the_step(demo_dir, tmp_path):
+    """The loop's steps are public in one order: pretrain() labels the expert rows update() needs."""
+    tr = Trainer(tiny_config("gail", "ml5", demo_dir, tmp_path), progress=False)
+    b = tr.collect()
+    with pytest.raises(ValueError, match=r"Trainer.pretrain\(\)"):
+        tr.update(b)
+    tr.pretrain()
+    assert len(tr.expert) == len(tr.demos) and "losses/discriminator" in tr.update(b)
+
+
 def test_disc_warmup_keeps_the_policy_fixed(demo_dir, tmp_path):
     cfg = tiny_config("seairl", "ml5", demo_dir, tmp_path, disc_warmup_iters=1, steps=64)
     tr = Trainer(cfg, progress=False)
-    tr.pretrain(); tr._expert_tensors()
+    tr.pretrain()
     before = {k: v.clone() for k, v in tr.models.policy.state_dict().items()}
     reward_before = {k: v.clone() for k, v in tr.models.reward.state_dict().items()}
     tr.update(tr.collect())
@@ -221,15 +236,15 @@ def test_with_empowerment_the_discriminator_does_not_train_the_potential(algo, d
     use (computed once per iteration) are those of the current Φ, Φ'."""
     cfg = tiny_config(algo, "ml5", demo_dir, tmp_path, rollout_steps=128, num_envs=2)
     tr = Trainer(cfg, progress=False)
-    tr.pretrain(); tr._expert_tensors()
+    tr.pretrain()
     m = tr.models
-    f = tr._flat(tr.collect())
+    f = tr.collect().rows(tr.models)
     phi_before = {k: v.clone() for k, v in m.potential.state_dict().items()}
     r_before = {k: v.clone() for k, v in m.reward.state_dict().items()}
-    tr.update_discriminator(f, updates=5)
+    tr.discriminator.update(f, tr.expert, tr.iteration, updates=5)
     assert all(torch.equal(v, m.potential.state_dict()[k]) for k, v in phi_before.items())
     assert not all(torch.equal(v, m.reward.state_dict()[k]) for k, v in r_before.items())
-    R, tb = tr.reward, tr._transitions(f)
+    R, tb = tr.reward, transitions(f)
     with torch.no_grad():
         fresh = R.potential_terms(tb)
         assert all(torch.equal(a, b) for a, b in zip(fresh, f["phi"]))
@@ -262,9 +277,31 @@ def test_only_seairl_reward_sees_c_digail_discriminator_is_d_of_s_a(demo_dir, tm
         assert differs == sees_c, algo
         assert m.reward.net[0].in_features == s.shape[1] + a.shape[1] + (3 if sees_c else 0)
     old = dataclasses.asdict(tiny_config("digail", "ml5", demo_dir, tmp_path))
-    old.pop("reward_latent"); old["schema_version"] = 1
+    old.pop("latent"); old["schema_version"] = 1
+    old.update(use_posterior=True, use_empowerment=False)
     cfg = TrainConfig.from_dict(old).resolved()
-    assert cfg.reward_latent and Models(39, 4, cfg).reward.net[0].in_features == 40 + 4 + 3
+    assert cfg.latent == "reward" and cfg.spec.reward_sees_c and cfg.schema_version == 1
+    assert Models(39, 4, cfg).reward.net[0].in_features == 40 + 4 + 3
+
+
+@pytest.mark.parametrize("algo", ALGOS)
+def test_schema_2_configs_load_as_the_same_algorithm(algo, demo_dir, tmp_path):
+    """A schema-2 config.json (use_posterior / use_empowerment / reward_latent) reads as the preset
+    it was, and writing it back keeps its layout readable (the mapping keys on the fields present)."""
+    import dataclasses
+
+    from seairl.config import ALGORITHMS, LEGACY_FIELDS, TrainConfig
+    new = dataclasses.asdict(tiny_config(algo, "ml5", demo_dir, tmp_path))
+    a = ALGORITHMS[algo]
+    old = {k: v for k, v in new.items() if k != "latent"}
+    old.update(schema_version=2, use_posterior=a.posterior, use_empowerment=a.empowerment,
+               reward_latent=a.reward_sees_c)
+    cfg = TrainConfig.from_dict(json.loads(json.dumps(old))).resolved()
+    assert cfg.spec == a and cfg.latent_dim == new["latent_dim"] and cfg.schema_version == 2
+    again = TrainConfig.from_dict(json.loads(json.dumps(dataclasses.asdict(cfg)))).resolved()
+    assert again == cfg and not set(LEGACY_FIELDS) & set(dataclasses.asdict(cfg))
+    with pytest.raises(ConfigError, match="use_empowerment"):
+        TrainConfig.from_dict({**old, "use_empowerment": not a.empowerment})
 
 
 def test_every_config_field_is_documented_in_train_help():
@@ -302,7 +339,7 @@ def test_reward_scale_absorbing_bootstrap_and_gae_by_hand(demo_dir, tmp_path, mo
     import seairl.ppo as P
     cfg = tiny_config("gail", "hopper", demo_dir, tmp_path, num_envs=1, rollout_steps=3, minibatch_size=3)
     tr = Trainer(cfg, progress=False)
-    tr.pretrain(); tr._expert_tensors()
+    tr.pretrain()
     b = tr.collect()
     b.terminal = torch.tensor([[0.0], [0.0], [1.0]]); b.end = b.terminal.clone()
     b.value = torch.full((3, 1), 0.5)
