@@ -7,13 +7,13 @@ __version__ = "0.1.0"
 def __getattr__(name):
     # lazy, so `import seairl` stays cheap (no torch / mujoco until needed)
     if name == "LearnedReward":
-        from .reward import LearnedReward
+        from .core.reward import LearnedReward
         return LearnedReward
     if name in ("TrainConfig", "preset"):
-        from . import config
+        from .core import config
         return getattr(config, name)
     if name == "Trainer":
-        from .trainer import Trainer
+        from .training.trainer import Trainer
         return Trainer
     if name == "ensure_demos":      # make the default demonstrations file before Trainer(cfg) reads it
         from .data.demos import ensure_demos

@@ -20,7 +20,7 @@ def demo_dir(tmp_path_factory):
 
 
 def tiny_config(algo, suite, demo_dir, sessions_dir, **kw):
-    from seairl.config import preset
+    from seairl.core.config import preset
 
     base = dict(suite=suite, seed=0, steps=2 * 2 * 32, num_envs=2, rollout_steps=32, minibatch_size=32,
                 ppo_epochs=2, disc_updates=2, inverse_model_updates=2, pretrain_max_steps=3, eval_episodes=1,

@@ -13,7 +13,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from seairl.cli import main
+from seairl.run.cli import main
 from seairl.data.demos import ARRAY_KEYS, NO_GROUND_TRUTH, load_any, load_demos
 
 TINY = ["--steps", "128", "--num-envs", "2", "--rollout-steps", "32", "--minibatch-size", "32", "--ppo-epochs", "2",
@@ -120,7 +120,7 @@ def cheetah_session(minari_root, sb3_models, tmp_path_factory):
 
 def test_sb3_demos_and_gym_suite(cheetah_session, sb3_models, tmp_path):
     from seairl.envs import get_suite
-    from seairl.sessions import read_config, read_table
+    from seairl.io.sessions import read_config, read_table
 
     s = get_suite("gym:HalfCheetah-v5")
     assert s.metric == "return" and s.episode_length == 1000 and s.scenarios == ("HalfCheetah-v5",)
@@ -141,7 +141,7 @@ def test_sb3_demos_and_gym_suite(cheetah_session, sb3_models, tmp_path):
     m = read_table(cheetah_session, "metrics")
     assert list(m["iteration"]) == [0, 1, 2] and np.isfinite(m["eval/mean_return"]).all()
     assert (cheetah_session / "recording.rrd").stat().st_size > 0
-    from seairl.evaluation import policy_movement          # re-reads the session's minari:<id> demonstrations
+    from seairl.training.evaluation import policy_movement          # re-reads the session's minari:<id> demonstrations
     assert np.isfinite(policy_movement(cheetah_session))
     import shutil                                          # and so does --resume
     copy = tmp_path / "sessions" / "resumed"
@@ -152,7 +152,7 @@ def test_sb3_demos_and_gym_suite(cheetah_session, sb3_models, tmp_path):
 
 def test_gym_early_termination_uses_the_absorbing_state(sb3_models, tmp_path):
     """InvertedPendulum falls (terminated): demonstrations keep it, training models it as Hopper's."""
-    from seairl.trainer import Trainer
+    from seairl.training.trainer import Trainer
     from conftest import tiny_config
 
     out = tmp_path / "pend.npz"
@@ -168,7 +168,7 @@ def test_gym_early_termination_uses_the_absorbing_state(sb3_models, tmp_path):
 
 
 def test_viewer_draws_a_gym_task(cheetah_session, tmp_path):
-    from seairl.viewer import Viewer
+    from seairl.analysis.viewer import Viewer
 
     v = Viewer(cheetah_session, port=0)
     try:
@@ -207,8 +207,8 @@ def test_every_workbench_page_renders_the_gym_session(cheetah_session):
 
 
 def test_phase_agreement_and_report_without_ground_truth(cheetah_session):
-    from seairl.figures import phase_agreement
-    from seairl.report import agreement_table
+    from seairl.analysis.figures import phase_agreement
+    from seairl.analysis.report import agreement_table
 
     md, ag = agreement_table(pd.DataFrame([{"algo": "seairl", "suite": "gym:HalfCheetah-v5", "seed": 0,
                                             "path": str(cheetah_session)}]))
@@ -310,8 +310,8 @@ def test_a_gym_task_without_mujoco(tmp_path, capsys):
     import gymnasium as gym
     from stable_baselines3 import PPO
 
-    from seairl.sessions import load_rollouts, list_rollouts
-    from seairl.viewer import ViewerError, Viewer
+    from seairl.io.sessions import load_rollouts, list_rollouts
+    from seairl.analysis.viewer import ViewerError, Viewer
 
     PPO("MlpPolicy", gym.make("Pendulum-v1"), n_steps=64, batch_size=32, n_epochs=1, seed=0, device="cpu",
         policy_kwargs=dict(net_arch=[16])).save(tmp_path / "pend.zip")

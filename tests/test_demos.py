@@ -95,9 +95,9 @@ def test_cli_errors_are_clear(tmp_path):
 def test_ensure_demos_makes_only_the_default_file_and_the_trainer_only_reads(ml5_demos, tmp_path, monkeypatch):
     """`seairl train` (and Python callers) make data/<suite>_demos.npz with ensure_demos; the trainer
     itself never makes demonstrations: a missing file is an error naming it and how to make it."""
-    from seairl.config import preset
+    from seairl.core.config import preset
     from seairl.data.demos import ensure_demos, load_training_demos
-    from seairl.trainer import Trainer
+    from seairl.training.trainer import Trainer
 
     monkeypatch.chdir(tmp_path)
     cfg = preset("gail", suite="ml5", demo_episodes_per_scenario=1, sessions_dir=str(tmp_path / "s"))

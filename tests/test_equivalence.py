@@ -5,7 +5,7 @@ Each case trains two iterations (2 envs × 128 steps) on tiny demonstrations mad
 :func:`seairl.data.demos.collect_demos`, with one torch thread; the metrics rows (losses, reward
 statistics, evaluation numbers; not wall times) and the evaluation table must match the reference
 to float tolerance. The seairl ML5 case is followed by a short transfer run and one step of the
-public :class:`seairl.reward.LearnedReward`, so those paths are pinned too.
+public :class:`seairl.core.reward.LearnedReward`, so those paths are pinned too.
 
 The reference stores the full resolved config each case ran with, and the test rebuilds the config
 from it, so a change of a default elsewhere does not change what is compared. Re-record (only when
@@ -33,7 +33,7 @@ ML5_SCENARIOS = ("door-unlock-v3",)
 
 
 def _config(algo, suite, demos, sessions):
-    from seairl.config import preset
+    from seairl.core.config import preset
     return preset(algo, suite=suite, seed=0, steps=2 * 2 * 128, num_envs=2, rollout_steps=128,
                   minibatch_size=64, ppo_epochs=2, disc_updates=2, inverse_model_updates=2,
                   pretrain_max_steps=4, pretrain_eval_every=2, eval_episodes=1, eval_every=1,
@@ -63,9 +63,9 @@ def run_case(algo, suite, tmp, cfg_dict=None) -> dict:
     a transfer run's metrics and one LearnedReward step."""
     import torch
 
-    from seairl.config import TrainConfig
-    from seairl.sessions import list_checkpoints, load_checkpoint, read_table
-    from seairl.trainer import Trainer
+    from seairl.core.config import TrainConfig
+    from seairl.io.sessions import list_checkpoints, load_checkpoint, read_table
+    from seairl.training.trainer import Trainer
 
     torch.set_num_threads(1)
     demos, sessions = _demos(suite, tmp), Path(tmp) / "sessions"
@@ -82,8 +82,8 @@ def run_case(algo, suite, tmp, cfg_dict=None) -> dict:
            "reward_scale": float(st["reward_scale"])}
     if suite == "ml5" and algo == "seairl":
         from seairl.envs import get_suite
-        from seairl.reward import LearnedReward
-        from seairl.transfer import transfer
+        from seairl.core.reward import LearnedReward
+        from seairl.training.transfer import transfer
         transfer(root, steps=256, init="phase1", seed=0, eval_every=0, eval_episodes=1, progress=False)
         out["transfer"] = _clean(read_table(root / "transfer" / "phase1", "metrics").to_dict("records"))
         env = LearnedReward.from_session(root, env=get_suite("ml5").make_env(transfer=True, seed=0))

@@ -3,8 +3,8 @@ penalty, the logit L2, discriminator replay of earlier rollouts, the annealed BC
 import torch
 
 from conftest import tiny_config
-from seairl import losses as L
-from seairl.trainer import Trainer
+from seairl.core import losses as L
+from seairl.training.trainer import Trainer
 
 
 def test_gradient_penalty_of_a_linear_logit_is_its_slope_minus_one_squared():

@@ -3,10 +3,10 @@
 They take a few minutes each on 2 cores and run in CI (marked slow only for selection)."""
 import pytest
 
-from seairl.config import preset
+from seairl.core.config import preset
 from seairl.data.demos import collect_demos, save_demos
-from seairl.sessions import read_table
-from seairl.trainer import Trainer
+from seairl.io.sessions import read_table
+from seairl.training.trainer import Trainer
 
 
 @pytest.mark.slow

@@ -5,7 +5,7 @@ import numpy as np
 import pytest
 import torch
 
-from seairl import losses as L
+from seairl.core import losses as L
 
 
 def t(*x):

@@ -3,7 +3,7 @@ import pytest
 import torch
 from torch.distributions import Normal
 
-from seairl.networks import GaussianPolicy, InverseModel, ObsNormalizer
+from seairl.core.networks import GaussianPolicy, InverseModel, ObsNormalizer
 
 
 def test_fused_policy_ops_match_torch_normal():
@@ -40,8 +40,8 @@ def test_inverse_model_std_is_the_ml_estimate():
 
 
 def _models(K, obs_dim=7, act_dim=3):
-    from seairl.config import preset
-    from seairl.models import Models
+    from seairl.core.config import preset
+    from seairl.core.models import Models
     algo = "seairl" if K else "gail"
     cfg = preset(algo, suite="hopper", **({"latent_dim": K} if K else {}))
     m = Models(obs_dim, act_dim, cfg)
@@ -54,7 +54,7 @@ def _models(K, obs_dim=7, act_dim=3):
 
 @pytest.mark.parametrize("K", [0, 3])
 def test_numpy_actor_equals_the_torch_networks(K):
-    from seairl.actor import NumpyActor
+    from seairl.core.actor import NumpyActor
     m = _models(K)
     actor = NumpyActor(m)
     rng = np.random.default_rng(0)
@@ -84,7 +84,7 @@ def test_numpy_actor_equals_the_torch_networks(K):
 
 
 def test_numpy_actor_samples_c_from_q():
-    from seairl.actor import NumpyActor
+    from seairl.core.actor import NumpyActor
     m = _models(3)
     with torch.no_grad():                      # a posterior with clearly unequal probabilities
         m.posterior.net[-1].bias.copy_(torch.tensor([1.5, 0.0, -1.0]))

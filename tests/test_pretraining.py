@@ -1,14 +1,14 @@
-"""The pretraining step shared by every preset (seairl/pretraining.py, issue 12)."""
+"""The pretraining step shared by every preset (seairl/core/pretraining.py, issue 12)."""
 import numpy as np
 import pytest
 import torch
 
-from seairl.config import TrainConfig
-from seairl.models import Models
-from seairl.networks import GaussianPolicy, Posterior
-from seairl.pretraining import closed_pass, pretrain_policy, profile_nll, split_episodes
-from seairl.posterior import pad_episodes
-from seairl.trainer import Trainer
+from seairl.core.config import TrainConfig
+from seairl.core.models import Models
+from seairl.core.networks import GaussianPolicy, Posterior
+from seairl.core.pretraining import closed_pass, pretrain_policy, profile_nll, split_episodes
+from seairl.core.posterior import pad_episodes
+from seairl.training.trainer import Trainer
 
 from conftest import tiny_config
 

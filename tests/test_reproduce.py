@@ -7,8 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from seairl.config import BUDGETS, ConfigError
-from seairl.reproduce import make_jobs, run_grid
+from seairl.core.config import BUDGETS, ConfigError
+from seairl.run.reproduce import make_jobs, run_grid
 
 pytestmark = pytest.mark.skipif(not Path("/usr/bin/chromium").exists(), reason="kaleido needs Debian's chromium")
 
@@ -58,7 +58,7 @@ def test_smoke_grid_resume_retry_and_report(tmp_path, monkeypatch):
     again = run_grid("smoke", workers=2, sessions_dir=tmp_path / "sessions", progress=False)
     assert again["runs"][-1]["skipped"] == 25 and again["runs"][-1]["ran"] == 0
 
-    from seairl.report import write_report
+    from seairl.analysis.report import write_report
     out = write_report(gdir, tmp_path / "docs" / "report.md", tmp_path / "docs" / "data", tsne_points=300)
     text = out.read_text()
     for table in ("## Table I", "## Table II"):
@@ -105,14 +105,14 @@ def test_failed_session_is_retried_once_and_reported(tmp_path, monkeypatch):
     assert json.loads((sess.parent / ".attempts" / "bc-hopper-s0.json").read_text())["attempts"] == 2
     assert not (sess / "reproduce.json").exists()
     # the CLI exits non-zero and names the session
-    from seairl.cli import main
+    from seairl.run.cli import main
     with pytest.raises(SystemExit, match="bc-hopper-s0"):
         main(["reproduce", "--budget", "smoke", "--suites", "hopper", "--algos", "bc",
               "--sessions-dir", str(tmp_path / "sessions")])
 
 
 def test_start_end_verdict_uses_the_paired_spread():
-    from seairl.report import start_end_verdict
+    from seairl.analysis.report import start_end_verdict
     assert start_end_verdict([-0.3, -0.2, -0.25]) == "**below**"        # a consistent drop
     assert start_end_verdict([0.1, 0.12, 0.08]) == "**above**"
     assert start_end_verdict([-0.5, 0.4, 0.0]) == "within"             # mean −0.03 inside its spread

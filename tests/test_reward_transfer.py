@@ -7,9 +7,9 @@ import torch
 
 from conftest import tiny_config
 from seairl.envs import get_suite
-from seairl.reward import LearnedReward, load_models
-from seairl.sessions import read_table
-from seairl.trainer import Trainer
+from seairl.core.reward import LearnedReward, load_models
+from seairl.io.sessions import read_table
+from seairl.training.trainer import Trainer
 
 
 @pytest.fixture(scope="module")
@@ -38,7 +38,7 @@ def test_learned_reward_is_the_trainers_reward(ml5_sessions):
     s2 = models.norm.features(torch.as_tensor(obs2[None, :39]))
     c1h = models.one_hot(c)
     c2, _ = models.posterior_step(s2, torch.as_tensor(a[None]), c1h, sample=False)
-    from seairl.reward import Reward, Transitions
+    from seairl.core.reward import Reward, Transitions
     _, cfg, st = load_models(session)
     tb = Transitions(s, torch.as_tensor(a[None]), c1h, s2, models.one_hot(c2), log_q=lq)
     r_hat = float(Reward(models, cfg).r_hat(tb))
@@ -109,8 +109,8 @@ def test_transfer_fits_returns_on_the_phase1_reward_scale(ml5_sessions, monkeypa
     """PPO in the transfer phase sees r̂ / σ (σ = the session's reward scale at the checkpoint), as
     phase 1's PPO did, so the phase-1 value net it starts from fits returns on its own scale
     (before: it was fitted on r̂ / σ and then asked for returns of the raw r̂)."""
-    import seairl.losses as L
-    import seairl.transfer as T
+    import seairl.core.losses as L
+    import seairl.training.transfer as T
     session = ml5_sessions["seairl"]
     _, _, st = load_models(session)
     sigma = float(st["reward_scale"])

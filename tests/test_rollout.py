@@ -1,15 +1,15 @@
-"""The rollout step written once (seairl.rollout): the recurrent state (a_{t-1}, c_{t-1}), its reset
+"""The rollout step written once (seairl.core.rollout): the recurrent state (a_{t-1}, c_{t-1}), its reset
 at episode ends, the real s' at the end of an episode, and the backends agreeing."""
 import gymnasium as gym
 import numpy as np
 import torch
 
-from seairl.rollout import RolloutStepper, step_envs
+from seairl.core.rollout import RolloutStepper, step_envs
 
 
 def _models(K=3, obs_dim=7, act_dim=3):
-    from seairl.config import preset
-    from seairl.models import Models
+    from seairl.core.config import preset
+    from seairl.core.models import Models
     cfg = preset("seairl" if K else "gail", suite="hopper")
     torch.manual_seed(0)
     m = Models(obs_dim, act_dim, cfg)

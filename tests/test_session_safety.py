@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from seairl.sessions import is_locked, list_checkpoints, read_table, session_status
+from seairl.io.sessions import is_locked, list_checkpoints, read_table, session_status
 
 TINY = ["--num-envs", "2", "--rollout-steps", "32", "--minibatch-size", "32", "--ppo-epochs", "1",
         "--disc-updates", "2", "--eval-episodes", "1", "--checkpoint-every", "1"]
@@ -253,7 +253,7 @@ def test_fault_injection_kills_at_random_moments_never_corrupt(demo_dir, tmp_pat
     assert list(m["iteration"]) == list(range(last + 3))
     assert session_status(root)["state"] == "finished"
     assert not list(root.rglob(".*.tmp-*"))          # temp files of killed writers were cleaned
-    from seairl.recording import read_recording
+    from seairl.io.recording import read_recording
     for rrd in root.glob("recording*.rrd"):         # every part of the recording still reads
         read_recording(rrd)
     print(f"\nfault injection: {trials} kills, outcomes:")
@@ -267,7 +267,7 @@ def test_fault_injection_kills_at_random_moments_never_corrupt(demo_dir, tmp_pat
 
 def test_every_numeric_option_is_range_checked_by_name():
     """In process (fast): each field of RANGES below its lower bound is refused, naming --the-field."""
-    from seairl.config import RANGES, ConfigError, preset
+    from seairl.core.config import RANGES, ConfigError, preset
 
     for field, (low, high, low_inclusive, _) in RANGES.items():
         bad = low - 1 if low_inclusive else low

@@ -11,10 +11,10 @@ import pytest
 import torch
 
 from conftest import tiny_config
-from seairl.recording import read_recording
-from seairl.sessions import (SessionError, is_locked, list_checkpoints, list_sessions, load_checkpoint,
+from seairl.io.recording import read_recording
+from seairl.io.sessions import (SessionError, is_locked, list_checkpoints, list_sessions, load_checkpoint,
                              read_config, read_table, session_status)
-from seairl.trainer import Trainer
+from seairl.training.trainer import Trainer
 
 
 @pytest.fixture(scope="module")
@@ -63,7 +63,7 @@ def test_sigkill_then_resume_keeps_metrics_continuous(demo_dir, tmp_path):
     cfg_path = tmp_path / "cfg.json"
     import dataclasses
     cfg_path.write_text(json.dumps(dataclasses.asdict(cfg)))
-    code = ("import json, sys; from seairl.config import TrainConfig; from seairl.trainer import Trainer\n"
+    code = ("import json, sys; from seairl.core.config import TrainConfig; from seairl.training.trainer import Trainer\n"
             f"cfg = TrainConfig.from_dict(json.load(open({str(cfg_path)!r})))\n"
             "Trainer(cfg, progress=False).train()\n")
     proc = subprocess.Popen([sys.executable, "-c", code], env={**os.environ, "SEAIRL_RERUN": "on"})

@@ -5,12 +5,12 @@ import pytest
 import torch
 
 from conftest import tiny_config
-from seairl.config import ALGOS, ConfigError, preset
+from seairl.core.config import ALGOS, ConfigError, preset
 from seairl.envs import SUITES
-from seairl.sessions import list_checkpoints, load_checkpoint, read_table
-from seairl.adversarial import transitions
-from seairl.reward import Transitions
-from seairl.trainer import Trainer
+from seairl.io.sessions import list_checkpoints, load_checkpoint, read_table
+from seairl.core.adversarial import transitions
+from seairl.core.reward import Transitions
+from seairl.training.trainer import Trainer
 
 
 @pytest.mark.parametrize("suite", list(SUITES))
@@ -109,7 +109,7 @@ def test_config_rejects_conflicts():
         preset("digail", latent="reward")
     with pytest.raises(ConfigError, match="unknown algo"):
         preset("bc2")
-    from seairl.config import TrainConfig
+    from seairl.core.config import TrainConfig
     with pytest.raises(ConfigError, match="unknown algo 'bc2'"):       # a hand-edited config.json
         TrainConfig.from_dict({"algo": "bc2"}).resolved()
     with pytest.raises(ConfigError, match="--algo seairl sets --latent reward, but it is sometimes"):
@@ -141,7 +141,7 @@ def test_resume_continues_the_same_run(demo_dir, tmp_path):
 
 
 def test_nan_stops_with_message_and_keeps_last_checkpoint(demo_dir, tmp_path):
-    from seairl.trainer import TrainingDiverged
+    from seairl.training.trainer import TrainingDiverged
     cfg = tiny_config("eairl", "ml5", demo_dir, tmp_path, steps=6 * 64)
     tr = Trainer(cfg, progress=False)
     orig = tr.discriminator.update
@@ -212,7 +212,7 @@ def test_evaluation_reuses_its_environments_and_repeats_exactly(demo_dir, tmp_pa
     """Evaluation builds each scenario's environments once per process (Meta-World's cost memory
     that close() does not return) and, since every episode starts from reset(seed=…), a second
     evaluation of the same policy gives the same episodes."""
-    from seairl import evaluation as E
+    from seairl.training import evaluation as E
     cfg = tiny_config("seairl", "ml5", demo_dir, tmp_path)
     tr = Trainer(cfg, progress=False)
     E.close_eval_envs()
@@ -264,8 +264,8 @@ def test_only_seairl_reward_sees_c_digail_discriminator_is_d_of_s_a(demo_dir, tm
     (Before schema 2 every preset with a latent fed c to the reward; such configs still load so.)"""
     import dataclasses
 
-    from seairl.config import TrainConfig
-    from seairl.models import Models
+    from seairl.core.config import TrainConfig
+    from seairl.core.models import Models
     for algo, sees_c in (("digail", False), ("seairl", True)):
         tr = Trainer(tiny_config(algo, "ml5", demo_dir, tmp_path), progress=False)
         m = tr.models
@@ -290,7 +290,7 @@ def test_schema_2_configs_load_as_the_same_algorithm(algo, demo_dir, tmp_path):
     it was, and writing it back keeps its layout readable (the mapping keys on the fields present)."""
     import dataclasses
 
-    from seairl.config import ALGORITHMS, LEGACY_FIELDS, TrainConfig
+    from seairl.core.config import ALGORITHMS, LEGACY_FIELDS, TrainConfig
     new = dataclasses.asdict(tiny_config(algo, "ml5", demo_dir, tmp_path))
     a = ALGORITHMS[algo]
     old = {k: v for k, v in new.items() if k != "latent"}
@@ -312,7 +312,7 @@ def test_every_config_field_is_documented_in_train_help():
     import subprocess
     import sys
 
-    from seairl import config
+    from seairl.core import config
     body = next(n for n in ast.parse(inspect.getsource(config)).body
                 if isinstance(n, ast.ClassDef) and n.name == "TrainConfig").body
     docs = {}
@@ -336,7 +336,7 @@ def test_reward_scale_absorbing_bootstrap_and_gae_by_hand(demo_dir, tmp_path, mo
     numbers computed by hand: r̂ = (1, 2, 4) → ÷σ (σ = their std, the first running scale) → the
     terminal step bootstraps from V(s_a) = r̂(s_a)/(1 − γ) (here 4.0, also ÷σ), not from 0 →
     GAE with γ = 0.99, λ = 0.95, V ≡ 0.5."""
-    import seairl.ppo as P
+    import seairl.core.ppo as P
     cfg = tiny_config("gail", "hopper", demo_dir, tmp_path, num_envs=1, rollout_steps=3, minibatch_size=3)
     tr = Trainer(cfg, progress=False)
     tr.pretrain()
@@ -393,7 +393,7 @@ def test_ppo_rates_follow_init_for_every_preset():
     import subprocess
     import sys
 
-    from seairl.config import preset
+    from seairl.core.config import preset
     for algo in ("gail", "digail", "eairl", "seairl"):
         assert (preset(algo).lr, preset(algo).ppo_epochs) == (1e-4, 4), algo
         assert (preset(algo, init="scratch").lr, preset(algo, init="scratch").ppo_epochs) == (3e-4, 10), algo

@@ -9,9 +9,9 @@ import pytest
 
 from conftest import tiny_config
 from seairl.envs import SUITES
-from seairl.palette import latent_rgb
-from seairl.trainer import Trainer
-from seairl.viewer import Viewer, ViewerError, trail_segments
+from seairl.analysis.palette import latent_rgb
+from seairl.training.trainer import Trainer
+from seairl.analysis.viewer import Viewer, ViewerError, trail_segments
 
 ARTIFACTS = Path(__file__).resolve().parent.parent / "artifacts"
 
@@ -83,7 +83,7 @@ def test_errors_leave_no_server(suite_sessions, tmp_path):
     # ports are free again and no server thread is left
     import socket
 
-    import seairl.viewer as V
+    import seairl.analysis.viewer as V
     ports = [_free_port_pair()]
 
     def broken(*a, **kw):

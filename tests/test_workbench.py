@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from conftest import tiny_config
-from seairl.trainer import Trainer
+from seairl.training.trainer import Trainer
 
 PAGES = ["sessions", "success", "reward", "clusters", "timeline", "compare"]
 ARTIFACTS = Path(__file__).resolve().parent.parent / "artifacts"
@@ -79,7 +79,7 @@ def test_success_page_compares_the_papers_ml5_number_with_transfer_success(sessi
     our transfer runs, never beside our success on the ML5 train scenarios."""
     import pandas as pd
 
-    from seairl.transfer import transfer
+    from seairl.training.transfer import transfer
     root = tmp_path / "with-transfer"
     shutil.copytree(sessions_root / "wb-seairl", root / "wb-seairl")
     transfer(root / "wb-seairl", steps=64, eval_every=0, progress=False)
@@ -163,7 +163,7 @@ def test_empty_corrupt_and_running(sessions_root, tmp_path):
     st = json.loads((root / "live" / "status.json").read_text())
     st.update(state="running", pid=os.getpid())
     (root / "live" / "status.json").write_text(json.dumps(st))
-    from seairl.sessions import FolderLock
+    from seairl.io.sessions import FolderLock
     lock = FolderLock(root / "live").acquire()          # a live writer holds the session's lock
     try:
         at = run_page("sessions", root)

@@ -1,4 +1,4 @@
-"""Shared helpers of the workbench pages. Sessions are read only through ``seairl.sessions``."""
+"""Shared helpers of the workbench pages. Sessions are read only through ``seairl.io.sessions``."""
 from __future__ import annotations
 
 import os
@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 import streamlit as st
 
-from seairl import sessions as S
-from seairl.palette import latent_hex, latent_label
+from seairl.io import sessions as S
+from seairl.analysis.palette import latent_hex, latent_label
 
 ALGO_COLORS = {"gail": "#7f7f7f", "digail": "#9467bd", "eairl": "#17becf", "seairl": "#d62728", "bc": "#bcbd22"}
 

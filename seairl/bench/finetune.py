@@ -48,10 +48,10 @@ def _job(args) -> dict:
     os.environ["SEAIRL_RERUN"] = "off"
     import torch
 
-    from seairl.config import BUDGETS, preset
-    from seairl.evaluation import evaluate_session, policy_movement
-    from seairl.sessions import list_checkpoints
-    from seairl.trainer import Trainer
+    from seairl.core.config import BUDGETS, preset
+    from seairl.training.evaluation import evaluate_session, policy_movement
+    from seairl.io.sessions import list_checkpoints
+    from seairl.training.trainer import Trainer
 
     name = f"{variant}-{algo}-{suite}-s{seed}"
     root = Path(work) / name
@@ -106,7 +106,7 @@ def _table(rows: list[dict]) -> str:
 
 def main(suites=("fetch", "ml5"), algos=("seairl",), variants=tuple(VARIANTS), seeds: int = 3, workers: int = 2,
          work: Path = Path("sessions/ablation-finetune"), out: Path = Path("docs/results/finetune_ablation.json")) -> list[dict]:
-    from seairl.config import BUDGETS
+    from seairl.core.config import BUDGETS
     from seairl.data.demos import collect_demos, save_demos
 
     work = Path(work).absolute()

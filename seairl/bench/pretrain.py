@@ -29,10 +29,10 @@ TUNING_SEED = 5_000_000   # evaluation positions for choosing defaults (the curv
 
 def measure(algo: str, suite: str, seed: int, demos: str, episodes: int, eval_seed: int = TUNING_SEED,
             **overrides) -> dict:
-    from seairl.config import preset
+    from seairl.core.config import preset
     from seairl.data.demos import ensure_demos
-    from seairl.evaluation import evaluate_policy
-    from seairl.trainer import Trainer
+    from seairl.training.evaluation import evaluate_policy
+    from seairl.training.trainer import Trainer
 
     import shutil
     import tempfile
@@ -45,10 +45,10 @@ def measure(algo: str, suite: str, seed: int, demos: str, episodes: int, eval_se
 
 
 def _measure(algo, suite, seed, demos, episodes, scratch, eval_seed, **overrides) -> dict:
-    from seairl.config import preset
+    from seairl.core.config import preset
     from seairl.data.demos import ensure_demos
-    from seairl.evaluation import evaluate_policy
-    from seairl.trainer import Trainer
+    from seairl.training.evaluation import evaluate_policy
+    from seairl.training.trainer import Trainer
 
     cfg = preset(algo, suite=suite, seed=seed, demos=demos, sessions_dir=scratch,
                  session=f"{algo}-{suite}-s{seed}", **overrides)

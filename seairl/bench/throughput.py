@@ -32,8 +32,8 @@ def raw_rate(suite, num_envs: int, mode: str, steps: int) -> float:
 
 
 def make_trainer(algo: str, suite_name: str, demos: str, num_envs: int, mode: str):
-    from seairl.config import preset
-    from seairl.trainer import Trainer
+    from seairl.core.config import preset
+    from seairl.training.trainer import Trainer
 
     cfg = preset(algo, suite=suite_name, demos=demos, pretrain_max_steps=5, num_envs=num_envs, env_mode=mode,
                  sessions_dir="/tmp/seairl-bench", session=f"{algo}-{suite_name}")

@@ -303,7 +303,7 @@ def default_demos_path(suite_name: str) -> Path:
 def ensure_demos(cfg, progress: bool = True) -> None:
     """Make ``cfg.demos`` if it is the suite's default file (:func:`default_demos_path`) and missing:
     ``cfg.demo_episodes_per_scenario`` episodes per scenario of the built-in expert. What ``seairl train``
-    (and the grid, the benches) call before building a :class:`seairl.trainer.Trainer`, which only reads
+    (and the grid, the benches) call before building a :class:`seairl.training.trainer.Trainer`, which only reads
     demonstrations. Any other missing file is left to the trainer's error naming it; a ``gym:`` suite has
     no built-in expert (:class:`DatasetError` saying how to bring demonstrations)."""
     from seairl.envs import gym_id

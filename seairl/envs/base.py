@@ -39,7 +39,7 @@ class Suite:
             the paper learns without task labels).
         early_termination: whether episodes may end before the horizon (Hopper and
             Walker2d fall). Imitation training keeps it and models termination with an
-            absorbing state (see :mod:`seairl.trainer`); ``False`` turns every episode
+            absorbing state (see :mod:`seairl.training.trainer`); ``False`` turns every episode
             into a fixed horizon instead.
     """
 

@@ -7,7 +7,7 @@ is a flat Box, or a goal dict ``observation | achieved_goal | desired_goal`` (gy
 ``info["success"]``). The suite has one scenario (the id), metric = episode return, and the episode
 length of the id's own ``TimeLimit`` (``max_episode_steps`` in its spec). Episodes that end
 early (``terminated``: Ant, Hopper-like tasks falling) are kept and modelled with the absorbing
-state exactly as the built-in Hopper suite is (:mod:`seairl.trainer`). There is no built-in
+state exactly as the built-in Hopper suite is (:mod:`seairl.training.trainer`). There is no built-in
 expert: bring demonstrations (``seairl demos --suite gym:<EnvId> --from-sb3 model.zip ...`` or a
 Minari dataset, see :mod:`seairl.data.minari_io`). Environments with a MuJoCo model (the
 ``gymnasium[mujoco]`` tasks) are drawn by the viewer and the Rerun recording through it; the

@@ -4,7 +4,7 @@ from pathlib import Path
 import pandas as pd
 import streamlit as st
 
-from seairl.figures import reward_figure, stats_table, timeline_figure
+from seairl.analysis.figures import reward_figure, stats_table, timeline_figure
 from workbench.common import S, evals, metrics, mtime, no_sessions_message, pick_session, sessions_dir, usable_sessions
 
 st.title("Compare checkpoints")

@@ -3,7 +3,7 @@ from pathlib import Path
 
 import streamlit as st
 
-from seairl.figures import reward_figure, stats_table
+from seairl.analysis.figures import reward_figure, stats_table
 from workbench.common import S, session_and_iteration
 
 r, it, _ = session_and_iteration("Reward normalization per sub-task", "analysis", "reward")

@@ -7,7 +7,7 @@ import pandas as pd
 import plotly.graph_objects as go
 import streamlit as st
 
-from seairl.paper import TABLE_II
+from seairl.analysis.paper import TABLE_II
 from workbench.common import ALGO_COLORS, S, evals, mtime, no_sessions_message, sessions_dir, usable_sessions
 
 st.title("Success per scenario")

@@ -3,7 +3,7 @@ from pathlib import Path
 
 import streamlit as st
 
-from seairl.figures import timeline_figure
+from seairl.analysis.figures import timeline_figure
 from workbench.common import S, session_and_iteration
 
 

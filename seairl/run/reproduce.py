@@ -25,9 +25,8 @@ import platform
 import time
 from pathlib import Path
 
-from .config import ALL_ALGOS, BUDGETS, Budget, ConfigError, preset
+from ..core.config import ALL_ALGOS, BUDGETS, SUITE_ORDER, Budget, ConfigError, preset
 
-SUITE_ORDER = ("hopper", "walker", "fetch", "mt10", "ml5")
 # rough training env steps/s on one core (measured here, README): only for the ETA and for
 # starting the longest sessions first
 _TRAIN_RATE = {"hopper": 2500, "walker": 2300, "fetch": 450, "mt10": 1400, "ml5": 1700}
@@ -79,7 +78,7 @@ def curve_episodes(budget: Budget, suite: str) -> int:
     """Episodes per scenario of the in-training evaluations: the budget's, but at least
     ``budget.min_curve_episodes`` per suite (Fetch and the locomotion suites have one scenario:
     3 episodes of it make the start/peak/end of the report ±0.3 of success)."""
-    from .envs import get_suite
+    from ..envs import get_suite
     n = len(get_suite(suite).scenarios)
     return max(budget.eval_episodes, -(-budget.min_curve_episodes // n))
 
@@ -135,9 +134,9 @@ def _injected_fault(name: str, attempt: int) -> None:
 
 def run_job(job: Job) -> dict:
     """Train (or resume) one session, evaluate it, transfer on ML5, write ``reproduce.json``."""
-    from .evaluation import evaluate_session
-    from .sessions import read_config, write_json
-    from .trainer import Trainer
+    from ..training.evaluation import evaluate_session
+    from ..io.sessions import read_config, write_json
+    from ..training.trainer import Trainer
 
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     t0 = time.time()
@@ -180,7 +179,7 @@ def run_job(job: Job) -> dict:
                    transfer_success=zs["mean_success_rate"],
                    transfer_per_scenario={k: v["success_rate"] for k, v in zs["scenarios"].items()})
     elif job.suite == "ml5" and b.transfer_steps:
-        from .transfer import transfer
+        from ..training.transfer import transfer
         n_iter = max(1, -(-b.transfer_steps // (cfg.num_envs * cfg.rollout_steps)))
         res = transfer(root, steps=b.transfer_steps, init="phase1", seed=job.seed, progress=False,
                        eval_every=max(1, n_iter // (b.evals + 1)), eval_episodes=b.eval_episodes,
@@ -192,7 +191,7 @@ def run_job(job: Job) -> dict:
                    transfer_success=res["final_success"],
                    transfer_per_scenario=dict(zip(last["scenario"], last["success_rate"].astype(float))))
     if job.algo != "bc":        # how far the adversarial phase moved the policy from its start (issue 12)
-        from .evaluation import policy_movement
+        from ..training.evaluation import policy_movement
         out["moved_from_start"] = policy_movement(root)
     out["wall_s"] = time.time() - t0
     write_json(root / "reproduce.json", out)
@@ -245,7 +244,7 @@ def _progress_of(job: Job) -> float:
 
 def _ensure_demos(ray, jobs: list[Job], budget: Budget, bar_write) -> None:
     """Make the missing demonstration files (one Ray task per suite) before any session starts."""
-    from .data.demos import collect_demos, load_demos, save_demos
+    from ..data.demos import collect_demos, load_demos, save_demos
 
     def make(suite: str, path: str, n: int) -> str:
         save_demos(collect_demos(suite, n, progress=False), Path(path))
@@ -277,7 +276,7 @@ def run_grid(budget: str = "small", suites=SUITE_ORDER, algos=ALL_ALGOS, seeds: 
     """Run (or resume) the grid; returns the content of ``grid.json``."""
     from tqdm.auto import tqdm
 
-    from .sessions import write_json
+    from ..io.sessions import write_json
 
     b = BUDGETS.get(budget)
     if b is None:

@@ -1,5 +1,5 @@
 """The networks of one session (their state dict is the checkpoint's ``models``). The reward
-built from them is composed in :class:`seairl.reward.Reward`."""
+built from them is composed in :class:`seairl.core.reward.Reward`."""
 from __future__ import annotations
 
 import copy

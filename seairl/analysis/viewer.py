@@ -5,7 +5,7 @@
 * The scene is the environment's own MuJoCo model, converted to viser meshes by mjviser.
 * A timeline slider, play/pause and speed; a scenario picker; the end effector (hand,
   gripper or foot) drawn as a sphere tinted by the current sub-task c; the end-effector
-  trail as line segments coloured by c; a legend (palette from :mod:`seairl.palette`).
+  trail as line segments coloured by c; a legend (palette from :mod:`seairl.analysis.palette`).
 * ``--compare``: a second server with the other checkpoint's rollout of the same scenario
   and seed; one slider (on the first server) steps both.
 * ``--export``: the rollout as a ``.viser`` scene recording that plays in a browser
@@ -37,7 +37,7 @@ class Rollout:
 
     @property
     def model(self):
-        from .mujoco_scene import mujoco_of
+        from ..io.mujoco_scene import mujoco_of
         return mujoco_of(self.env)[0]
 
 
@@ -47,8 +47,8 @@ class ViewerError(ValueError):
 
 def record_rollout(models, suite, scenario: str, seed: int = 1_000_000) -> Rollout:
     """One deterministic episode with c from the posterior, keeping the MuJoCo state per frame."""
-    from .mujoco_scene import end_effector, mujoco_of
-    from .rollout import RolloutStepper
+    from ..io.mujoco_scene import end_effector, mujoco_of
+    from ..core.rollout import RolloutStepper
 
     env = suite.make_env(scenario, seed=seed)
     obs, _ = env.reset(seed=seed)
@@ -77,9 +77,9 @@ def trail_segments(r: Rollout) -> tuple[np.ndarray, np.ndarray]:
 
 
 def load(session: str | Path, checkpoint: str | None = None):
-    from .reward import load_models
-    from .sessions import SessionError, list_checkpoints
-    from .envs import get_suite
+    from ..core.reward import load_models
+    from ..io.sessions import SessionError, list_checkpoints
+    from ..envs import get_suite
 
     session = Path(session)
     if not list_checkpoints(session):
@@ -89,7 +89,7 @@ def load(session: str | Path, checkpoint: str | None = None):
     except SessionError as e:
         raise ViewerError(str(e)) from e
     suite = get_suite(cfg.suite)
-    from .mujoco_scene import has_mujoco
+    from ..io.mujoco_scene import has_mujoco
     env = suite.make_env(suite.resolve_scenarios(cfg.scenarios or None)[0])
     try:
         if not has_mujoco(env):

@@ -4,9 +4,9 @@ transfer phase.
 A learner turns what the reward says about collected transitions into policy updates; it knows
 nothing of the discriminator, the potential or the posterior. The trainer's loop is
 
-    batch = collect(learner.rollout_steps)            # c ~ Q, a ~ π (seairl.rollout)
+    batch = collect(learner.rollout_steps)            # c ~ Q, a ~ π (seairl.core.rollout)
     ... update Ω, Φ, r_ξ ...
-    r = reward.policy_reward(...)                     # seairl.reward: r̂ / σ + absorbing tail
+    r = reward.policy_reward(...)                     # seairl.core.reward: r̂ / σ + absorbing tail
     stats = learner.update(LearnerBatch(..., reward=r, ...), extra_loss)
     checkpoint["..."] = learner.state_dict()          # load_state_dict on resume
 
@@ -28,7 +28,7 @@ from . import losses as L
 class LearnerBatch:
     """One rollout as the learner sees it. Flat rows (``[T·N, ·]``, time-major): ``s``, ``c1h``, ``a``,
     ``logp`` (log π at collection); ``[T, N]``: ``reward`` (what the learner optimises,
-    :meth:`seairl.reward.Reward.policy_reward`), ``value`` (V(s_t, c_t) at collection), ``terminal``
+    :meth:`seairl.core.reward.Reward.policy_reward`), ``value`` (V(s_t, c_t) at collection), ``terminal``
     (cut the bootstrap: the absorbing tail, if any, is in ``reward``) and ``end`` (terminal or
     truncated: cut the advantage recursion). V(s', c') comes from ``v_next`` ([T, N]) if given, else
     from the learner's value net on ``s_next``/``cn1h`` (flat rows, the real s' also at truncations)."""
@@ -60,7 +60,7 @@ class PPO:
         return self.cfg.rollout_steps
 
     def advantages(self, b: LearnerBatch) -> tuple[torch.Tensor, torch.Tensor]:
-        """GAE(γ, λ) over the [T, N] rollout (:func:`seairl.losses.gae`); returns flat (A, returns)."""
+        """GAE(γ, λ) over the [T, N] rollout (:func:`seairl.core.losses.gae`); returns flat (A, returns)."""
         with torch.no_grad():
             shape = b.reward.shape
             v_next = b.v_next if b.v_next is not None else self.value(b.s_next, b.cn1h).view(shape)

@@ -1,14 +1,14 @@
 """What a training run writes into its session folder, apart from the loop itself.
 
-:class:`SessionRecorder` is called by :class:`seairl.trainer.Trainer` at fixed points: :meth:`claim`
-(the folder and its lock, :func:`seairl.sessions.claim_folder`), :meth:`open` (config, status, the
+:class:`SessionRecorder` is called by :class:`seairl.training.trainer.Trainer` at fixed points: :meth:`claim`
+(the folder and its lock, :func:`seairl.io.sessions.claim_folder`), :meth:`open` (config, status, the
 Rerun recording), :meth:`log` (one metrics row per iteration, to the table and
 to Rerun), :meth:`evaluate` (the policy's episodes, the first rollout per scenario, the analysis
 export), :meth:`save_checkpoint`, and :meth:`close` (or :meth:`abort`, before anything worth
 keeping was written). It owns the rows written so far (``metrics``, ``evals``,
 ``subtask_rows``), so a resumed run continues them (:meth:`resume_rows`).
 
-The analysis export per evaluation (read by the workbench through :mod:`seairl.sessions`):
+The analysis export per evaluation (read by the workbench through :mod:`seairl.io.sessions`):
 
 * ``subtask_stats``: per sub-task c, mean/std of the unshaped r and of f on expert and policy
   transitions (Fig. 5: reward normalisation per sub-task);
@@ -25,8 +25,8 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .reward import Transitions
-from .sessions import Claim, SessionWriter, check_free, claim_folder, read_table, session_trash
+from ..core.reward import Transitions
+from ..io.sessions import Claim, SessionWriter, check_free, claim_folder, read_table, session_trash
 
 
 class SessionRecorder:
@@ -49,7 +49,7 @@ class SessionRecorder:
                 f"--session NAME, or pass --overwrite to move it to {session_trash(self.root)}/ (nothing is deleted).")
 
     def check_free(self) -> None:
-        """:class:`~seairl.sessions.SessionExists` now, before any work, if the folder is not free."""
+        """:class:`~seairl.io.sessions.SessionExists` now, before any work, if the folder is not free."""
         check_free(self.root, overwrite=self.overwrite, ways_on=self.ways_on())
 
     def claim(self, resume: bool = False) -> None:
@@ -81,7 +81,7 @@ class SessionRecorder:
     def open(self, fresh: bool, iteration: int) -> None:
         """Write the config and the status "running"; open the Rerun recording (unless turned off) —
         a resumed run writes a new part with the same recording id, which Rerun merges."""
-        from . import recording
+        from ..io import recording
         self.writer = SessionWriter(self.root)
         self.writer.write_config(dataclasses.asdict(self.cfg))
         self.writer.set_status("running", iteration=iteration)
@@ -136,8 +136,8 @@ class SessionRecorder:
         """Evaluate the policy (``cfg.eval_episodes`` per scenario, c = argmax Q, mean actions); write
         the evaluation rows, the first rollout per scenario (also to Rerun, every
         ``rerun_rollout_every`` evaluations and at the first and last) and the analysis export of
-        ``expert`` (:class:`seairl.adversarial.ExpertTransitions`) and the policy's rollout ``rows``
-        (:meth:`seairl.rollout.Batch.rows`, if any). Returns ``eval/mean_return``, ``eval/success_rate``."""
+        ``expert`` (:class:`seairl.core.adversarial.ExpertTransitions`) and the policy's rollout ``rows``
+        (:meth:`seairl.core.rollout.Batch.rows`, if any). Returns ``eval/mean_return``, ``eval/success_rate``."""
         from .evaluation import evaluate_policy
         results, traces, envs = evaluate_policy(models, suite, scenarios, self.cfg.eval_episodes,
                                                 record=True, keep_envs=True)
@@ -150,7 +150,7 @@ class SessionRecorder:
                   for k in ("c", "log_q", "r", "f", "env_reward", "success", "ee", "action")}
         self.writer.write_npz(f"rollouts/it{iteration:06d}.npz", arrays)
         if self.rerun is not None and self._record_rollouts_now(iteration, env_steps):
-            from .mujoco_scene import has_mujoco, mujoco_of
+            from ..io.mujoco_scene import has_mujoco, mujoco_of
             for scn, (tr, env) in first.items():
                 self.rerun.log_rollout(iteration, scn, tr, mujoco_of(env)[0] if has_mujoco(env) else None)
         self._write_analysis(models, reward, expert, iteration, env_steps, rows)

@@ -101,7 +101,7 @@ def cluster_scatter(Y: np.ndarray, labels: np.ndarray, title: str, color_of, nam
 def cluster_figures(Y: np.ndarray, meta: dict, scenario_names) -> list[go.Figure]:
     """The three panels of Fig. 6: coloured by scenario, by inferred c, by the expert's true phase
     (a dataset without phases: the third panel says so, its points grey)."""
-    from .data.demos import NO_GROUND_TRUTH
+    from ..data.demos import NO_GROUND_TRUTH
     phase = np.where(meta["source"] == "expert", meta["true_phase"], -1)
     known = bool(np.any(phase >= 0))
     return [

@@ -3,19 +3,19 @@
 Per iteration of :meth:`Trainer.train` (Alg. 1), each step a part that fits on a screen:
 
 1. collect ``num_envs × rollout_steps`` transitions with c_t ~ Q(·|s_t,a_{t-1},c_{t-1}),
-   a_t ~ π(·|s_t,c_t) (:class:`seairl.rollout.Collector`);
-2. (airl) update Ω with l_q (Eq. 8), then Φ with l_I (Eq. 9) (:class:`seairl.adversarial.Empowerment`);
+   a_t ~ π(·|s_t,c_t) (:class:`seairl.core.rollout.Collector`);
+2. (airl) update Ω with l_q (Eq. 8), then Φ with l_I (Eq. 9) (:class:`seairl.core.adversarial.Empowerment`);
 3. update the reward r_ξ with the discriminator BCE, expert = 1, policy = 0
-   (:class:`seairl.adversarial.Discriminator`);
+   (:class:`seairl.core.adversarial.Discriminator`);
 4. compute the learner's reward with the *updated* reward net
-   (:meth:`seairl.reward.Reward.policy_reward`: r̂ of Eq. 13, ÷ the running scale σ, plus the
-   absorbing tail) and run the learner (:class:`seairl.ppo.PPO`) on it with entropy bonus
+   (:meth:`seairl.core.reward.Reward.policy_reward`: r̂ of Eq. 13, ÷ the running scale σ, plus the
+   absorbing tail) and run the learner (:class:`seairl.core.ppo.PPO`) on it with entropy bonus
    λ_h H(π), the −λ_I l_I term and the optional behaviour-cloning term;
 5. every ``target_sync_every`` iterations copy Φ into Φ';
 
 then log the row, evaluate every ``eval_every`` iterations and checkpoint
-(:class:`seairl.recorder.SessionRecorder`). Before the first iteration: Alg. 1 line 2
-(:func:`seairl.pretraining.initialise`) and the expert's pseudo-labels c.
+(:class:`seairl.training.recorder.SessionRecorder`). Before the first iteration: Alg. 1 line 2
+(:func:`seairl.core.pretraining.initialise`) and the expert's pseudo-labels c.
 
 **Early termination** (Hopper, Walker2d) is modelled with an absorbing state
 (Kostrikov et al., DAC): a terminal transition goes to s_a (all-zero features, flag 1),
@@ -34,18 +34,18 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from .adversarial import (Discriminator, Empowerment, ExpertTransitions, TrainingDiverged, bc_weight, finite,
+from ..core.adversarial import (Discriminator, Empowerment, ExpertTransitions, TrainingDiverged, bc_weight, finite,
                           transitions)
-from .config import TrainConfig, check_range
-from .data.demos import load_training_demos
-from .envs import get_suite
-from .models import Models
-from .ppo import PPO, LearnerBatch
-from .pretraining import initialise
+from ..core.config import TrainConfig, check_range
+from ..data.demos import load_training_demos
+from ..envs import get_suite
+from ..core.models import Models
+from ..core.ppo import PPO, LearnerBatch
+from ..core.pretraining import initialise
 from .recorder import SessionRecorder
-from .reward import Reward
-from .rollout import Batch, Collector
-from .sessions import list_checkpoints, load_checkpoint, read_config
+from ..core.reward import Reward
+from ..core.rollout import Batch, Collector
+from ..io.sessions import list_checkpoints, load_checkpoint, read_config
 
 __all__ = ["Trainer", "TrainingDiverged"]
 
@@ -90,7 +90,7 @@ class Trainer:
 
     # ------------------------------------------------------------------ the loop's steps
     def pretrain(self) -> None:
-        """Alg. 1 line 2 (:func:`seairl.pretraining.initialise`: Q and π fitted, Q frozen), Φ' ← Φ,
+        """Alg. 1 line 2 (:func:`seairl.core.pretraining.initialise`: Q and π fitted, Q frozen), Φ' ← Φ,
         and the expert transitions labelled with the frozen Q (:attr:`expert`)."""
         self.bc_loss, self.pretrain_summary = initialise(self.models, self.demos, self.cfg, self.gen, self.progress)
         self.models.sync_target()
@@ -139,18 +139,18 @@ class Trainer:
         return stats
 
     def bc_weight_now(self) -> float:
-        """The behaviour-cloning weight at this iteration (:func:`seairl.adversarial.bc_weight`)."""
+        """The behaviour-cloning weight at this iteration (:func:`seairl.core.adversarial.bc_weight`)."""
         return bc_weight(self.cfg, self.iteration)
 
     def evaluate(self, batch: Batch | None = None) -> dict:
-        """Evaluate and write the analysis export (:meth:`seairl.recorder.SessionRecorder.evaluate`)."""
+        """Evaluate and write the analysis export (:meth:`seairl.training.recorder.SessionRecorder.evaluate`)."""
         return self.recorder.evaluate(self.models, self.reward, self.suite, self.scenarios, self.expert,
                                       self.iteration, self.env_steps, batch.rows(self.models) if batch else None)
 
     # ------------------------------------------------------------------ the loop
     def train(self) -> dict:
         """Run (or continue) the session to ``cfg.steps`` environment steps; returns the last
-        metrics row. Raises :class:`~seairl.sessions.SessionExists` / ``SessionBusy`` before
+        metrics row. Raises :class:`~seairl.io.sessions.SessionExists` / ``SessionBusy`` before
         writing anything if the folder is not this run's to write."""
         cfg, rec = self.cfg, self.recorder
         rec.claim()

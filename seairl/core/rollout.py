@@ -4,10 +4,10 @@
 a_{t-1} and sub-task c_{t-1} the posterior reads (zero at an episode's first step) — and its reset
 where an episode ends. It runs on one of two backends, chosen when it is made:
 
-* ``fast=True``: the numpy snapshot :class:`seairl.actor.NumpyActor` (training rollouts: a torch op
+* ``fast=True``: the numpy snapshot :class:`seairl.core.actor.NumpyActor` (training rollouts: a torch op
   per environment step costs more than the arithmetic at 8 rows); call :meth:`RolloutStepper.refresh`
   after the networks change. Sampling draws from a numpy generator.
-* ``fast=False``: the torch modules themselves (evaluation, the viewer, :class:`seairl.reward.LearnedReward`),
+* ``fast=False``: the torch modules themselves (evaluation, the viewer, :class:`seairl.core.reward.LearnedReward`),
   with an optional torch generator.
 
 Without a posterior (K = 0) c is 0 and its one-hot has width 0, so the same code runs for every preset.
@@ -172,7 +172,7 @@ class Batch:
 
     def rows(self, models) -> dict:
         """Flat rows ``[T·N, ·]`` of the rollout, with one-hot ``c1h``/``cn1h`` and ``n``: what the
-        discriminator, Ω/Φ and the learner's reward read (:mod:`seairl.adversarial`)."""
+        discriminator, Ω/Φ and the learner's reward read (:mod:`seairl.core.adversarial`)."""
         f = {k: self.flat(getattr(self, k)) for k in ("s", "a", "c", "s_next", "c_next", "terminal", "log_q",
                                                       "logp", "steps_left", "scenario")}
         f["c1h"], f["cn1h"] = models.one_hot(f["c"]), models.one_hot(f["c_next"])

@@ -191,7 +191,7 @@ class TrainConfig:
     inverse_model_updates: int = 5
     """Gradient steps per iteration of Ω (l_q, Eq. 8) and of Φ (l_I, Eq. 9); --reward-form airl only."""
 
-    # --- pretraining (Alg. 1 line 2; seairl/pretraining.py) ---
+    # --- pretraining (Alg. 1 line 2; seairl/core/pretraining.py) ---
     init: Literal["pretrained", "scratch"] = "pretrained"
     """Where π starts. pretrained: from the pretraining fit, for every preset (the VAE decoder
     π(a|s,c) with a posterior, behaviour cloning π(a|s) without). scratch: a random π with
@@ -475,6 +475,9 @@ class Budget:
     """TrainConfig overrides for every algorithm of this budget (``"bc"``: only for BC)."""
     purpose: str = ""
 
+
+# the paper's suites in the order the grid runs them and the report lists them
+SUITE_ORDER = ("hopper", "walker", "fetch", "mt10", "ml5")
 
 BUDGETS: dict[str, Budget] = {
     # One tiny iteration of everything: checks that the grid, Ray, resume and the report work.

@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from .rollout import RolloutStepper
+from ..core.rollout import RolloutStepper
 
 
 @torch.no_grad()
@@ -32,8 +32,8 @@ def run_episodes(models, envs: list, seeds: list[int], deterministic: bool = Tru
     traces = [{k: [] for k in ("obs", "action", "c", "log_q", "r", "f", "env_reward", "success",
                                "ee", "xpos", "xquat")} for _ in range(n)] if record else None
     if record:
-        from .mujoco_scene import end_effector, has_mujoco, moving_bodies, mujoco_of
-        from .reward import Reward, Transitions
+        from ..io.mujoco_scene import end_effector, has_mujoco, moving_bodies, mujoco_of
+        from ..core.reward import Reward, Transitions
         reward = Reward(m, m.cfg)          # r and f only (unscaled): σ plays no part
         scene = [has_mujoco(e) for e in envs]          # gym: tasks without MuJoCo record no poses
     lows = [e.action_space.low for e in envs]; highs = [e.action_space.high for e in envs]
@@ -138,19 +138,19 @@ def evaluate_session(session, checkpoint: str | None = None, episodes: int = 10,
     (seeds ``seed + j``, apart from the training and in-training evaluation seeds). With
     ``transfer`` the suite's transfer scenarios are used; ``models`` replaces the checkpoint's
     networks (the transfer phase passes its trained policy). An existing result of the same name
-    is refused (:class:`~seairl.sessions.SessionExists`, checked before evaluating) unless
+    is refused (:class:`~seairl.io.sessions.SessionExists`, checked before evaluating) unless
     ``overwrite``, which moves it to the sessions folder's ``.trash/``."""
     from pathlib import Path
 
-    from .envs import get_suite
-    from .reward import load_models
-    from .sessions import SessionExists, list_checkpoints, move_to_trash, session_trash, write_json
+    from ..envs import get_suite
+    from ..core.reward import load_models
+    from ..io.sessions import SessionExists, list_checkpoints, move_to_trash, session_trash, write_json
 
     session = Path(session)
     m, cfg, st = load_models(session, checkpoint or None)
     ckpt = checkpoint or list_checkpoints(session)[-1].name
     name = name or (Path(ckpt).stem + ("-transfer" if transfer else ""))
-    from .config import check_session_name
+    from ..core.config import check_session_name
     check_session_name(name, "--name")
     dst = session / "eval" / f"{name}.json"
     if dst.exists() and not overwrite:
@@ -185,10 +185,10 @@ def policy_movement(session, start: str | None = None, end: str | None = None) -
     names (default: the first and the last)."""
     from pathlib import Path
 
-    from .data.demos import load_any
-    from .posterior import infer_latents
-    from .reward import load_models
-    from .sessions import list_checkpoints
+    from ..data.demos import load_any
+    from ..core.posterior import infer_latents
+    from ..core.reward import load_models
+    from ..io.sessions import list_checkpoints
 
     session = Path(session)
     ck = list_checkpoints(session)

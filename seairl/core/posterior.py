@@ -1,5 +1,5 @@
 """The sub-task posterior Q: sequential inference along trajectories (its VAE pretraining,
-Alg. 1 line 2, is seairl/pretraining.py).
+Alg. 1 line 2, is seairl/core/pretraining.py).
 
 Q_ψ(c_t | s_t, a_{t-1}, c_{t-1}) is run along each trajectory with c_{t-1} fed back. After
 pretraining the decoder initialises the policy and Q is frozen.

@@ -411,7 +411,7 @@ def load_checkpoint(path: Path) -> dict:
 # ---------------------------------------------------------------------- reading API
 def read_config(root: Path):
     """The session's resolved :class:`TrainConfig` (newer schema versions are refused)."""
-    from .config import SCHEMA_VERSION, TrainConfig
+    from ..core.config import SCHEMA_VERSION, TrainConfig
 
     path = Path(root) / "config.json"
     if not path.exists():
@@ -554,7 +554,7 @@ def load_rollouts(root: Path, iteration: int) -> dict:
 
 def scenario_names(root: Path) -> tuple[str, ...]:
     """All scenario names of the session's suite (what ``scenario`` indices refer to)."""
-    from .envs import get_suite
+    from ..envs import get_suite
     return get_suite(read_config(root).suite).all_scenarios
 
 

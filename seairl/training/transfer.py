@@ -1,7 +1,7 @@
 """Transfer phase (ML5): PPO on a session's frozen learned reward, in scenarios without demonstrations.
 
 The environments are the suite's transfer scenarios wrapped in
-:class:`seairl.reward.LearnedReward` (exactly the public wrapper), so the policy sees
+:class:`seairl.core.reward.LearnedReward` (exactly the public wrapper), so the policy sees
 r̂ from the frozen reward, potential and posterior, and the posterior's c in its
 observation. The policy starts from the phase-1 policy (``init="phase1"``: its sub-task
 skills are what should recombine) or from scratch (the control). The metric is
@@ -19,13 +19,13 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from .envs import get_suite
+from ..envs import get_suite
 from .evaluation import evaluate_policy
-from .networks import GaussianPolicy, StateLatentNet
-from .ppo import PPO, LearnerBatch
-from .reward import LearnedReward, Reward, load_models
-from .rollout import step_envs
-from .sessions import claim_folder, session_trash, write_table
+from ..core.networks import GaussianPolicy, StateLatentNet
+from ..core.ppo import PPO, LearnerBatch
+from ..core.reward import LearnedReward, Reward, load_models
+from ..core.rollout import step_envs
+from ..io.sessions import claim_folder, session_trash, write_table
 
 
 class _WrappedFn:
@@ -44,10 +44,10 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     per scenario and at the end with ``final_episodes`` (default: the same).
 
     Results go to ``<session>/transfer/<name>/`` (default name: ``init``), claimed like a session
-    (:func:`seairl.sessions.claim_folder`): an existing folder is refused unless ``overwrite`` moves
+    (:func:`seairl.io.sessions.claim_folder`): an existing folder is refused unless ``overwrite`` moves
     it to the sessions folder's ``.trash/``; its lock is held while the run goes; a run that fails
     before its first evaluation is written removes the folder it made."""
-    from .config import check_range
+    from ..core.config import check_range
     check_range("steps", steps, 1)
     check_range("eval_every", eval_every, 0)
     models, cfg, st = load_models(session_dir, checkpoint)
@@ -63,7 +63,7 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
         raise ValueError(f"--init must be 'phase1' or 'scratch', got {init!r}")
     session_dir = Path(session_dir)
     name = name or init
-    from .config import check_session_name
+    from ..core.config import check_session_name
     check_session_name(name, "--name")
     out_dir = session_dir / "transfer" / name
     claim = claim_folder(out_dir, overwrite=overwrite, what="transfer run", trash_dir=session_trash(session_dir),
@@ -93,7 +93,7 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
         policy = GaussianPolicy(feat, K, A, tuple(cfg.hidden), cfg.init_log_std)
         value = StateLatentNet(feat, K, tuple(cfg.hidden))
     policy.requires_grad_(True); value.requires_grad_(True)
-    learner = PPO(policy, value, cfg, gen)          # the same learner as phase 1 (seairl.ppo)
+    learner = PPO(policy, value, cfg, gen)          # the same learner as phase 1 (seairl.core.ppo)
     eval_models = copy.copy(models)
     eval_models.policy = policy                    # Q still drives c at evaluation
     N, T = cfg.num_envs, learner.rollout_steps

@@ -1,7 +1,7 @@
 """``seairl report``: the reproduction grid's results as Markdown + PNG figures.
 
 Reads a grid folder written by ``seairl reproduce`` (its ``grid.json`` and every session's
-``reproduce.json``, evaluation tables and analysis files through :mod:`seairl.sessions`) and
+``reproduce.json``, evaluation tables and analysis files through :mod:`seairl.io.sessions`) and
 writes Table I (returns) and Table II (success rates) with the paper's numbers beside ours,
 Fig. 3 (learning curves), Fig. 4 (success per scenario), Fig. 5 (reward per sub-task, unshaped
 r vs shaped f), Fig. 6 (t-SNE of expert samples by scenario / inferred c / true phase), and the
@@ -20,12 +20,11 @@ import pandas as pd
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from .config import ALL_ALGOS
-from .data.demos import NO_GROUND_TRUTH
+from ..core.config import ALL_ALGOS, SUITE_ORDER
+from ..data.demos import NO_GROUND_TRUTH
 from .figures import cluster_figures, phase_agreement, reward_figure, tsne_embedding
 from .paper import TABLE_I, TABLE_II
-from .reproduce import SUITE_ORDER
-from . import sessions as S
+from ..io import sessions as S
 
 ALGO_LABEL = {"gail": "GAIL", "digail": "DIGAIL", "eairl": "EAIRL", "seairl": "SEAIRL", "bc": "BC"}
 ALGO_COLOR = {"gail": "#1f77b4", "digail": "#ff7f0e", "eairl": "#2ca02c", "seairl": "#d62728", "bc": "#7f7f7f"}

@@ -5,11 +5,11 @@
   the expert trajectory).
 * :class:`Empowerment` — the inverse model Ω by l_q (Eq. 8), then the potential Φ by l_I (Eq. 9),
   on the policy's transitions; and the −λ_I l_I term of the policy objective (Eq. 13). Only the
-  airl form has it (:attr:`seairl.config.Algorithm.empowerment`).
+  airl form has it (:attr:`seairl.core.config.Algorithm.empowerment`).
 * :class:`Discriminator` — the reward r_ξ by the discriminator BCE, expert = 1, policy = 0
   (Eqs. 10-11), with the optional gradient penalty, logit L2 and replay of earlier rollouts.
 
-Both update on the flat rows of one rollout (:meth:`seairl.rollout.Batch.rows`), and leave in them
+Both update on the flat rows of one rollout (:meth:`seairl.core.rollout.Batch.rows`), and leave in them
 what the learner's reward reuses: ``log_omega`` (Ω) and ``phi`` (Φ(s,c), Φ'(s',c')).
 """
 from __future__ import annotations
@@ -39,7 +39,7 @@ def finite(name: str, value, iteration: int) -> float:
 
 
 def transitions(rows: dict, log_pi: bool = False) -> Transitions:
-    """The reward's view of flat rollout rows (:meth:`seairl.rollout.Batch.rows`, or a replayed rollout)."""
+    """The reward's view of flat rollout rows (:meth:`seairl.core.rollout.Batch.rows`, or a replayed rollout)."""
     return Transitions(rows["s"], rows["a"], rows["c1h"], rows["s_next"], rows["cn1h"], terminal=rows["terminal"],
                        log_q=rows.get("log_q"), log_pi=rows["logp"] if log_pi else None)
 

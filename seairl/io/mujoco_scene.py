@@ -35,7 +35,7 @@ def mujoco_of(env):
 
 
 def _gym_env(env):
-    from .envs.gym_suite import GymEnv
+    from ..envs.gym_suite import GymEnv
     e = env
     while e is not None:
         if isinstance(e, GymEnv):

@@ -5,7 +5,7 @@ run along expert trajectories with c_{t-1} fed back, decoder π_θ(a|s,c), loss
 −log π(a_t|s_t,c_t) + β KL(Q ‖ uniform). Without one (GAIL, EAIRL: K = 0, c has width 0) the
 same code is behaviour cloning, −log π(a_t|s_t). Same networks, same optimiser, same stopping rule.
 
-How it differs from the whole-episode VAE used before issue 12 (``seairl.posterior.pretrain_vae`` at
+How it differs from the whole-episode VAE used before issue 12 (``seairl.core.posterior.pretrain_vae`` at
 commit 502a09d):
 
 * **Truncated windows.** A gradient step runs Q along ``window`` steps of ``batch_windows``

@@ -21,7 +21,7 @@ can use it. The environment's own reward stays in ``info["env_reward"]``, the un
 ``info["r_hat"]``.
 
 Termination: the session modelled it with an absorbing state, so the terminal step's reward
-includes the absorbing tail γ · V(s_a) (:func:`seairl.losses.learner_reward`); a library that stops
+includes the absorbing tail γ · V(s_a) (:func:`seairl.core.losses.learner_reward`); a library that stops
 bootstrapping at ``terminated`` then sees exactly the return the trainer saw.
 """
 from __future__ import annotations
@@ -57,9 +57,9 @@ class Transitions:
 
 
 class Reward:
-    """The reward of one session (networks from :class:`seairl.models.Models`), composed once.
+    """The reward of one session (networks from :class:`seairl.core.models.Models`), composed once.
 
-    ``scale`` is the running σ of :func:`seairl.losses.running_scale` (0 = not yet set, which acts
+    ``scale`` is the running σ of :func:`seairl.core.losses.running_scale` (0 = not yet set, which acts
     as 1); the trainer updates it, a frozen reward (transfer, :class:`LearnedReward`) keeps the
     checkpoint's."""
 
@@ -136,7 +136,7 @@ class Reward:
     # --- what the policy sees ---
     @torch.no_grad()
     def r_hat(self, b: Transitions, phi=None) -> torch.Tensor:
-        """r̂ (Eq. 13, :func:`seairl.losses.policy_reward`): f + λ_q log Q (airl), −log(1 − D) or
+        """r̂ (Eq. 13, :func:`seairl.core.losses.policy_reward`): f + λ_q log Q (airl), −log(1 − D) or
         log D + λ_q log Q (gail); unscaled, no absorbing tail."""
         log_q = b.log_q if b.log_q is not None else torch.zeros(b.s.shape[:-1])
         return L.policy_reward(self.reward_form, self.f(b, phi), log_q, self.lambda_q, self.gail_form)
@@ -152,7 +152,7 @@ class Reward:
     @torch.no_grad()
     def policy_reward(self, b: Transitions, phi=None, r_hat: torch.Tensor | None = None,
                       update_scale: bool = False) -> torch.Tensor:
-        """**The** reward the learner optimises (:func:`seairl.losses.learner_reward`):
+        """**The** reward the learner optimises (:func:`seairl.core.losses.learner_reward`):
 
         r_learn = r̂ / σ + γ · terminal · V(s_a) / σ   (r̂ of Eq. 13; the tail only with an absorbing state).
 
@@ -174,7 +174,7 @@ class Reward:
 def load_models(session_dir: str | Path, checkpoint: str | Path | None = None):
     """The session's networks from ``checkpoint`` (default: its latest), frozen, eval mode."""
     from .models import Models
-    from .sessions import SessionError, list_checkpoints, load_checkpoint, read_config
+    from ..io.sessions import SessionError, list_checkpoints, load_checkpoint, read_config
 
     session_dir = Path(session_dir)
     cfg = read_config(session_dir)
@@ -203,7 +203,7 @@ class LearnedReward(gym.Wrapper):
     def __init__(self, env: gym.Env, reward: Reward, append_latent: bool = True, sample_latent: bool = False):
         super().__init__(env)
         if not isinstance(reward, Reward):
-            raise TypeError(f"LearnedReward takes a seairl.reward.Reward (Reward.from_checkpoint(*load_models(...))), "
+            raise TypeError(f"LearnedReward takes a seairl.core.reward.Reward (Reward.from_checkpoint(*load_models(...))), "
                             f"not {type(reward).__name__}")
         self.reward = reward
         self.models = models = reward.models
@@ -223,7 +223,7 @@ class LearnedReward(gym.Wrapper):
         """Build from ``sessions/<name>``; ``env`` defaults to the session's suite and scenarios."""
         models, cfg, st = load_models(session_dir, checkpoint)
         if env is None:
-            from .envs import get_suite
+            from ..envs import get_suite
             env = get_suite(cfg.suite).make_env(cfg.scenarios or None)
         return cls(env, Reward.from_checkpoint(models, cfg, st), **kw)
 

@@ -8,7 +8,7 @@ cost a fraction of that. π's and V's first layers read the same input [s, c] an
 into one matrix; their later layers are block-diagonal, so both networks are three matrix
 products. The snapshot is refreshed after every update and is tested equal to the torch
 modules (``tests/test_networks.py``). It holds no state of its own: the recurrent
-(a_{t-1}, c_{t-1}) is :class:`seairl.rollout.RolloutStepper`'s, whose fast path this is, and
+(a_{t-1}, c_{t-1}) is :class:`seairl.core.rollout.RolloutStepper`'s, whose fast path this is, and
 sampling uses the trainer's numpy generator, which is checkpointed.
 """
 from __future__ import annotations
@@ -21,7 +21,7 @@ from .networks import LOG_2PI, OBS_CLIP
 
 
 def _linears(seq: nn.Sequential) -> list[tuple[np.ndarray, np.ndarray]]:
-    """(Wᵀ, b) of every Linear of an :func:`seairl.networks.mlp` (tanh between them)."""
+    """(Wᵀ, b) of every Linear of an :func:`seairl.core.networks.mlp` (tanh between them)."""
     out = []
     for layer in seq:
         if isinstance(layer, nn.Linear):

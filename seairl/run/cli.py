@@ -1,0 +1,399 @@
+"""``seairl`` command line: every subcommand has ``--help``."""
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+from typing import Annotated, Literal
+
+import numpy as np
+import tyro
+
+
+def suites() -> None:
+    """List the benchmark suites, their scenarios, metric and episode length."""
+    from seairl.envs import SUITES
+
+    for s in SUITES.values():
+        print(f"{s.name:7s} metric={s.metric:7s} episode_length={s.episode_length}")
+        print(f"        scenarios: {', '.join(s.scenarios)}")
+        if s.transfer_scenarios:
+            print(f"        transfer : {', '.join(s.transfer_scenarios)}")
+    print("gym:<EnvId> metric=return  episode_length=the id's TimeLimit; any Gymnasium continuous-control task,")
+    print("        e.g. gym:HalfCheetah-v5 (no built-in expert: seairl demos --from-sb3 MODEL.zip, or a Minari dataset);")
+    print('        list the ids with python -c "import gymnasium; gymnasium.pprint_registry()"')
+
+
+def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: int = 0, seed: int = 0,
+          scenario: tuple[str, ...] = (), keep_failed: bool = False, from_sb3: Path | None = None,
+          algo: Literal["auto", "sac", "td3", "ppo"] = "auto", deterministic: bool = True,
+          import_: Annotated[str, tyro.conf.arg(name="import")] = "") -> None:
+    """Write expert demonstrations of SUITE to OUT: a .npz (see seairl.data.demos) or a local Minari
+    dataset (OUT = minari:<dataset-id>, see seairl.data.minari_io).
+
+    Three sources: the suite's built-in expert (default); a Stable-Baselines3 checkpoint
+    (--from-sb3 model.zip, e.g. for --suite gym:<EnvId>); or an existing dataset (--import
+    minari:<dataset-id> or a .npz), converted after checking its spaces against the suite.
+
+    Args:
+        out: output: a .npz file (written atomically) or minari:<dataset-id> (e.g. minari:seairl/mt10-v0;
+            under $MINARI_DATASETS_PATH or ~/.minari/datasets; an existing id is never overwritten).
+        suite: hopper, walker, fetch, mt10, ml5 (its train scenarios) or gym:<EnvId> (with --from-sb3);
+            with --import, default: the suite recorded in the dataset.
+        episodes_per_scenario: expert episodes per scenario.
+        episodes: the same as --episodes-per-scenario (for one-scenario suites: the number of episodes).
+        seed: base environment seed (episode j of scenario k uses seed + 1000 k + j).
+        scenario: restrict to these scenarios (default: all of the suite's train scenarios).
+        keep_failed: keep manipulation episodes in which the expert never succeeded
+            (default: discard them and try the next seed; the count is kept in the file).
+        from_sb3: roll out this Stable-Baselines3 checkpoint (.zip) instead of the built-in expert;
+            its spaces must match the suite's. No ground-truth phases (true_phase = -1).
+        algo: (--from-sb3) the checkpoint's algorithm; auto = read from the checkpoint.
+        deterministic: (--from-sb3) act with the policy's mean/mode (--no-deterministic samples).
+        import_: convert this dataset (minari:<dataset-id> or a .npz) to OUT instead of collecting.
+    """
+    from seairl.core.config import ConfigError, check_range
+    from seairl.data.demos import DatasetError, collect_demos, is_minari, load_any, save_any
+
+    check_range("episodes_per_scenario", episodes_per_scenario, 1)
+    check_range("episodes", episodes, 0)
+    check_range("seed", seed, 0)
+    n = episodes or episodes_per_scenario
+    if is_minari(out):                          # refuse before minutes of rollouts
+        from seairl.data.minari_io import dataset_path
+        if dataset_path(out[len("minari:"):]).exists():
+            raise DatasetError(f"Minari dataset {out[len('minari:'):]!r} already exists at "
+                               f"{dataset_path(out[len('minari:'):])}; choose another id (e.g. a new -v<N>)")
+    if import_:
+        if from_sb3 is not None:
+            raise ConfigError("--import and --from-sb3 are two different sources: give one")
+        d = load_any(import_, suite=suite or None)
+    elif not suite:
+        raise ConfigError("--suite is required (hopper, walker, fetch, mt10, ml5 or gym:<EnvId>)")
+    elif from_sb3 is not None:
+        from seairl.data.sb3 import collect_sb3_demos
+        d = collect_sb3_demos(suite, from_sb3, n, algo=algo, seed=seed, scenarios=scenario or None,
+                              deterministic=deterministic)
+    else:
+        d = collect_demos(suite, n, seed=seed, scenarios=scenario or None, keep_failed=keep_failed)
+    where = save_any(d, out)
+    print(f"wrote {where}: {len(d)} transitions, {d.num_episodes} episodes, "
+          f"mean return {np.mean(d.meta['episode_return']):.1f}, "
+          f"success {np.mean(d.meta['episode_success']):.2f}"
+          + ("" if d.has_true_phases else " (no ground-truth phases)"))
+
+
+def experts(suite: str, episodes: int = 10, seed: int = 10_000,
+            out: Path | None = None) -> None:
+    """Measure the experts of SUITE: success rate per scenario, or mean return.
+
+    Args:
+        suite: hopper, walker, fetch, mt10 or ml5 (ml5 measures train and transfer scenarios).
+        episodes: episodes per scenario.
+        seed: base environment seed (kept apart from the demonstration seeds).
+        out: also write the result as JSON here.
+    """
+    from seairl.core.config import check_range
+    from seairl.experts.evaluate import evaluate_experts
+
+    check_range("episodes", episodes, 1)
+    check_range("seed", seed, 0)
+
+    res = evaluate_experts(suite, episodes, seed)
+    print(json.dumps(res, indent=2))
+    if out:
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps(res, indent=2))
+
+
+def bench(what: tyro.conf.Positional[Literal["env", "throughput"]], out: Path | None = None,
+          seconds: float = 5.0, repeats: int = 3, iters: int = 3) -> None:
+    """Benchmarks that write results files (not tests).
+
+    Args:
+        what: ``env``: raw environment steps/s of every suite with 1 and 2 worker processes;
+            ``throughput``: env steps/s of full training iterations for each algorithm on hopper
+            and mt10, beside the raw step rate with the same environments.
+        out: results file (JSON; a Markdown table is written beside it). Default:
+            docs/results/<what>.json.
+        seconds: (env) measuring time per configuration and repeat.
+        repeats: repeats per configuration; the median is reported (throughput: pairs of a raw env
+            measurement and ``iters`` training iterations taken back to back, so both see the same load).
+        iters: (throughput) timed training iterations per pair.
+    """
+    from seairl.core.config import check_range
+    check_range("seconds", seconds, 0, low_inclusive=False)
+    check_range("repeats", repeats, 1)
+    check_range("iters", iters, 1)
+    out = out or Path(f"docs/results/{'env_throughput' if what == 'env' else 'training_throughput'}.json")
+    if what == "env":
+        from seairl.bench import env_throughput
+        env_throughput.main(out, seconds, repeats)
+    else:
+        from seairl.bench import throughput
+        throughput.main(out, iters=iters, repeats=repeats)
+
+
+TRAIN_HELP = ("Train GAIL / DIGAIL / EAIRL / SEAIRL / BC (one trainer, four presets + BC) into "
+              "SESSIONS_DIR/SESSION/. A folder that already holds a session is never written into: "
+              "continue it with `seairl train --resume SESSIONS_DIR/SESSION [--steps N]`, choose another "
+              "--session, or add --overwrite to move the old session to SESSIONS_DIR/.trash/<name>-<date>/ "
+              "(nothing is deleted). A running session holds a lock; a second writer is refused.")
+
+
+def train_cli(argv: list[str]) -> None:
+    """``seairl train --algo {gail,digail,eairl,seairl,bc} --suite S --seed N --steps N --session NAME
+    [--overwrite]`` or ``seairl train --resume SESSION [--steps N]``."""
+    from seairl.core.config import PRESETS, ConfigError, TrainConfig, check_range, preset_defaults
+
+    if "--resume" in argv:
+        i = argv.index("--resume")
+        if i + 1 >= len(argv) or argv[i + 1].startswith("--"):
+            raise SystemExit("error: --resume needs a session folder, e.g. --resume sessions/my-run")
+        session = Path(argv[i + 1])
+        rest = argv[:i] + argv[i + 2:]
+        steps = None
+        if "--steps" in rest:
+            j = rest.index("--steps")
+            try:
+                steps = int(rest[j + 1])
+            except (IndexError, ValueError):
+                raise ConfigError(f"--steps needs a whole number (got {rest[j + 1] if j + 1 < len(rest) else 'nothing'!r})")
+            check_range("steps", steps, 0)
+            rest = rest[:j] + rest[j + 2:]
+        if rest:
+            raise ConfigError(f"with --resume only --steps may be given (got {' '.join(rest)}); the rest "
+                              f"comes from {session / 'config.json'}")
+        from seairl.data.demos import ensure_demos
+        from seairl.io.sessions import read_config
+        from seairl.training.trainer import Trainer
+        ensure_demos(read_config(session))      # a deleted default file is made again, as for a new session
+        tr = Trainer.resume(session, steps=steps)
+        print(json.dumps(tr.train(), indent=1, default=float))
+        return
+    overwrite = "--overwrite" in argv
+    argv = [a for a in argv if a != "--overwrite"]
+    algo, init = "seairl", "pretrained"
+    for j, a in enumerate(argv):
+        if a == "--algo" and j + 1 < len(argv):
+            algo = argv[j + 1]
+        elif a.startswith("--algo="):
+            algo = a.split("=", 1)[1]
+        elif a == "--init" and j + 1 < len(argv):
+            init = argv[j + 1]
+        elif a.startswith("--init="):
+            init = a.split("=", 1)[1]
+    if algo not in PRESETS:
+        raise SystemExit(f"error: --algo {algo!r} is unknown; valid: {', '.join(PRESETS)}")
+    base = TrainConfig(algo=algo, **PRESETS[algo], **preset_defaults(algo, init))   # PPO's rates follow --init
+    cfg = tyro.cli(TrainConfig, default=base, args=argv, prog="seairl train [--overwrite]",
+                   description=TRAIN_HELP)
+    cfg = cfg.resolved()                        # bad numbers and switches fail here, in a fraction of a second
+    from seairl.data.demos import ensure_demos
+    from seairl.training.recorder import SessionRecorder
+    from seairl.training.trainer import Trainer
+    # refuse a taken folder before making demonstrations (minutes), then make the default file if missing
+    SessionRecorder(Path(cfg.sessions_dir) / cfg.session, cfg, cfg.latent_dim, overwrite=overwrite).check_free()
+    ensure_demos(cfg)
+    tr = Trainer(cfg, overwrite=overwrite)      # validates demonstrations and scenarios; writes nothing
+    print(f"session {Path(cfg.sessions_dir) / cfg.session}")
+    print(json.dumps(tr.train(), indent=1, default=float))
+
+
+def eval_(session: tyro.conf.Positional[Path], checkpoint: str = "", episodes: int = 10, seed: int = 3_000_000,
+          transfer: bool = False, name: str = "", overwrite: bool = False) -> None:
+    """Evaluate a session's checkpoint: success per scenario (manipulation) or mean return.
+
+    Deterministic actions, c from the posterior's argmax. The result is written to
+    ``<session>/eval/<name>.json``; an existing result is never replaced unless ``--overwrite``
+    (which moves it to the sessions folder's .trash/). Needs no lock: works on a running session.
+
+    Args:
+        session: the session folder.
+        checkpoint: checkpoint file name (default: the latest).
+        episodes: episodes per scenario (>= 1).
+        seed: base seed of the evaluation positions.
+        transfer: evaluate on the suite's transfer scenarios (ml5).
+        name: result name (default: the checkpoint's, e.g. ckpt-000020[-transfer]).
+        overwrite: replace an existing result of that name (the old one goes to .trash/).
+    """
+    from seairl.core.config import check_range
+    from seairl.training.evaluation import evaluate_session
+
+    check_range("episodes", episodes, 1)
+    check_range("seed", seed, 0)
+    out = evaluate_session(session, checkpoint or None, episodes, seed, transfer, name=name or None,
+                           overwrite=overwrite)
+    print(json.dumps(out, indent=2))
+
+
+def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: int = 100_000,
+              init: Literal["phase1", "scratch"] = "phase1", seed: int = 0, eval_every: int = 10,
+              name: str = "", overwrite: bool = False) -> None:
+    """Train a policy with PPO on SESSION's frozen reward + posterior in the transfer scenarios.
+
+    Uses :class:`seairl.LearnedReward` (the public wrapper). Works for every algorithm
+    (GAIL/DIGAIL transfer their discriminator reward). Results: ``<session>/transfer/<name>/``
+    (default name: the init). An existing transfer folder is never written into: choose another
+    ``--name`` or ``--overwrite`` (the old one moves to the sessions folder's .trash/).
+
+    Args:
+        session: a session trained on ml5.
+        suite: must be the session's suite (ml5).
+        steps: PPO environment steps (>= 1).
+        init: start from the phase-1 policy or from scratch (the control).
+        seed: seed of the transfer run.
+        eval_every: evaluate every n PPO iterations (0 = only at the start and the end).
+        name: the results folder under transfer/ (default: the init).
+        overwrite: move an existing results folder of that name to .trash/ first.
+    """
+    from seairl.core.config import check_range
+    from seairl.io.sessions import read_config
+    from seairl.training.transfer import transfer
+
+    check_range("steps", steps, 1)
+    check_range("eval_every", eval_every, 0)
+    check_range("seed", seed, 0)
+    cfg = read_config(session)
+    if cfg.suite != suite:
+        raise SystemExit(f"error: session {session} was trained on {cfg.suite!r}, not --suite {suite!r}")
+    print(json.dumps(transfer(session, steps=steps, init=init, seed=seed, eval_every=eval_every,
+                              name=name or None, overwrite=overwrite), indent=2))
+
+
+def view(session: tyro.conf.Positional[Path], checkpoint: str = "", scenario: str = "", compare: str = "",
+         seed: int = 1_000_000, port: int = 0, export: Path | None = None) -> None:
+    """Play a checkpoint's rollout in the suite's real MuJoCo scene (viser, headless server on 127.0.0.1).
+
+    Open the printed URL in a browser. The end effector and its trail are coloured by the sub-task c.
+
+    Args:
+        session: the session folder.
+        checkpoint: checkpoint file name (default: the latest).
+        scenario: scenario to show first (default: the session's first); a picker switches it.
+        compare: SESSION2[:CKPT] — a second checkpoint's rollout of the same scenario and seed, on a second
+            server stepped by the first one's slider.
+        seed: seed of the rollout's positions.
+        port: port of the first server (0 = a free one).
+        export: write the rollout as a .viser scene recording (plays in a browser without Python) and exit.
+    """
+    from seairl.core.config import check_range
+    from seairl.analysis.viewer import Viewer
+
+    check_range("seed", seed, 0)
+    check_range("port", port, 0, 65535)
+
+    v = Viewer(session, checkpoint or None, scenario or None, compare or None, seed=seed, port=port)
+    try:
+        if export is not None:
+            print(f"wrote {v.export(export)}")
+            return
+        for u in v.urls():
+            print(f"viser viewer: {u}", flush=True)
+        v.view.server.sleep_forever()
+    finally:
+        v.stop()
+
+
+def sessions(sessions_dir: Path = Path("sessions")) -> None:
+    """List sessions: algorithm, suite, seed, steps, status, best success."""
+    from seairl.io.sessions import list_sessions
+
+    rows = list_sessions(sessions_dir)
+    if not rows:
+        print(f"no sessions in {sessions_dir}/")
+        return
+    print(f"{'name':32s} {'algo':7s} {'suite':7s} {'seed':>4s} {'steps':>9s} {'state':9s} {'best':>5s}")
+    for r in rows:
+        best = r.get("best_success")
+        print(f"{r['name'][:32]:32s} {r.get('algo', '?'):7s} {r.get('suite', '?'):7s} {r.get('seed', -1):4d} "
+              f"{r.get('steps', 0):9d} {r['state']:9s} {'' if best is None else f'{best:.2f}':>5s}"
+              + (f"  ({r['error']})" if r['state'] == 'corrupt' else ""))
+
+
+def reproduce(budget: Literal["smoke", "small", "full"] = "small",
+              suites: tuple[str, ...] = ("hopper", "walker", "fetch", "mt10", "ml5"),
+              algos: tuple[str, ...] = ("gail", "digail", "eairl", "seairl", "bc"),
+              seeds: int = 0, workers: int = 2, ray_address: str = "",
+              sessions_dir: Path = Path("sessions")) -> None:
+    """Run the experiment grid (algorithms x suites x seeds) on Ray; one session each.
+
+    Sessions go to SESSIONS_DIR/reproduce-<budget>/<algo>-<suite>-s<seed>/. Finished sessions are
+    skipped, so an interrupted grid resumes where it stopped (a half-trained session resumes from
+    its checkpoint). Each session is one Ray task, retried once on failure; failures are reported
+    and listed in grid.json. ML5 = training on the 5 train scenarios, then transfer to the 5
+    transfer scenarios. Then `seairl report SESSIONS_DIR/reproduce-<budget>`.
+
+    Budgets (env steps per suite, seeds, episodes: seairl.core.config.BUDGETS; README):
+    smoke = one tiny iteration of everything (minutes), small = about 2 h on 2 cores,
+    full = the paper's scale (a cluster).
+
+    Args:
+        budget: smoke, small or full.
+        suites: suites to run (the grid may be run in chunks).
+        algos: algorithms to run (bc = behaviour cloning on the same demonstrations).
+        seeds: seeds per (algorithm, suite); 0 = the budget's default.
+        workers: CPUs of the local Ray instance (one session per CPU).
+        ray_address: submit to an existing Ray cluster instead (e.g. ray://host:10001 or auto);
+            SESSIONS_DIR must then be on a file system all nodes share.
+        sessions_dir: where the grid folder goes.
+    """
+    from seairl.core.config import check_range
+    from seairl.run.reproduce import run_grid
+
+    check_range("seeds", seeds, 0)
+    check_range("workers", workers, 1)
+
+    grid = run_grid(budget, suites, algos, seeds or None, workers, ray_address, sessions_dir)
+    if grid["failures"]:
+        raise SystemExit(f"error: {len(grid['failures'])} sessions failed: "
+                         + "; ".join(f"{f['session']}: {f['error']}" for f in grid["failures"]))
+
+
+def report(grid: tyro.conf.Positional[Path], out: Path | None = None, data_dir: Path | None = None) -> None:
+    """Write the results report of a reproduction grid: Markdown with Tables I-II beside the
+    paper's numbers, Figs. 3-6 as PNGs, and the posterior's agreement with the true phases.
+
+    Args:
+        grid: a grid folder (sessions/reproduce-<budget>).
+        out: the Markdown file (default: docs/results/<budget>/report.md); figures go beside it.
+        data_dir: where the grid's results files are copied (metrics, evaluations, final analysis; no
+            checkpoints), so the report can be rebuilt from them (default: docs/results/data/<budget>/).
+    """
+    from seairl.analysis.report import write_report
+
+    path = write_report(grid, out, data_dir)
+    print(f"wrote {path}")
+
+
+COMMANDS = {"suites": suites, "demos": demos, "experts": experts, "eval": eval_,
+            "transfer": transfer_, "sessions": sessions, "view": view, "bench": bench,
+            "reproduce": reproduce, "report": report}
+
+
+def main(argv: list[str] | None = None) -> None:
+    from seairl.envs import UnknownNameError
+    from seairl.data.demos import DatasetError
+
+    from seairl.core.config import ConfigError
+    from seairl.io.sessions import SessionError
+    from seairl.analysis.viewer import ViewerError
+    from seairl.analysis.report import ReportError
+    from seairl.data.sb3 import ExpertError
+
+    argv = sys.argv[1:] if argv is None else argv
+    try:
+        if argv and argv[0] == "train":
+            return train_cli(argv[1:])
+        if not argv or argv[0] in ("-h", "--help"):
+            print("subcommands: train, " + ", ".join(COMMANDS) + "  (each has --help)")
+        tyro.extras.subcommand_cli_from_dict(COMMANDS, args=argv,
+                                             description="SEAIRL workbench command line")
+    except (UnknownNameError, DatasetError, FileNotFoundError, ConfigError, SessionError, ViewerError, ReportError,
+            ExpertError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        raise SystemExit(2)
+
+
+if __name__ == "__main__":
+    main()
