@@ -9,9 +9,7 @@ import pandas as pd
 import streamlit as st
 
 from seairl.io import sessions as S
-from seairl.analysis.palette import latent_hex, latent_label
-
-ALGO_COLORS = {"gail": "#7f7f7f", "digail": "#9467bd", "eairl": "#17becf", "seairl": "#d62728", "bc": "#bcbd22"}
+from seairl.analysis.palette import ALGO_COLOR, latent_hex, latent_label
 
 
 def sessions_dir() -> Path:

@@ -1,4 +1,5 @@
-"""The one palette for sub-task latents c (Streamlit pages, Rerun recordings, viser viewer)."""
+"""The one palette: sub-task latents c (Streamlit pages, Rerun recordings, viser viewer) and the
+algorithms (the report's figures and the workbench's pages)."""
 from __future__ import annotations
 
 # matplotlib's tab10, in order: c = 0 is blue, 1 orange, 2 green, ...
@@ -19,3 +20,8 @@ def latent_hex(c: int) -> str:
 
 def latent_label(c: int) -> str:
     return f"c={int(c)}"
+
+
+# the algorithms: matplotlib's tab10 too (the report's Figs. 3-4 and the workbench's pages)
+ALGO_LABEL = {"gail": "GAIL", "digail": "DIGAIL", "eairl": "EAIRL", "seairl": "SEAIRL", "bc": "BC"}
+ALGO_COLOR = {"gail": "#1f77b4", "digail": "#ff7f0e", "eairl": "#2ca02c", "seairl": "#d62728", "bc": "#7f7f7f"}

@@ -23,11 +23,10 @@ from plotly.subplots import make_subplots
 from ..core.config import ALL_ALGOS, SUITE_ORDER
 from ..data.demos import NO_GROUND_TRUTH
 from .figures import cluster_figures, phase_agreement, reward_figure, tsne_embedding
+from .palette import ALGO_COLOR, ALGO_LABEL
 from .paper import TABLE_I, TABLE_II
 from ..io import sessions as S
 
-ALGO_LABEL = {"gail": "GAIL", "digail": "DIGAIL", "eairl": "EAIRL", "seairl": "SEAIRL", "bc": "BC"}
-ALGO_COLOR = {"gail": "#1f77b4", "digail": "#ff7f0e", "eairl": "#2ca02c", "seairl": "#d62728", "bc": "#7f7f7f"}
 TABLE_I_SUITES = ("hopper", "walker", "fetch")
 TABLE_II_SUITES = ("fetch", "mt10", "ml5")
 

@@ -5,7 +5,7 @@ import pandas as pd
 import plotly.graph_objects as go
 import streamlit as st
 
-from workbench.common import ALGO_COLORS, metrics, mtime, no_sessions_message, session_rows, sessions_dir, state_badge
+from workbench.common import ALGO_COLOR, metrics, mtime, no_sessions_message, session_rows, sessions_dir, state_badge
 
 st.title("Sessions & learning curves")
 root = sessions_dir()
@@ -60,7 +60,7 @@ for algo in sorted({r["algo"] for r in ok if r["suite"] == suite}):
     grid = np.linspace(0, min(c[0].max() for c in curves), 50) if len(curves) > 1 else curves[0][0]
     ys = np.array([np.interp(grid, x, y) for x, y in curves])
     mean, std = ys.mean(0), ys.std(0)
-    color = ALGO_COLORS.get(algo, "#333")
+    color = ALGO_COLOR.get(algo, "#333")
     if len(curves) > 1:
         fig.add_trace(go.Scatter(x=np.concatenate([grid, grid[::-1]]), y=np.concatenate([mean + std, (mean - std)[::-1]]),
                                  fill="toself", fillcolor=color, opacity=0.2, line=dict(width=0),

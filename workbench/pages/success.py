@@ -8,7 +8,7 @@ import plotly.graph_objects as go
 import streamlit as st
 
 from seairl.analysis.paper import TABLE_II
-from workbench.common import ALGO_COLORS, S, evals, mtime, no_sessions_message, sessions_dir, usable_sessions
+from workbench.common import ALGO_COLOR, S, evals, mtime, no_sessions_message, sessions_dir, usable_sessions
 
 st.title("Success per scenario")
 root = sessions_dir()
@@ -39,7 +39,7 @@ agg = df.groupby(["algo", "scenario"])[key].agg(["mean", "std", "count"]).reset_
 fig = go.Figure()
 for algo, g in agg.groupby("algo"):
     fig.add_trace(go.Bar(x=g["scenario"], y=g["mean"], error_y=dict(type="data", array=g["std"].fillna(0)),
-                         name=algo, marker_color=ALGO_COLORS.get(algo)))
+                         name=algo, marker_color=ALGO_COLOR.get(algo)))
 if by_return:
     fig.update_layout(barmode="group", yaxis=dict(title="return (final evaluation)"), height=450,
                       title=f"{suite}: episode return (its metric) per scenario, mean over seeds")
