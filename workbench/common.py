@@ -9,7 +9,7 @@ import pandas as pd
 import streamlit as st
 
 from seairl.io import sessions as S
-from seairl.analysis.palette import ALGO_COLOR, latent_hex, latent_label
+from seairl.analysis.palette import latent_hex, latent_label
 
 
 def sessions_dir() -> Path:

@@ -7,7 +7,31 @@ import pandas as pd
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from .palette import latent_hex, latent_label
+from .palette import ALGO_COLOR, ALGO_LABEL, latent_hex, latent_label
+
+
+
+def algo_curve(algo: str, x: np.ndarray, mean: np.ndarray, std: np.ndarray | None = None, name: str | None = None,
+               showlegend: bool = True) -> list[go.Scatter]:
+    """One algorithm's learning curve in its colour: the mean over seeds (lines + markers) and, when
+    ``std`` is given, a ± std band behind it. The report's Fig. 3 and the workbench's Sessions page."""
+    col = ALGO_COLOR.get(algo, "#333")
+    name = name or ALGO_LABEL.get(algo, algo)
+    out = []
+    if std is not None:
+        out.append(go.Scatter(x=np.r_[x, x[::-1]], y=np.r_[mean + std, (mean - std)[::-1]], fill="toself",
+                              fillcolor=col, opacity=0.15, line=dict(width=0), name=f"{name} ± std",
+                              showlegend=False, hoverinfo="skip"))
+    out.append(go.Scatter(x=x, y=mean, mode="lines+markers", line=dict(color=col), name=name, legendgroup=algo,
+                          showlegend=showlegend))
+    return out
+
+
+def algo_bars(algo: str, scenarios, mean, std, name: str | None = None, showlegend: bool = True) -> go.Bar:
+    """One algorithm's bars per scenario in its colour, mean over seeds ± std. The report's Fig. 4
+    and the workbench's Success page."""
+    return go.Bar(x=list(scenarios), y=mean, error_y=dict(type="data", array=std), name=name or ALGO_LABEL.get(algo, algo),
+                  marker_color=ALGO_COLOR.get(algo), legendgroup=algo, showlegend=showlegend)
 
 
 def reward_figure(data: dict, key: str, title: str) -> go.Figure:

@@ -22,7 +22,7 @@ from plotly.subplots import make_subplots
 
 from ..core.config import ALL_ALGOS, SUITE_ORDER
 from ..data.demos import NO_GROUND_TRUTH
-from .figures import cluster_figures, phase_agreement, reward_figure, tsne_embedding
+from .figures import algo_bars, algo_curve, cluster_figures, phase_agreement, reward_figure, tsne_embedding
 from .palette import ALGO_COLOR, ALGO_LABEL
 from .paper import TABLE_I, TABLE_II
 from ..io import sessions as S
@@ -260,12 +260,8 @@ def fig3_learning_curves(df: pd.DataFrame, algos) -> go.Figure:
             if c is None:
                 continue
             x, m, sd = c
-            col = ALGO_COLOR[a]
-            fig.add_trace(go.Scatter(x=np.r_[x, x[::-1]], y=np.r_[m + sd, (m - sd)[::-1]], fill="toself",
-                                     fillcolor=col, opacity=0.15, line=dict(width=0), showlegend=False,
-                                     hoverinfo="skip"), row=1, col=j)
-            fig.add_trace(go.Scatter(x=x, y=m, mode="lines+markers", line=dict(color=col), name=ALGO_LABEL[a],
-                                     legendgroup=a, showlegend=(j == 1)), row=1, col=j)
+            for t in algo_curve(a, x, m, sd, showlegend=(j == 1)):
+                fig.add_trace(t, row=1, col=j)
         fig.update_xaxes(title_text="env steps" + (" (transfer)" if s == "ml5" else ""), row=1, col=j)
         if s not in ("hopper", "walker"):
             fig.update_yaxes(range=[-0.02, 1.02], row=1, col=j)
@@ -292,9 +288,8 @@ def fig4_success_per_scenario(df: pd.DataFrame, algos) -> go.Figure | None:
             per = pd.DataFrame(list(sub[key].dropna()))
             if not len(per):
                 continue
-            fig.add_trace(go.Bar(x=[c.replace("-v3", "") for c in per.columns], y=per.mean().values,
-                                 error_y=dict(type="data", array=per.std(ddof=0).values), name=ALGO_LABEL[a],
-                                 marker_color=ALGO_COLOR[a], legendgroup=a, showlegend=(i == 1)), row=i, col=1)
+            fig.add_trace(algo_bars(a, [c.replace("-v3", "") for c in per.columns], per.mean().values,
+                                    per.std(ddof=0).values, showlegend=(i == 1)), row=i, col=1)
         fig.update_yaxes(title_text="success rate", range=[0, 1.05], row=i, col=1)
     fig.update_layout(barmode="group", title="Fig. 4 — success per scenario (mean over seeds)",
                       height=420 * len(parts), width=1200, template="plotly_white")

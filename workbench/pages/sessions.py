@@ -5,7 +5,8 @@ import pandas as pd
 import plotly.graph_objects as go
 import streamlit as st
 
-from workbench.common import ALGO_COLOR, metrics, mtime, no_sessions_message, session_rows, sessions_dir, state_badge
+from seairl.analysis.figures import algo_curve
+from workbench.common import metrics, mtime, no_sessions_message, session_rows, sessions_dir, state_badge
 
 st.title("Sessions & learning curves")
 root = sessions_dir()
@@ -60,13 +61,8 @@ for algo in sorted({r["algo"] for r in ok if r["suite"] == suite}):
     grid = np.linspace(0, min(c[0].max() for c in curves), 50) if len(curves) > 1 else curves[0][0]
     ys = np.array([np.interp(grid, x, y) for x, y in curves])
     mean, std = ys.mean(0), ys.std(0)
-    color = ALGO_COLOR.get(algo, "#333")
-    if len(curves) > 1:
-        fig.add_trace(go.Scatter(x=np.concatenate([grid, grid[::-1]]), y=np.concatenate([mean + std, (mean - std)[::-1]]),
-                                 fill="toself", fillcolor=color, opacity=0.2, line=dict(width=0),
-                                 name=f"{algo} ± std", showlegend=False, hoverinfo="skip"))
-    fig.add_trace(go.Scatter(x=grid, y=mean, mode="lines+markers", line=dict(color=color),
-                             name=f"{algo} (n={len(curves)})"))
+    for t in algo_curve(algo, grid, mean, std if len(curves) > 1 else None, name=f"{algo} (n={len(curves)})"):
+        fig.add_trace(t)
 fig.update_layout(xaxis_title=xaxis, yaxis_title=metric_name, height=450, legend_title="algorithm",
                   title=f"{suite}: {metric_name}, mean ± std over seeds")
 st.plotly_chart(fig, width="stretch")

@@ -7,8 +7,9 @@ import pandas as pd
 import plotly.graph_objects as go
 import streamlit as st
 
+from seairl.analysis.figures import algo_bars
 from seairl.analysis.paper import TABLE_II
-from workbench.common import ALGO_COLOR, S, evals, mtime, no_sessions_message, sessions_dir, usable_sessions
+from workbench.common import S, evals, mtime, no_sessions_message, sessions_dir, usable_sessions
 
 st.title("Success per scenario")
 root = sessions_dir()
@@ -38,8 +39,7 @@ df = pd.DataFrame(final)
 agg = df.groupby(["algo", "scenario"])[key].agg(["mean", "std", "count"]).reset_index()
 fig = go.Figure()
 for algo, g in agg.groupby("algo"):
-    fig.add_trace(go.Bar(x=g["scenario"], y=g["mean"], error_y=dict(type="data", array=g["std"].fillna(0)),
-                         name=algo, marker_color=ALGO_COLOR.get(algo)))
+    fig.add_trace(algo_bars(algo, g["scenario"], g["mean"], g["std"].fillna(0), name=algo))
 if by_return:
     fig.update_layout(barmode="group", yaxis=dict(title="return (final evaluation)"), height=450,
                       title=f"{suite}: episode return (its metric) per scenario, mean over seeds")
