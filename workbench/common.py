@@ -8,8 +8,8 @@ import numpy as np
 import pandas as pd
 import streamlit as st
 
-from seairl.io import sessions as S
 from seairl.analysis.palette import latent_hex, latent_label
+from seairl.io import sessions as S
 
 
 def sessions_dir() -> Path:

@@ -4,8 +4,8 @@ from pathlib import Path
 
 import streamlit as st
 
-from seairl.data.demos import NO_GROUND_TRUTH
 from seairl.analysis.figures import cluster_figures, phase_agreement, tsne_embedding
+from seairl.data.demos import NO_GROUND_TRUTH
 from workbench.common import S, session_and_iteration
 
 r, it, extra = session_and_iteration("Sub-task clusters", "analysis", "clusters", columns=3)
