@@ -141,6 +141,17 @@ TRAIN_HELP = ("Train GAIL / DIGAIL / EAIRL / SEAIRL / BC (one trainer, four pres
               "(nothing is deleted). A running session holds a lock; a second writer is refused.")
 
 
+def _option(argv: list[str], flag: str, default: str) -> str:
+    """The value of ``flag`` in ``argv`` (``--flag V`` or ``--flag=V``; the last one wins), else ``default``."""
+    value = default
+    for j, a in enumerate(argv):
+        if a == flag and j + 1 < len(argv):
+            value = argv[j + 1]
+        elif a.startswith(flag + "="):
+            value = a.split("=", 1)[1]
+    return value
+
+
 def train_cli(argv: list[str]) -> None:
     """``seairl train --algo {gail,digail,eairl,seairl,bc} --suite S --seed N --steps N --session NAME
     [--overwrite]`` or ``seairl train --resume SESSION [--steps N]``."""
@@ -173,16 +184,8 @@ def train_cli(argv: list[str]) -> None:
         return
     overwrite = "--overwrite" in argv
     argv = [a for a in argv if a != "--overwrite"]
-    algo, init = "seairl", "pretrained"
-    for j, a in enumerate(argv):
-        if a == "--algo" and j + 1 < len(argv):
-            algo = argv[j + 1]
-        elif a.startswith("--algo="):
-            algo = a.split("=", 1)[1]
-        elif a == "--init" and j + 1 < len(argv):
-            init = argv[j + 1]
-        elif a.startswith("--init="):
-            init = a.split("=", 1)[1]
+    # the two options the defaults depend on, read before tyro builds the config
+    algo, init = _option(argv, "--algo", "seairl"), _option(argv, "--init", "pretrained")
     if algo not in PRESETS:
         raise SystemExit(f"error: --algo {algo!r} is unknown; valid: {', '.join(PRESETS)}")
     base = TrainConfig(algo=algo, **PRESETS[algo], **preset_defaults(algo, init))   # PPO's rates follow --init
