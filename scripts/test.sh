@@ -13,4 +13,7 @@ fi
 export OMP_NUM_THREADS=1
 .venv/bin/rerun analytics disable >/dev/null 2>&1 || true   # no usage analytics from tests/CI
 # pytest's exit status is the script's: 5 (no tests collected) fails CI too.
-exec .venv/bin/python -m pytest -q -ra --durations=15 tests "$@"
+# Two pytest-xdist workers (the tests are single-threaded; CI has 2 cores): SEAIRL_TEST_WORKERS=0 runs serially.
+W=${SEAIRL_TEST_WORKERS:-2}
+XDIST=(); [ "$W" != 0 ] && XDIST=(-n "$W" --dist load)
+exec .venv/bin/python -m pytest -q -ra --durations=15 "${XDIST[@]}" tests "$@"

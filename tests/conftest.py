@@ -28,3 +28,10 @@ def tiny_config(algo, suite, demo_dir, sessions_dir, **kw):
                 sessions_dir=str(sessions_dir), session=f"{algo}-{suite}".replace(":", "-"))
     base.update(kw)
     return preset(algo, **base)
+
+
+def pytest_collection_modifyitems(config, items):
+    """The slow tests first (a stable sort: otherwise collection order), so that pytest-xdist's
+    `--dist load` hands them out round-robin at the start and no worker is left with one of
+    them at the end."""
+    items.sort(key=lambda item: item.get_closest_marker("slow") is None)

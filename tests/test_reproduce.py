@@ -38,14 +38,18 @@ def _png_not_blank(path: Path) -> bool:
 
 @pytest.mark.slow
 def test_smoke_grid_resume_retry_and_report(tmp_path, monkeypatch):
+    """The smoke grid end to end: 4 sessions on Ray (one fails once and is retried), the other
+    21 in this process (``workers=0``, one fails once and is retried there too), a third call
+    that skips all 25, and the report built from the sessions and again from its results files."""
     monkeypatch.setenv("SEAIRL_RERUN", "off")
     monkeypatch.chdir(tmp_path)                      # demonstrations go to tmp_path/data
     # gail-hopper-s0 fails once (Ray retries it); nothing else is touched
     monkeypatch.setenv("SEAIRL_GRID_FAULT", "gail-hopper-s0")
-    grid = run_grid("smoke", workers=2, sessions_dir=tmp_path / "sessions", progress=False)
+    grid = run_grid("smoke", suites=("hopper", "ml5"), algos=("gail", "seairl"), workers=2,
+                    sessions_dir=tmp_path / "sessions", progress=False)
     gdir = tmp_path / "sessions" / "reproduce-smoke"
     assert grid["failures"] == [], grid["failures"]
-    assert len(list(gdir.glob("*/reproduce.json"))) == 25
+    assert len(list(gdir.glob("*/reproduce.json"))) == 4
     retried = json.loads((gdir / "gail-hopper-s0" / "reproduce.json").read_text())
     assert retried["attempts"] == 2
     ml5 = json.loads((gdir / "seairl-ml5-s0" / "reproduce.json").read_text())
@@ -53,7 +57,15 @@ def test_smoke_grid_resume_retry_and_report(tmp_path, monkeypatch):
                                                  "window-open-v3", "faucet-open-v3"}
     assert (gdir / "seairl-ml5-s0" / "transfer" / "phase1" / "evals.parquet").exists()
 
-    # a second invocation skips every finished session (no Ray, no training)
+    # the rest of the grid in this process: the 4 finished sessions are skipped, a failure is retried
+    monkeypatch.setenv("SEAIRL_GRID_FAULT", "eairl-walker-s0")
+    grid = run_grid("smoke", workers=0, sessions_dir=tmp_path / "sessions", progress=False)
+    assert grid["failures"] == [], grid["failures"]
+    assert grid["runs"][-1]["skipped"] == 4 and grid["runs"][-1]["ran"] == 21
+    assert len(list(gdir.glob("*/reproduce.json"))) == 25
+    assert json.loads((gdir / "eairl-walker-s0" / "reproduce.json").read_text())["attempts"] == 2
+
+    # a third invocation skips every finished session (no Ray, no training)
     monkeypatch.delenv("SEAIRL_GRID_FAULT")
     again = run_grid("smoke", workers=2, sessions_dir=tmp_path / "sessions", progress=False)
     assert again["runs"][-1]["skipped"] == 25 and again["runs"][-1]["ran"] == 0
@@ -104,6 +116,11 @@ def test_failed_session_is_retried_once_and_reported(tmp_path, monkeypatch):
     sess = tmp_path / "sessions" / "reproduce-smoke" / "bc-hopper-s0"
     assert json.loads((sess.parent / ".attempts" / "bc-hopper-s0.json").read_text())["attempts"] == 2
     assert not (sess / "reproduce.json").exists()
+    # the same without Ray (workers=0): two attempts, then reported
+    grid = run_grid("smoke", suites=("hopper",), algos=("bc",), workers=0,
+                    sessions_dir=tmp_path / "sessions", progress=False)
+    assert [f["session"] for f in grid["failures"]] == ["bc-hopper-s0"]
+    assert json.loads((sess.parent / ".attempts" / "bc-hopper-s0.json").read_text())["attempts"] == 4
     # the CLI exits non-zero and names the session
     from seairl.run.cli import main
     with pytest.raises(SystemExit, match="bc-hopper-s0"):

@@ -336,7 +336,8 @@ def reproduce(budget: Literal["smoke", "small", "full"] = "small",
         suites: suites to run (the grid may be run in chunks).
         algos: algorithms to run (bc = behaviour cloning on the same demonstrations).
         seeds: seeds per (algorithm, suite); 0 = the budget's default.
-        workers: CPUs of the local Ray instance (one session per CPU).
+        workers: CPUs of the local Ray instance (one session per CPU); 0 = no Ray: every session
+            in this process, one after another (for a debugger; a failed session is retried once).
         ray_address: submit to an existing Ray cluster instead (e.g. ray://host:10001 or auto);
             SESSIONS_DIR must then be on a file system all nodes share.
         sessions_dir: where the grid folder goes.
@@ -345,7 +346,7 @@ def reproduce(budget: Literal["smoke", "small", "full"] = "small",
     from seairl.run.reproduce import run_grid
 
     check_range("seeds", seeds, 0)
-    check_range("workers", workers, 1)
+    check_range("workers", workers, 0)
 
     grid = run_grid(budget, suites, algos, seeds or None, workers, ray_address, sessions_dir)
     if grid["failures"]:

@@ -270,6 +270,31 @@ def _account_wall_time(grid: dict, run_start: float) -> None:
     grid["wall_s_total"] = sum(r.get("wall_s", 0.0) for r in grid["runs"])
 
 
+def _run_in_process(todo: list[Job], budget: Budget, record, say) -> None:
+    """``workers=0``: every session in this process, one after another, without Ray (for a
+    debugger, and for machines where Ray cannot start). A failed session is retried once, as
+    Ray's ``max_retries=1`` does; sessions share the process (each seeds its own RNGs)."""
+    from ..data.demos import collect_demos, load_demos, save_demos
+
+    for suite, path in {j.suite: j.demos for j in todo}.items():
+        p = Path(path)
+        if p.exists():
+            load_demos(p, suite=suite)          # a broken file is an error naming it, before the grid
+        else:
+            say(f"making demonstrations for {suite} ({budget.demo_episodes} episodes per scenario)")
+            save_demos(collect_demos(suite, budget.demo_episodes, progress=False), p)
+    for j in todo:
+        for attempt in (1, 2):
+            try:
+                res = run_job(j)
+            except Exception as e:              # noqa: BLE001 — retried once, then reported
+                if attempt == 2:
+                    record(j, None, e)
+                continue
+            record(j, res, None)
+            break
+
+
 def run_grid(budget: str = "small", suites=SUITE_ORDER, algos=ALL_ALGOS, seeds: int | None = None,
              workers: int = 2, ray_address: str = "", sessions_dir: Path = Path("sessions"),
              progress: bool = True) -> dict:
@@ -302,9 +327,31 @@ def run_grid(budget: str = "small", suites=SUITE_ORDER, algos=ALL_ALGOS, seeds: 
     write_json(grid_file, grid)
     say = tqdm.write if progress else (lambda s: None)
     say(f"grid {grid_dir}: {len(jobs)} sessions ({skipped} already finished, {len(todo)} to run) "
-        f"on {'Ray at ' + ray_address if ray_address else f'a local Ray instance with {workers} CPUs'}")
+        f"on {'Ray at ' + ray_address if ray_address else f'a local Ray instance with {workers} CPUs' if workers else 'this process (no Ray)'}")
     failures = []
-    if todo:
+
+    def record(j: Job, res: dict | None, err: BaseException | None) -> None:
+        """One finished session (or its failure after the retry) into grid.json and the log."""
+        if err is None:
+            metric = (f"return {res['mean_return']:.1f}" if res["metric"] == "return"
+                      else f"success {res['success_rate']:.2f}")
+            if "transfer_success" in res:
+                metric += f", transfer {res['transfer_success']:.2f}"
+            grid["sessions"][j.name] = {"state": "done", "wall_s": res["wall_s"], "attempts": res["attempts"]}
+            say(f"done   {j.name:24s} {metric}  ({res['wall_s']:.0f} s"
+                + (f", attempt {res['attempts']})" if res["attempts"] > 1 else ")"))
+        else:
+            msg = f"{type(err).__name__}: {str(err).strip().splitlines()[-1] if str(err).strip() else ''}"
+            failures.append({"session": j.name, "error": msg})
+            grid["sessions"][j.name] = {"state": "failed", "error": msg}
+            say(f"FAILED {j.name:24s} after a retry: {msg}")
+        _account_wall_time(grid, run_start)   # so an interrupted grid still counts it
+        write_json(grid_file, grid)
+
+    todo.sort(key=lambda j: -j.cost_s())                 # longest first: better packing
+    if todo and workers == 0 and not ray_address:
+        _run_in_process(todo, b, record, say)
+    elif todo:
         import ray
 
         os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
@@ -321,7 +368,6 @@ def run_grid(budget: str = "small", suites=SUITE_ORDER, algos=ALL_ALGOS, seeds: 
             # max_calls=1: every session runs in a fresh worker process (no memory, MuJoCo or torch state
             # carried from one session into the next)
             task = ray.remote(num_cpus=1, max_calls=1, max_retries=1, retry_exceptions=True)(run_job)
-            todo.sort(key=lambda j: -j.cost_s())                 # longest first: better packing
             refs = {task.remote(j): j for j in todo}
             total = sum(j.cost_s() for j in todo)
             bar = tqdm(total=round(total), unit="est-s", desc=f"grid {budget}", disable=not progress,
@@ -334,22 +380,9 @@ def run_grid(budget: str = "small", suites=SUITE_ORDER, algos=ALL_ALGOS, seeds: 
                     j = refs[ref]
                     finished_cost += j.cost_s()
                     try:
-                        res = ray.get(ref)
-                        metric = (f"return {res['mean_return']:.1f}" if res["metric"] == "return"
-                                  else f"success {res['success_rate']:.2f}")
-                        if "transfer_success" in res:
-                            metric += f", transfer {res['transfer_success']:.2f}"
-                        grid["sessions"][j.name] = {"state": "done", "wall_s": res["wall_s"],
-                                                    "attempts": res["attempts"]}
-                        say(f"done   {j.name:24s} {metric}  ({res['wall_s']:.0f} s"
-                            + (f", attempt {res['attempts']})" if res["attempts"] > 1 else ")"))
+                        record(j, ray.get(ref), None)
                     except Exception as e:      # noqa: BLE001 — reported, never dropped
-                        msg = f"{type(e).__name__}: {str(e).strip().splitlines()[-1] if str(e).strip() else ''}"
-                        failures.append({"session": j.name, "error": msg})
-                        grid["sessions"][j.name] = {"state": "failed", "error": msg}
-                        say(f"FAILED {j.name:24s} after a retry: {msg}")
-                    _account_wall_time(grid, run_start)   # so an interrupted grid still counts it
-                    write_json(grid_file, grid)
+                        record(j, None, e)
                 running = [refs[r] for r in pending]
                 partial = sum(_progress_of(j) * j.cost_s() for j in running)
                 now = finished_cost + partial
@@ -365,8 +398,8 @@ def run_grid(budget: str = "small", suites=SUITE_ORDER, algos=ALL_ALGOS, seeds: 
     run = grid["runs"][-1]
     run.update(ran=len(todo), skipped=skipped, failed=failures)
     _account_wall_time(grid, run_start)
-    grid["failures"] = [f for r in grid["runs"] for f in r.get("failed", [])
-                        if grid["sessions"].get(f["session"], {}).get("state") == "failed"]
+    latest = {f["session"]: f for r in grid["runs"] for f in r.get("failed", [])}   # a session failed twice: once
+    grid["failures"] = [f for name, f in latest.items() if grid["sessions"].get(name, {}).get("state") == "failed"]
     write_json(grid_file, grid)
     say(f"grid {budget}: {len(todo) - len(failures)} ran, {skipped} skipped, {len(failures)} failed "
         f"in {run['wall_s'] / 60:.1f} min -> {grid_file}")
