@@ -7,7 +7,7 @@ __version__ = "0.1.0"
 def __getattr__(name):
     # lazy, so `import seairl` stays cheap (no torch / mujoco until needed)
     if name == "LearnedReward":
-        from .core.reward import LearnedReward
+        from .training.learned_reward import LearnedReward
         return LearnedReward
     if name in ("TrainConfig", "preset"):
         from .core import config

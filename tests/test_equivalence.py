@@ -5,7 +5,7 @@ Each case trains two iterations (2 envs × 128 steps) on tiny demonstrations mad
 :func:`seairl.data.demos.collect_demos`, with one torch thread; the metrics rows (losses, reward
 statistics, evaluation numbers; not wall times) and the evaluation table must match the reference
 to float tolerance. The seairl ML5 case is followed by a short transfer run and one step of the
-public :class:`seairl.core.reward.LearnedReward`, so those paths are pinned too.
+public :class:`seairl.training.learned_reward.LearnedReward`, so those paths are pinned too.
 
 The reference stores the full resolved config each case ran with, and the test rebuilds the config
 from it, so a change of a default elsewhere does not change what is compared. Re-record (only when
@@ -82,7 +82,7 @@ def run_case(algo, suite, tmp, cfg_dict=None) -> dict:
            "reward_scale": float(st["reward_scale"])}
     if suite == "ml5" and algo == "seairl":
         from seairl.envs import get_suite
-        from seairl.core.reward import LearnedReward
+        from seairl.training.learned_reward import LearnedReward
         from seairl.training.transfer import transfer
         transfer(root, steps=256, init="phase1", seed=0, eval_every=0, eval_episodes=1, progress=False)
         out["transfer"] = _clean(read_table(root / "transfer" / "phase1", "metrics").to_dict("records"))

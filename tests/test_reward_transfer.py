@@ -7,7 +7,8 @@ import torch
 
 from conftest import tiny_config
 from seairl.envs import get_suite
-from seairl.core.reward import LearnedReward, load_models
+from seairl.io.sessions import load_models
+from seairl.training.learned_reward import LearnedReward
 from seairl.io.sessions import read_table
 from seairl.training.trainer import Trainer
 

@@ -9,7 +9,7 @@ import pytest
 
 from conftest import tiny_config
 from seairl.envs import SUITES
-from seairl.analysis.palette import latent_rgb
+from seairl.palette import latent_rgb
 from seairl.training.trainer import Trainer
 from seairl.analysis.viewer import Viewer, ViewerError, trail_segments
 

@@ -8,7 +8,7 @@ import numpy as np
 import pandas as pd
 import streamlit as st
 
-from seairl.analysis.palette import latent_hex, latent_label
+from seairl.palette import latent_hex, latent_label
 from seairl.io import sessions as S
 
 

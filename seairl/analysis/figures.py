@@ -7,7 +7,7 @@ import pandas as pd
 import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
-from .palette import ALGO_COLOR, ALGO_LABEL, latent_hex, latent_label
+from ..palette import ALGO_COLOR, ALGO_LABEL, latent_hex, latent_label
 
 
 

@@ -23,7 +23,7 @@ from plotly.subplots import make_subplots
 from ..core.config import ALL_ALGOS, SUITE_ORDER
 from ..data.demos import NO_GROUND_TRUTH
 from .figures import algo_bars, algo_curve, cluster_figures, phase_agreement, reward_figure, tsne_embedding
-from .palette import ALGO_COLOR, ALGO_LABEL
+from ..palette import ALGO_COLOR, ALGO_LABEL
 from .paper import TABLE_I, TABLE_II
 from ..io import sessions as S
 

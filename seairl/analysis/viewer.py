@@ -5,7 +5,7 @@
 * The scene is the environment's own MuJoCo model, converted to viser meshes by mjviser.
 * A timeline slider, play/pause and speed; a scenario picker; the end effector (hand,
   gripper or foot) drawn as a sphere tinted by the current sub-task c; the end-effector
-  trail as line segments coloured by c; a legend (palette from :mod:`seairl.analysis.palette`).
+  trail as line segments coloured by c; a legend (palette from :mod:`seairl.palette`).
 * ``--compare``: a second server with the other checkpoint's rollout of the same scenario
   and seed; one slider (on the first server) steps both.
 * ``--export``: the rollout as a ``.viser`` scene recording that plays in a browser
@@ -20,7 +20,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .palette import latent_hex, latent_label, latent_rgb
+from ..palette import latent_hex, latent_label, latent_rgb
 
 
 @dataclass
@@ -77,7 +77,7 @@ def trail_segments(r: Rollout) -> tuple[np.ndarray, np.ndarray]:
 
 
 def load(session: str | Path, checkpoint: str | None = None):
-    from ..core.reward import load_models
+    from ..io.sessions import load_models
     from ..io.sessions import SessionError, list_checkpoints
     from ..envs import get_suite
 

@@ -7,7 +7,7 @@ where an episode ends. It runs on one of two backends, chosen when it is made:
 * ``fast=True``: the numpy snapshot :class:`seairl.core.actor.NumpyActor` (training rollouts: a torch op
   per environment step costs more than the arithmetic at 8 rows); call :meth:`RolloutStepper.refresh`
   after the networks change. Sampling draws from a numpy generator.
-* ``fast=False``: the torch modules themselves (evaluation, the viewer, :class:`seairl.core.reward.LearnedReward`),
+* ``fast=False``: the torch modules themselves (evaluation, the viewer, :class:`seairl.training.learned_reward.LearnedReward`),
   with an optional torch generator.
 
 Without a posterior (K = 0) c is 0 and its one-hot has width 0, so the same code runs for every preset.

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..analysis.palette import LATENT_RGB, latent_label
+from ..palette import LATENT_RGB, latent_label
 
 APP_ID = "seairl"
 

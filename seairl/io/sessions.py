@@ -409,6 +409,31 @@ def load_checkpoint(path: Path) -> dict:
 
 
 # ---------------------------------------------------------------------- reading API
+
+def load_models(session_dir: str | Path, checkpoint: str | Path | None = None):
+    """The session's networks from ``checkpoint`` (default: its latest), frozen, eval mode."""
+    from ..core.models import Models
+
+    session_dir = Path(session_dir)
+    cfg = read_config(session_dir)
+    if checkpoint is None:
+        ckpts = list_checkpoints(session_dir)
+        if not ckpts:
+            raise SessionError(f"session {session_dir} has no checkpoints")
+        checkpoint = ckpts[-1]
+    checkpoint = Path(checkpoint)
+    if not checkpoint.is_absolute() and not checkpoint.exists():
+        checkpoint = session_dir / "checkpoints" / checkpoint
+    st = load_checkpoint(checkpoint)
+    sd = st["models"]
+    obs_dim = sd["norm.mean"].shape[0]
+    act_dim = sd["policy.log_std"].shape[0]
+    models = Models(obs_dim, act_dim, cfg)
+    models.load_state_dict(sd)
+    models.requires_grad_(False)
+    models.eval()
+    return models, cfg, st
+
 def read_config(root: Path):
     """The session's resolved :class:`TrainConfig` (newer schema versions are refused)."""
     from ..core.config import SCHEMA_VERSION, TrainConfig

@@ -143,7 +143,7 @@ def evaluate_session(session, checkpoint: str | None = None, episodes: int = 10,
     from pathlib import Path
 
     from ..envs import get_suite
-    from ..core.reward import load_models
+    from ..io.sessions import load_models
     from ..io.sessions import SessionExists, list_checkpoints, move_to_trash, session_trash, write_json
 
     session = Path(session)
@@ -187,7 +187,7 @@ def policy_movement(session, start: str | None = None, end: str | None = None) -
 
     from ..data.demos import load_any
     from ..core.posterior import infer_latents
-    from ..core.reward import load_models
+    from ..io.sessions import load_models
     from ..io.sessions import list_checkpoints
 
     session = Path(session)

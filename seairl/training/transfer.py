@@ -1,7 +1,7 @@
 """Transfer phase (ML5): PPO on a session's frozen learned reward, in scenarios without demonstrations.
 
 The environments are the suite's transfer scenarios wrapped in
-:class:`seairl.core.reward.LearnedReward` (exactly the public wrapper), so the policy sees
+:class:`seairl.training.learned_reward.LearnedReward` (exactly the public wrapper), so the policy sees
 r̂ from the frozen reward, potential and posterior, and the posterior's c in its
 observation. The policy starts from the phase-1 policy (``init="phase1"``: its sub-task
 skills are what should recombine) or from scratch (the control). The metric is
@@ -23,7 +23,9 @@ from ..envs import get_suite
 from .evaluation import evaluate_policy
 from ..core.networks import GaussianPolicy, StateLatentNet
 from ..core.ppo import PPO, LearnerBatch
-from ..core.reward import LearnedReward, Reward, load_models
+from ..core.reward import Reward
+from ..io.sessions import load_models
+from .learned_reward import LearnedReward
 from ..core.rollout import step_envs
 from ..io.sessions import claim_folder, session_trash, write_table
 

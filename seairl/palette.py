@@ -1,4 +1,4 @@
-"""The one palette: sub-task latents c (Streamlit pages, Rerun recordings, viser viewer) and the
+"""The one palette (imports nothing, so every layer may use it): sub-task latents c (Streamlit pages, Rerun recordings, viser viewer) and the
 algorithms (the report's figures and the workbench's pages)."""
 from __future__ import annotations
 

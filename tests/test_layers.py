@@ -1,0 +1,62 @@
+"""The package's layers (README, "Layout"): each subpackage of ``seairl`` imports only the ones
+below it, and nothing in ``seairl`` imports the workbench. Read from the source (every import
+statement, including the lazy ones inside functions), so a new upward import fails here."""
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+import seairl
+
+# bottom up; a layer may import any layer before it
+LAYERS = ("palette", "envs", "experts", "data", "core", "io", "training", "analysis", "bench", "run", "cli")
+ROOT = Path(seairl.__file__).parent
+
+
+def imported_modules(path: Path) -> set[str]:
+    """Every absolute module name an import statement in ``path`` names (relative ones resolved)."""
+    rel = path.relative_to(ROOT.parent).with_suffix("").parts          # ('seairl', 'core', 'reward')
+    package = rel[:-1]                     # a module's package; for __init__.py ('seairl', 'core', '__init__') -> seairl.core
+    out = set()
+    for node in ast.walk(ast.parse(path.read_text())):
+        if isinstance(node, ast.Import):
+            out |= {a.name for a in node.names}
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                base = ".".join([*package[:len(package) - node.level + 1], *([node.module] if node.module else [])])
+            out.add(base)
+            out |= {f"{base}.{a.name}" for a in node.names}
+    return out
+
+
+def layer_of(module_parts: tuple[str, ...]) -> str:
+    return module_parts[1] if len(module_parts) > 1 else "__init__"
+
+
+def test_every_layer_imports_only_the_layers_below_it():
+    upward = []
+    for path in sorted(ROOT.rglob("*.py")):
+        parts = path.relative_to(ROOT.parent).with_suffix("").parts
+        if parts[-1] == "__init__" and len(parts) == 2:
+            continue                       # seairl/__init__.py: the lazy top-level API may name any layer
+        me = layer_of(parts)
+        assert me in LAYERS, f"{path}: subpackage {me!r} is not in the README's layer list; add it to LAYERS"
+        for name in imported_modules(path):
+            p = name.split(".")
+            if p[0] == "workbench":
+                upward.append(f"{path.relative_to(ROOT.parent)} imports the workbench ({name})")
+            if p[0] != "seairl" or len(p) < 2 or p[1] == me or p[1] not in LAYERS:
+                continue
+            if LAYERS.index(p[1]) > LAYERS.index(me):
+                upward.append(f"{path.relative_to(ROOT.parent)} ({me}) imports {name} ({p[1]}, a higher layer)")
+    assert not upward, "\n".join(sorted(set(upward)))
+
+
+def test_the_checker_sees_relative_and_lazy_imports():
+    # the checker itself: a relative import inside a function is resolved to its absolute name
+    f = ROOT / "core" / "reward.py"
+    names = imported_modules(f)
+    assert "seairl.core.losses" in names               # `from . import losses as L`
+    names = imported_modules(ROOT / "training" / "evaluation.py")
+    assert "seairl.io.sessions.load_models" in names   # a lazy `from ..io.sessions import load_models`
