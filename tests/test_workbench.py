@@ -111,6 +111,42 @@ def test_clusters_page(sessions_root):
     assert "NMI(c, phase)" in labels and "ARI(c, phase)" in labels
 
 
+def test_tsne_is_computed_once_per_analysis_file_and_cached_in_the_session(sessions_root, tmp_path):
+    from seairl.analysis.figures import session_tsne
+    from seairl.io.sessions import list_analysis
+    root = tmp_path / "wb-seairl"
+    shutil.copytree(sessions_root / "wb-seairl", root)
+    it = list_analysis(root)[-1]
+    Y, meta = session_tsne(root, it, 300)
+    (cache,) = (root / "cache").iterdir()
+    assert cache.name == f"tsne-it{it:06d}-n300-expert-s0.npz"
+    # a second call reads the file (the embedding is not recomputed: its content is what was written)
+    with np.load(cache) as z:
+        z_y = z["Y"].copy()
+    np.savez(cache, **{**dict(np.load(cache)), "Y": z_y + 1.0})
+    Y2, meta2 = session_tsne(root, it, 300)
+    assert np.array_equal(Y2, Y + 1.0) and all(np.array_equal(meta[k], meta2[k]) for k in meta)
+    # a changed analysis file invalidates it; a copy of the session keeps it
+    shutil.copytree(root, tmp_path / "copy")
+    Y3, _ = session_tsne(tmp_path / "copy", it, 300)
+    assert np.array_equal(Y3, Y + 1.0)
+    a = root / "analysis" / f"it{it:06d}.npz"
+    data = dict(np.load(a))
+    before = a.read_bytes()
+    np.savez_compressed(a, **data)                # the same arrays, other bytes
+    if a.read_bytes() == before:
+        np.savez(a, **data)
+    assert a.read_bytes() != before
+    Y4, _ = session_tsne(root, it, 300)
+    assert np.array_equal(Y4, Y)                  # recomputed (deterministic), not the edited cache
+    # where the cache cannot be written (here: a file named cache/), computed anyway, no error
+    ro = tmp_path / "ro"
+    shutil.copytree(sessions_root / "wb-seairl", ro)
+    (ro / "cache").write_text("not a folder")
+    Y5, _ = session_tsne(ro, it, 300)
+    assert np.array_equal(Y5, Y) and (ro / "cache").read_text() == "not a folder"
+
+
 def test_timeline_page(sessions_root):
     at = run_page("timeline", sessions_root)
     fig = figures(at)[0]

@@ -112,6 +112,52 @@ def tsne_embedding(data: dict, n_points: int = 2000, with_policy: bool = False, 
     return Y, {k: np.concatenate([d[k] for d in meta]) for k in meta[0]}
 
 
+TSNE_CACHE_VERSION = 1
+
+
+def _digest(path) -> list[int]:
+    """[size, SHA-1 as four int32 words] of a file (a content key that survives copies and clones)."""
+    import hashlib
+    h = hashlib.sha1()
+    with open(path, "rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return [path.stat().st_size, *np.frombuffer(h.digest()[:16], dtype=np.int32).tolist()]
+
+
+def session_tsne(session, iteration: int, n_points: int = 2000, with_policy: bool = False, seed: int = 0):
+    """:func:`tsne_embedding` of a session's analysis file, computed once and cached beside it.
+
+    The cache is ``<session>/cache/tsne-it<iteration>-n<n>-<expert|expert+policy>-s<seed>.npz``
+    (written atomically; nothing else of the session is touched), valid while the analysis file
+    has the content it had (size and SHA-1, so a copied or cloned session keeps its cache); a
+    folder that cannot be written is read as usual and the embedding simply recomputed. Returns ``(Y, meta)`` as :func:`tsne_embedding`."""
+    from pathlib import Path
+
+    from ..io.sessions import atomic_path, load_analysis
+
+    session = Path(session)
+    src = session / "analysis" / f"it{int(iteration):06d}.npz"
+    key = f"tsne-it{int(iteration):06d}-n{int(n_points)}-{'expert+policy' if with_policy else 'expert'}-s{seed}.npz"
+    cache = session / "cache" / key
+    stamp = np.array([TSNE_CACHE_VERSION, *_digest(src)] if src.exists() else [], dtype=np.int64)
+    if src.exists() and cache.exists():
+        try:
+            with np.load(cache, allow_pickle=False) as z:
+                if np.array_equal(z["stamp"], stamp):
+                    return z["Y"], {k[5:]: z[k] for k in z.files if k.startswith("meta_")}
+        except (OSError, ValueError, KeyError):
+            pass                                          # a damaged cache file: recomputed and replaced
+    Y, meta = tsne_embedding(load_analysis(session, iteration), n_points, with_policy, seed)
+    try:
+        with atomic_path(cache) as tmp:
+            with open(tmp, "wb") as fh:
+                np.savez(fh, Y=Y, stamp=stamp, **{f"meta_{k}": np.asarray(v) for k, v in meta.items()})
+    except OSError:
+        pass                                              # read-only folder: not cached
+    return Y, meta
+
+
 def cluster_scatter(Y: np.ndarray, labels: np.ndarray, title: str, color_of, name_of, height: int = 420) -> go.Figure:
     fig = go.Figure()
     for lab in sorted(set(labels.tolist()), key=str):

@@ -4,7 +4,7 @@ from pathlib import Path
 
 import streamlit as st
 
-from seairl.analysis.figures import cluster_figures, phase_agreement, tsne_embedding
+from seairl.analysis.figures import cluster_figures, phase_agreement, session_tsne
 from seairl.data.demos import NO_GROUND_TRUTH
 from workbench.common import S, session_and_iteration
 
@@ -14,12 +14,13 @@ with extra[0]:
 include_policy = st.checkbox("Include policy samples", value=False)
 
 
-@st.cache_data(show_spinner="Running t-SNE …")
-def embed(path: str, iteration: int, n: int, with_policy: bool):
-    return tsne_embedding(S.load_analysis(Path(path), iteration), n, with_policy)
+@st.cache_data(show_spinner="Running t-SNE (once per checkpoint; cached in the session's cache/) …")
+def embed(path: str, iteration: int, n: int, with_policy: bool, mtime: float):
+    return session_tsne(Path(path), iteration, n, with_policy)
 
 
-Y, m = embed(r["path"], it, n_points, include_policy)
+src = Path(r["path"]) / "analysis" / f"it{int(it):06d}.npz"
+Y, m = embed(r["path"], it, n_points, include_policy, src.stat().st_mtime if src.exists() else 0.0)
 names = S.scenario_names(Path(r["path"]))
 cols = st.columns(3)
 for col, fig in zip(cols, cluster_figures(Y, m, names)):
