@@ -115,7 +115,8 @@ def test_tsne_is_computed_once_per_analysis_file_and_cached_in_the_session(sessi
     from seairl.analysis.figures import session_tsne
     from seairl.io.sessions import list_analysis
     root = tmp_path / "wb-seairl"
-    shutil.copytree(sessions_root / "wb-seairl", root)
+    # without the cache the clusters page test may have left in the shared fixture
+    shutil.copytree(sessions_root / "wb-seairl", root, ignore=shutil.ignore_patterns("cache"))
     it = list_analysis(root)[-1]
     Y, meta = session_tsne(root, it, 300)
     (cache,) = (root / "cache").iterdir()
@@ -141,10 +142,37 @@ def test_tsne_is_computed_once_per_analysis_file_and_cached_in_the_session(sessi
     assert np.array_equal(Y4, Y)                  # recomputed (deterministic), not the edited cache
     # where the cache cannot be written (here: a file named cache/), computed anyway, no error
     ro = tmp_path / "ro"
-    shutil.copytree(sessions_root / "wb-seairl", ro)
+    shutil.copytree(sessions_root / "wb-seairl", ro, ignore=shutil.ignore_patterns("cache"))
     (ro / "cache").write_text("not a folder")
     Y5, _ = session_tsne(ro, it, 300)
     assert np.array_equal(Y5, Y) and (ro / "cache").read_text() == "not a folder"
+
+
+def test_pages_open_on_the_newest_posterior_session_and_say_why_a_trimmed_copy_shows_nothing(sessions_root, tmp_path):
+    from workbench.common import default_session
+    root = tmp_path / "s"
+    for name in ("a-gail", "b-seairl", "c-digail", "d-gail"):          # written in this order
+        shutil.copytree(sessions_root / ("wb-seairl" if "seairl" in name or "digail" in name else "wb-gail"),
+                        root / name)
+        cfg = json.loads((root / name / "config.json").read_text())
+        if "digail" in name:
+            cfg.update(algo="digail")
+        (root / name / "config.json").write_text(json.dumps(cfg))
+        time.sleep(0.02)
+        (root / name / "status.json").touch()
+    from seairl.io.sessions import list_sessions
+    rows = list_sessions(root)
+    assert rows[default_session(rows)]["name"] == "b-seairl"          # SEAIRL before DIGAIL, before newer GAIL
+    (root / "b-seairl" / "status.json").touch()
+    rows = [r for r in list_sessions(root) if r["name"] != "b-seairl"]
+    assert rows[default_session(rows)]["name"] == "c-digail"
+    rows = [r for r in rows if r["algo"] == "gail"]
+    assert rows[default_session(rows)]["name"] == "d-gail"            # no posterior: the newest
+    # a results copy without rollouts: the page says so (not "no sessions")
+    trimmed = tmp_path / "trimmed"
+    shutil.copytree(sessions_root / "wb-seairl", trimmed / "wb-seairl", ignore=shutil.ignore_patterns("rollouts"))
+    at = run_page("timeline", trimmed)
+    assert any("has no saved rollouts" in i.value and "trimmed" in i.value for i in at.info), [i.value for i in at.info]
 
 
 def test_timeline_page(sessions_root):
@@ -162,7 +190,8 @@ def _get(url):
 
 def test_timeline_buttons_open_viser_and_rerun(sessions_root):
     at = run_page("timeline", sessions_root)
-    assert at.selectbox(key="timeline_session").value == "wb-gail"
+    assert at.selectbox(key="timeline_session").value == "wb-seairl"   # the default: newest with a posterior
+    at.selectbox(key="timeline_session").set_value("wb-gail").run()
     at.selectbox(key="timeline_session").set_value("wb-seairl").run()
     at.button(key="open_viser").click().run()
     at.button(key="open_rerun").click().run()
@@ -260,3 +289,18 @@ def test_every_page_in_headless_chromium(sessions_root, tmp_path):
             proc.wait(10)
         except subprocess.TimeoutExpired:
             proc.kill()
+
+
+@pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="Debian chromium is not installed")
+def test_bench_workbench_times_pages_in_headless_chromium(sessions_root, tmp_path):
+    """`seairl bench workbench` (seairl.bench.workbench): real server, real browser, results files."""
+    from seairl.bench.workbench import main
+    out = tmp_path / "workbench_load.json"
+    res = main(out, [sessions_root], repeats=2, pages=("sessions", "timeline"))
+    pages = json.loads(out.read_text())["folders"][str(sessions_root)]["pages"]
+    assert set(pages) == {"sessions", "timeline"} and res["folders"][str(sessions_root)]["sessions"] == 2
+    for name, r in pages.items():
+        assert len(r["loads_s"]) == 2 and all(0 < t < 120 for t in r["loads_s"]), (name, r)
+        assert r["drawn"].endswith("charts"), (name, r)          # the charts were drawn, not an error
+    md = out.with_suffix(".md").read_text()
+    assert "| Sessions & learning curves |" in md and "| Latent timeline |" in md

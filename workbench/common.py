@@ -45,9 +45,30 @@ def no_sessions_message(root: Path) -> None:
             "`seairl train --algo seairl --suite ml5 --steps 40000`, or run `bash scripts/main.sh`.")
 
 
-def pick_session(rows: list[dict], key: str, label: str = "Session") -> dict:
+POSTERIOR_ALGOS = ("seairl", "digail")       # the presets with a posterior Q (c on every page)
+
+
+def _modified(r: dict) -> float:
+    for name in ("status.json", "config.json"):
+        p = Path(r["path"]) / name
+        if p.exists():
+            return p.stat().st_mtime
+    return 0.0
+
+
+def default_session(rows: list[dict]) -> int:
+    """Index of the session a page opens on: the newest (last written) one with a posterior
+    (SEAIRL first, then DIGAIL), else the newest of all."""
+    def rank(i):
+        r = rows[i]
+        algo = r.get("algo")
+        return (algo in POSTERIOR_ALGOS, algo == "seairl", _modified(r), r["name"])
+    return max(range(len(rows)), key=rank) if rows else 0
+
+
+def pick_session(rows: list[dict], key: str, label: str = "Session", index: int | None = None) -> dict:
     names = [r["name"] for r in rows]
-    name = st.selectbox(label, names, key=key)
+    name = st.selectbox(label, names, key=key, index=default_session(rows) if index is None else index)
     return next(r for r in rows if r["name"] == name)
 
 
@@ -159,7 +180,14 @@ def session_and_iteration(title: str, need: str, key: str, columns: int = 2):
     root = sessions_dir()
     rows = usable_sessions(root, need=need)
     if not rows:
-        no_sessions_message(root)
+        n = len([r for r in session_rows(str(root)) if r["state"] != "corrupt"])
+        if n:
+            what = "analysis files (reward statistics, embeddings)" if need == "analysis" else "saved rollouts"
+            st.info(f"{'This session has' if n == 1 else f'These {n} sessions have'} no {what}, which this page "
+                    f"shows: results copies (`seairl report`'s docs/results/data/) are trimmed to their tables. "
+                    "Train a session, or open a full sessions folder in the sidebar.")
+        else:
+            no_sessions_message(root)
         st.stop()
     cols = st.columns(columns)
     with cols[0]:

@@ -106,27 +106,35 @@ def experts(suite: str, episodes: int = 10, seed: int = 10_000,
         out.write_text(json.dumps(res, indent=2))
 
 
-def bench(what: tyro.conf.Positional[Literal["env", "throughput"]], out: Path | None = None,
-          seconds: float = 5.0, repeats: int = 3, iters: int = 3) -> None:
+def bench(what: tyro.conf.Positional[Literal["env", "throughput", "workbench"]], out: Path | None = None,
+          seconds: float = 5.0, repeats: int = 3, iters: int = 3,
+          folders: tuple[Path, ...] = (Path("docs/results/data/small-recipe0"),)) -> None:
     """Benchmarks that write results files (not tests).
 
     Args:
         what: ``env``: raw environment steps/s of every suite with 1 and 2 worker processes;
             ``throughput``: env steps/s of full training iterations for each algorithm on hopper
-            and mt10, beside the raw step rate with the same environments.
+            and mt10, beside the raw step rate with the same environments; ``workbench``: how long
+            each workbench page takes to draw in headless Chromium (first load and median of
+            ``repeats``) on each of ``folders``.
         out: results file (JSON; a Markdown table is written beside it). Default:
-            docs/results/<what>.json.
+            docs/results/<what>.json (env_throughput, training_throughput, workbench_load).
         seconds: (env) measuring time per configuration and repeat.
         repeats: repeats per configuration; the median is reported (throughput: pairs of a raw env
             measurement and ``iters`` training iterations taken back to back, so both see the same load).
         iters: (throughput) timed training iterations per pair.
+        folders: (workbench) sessions folders to open (default: the committed 75-session grid).
     """
     from seairl.core.config import check_range
     check_range("seconds", seconds, 0, low_inclusive=False)
     check_range("repeats", repeats, 1)
     check_range("iters", iters, 1)
-    out = out or Path(f"docs/results/{'env_throughput' if what == 'env' else 'training_throughput'}.json")
-    if what == "env":
+    out = out or Path("docs/results/" + {"env": "env_throughput", "throughput": "training_throughput",
+                                          "workbench": "workbench_load"}[what] + ".json")
+    if what == "workbench":
+        from seairl.bench import workbench
+        workbench.main(out, folders, repeats)
+    elif what == "env":
         from seairl.bench import env_throughput
         env_throughput.main(out, seconds, repeats)
     else:
