@@ -175,6 +175,30 @@ def test_pages_open_on_the_newest_posterior_session_and_say_why_a_trimmed_copy_s
     assert any("has no saved rollouts" in i.value and "trimmed" in i.value for i in at.info), [i.value for i in at.info]
 
 
+def test_bc_and_the_expert_are_reference_lines_on_the_curves_and_bars(sessions_root, demo_dir, tmp_path):
+    """BC (no adversarial phase) is a horizontal line at its final evaluation, not a dot at step 0;
+    the expert's level (the demonstrations' mean success) is another."""
+    import pandas as pd
+    root = tmp_path / "refs"
+    for name in ("wb-gail", "wb-seairl"):
+        shutil.copytree(sessions_root / name, root / name, ignore=shutil.ignore_patterns("cache"))
+    Trainer(tiny_config("bc", "ml5", demo_dir, root, session="wb-bc", bc_iters=20, steps=0), progress=False).train()
+    e = pd.read_parquet(root / "wb-bc" / "evals.parquet")
+    bc = float(e[e.iteration == e.iteration.max()]["success_rate"].mean())
+    from seairl.data.demos import load_demos
+    meta = load_demos(demo_dir / "ml5_demos.npz").meta
+    expert = float(np.mean(meta["episode_success"]))
+    for page in ("sessions", "success"):
+        at = run_page(page, root)
+        fig = figures(at)[0]
+        lines = {a["text"].split(" (")[0].split(",")[0]: (sh["y0"], sh["y1"])
+                 for sh, a in zip(fig["layout"]["shapes"], fig["layout"]["annotations"])}
+        assert lines["BC"] == pytest.approx((bc, bc)), (page, lines)
+        assert lines["expert"] == pytest.approx((expert, expert)), (page, lines)
+        if page == "sessions":             # BC is not a curve any more
+            assert not any(t["name"].startswith("bc") for t in fig["data"]), [t["name"] for t in fig["data"]]
+
+
 def test_timeline_page(sessions_root):
     at = run_page("timeline", sessions_root)
     fig = figures(at)[0]

@@ -56,19 +56,37 @@ def _modified(r: dict) -> float:
     return 0.0
 
 
-def default_session(rows: list[dict]) -> int:
-    """Index of the session a page opens on: the newest (last written) one with a posterior
-    (SEAIRL first, then DIGAIL), else the newest of all."""
+def default_session(rows: list[dict], prefer=None) -> int:
+    """Index of the session a page opens on: among those ``prefer(row)`` accepts (all when None
+    or when it accepts none), the newest (last written) one with a posterior (SEAIRL first, then
+    DIGAIL), else the newest of all."""
+    ok = [prefer is None or bool(prefer(r)) for r in rows]
+    if not any(ok):
+        ok = [True] * len(rows)
+
     def rank(i):
         r = rows[i]
         algo = r.get("algo")
-        return (algo in POSTERIOR_ALGOS, algo == "seairl", _modified(r), r["name"])
+        return (ok[i], algo in POSTERIOR_ALGOS, algo == "seairl", _modified(r), r["name"])
     return max(range(len(rows)), key=rank) if rows else 0
 
 
-def pick_session(rows: list[dict], key: str, label: str = "Session", index: int | None = None) -> dict:
+def has_features(r: dict) -> bool:
+    """Whether the session's last analysis file holds the expert features (the t-SNE's input;
+    results copies keep them for seed 0 only). Reads the file's directory, not its arrays."""
+    its = S.list_analysis(Path(r["path"]))
+    if not its:
+        return False
+    try:
+        with np.load(Path(r["path"]) / "analysis" / f"it{its[-1]:06d}.npz") as z:
+            return "expert/features" in z.files
+    except (OSError, ValueError):
+        return False
+
+
+def pick_session(rows: list[dict], key: str, label: str = "Session", index: int | None = None, prefer=None) -> dict:
     names = [r["name"] for r in rows]
-    name = st.selectbox(label, names, key=key, index=default_session(rows) if index is None else index)
+    name = st.selectbox(label, names, key=key, index=default_session(rows, prefer) if index is None else index)
     return next(r for r in rows if r["name"] == name)
 
 
@@ -169,10 +187,11 @@ def nearest_checkpoint(path: str, iteration: int) -> str | None:
     return best
 
 
-def session_and_iteration(title: str, need: str, key: str, columns: int = 2):
+def session_and_iteration(title: str, need: str, key: str, columns: int = 2, prefer=None):
     """The header every per-checkpoint page shares: title, session picker, iteration slider.
 
-    ``need`` is ``"analysis"`` or ``"rollouts"`` (which per-iteration files the page reads).
+    ``need`` is ``"analysis"`` or ``"rollouts"`` (which per-iteration files the page reads);
+    ``prefer``: which sessions the default pick favours (:func:`default_session`).
     Returns (session row, iteration, the remaining columns for page-specific controls).
     Stops the page with a message when there is nothing to show.
     """
@@ -191,8 +210,37 @@ def session_and_iteration(title: str, need: str, key: str, columns: int = 2):
         st.stop()
     cols = st.columns(columns)
     with cols[0]:
-        r = pick_session(rows, f"{key}_session")
+        r = pick_session(rows, f"{key}_session", prefer=prefer)
     its = S.list_analysis(Path(r["path"])) if need == "analysis" else S.list_rollouts(Path(r["path"]))
     with cols[1]:
         it = st.select_slider("Checkpoint (iteration)", options=its, value=its[-1], key=f"{key}_it")
     return r, it, cols[2:]
+
+
+def references(rows: list[dict], suite: str, key: str) -> dict:
+    """The reference levels drawn on the curves and bars of ``suite``: BC's final evaluation
+    (``key`` = success_rate or mean_return; mean over scenarios, then over BC sessions) and the
+    expert's level from the sessions' demonstrations file (when it can be read from here)."""
+    from seairl.data.demos import expert_level
+
+    bc = []
+    for r in rows:
+        if r.get("suite") != suite or r.get("algo") != "bc":
+            continue
+        e = evals(r["path"], mtime(r["path"], "evals"))
+        if e is not None and len(e) and key in e:
+            bc.append(float(e[e["iteration"] == e["iteration"].max()][key].mean()))
+    expert, demos = None, None
+    for r in rows:
+        if r.get("suite") == suite:
+            try:
+                demos = S.read_config(Path(r["path"])).demos
+            except Exception:        # noqa: BLE001 — a session whose config cannot be read has no reference
+                continue
+            if demos and not demos.startswith("minari:"):
+                expert = expert_level(demos)
+            break
+    level = None if expert is None else expert["mean_success" if key == "success_rate" else "mean_return"]
+    return {"bc": float(np.mean(bc)) if bc else None, "bc_n": len(bc), "expert": level,
+            "expert_episodes": None if expert is None else expert["episodes"], "demos": demos}
+

@@ -34,6 +34,21 @@ def algo_bars(algo: str, scenarios, mean, std, name: str | None = None, showlege
                   marker_color=ALGO_COLOR.get(algo), legendgroup=algo, showlegend=showlegend)
 
 
+REFERENCE_STYLE = {"bc": dict(color=ALGO_COLOR.get("bc", "#888"), dash="dash"),
+                   "expert": dict(color="#222222", dash="dot")}
+
+
+def reference_line(fig: go.Figure, kind: str, y: float | None, label: str) -> go.Figure:
+    """A horizontal reference line (BC's result, the expert's level) across ``fig``, labelled at
+    its right end; nothing where ``y`` is None or not finite. The workbench's curves and bars."""
+    if y is None or not np.isfinite(y):
+        return fig
+    st = REFERENCE_STYLE[kind]
+    fig.add_hline(y=float(y), line=dict(color=st["color"], dash=st["dash"], width=1.5),
+                  annotation_text=label, annotation_position="top right", annotation_font_color=st["color"])
+    return fig
+
+
 def reward_figure(data: dict, key: str, title: str) -> go.Figure:
     fig = go.Figure()
     for src in ("expert", "policy"):

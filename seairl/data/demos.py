@@ -169,6 +169,26 @@ def load_demos(path: str | Path, suite: str | None = None) -> Demos:
     return Demos(**arrays, meta=meta)
 
 
+def expert_level(path: str | Path) -> dict | None:
+    """The demonstrating expert's level from a demonstrations file's metadata alone (no arrays
+    read): ``{"mean_return", "mean_success", "episodes"}`` over its kept episodes; None when the
+    file is missing or is not a seairl demonstrations file (e.g. a trimmed results copy's
+    sessions point at data/ files that are not there). The workbench's reference lines."""
+    path = Path(path)
+    if not path.is_file() or path.suffix != ".npz":
+        return None
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"])) if "meta" in z.files else {}
+    except (OSError, ValueError, KeyError):
+        return None
+    ret, succ = meta.get("episode_return") or [], meta.get("episode_success") or []
+    if not ret:
+        return None
+    return {"mean_return": float(np.mean(ret)), "mean_success": float(np.mean(succ)) if succ else None,
+            "episodes": len(ret)}
+
+
 def is_minari(spec) -> bool:
     return isinstance(spec, str) and spec.startswith(MINARI_PREFIX)
 

@@ -6,9 +6,9 @@ import streamlit as st
 
 from seairl.analysis.figures import cluster_figures, phase_agreement, session_tsne
 from seairl.data.demos import NO_GROUND_TRUTH
-from workbench.common import S, session_and_iteration
+from workbench.common import S, has_features, session_and_iteration
 
-r, it, extra = session_and_iteration("Sub-task clusters", "analysis", "clusters", columns=3)
+r, it, extra = session_and_iteration("Sub-task clusters", "analysis", "clusters", columns=3, prefer=has_features)
 with extra[0]:
     n_points = st.slider("Points", 500, 5000, 2000, step=500)
 include_policy = st.checkbox("Include policy samples", value=False)
@@ -20,6 +20,11 @@ def embed(path: str, iteration: int, n: int, with_policy: bool, mtime: float):
 
 
 src = Path(r["path"]) / "analysis" / f"it{int(it):06d}.npz"
+if "features" not in S.load_analysis(Path(r["path"]), it).get("expert", {}):
+    st.info(f"**{r['name']}** @ iteration {it} has no state-action features to embed: results copies "
+            "(`seairl report`'s docs/results/data/) keep them only for seed 0 of each SEAIRL / DIGAIL row "
+            "(the sessions the report draws). Pick a `-s0` session, or open a full sessions folder.")
+    st.stop()
 Y, m = embed(r["path"], it, n_points, include_policy, src.stat().st_mtime if src.exists() else 0.0)
 names = S.scenario_names(Path(r["path"]))
 cols = st.columns(3)

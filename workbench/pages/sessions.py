@@ -5,8 +5,9 @@ import pandas as pd
 import plotly.graph_objects as go
 import streamlit as st
 
-from seairl.analysis.figures import algo_curve
-from workbench.common import metrics, mtime, no_sessions_message, session_rows, sessions_dir, state_badge
+from seairl.analysis.figures import algo_curve, reference_line
+from workbench.common import (metrics, mtime, no_sessions_message, references, session_rows, sessions_dir,
+                              state_badge)
 
 st.title("Sessions & learning curves")
 root = sessions_dir()
@@ -43,7 +44,7 @@ smooth = c4.slider("Smoothing (points)", 1, 20, 1)
 
 xcol = "env_step" if xaxis == "env steps" else "wall_time"
 fig = go.Figure()
-for algo in sorted({r["algo"] for r in ok if r["suite"] == suite}):
+for algo in sorted({r["algo"] for r in ok if r["suite"] == suite and r["algo"] != "bc"}):   # BC: a line below
     curves = []
     for r in ok:
         if r["suite"] != suite or r["algo"] != algo:
@@ -63,6 +64,11 @@ for algo in sorted({r["algo"] for r in ok if r["suite"] == suite}):
     mean, std = ys.mean(0), ys.std(0)
     for t in algo_curve(algo, grid, mean, std if len(curves) > 1 else None, name=f"{algo} (n={len(curves)})"):
         fig.add_trace(t)
+ref_key = {"eval/success_rate": "success_rate", "eval/mean_return": "mean_return"}.get(metric_name)
+if ref_key:      # BC has no adversarial phase (its one evaluation is the reference), the expert is the demonstrations
+    ref = references(ok, suite, ref_key)
+    reference_line(fig, "bc", ref["bc"], f"BC (n={ref['bc_n']})")
+    reference_line(fig, "expert", ref["expert"], f"expert ({ref['expert_episodes']} demonstrations)")
 fig.update_layout(xaxis_title=xaxis, yaxis_title=metric_name, height=450, legend_title="algorithm",
                   title=f"{suite}: {metric_name}, mean ± std over seeds")
 st.plotly_chart(fig, width="stretch")

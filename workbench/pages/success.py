@@ -7,9 +7,9 @@ import pandas as pd
 import plotly.graph_objects as go
 import streamlit as st
 
-from seairl.analysis.figures import algo_bars
+from seairl.analysis.figures import algo_bars, reference_line
 from seairl.analysis.paper import TABLE_II
-from workbench.common import S, evals, mtime, no_sessions_message, sessions_dir, usable_sessions
+from workbench.common import S, evals, mtime, no_sessions_message, references, sessions_dir, usable_sessions
 
 st.title("Success per scenario")
 root = sessions_dir()
@@ -40,6 +40,9 @@ agg = df.groupby(["algo", "scenario"])[key].agg(["mean", "std", "count"]).reset_
 fig = go.Figure()
 for algo, g in agg.groupby("algo"):
     fig.add_trace(algo_bars(algo, g["scenario"], g["mean"], g["std"].fillna(0), name=algo))
+ref = references(rows, suite, key)
+reference_line(fig, "bc", ref["bc"], f"BC, mean over scenarios (n={ref['bc_n']})")
+reference_line(fig, "expert", ref["expert"], f"expert ({ref['expert_episodes']} demonstrations)")
 if by_return:
     fig.update_layout(barmode="group", yaxis=dict(title="return (final evaluation)"), height=450,
                       title=f"{suite}: episode return (its metric) per scenario, mean over seeds")
