@@ -328,3 +328,31 @@ def test_bench_workbench_times_pages_in_headless_chromium(sessions_root, tmp_pat
         assert r["drawn"].endswith("charts"), (name, r)          # the charts were drawn, not an error
     md = out.with_suffix(".md").read_text()
     assert "| Sessions & learning curves |" in md and "| Latent timeline |" in md
+
+
+GRID = Path(__file__).resolve().parent.parent / "docs" / "results" / "data" / "small-recipe0"
+
+
+def test_grid_page_shows_the_reports_tables_and_opens_a_session_elsewhere():
+    """The Grid page on the committed 75-session grid: Tables I-II and start/peak/end are exactly
+    `seairl report`'s for the same folder; a selected session opens on the other pages."""
+    from seairl.analysis.report import read_grid, start_end_table, start_peak_end, table_i, table_ii
+    from seairl.core.config import ALL_ALGOS
+    _, df = read_grid(GRID)
+    algos = [a for a in ALL_ALGOS if a in set(df.algo)]
+    at = run_page("grid", GRID)
+    md = [m.value for m in at.markdown]
+    for want in (table_i(df, algos), table_ii(df, algos), start_end_table(df, algos)):
+        assert want in md
+    assert "| SEAIRL |" in table_ii(df, algos) and "(n=3)" in table_ii(df, algos)
+    (tab,) = [d.value for d in at.dataframe]
+    spe = start_peak_end(df)
+    assert len(tab) == len(spe) == 75
+    row = tab.index[tab["session"] == "seairl-mt10-s1"][0]
+    at.session_state["grid_sessions"] = {"selection": {"rows": [int(row)], "columns": [], "cells": []}}
+    at.run()
+    assert any("**seairl-mt10-s1**" in m.value for m in at.markdown)
+    at.switch_page("pages/reward.py")
+    at.run()
+    assert not at.exception, [e.value for e in at.exception]
+    assert at.selectbox(key="reward_session").value == "seairl-mt10-s1"

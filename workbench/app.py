@@ -17,5 +17,6 @@ pages = [
     st.Page(str(HERE / "pages" / "clusters.py"), title="Sub-task clusters (t-SNE)", icon=":material/scatter_plot:"),
     st.Page(str(HERE / "pages" / "timeline.py"), title="Latent timeline", icon=":material/timeline:"),
     st.Page(str(HERE / "pages" / "compare.py"), title="Compare checkpoints", icon=":material/compare:"),
+    st.Page(str(HERE / "pages" / "grid.py"), title="Reproduction grid", icon=":material/table:"),
 ]
 st.navigation(pages).run()

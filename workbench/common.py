@@ -86,7 +86,12 @@ def has_features(r: dict) -> bool:
 
 def pick_session(rows: list[dict], key: str, label: str = "Session", index: int | None = None, prefer=None) -> dict:
     names = [r["name"] for r in rows]
-    name = st.selectbox(label, names, key=key, index=default_session(rows, prefer) if index is None else index)
+    if st.session_state.get(key) not in names:        # a value set elsewhere (the Grid page) is kept if valid
+        st.session_state.pop(key, None)
+        kw = {"index": default_session(rows, prefer) if index is None else index}
+    else:
+        kw = {}
+    name = st.selectbox(label, names, key=key, **kw)
     return next(r for r in rows if r["name"] == name)
 
 

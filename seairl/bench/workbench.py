@@ -27,10 +27,11 @@ from pathlib import Path
 
 PAGES = {"sessions": "Sessions & learning curves", "success": "Success per scenario",
          "reward": "Reward normalization", "clusters": "Sub-task clusters (t-SNE)",
-         "timeline": "Latent timeline", "compare": "Compare checkpoints"}
+         "timeline": "Latent timeline", "compare": "Compare checkpoints", "grid": "Reproduction grid"}
 REPO = Path(__file__).resolve().parents[2]
 # a page is drawn when Streamlit is idle and one of these is on it
-DRAWN = ".js-plotly-plot, [data-testid='stAlert'], [data-testid='stException']"
+DRAWN = (".js-plotly-plot, [data-testid='stAlert'], [data-testid='stException'], "
+         "[data-testid='stMarkdownContainer'] table")
 
 
 def _free_port() -> int:
@@ -85,7 +86,10 @@ def time_load(page, url: str, timeout_s: float = 180.0) -> tuple[float, str]:
     if page.locator("[data-testid='stException']").count():
         return dt, "exception"
     n = page.locator(".js-plotly-plot").count()
-    return dt, f"{n} charts" if n else "message"
+    if n:
+        return dt, f"{n} charts"
+    n = page.locator("[data-testid='stMarkdownContainer'] table").count()
+    return dt, f"{n} tables" if n else "message"
 
 
 def measure_folder(folder: Path, repeats: int, pages=tuple(PAGES)) -> dict:
