@@ -320,12 +320,22 @@ def test_bench_workbench_times_pages_in_headless_chromium(sessions_root, tmp_pat
     """`seairl bench workbench` (seairl.bench.workbench): real server, real browser, results files."""
     from seairl.bench.workbench import main
     out = tmp_path / "workbench_load.json"
-    res = main(out, [sessions_root], repeats=2, pages=("sessions", "timeline"))
-    pages = json.loads(out.read_text())["folders"][str(sessions_root)]["pages"]
-    assert set(pages) == {"sessions", "timeline"} and res["folders"][str(sessions_root)]["sessions"] == 2
-    for name, r in pages.items():
-        assert len(r["loads_s"]) == 2 and all(0 < t < 120 for t in r["loads_s"]), (name, r)
-        assert r["drawn"].endswith("charts"), (name, r)          # the charts were drawn, not an error
+    long = tmp_path / "long"
+    res = main(out, [sessions_root], repeats=2, pages=("sessions", "timeline"), long_steps=20 * 2048, scratch=long)
+    saved = json.loads(out.read_text())["folders"]
+    assert set(saved) == {str(sessions_root), str(long)} and res["folders"][str(sessions_root)]["sessions"] == 2
+    for folder in saved.values():
+        for name, r in folder["pages"].items():
+            assert set(folder["pages"]) == {"sessions", "timeline"}
+            assert len(r["loads_s"]) == 2 and all(0 < t < 120 for t in r["loads_s"]), (name, r)
+            assert r["drawn"].endswith("charts"), (name, r)          # the charts were drawn, not an error
+    # the long session reads as a finished run of that length, written by the real writer
+    from seairl.io.sessions import list_analysis, read_table, session_status
+    (root,) = [p for p in long.iterdir() if (p / "config.json").exists()]
+    st = session_status(root)
+    assert st["state"] == "finished" and st["env_steps"] == 20 * 2048 and st["steps"] == 20 * 2048
+    assert list(read_table(root, "metrics")["iteration"]) == list(range(20))
+    assert list_analysis(root) == [0, 10, 19]
     md = out.with_suffix(".md").read_text()
     assert "| Sessions & learning curves |" in md and "| Latent timeline |" in md
 

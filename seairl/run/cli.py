@@ -108,7 +108,7 @@ def experts(suite: str, episodes: int = 10, seed: int = 10_000,
 
 def bench(what: tyro.conf.Positional[Literal["env", "throughput", "workbench"]], out: Path | None = None,
           seconds: float = 5.0, repeats: int = 3, iters: int = 3,
-          folders: tuple[Path, ...] = (Path("docs/results/data/small-recipe0"),)) -> None:
+          folders: tuple[Path, ...] = (Path("docs/results/data/small-recipe0"),), long_steps: int = 1_000_000) -> None:
     """Benchmarks that write results files (not tests).
 
     Args:
@@ -124,6 +124,8 @@ def bench(what: tyro.conf.Positional[Literal["env", "throughput", "workbench"]],
             measurement and ``iters`` training iterations taken back to back, so both see the same load).
         iters: (throughput) timed training iterations per pair.
         folders: (workbench) sessions folders to open (default: the committed 75-session grid).
+        long_steps: (workbench) also time a folder holding one session of this many environment
+            steps (a tiny real run extended by the real writer, in sessions/bench-workbench/); 0 = skip.
     """
     from seairl.core.config import check_range
     check_range("seconds", seconds, 0, low_inclusive=False)
@@ -133,7 +135,8 @@ def bench(what: tyro.conf.Positional[Literal["env", "throughput", "workbench"]],
                                           "workbench": "workbench_load"}[what] + ".json")
     if what == "workbench":
         from seairl.bench import workbench
-        workbench.main(out, folders, repeats)
+        check_range("long_steps", long_steps, 0)
+        workbench.main(out, folders, repeats, long_steps=long_steps)
     elif what == "env":
         from seairl.bench import env_throughput
         env_throughput.main(out, seconds, repeats)
