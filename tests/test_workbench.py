@@ -321,13 +321,14 @@ def test_bench_workbench_times_pages_in_headless_chromium(sessions_root, tmp_pat
     from seairl.bench.workbench import main
     out = tmp_path / "workbench_load.json"
     long = tmp_path / "long"
-    res = main(out, [sessions_root], repeats=2, pages=("sessions", "timeline"), long_steps=20 * 2048, scratch=long)
+    res = main(out, [sessions_root], repeats=1, pages=("sessions", "timeline"), long_steps=20 * 2048, scratch=long)
     saved = json.loads(out.read_text())["folders"]
     assert set(saved) == {str(sessions_root), str(long)} and res["folders"][str(sessions_root)]["sessions"] == 2
     for folder in saved.values():
         for name, r in folder["pages"].items():
             assert set(folder["pages"]) == {"sessions", "timeline"}
-            assert len(r["loads_s"]) == 2 and all(0 < t < 120 for t in r["loads_s"]), (name, r)
+            assert len(r["loads_s"]) == 1 and all(0 < t < 120 for t in r["loads_s"]), (name, r)
+            assert len(r["navigate_s"]) == 1 and all(0 < t < 120 for t in r["navigate_s"]), (name, r)
             assert r["drawn"].endswith("charts"), (name, r)          # the charts were drawn, not an error
     # the long session reads as a finished run of that length, written by the real writer
     from seairl.io.sessions import list_analysis, read_table, session_status
@@ -337,7 +338,7 @@ def test_bench_workbench_times_pages_in_headless_chromium(sessions_root, tmp_pat
     assert list(read_table(root, "metrics")["iteration"]) == list(range(20))
     assert list_analysis(root) == [0, 10, 19]
     md = out.with_suffix(".md").read_text()
-    assert "| Sessions & learning curves |" in md and "| Latent timeline |" in md
+    assert "| Sessions & learning curves |" in md and "| Latent timeline |" in md and "sidebar click" in md
 
 
 GRID = Path(__file__).resolve().parent.parent / "docs" / "results" / "data" / "small-recipe0"

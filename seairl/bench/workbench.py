@@ -26,9 +26,14 @@ import sys
 import time
 from pathlib import Path
 
-PAGES = {"sessions": "Sessions & learning curves", "success": "Success per scenario",
-         "reward": "Reward normalization", "clusters": "Sub-task clusters (t-SNE)",
-         "timeline": "Latent timeline", "compare": "Compare checkpoints", "grid": "Reproduction grid"}
+# page -> (its title in the sidebar navigation, its st.title)
+PAGES = {"sessions": ("Sessions & learning curves", "Sessions & learning curves"),
+         "success": ("Success per scenario", "Success per scenario"),
+         "reward": ("Reward normalization per sub-task", "Reward normalization per sub-task"),
+         "clusters": ("Sub-task clusters (t-SNE)", "Sub-task clusters"),
+         "timeline": ("Latent timeline", "Latent timeline"),
+         "compare": ("Compare checkpoints", "Compare checkpoints"),
+         "grid": ("Reproduction grid", "Reproduction grid")}
 REPO = Path(__file__).resolve().parents[2]
 # a page is drawn when Streamlit is idle (IDLE) and one of these is on it
 DRAWN = (".js-plotly-plot, [data-testid='stAlert'], [data-testid='stException'], "
@@ -71,32 +76,54 @@ def _server(folder: Path, port: int) -> subprocess.Popen:
 
 
 IDLE = "[data-testid='stApp'][data-test-script-state='notRunning']"
+SETTLE_S = 1.5      # no new chart for this long (and the script idle): the page is drawn
 
 
-def time_load(page, url: str, timeout_s: float = 180.0) -> tuple[float, str]:
-    """Seconds from navigation until Streamlit reports the script finished (``stApp``'s
-    ``data-test-script-state`` = notRunning) with the page's content drawn and stable (the number
-    of charts unchanged over one more 100 ms poll); and what was drawn."""
-    t0 = time.perf_counter()
-    page.goto(url)
+def _wait_drawn(page, t0: float, timeout_s: float, title: str | None = None) -> tuple[float, str]:
+    """Wait until the page (its ``title`` heading, when given) is drawn, the script idle and the
+    number of drawn charts unchanged for ``SETTLE_S``; seconds from ``t0`` to the last change, and
+    what was drawn."""
+    if title is not None:
+        page.locator("h1", has_text=title).first.wait_for(timeout=timeout_s * 1000)
     page.wait_for_selector(IDLE, timeout=timeout_s * 1000)
     page.wait_for_selector(DRAWN, timeout=timeout_s * 1000)
     dt = time.perf_counter() - t0
-    n = page.locator(".js-plotly-plot").count()
-    while True:                                   # charts still being mounted: wait until the count holds
+    # plotly's code is a lazily loaded chunk: a chart is drawn some time after the script finished.
+    # Its time is when the number of drawn charts last changed, once it has held for SETTLE_S.
+    n, held = page.locator(".js-plotly-plot").count(), 0.0
+    while held < SETTLE_S:
         page.wait_for_timeout(100)
         m = page.locator(".js-plotly-plot").count()
-        if m == n and page.locator(IDLE).count():
-            break
-        n, dt = m, time.perf_counter() - t0
-        if dt > timeout_s:
-            raise TimeoutError(f"{url} still drawing after {timeout_s:.0f} s")
+        if m != n or not page.locator(IDLE).count():
+            n, held, dt = m, 0.0, time.perf_counter() - t0
+        else:
+            held += 0.1
+        if time.perf_counter() - t0 > timeout_s:
+            raise TimeoutError(f"page still drawing after {timeout_s:.0f} s")
     if page.locator("[data-testid='stException']").count():
         return dt, "exception"
     if n:
         return dt, f"{n} charts"
     n = page.locator("[data-testid='stMarkdownContainer'] table").count()
     return dt, f"{n} tables" if n else "message"
+
+
+def time_load(page, url: str, timeout_s: float = 180.0) -> tuple[float, str]:
+    """A fresh load: seconds from ``goto`` until Streamlit reports the script finished (``stApp``'s
+    ``data-test-script-state`` = notRunning) with the page's content drawn and stable."""
+    t0 = time.perf_counter()
+    page.goto(url)
+    return _wait_drawn(page, t0, timeout_s)
+
+
+def time_navigation(page, name: str, timeout_s: float = 180.0) -> tuple[float, str]:
+    """What a user meets clicking a page in the sidebar of an open workbench (the JavaScript, plotly
+    included, already loaded): seconds from the click until that page is drawn and idle."""
+    nav, title = PAGES[name]
+    link = page.locator("[data-testid='stSidebarNav'] a", has_text=nav).first
+    t0 = time.perf_counter()
+    link.click()
+    return _wait_drawn(page, t0, timeout_s, title)
 
 
 def measure_folder(folder: Path, repeats: int, pages=tuple(PAGES)) -> dict:
@@ -120,8 +147,19 @@ def measure_folder(folder: Path, repeats: int, pages=tuple(PAGES)) -> dict:
                     loads.append(round(dt, 3)); drawn.append(what)
                 out[name] = {"loads_s": loads, "first_s": loads[0], "median_s": statistics.median(loads),
                              "drawn": drawn[-1]}
-                print(f"  {name:9s} first {loads[0]:6.2f} s  median {out[name]['median_s']:6.2f} s  ({drawn[-1]})",
-                      flush=True)
+            # in one open tab: each page reached by a click in the sidebar, from the page before it
+            tab = browser.new_page(viewport={"width": 1400, "height": 1000})
+            time_load(tab, f"http://127.0.0.1:{port}/")
+            for _ in range(repeats):
+                for name in [*pages[1:], pages[0]] if len(pages) > 1 else pages:
+                    dt, _what = time_navigation(tab, name)
+                    out[name].setdefault("navigate_s", []).append(round(dt, 3))
+            tab.close()
+            for name in pages:
+                r = out[name]
+                r["navigate_median_s"] = statistics.median(r["navigate_s"])
+                print(f"  {name:9s} fresh tab: first {r['first_s']:6.2f} s, median {r['median_s']:6.2f} s; "
+                      f"from the sidebar: median {r['navigate_median_s']:6.2f} s  ({r['drawn']})", flush=True)
             browser.close()
     finally:
         os.killpg(proc.pid, 15)
@@ -224,17 +262,21 @@ def main(out: Path, folders, repeats: int = 3, limit_s: float = 2.0, pages=tuple
     lines = ["# Workbench page load (issue 17)", "",
              f"`seairl bench workbench` on {res['date']}, {res['machine']['platform']}, {res['machine']['cpus']} CPUs: "
              f"each page opened {repeats} times in a fresh headless-Chromium tab against one Streamlit server; "
-             "seconds from navigation until the page's charts (or its message) are drawn and the script is idle. "
+             "seconds from navigation until the page's charts (or its message) are drawn and the script is idle; "
+             "and, in one open tab, from a click on the page in the sidebar (the JavaScript already loaded: what "
+             "a user moving between pages meets). "
              "The first load pays for the caches (Streamlit's, and the t-SNE cache in the session) that the "
              f"later ones hit. Goal: median < {limit_s:g} s. The {long_steps:,}-step session is a tiny real run "
              "whose metrics, evaluations, analysis / rollout files and checkpoint were written again, by the real "
              "writer, as a run of that length leaves them (seairl.bench.workbench.long_session).", ""]
     for folder, f in res["folders"].items():
-        lines += [f"## `{folder}` ({f['sessions']} sessions)", "", "| page | first load (s) | median (s) | drawn | < "
-                  f"{limit_s:g} s |", "|---|---:|---:|---|---|"]
+        lines += [f"## `{folder}` ({f['sessions']} sessions)", "",
+                  "| page | fresh tab: first load (s) | fresh tab: median (s) | sidebar click: median (s) | drawn "
+                  f"| < {limit_s:g} s (fresh tab / click) |", "|---|---:|---:|---:|---|---|"]
         for name, r in f["pages"].items():
-            lines.append(f"| {PAGES[name]} | {r['first_s']:.2f} | {r['median_s']:.2f} | {r['drawn']} | "
-                         f"{'yes' if r['median_s'] < limit_s else '**no**'} |")
+            ok = lambda v: "yes" if v < limit_s else "**no**"      # noqa: E731
+            lines.append(f"| {PAGES[name][0]} | {r['first_s']:.2f} | {r['median_s']:.2f} | {r['navigate_median_s']:.2f} "
+                         f"| {r['drawn']} | {ok(r['median_s'])} / {ok(r['navigate_median_s'])} |")
         lines.append("")
     out.with_suffix(".md").write_text("\n".join(lines))
     print(f"wrote {out} and {out.with_suffix('.md')}")
