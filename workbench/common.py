@@ -121,10 +121,18 @@ def latent_colors(K: int) -> dict[int, str]:
 __all__ = ["S", "latent_hex", "latent_label", "np", "pd", "st"]
 
 
-def launch_background(key: str, cmd: list[str], ready_text: str, timeout: float = 60.0) -> str | None:
-    """Start ``cmd`` once per browser session (kept in session state) and return the URL it prints.
+# the processes the pages start (session-state key -> the key of its URL)
+BACKGROUND_KEYS = {"viser_proc": "viser_url", "rerun_proc": "rerun_url", "viser_cmp_proc": "viser_cmp_url"}
+_STARTED: list = []                                                  # every one, for the exit handler
+
+
+def launch_background(key: str, cmd: list[str], ready_text: str, timeout: float = 60.0, count: int = 1):
+    """Start ``cmd`` once per browser session (kept in session state) and return the URL it prints
+    (``count`` > 1: the first ``count`` URLs, as a list).
 
     Used for the viser viewer and the Rerun web viewer; a new request replaces the old process.
+    The process is stopped when the user opens a page that does not show it (:func:`leave_page`)
+    and when the workbench exits.
     """
     import re
     import subprocess
@@ -139,8 +147,10 @@ def launch_background(key: str, cmd: list[str], ready_text: str, timeout: float 
     # its own process group: `rerun` is a launcher that starts the real binary as a child
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True)
-    url, t0, lines = None, time.time(), []
-    while time.time() - t0 < timeout:
+    _register_exit_handler()
+    _STARTED.append(proc)
+    urls, t0, lines = [], time.time(), []
+    while time.time() - t0 < timeout and len(urls) < count:
         line = proc.stdout.readline()
         if not line:
             if proc.poll() is not None:
@@ -149,14 +159,34 @@ def launch_background(key: str, cmd: list[str], ready_text: str, timeout: float 
         lines.append(line)
         m = re.search(ready_text, line)
         if m:
-            url = m.group(1)
-            break
-    if url is None:
+            urls.append(m.group(1))
+    if len(urls) < count:
         stop_background(proc)
         st.error("could not start: " + " ".join(cmd) + "\n\n" + "".join(lines[-10:]))
         return None
+    url = urls[0] if count == 1 else urls
     ss[key] = {"cmd": cmd, "proc": proc, "url": url}
     return url
+
+
+def leave_page(keep: tuple[str, ...] = ()) -> None:
+    """Called at the top of every page: stop the background viewers this page does not show."""
+    ss = st.session_state
+    for key, url_key in BACKGROUND_KEYS.items():
+        if key not in keep and ss.get(key) is not None:
+            stop_background(ss[key]["proc"])
+            ss[key] = None
+            ss.pop(url_key, None)
+
+
+_EXIT_HANDLER = []
+
+
+def _register_exit_handler() -> None:
+    if not _EXIT_HANDLER:
+        import atexit
+        atexit.register(lambda: [stop_background(p) for p in _STARTED if p.poll() is None])
+        _EXIT_HANDLER.append(True)
 
 
 def stop_background(proc) -> None:

@@ -87,15 +87,24 @@ else:
 
     from workbench.common import launch_background, nearest_checkpoint
     cka, ckb = nearest_checkpoint(ra["path"], ia), nearest_checkpoint(rb["path"], ib)
-    if cka and ckb and st.button("Open both in the viser viewer (side by side, one slider)", key="open_viser_cmp"):
-        url = launch_background("viser_cmp_proc", [sys.executable, "-m", "seairl.cli", "view", ra["path"],
-                                                   "--checkpoint", cka, "--scenario", scenario,
-                                                   "--compare", f"{rb['path']}:{ckb}"], r"viser viewer: (http://\S+)")
-        if url:
-            st.session_state.viser_cmp_url = url
-    if st.session_state.get("viser_cmp_url"):
-        st.markdown(f"[Open the viewer]({st.session_state.viser_cmp_url}) — A there, B on the second server "
-                    f"linked from its panel (checkpoints `{cka}` and `{ckb}`).")
+    if cka and ckb and st.button("Show both rollouts in 3-D (one frame slider, in A's panel)", key="open_viser_cmp"):
+        urls = launch_background("viser_cmp_proc", [sys.executable, "-m", "seairl.cli", "view", ra["path"],
+                                                    "--checkpoint", cka, "--scenario", scenario,
+                                                    "--compare", f"{rb['path']}:{ckb}"], r"viser viewer: (http://\S+)",
+                                 count=2)
+        if urls:
+            st.session_state.viser_cmp_url = urls
+    elif not (cka and ckb):
+        st.info("A 3-D view needs a checkpoint at or before both iterations; older ones may have been pruned.")
+    urls = st.session_state.get("viser_cmp_url")
+    if urls:
+        import streamlit.components.v1 as components
+        vcols = st.columns(2)
+        for col, url, side, ck in zip(vcols, urls, "AB", (cka, ckb)):
+            with col:
+                st.caption(f"{side}: checkpoint `{ck}`, {scenario} — [{url}]({url})"
+                           + (" — its **frame** slider steps both views" if side == "A" else ""))
+                components.iframe(url, height=520)
     cols = st.columns(2)
     for col, (r, it), side in zip(cols, picked, "AB"):
         roll = S.load_rollouts(Path(r["path"]), it)[scenario]

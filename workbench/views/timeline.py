@@ -34,7 +34,7 @@ with c1:
         if url:
             st.session_state.viser_url = url
     if st.session_state.get("viser_url"):
-        st.markdown(f"[Open the viewer]({st.session_state.viser_url}) (`{st.session_state.viser_url}`)")
+        st.markdown(f"[Open the viewer in its own tab]({st.session_state.viser_url}) — shown below")
 with c2:
     rrd = Path(r["path"]) / "recording.rrd"
     st.markdown("**Rerun recording** — scrub the `frame` timeline to this rollout")
@@ -48,8 +48,17 @@ with c2:
             if url:
                 st.session_state.rerun_url = url
         if st.session_state.get("rerun_url"):
-            st.markdown(f"[Open the Rerun viewer]({st.session_state.rerun_url})")
+            st.markdown(f"[Open the Rerun viewer in its own tab]({st.session_state.rerun_url}) — shown below")
         st.caption(f"or on the desktop: `rerun {rrd}`")
         st.download_button("Download recording.rrd", data=rrd.read_bytes(), file_name=f"{r['name']}.rrd")
     else:
         st.info("This session has no Rerun recording (it was trained with SEAIRL_RERUN=off).")
+
+# the started viewers, embedded (each stops when another page is opened)
+import streamlit.components.v1 as components  # noqa: E402
+
+for key, title, height in (("viser_url", "3-D rollout (viser)", 560), ("rerun_url", "Rerun recording", 640)):
+    if st.session_state.get(key):
+        st.subheader(title)
+        components.iframe(st.session_state[key], height=height)
+
