@@ -415,10 +415,10 @@ def test_compare_page_embeds_both_rollouts_stepped_by_one_slider(sessions_root):
             page.wait_for_selector("iframe[title='st.iframe']", timeout=120_000)
             page.wait_for_function("document.querySelectorAll(\"iframe[title='st.iframe']\").length == 2",
                                    timeout=120_000)
+            page.wait_for_selector("[data-testid='stApp'][data-test-script-state='notRunning']", timeout=120_000)
             frames = page.locator("iframe[title='st.iframe']")
-            for i in range(2):
-                frames.nth(i).scroll_into_view_if_needed()
-                frames.nth(i).content_frame.locator("canvas").first.wait_for(timeout=60_000)
+            for i in range(2):       # (no scrolling: the page may still be laying out; screenshots scroll)
+                frames.nth(i).content_frame.locator("canvas").first.wait_for(timeout=90_000)
             page.wait_for_timeout(6000)
             before = [_nonblank(frames.nth(i).screenshot()) for i in range(2)]
             slider = frames.nth(0).content_frame.get_by_role("slider").first
@@ -457,8 +457,8 @@ def test_timeline_page_embeds_the_rerun_viewer(sessions_root):
             page.get_by_role("button", name="Serve the Rerun web viewer").click(timeout=120_000)
             assert page.locator("[data-testid='stSidebarNav'] a", has_text="Latent timeline").count() == 1
             page.get_by_role("heading", name="Rerun recording").wait_for(timeout=120_000)
+            page.wait_for_selector("[data-testid='stApp'][data-test-script-state='notRunning']", timeout=120_000)
             frame = page.locator("iframe[title='st.iframe']").last
-            frame.scroll_into_view_if_needed()
             frame.content_frame.locator("canvas").first.wait_for(timeout=90_000)
             src = frame.get_attribute("src")
             assert src.startswith("http://127.0.0.1:")
