@@ -1,5 +1,6 @@
 """The Streamlit workbench on small real sessions made by the fixtures (no hand-written data)."""
 import base64
+from contextlib import contextmanager
 import json
 import os
 import shutil
@@ -369,22 +370,25 @@ def test_grid_page_shows_the_reports_tables_and_opens_a_session_elsewhere():
     assert at.selectbox(key="reward_session").value == "seairl-mt10-s1"
 
 
-def _start_workbench(root):
+@contextmanager
+def _browser_on(root):
+    """A workbench server on ``root`` (seairl.bench.workbench's starter) and a headless-Chromium page
+    with software WebGL (the 3-D viewers); both stopped on exit."""
+    from playwright.sync_api import sync_playwright
+    from seairl.bench.workbench import free_port, start_server
     port = free_port()
-    env = {**os.environ, "SEAIRL_SESSIONS_DIR": str(root)}
-    proc = subprocess.Popen([sys.executable, "-m", "streamlit", "run", "workbench/app.py", "--server.headless", "true",
-                             "--server.address", "127.0.0.1", "--server.port", str(port),
-                             "--browser.gatherUsageStats", "false"], env=env,
-                            cwd=Path(__file__).resolve().parent.parent, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.DEVNULL, start_new_session=True)
-    deadline = time.time() + 60
-    while time.time() < deadline:
-        try:
-            socket.create_connection(("127.0.0.1", port), timeout=1).close()
-            return proc, port
-        except OSError:
-            time.sleep(0.3)
-    raise RuntimeError("the workbench did not start")
+    proc = start_server(root, port)
+    try:
+        with sync_playwright() as p:
+            browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=[
+                "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-sync",
+                "--disable-background-networking", "--disable-component-update",
+                "--use-angle=swiftshader", "--enable-unsafe-swiftshader"])
+            yield browser.new_page(viewport={"width": 1600, "height": 1400}), port
+            browser.close()
+    finally:
+        os.killpg(proc.pid, 15)
+        proc.wait(20)
 
 
 def _nonblank(png: bytes) -> np.ndarray:
@@ -399,43 +403,31 @@ def _nonblank(png: bytes) -> np.ndarray:
 def test_compare_page_embeds_both_rollouts_stepped_by_one_slider(sessions_root):
     """Compare: the two checkpoints' 3-D rollouts side by side in the page (two viser iframes of one
     `seairl view --compare` process); A's frame slider moves both; leaving the page stops it."""
-    from playwright.sync_api import sync_playwright
-    proc, port = _start_workbench(sessions_root)
-    try:
-        with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=[
-                "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-sync",
-                "--disable-background-networking", "--disable-component-update",
-                "--use-angle=swiftshader", "--enable-unsafe-swiftshader"])
-            page = browser.new_page(viewport={"width": 1600, "height": 1400})
-            page.goto(f"http://127.0.0.1:{port}/compare")
-            page.get_by_role("button", name="Show both rollouts in 3-D").click(timeout=120_000)
-            # a fresh tab opened at a page's URL runs the app (its navigation), not the page's script alone
-            assert page.locator("[data-testid='stSidebarNav'] a", has_text="Compare checkpoints").count() == 1
-            page.wait_for_selector("iframe[title='st.iframe']", timeout=120_000)
-            page.wait_for_function("document.querySelectorAll(\"iframe[title='st.iframe']\").length == 2",
-                                   timeout=120_000)
-            page.wait_for_selector("[data-testid='stApp'][data-test-script-state='notRunning']", timeout=120_000)
-            frames = page.locator("iframe[title='st.iframe']")
-            for i in range(2):       # (no scrolling: the page may still be laying out; screenshots scroll)
-                frames.nth(i).content_frame.locator("canvas").first.wait_for(timeout=90_000)
-            page.wait_for_timeout(6000)
-            before = [_nonblank(frames.nth(i).screenshot()) for i in range(2)]
-            slider = frames.nth(0).content_frame.get_by_role("slider").first
-            slider.focus()
-            slider.press("End")                              # the last frame of the rollout
-            page.wait_for_timeout(4000)
-            after = [_nonblank(frames.nth(i).screenshot()) for i in range(2)]
-            for side, b, a in zip("AB", before, after):
-                assert np.abs(a - b).mean() > 0.5, f"{side}'s view did not move with A's slider"
-            page.screenshot(path=str(ARTIFACTS / "workbench-compare-3d.png"), full_page=True)
-            # leaving the page stops the viewer process
-            page.goto(f"http://127.0.0.1:{port}/")
-            page.wait_for_selector("[data-testid='stApp'][data-test-script-state='notRunning']", timeout=60_000)
-            browser.close()
-    finally:
-        os.killpg(proc.pid, 15)
-        proc.wait(20)
+    with _browser_on(sessions_root) as (page, port):
+        page.goto(f"http://127.0.0.1:{port}/compare")
+        page.get_by_role("button", name="Show both rollouts in 3-D").click(timeout=120_000)
+        # a fresh tab opened at a page's URL runs the app (its navigation), not the page's script alone
+        assert page.locator("[data-testid='stSidebarNav'] a", has_text="Compare checkpoints").count() == 1
+        page.wait_for_selector("iframe[title='st.iframe']", timeout=120_000)
+        page.wait_for_function("document.querySelectorAll(\"iframe[title='st.iframe']\").length == 2",
+                               timeout=120_000)
+        page.wait_for_selector("[data-testid='stApp'][data-test-script-state='notRunning']", timeout=120_000)
+        frames = page.locator("iframe[title='st.iframe']")
+        for i in range(2):       # (no scrolling: the page may still be laying out; screenshots scroll)
+            frames.nth(i).content_frame.locator("canvas").first.wait_for(timeout=90_000)
+        page.wait_for_timeout(6000)
+        before = [_nonblank(frames.nth(i).screenshot()) for i in range(2)]
+        slider = frames.nth(0).content_frame.get_by_role("slider").first
+        slider.focus()
+        slider.press("End")                              # the last frame of the rollout
+        page.wait_for_timeout(4000)
+        after = [_nonblank(frames.nth(i).screenshot()) for i in range(2)]
+        for side, b, a in zip("AB", before, after):
+            assert np.abs(a - b).mean() > 0.5, f"{side}'s view did not move with A's slider"
+        page.screenshot(path=str(ARTIFACTS / "workbench-compare-3d.png"), full_page=True)
+        # leaving the page stops the viewer process
+        page.goto(f"http://127.0.0.1:{port}/")
+        page.wait_for_selector("[data-testid='stApp'][data-test-script-state='notRunning']", timeout=60_000)
     out = subprocess.run(["pgrep", "-f", f"seairl.cli view {sessions_root}"], capture_output=True, text=True)
     assert not out.stdout.strip(), f"the compare viewer still runs: {out.stdout}"
 
@@ -444,27 +436,15 @@ def test_compare_page_embeds_both_rollouts_stepped_by_one_slider(sessions_root):
 def test_timeline_page_embeds_the_rerun_viewer(sessions_root):
     """Latent timeline: the session's Rerun recording served on demand and embedded in the page
     (the web viewer's iframe loads and draws its canvas)."""
-    from playwright.sync_api import sync_playwright
-    proc, port = _start_workbench(sessions_root)
-    try:
-        with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=[
-                "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-sync",
-                "--disable-background-networking", "--disable-component-update",
-                "--use-angle=swiftshader", "--enable-unsafe-swiftshader"])
-            page = browser.new_page(viewport={"width": 1600, "height": 1400})
-            page.goto(f"http://127.0.0.1:{port}/timeline")
-            page.get_by_role("button", name="Serve the Rerun web viewer").click(timeout=120_000)
-            assert page.locator("[data-testid='stSidebarNav'] a", has_text="Latent timeline").count() == 1
-            page.get_by_role("heading", name="Rerun recording").wait_for(timeout=120_000)
-            page.wait_for_selector("[data-testid='stApp'][data-test-script-state='notRunning']", timeout=120_000)
-            frame = page.locator("iframe[title='st.iframe']").last
-            frame.content_frame.locator("canvas").first.wait_for(timeout=90_000)
-            src = frame.get_attribute("src")
-            assert src.startswith("http://127.0.0.1:")
-            page.wait_for_timeout(3000)
-            page.screenshot(path=str(ARTIFACTS / "workbench-timeline-rerun.png"), full_page=True)
-            browser.close()
-    finally:
-        os.killpg(proc.pid, 15)
-        proc.wait(20)
+    with _browser_on(sessions_root) as (page, port):
+        page.goto(f"http://127.0.0.1:{port}/timeline")
+        page.get_by_role("button", name="Serve the Rerun web viewer").click(timeout=120_000)
+        assert page.locator("[data-testid='stSidebarNav'] a", has_text="Latent timeline").count() == 1
+        page.get_by_role("heading", name="Rerun recording").wait_for(timeout=120_000)
+        page.wait_for_selector("[data-testid='stApp'][data-test-script-state='notRunning']", timeout=120_000)
+        frame = page.locator("iframe[title='st.iframe']").last
+        frame.content_frame.locator("canvas").first.wait_for(timeout=90_000)
+        src = frame.get_attribute("src")
+        assert src.startswith("http://127.0.0.1:")
+        page.wait_for_timeout(3000)
+        page.screenshot(path=str(ARTIFACTS / "workbench-timeline-rerun.png"), full_page=True)

@@ -71,17 +71,20 @@ def default_session(rows: list[dict], prefer=None) -> int:
     return max(range(len(rows)), key=rank) if rows else 0
 
 
-def has_features(r: dict) -> bool:
-    """Whether the session's last analysis file holds the expert features (the t-SNE's input;
-    results copies keep them for seed 0 only). Reads the file's directory, not its arrays."""
-    its = S.list_analysis(Path(r["path"]))
-    if not its:
-        return False
+def analysis_has_features(path, iteration: int) -> bool:
+    """Whether a session's analysis file at ``iteration`` holds the expert features (the t-SNE's
+    input; results copies keep them for seed 0 only). Reads the file's directory, not its arrays."""
     try:
-        with np.load(Path(r["path"]) / "analysis" / f"it{its[-1]:06d}.npz") as z:
+        with np.load(Path(path) / "analysis" / f"it{int(iteration):06d}.npz") as z:
             return "expert/features" in z.files
     except (OSError, ValueError):
         return False
+
+
+def has_features(r: dict) -> bool:
+    """:func:`analysis_has_features` of the session's last analysis file."""
+    its = S.list_analysis(Path(r["path"]))
+    return bool(its) and analysis_has_features(r["path"], its[-1])
 
 
 def pick_session(rows: list[dict], key: str, label: str = "Session", index: int | None = None, prefer=None) -> dict:

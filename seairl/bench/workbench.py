@@ -40,7 +40,7 @@ DRAWN = (".js-plotly-plot, [data-testid='stAlert'], [data-testid='stException'],
          "[data-testid='stMarkdownContainer'] table")
 
 
-def _free_port() -> int:
+def free_port() -> int:
     with socket.socket() as s:
         s.bind(("127.0.0.1", 0))
         return s.getsockname()[1]
@@ -53,7 +53,9 @@ def _chromium() -> str:
     return path
 
 
-def _server(folder: Path, port: int) -> subprocess.Popen:
+def start_server(folder: Path, port: int) -> subprocess.Popen:
+    """``streamlit run workbench/app.py`` on 127.0.0.1:``port`` for ``folder``, returned once it listens
+    (its own process group: stop it with ``os.killpg``)."""
     app = REPO / "workbench" / "app.py"
     if not app.exists():
         raise SystemExit(f"error: {app} not found (run the benchmark from a checkout of the repository)")
@@ -129,8 +131,8 @@ def time_navigation(page, name: str, timeout_s: float = 180.0) -> tuple[float, s
 def measure_folder(folder: Path, repeats: int, pages=tuple(PAGES)) -> dict:
     from playwright.sync_api import sync_playwright
 
-    port = _free_port()
-    proc = _server(folder, port)
+    port = free_port()
+    proc = start_server(folder, port)
     out = {}
     try:
         with sync_playwright() as p:
@@ -193,8 +195,7 @@ def long_session(folder: Path, env_steps: int = 1_000_000, eval_every: int = 10)
     name = f"seairl-ml5-{env_steps // 1000}k"
     root = folder / name
     if (root / "status.json").exists():
-        import json as _json
-        if (_json.loads((root / "status.json").read_text()).get("env_steps") or 0) >= env_steps - 8 * 256:
+        if (json.loads((root / "status.json").read_text()).get("env_steps") or 0) >= env_steps - 8 * 256:
             return root                                   # made by an earlier run of this benchmark
         raise SystemExit(f"error: {root} exists but is not a finished {env_steps:,}-step benchmark session; "
                          "move it away")
@@ -217,8 +218,7 @@ def long_session(folder: Path, env_steps: int = 1_000_000, eval_every: int = 10)
                      for i in eval_its], ignore_index=True)
     # the trainer has finished and released the folder; this benchmark's own scratch session
     w = SessionWriter(root)
-    import json as _json
-    w.write_config({**_json.loads((root / "config.json").read_text()), "steps": n_it * per_it})
+    w.write_config({**json.loads((root / "config.json").read_text()), "steps": n_it * per_it})
     w.write_metrics(rows)
     w.write_evals(evs)
     for sub in ("analysis", "rollouts"):

@@ -242,21 +242,29 @@ def _progress_of(job: Job) -> float:
     return min(0.95, st.get("env_steps", 0) / total)
 
 
+def _missing_demos(jobs: list[Job]) -> dict[str, str]:
+    """{suite: path} of the demonstration files still to make; an existing file is validated (a
+    broken one is an error naming it, before any session starts)."""
+    from ..data.demos import load_demos
+
+    need = {}
+    for j in jobs:
+        if Path(j.demos).exists():
+            load_demos(j.demos, suite=j.suite)
+        else:
+            need[j.suite] = j.demos
+    return need
+
+
 def _ensure_demos(ray, jobs: list[Job], budget: Budget, bar_write) -> None:
     """Make the missing demonstration files (one Ray task per suite) before any session starts."""
-    from ..data.demos import collect_demos, load_demos, save_demos
+    from ..data.demos import collect_demos, save_demos
 
     def make(suite: str, path: str, n: int) -> str:
         save_demos(collect_demos(suite, n, progress=False), Path(path))
         return path
 
-    need = {}
-    for j in jobs:
-        p = Path(j.demos)
-        if p.exists():
-            load_demos(p, suite=j.suite)       # a broken file is an error naming it, before the grid
-        else:
-            need[j.suite] = j.demos
+    need = _missing_demos(jobs)
     if not need:
         return
     bar_write(f"making demonstrations for {', '.join(need)} ({budget.demo_episodes} episodes per scenario)")
@@ -274,15 +282,11 @@ def _run_in_process(todo: list[Job], budget: Budget, record, say) -> None:
     """``workers=0``: every session in this process, one after another, without Ray (for a
     debugger, and for machines where Ray cannot start). A failed session is retried once, as
     Ray's ``max_retries=1`` does; sessions share the process (each seeds its own RNGs)."""
-    from ..data.demos import collect_demos, load_demos, save_demos
+    from ..data.demos import collect_demos, save_demos
 
-    for suite, path in {j.suite: j.demos for j in todo}.items():
-        p = Path(path)
-        if p.exists():
-            load_demos(p, suite=suite)          # a broken file is an error naming it, before the grid
-        else:
-            say(f"making demonstrations for {suite} ({budget.demo_episodes} episodes per scenario)")
-            save_demos(collect_demos(suite, budget.demo_episodes, progress=False), p)
+    for suite, path in _missing_demos(todo).items():
+        say(f"making demonstrations for {suite} ({budget.demo_episodes} episodes per scenario)")
+        save_demos(collect_demos(suite, budget.demo_episodes, progress=False), Path(path))
     for j in todo:
         for attempt in (1, 2):
             try:

@@ -6,7 +6,7 @@ import streamlit as st
 
 from seairl.analysis.figures import cluster_figures, phase_agreement, session_tsne
 from seairl.data.demos import NO_GROUND_TRUTH
-from workbench.common import S, has_features, session_and_iteration
+from workbench.common import S, analysis_has_features, has_features, session_and_iteration
 
 r, it, extra = session_and_iteration("Sub-task clusters", "analysis", "clusters", columns=3, prefer=has_features)
 with extra[0]:
@@ -20,7 +20,7 @@ def embed(path: str, iteration: int, n: int, with_policy: bool, mtime: float):
 
 
 src = Path(r["path"]) / "analysis" / f"it{int(it):06d}.npz"
-if "features" not in S.load_analysis(Path(r["path"]), it).get("expert", {}):
+if not analysis_has_features(r["path"], it):
     st.info(f"**{r['name']}** @ iteration {it} has no state-action features to embed: results copies "
             "(`seairl report`'s docs/results/data/) keep them only for seed 0 of each SEAIRL / DIGAIL row "
             "(the sessions the report draws). Pick a `-s0` session, or open a full sessions folder.")
