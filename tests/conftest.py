@@ -26,6 +26,8 @@ def tiny_config(algo, suite, demo_dir, sessions_dir, **kw):
                 ppo_epochs=2, disc_updates=2, inverse_model_updates=2, pretrain_max_steps=3, eval_episodes=1,
                 eval_every=1, checkpoint_every=1, demos=str(demo_dir / f"{suite}_demos.npz"),
                 sessions_dir=str(sessions_dir), session=f"{algo}-{suite}".replace(":", "-"))
+    if kw.get("learner") == "sac":        # PPO's options are refused with SAC
+        del base["minibatch_size"], base["ppo_epochs"]
     base.update(kw)
     return preset(algo, **base)
 

@@ -28,6 +28,14 @@ def test_grid_config_errors(tmp_path):
     # in-training evaluations: >= 10 episodes per suite (Fetch/Hopper have one scenario), else the budget's 3
     small = {j.suite: j.config().eval_episodes for j in make_jobs("small", ["hopper", "fetch", "ml5", "mt10"], ["gail"], 1, tmp_path)}
     assert small == {"hopper": 10, "fetch": 10, "ml5": 3, "mt10": 3}, small
+    # --learner sac: every budget's configs validate (its PPO-only overrides go to PPO sessions only)
+    from seairl.core.config import ALL_ALGOS, SUITE_ORDER
+    from seairl.run.reproduce import grid_folder
+    for budget in BUDGETS:
+        for j in make_jobs(budget, SUITE_ORDER, ALL_ALGOS, 1, tmp_path, learner="sac"):
+            assert j.config().learner == ("ppo" if j.algo == "bc" else "sac")
+    assert grid_folder(tmp_path, "small", "sac").name == "reproduce-small-sac"
+    assert grid_folder(tmp_path, "small").name == "reproduce-small"
 
 
 def _png_not_blank(path: Path) -> bool:

@@ -368,8 +368,10 @@ def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None 
     (default: docs/results/data/<budget>/)."""
     grid, df = read_grid(Path(grid_dir))
     budget = grid.get("budget", "unknown")
-    out = Path(out) if out else Path("docs/results") / budget / "report.md"
-    data_dir = Path(data_dir) if data_dir else Path("docs/results/data") / budget
+    learner = grid.get("learner", "ppo")
+    tag = budget if learner == "ppo" else f"{budget}-{learner}"
+    out = Path(out) if out else Path("docs/results") / tag / "report.md"
+    data_dir = Path(data_dir) if data_dir else Path("docs/results/data") / tag
     fig_dir = out.parent / "figures"
     fig_dir.mkdir(parents=True, exist_ok=True)
     algos = [a for a in ALL_ALGOS if a in set(df.algo)]
@@ -385,9 +387,13 @@ def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None 
     m = grid.get("machine", {})
     seeds = df.groupby(["algo", "suite"]).size()
     wall = grid.get("wall_s_total", 0.0)
-    md += [f"# Reproduction report — budget `{budget}`", "",
+    learner_txt = ("PPO (the paper's on-policy learner)" if learner == "ppo" else
+                   "SAC (off-policy, `--learner sac`; ML5's transfer phase runs PPO)")
+    md += [f"# Reproduction report — budget `{budget}`, learner {learner.upper()}", "",
            f"Generated {time.strftime('%Y-%m-%d %H:%M')} by `seairl report {grid_dir}` from the grid folder "
-           f"written by `seairl reproduce --budget {budget}`. Code commit `{m.get('code_commit', 'unknown')}`.", "",
+           f"written by `seairl reproduce --budget {budget}"
+           f"{'' if learner == 'ppo' else ' --learner ' + learner}`. Code commit `{m.get('code_commit', 'unknown')}`.", "",
+           f"- **Learner of the adversarial methods**: {learner_txt}.",
            f"- **Machine**: {m.get('cpu', '?')}, {m.get('cores', '?')} cores, {m.get('platform', '?')}, "
            f"torch {m.get('torch', '?')}; {grid.get('workers', '?')} Ray workers "
            f"({grid.get('ray_address', 'local')}).",

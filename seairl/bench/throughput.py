@@ -31,12 +31,13 @@ def raw_rate(suite, num_envs: int, mode: str, steps: int) -> float:
     return rate
 
 
-def make_trainer(algo: str, suite_name: str, demos: str, num_envs: int, mode: str):
+def make_trainer(algo: str, suite_name: str, demos: str, num_envs: int, mode: str, learner: str = "ppo"):
     from seairl.core.config import preset
     from seairl.training.trainer import Trainer
 
+    extra = dict(sac_warmup_steps=1) if learner == "sac" else {}     # SAC: every timed iteration updates
     cfg = preset(algo, suite=suite_name, demos=demos, pretrain_max_steps=5, num_envs=num_envs, env_mode=mode,
-                 sessions_dir="/tmp/seairl-bench", session=f"{algo}-{suite_name}")
+                 sessions_dir="/tmp/seairl-bench", session=f"{algo}-{suite_name}", learner=learner, **extra)
     tr = Trainer(cfg, progress=False)
     tr.pretrain()
     prebuild(tr.suite, tr.collector.start(tr.iteration))
@@ -55,7 +56,8 @@ def time_iterations(tr, iters: int) -> tuple[list[float], list[float], list[floa
 
 
 def main(out: Path, suites=("hopper", "mt10"), algos=("gail", "digail", "eairl", "seairl"),
-         iters: int = 3, repeats: int = 3, num_envs: int = 8, mode: str = "sync") -> dict:
+         iters: int = 3, repeats: int = 3, num_envs: int = 8, mode: str = "sync",
+         learners=("ppo", "sac")) -> dict:
     """Per (suite, algo): ``repeats`` pairs of (raw env rate, ``iters`` training iterations) measured
     back to back, so each pair's ratio sees the same machine load; the median ratio is reported."""
     from seairl.envs import get_suite
@@ -68,8 +70,8 @@ def main(out: Path, suites=("hopper", "mt10"), algos=("gail", "digail", "eairl",
             save_demos(collect_demos(sname, 2, progress=False), demos)
         suite = get_suite(sname)
         raw_steps = 4096
-        for algo in algos:
-            tr = make_trainer(algo, sname, str(demos), num_envs, mode)
+        for learner, algo in [(lr, a) for lr in learners for a in algos]:
+            tr = make_trainer(algo, sname, str(demos), num_envs, mode, learner)
             raws, rates, t_roll, t_upd, ratios = [], [], [], [], []
             for _ in range(repeats):
                 raw = raw_rate(suite, num_envs, mode, raw_steps)
@@ -77,13 +79,14 @@ def main(out: Path, suites=("hopper", "mt10"), algos=("gail", "digail", "eairl",
                 raws.append(raw); rates += r; t_roll += tro; t_upd += tu
                 ratios.append(statistics.median(r) / raw)
             tr.collector.close()
-            row = {"suite": sname, "algo": algo, "median_steps_per_s": statistics.median(rates),
+            batch = tr.cfg.num_envs * tr.cfg.rollout_steps
+            row = {"suite": sname, "algo": algo, "learner": learner, "median_steps_per_s": statistics.median(rates),
                    "raw_env_steps_per_s": statistics.median(raws), "ratio": statistics.median(ratios),
                    "all_ratios": ratios, "all_steps_per_s": rates, "all_raw_steps_per_s": raws,
                    "median_rollout_s": statistics.median(t_roll), "median_update_s": statistics.median(t_upd),
-                   "batch": tr.cfg.num_envs * tr.cfg.rollout_steps}
+                   "batch": batch, "update_ms_per_env_step": 1e3 * statistics.median(t_upd) / batch}
             rows.append(row)
-            print(f"{sname:6s} {algo:7s} train {row['median_steps_per_s']:7.0f} steps/s  raw {row['raw_env_steps_per_s']:7.0f}  "
+            print(f"{sname:6s} {algo:7s} {learner} train {row['median_steps_per_s']:7.0f} steps/s  raw {row['raw_env_steps_per_s']:7.0f}  "
                   f"ratio {row['ratio']:.2f} (pairs {', '.join(f'{x:.2f}' for x in ratios)}; rollout "
                   f"{row['median_rollout_s']:.2f}s, update {row['median_update_s']:.2f}s)", flush=True)
     res = {"what": "training iteration throughput vs raw env steps/s (same envs, same workers; "
@@ -93,9 +96,11 @@ def main(out: Path, suites=("hopper", "mt10"), algos=("gail", "digail", "eairl",
            "date": time.strftime("%Y-%m-%d %H:%M"), "rows": rows}
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(res, indent=2))
-    md = ["| suite | algo | training steps/s | raw env steps/s | ratio (median of pairs) | update s / iteration |",
-          "|---|---|---:|---:|---:|---:|"]
-    md += [f"| {r['suite']} | {r['algo']} | {r['median_steps_per_s']:.0f} | {r['raw_env_steps_per_s']:.0f} | "
-           f"{r['ratio']:.2f} | {r['median_update_s']:.2f} |" for r in rows]
+    md = ["| suite | algo | learner | training steps/s | raw env steps/s | ratio (median of pairs) | "
+          "update s / iteration | update ms / env step |",
+          "|---|---|---|---:|---:|---:|---:|---:|"]
+    md += [f"| {r['suite']} | {r['algo']} | {r['learner']} | {r['median_steps_per_s']:.0f} | "
+           f"{r['raw_env_steps_per_s']:.0f} | {r['ratio']:.2f} | {r['median_update_s']:.2f} | "
+           f"{r['update_ms_per_env_step']:.2f} |" for r in rows]
     out.with_suffix(".md").write_text("\n".join(md) + "\n")
     return res

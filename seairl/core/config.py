@@ -161,6 +161,36 @@ class TrainConfig:
     absorbing: bool = True
     """Model early termination with an absorbing state (DAC-style) instead of ending the return."""
 
+    # --- the learner ---
+    learner: Literal["ppo", "sac"] = "ppo"
+    """ppo: the paper's on-policy PPO on each rollout (seairl/core/ppo.py). sac: soft actor-critic on a
+    replay buffer, DAC-style (seairl/core/sac.py): the discriminator, Ω and Φ learn on replayed policy
+    transitions, the rewards of each minibatch are recomputed with the current reward; far fewer
+    environment steps, more compute per step. The options of the other learner are refused."""
+    sac_lr: float = 3e-4
+    """--learner sac: Adam learning rate of the actor π, the twin critics and the temperature."""
+    sac_batch: int = 256
+    """--learner sac: replayed transitions per gradient step."""
+    sac_buffer: int = 1_000_000
+    """--learner sac: replay-buffer capacity in transitions (the oldest are overwritten)."""
+    sac_utd: float = 1.0
+    """--learner sac: gradient steps per environment step (the update-to-data ratio)."""
+    sac_warmup_steps: int = 2_000
+    """--learner sac: transitions collected (with the starting π) before the first update."""
+    sac_tau: float = 0.005
+    """--learner sac: Polyak rate of the target critics, Q' ← (1 − τ) Q' + τ Q."""
+    sac_alpha: float = -1.0
+    """--learner sac: the entropy temperature α; < 0 learns it (from sac_init_alpha) towards the
+    target entropy sac_target_entropy × |A|."""
+    sac_init_alpha: float = 0.1
+    """--learner sac: the learned temperature's starting value."""
+    sac_action_penalty: float = 1.0
+    """--learner sac: weight of Σ relu(|μ − centre| − half-width)² in the actor loss, which pulls π's
+    (unsquashed) mean back into the action box (the critics see the clipped action; seairl/core/sac.py)."""
+    sac_target_entropy: float = -1.0
+    """--learner sac: the learned temperature's target entropy per action dimension (−1: H̄ = −|A|,
+    SAC's default)."""
+
     # --- discriminator / reward ---
     disc_lr: float = 1e-3
     """Adam learning rate of the reward / discriminator r_ξ."""
@@ -326,12 +356,41 @@ FINETUNE_RATES = dict(lr=1e-4, ppo_epochs=4)
 SCRATCH_RATES = dict(lr=3e-4, ppo_epochs=10)
 
 
-def preset_defaults(algo: str, init: str = "pretrained") -> dict:
+# The off-policy learner's defaults (DAC-style): short rollouts between rounds of updates (one
+# gradient step per environment step), a discriminator with DAC's gradient penalty of 10 trained on
+# replayed transitions, evaluations and checkpoints spaced for its smaller iterations.
+SAC_DEFAULTS = dict(rollout_steps=32, grad_penalty=10.0, disc_updates=32, disc_batch=256, eval_every=80,
+                    checkpoint_every=40)
+
+PPO_ONLY = ("lr", "ppo_epochs", "minibatch_size", "clip", "value_coef", "max_grad_norm", "gae_lambda",
+            "normalize_advantages", "disc_replay")
+"""Options only --learner ppo reads (SAC replays from its buffer: no disc_replay)."""
+SAC_ONLY = ("sac_lr", "sac_batch", "sac_buffer", "sac_utd", "sac_warmup_steps", "sac_tau", "sac_alpha",
+            "sac_init_alpha", "sac_target_entropy", "sac_action_penalty")
+"""Options only --learner sac reads."""
+
+
+def preset_defaults(algo: str, init: str = "pretrained", learner: str = "ppo") -> dict:
     """The defaults ``preset``/``seairl train`` apply under the user's overrides: the algorithm's
-    own (:data:`PRESET_DEFAULTS`) and PPO's rates for ``init`` (:data:`FINETUNE_RATES` for a
-    pretrained start, :data:`SCRATCH_RATES` for a random one)."""
-    rates = SCRATCH_RATES if init == "scratch" else FINETUNE_RATES
+    own (:data:`PRESET_DEFAULTS`) and the learner's: PPO's rates for ``init`` (:data:`FINETUNE_RATES`
+    for a pretrained start, :data:`SCRATCH_RATES` for a random one), or :data:`SAC_DEFAULTS`."""
+    if learner == "sac":
+        rates = SAC_DEFAULTS
+    else:
+        rates = SCRATCH_RATES if init == "scratch" else FINETUNE_RATES
     return {**rates, **PRESET_DEFAULTS[algo]}
+
+
+def transfer_ppo_config(cfg: TrainConfig, init: str) -> TrainConfig:
+    """The config the transfer phase's PPO reads: the session's own, or for a ``--learner sac`` session
+    PPO's rollout length and rates (:data:`FINETUNE_RATES` from the phase-1 policy, :data:`SCRATCH_RATES`
+    from scratch) — transfer runs PPO for every session until it has a SAC path (issue 15)."""
+    if cfg.learner == "ppo":
+        return cfg
+    rates = FINETUNE_RATES if init == "phase1" else SCRATCH_RATES
+    default = {f.name: f.default for f in dataclasses.fields(TrainConfig)}
+    return dataclasses.replace(cfg, learner="ppo", rollout_steps=default["rollout_steps"], **rates,
+                               **{k: default[k] for k in SAC_ONLY})
 
 
 def preset(algo: str, **overrides) -> TrainConfig:
@@ -339,7 +398,7 @@ def preset(algo: str, **overrides) -> TrainConfig:
     if algo not in PRESETS:
         raise ConfigError(f"unknown algo {algo!r}; valid: {', '.join(ALL_ALGOS)}")
     fields = dict(PRESETS[algo])
-    fields.update(preset_defaults(algo, overrides.get("init", "pretrained")))
+    fields.update(preset_defaults(algo, overrides.get("init", "pretrained"), overrides.get("learner", "ppo")))
     fields.update(overrides)
     return TrainConfig(algo=algo, **fields).resolved()
 
@@ -361,6 +420,9 @@ RANGES: dict[str, tuple] = {
     "vae_beta": NONNEG, "vae_temp_start": POS, "vae_temp_end": POS,
     "bc_iters": INT_MIN0, "eval_every": INT_MIN0, "eval_episodes": INT_MIN1, "checkpoint_every": INT_MIN1,
     "rerun_rollout_every": INT_MIN0, "torch_threads": INT_MIN1, "init_log_std": (-20, 2, True, True),
+    "sac_lr": POS, "sac_batch": INT_MIN1, "sac_buffer": INT_MIN1, "sac_utd": POS, "sac_warmup_steps": INT_MIN0,
+    "sac_tau": (0, 1, False, True), "sac_alpha": (None, None, True, True), "sac_init_alpha": POS,
+    "sac_target_entropy": (None, None, True, True), "sac_action_penalty": NONNEG,
 }
 
 
@@ -407,6 +469,18 @@ def check_session_name(name: str, option: str = "--session") -> None:
                           f"(no '/', not starting with '.')")
 
 
+def check_learner_options(cfg: TrainConfig, given: tuple[str, ...] | None = None) -> None:
+    """Refuse an option of the other learner: one that differs from its default (or, with ``given``,
+    one the user gave), naming the option and both learners."""
+    defaults = {f.name: f.default for f in dataclasses.fields(TrainConfig)}
+    other = PPO_ONLY if cfg.learner == "sac" else SAC_ONLY
+    owner = "ppo" if cfg.learner == "sac" else "sac"
+    for k in other:
+        if (k in given) if given is not None else getattr(cfg, k) != defaults[k]:
+            raise ConfigError(f"--{k.replace('_', '-')} is an option of --learner {owner}, but this session's "
+                              f"learner is --learner {cfg.learner}: drop it, or use --learner {owner}")
+
+
 def validate(cfg: TrainConfig) -> None:
     """Reject combinations that make no sense, naming the switches that conflict."""
     from seairl.envs import UnknownNameError, get_suite
@@ -432,7 +506,10 @@ def validate(cfg: TrainConfig) -> None:
     if cfg.algo == "bc" and (cfg.steps != 0 or cfg.bc_iters < 1):
         raise ConfigError(f"--algo bc has no adversarial phase: it needs --steps 0 (got {cfg.steps}) "
                           f"and --bc-iters >= 1 (got {cfg.bc_iters})")
-    if cfg.minibatch_size > cfg.num_envs * cfg.rollout_steps:
+    if cfg.learner not in ("ppo", "sac"):
+        raise ConfigError(f"--learner {cfg.learner!r} is unknown; valid: ppo, sac")
+    check_learner_options(cfg)
+    if cfg.learner == "ppo" and cfg.minibatch_size > cfg.num_envs * cfg.rollout_steps:
         raise ConfigError(f"--minibatch-size {cfg.minibatch_size} exceeds the rollout batch "
                           f"--num-envs x --rollout-steps = {cfg.num_envs * cfg.rollout_steps}")
     if cfg.algo not in PRESETS:         # (a config.json is not checked against the Literal types)
@@ -472,7 +549,8 @@ class Budget:
     min_curve_episodes: int = 10
     """At least this many in-training evaluation episodes per suite (spread over its scenarios)."""
     overrides: dict = dataclasses.field(default_factory=dict)
-    """TrainConfig overrides for every algorithm of this budget (``"bc"``: only for BC)."""
+    """TrainConfig overrides of this budget: ``"all"`` every session; ``"ppo"`` / ``"sac"`` the sessions of that
+    learner (``"ppo"`` also BC's, whose config keeps PPO's fields); ``"bc"`` only BC."""
     purpose: str = ""
 
 
@@ -484,8 +562,10 @@ BUDGETS: dict[str, Budget] = {
     "smoke": Budget(
         "smoke", steps={"hopper": 256, "walker": 256, "fetch": 256, "mt10": 256, "ml5": 256},
         transfer_steps=256, seeds=1, demo_episodes=2, eval_episodes=1, final_episodes=1, evals=0, min_curve_episodes=1,
-        overrides={"all": dict(num_envs=2, rollout_steps=128, minibatch_size=128, pretrain_max_steps=10,
-                               disc_updates=2, ppo_epochs=1), "bc": dict(bc_iters=20)},
+        overrides={"all": dict(num_envs=2, pretrain_max_steps=10, disc_updates=2),
+                   "ppo": dict(rollout_steps=128, minibatch_size=128, ppo_epochs=1),
+                   "sac": dict(rollout_steps=32, sac_warmup_steps=64, sac_batch=64, disc_batch=64, sac_utd=0.25),
+                   "bc": dict(bc_iters=20)},
         purpose="wiring check (a test runs it); numbers mean nothing"),
     # Sized for under 2 hours of 2 cores for the whole grid (5 algorithms x 5 suites x 2 seeds):
     # measured 2026-12-13, 46 of its 50 sessions in 91.5 min; a 3rd seed (--seeds 3) added its 23
@@ -500,6 +580,6 @@ BUDGETS: dict[str, Budget] = {
         "full", steps={"hopper": 3_000_000, "walker": 5_000_000, "fetch": 2_000_000, "mt10": 10_000_000,
                        "ml5": 5_000_000},
         transfer_steps=2_000_000, seeds=5, demo_episodes=50, eval_episodes=10, final_episodes=100, evals=50,
-        overrides={"all": dict(num_envs=16, rollout_steps=512, minibatch_size=512)},
+        overrides={"all": dict(num_envs=16), "ppo": dict(rollout_steps=512, minibatch_size=512)},
         purpose="the paper's scale (5 seeds, 100 final episodes); a cluster job (--ray-address)"),
 }

@@ -119,6 +119,33 @@ def learner_reward(r_hat: torch.Tensor, terminal: torch.Tensor | None, absorbing
     return r + gamma * terminal * (absorbing_value / scale)
 
 
+def soft_bellman_target(reward: torch.Tensor, terminal: torch.Tensor, q_next: torch.Tensor,
+                        log_pi_next: torch.Tensor, alpha: float, gamma: float) -> torch.Tensor:
+    """SAC's critic target (Haarnoja et al. 2018, clipped double-Q of TD3):
+
+    y = r_learn + γ (1 − terminal) [min_j Q'_j(s', c', a') − α log π(a'|s', c')],   a' ~ π(·|s', c'),
+
+    ``q_next`` [2, n] the twin target critics at (s', c', a'). ``terminal`` cuts the bootstrap: with an
+    absorbing state the return after a termination is already in r_learn (the tail γ V(s_a),
+    :func:`learner_reward`); a truncation is not terminal and bootstraps from the real s'."""
+    return reward + gamma * (1.0 - terminal) * (q_next.min(0).values - alpha * log_pi_next)
+
+
+def sac_critic_loss(q: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """Σ_j E[(Q_j(s, c, a) − y)²] over the twin critics (``q`` [2, n], ``target`` [n], no gradient)."""
+    return ((q - target.detach()) ** 2).mean(-1).sum()
+
+
+def sac_actor_loss(q_pi: torch.Tensor, log_pi: torch.Tensor, alpha: float) -> torch.Tensor:
+    """E[α log π(ã|s,c) − min_j Q_j(s, c, ã)], ã = μ(s,c) + σ ε reparameterised (``q_pi`` [2, n])."""
+    return (alpha * log_pi - q_pi.min(0).values).mean()
+
+
+def sac_temperature_loss(log_alpha: torch.Tensor, log_pi: torch.Tensor, target_entropy: float) -> torch.Tensor:
+    """−E[log α (log π(ã|s,c) + H̄)]: α rises when the entropy −E[log π] is below the target H̄."""
+    return -(log_alpha * (log_pi.detach() + target_entropy)).mean()
+
+
 def inverse_model_loss(pred_action_mean: torch.Tensor, action: torch.Tensor) -> torch.Tensor:
     """l_q = |Ω_ϕ(â | s, c, s') − a|²  (Eq. 8): squared error summed over action dims, batch mean."""
     return ((pred_action_mean - action) ** 2).sum(-1).mean()

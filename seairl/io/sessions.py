@@ -381,6 +381,23 @@ class SessionWriter:
         return path
 
 
+    def replay_path(self, iteration: int) -> Path:
+        return replay_path(self.root, iteration)
+
+    def prune_replay(self, keep_iteration: int) -> None:
+        """Remove every replay buffer but ``keep_iteration``'s (call after its checkpoint is written:
+        the newest checkpoint always has its buffer)."""
+        keep = self.replay_path(keep_iteration)
+        for p in (self.root / "replay").glob("buffer-*.pt"):
+            if p != keep:
+                p.unlink(missing_ok=True)
+
+
+def replay_path(root: Path, iteration: int) -> Path:
+    """``<session>/replay/buffer-<iteration>.pt``: an off-policy learner's replay buffer as of that checkpoint."""
+    return Path(root) / "replay" / f"buffer-{iteration:06d}.pt"
+
+
 def list_checkpoints(root: Path) -> list[Path]:
     d = Path(root) / "checkpoints"
     if not d.exists():

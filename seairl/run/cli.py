@@ -166,7 +166,8 @@ def _option(argv: list[str], flag: str, default: str) -> str:
 def train_cli(argv: list[str]) -> None:
     """``seairl train --algo {gail,digail,eairl,seairl,bc} --suite S --seed N --steps N --session NAME
     [--overwrite]`` or ``seairl train --resume SESSION [--steps N]``."""
-    from seairl.core.config import PRESETS, ConfigError, TrainConfig, check_range, preset_defaults
+    from seairl.core.config import (PRESETS, ConfigError, TrainConfig, check_learner_options, check_range,
+                                    preset_defaults)
 
     if "--resume" in argv:
         i = argv.index("--resume")
@@ -174,6 +175,8 @@ def train_cli(argv: list[str]) -> None:
             raise SystemExit("error: --resume needs a session folder, e.g. --resume sessions/my-run")
         session = Path(argv[i + 1])
         rest = argv[:i] + argv[i + 2:]
+        fresh_buffer = "--fresh-buffer" in rest
+        rest = [a for a in rest if a != "--fresh-buffer"]
         steps = None
         if "--steps" in rest:
             j = rest.index("--steps")
@@ -184,24 +187,30 @@ def train_cli(argv: list[str]) -> None:
             check_range("steps", steps, 0)
             rest = rest[:j] + rest[j + 2:]
         if rest:
-            raise ConfigError(f"with --resume only --steps may be given (got {' '.join(rest)}); the rest "
+            raise ConfigError(f"with --resume only --steps and --fresh-buffer may be given (got {' '.join(rest)}); the rest "
                               f"comes from {session / 'config.json'}")
         from seairl.data.demos import ensure_demos
         from seairl.io.sessions import read_config
         from seairl.training.trainer import Trainer
         ensure_demos(read_config(session))      # a deleted default file is made again, as for a new session
-        tr = Trainer.resume(session, steps=steps)
+        tr = Trainer.resume(session, steps=steps, fresh_buffer=fresh_buffer)
         print(json.dumps(tr.train(), indent=1, default=float))
         return
     overwrite = "--overwrite" in argv
     argv = [a for a in argv if a != "--overwrite"]
     # the two options the defaults depend on, read before tyro builds the config
     algo, init = _option(argv, "--algo", "seairl"), _option(argv, "--init", "pretrained")
+    learner = _option(argv, "--learner", "ppo")
     if algo not in PRESETS:
         raise SystemExit(f"error: --algo {algo!r} is unknown; valid: {', '.join(PRESETS)}")
-    base = TrainConfig(algo=algo, **PRESETS[algo], **preset_defaults(algo, init))   # PPO's rates follow --init
+    if learner not in ("ppo", "sac"):
+        raise SystemExit(f"error: --learner {learner!r} is unknown; valid: ppo, sac")
+    # PPO's rates follow --init; SAC has its own defaults
+    base = TrainConfig(algo=algo, **PRESETS[algo], **preset_defaults(algo, init, learner))
     cfg = tyro.cli(TrainConfig, default=base, args=argv, prog="seairl train [--overwrite]",
                    description=TRAIN_HELP)
+    # an option of the other learner is refused even at its default value
+    check_learner_options(cfg, given=tuple(a[2:].split("=", 1)[0].replace("-", "_") for a in argv if a.startswith("--")))
     cfg = cfg.resolved()                        # bad numbers and switches fail here, in a fraction of a second
     from seairl.data.demos import ensure_demos
     from seairl.training.recorder import SessionRecorder
@@ -329,7 +338,7 @@ def reproduce(budget: Literal["smoke", "small", "full"] = "small",
               suites: tuple[str, ...] = ("hopper", "walker", "fetch", "mt10", "ml5"),
               algos: tuple[str, ...] = ("gail", "digail", "eairl", "seairl", "bc"),
               seeds: int = 0, workers: int = 2, ray_address: str = "",
-              sessions_dir: Path = Path("sessions")) -> None:
+              sessions_dir: Path = Path("sessions"), learner: Literal["ppo", "sac"] = "ppo") -> None:
     """Run the experiment grid (algorithms x suites x seeds) on Ray; one session each.
 
     Sessions go to SESSIONS_DIR/reproduce-<budget>/<algo>-<suite>-s<seed>/. Finished sessions are
@@ -352,6 +361,8 @@ def reproduce(budget: Literal["smoke", "small", "full"] = "small",
         ray_address: submit to an existing Ray cluster instead (e.g. ray://host:10001 or auto);
             SESSIONS_DIR must then be on a file system all nodes share.
         sessions_dir: where the grid folder goes.
+        learner: the adversarial methods' learner: ppo (the paper's; SESSIONS_DIR/reproduce-<budget>/) or
+            sac (SESSIONS_DIR/reproduce-<budget>-sac/; BC is the same, ML5's transfer phase runs PPO).
     """
     from seairl.core.config import check_range
     from seairl.run.reproduce import run_grid
@@ -359,7 +370,7 @@ def reproduce(budget: Literal["smoke", "small", "full"] = "small",
     check_range("seeds", seeds, 0)
     check_range("workers", workers, 0)
 
-    grid = run_grid(budget, suites, algos, seeds or None, workers, ray_address, sessions_dir)
+    grid = run_grid(budget, suites, algos, seeds or None, workers, ray_address, sessions_dir, learner=learner)
     if grid["failures"]:
         raise SystemExit(f"error: {len(grid['failures'])} sessions failed: "
                          + "; ".join(f"{f['session']}: {f['error']}" for f in grid["failures"]))

@@ -12,6 +12,8 @@ Layout::
     <sessions_dir>/reproduce-<budget>/
         grid.json                          budget, machine, wall time, per-session outcome, failures
         <algo>-<suite>-s<seed>/            an ordinary session (the workbench reads it)
+    <sessions_dir>/reproduce-<budget>-sac/ the same with ``--learner sac`` (BC is the same; ML5's
+                                           transfer phase runs PPO with PPO's rollout settings)
             reproduce.json                 the session's final numbers (what ``seairl report`` reads)
             eval/final.json                final evaluation (train scenarios)
             transfer/phase1/               ML5: the transfer run (evals.parquet, metrics.parquet)
@@ -41,6 +43,7 @@ class Job:
     budget: str
     grid_dir: str
     demos: str
+    learner: str = "ppo"
 
     @property
     def name(self) -> str:
@@ -53,6 +56,10 @@ class Job:
     def config(self):
         b = BUDGETS[self.budget]
         over = dict(b.overrides.get("all", {}))
+        if self.algo != "bc":
+            over.update(b.overrides.get(self.learner, {}), learner=self.learner)
+        else:                   # BC keeps PPO's fields whatever the grid's learner
+            over.update(b.overrides.get("ppo", {}))
         if self.algo == "bc":
             over.update(b.overrides.get("bc", {}))
             over["steps"] = 0
@@ -91,7 +98,12 @@ def demos_path(grid_dir: Path, budget: Budget, suite: str) -> Path:
     return Path("data").absolute() / f"{suite}_demos_{budget.demo_episodes}ep.npz"
 
 
-def make_jobs(budget: str, suites, algos, seeds: int, grid_dir: Path) -> list[Job]:
+def grid_folder(sessions_dir: Path, budget: str, learner: str = "ppo") -> Path:
+    """``<sessions_dir>/reproduce-<budget>`` (PPO, the paper's learner) or ``…-<budget>-sac``."""
+    return (Path(sessions_dir) / (f"reproduce-{budget}" + ("" if learner == "ppo" else f"-{learner}"))).absolute()
+
+
+def make_jobs(budget: str, suites, algos, seeds: int, grid_dir: Path, learner: str = "ppo") -> list[Job]:
     if budget not in BUDGETS:
         raise ConfigError(f"--budget {budget!r} is unknown; valid: {', '.join(BUDGETS)}")
     b = BUDGETS[budget]
@@ -103,7 +115,9 @@ def make_jobs(budget: str, suites, algos, seeds: int, grid_dir: Path) -> list[Jo
             raise ConfigError(f"--algos: {a!r} is unknown; valid: {', '.join(ALL_ALGOS)}")
     if seeds < 1:
         raise ConfigError(f"--seeds must be >= 1 (got {seeds})")
-    jobs = [Job(a, s, seed, budget, str(grid_dir.absolute()), str(demos_path(grid_dir, b, s)))
+    if learner not in ("ppo", "sac"):
+        raise ConfigError(f"--learner {learner!r} is unknown; valid: ppo, sac")
+    jobs = [Job(a, s, seed, budget, str(grid_dir.absolute()), str(demos_path(grid_dir, b, s)), learner)
             for s in suites for a in algos for seed in range(seeds)]
     for j in jobs:
         j.config()          # every config validates before anything starts
@@ -119,7 +133,7 @@ def read_done(job: Job) -> dict | None:
         d = json.loads(p.read_text())
     except json.JSONDecodeError:
         return None
-    return d if d.get("budget") == job.budget else None
+    return d if d.get("budget") == job.budget and d.get("learner", "ppo") == job.learner else None
 
 
 # ---------------------------------------------------------------------------- one session (a Ray task)
@@ -164,6 +178,7 @@ def run_job(job: Job) -> dict:
     # a retried session may hold the results of its failed attempt: replaced (moved to .trash/)
     final = evaluate_session(root, episodes=b.final_episodes, seed=3_000_000, name="final", overwrite=True)
     out = {"algo": job.algo, "suite": job.suite, "seed": job.seed, "budget": job.budget, "session": job.name,
+           "learner": job.learner,
            "steps": cfg.steps, "final_episodes": b.final_episodes, "metric": final["metric"],
            "mean_return": final["mean_return"], "std_return": final["std_return"],
            "success_rate": final["mean_success_rate"],
@@ -180,7 +195,9 @@ def run_job(job: Job) -> dict:
                    transfer_per_scenario={k: v["success_rate"] for k, v in zs["scenarios"].items()})
     elif job.suite == "ml5" and b.transfer_steps:
         from ..training.transfer import transfer
-        n_iter = max(1, -(-b.transfer_steps // (cfg.num_envs * cfg.rollout_steps)))
+        from ..core.config import transfer_ppo_config
+        tc = transfer_ppo_config(cfg, "phase1")
+        n_iter = max(1, -(-b.transfer_steps // (tc.num_envs * tc.rollout_steps)))
         res = transfer(root, steps=b.transfer_steps, init="phase1", seed=job.seed, progress=False,
                        eval_every=max(1, n_iter // (b.evals + 1)), eval_episodes=b.eval_episodes,
                        final_episodes=b.final_episodes, overwrite=True)
@@ -301,7 +318,7 @@ def _run_in_process(todo: list[Job], budget: Budget, record, say) -> None:
 
 def run_grid(budget: str = "small", suites=SUITE_ORDER, algos=ALL_ALGOS, seeds: int | None = None,
              workers: int = 2, ray_address: str = "", sessions_dir: Path = Path("sessions"),
-             progress: bool = True) -> dict:
+             progress: bool = True, learner: str = "ppo") -> dict:
     """Run (or resume) the grid; returns the content of ``grid.json``."""
     from tqdm.auto import tqdm
 
@@ -311,12 +328,12 @@ def run_grid(budget: str = "small", suites=SUITE_ORDER, algos=ALL_ALGOS, seeds: 
     if b is None:
         raise ConfigError(f"--budget {budget!r} is unknown; valid: {', '.join(BUDGETS)}")
     seeds = seeds or b.seeds
-    grid_dir = (Path(sessions_dir) / f"reproduce-{budget}").absolute()
-    jobs = make_jobs(budget, suites, algos, seeds, grid_dir)
+    grid_dir = grid_folder(sessions_dir, budget, learner)
+    jobs = make_jobs(budget, suites, algos, seeds, grid_dir, learner)
     grid_dir.mkdir(parents=True, exist_ok=True)
     grid_file = grid_dir / "grid.json"
     grid = json.loads(grid_file.read_text()) if grid_file.exists() else {}
-    grid.update(budget=budget, budget_table=dataclasses.asdict(b), machine=_machine(), workers=workers,
+    grid.update(budget=budget, learner=learner, budget_table=dataclasses.asdict(b), machine=_machine(), workers=workers,
                 ray_address=ray_address or "local")
     grid.setdefault("sessions", {})
     grid.setdefault("runs", [])

@@ -41,11 +41,12 @@ from ..data.demos import load_training_demos
 from ..envs import get_suite
 from ..core.models import Models
 from ..core.ppo import PPO, LearnerBatch
+from ..core.sac import SAC, BufferError
 from ..core.pretraining import initialise
 from .recorder import SessionRecorder
 from ..core.reward import Reward
 from ..core.rollout import Batch, Collector
-from ..io.sessions import list_checkpoints, load_checkpoint, read_config
+from ..io.sessions import list_checkpoints, load_checkpoint, read_config, replay_path
 
 __all__ = ["Trainer", "TrainingDiverged"]
 
@@ -75,7 +76,10 @@ class Trainer:
         self.models = m = Models(self.obs_dim, self.act_dim, cfg)
         m.norm.fit(torch.as_tensor(self.demos.obs))
         self.reward = Reward(m, cfg)          # r_ξ (shaped by Φ/Φ' for airl), D's logit, r̂ and what PPO sees
-        self.learner = PPO(m.policy, m.value, cfg, self.gen)    # π, V and their optimiser
+        if cfg.learner == "sac":    # π, twin critics, temperature, the replay buffer
+            self.learner = SAC(m.policy, m, cfg, self.gen)
+        else:                       # π, V and their optimiser
+            self.learner = PPO(m.policy, m.value, cfg, self.gen)
         self.discriminator = Discriminator(self.reward, cfg, self.gen)
         self.empowerment = Empowerment(m, cfg, self.gen) if cfg.spec.empowerment else None
         self.collector = Collector(m, self.suite, self.scenarios, cfg, self.rng)
@@ -99,11 +103,17 @@ class Trainer:
     def collect(self) -> Batch:
         """One rollout (step 1) with the current networks."""
         b = self.collector.collect(self.learner.rollout_steps, self.iteration, self.env_steps)
+        if isinstance(self.learner, SAC) and self.learner.low is None:
+            space = self.collector.envs.single_action_space
+            self.learner.set_action_box(space.low, space.high)
         self.env_steps += b.T * b.N
         return b
 
     def update(self, b: Batch) -> dict:
-        """Steps 2-4 on rollout ``b``: Ω and Φ, r_ξ, then the learner on the policy reward."""
+        """Steps 2-4 on rollout ``b``: Ω and Φ, r_ξ, then the learner on the policy reward
+        (:meth:`update_off_policy` for ``--learner sac``)."""
+        if self.cfg.learner == "sac":
+            return self.update_off_policy(b)
         cfg, m, it = self.cfg, self.models, self.iteration
         f = b.rows(m)
         stats: dict = {}
@@ -133,6 +143,54 @@ class Trainer:
                       "losses/value": finite("value", ppo["losses/value"], it),
                       "losses/entropy": float(ppo["losses/entropy"].detach()),
                       "policy/log_std_mean": float(m.policy.log_std.detach().mean())})
+        if m.latent_dim:
+            frac = torch.bincount(f["c"], minlength=m.latent_dim).float() / f["n"]
+            stats.update({f"posterior/c{k}_fraction": float(frac[k]) for k in range(m.latent_dim)})
+        return stats
+
+    def update_off_policy(self, b: Batch) -> dict:
+        """Steps 2-4 for ``--learner sac`` (DAC): rollout ``b`` joins the replay buffer; once it holds
+        ``sac_warmup_steps`` transitions, Ω and Φ, then r_ξ, learn on ``disc_updates`` minibatches of
+        replayed transitions vs the expert (log π of the current π in the AIRL logit, Eq. 10), the
+        running σ moves with r̂ of the new rollout, and SAC takes ``sac_utd`` gradient steps per new
+        transition on replayed minibatches whose reward is recomputed with the updated networks
+        (:meth:`seairl.core.reward.Reward.policy_reward`, the one reward function)."""
+        cfg, m, it, sac = self.cfg, self.models, self.iteration, self.learner
+        f = b.rows(m)
+        sac.observe(f)
+        stats: dict = {"sac/buffer": len(sac.buffer)}
+        if not sac.ready:
+            return stats
+        D = sac.sample(cfg.disc_updates * cfg.disc_batch, log_pi=self.empowerment is not None)
+        if self.empowerment is not None:
+            stats.update(self.empowerment.update(D, it))
+        stats.update(self.discriminator.update(D, self.expert, it))
+        with torch.no_grad():
+            fresh = transitions(f)
+            r_hat = self.reward.r_hat(fresh)
+            stats["reward/r_hat_mean"] = float(r_hat.mean())
+            self.reward.policy_reward(fresh, r_hat=r_hat, update_scale=True)      # σ moves with the new rollout
+            if cfg.normalize_rewards:
+                stats["reward/scale"] = self.reward.scale
+            R = sac.sample(sac.updates_per_iteration(f["n"]) * cfg.sac_batch, log_pi=False)
+            replayed = transitions(R)
+            r_learn = self.reward.policy_reward(replayed)
+            stats["reward/log_q_mean"] = float(b.log_q.mean())
+            l_I_term = self.empowerment is not None and cfg.lambda_I > 0
+            if l_I_term:         # Ω and Φ are fixed during SAC's steps: their terms once for all rows
+                R["log_omega"] = m.inverse.log_prob(R["a"], R["s"], R["c1h"], R["s_next"])
+                R["phi"] = self.reward.potential_terms(replayed)
+        w_bc = self.bc_weight_now()
+        if w_bc > 0:
+            stats["losses/bc_weight"] = w_bc
+        terms = [self.empowerment.policy_term(R) if l_I_term else None, self.expert.bc_term(m, w_bc, self.gen)]
+        terms = [t for t in terms if t is not None]
+        extra = None if not terms else (lambda idx, logp: sum(t(idx, logp) for t in terms))
+        out = sac.update(R, r_learn, extra, policy_frozen=it < cfg.disc_warmup_iters)
+        stats.update({"losses/policy": finite("policy", out.pop("losses/policy"), it),
+                      "losses/value": finite("critic", out.pop("losses/value"), it),
+                      "losses/entropy": float(out.pop("losses/entropy")),
+                      "policy/log_std_mean": float(m.policy.log_std.detach().mean()), **out})
         if m.latent_dim:
             frac = torch.bincount(f["c"], minlength=m.latent_dim).float() / f["n"]
             stats.update({f"posterior/c{k}_fraction": float(frac[k]) for k in range(m.latent_dim)})
@@ -210,7 +268,13 @@ class Trainer:
                 "reward_scale": self.reward.scale, "schema_version": 1}
 
     def save(self) -> Path:
-        return self.recorder.save_checkpoint(self.iteration, self.state_dict())
+        """The checkpoint (and, for SAC, first the replay buffer of the same iteration beside it)."""
+        if isinstance(self.learner, SAC):
+            self.learner.save_buffer(self.recorder.writer.replay_path(self.iteration), self.iteration)
+        path = self.recorder.save_checkpoint(self.iteration, self.state_dict())
+        if isinstance(self.learner, SAC):
+            self.recorder.writer.prune_replay(self.iteration)
+        return path
 
     def load_state(self, st: dict) -> None:
         self.models.load_state_dict(st["models"])
@@ -225,10 +289,13 @@ class Trainer:
         self.reward.scale = float(st.get("reward_scale", 0.0))
 
     @classmethod
-    def resume(cls, session_dir: Path, progress: bool = True, steps: int | None = None) -> "Trainer":
+    def resume(cls, session_dir: Path, progress: bool = True, steps: int | None = None,
+               fresh_buffer: bool = False) -> "Trainer":
         """Continue ``session_dir`` from its last checkpoint, holding its lock from here on (``SessionBusy``
         if another process writes it); one killed before its first checkpoint starts again from its
-        config. ``steps`` replaces the total environment steps."""
+        config. ``steps`` replaces the total environment steps. A SAC session reloads the replay
+        buffer written with that checkpoint; if it is missing or unreadable :class:`BufferError`
+        says so, unless ``fresh_buffer`` (then it goes on with an empty buffer, warming up again)."""
         cfg = read_config(session_dir)
         if steps is not None:
             check_range("steps", steps, 0)
@@ -243,6 +310,15 @@ class Trainer:
                       f"starting it again from its config")
                 return tr
             tr.load_state(load_checkpoint(ckpts[-1]))
+            if isinstance(tr.learner, SAC):
+                try:
+                    tr.learner.load_buffer(replay_path(session_dir, tr.iteration), tr.iteration)
+                except BufferError as e:
+                    if not fresh_buffer:
+                        raise BufferError(f"{e}; resume with an empty buffer (it refills, the first "
+                                          f"sac_warmup_steps without updates) with "
+                                          f"`seairl train --resume {session_dir} --fresh-buffer`") from None
+                    print(f"{e}: going on with an empty replay buffer (--fresh-buffer)")
             tr.expert = ExpertTransitions.label(tr.models, tr.demos, cfg.absorbing)
             tr.recorder.resume_rows(tr.iteration)
         except BaseException:

@@ -19,6 +19,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from ..core.config import transfer_ppo_config
 from ..envs import get_suite
 from .evaluation import evaluate_policy
 from ..core.networks import GaussianPolicy, StateLatentNet
@@ -95,7 +96,8 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
         policy = GaussianPolicy(feat, K, A, tuple(cfg.hidden), cfg.init_log_std)
         value = StateLatentNet(feat, K, tuple(cfg.hidden))
     policy.requires_grad_(True); value.requires_grad_(True)
-    learner = PPO(policy, value, cfg, gen)          # the same learner as phase 1 (seairl.core.ppo)
+    cfg = transfer_ppo_config(cfg, init)            # a SAC session's transfer: PPO's rollouts and rates
+    learner = PPO(policy, value, cfg, gen)          # the learner of phase 1 (seairl.core.ppo) for PPO sessions
     eval_models = copy.copy(models)
     eval_models.policy = policy                    # Q still drives c at evaluation
     N, T = cfg.num_envs, learner.rollout_steps

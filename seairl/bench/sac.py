@@ -1,0 +1,154 @@
+"""SAC vs PPO at equal environment steps (issue 14): ``python -m seairl.bench.sac``.
+
+Trains ``--algos`` × ``--learners`` × ``--seeds`` sessions of one suite (each a real ``seairl train``
+process, ``--workers`` at a time) into ``--sessions-dir``, resumable (finished sessions are kept,
+crashed ones resumed), then writes ``<out>.json`` and ``<out>.md``: per (algo, learner) the
+evaluation return / success at each evaluation point (mean ± std over seeds), the final
+checkpoint's, the environment steps at which each seed first reached ``--target`` × the expert's
+mean return (the demonstrations' own), and the wall time. Nothing is picked by the best
+evaluation: the final checkpoint is what the tables report.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import subprocess
+import sys
+import time
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+
+
+def session_name(algo: str, learner: str, seed: int) -> str:
+    return f"{algo}-{learner}-s{seed}"
+
+
+def run_one(args, algo: str, learner: str, seed: int) -> str:
+    from seairl.io.sessions import session_status
+
+    root = Path(args.sessions_dir) / session_name(algo, learner, seed)
+    st = session_status(root) if root.exists() else {"state": "missing"}
+    if st.get("state") == "finished":
+        return f"{root.name}: finished before"
+    py = [sys.executable, "-m", "seairl.cli", "train"]
+    if root.exists() and (root / "config.json").exists():
+        cmd = py + ["--resume", str(root)]
+    else:
+        cmd = py + ["--algo", algo, "--suite", args.suite, "--learner", learner, "--seed", str(seed),
+                    "--steps", str(args.steps), "--init", args.init, "--sessions-dir", args.sessions_dir,
+                    "--session", root.name, "--eval-episodes", str(args.eval_episodes),
+                    "--demos", args.demos, *args.extra.split()]
+        iters = args.steps // (8 * (32 if learner == "sac" else 256))
+        cmd += ["--eval-every", str(max(1, iters // args.evals)), "--checkpoint-every", str(max(1, iters // 10))]
+        if learner == "sac":
+            cmd += args.sac_extra.split()
+    log = Path(args.sessions_dir) / f"{root.name}.log"
+    log.parent.mkdir(parents=True, exist_ok=True)
+    with open(log, "a") as f:
+        rc = subprocess.call(cmd, stdout=f, stderr=subprocess.STDOUT, env={**os.environ, "SEAIRL_RERUN": "off"})
+    return f"{root.name}: exit {rc}"
+
+
+def summarise(args) -> dict:
+    import pandas as pd
+
+    from seairl.data.demos import expert_level
+
+    expert = expert_level(args.demos) or {}
+    target = args.target * expert.get("mean_return", np.nan)
+    out = {"suite": args.suite, "steps": args.steps, "init": args.init, "target_fraction": args.target,
+           "expert_return": expert.get("mean_return"), "extra": args.extra, "sac_extra": args.sac_extra,
+           "machine": f"{platform.machine()}, {os.cpu_count()} cores", "rows": []}
+    for algo in args.algos:
+        for learner in args.learners:
+            curves, finals, hits, walls = [], [], [], []
+            for seed in args.seeds:
+                root = Path(args.sessions_dir) / session_name(algo, learner, seed)
+                p = root / "metrics.parquet"
+                if not p.exists():
+                    continue
+                d = pd.read_parquet(p)
+                ev = d.dropna(subset=["eval/mean_return"])[["env_step", "eval/mean_return", "wall_time"]]
+                if ev.empty or int(d["env_step"].max()) < args.steps:
+                    continue                        # unfinished: not reported
+                curves.append(ev)
+                finals.append(float(ev["eval/mean_return"].iloc[-1]))
+                reached = ev[ev["eval/mean_return"] >= target]
+                hits.append(int(reached["env_step"].iloc[0]) if len(reached) else None)
+                walls.append(float(d["wall_time"].max()))
+            if not finals:
+                continue
+            steps = sorted(set.intersection(*[set(c["env_step"]) for c in curves]))
+            curve = [{"env_step": s, "mean": float(np.mean([c.set_index("env_step").loc[s, "eval/mean_return"]
+                                                            for c in curves])),
+                      "std": float(np.std([c.set_index("env_step").loc[s, "eval/mean_return"] for c in curves]))}
+                     for s in steps]
+            out["rows"].append({"algo": algo, "learner": learner, "seeds": len(finals), "final": finals,
+                                "final_mean": float(np.mean(finals)), "final_std": float(np.std(finals)),
+                                "steps_to_target": hits, "wall_s": walls, "curve": curve})
+    return out
+
+
+def write_md(res: dict, path: Path) -> None:
+    t = res["target_fraction"]
+    lines = [f"# SAC vs PPO on {res['suite']} ({res['init']} start), {res['steps']:,} environment steps", "",
+             f"Made by `python -m seairl.bench.sac` on {res['machine']} (two sessions at a time, so wall times "
+             f"are under a shared load). Expert (the demonstrations' mean return): {res['expert_return']:.0f}; "
+             f"target {t:g} × expert = {t * res['expert_return']:.0f}. Final = the last checkpoint's evaluation "
+             f"(no best-checkpoint picking); mean ± std over seeds.", "",
+             f"Options for every session: `{res['extra'] or '-'}`; SAC sessions also `{res['sac_extra'] or '-'}`.", "",
+             "| algo | learner | seeds | final return | final / expert | steps to target (per seed) | wall time per session |",
+             "|---|---|---|---|---|---|---|"]
+    for r in res["rows"]:
+        hits = ", ".join("—" if h is None else f"{h / 1000:.0f}k" for h in r["steps_to_target"])
+        lines.append(f"| {r['algo']} | {r['learner']} | {r['seeds']} | {r['final_mean']:.0f} ± {r['final_std']:.0f} | "
+                     f"{r['final_mean'] / res['expert_return']:.2f} | {hits} | "
+                     f"{np.median(r['wall_s']) / 60:.1f} min |")
+    lines += ["", "Learning curves (evaluation return, mean ± std over seeds):", ""]
+    for r in res["rows"]:
+        pts = "; ".join(f"{c['env_step'] / 1000:.0f}k: {c['mean']:.0f} ± {c['std']:.0f}" for c in r["curve"])
+        lines.append(f"- {r['algo']} / {r['learner']}: {pts}")
+    path.write_text("\n".join(lines) + "\n")
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--suite", default="hopper")
+    ap.add_argument("--demos", default="data/hopper_demos.npz")
+    ap.add_argument("--algos", nargs="+", default=["gail", "eairl"])
+    ap.add_argument("--learners", nargs="+", default=["sac", "ppo"], choices=["sac", "ppo"])
+    ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1, 2])
+    ap.add_argument("--steps", type=int, default=150_000)
+    ap.add_argument("--init", default="scratch", choices=["scratch", "pretrained"])
+    ap.add_argument("--evals", type=int, default=15, help="evaluations per session besides the start")
+    ap.add_argument("--eval-episodes", type=int, default=5)
+    ap.add_argument("--target", type=float, default=0.9, help="fraction of the expert's return")
+    ap.add_argument("--extra", default="--bc-weight 0", help="options for every session")
+    ap.add_argument("--sac-extra", default="", help="options for the SAC sessions")
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--sessions-dir", default="sessions/bench-sac")
+    ap.add_argument("--out", type=Path, default=Path("docs/results/sac_hopper"))
+    ap.add_argument("--summarise-only", action="store_true")
+    args = ap.parse_args(argv)
+    if not Path(args.demos).is_file():
+        raise SystemExit(f"error: --demos {args.demos} does not exist (make it with `seairl demos --suite {args.suite}`)")
+    if not args.summarise_only:
+        jobs = [(a, lr, s) for s in args.seeds for lr in args.learners for a in args.algos]
+        jobs.sort(key=lambda j: j[1] != "sac")          # the long ones first
+        t0 = time.time()
+        with ThreadPoolExecutor(args.workers) as ex:
+            for msg in ex.map(lambda j: run_one(args, *j), jobs):
+                print(f"[{(time.time() - t0) / 60:.1f} min] {msg}", flush=True)
+    res = summarise(args)
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.with_suffix(".json").write_text(json.dumps(res, indent=1))
+    write_md(res, args.out.with_suffix(".md"))
+    print(args.out.with_suffix(".md").read_text())
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,279 @@
+"""The off-policy learner: soft actor-critic (Haarnoja et al. 2018) on a replay buffer, DAC-style
+(Kostrikov et al. 2019), for every preset (``--learner sac``).
+
+The same four members as :class:`seairl.core.ppo.PPO` (``rollout_steps``, ``update``,
+``state_dict``, ``load_state_dict``), plus the replay buffer the trainer fills (:meth:`SAC.observe`)
+and samples for the reward's own updates (:meth:`SAC.sample`: the discriminator, Ω and Φ learn on
+replayed policy transitions vs the expert's, as in DAC). Per gradient step on a minibatch of the
+buffer (rewards recomputed by the caller with the *current* r_ξ, Φ, Φ':
+:meth:`seairl.core.reward.Reward.policy_reward`, absorbing tail included):
+
+* critics: Σ_j (Q_j(s,c,a) − y)², y = r_learn + γ(1 − terminal)[min_j Q'_j(s',c',a') − α log π(a'|s',c')]
+  (:func:`seairl.core.losses.soft_bellman_target`), a' ~ π(·|s',c') with the c' the transition was
+  collected with (the frozen posterior's);
+* actor: E[α log π(ã|s,c) − min_j Q_j(s,c,ã)] (+ the caller's terms: −λ_I l_I's λ_I l_I, the BC term);
+* temperature: α = exp(log α) learned towards the entropy target H̄ = −|A| (``sac_alpha`` < 0), or fixed;
+* target critics: Polyak averaging with ``sac_tau``.
+
+**The actor is the session's π** — the Gaussian with an MLP mean and a state-independent log-std
+that PPO, pretraining, evaluation and the viewers use, unsquashed (the environment clips the action
+to its box). This keeps one π for every learner (a pretrained start, the numpy rollout actor and
+every reader of a checkpoint work unchanged); SAC's usual tanh squashing is not used. Instead:
+
+* the critics see the action the environment applied, clip(a) to the action box (a critic fed the
+  unclipped action extrapolates linearly beyond the box, and the actor chased that extrapolation:
+  Q diverged to 10⁵ within 4k steps on Hopper);
+* the actor loss adds ``sac_action_penalty`` · Σ relu(|μ(s,c) − centre| − half-width)², which pulls
+  a mean that left the box back (where clip's gradient is zero);
+* the buffer and the discriminator keep the action as π drew it (the AIRL logit's log π is of it).
+"""
+from __future__ import annotations
+
+import copy
+import math
+from pathlib import Path
+
+import torch
+from torch import nn
+
+from . import losses as L
+
+BUFFER_KEYS = {"s": torch.float32, "a": torch.float32, "c": torch.long, "s_next": torch.float32,
+               "c_next": torch.long, "terminal": torch.float32, "log_q": torch.float32,
+               "steps_left": torch.float32}
+"""What one replayed transition holds: features s and s' (the absorbing state's where it terminated),
+the action as drawn, c and c' (indices), the terminal flag, log Q(c|·) at collection (λ_q log Q of
+r̂; Q is frozen) and the steps left in the episode (the discriminator's absorbing weight)."""
+
+
+class TwinCritic(nn.Module):
+    """Q_1, Q_2(s, c, a) as one ensemble MLP (ReLU): each layer a batched matmul over the two
+    critics (half the ops of two nets). ``forward`` returns [2, n]."""
+
+    def __init__(self, inp: int, hidden: tuple[int, ...], n: int = 2):
+        super().__init__()
+        dims = (inp, *hidden, 1)
+        self.weights = nn.ParameterList()
+        self.biases = nn.ParameterList()
+        for d_in, d_out in zip(dims[:-1], dims[1:]):
+            bound = 1.0 / math.sqrt(d_in)       # nn.Linear's default initialisation, per critic
+            self.weights.append(nn.Parameter(torch.empty(n, d_in, d_out).uniform_(-bound, bound)))
+            self.biases.append(nn.Parameter(torch.empty(n, 1, d_out).uniform_(-bound, bound)))
+        self.n = n
+
+    def forward(self, s: torch.Tensor, c: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
+        x = torch.cat([s, c, a], -1).expand(self.n, -1, -1)
+        last = len(self.weights) - 1
+        for i, (w, b) in enumerate(zip(self.weights, self.biases)):
+            x = torch.baddbmm(b, x, w)
+            if i < last:
+                x = torch.relu(x)
+        return x.squeeze(-1)
+
+
+class ReplayBuffer:
+    """A ring buffer of transitions (:data:`BUFFER_KEYS`), allocated at the first :meth:`add`."""
+
+    def __init__(self, capacity: int):
+        self.capacity, self.size, self.pos = int(capacity), 0, 0
+        self.data: dict[str, torch.Tensor] = {}
+
+    def __len__(self) -> int:
+        return self.size
+
+    def add(self, rows: dict) -> None:
+        n = len(rows["s"])
+        if not self.data:
+            self.data = {k: torch.zeros((self.capacity, *rows[k].shape[1:]), dtype=dt)
+                         for k, dt in BUFFER_KEYS.items()}
+        idx = (self.pos + torch.arange(n)) % self.capacity
+        for k, dt in BUFFER_KEYS.items():
+            self.data[k][idx] = rows[k].to(dt)
+        self.pos = int((self.pos + n) % self.capacity)
+        self.size = min(self.capacity, self.size + n)
+
+    def sample(self, n: int, generator: torch.Generator) -> dict:
+        idx = torch.randint(self.size, (n,), generator=generator)
+        return {k: v[idx] for k, v in self.data.items()}
+
+    def state_dict(self) -> dict:
+        """The filled rows in insertion order (oldest first), so a resumed run writes on after them."""
+        if self.size < self.capacity:
+            order = torch.arange(self.size)
+        else:
+            order = (self.pos + torch.arange(self.capacity)) % self.capacity
+        return {"capacity": self.capacity, "rows": {k: v[order].clone() for k, v in self.data.items()}}
+
+    def load_state_dict(self, st: dict) -> None:
+        self.__init__(int(st["capacity"]))
+        rows = st["rows"]
+        if rows and len(rows["s"]):
+            self.add(rows)
+
+
+class BufferError(RuntimeError):
+    """A resumed SAC session's replay buffer is missing or unreadable (``--fresh-buffer`` goes on without it)."""
+
+
+class SAC:
+    """SAC on π_θ(a|s,c) (the session's policy) with twin critics of ``cfg.hidden``; Adam at
+    ``cfg.sac_lr`` for actor, critics and temperature; ``generator`` draws minibatches and noise.
+    Checkpoint state: ``{"sac": {critic, critic_target, log_alpha, optimisers}}``; the buffer is
+    written beside the checkpoint (:meth:`save_buffer`)."""
+
+    def __init__(self, policy, models, cfg, generator: torch.Generator):
+        self.policy, self.cfg, self.generator = policy, cfg, generator
+        self.models = models
+        inp = policy.mean_net[0].in_features + models.act_dim
+        self.critic = TwinCritic(inp, tuple(cfg.hidden))
+        self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
+        self.learn_alpha = cfg.sac_alpha < 0
+        self.log_alpha = torch.tensor(math.log(cfg.sac_init_alpha if self.learn_alpha else max(cfg.sac_alpha, 1e-30)),
+                                      requires_grad=self.learn_alpha)
+        self.target_entropy = float(cfg.sac_target_entropy) * models.act_dim      # H̄ = −|A| by default
+        self.opt_actor = torch.optim.Adam(policy.parameters(), lr=cfg.sac_lr, fused=True)
+        self.opt_critic = torch.optim.Adam(self.critic.parameters(), lr=cfg.sac_lr, fused=True)
+        self.opt_alpha = torch.optim.Adam([self.log_alpha], lr=cfg.sac_lr) if self.learn_alpha else None
+        self.buffer = ReplayBuffer(cfg.sac_buffer)
+        self.low = self.high = None      # the action box (set_action_box, from the environments)
+
+    def set_action_box(self, low, high) -> None:
+        """The environments' action box: the critics see clip(a) to it."""
+        self.low = torch.as_tensor(low, dtype=torch.float32)
+        self.high = torch.as_tensor(high, dtype=torch.float32)
+
+    def applied(self, a: torch.Tensor) -> torch.Tensor:
+        """clip(a) to the action box (what the environment applies)."""
+        return a if self.low is None else torch.maximum(torch.minimum(a, self.high), self.low)
+
+    def bound_penalty(self, mean: torch.Tensor) -> torch.Tensor:
+        """Σ relu(|μ − centre| − half-width)² per row, mean over rows (0 inside the box)."""
+        if self.low is None:
+            return mean.new_zeros(())
+        centre, half = (self.high + self.low) / 2, (self.high - self.low) / 2
+        return torch.relu((mean - centre).abs() - half).pow(2).sum(-1).mean()
+
+    @property
+    def rollout_steps(self) -> int:
+        """Environment steps per env collected between two rounds of updates."""
+        return self.cfg.rollout_steps
+
+    @property
+    def alpha(self) -> float:
+        return float(self.log_alpha.detach().exp()) if self.cfg.sac_alpha < 0 else float(self.cfg.sac_alpha)
+
+    # ------------------------------------------------------------------ the buffer
+    def observe(self, f: dict) -> None:
+        """Add a rollout's flat rows (:meth:`seairl.core.rollout.Batch.rows`) to the buffer."""
+        self.buffer.add(f)
+
+    @property
+    def ready(self) -> bool:
+        """Enough transitions for updates (``sac_warmup_steps``; the policy collects meanwhile)."""
+        return len(self.buffer) >= max(self.cfg.sac_warmup_steps, 1)
+
+    def sample(self, n: int, log_pi: bool = True) -> dict:
+        """``n`` replayed transitions as flat rows (with one-hot ``c1h``/``cn1h``, ``n`` and, with
+        ``log_pi``, the *current* π's ``logp`` of their actions: what the AIRL logit and l_I need,
+        Eqs. 9-10)."""
+        m = self.models
+        rows = self.buffer.sample(n, self.generator)
+        rows["c1h"], rows["cn1h"] = m.one_hot(rows["c"]), m.one_hot(rows["c_next"])
+        rows["n"] = n
+        if log_pi:
+            with torch.no_grad():
+                rows["logp"] = self.policy.log_prob(rows["a"], rows["s"], rows["c1h"])
+        return rows
+
+    # ------------------------------------------------------------------ updates
+    def updates_per_iteration(self, new_steps: int) -> int:
+        """Gradient steps after a rollout of ``new_steps`` transitions: ``sac_utd`` × new_steps."""
+        return max(1, round(self.cfg.sac_utd * new_steps))
+
+    def update(self, rows: dict, reward: torch.Tensor, extra_loss=None, policy_frozen: bool = False) -> dict:
+        """One gradient step per minibatch of ``rows`` (``U × sac_batch`` replayed rows from
+        :meth:`sample`, ``reward`` [U·B] their r_learn): critics, then (unless ``policy_frozen``)
+        actor and temperature, then the targets. ``extra_loss(idx, log_prob)`` is added to the actor
+        loss, ``idx`` the minibatch's rows of ``rows`` and ``log_prob`` the current π's log-likelihood
+        of their stored actions (as PPO passes it). Returns the last step's losses."""
+        cfg, pol, gen = self.cfg, self.policy, self.generator
+        B = cfg.sac_batch
+        U = len(reward) // B
+        gamma, tau = cfg.gamma, cfg.sac_tau
+        s, c1h, a, sn, cn1h, term = rows["s"], rows["c1h"], rows["a"], rows["s_next"], rows["cn1h"], rows["terminal"]
+        critic_params = list(self.critic.parameters())
+        target_params = list(self.critic_target.parameters())
+        l_pi = torch.tensor(0.0)
+        log_pi = torch.zeros(1)
+        for u in range(U):
+            sl = slice(u * B, (u + 1) * B)
+            alpha = self.alpha
+            with torch.no_grad():
+                a2, logp2, _ = pol.sample(sn[sl], cn1h[sl], generator=gen)
+                y = L.soft_bellman_target(reward[sl], term[sl], self.critic_target(sn[sl], cn1h[sl], self.applied(a2)),
+                                          logp2, alpha, gamma)
+            l_q = L.sac_critic_loss(self.critic(s[sl], c1h[sl], self.applied(a[sl])), y)
+            self.opt_critic.zero_grad(); l_q.backward(); self.opt_critic.step()
+            if not policy_frozen:
+                mean = pol.mean_net(torch.cat([s[sl], c1h[sl]], -1))
+                log_std = pol.clamped_log_std()
+                eps = torch.randn(mean.shape, generator=gen)
+                a_pi = mean + log_std.exp() * eps
+                log_pi = (-0.5 * eps.pow(2) - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
+                self.critic.requires_grad_(False)
+                l_pi = L.sac_actor_loss(self.critic(s[sl], c1h[sl], self.applied(a_pi)), log_pi, alpha)
+                self.critic.requires_grad_(True)
+                if cfg.sac_action_penalty > 0:
+                    l_pi = l_pi + cfg.sac_action_penalty * self.bound_penalty(mean)
+                if extra_loss is not None:
+                    l_pi = l_pi + extra_loss(torch.arange(sl.start, sl.stop), pol.log_prob_of_mean(a[sl], mean))
+                self.opt_actor.zero_grad(); l_pi.backward(); self.opt_actor.step()
+                if self.learn_alpha:
+                    l_a = L.sac_temperature_loss(self.log_alpha, log_pi, self.target_entropy)
+                    self.opt_alpha.zero_grad(); l_a.backward(); self.opt_alpha.step()
+            with torch.no_grad():
+                torch._foreach_lerp_(target_params, critic_params, tau)
+        return {"losses/policy": l_pi.detach(), "losses/value": l_q.detach(),
+                "losses/entropy": -log_pi.detach().mean(), "sac/alpha": self.alpha,
+                "sac/q_mean": float(y.mean()), "sac/buffer": len(self.buffer)}
+
+    # ------------------------------------------------------------------ checkpoints
+    def state_dict(self) -> dict:
+        return {"sac": {"critic": self.critic.state_dict(), "critic_target": self.critic_target.state_dict(),
+                        "log_alpha": self.log_alpha.detach().clone(), "opt_actor": self.opt_actor.state_dict(),
+                        "opt_critic": self.opt_critic.state_dict(),
+                        "opt_alpha": self.opt_alpha.state_dict() if self.opt_alpha else None}}
+
+    def load_state_dict(self, st: dict) -> None:
+        st = st["sac"]
+        self.critic.load_state_dict(st["critic"])
+        self.critic_target.load_state_dict(st["critic_target"])
+        with torch.no_grad():
+            self.log_alpha.copy_(st["log_alpha"])
+        self.opt_actor.load_state_dict(st["opt_actor"])
+        self.opt_critic.load_state_dict(st["opt_critic"])
+        if self.opt_alpha is not None and st.get("opt_alpha") is not None:
+            self.opt_alpha.load_state_dict(st["opt_alpha"])
+
+    def save_buffer(self, path: Path, iteration: int) -> None:
+        """The buffer as of ``iteration``, written atomically to ``path``."""
+        from ..io.sessions import atomic_path
+        with atomic_path(path) as tmp:
+            torch.save({"iteration": int(iteration), **self.buffer.state_dict()}, tmp)
+
+    def load_buffer(self, path: Path, iteration: int) -> None:
+        """Load the buffer written with checkpoint ``iteration``; :class:`BufferError` if it is
+        missing, unreadable or of another iteration."""
+        path = Path(path)
+        if not path.exists():
+            raise BufferError(f"the replay buffer {path} of checkpoint {iteration} is missing")
+        try:
+            st = torch.load(path, weights_only=True)
+            if int(st["iteration"]) != int(iteration):
+                raise BufferError(f"the replay buffer {path} is of iteration {st['iteration']}, "
+                                  f"the checkpoint of {iteration}")
+            self.buffer.load_state_dict(st)
+        except BufferError:
+            raise
+        except Exception as e:      # a truncated or foreign file
+            raise BufferError(f"the replay buffer {path} cannot be read ({type(e).__name__}: {e})") from e

@@ -1,0 +1,137 @@
+"""The off-policy learner (``--learner sac``, seairl/core/sac.py): its losses by hand, the buffer,
+the options of the other learner refused, a SAC session trained, checkpointed and resumed with
+(and, on request, without) its replay buffer."""
+import math
+
+import pytest
+import torch
+
+from seairl.core import losses as L
+from seairl.core.config import ConfigError, preset
+from seairl.core.sac import SAC, BufferError, ReplayBuffer, TwinCritic
+
+from conftest import tiny_config
+
+
+def test_soft_bellman_target_by_hand():
+    """y = r + γ(1 − terminal)(min_j Q'_j − α log π'): the twin minimum, the entropy term, and a
+    terminal row (its absorbing tail already in r) that does not bootstrap."""
+    r = torch.tensor([1.0, 2.0, 0.5])
+    terminal = torch.tensor([0.0, 1.0, 0.0])
+    q_next = torch.tensor([[3.0, 5.0, 1.0], [4.0, 2.0, 2.0]])     # min = 3, 2, 1
+    logp = torch.tensor([-1.0, 0.5, 2.0])
+    y = L.soft_bellman_target(r, terminal, q_next, logp, alpha=0.2, gamma=0.9)
+    assert torch.allclose(y, torch.tensor([1 + 0.9 * (3 + 0.2), 2.0, 0.5 + 0.9 * (1 - 0.4)]))
+
+
+def test_actor_critic_and_temperature_losses_by_hand():
+    q = torch.tensor([[1.0, 2.0], [0.0, 3.0]])
+    y = torch.tensor([1.0, 1.0])
+    assert float(L.sac_critic_loss(q, y)) == pytest.approx((0 + 1) / 2 + (1 + 4) / 2)
+    logp = torch.tensor([-1.0, 1.0])
+    # min_j Q = [0, 2]; E[α logp − min Q] = (0.5·−1 − 0 + 0.5·1 − 2) / 2
+    assert float(L.sac_actor_loss(q, logp, 0.5)) == pytest.approx(-1.0)
+    log_alpha = torch.tensor(0.0, requires_grad=True)
+    # entropy −E[log π] = 0 below the target 1: the temperature must rise (gradient < 0)
+    L.sac_temperature_loss(log_alpha, torch.tensor([0.0, 0.0]), target_entropy=1.0).backward()
+    assert float(log_alpha.grad) == pytest.approx(-1.0)
+
+
+def test_twin_critic_is_two_independent_mlps():
+    c = TwinCritic(5, (8, 8))
+    s, a = torch.randn(4, 3), torch.randn(4, 2)
+    out = c(s, torch.zeros(4, 0), a)
+    assert out.shape == (2, 4)
+    x = torch.cat([s, a], -1)
+    for j in range(2):
+        h = torch.relu(x @ c.weights[0][j] + c.biases[0][j])
+        h = torch.relu(h @ c.weights[1][j] + c.biases[1][j])
+        assert torch.allclose(out[j], (h @ c.weights[2][j] + c.biases[2][j]).squeeze(-1), atol=1e-6)
+    assert not torch.allclose(out[0], out[1])
+
+
+def test_replay_buffer_ring_and_state_round_trip():
+    buf = ReplayBuffer(5)
+
+    def rows(lo, hi):
+        n = hi - lo
+        v = torch.arange(lo, hi, dtype=torch.float32)
+        return {"s": v[:, None].repeat(1, 2), "a": v[:, None], "c": torch.zeros(n, dtype=torch.long),
+                "s_next": v[:, None].repeat(1, 2), "c_next": torch.zeros(n, dtype=torch.long),
+                "terminal": torch.zeros(n), "log_q": torch.zeros(n), "steps_left": v}
+    buf.add(rows(0, 3))
+    buf.add(rows(3, 7))              # 7 rows into 5: 0 and 1 overwritten
+    assert len(buf) == 5
+    st = buf.state_dict()
+    assert st["rows"]["a"][:, 0].tolist() == [2, 3, 4, 5, 6]       # oldest first
+    other = ReplayBuffer(1)
+    other.load_state_dict(st)
+    assert sorted(other.data["a"][:, 0].tolist()) == [2, 3, 4, 5, 6]
+    other.add(rows(7, 8))            # writes over the oldest (2)
+    assert sorted(other.data["a"][:, 0].tolist()) == [3, 4, 5, 6, 7]
+
+
+def test_the_other_learners_options_are_refused_naming_both():
+    with pytest.raises(ConfigError, match=r"--ppo-epochs is an option of --learner ppo.*--learner sac"):
+        preset("gail", suite="hopper", learner="sac", ppo_epochs=3)
+    with pytest.raises(ConfigError, match=r"--sac-batch is an option of --learner sac.*--learner ppo"):
+        preset("gail", suite="hopper", sac_batch=64)
+    from seairl.run.cli import train_cli
+    with pytest.raises(ConfigError, match="--clip is an option of --learner ppo"):     # even at its default value
+        train_cli(["--algo", "gail", "--suite", "hopper", "--learner", "sac", "--clip", "0.2"])
+    cfg = preset("seairl", suite="hopper", learner="sac")
+    assert cfg.grad_penalty == 10 and cfg.rollout_steps == 32          # the learner's own defaults
+
+
+def test_action_box_clip_and_penalty():
+    from seairl.core.models import Models
+    cfg = preset("gail", suite="hopper", learner="sac")
+    m = Models(11, 3, cfg)
+    sac = SAC(m.policy, m, cfg, torch.Generator().manual_seed(0))
+    sac.set_action_box([-1.0] * 3, [1.0] * 3)
+    assert sac.applied(torch.tensor([[2.0, -3.0, 0.5]])).tolist() == [[1.0, -1.0, 0.5]]
+    assert float(sac.bound_penalty(torch.tensor([[2.0, -3.0, 0.5]]))) == pytest.approx(1 + 4)
+    assert float(sac.bound_penalty(torch.tensor([[0.9, -0.9, 0.0]]))) == 0.0
+
+
+@pytest.mark.slow
+def test_sac_session_trains_checkpoints_and_resumes_with_its_buffer(demo_dir, tmp_path):
+    """Every preset path runs with SAC (airl: Ω, Φ and the logit on replayed rows with the current
+    log π); a checkpoint has its replay buffer beside it; resume reloads it; a missing buffer is
+    refused unless --fresh-buffer."""
+    from seairl.io.sessions import list_checkpoints
+    from seairl.training.trainer import Trainer
+
+    kw = dict(learner="sac", steps=4 * 2 * 32, sac_warmup_steps=64, sac_batch=32, disc_batch=32, sac_utd=0.25)
+    for algo in ("gail", "seairl"):
+        base = tiny_config(algo, "ml5", demo_dir, tmp_path, **kw)
+        tr = Trainer(base, progress=False)
+        last = tr.train()
+        assert math.isfinite(last["losses/value"]) and last["sac/buffer"] == 4 * 2 * 32
+        root = tmp_path / base.session
+        buffers = sorted((root / "replay").glob("buffer-*.pt"))
+        assert [b.name for b in buffers] == ["buffer-000004.pt"] and list_checkpoints(root)[-1].name == "ckpt-000004.pt"
+        tr2 = Trainer.resume(root, progress=False, steps=6 * 2 * 32)
+        assert len(tr2.learner.buffer) == 4 * 2 * 32
+        assert torch.equal(tr2.learner.critic.weights[0], tr.learner.critic.weights[0])
+        tr2.train()
+        assert len(tr2.learner.buffer) == 6 * 2 * 32
+        assert [b.name for b in (root / "replay").glob("buffer-*.pt")] == ["buffer-000006.pt"]
+    (root / "replay" / "buffer-000006.pt").unlink()
+    with pytest.raises(BufferError, match="missing.*--fresh-buffer"):
+        Trainer.resume(root, progress=False, steps=8 * 2 * 32)
+    (root / "replay").mkdir(exist_ok=True)
+    (root / "replay" / "buffer-000006.pt").write_bytes(b"not a buffer")
+    with pytest.raises(BufferError, match="cannot be read"):
+        Trainer.resume(root, progress=False, steps=8 * 2 * 32)
+    tr3 = Trainer.resume(root, progress=False, steps=8 * 2 * 32, fresh_buffer=True)
+    assert len(tr3.learner.buffer) == 0
+    tr3.train()
+    assert len(tr3.learner.buffer) == 2 * 2 * 32
+
+
+def test_target_entropy_is_per_action_dimension():
+    from seairl.core.models import Models
+    cfg = preset("gail", suite="hopper", learner="sac")
+    m = Models(11, 3, cfg)
+    assert SAC(m.policy, m, cfg, torch.Generator()).target_entropy == -3.0      # SAC's −|A|
