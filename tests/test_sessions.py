@@ -143,3 +143,27 @@ def test_sessions_cli_lists(recorded_session):
     r = subprocess.run([sys.executable, "-m", "seairl.cli", "sessions", "--sessions-dir",
                         str(recorded_session.parent)], capture_output=True, text=True, timeout=120)
     assert r.returncode == 0 and "rec-seairl" in r.stdout and "finished" in r.stdout
+
+
+def test_recording_knows_each_rollouts_frames_and_workspace(recorded_session):
+    """recorded_rollouts reads back, per scenario, the frames of each logged rollout and the workspace box
+    its 3-D view is framed on; rollout_blueprint opens the one at or before an iteration."""
+    from seairl.io.recording import recorded_rollouts, rollout_blueprint, workspace_eye
+    rrd = recorded_session / "recording.rrd"
+    spaces, frames = recorded_rollouts(rrd)
+    roll = np.load(recorded_session / "rollouts" / "it000002.npz")
+    scenarios = sorted({k.split("/")[0] for k in roll.files})
+    assert sorted(spaces) == sorted(frames) == scenarios
+    for scn in scenarios:
+        first, last = frames[scn][2]
+        assert last - first + 1 == len(roll[f"{scn}/c"])
+        ee = roll[f"{scn}/ee"]
+        lo, hi = np.array(spaces[scn].lo), np.array(spaces[scn].hi)
+        assert (ee >= lo - 1e-6).all() and (ee <= hi + 1e-6).all(), scn
+        eye, target = workspace_eye(spaces[scn])
+        assert (lo <= target).all() and (target <= hi).all() and eye[2] > target[2]
+    its = list(frames[scenarios[0]])
+    _, it, fr = rollout_blueprint(rrd, scenarios[0], its[-1] + 100)
+    assert it == its[-1] and fr == frames[scenarios[0]][it]
+    with pytest.raises(ValueError, match="no rollout of scenario 'nope'"):
+        rollout_blueprint(rrd, "nope", 0)

@@ -448,3 +448,68 @@ def test_timeline_page_embeds_the_rerun_viewer(sessions_root):
         assert src.startswith("http://127.0.0.1:")
         page.wait_for_timeout(3000)
         page.screenshot(path=str(ARTIFACTS / "workbench-timeline-rerun.png"), full_page=True)
+
+
+SEPARATOR_RGB = np.array([223, 223, 223])    # the Rerun viewer's (light theme) 1-px line between views
+
+
+def _view_box(img: np.ndarray, seed: tuple[int, int], win: int = 80) -> tuple[int, int, int, int]:
+    """(top, bottom, left, right) of the Rerun view around pixel ``seed`` (y, x): the nearest rows and
+    columns that are the viewer's separator line over most of a ``2 win``-pixel window."""
+    sep = np.abs(img - SEPARATOR_RGB).max(-1) <= 3
+    y, x = seed
+    colf, rowf = sep[max(y - win, 0):y + win].mean(0), sep[:, max(x - win, 0):x + win].mean(1)
+    right = next((c for c in range(x, sep.shape[1]) if colf[c] > 0.9), sep.shape[1])
+    left = next((c for c in range(x, -1, -1) if colf[c] > 0.9), -1) + 1
+    bottom = next((r for r in range(y, sep.shape[0]) if rowf[r] > 0.9), sep.shape[0])
+    top = next((r for r in range(y, -1, -1) if rowf[r] > 0.9), -1) + 1
+    return top, bottom, left, right
+
+
+def _sawyer_fraction(png: bytes) -> float:
+    """Fraction of the 3-D view (the top-left view of the Rerun viewer, its title bar left out) drawn in
+    the Sawyer arm's red (R above G and B by more than 40)."""
+    import io
+    from PIL import Image
+    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
+    top, bottom, left, right = _view_box(img, seed=(200, 300))
+    v = img[top + 30:bottom, left:right]
+    return float(((v[..., 0] - v[..., 1] > 40) & (v[..., 0] - v[..., 2] > 40)).mean())
+
+
+@pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="Debian chromium is not installed")
+def test_recording_opens_framed_on_the_robot_in_the_rerun_web_viewer(sessions_root):
+    """The session's recording.rrd, served as the workbench serves it (``rerun --serve-web``), opens in the
+    web viewer with its default blueprint: the first scenario's 3-D view (door-unlock-v3, Meta-World's
+    Sawyer) looks at the workspace, not at MuJoCo's 8 m floor plane. Measured (1400x900 page, SwiftShader):
+    the arm's red covers 6.0% of the view; with the blueprint before (one view at ``rollout``, framed
+    on the floor) 0.16%. Required: 3%."""
+    import re
+    rerun = str(Path(sys.executable).with_name("rerun"))
+    from seairl.bench.workbench import free_port
+    proc = subprocess.Popen([rerun, "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(free_port()),
+                             "--port", str(free_port()), str(sessions_root / "wb-seairl" / "recording.rrd")],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        url = None
+        for line in proc.stdout:
+            m = re.search(r"connect at (http://\S+)", line)
+            if m:
+                url = m.group(1)
+                break
+        assert url, "rerun --serve-web printed no address"
+        with _browser_on(sessions_root) as (page, _):
+            page.set_viewport_size({"width": 1400, "height": 900})
+            page.goto(url)
+            page.locator("canvas").first.wait_for(timeout=90_000)
+            deadline, fraction = time.time() + 90, 0.0
+            while time.time() < deadline and fraction <= 0.03:      # the viewer takes its time to load
+                page.wait_for_timeout(3000)
+                png = page.screenshot()
+                fraction = _sawyer_fraction(png)
+            ARTIFACTS.mkdir(exist_ok=True)
+            (ARTIFACTS / "rerun-recording-default-blueprint.png").write_bytes(png)
+            assert fraction > 0.03, f"the robot covers {fraction:.2%} of the 3-D view (framed on the floor?)"
+    finally:
+        os.killpg(proc.pid, 15)
+        proc.wait(20)

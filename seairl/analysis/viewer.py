@@ -118,6 +118,7 @@ class SceneView:
         import mujoco
         import mjviser
 
+        from ..io.mujoco_scene import CAMERA_DIRECTION
         if self.scene is None or self.rollout is None or self.rollout.scenario != r.scenario:
             self.server.scene.reset()
             self.scene = mjviser.ViserMujocoScene(self.server, r.model, num_envs=1)
@@ -127,7 +128,7 @@ class SceneView:
             span = max(float(np.ptp(r.ee, 0).max()), 0.5)
             cam = self.server.initial_camera
             cam.look_at = tuple(center)
-            cam.position = tuple(center + np.array([1.2, -1.6, 1.0]) * span)
+            cam.position = tuple(center + CAMERA_DIRECTION * span)
             cam.up = (0.0, 0.0, 1.0)
         self.rollout = r
         pts, cols = trail_segments(r)

@@ -68,3 +68,9 @@ def moving_bodies(model) -> np.ndarray:
 def visual_geoms(model):
     """Geoms to draw: visible (alpha > 0), in MuJoCo's default visual groups 0-2."""
     return [g for g in range(model.ngeom) if model.geom_rgba[g, 3] > 0 and model.geom_group[g] <= 2]
+
+
+# The side from which both viewers look at the workspace (x, y, z; MuJoCo is z-up): in front of and
+# to the right of the robot, above it. `seairl view` puts its camera at centre + span * this;
+# the Rerun recording's 3-D views look along it at the bodies' reach (recording.workspace_eye).
+CAMERA_DIRECTION = np.array([1.2, -1.6, 1.0])

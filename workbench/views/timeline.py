@@ -37,16 +37,26 @@ with c1:
         st.markdown(f"[Open the viewer in its own tab]({st.session_state.viser_url}) — shown below")
 with c2:
     rrd = Path(r["path"]) / "recording.rrd"
-    st.markdown("**Rerun recording** — scrub the `frame` timeline to this rollout")
+    st.markdown(f"**Rerun recording** — opens at this rollout: scenario `{scenario}`, its frames selected "
+                f"and played on the `frame` timeline")
     if rrd.exists():
         if st.button("Serve the Rerun web viewer", key="open_rerun"):
-            port = free_port()
-            url = launch_background("rerun_proc", [str(Path(sys.executable).with_name("rerun")), "--serve-web",
-                                                   "--bind", "127.0.0.1", "--web-viewer-port", str(port),
-                                                   "--port", str(free_port()), str(rrd)],
-                                    r"connect at (http://\S+)")
-            if url:
-                st.session_state.rerun_url = url
+            from seairl.io.recording import serve_copy_at_rollout
+            try:
+                view, rec_it = serve_copy_at_rollout(rrd, scenario, it, f"{r['name']}-{scenario}")
+            except ValueError as e:
+                st.error(str(e))
+            else:
+                if rec_it != it:
+                    st.info(f"The recording keeps every `rerun_rollout_every`-th evaluation's rollout: "
+                            f"it opens at iteration {rec_it}'s.")
+                port = free_port()
+                url = launch_background("rerun_proc", [str(Path(sys.executable).with_name("rerun")), "--serve-web",
+                                                       "--bind", "127.0.0.1", "--web-viewer-port", str(port),
+                                                       "--port", str(free_port()), str(view)],
+                                        r"connect at (http://\S+)")
+                if url:
+                    st.session_state.rerun_url = url
         if st.session_state.get("rerun_url"):
             st.markdown(f"[Open the Rerun viewer in its own tab]({st.session_state.rerun_url}) — shown below")
         st.caption(f"or on the desktop: `rerun {rrd}`")
