@@ -8,7 +8,8 @@ import torch
 
 from seairl.core import losses as L
 from seairl.core.config import ConfigError, preset
-from seairl.core.sac import SAC, BufferError, ReplayBuffer, TwinCritic
+from seairl.core.sac import SAC, ReplayBuffer, TwinCritic
+from seairl.io.sessions import ReplayBufferError
 
 from conftest import tiny_config
 
@@ -58,7 +59,7 @@ def test_replay_buffer_ring_and_state_round_trip():
         v = torch.arange(lo, hi, dtype=torch.float32)
         return {"s": v[:, None].repeat(1, 2), "a": v[:, None], "c": torch.zeros(n, dtype=torch.long),
                 "s_next": v[:, None].repeat(1, 2), "c_next": torch.zeros(n, dtype=torch.long),
-                "terminal": torch.zeros(n), "log_q": torch.zeros(n), "steps_left": v}
+                "terminal": torch.zeros(n), "log_q": torch.zeros(n), "steps_left": v, "env_reward": v}
     buf.add(rows(0, 3))
     buf.add(rows(3, 7))              # 7 rows into 5: 0 and 1 overwritten
     assert len(buf) == 5
@@ -83,15 +84,43 @@ def test_the_other_learners_options_are_refused_naming_both():
     assert cfg.grad_penalty == 10 and cfg.rollout_steps == 32          # the learner's own defaults
 
 
-def test_action_box_clip_and_penalty():
+def test_squashed_policy_log_prob_is_the_tanh_transformed_gaussians():
+    """SAC's π: a = tanh(u), log π(a) = log N(u; μ, σ) − Σ log(1 − tanh²u) — checked against torch's
+    TransformedDistribution, for sampled actions (``sample``), given actions (``log_prob``, also far in
+    the tails) and the numpy rollout actor."""
+    import numpy as np
+    from torch.distributions import Normal, TanhTransform, TransformedDistribution
+    from seairl.core.actor import NumpyActor
     from seairl.core.models import Models
-    cfg = preset("gail", suite="hopper", learner="sac")
+    cfg = preset("seairl", suite="hopper", learner="sac")
     m = Models(11, 3, cfg)
-    sac = SAC(m.policy, m, cfg, torch.Generator().manual_seed(0))
-    sac.set_action_box([-1.0] * 3, [1.0] * 3)
-    assert sac.applied(torch.tensor([[2.0, -3.0, 0.5]])).tolist() == [[1.0, -1.0, 0.5]]
-    assert float(sac.bound_penalty(torch.tensor([[2.0, -3.0, 0.5]]))) == pytest.approx(1 + 4)
-    assert float(sac.bound_penalty(torch.tensor([[0.9, -0.9, 0.0]]))) == 0.0
+    assert m.policy.squash and not Models(11, 3, preset("seairl", suite="hopper")).policy.squash
+    s, c1h = torch.randn(64, 12), m.one_hot(torch.randint(3, (64,)))
+    a, logp, mean = m.policy.sample(s, c1h, generator=torch.Generator().manual_seed(0))
+    assert a.abs().max() < 1
+    d = TransformedDistribution(Normal(mean, m.policy.clamped_log_std().exp()), TanhTransform(cache_size=1))
+    ok = a.abs() < 0.99            # torch's own atanh loses precision near ±1
+    lp_t = d.log_prob(a).sum(-1)
+    assert torch.allclose(logp[ok.all(-1)], lp_t[ok.all(-1)], atol=1e-3)
+    assert torch.allclose(m.policy.log_prob(a, s, c1h)[ok.all(-1)], logp[ok.all(-1)], atol=1e-3)
+    assert torch.allclose(m.policy.mean_action(s, c1h), torch.tanh(mean))
+    # a demonstration's action at exactly ±1 is read at ±(1 − ACTION_EPS): finite
+    assert torch.isfinite(m.policy.log_prob(torch.ones(2, 3), s[:2], c1h[:2])).all()
+    # the numpy rollout actor samples the same distribution (its log π = the torch policy's of its a)
+    actor = NumpyActor(m)
+    obs = np.random.default_rng(0).standard_normal((8, 11)).astype(np.float32)
+    st, c, lq, c1, a_np, lp_np, v = actor.act(obs, np.zeros((8, 3), np.float32), np.zeros((8, 3), np.float32),
+                                            True, np.random.default_rng(1))
+    assert np.abs(a_np).max() < 1
+    lp_torch = m.policy.log_prob(torch.as_tensor(a_np), torch.as_tensor(st), torch.as_tensor(c1)).detach().numpy()
+    keep = np.abs(a_np).max(1) < 0.99
+    assert np.allclose(lp_np[keep], lp_torch[keep], atol=1e-3)
+
+
+def test_sac_refuses_an_action_box_other_than_unit():
+    with pytest.raises(ConfigError, match=r"--learner sac acts in the action box \[-1, 1\].*\[-2, 2\]"):
+        SAC.check_action_box([-2.0] * 3, [2.0] * 3)
+    SAC.check_action_box([-1.0] * 3, [1.0] * 3)
 
 
 @pytest.mark.slow
@@ -118,11 +147,11 @@ def test_sac_session_trains_checkpoints_and_resumes_with_its_buffer(demo_dir, tm
         assert len(tr2.learner.buffer) == 6 * 2 * 32
         assert [b.name for b in (root / "replay").glob("buffer-*.pt")] == ["buffer-000006.pt"]
     (root / "replay" / "buffer-000006.pt").unlink()
-    with pytest.raises(BufferError, match="missing.*--fresh-buffer"):
+    with pytest.raises(ReplayBufferError, match="missing.*--fresh-buffer"):
         Trainer.resume(root, progress=False, steps=8 * 2 * 32)
     (root / "replay").mkdir(exist_ok=True)
     (root / "replay" / "buffer-000006.pt").write_bytes(b"not a buffer")
-    with pytest.raises(BufferError, match="cannot be read"):
+    with pytest.raises(ReplayBufferError, match="cannot be read"):
         Trainer.resume(root, progress=False, steps=8 * 2 * 32)
     tr3 = Trainer.resume(root, progress=False, steps=8 * 2 * 32, fresh_buffer=True)
     assert len(tr3.learner.buffer) == 0

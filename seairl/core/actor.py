@@ -73,6 +73,7 @@ class NumpyActor:
         self.std_a = np.exp(self.log_std)
         self.logp_const = float(-self.log_std.sum() - 0.5 * LOG_2PI * self.act_dim)
         self.q = _linears(m.posterior.net) if m.posterior is not None else None
+        self.squash = m.policy.squash
 
     def features(self, obs: np.ndarray) -> np.ndarray:
         """:meth:`ObsNormalizer.features` with the absorbing flag 0."""
@@ -102,4 +103,7 @@ class NumpyActor:
         eps = rng.standard_normal((n, self.act_dim), dtype=np.float32)
         a = mean + self.std_a * eps
         logp = (-0.5 * eps * eps).sum(1) + self.logp_const
+        if self.squash:             # a = tanh(u), log π −= Σ log(1 − tanh²u) (networks.log_one_minus_tanh2)
+            logp = logp - (2.0 * (np.log(2.0) - a - np.logaddexp(0.0, -2.0 * a))).sum(1)
+            a = np.tanh(a)
         return s, c.astype(np.int64), lq, c1h, a.astype(np.float32), logp.astype(np.float32), v.astype(np.float32)

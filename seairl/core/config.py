@@ -184,9 +184,6 @@ class TrainConfig:
     target entropy sac_target_entropy × |A|."""
     sac_init_alpha: float = 0.1
     """--learner sac: the learned temperature's starting value."""
-    sac_action_penalty: float = 1.0
-    """--learner sac: weight of Σ relu(|μ − centre| − half-width)² in the actor loss, which pulls π's
-    (unsquashed) mean back into the action box (the critics see the clipped action; seairl/core/sac.py)."""
     sac_target_entropy: float = -1.0
     """--learner sac: the learned temperature's target entropy per action dimension (−1: H̄ = −|A|,
     SAC's default)."""
@@ -366,7 +363,7 @@ PPO_ONLY = ("lr", "ppo_epochs", "minibatch_size", "clip", "value_coef", "max_gra
             "normalize_advantages", "disc_replay")
 """Options only --learner ppo reads (SAC replays from its buffer: no disc_replay)."""
 SAC_ONLY = ("sac_lr", "sac_batch", "sac_buffer", "sac_utd", "sac_warmup_steps", "sac_tau", "sac_alpha",
-            "sac_init_alpha", "sac_target_entropy", "sac_action_penalty")
+            "sac_init_alpha", "sac_target_entropy")
 """Options only --learner sac reads."""
 
 
@@ -422,7 +419,7 @@ RANGES: dict[str, tuple] = {
     "rerun_rollout_every": INT_MIN0, "torch_threads": INT_MIN1, "init_log_std": (-20, 2, True, True),
     "sac_lr": POS, "sac_batch": INT_MIN1, "sac_buffer": INT_MIN1, "sac_utd": POS, "sac_warmup_steps": INT_MIN0,
     "sac_tau": (0, 1, False, True), "sac_alpha": (None, None, True, True), "sac_init_alpha": POS,
-    "sac_target_entropy": (None, None, True, True), "sac_action_penalty": NONNEG,
+    "sac_target_entropy": (None, None, True, True),
 }
 
 

@@ -23,7 +23,9 @@ class Models(nn.Module):
         self.norm = ObsNormalizer(obs_dim)
         # π, V and Q first: presets that share them (GAIL/EAIRL, DIGAIL/SEAIRL) draw the same initial
         # weights from the same seed whatever their reward/potential nets look like
-        self.policy = GaussianPolicy(feat, K, act_dim, h, cfg.init_log_std)
+        # SAC's π is squashed (a = tanh(u)); PPO's, the paper's, is not
+        self.policy = GaussianPolicy(feat, K, act_dim, h, cfg.init_log_std,
+                                     squash=getattr(cfg, "learner", "ppo") == "sac")
         self.value = StateLatentNet(feat, K, h)
         self.posterior = Posterior(feat, act_dim, K, h) if K > 0 else None
         # c enters the reward only where the preset says so (SEAIRL's r(s,a,c); DIGAIL's D is D(s,a))

@@ -54,21 +54,52 @@ class ObsNormalizer(nn.Module):
         return torch.cat([z * (1 - absorbing), absorbing], -1)
 
 
-class GaussianPolicy(nn.Module):
-    """π_θ(a|s,c): Gaussian with an MLP mean and a state-independent log-std."""
+ACTION_EPS = 1e-3
+"""A squashed policy reads a given action a (a demonstration's, a stored one) as u = atanh(a) with a
+clipped to ±(1 − ACTION_EPS): scripted experts act at exactly ±1, where atanh is infinite."""
 
-    def __init__(self, feat_dim: int, latent_dim: int, act_dim: int, hidden, init_log_std: float):
+
+def log_one_minus_tanh2(u: torch.Tensor) -> torch.Tensor:
+    """log(1 − tanh²u) = 2 (log 2 − u − softplus(−2u)), stable for large |u| (the tanh Jacobian)."""
+    return 2.0 * (math.log(2.0) - u - torch.nn.functional.softplus(-2.0 * u))
+
+
+class GaussianPolicy(nn.Module):
+    """π_θ(a|s,c): Gaussian with an MLP mean and a state-independent log-std.
+
+    ``squash`` (the off-policy learner's, ``--learner sac``): a = tanh(u), u ~ N(μ(s,c), σ) — SAC's
+    bounded actions in the box [−1, 1], log π(a) = log N(u) − Σ log(1 − tanh²u); μ and σ live in
+    u-space, the deterministic action is tanh(μ). Without it (PPO, the paper's) a = u and the
+    environment clips. Every reader of the policy goes through these methods, so both kinds work
+    everywhere (rollouts, evaluation, pretraining, the BC term, the AIRL logit)."""
+
+    def __init__(self, feat_dim: int, latent_dim: int, act_dim: int, hidden, init_log_std: float,
+                 squash: bool = False):
         super().__init__()
         self.mean_net = mlp(feat_dim + latent_dim, hidden, act_dim)
         self.log_std = nn.Parameter(torch.full((act_dim,), float(init_log_std)))
+        self.squash = bool(squash)
 
     def clamped_log_std(self) -> torch.Tensor:
         """The log-std every method uses, kept in [-5, 2]."""
         return self.log_std.clamp(-5, 2)
 
+    def pre_squash(self, a: torch.Tensor) -> torch.Tensor:
+        """u of a given action: atanh(a) (a clipped to ±(1 − ACTION_EPS)) when squashed, else a."""
+        return torch.atanh(a.clamp(-1 + ACTION_EPS, 1 - ACTION_EPS)) if self.squash else a
+
+    def to_action(self, u: torch.Tensor) -> torch.Tensor:
+        """a of a pre-squash value: tanh(u) when squashed, else u."""
+        return torch.tanh(u) if self.squash else u
+
     def dist(self, s: torch.Tensor, c: torch.Tensor) -> Normal:
+        """The Gaussian over u (= the action when not squashed)."""
         mean = self.mean_net(torch.cat([s, c], -1))
         return Normal(mean, self.clamped_log_std().exp().expand_as(mean))
+
+    def mean_action(self, s: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
+        """The deterministic action: μ(s,c), or tanh(μ(s,c)) when squashed."""
+        return self.to_action(self.mean_net(torch.cat([s, c], -1)))
 
     def log_prob(self, a: torch.Tensor, s: torch.Tensor, c: torch.Tensor) -> torch.Tensor:
         return self.log_prob_entropy(a, s, c)[0]
@@ -76,26 +107,30 @@ class GaussianPolicy(nn.Module):
     # Fused versions of dist().sample()/log_prob()/entropy(): the same numbers without building
     # a Distribution object per call (they are on the rollout's and PPO's hot paths).
     def sample(self, s: torch.Tensor, c: torch.Tensor, generator=None):
-        """a ~ π(·|s,c); returns (a, log π(a|s,c), mean)."""
+        """a ~ π(·|s,c), reparameterised (differentiable in θ); returns (a, log π(a|s,c), μ(s,c))."""
         mean = self.mean_net(torch.cat([s, c], -1))
         log_std = self.clamped_log_std()
         eps = torch.randn(mean.shape, generator=generator)
-        a = mean + log_std.exp() * eps
+        u = mean + log_std.exp() * eps
         logp = (-0.5 * eps.pow(2) - log_std - 0.5 * LOG_2PI).sum(-1)
-        return a, logp, mean
+        if not self.squash:
+            return u, logp, mean
+        return torch.tanh(u), logp - log_one_minus_tanh2(u).sum(-1), mean
 
     def log_prob_of_mean(self, a: torch.Tensor, mean: torch.Tensor) -> torch.Tensor:
         """log π(a|s,c) for rows whose mean μ(s,c) is already computed."""
         log_std = self.clamped_log_std()
-        z = (a - mean) * torch.exp(-log_std)
-        return (-0.5 * z.pow(2) - log_std - 0.5 * LOG_2PI).sum(-1)
+        u = self.pre_squash(a)
+        z = (u - mean) * torch.exp(-log_std)
+        logp = (-0.5 * z.pow(2) - log_std - 0.5 * LOG_2PI).sum(-1)
+        return logp - log_one_minus_tanh2(u).sum(-1) if self.squash else logp
 
     def log_prob_entropy(self, a: torch.Tensor, s: torch.Tensor, c: torch.Tensor):
-        """(log π(a|s,c), H(π(·|s,c))) per row."""
+        """(log π(a|s,c), H) per row; H is the Gaussian's entropy (of u when squashed: the squashed
+        entropy has no closed form, and only PPO, which is never squashed, reads it)."""
         mean = self.mean_net(torch.cat([s, c], -1))
         log_std = self.clamped_log_std()
-        z = (a - mean) * torch.exp(-log_std)
-        logp = (-0.5 * z.pow(2) - log_std - 0.5 * LOG_2PI).sum(-1)
+        logp = self.log_prob_of_mean(a, mean)
         ent = (0.5 + 0.5 * LOG_2PI + log_std).sum().expand(logp.shape)
         return logp, ent
 

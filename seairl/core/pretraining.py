@@ -95,7 +95,7 @@ def closed_pass(posterior, policy, S, A, M, prev_action: str):
         c1 = F.one_hot(c, K).float()
         mu = policy.mean_net(torch.cat([S[:, t], c1], -1))
         means.append(mu); cs.append(c)
-        a_prev = A[:, t] if prev_action == "expert" else mu
+        a_prev = A[:, t] if prev_action == "expert" else policy.to_action(mu)
         c_prev = c1
     st = lambda xs: torch.stack(xs, 1)
     means = st(means)
@@ -176,11 +176,9 @@ def pretrain_policy(policy, posterior, feats: torch.Tensor, actions: torch.Tenso
                 logits = posterior(s[:, j], a_prev, c_prev)
                 c = _st_gumbel(logits, temp, g)
                 mu = policy.mean_net(torch.cat([s[:, j], c], -1))
-                log_std = policy.clamped_log_std()
-                z = (a[:, j] - mu) * torch.exp(-log_std)
-                logps.append((-0.5 * z.pow(2) - log_std - 0.5 * np.log(2 * np.pi)).sum(-1))
+                logps.append(policy.log_prob_of_mean(a[:, j], mu))
                 logits_all.append(logits)
-                a_prev = a[:, j] if prev_action == "expert" else mu.detach()
+                a_prev = a[:, j] if prev_action == "expert" else policy.to_action(mu).detach()
                 c_prev = c
             loss = vae_loss(torch.stack(logps, 1), torch.stack(logits_all, 1), beta, m)
         opt.zero_grad()
@@ -191,7 +189,7 @@ def pretrain_policy(policy, posterior, feats: torch.Tensor, actions: torch.Tenso
         last = step == max_steps - 1
         if (step + 1) % eval_every == 0 or last:
             lp, mu, _, _, cv = closed_pass(posterior, policy, Sv, Av, Mv, prev_action)
-            nll = profile_nll(Av, mu, Mv)
+            nll = profile_nll(policy.pre_squash(Av), mu, Mv)
             sw = float(((cv[:, 1:] != cv[:, :-1]).float() * Mv[:, 1:]).sum() / Mv[:, 1:].sum().clamp_min(1)) if K else 0.0
             rec = {"pretrain/step": step + 1, "pretrain/heldout_neg_log_pi": nll, "pretrain/train_loss": loss_v,
                    "pretrain/temperature": temperature(step) if K else 0.0, "pretrain/heldout_switch_rate": sw}
@@ -219,7 +217,7 @@ def pretrain_policy(policy, posterior, feats: torch.Tensor, actions: torch.Tenso
             posterior.load_state_dict(best_state[1])
     # the initial log-std: ML value of the held-out residuals (a - μ(s, c)), per dimension
     lp, mu, _, _, _ = closed_pass(posterior, policy, Sv, Av, Mv, prev_action)
-    sq = (((Av - mu) ** 2) * Mv[..., None]).sum((0, 1)) / Mv.sum().clamp_min(1)
+    sq = (((policy.pre_squash(Av) - mu) ** 2) * Mv[..., None]).sum((0, 1)) / Mv.sum().clamp_min(1)
     with torch.no_grad():
         policy.log_std.copy_((0.5 * sq.clamp_min(1e-8).log()).clamp(-5, 2))
     lp, _, _, _, _ = closed_pass(posterior, policy, Sv, Av, Mv, prev_action)

@@ -116,7 +116,14 @@ class RolloutStepper:
             s, c, lq, c1h, a, logp, v = self.actor.act(np.asarray(obs), a_prev, c_prev, self.sample_c, self.rng)
             return Step(s, c, lq, c1h, a, logp, v)
         st = self.latent(self.features(obs), rows)
-        dist = self.models.policy.dist(st.s, st.c1h)
+        pol = self.models.policy
+        if pol.squash:                  # SAC's π: a = tanh(u)
+            if self.sample_a:
+                st.a, st.logp, _ = pol.sample(st.s, st.c1h, generator=self.generator)
+            else:
+                st.a = pol.mean_action(st.s, st.c1h)
+            return st
+        dist = pol.dist(st.s, st.c1h)
         if self.sample_a:
             st.a = dist.sample()
             st.logp = dist.log_prob(st.a).sum(-1)
@@ -166,6 +173,7 @@ class Batch:
     T: int; N: int
     steps_left: torch.Tensor | None = None             # [T, N] horizon − steps taken so far
     scenario: torch.Tensor | None = None               # [T, N] index into suite.all_scenarios
+    env_reward: torch.Tensor | None = None             # [T, N] the environment's own reward (controls only)
 
     def flat(self, x):
         return x.reshape(self.T * self.N, *x.shape[2:])
@@ -174,7 +182,7 @@ class Batch:
         """Flat rows ``[T·N, ·]`` of the rollout, with one-hot ``c1h``/``cn1h`` and ``n``: what the
         discriminator, Ω/Φ and the learner's reward read (:mod:`seairl.core.adversarial`)."""
         f = {k: self.flat(getattr(self, k)) for k in ("s", "a", "c", "s_next", "c_next", "terminal", "log_q",
-                                                      "logp", "steps_left", "scenario")}
+                                                      "logp", "steps_left", "scenario", "env_reward")}
         f["c1h"], f["cn1h"] = models.one_hot(f["c"]), models.one_hot(f["c_next"])
         f["n"] = self.T * self.N
         return f
@@ -216,7 +224,7 @@ class Collector:
         cfg, m = self.cfg, self.models
         envs = self.start(iteration)
         N, K = cfg.num_envs, m.latent_dim
-        S, A, C, LP, V, LQ, SN, TERM, END, LEFT, SCN = ([] for _ in range(11))
+        S, A, C, LP, V, LQ, SN, TERM, END, LEFT, SCN, ER = ([] for _ in range(12))
         stepper = self.stepper
         stepper.refresh()               # numpy snapshot of normaliser, Q, π, V with the current weights
         for t in range(T):
@@ -227,7 +235,7 @@ class Collector:
             self._scn = np.asarray(e.info["scenario"]).copy()
             S.append(st.s); A.append(st.a); C.append(st.c); LP.append(st.logp); V.append(st.value); LQ.append(st.log_q)
             SN.append(np.asarray(e.real_next, dtype=np.float32)); TERM.append(e.terminated); END.append(done)
-            self._ep_ret += e.reward; self._ep_len += 1
+            self._ep_ret += e.reward; self._ep_len += 1; ER.append(e.reward)
             LEFT.append(self.suite.episode_length - self._ep_len)
             self._ep_succ = np.maximum(self._ep_succ, e.success)
             for i in np.flatnonzero(done):
@@ -242,7 +250,8 @@ class Collector:
         SN = m.norm.features(torch.as_tensor(np.stack(SN)), term_all if cfg.absorbing else None)
         b = Batch(S, A, C, LP, V, LQ, SN, torch.zeros(T, N, dtype=torch.long),
                   term_all, torch.as_tensor(np.stack(END), dtype=torch.float32), T, N,
-                  torch.as_tensor(np.stack(LEFT), dtype=torch.float32), torch.as_tensor(np.stack(SCN)))
+                  torch.as_tensor(np.stack(LEFT), dtype=torch.float32), torch.as_tensor(np.stack(SCN)),
+                  torch.as_tensor(np.stack(ER), dtype=torch.float32))
         b.c_next[:-1] = b.c[1:]
         boundary = b.end.bool().clone()
         boundary[-1] = True

@@ -15,35 +15,33 @@ buffer (rewards recomputed by the caller with the *current* r_ξ, Φ, Φ':
 * temperature: α = exp(log α) learned towards the entropy target H̄ = −|A| (``sac_alpha`` < 0), or fixed;
 * target critics: Polyak averaging with ``sac_tau``.
 
-**The actor is the session's π** — the Gaussian with an MLP mean and a state-independent log-std
-that PPO, pretraining, evaluation and the viewers use, unsquashed (the environment clips the action
-to its box). This keeps one π for every learner (a pretrained start, the numpy rollout actor and
-every reader of a checkpoint work unchanged); SAC's usual tanh squashing is not used. Instead:
-
-* the critics see the action the environment applied, clip(a) to the action box (a critic fed the
-  unclipped action extrapolates linearly beyond the box, and the actor chased that extrapolation:
-  Q diverged to 10⁵ within 4k steps on Hopper);
-* the actor loss adds ``sac_action_penalty`` · Σ relu(|μ(s,c) − centre| − half-width)², which pulls
-  a mean that left the box back (where clip's gradient is zero);
-* the buffer and the discriminator keep the action as π drew it (the AIRL logit's log π is of it).
+**The actor is the session's π**, :class:`seairl.core.networks.GaussianPolicy` with ``squash``: a =
+tanh(u), u ~ N(μ(s,c), σ) with PPO's MLP mean and state-independent log-std, so actions stay in the
+box [−1, 1] and log π carries the tanh Jacobian. Every reader of π (the numpy rollout actor,
+evaluation, pretraining, the BC term, the AIRL logit) goes through the policy's methods, which know
+both kinds. Squashing is not optional: with PPO's unsquashed π the critic extrapolated beyond the box
+and Q diverged (10⁵ within 4k Hopper steps); feeding the critics clip(a) kept 26-36% of the means
+outside the box, where clip's gradient is zero (Hopper GAIL ~800 at 60k steps); a straight-through
+clip let them run away.
 """
 from __future__ import annotations
 
 import copy
 import math
-from pathlib import Path
 
 import torch
 from torch import nn
 
 from . import losses as L
+from .config import ConfigError
 
 BUFFER_KEYS = {"s": torch.float32, "a": torch.float32, "c": torch.long, "s_next": torch.float32,
                "c_next": torch.long, "terminal": torch.float32, "log_q": torch.float32,
-               "steps_left": torch.float32}
+               "steps_left": torch.float32, "env_reward": torch.float32}
 """What one replayed transition holds: features s and s' (the absorbing state's where it terminated),
 the action as drawn, c and c' (indices), the terminal flag, log Q(c|·) at collection (λ_q log Q of
-r̂; Q is frozen) and the steps left in the episode (the discriminator's absorbing weight)."""
+r̂; Q is frozen), the steps left in the episode (the discriminator's absorbing weight) and the
+environment's own reward (for the oracle control only; no learned reward reads it)."""
 
 
 class TwinCritic(nn.Module):
@@ -111,15 +109,11 @@ class ReplayBuffer:
             self.add(rows)
 
 
-class BufferError(RuntimeError):
-    """A resumed SAC session's replay buffer is missing or unreadable (``--fresh-buffer`` goes on without it)."""
-
-
 class SAC:
     """SAC on π_θ(a|s,c) (the session's policy) with twin critics of ``cfg.hidden``; Adam at
     ``cfg.sac_lr`` for actor, critics and temperature; ``generator`` draws minibatches and noise.
     Checkpoint state: ``{"sac": {critic, critic_target, log_alpha, optimisers}}``; the buffer is
-    written beside the checkpoint (:meth:`save_buffer`)."""
+    written beside the checkpoint (:meth:`buffer_state`)."""
 
     def __init__(self, policy, models, cfg, generator: torch.Generator):
         self.policy, self.cfg, self.generator = policy, cfg, generator
@@ -135,23 +129,17 @@ class SAC:
         self.opt_critic = torch.optim.Adam(self.critic.parameters(), lr=cfg.sac_lr, fused=True)
         self.opt_alpha = torch.optim.Adam([self.log_alpha], lr=cfg.sac_lr) if self.learn_alpha else None
         self.buffer = ReplayBuffer(cfg.sac_buffer)
-        self.low = self.high = None      # the action box (set_action_box, from the environments)
+        if not policy.squash:
+            raise ValueError("SAC needs the squashed policy (Models of a --learner sac config)")
 
-    def set_action_box(self, low, high) -> None:
-        """The environments' action box: the critics see clip(a) to it."""
-        self.low = torch.as_tensor(low, dtype=torch.float32)
-        self.high = torch.as_tensor(high, dtype=torch.float32)
-
-    def applied(self, a: torch.Tensor) -> torch.Tensor:
-        """clip(a) to the action box (what the environment applies)."""
-        return a if self.low is None else torch.maximum(torch.minimum(a, self.high), self.low)
-
-    def bound_penalty(self, mean: torch.Tensor) -> torch.Tensor:
-        """Σ relu(|μ − centre| − half-width)² per row, mean over rows (0 inside the box)."""
-        if self.low is None:
-            return mean.new_zeros(())
-        centre, half = (self.high + self.low) / 2, (self.high - self.low) / 2
-        return torch.relu((mean - centre).abs() - half).pow(2).sum(-1).mean()
+    @staticmethod
+    def check_action_box(low, high) -> None:
+        """The squashed π acts in [−1, 1]: refuse environments whose action box is another."""
+        import numpy as np
+        if not (np.allclose(low, -1.0) and np.allclose(high, 1.0)):
+            raise ConfigError(f"--learner sac acts in the action box [-1, 1] (tanh-squashed); this environment's "
+                             f"box is [{np.min(low):g}, {np.max(high):g}]: use --learner ppo, or rescale the "
+                             f"actions (e.g. gymnasium.wrappers.RescaleAction) in the suite")
 
     @property
     def rollout_steps(self) -> int:
@@ -210,21 +198,15 @@ class SAC:
             alpha = self.alpha
             with torch.no_grad():
                 a2, logp2, _ = pol.sample(sn[sl], cn1h[sl], generator=gen)
-                y = L.soft_bellman_target(reward[sl], term[sl], self.critic_target(sn[sl], cn1h[sl], self.applied(a2)),
+                y = L.soft_bellman_target(reward[sl], term[sl], self.critic_target(sn[sl], cn1h[sl], a2),
                                           logp2, alpha, gamma)
-            l_q = L.sac_critic_loss(self.critic(s[sl], c1h[sl], self.applied(a[sl])), y)
+            l_q = L.sac_critic_loss(self.critic(s[sl], c1h[sl], a[sl]), y)
             self.opt_critic.zero_grad(); l_q.backward(); self.opt_critic.step()
             if not policy_frozen:
-                mean = pol.mean_net(torch.cat([s[sl], c1h[sl]], -1))
-                log_std = pol.clamped_log_std()
-                eps = torch.randn(mean.shape, generator=gen)
-                a_pi = mean + log_std.exp() * eps
-                log_pi = (-0.5 * eps.pow(2) - log_std - 0.5 * math.log(2 * math.pi)).sum(-1)
+                a_pi, log_pi, mean = pol.sample(s[sl], c1h[sl], generator=gen)     # reparameterised
                 self.critic.requires_grad_(False)
-                l_pi = L.sac_actor_loss(self.critic(s[sl], c1h[sl], self.applied(a_pi)), log_pi, alpha)
+                l_pi = L.sac_actor_loss(self.critic(s[sl], c1h[sl], a_pi), log_pi, alpha)
                 self.critic.requires_grad_(True)
-                if cfg.sac_action_penalty > 0:
-                    l_pi = l_pi + cfg.sac_action_penalty * self.bound_penalty(mean)
                 if extra_loss is not None:
                     l_pi = l_pi + extra_loss(torch.arange(sl.start, sl.stop), pol.log_prob_of_mean(a[sl], mean))
                 self.opt_actor.zero_grad(); l_pi.backward(); self.opt_actor.step()
@@ -255,25 +237,10 @@ class SAC:
         if self.opt_alpha is not None and st.get("opt_alpha") is not None:
             self.opt_alpha.load_state_dict(st["opt_alpha"])
 
-    def save_buffer(self, path: Path, iteration: int) -> None:
-        """The buffer as of ``iteration``, written atomically to ``path``."""
-        from ..io.sessions import atomic_path
-        with atomic_path(path) as tmp:
-            torch.save({"iteration": int(iteration), **self.buffer.state_dict()}, tmp)
+    def buffer_state(self, iteration: int) -> dict:
+        """The replay buffer as of ``iteration`` (written beside that checkpoint:
+        :meth:`seairl.io.sessions.SessionWriter.save_replay`)."""
+        return {"iteration": int(iteration), **self.buffer.state_dict()}
 
-    def load_buffer(self, path: Path, iteration: int) -> None:
-        """Load the buffer written with checkpoint ``iteration``; :class:`BufferError` if it is
-        missing, unreadable or of another iteration."""
-        path = Path(path)
-        if not path.exists():
-            raise BufferError(f"the replay buffer {path} of checkpoint {iteration} is missing")
-        try:
-            st = torch.load(path, weights_only=True)
-            if int(st["iteration"]) != int(iteration):
-                raise BufferError(f"the replay buffer {path} is of iteration {st['iteration']}, "
-                                  f"the checkpoint of {iteration}")
-            self.buffer.load_state_dict(st)
-        except BufferError:
-            raise
-        except Exception as e:      # a truncated or foreign file
-            raise BufferError(f"the replay buffer {path} cannot be read ({type(e).__name__}: {e})") from e
+    def load_buffer_state(self, st: dict) -> None:
+        self.buffer.load_state_dict(st)

@@ -384,6 +384,16 @@ class SessionWriter:
     def replay_path(self, iteration: int) -> Path:
         return replay_path(self.root, iteration)
 
+    def save_replay(self, iteration: int, state: dict) -> Path:
+        """Write an off-policy learner's replay buffer as of ``iteration`` atomically (before that
+        iteration's checkpoint; :meth:`prune_replay` after it)."""
+        import torch
+
+        path = self.replay_path(iteration)
+        with atomic_path(path) as tmp:
+            torch.save(state, tmp)
+        return path
+
     def prune_replay(self, keep_iteration: int) -> None:
         """Remove every replay buffer but ``keep_iteration``'s (call after its checkpoint is written:
         the newest checkpoint always has its buffer)."""
@@ -396,6 +406,29 @@ class SessionWriter:
 def replay_path(root: Path, iteration: int) -> Path:
     """``<session>/replay/buffer-<iteration>.pt``: an off-policy learner's replay buffer as of that checkpoint."""
     return Path(root) / "replay" / f"buffer-{iteration:06d}.pt"
+
+
+class ReplayBufferError(SessionError):
+    """A resumed off-policy session's replay buffer is missing or unreadable (``--fresh-buffer`` goes on
+    without it)."""
+
+
+def read_replay(root: Path, iteration: int) -> dict:
+    """The replay buffer written with checkpoint ``iteration``; :class:`ReplayBufferError` if it is
+    missing, unreadable or of another iteration."""
+    import torch
+
+    path = replay_path(root, iteration)
+    if not path.exists():
+        raise ReplayBufferError(f"the replay buffer {path} of checkpoint {iteration} is missing")
+    try:
+        st = torch.load(path, weights_only=True)
+        found = int(st["iteration"])
+    except Exception as e:      # a truncated or foreign file
+        raise ReplayBufferError(f"the replay buffer {path} cannot be read ({type(e).__name__}: {e})") from e
+    if found != int(iteration):
+        raise ReplayBufferError(f"the replay buffer {path} is of iteration {found}, the checkpoint of {iteration}")
+    return st
 
 
 def list_checkpoints(root: Path) -> list[Path]:

@@ -201,4 +201,4 @@ def policy_movement(session, start: str | None = None, end: str | None = None) -
     else:
         c = torch.zeros(len(s), dtype=torch.long)
     c1h = m0.one_hot(c)
-    return float((m1.policy.dist(s, c1h).mean - m0.policy.dist(s, c1h).mean).norm(dim=-1).mean())
+    return float((m1.policy.mean_action(s, c1h) - m0.policy.mean_action(s, c1h)).norm(dim=-1).mean())

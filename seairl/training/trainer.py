@@ -41,12 +41,12 @@ from ..data.demos import load_training_demos
 from ..envs import get_suite
 from ..core.models import Models
 from ..core.ppo import PPO, LearnerBatch
-from ..core.sac import SAC, BufferError
+from ..core.sac import SAC
 from ..core.pretraining import initialise
 from .recorder import SessionRecorder
 from ..core.reward import Reward
 from ..core.rollout import Batch, Collector
-from ..io.sessions import list_checkpoints, load_checkpoint, read_config, replay_path
+from ..io.sessions import ReplayBufferError, list_checkpoints, load_checkpoint, read_config, read_replay
 
 __all__ = ["Trainer", "TrainingDiverged"]
 
@@ -76,7 +76,12 @@ class Trainer:
         self.models = m = Models(self.obs_dim, self.act_dim, cfg)
         m.norm.fit(torch.as_tensor(self.demos.obs))
         self.reward = Reward(m, cfg)          # r_ξ (shaped by Φ/Φ' for airl), D's logit, r̂ and what PPO sees
-        if cfg.learner == "sac":    # π, twin critics, temperature, the replay buffer
+        if cfg.learner == "sac":    # π (squashed), twin critics, temperature, the replay buffer
+            env = self.suite.make_env(self.scenarios[:1])       # its action box, checked before any work
+            try:
+                SAC.check_action_box(env.action_space.low, env.action_space.high)
+            finally:
+                env.close()
             self.learner = SAC(m.policy, m, cfg, self.gen)
         else:                       # π, V and their optimiser
             self.learner = PPO(m.policy, m.value, cfg, self.gen)
@@ -103,9 +108,6 @@ class Trainer:
     def collect(self) -> Batch:
         """One rollout (step 1) with the current networks."""
         b = self.collector.collect(self.learner.rollout_steps, self.iteration, self.env_steps)
-        if isinstance(self.learner, SAC) and self.learner.low is None:
-            space = self.collector.envs.single_action_space
-            self.learner.set_action_box(space.low, space.high)
         self.env_steps += b.T * b.N
         return b
 
@@ -270,7 +272,7 @@ class Trainer:
     def save(self) -> Path:
         """The checkpoint (and, for SAC, first the replay buffer of the same iteration beside it)."""
         if isinstance(self.learner, SAC):
-            self.learner.save_buffer(self.recorder.writer.replay_path(self.iteration), self.iteration)
+            self.recorder.writer.save_replay(self.iteration, self.learner.buffer_state(self.iteration))
         path = self.recorder.save_checkpoint(self.iteration, self.state_dict())
         if isinstance(self.learner, SAC):
             self.recorder.writer.prune_replay(self.iteration)
@@ -294,8 +296,9 @@ class Trainer:
         """Continue ``session_dir`` from its last checkpoint, holding its lock from here on (``SessionBusy``
         if another process writes it); one killed before its first checkpoint starts again from its
         config. ``steps`` replaces the total environment steps. A SAC session reloads the replay
-        buffer written with that checkpoint; if it is missing or unreadable :class:`BufferError`
-        says so, unless ``fresh_buffer`` (then it goes on with an empty buffer, warming up again)."""
+        buffer written with that checkpoint; if it is missing or unreadable it says so
+        (:class:`~seairl.io.sessions.ReplayBufferError`), unless ``fresh_buffer`` (then it goes on
+        with an empty buffer, warming up again)."""
         cfg = read_config(session_dir)
         if steps is not None:
             check_range("steps", steps, 0)
@@ -312,10 +315,10 @@ class Trainer:
             tr.load_state(load_checkpoint(ckpts[-1]))
             if isinstance(tr.learner, SAC):
                 try:
-                    tr.learner.load_buffer(replay_path(session_dir, tr.iteration), tr.iteration)
-                except BufferError as e:
+                    tr.learner.load_buffer_state(read_replay(session_dir, tr.iteration))
+                except ReplayBufferError as e:
                     if not fresh_buffer:
-                        raise BufferError(f"{e}; resume with an empty buffer (it refills, the first "
+                        raise ReplayBufferError(f"{e}; resume with an empty buffer (it refills, the first "
                                           f"sac_warmup_steps without updates) with "
                                           f"`seairl train --resume {session_dir} --fresh-buffer`") from None
                     print(f"{e}: going on with an empty replay buffer (--fresh-buffer)")

@@ -93,7 +93,7 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
     if init == "phase1":
         policy, value = copy.deepcopy(models.policy), copy.deepcopy(models.value)
     else:
-        policy = GaussianPolicy(feat, K, A, tuple(cfg.hidden), cfg.init_log_std)
+        policy = GaussianPolicy(feat, K, A, tuple(cfg.hidden), cfg.init_log_std, squash=models.policy.squash)
         value = StateLatentNet(feat, K, tuple(cfg.hidden))
     policy.requires_grad_(True); value.requires_grad_(True)
     cfg = transfer_ppo_config(cfg, init)            # a SAC session's transfer: PPO's rollouts and rates
@@ -131,15 +131,19 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
         for _ in range(T):
             with torch.no_grad():
                 s, c1h = split(obs)
-                dist = policy.dist(s, c1h)
-                a = dist.sample()
+                if policy.squash:           # a SAC session's squashed π (a = tanh(u))
+                    a, logp, _ = policy.sample(s, c1h)
+                else:
+                    dist = policy.dist(s, c1h)
+                    a = dist.sample()
+                    logp = dist.log_prob(a).sum(-1)
                 v = value(s, c1h)
             e = step_envs(envs, a.numpy())          # real s' (final_obs) where an episode ended
             r, term, done = e.reward, e.terminated, e.done
             with torch.no_grad():
                 sn, cn = split(e.real_next)
                 v_next = value(sn, cn)
-            for k, x in (("s", s), ("c", c1h), ("a", a), ("logp", dist.log_prob(a).sum(-1)), ("v", v),
+            for k, x in (("s", s), ("c", c1h), ("a", a), ("logp", logp), ("v", v),
                          ("r", torch.as_tensor(r, dtype=torch.float32)), ("v_next", v_next),
                          ("term", torch.as_tensor(term, dtype=torch.float32)),
                          ("end", torch.as_tensor(done, dtype=torch.float32))):
