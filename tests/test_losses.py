@@ -139,3 +139,9 @@ def test_discriminator_weights():
     expect = sp(t(0.0)) + (3 * sp(t(1.0)) + sp(t(-1.0))) / 4
     assert torch.allclose(L.discriminator_loss(zE, zP, w), expect)
     assert torch.allclose(L.discriminator_loss(zE, zP, t(1.0, 1.0)), L.discriminator_loss(zE, zP))
+
+
+def test_gail_logit_reward_is_log_d_minus_log_one_minus_d():
+    z = torch.tensor([-3.0, 0.0, 2.5])
+    d = torch.sigmoid(z)
+    assert torch.allclose(L.gail_reward(z, "logit"), torch.log(d) - torch.log(1 - d), atol=1e-5)

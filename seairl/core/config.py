@@ -105,8 +105,9 @@ class TrainConfig:
     (DIGAIL; its discriminator is D(s,a)). reward: also r(s,a,c), Φ and Ω (SEAIRL, Eq. 10). Set by the preset."""
     latent_dim: int = 3
     """K, the number of sub-task values c can take (>= 2 with a latent); 0 with --latent none."""
-    gail_reward: Literal["neg_log_one_minus_d", "log_d"] = "neg_log_one_minus_d"
-    """GAIL policy reward: -log(1 - D) or log D (expert is labelled 1); --reward-form gail only."""
+    gail_reward: Literal["neg_log_one_minus_d", "log_d", "logit"] = "neg_log_one_minus_d"
+    """GAIL policy reward: -log(1 - D), log D, or logit = log D - log(1 - D) (DAC's; expert is labelled 1);
+    --reward-form gail only."""
 
     # --- networks ---
     hidden: tuple[int, ...] = (256, 256)

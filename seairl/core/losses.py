@@ -64,11 +64,15 @@ def gradient_penalty(fn, x_expert: torch.Tensor, x_policy: torch.Tensor, alpha: 
 
 
 def gail_reward(logit: torch.Tensor, form: str = "neg_log_one_minus_d") -> torch.Tensor:
-    """GAIL's policy reward from D = sigmoid(logit): −log(1 − D) = softplus(z), or log D = −softplus(−z)."""
+    """GAIL's policy reward from D = sigmoid(logit): −log(1 − D) = softplus(z), log D = −softplus(−z), or
+    their sum log D − log(1 − D) = z, the logit itself (DAC's and AIRL's reward; signed, so it can say both
+    "more of this" and "less of this")."""
     if form == "neg_log_one_minus_d":
         return F.softplus(logit)
     if form == "log_d":
         return -F.softplus(-logit)
+    if form == "logit":
+        return logit
     raise ValueError(f"unknown gail reward form {form!r}")
 
 

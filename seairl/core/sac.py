@@ -15,6 +15,11 @@ buffer (rewards recomputed by the caller with the *current* r_ξ, Φ, Φ':
 * temperature: α = exp(log α) learned towards the entropy target H̄ = −|A| (``sac_alpha`` < 0), or fixed;
 * target critics: Polyak averaging with ``sac_tau``.
 
+The absorbing state (DAC) enters through r_learn: a terminal transition's target is r̂/σ + γ V(s_a)/σ
+with V(s_a) = r̂(s_a)/(1 − γ) and no bootstrap. V(s_a) carries no entropy term (its action is fixed),
+while living states earn α·(−log π) per step; with the target entropy −|A| < 0 that is a small cost
+of living (≈ 0.3 per step on Hopper at α ≈ 0.1, against r_learn ≈ 1-4), not measured separately.
+
 **The actor is the session's π**, :class:`seairl.core.networks.GaussianPolicy` with ``squash``: a =
 tanh(u), u ~ N(μ(s,c), σ) with PPO's MLP mean and state-independent log-std, so actions stay in the
 box [−1, 1] and log π carries the tanh Jacobian. Every reader of π (the numpy rollout actor,

@@ -33,6 +33,9 @@ from ..core.config import ALL_ALGOS, BUDGETS, SUITE_ORDER, Budget, ConfigError, 
 # starting the longest sessions first
 _TRAIN_RATE = {"hopper": 2500, "walker": 2300, "fetch": 450, "mt10": 1400, "ml5": 1700}
 _FIXED_S = 15.0     # start-up, pretraining and evaluation per session (rough)
+# --learner sac: one gradient step per env step dominates (Hopper, 2 sessions on 2 cores, 2026-12-15:
+# 85-100 env steps/s per session); the same rough figure for every suite
+_SAC_RATE = 90
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,8 +80,9 @@ class Job:
     def cost_s(self) -> float:
         b = BUDGETS[self.budget]
         steps = 0 if self.algo == "bc" else b.steps[self.suite]
-        steps += b.transfer_steps if self.suite == "ml5" else 0
-        return _FIXED_S + steps / _TRAIN_RATE[self.suite]
+        transfer = b.transfer_steps if self.suite == "ml5" else 0
+        rate = _SAC_RATE if self.learner == "sac" and self.algo != "bc" else _TRAIN_RATE[self.suite]
+        return _FIXED_S + steps / rate + transfer / _TRAIN_RATE[self.suite]
 
 
 def curve_episodes(budget: Budget, suite: str) -> int:

@@ -13,7 +13,13 @@ Per iteration of :meth:`Trainer.train` (Alg. 1), each step a part that fits on a
    λ_h H(π), the −λ_I l_I term and the optional behaviour-cloning term;
 5. every ``target_sync_every`` iterations copy Φ into Φ';
 
-then log the row, evaluate every ``eval_every`` iterations and checkpoint
+With ``--learner sac`` steps 2-4 are :meth:`Trainer.update_off_policy` (DAC-style): the rollout (8 envs ×
+32 steps) joins SAC's replay buffer, Ω, Φ and r_ξ learn on replayed transitions, and SAC takes one
+gradient step per new transition on replayed minibatches whose reward the same
+:meth:`~seairl.core.reward.Reward.policy_reward` recomputes with the updated networks
+(:class:`seairl.core.sac.SAC`; its buffer is checkpointed beside the checkpoint).
+
+Then log the row, evaluate every ``eval_every`` iterations and checkpoint
 (:class:`seairl.training.recorder.SessionRecorder`). Before the first iteration: Alg. 1 line 2
 (:func:`seairl.core.pretraining.initialise`) and the expert's pseudo-labels c.
 
