@@ -268,14 +268,16 @@ def test_fault_injection_kills_at_random_moments_never_corrupt(demo_dir, tmp_pat
 
 def test_every_numeric_option_is_range_checked_by_name():
     """In process (fast): each field of RANGES below its lower bound is refused, naming --the-field."""
-    from seairl.core.config import RANGES, ConfigError, preset
+    from seairl.core.config import RANGES, SAC_ONLY, ConfigError, preset
 
     for field, (low, high, low_inclusive, _) in RANGES.items():
-        bad = low - 1 if low_inclusive else low
-        with pytest.raises(ConfigError, match=f"--{field.replace('_', '-')} must be"):
-            preset("seairl", suite="ml5", **{field: bad})
+        learner = {"learner": "sac"} if field in SAC_ONLY else {}      # the other learner's options are refused
+        if low is not None:         # (unbounded fields, e.g. --sac-alpha: only the finite check)
+            bad = low - 1 if low_inclusive else low
+            with pytest.raises(ConfigError, match=f"--{field.replace('_', '-')} must be"):
+                preset("seairl", suite="ml5", **learner, **{field: bad})
         with pytest.raises(ConfigError, match=f"--{field.replace('_', '-')} must be a finite number"):
-            preset("seairl", suite="ml5", **{field: float("nan")})
+            preset("seairl", suite="ml5", **learner, **{field: float("nan")})
     with pytest.raises(ConfigError, match="--hidden must be"):
         preset("gail", suite="ml5", hidden=(64, 0))
     with pytest.raises(ConfigError, match="--steps must be >= 1 for --algo gail"):
