@@ -379,6 +379,11 @@ def preset_defaults(algo: str, init: str = "pretrained", learner: str = "ppo") -
     return {**rates, **PRESET_DEFAULTS[algo]}
 
 
+def field_defaults() -> dict:
+    """Every :class:`TrainConfig` field's own default (before any preset)."""
+    return {f.name: f.default for f in dataclasses.fields(TrainConfig)}
+
+
 def transfer_ppo_config(cfg: TrainConfig, init: str) -> TrainConfig:
     """The config the transfer phase's PPO reads: the session's own, or for a ``--learner sac`` session
     PPO's rollout length and rates (:data:`FINETUNE_RATES` from the phase-1 policy, :data:`SCRATCH_RATES`
@@ -386,7 +391,7 @@ def transfer_ppo_config(cfg: TrainConfig, init: str) -> TrainConfig:
     if cfg.learner == "ppo":
         return cfg
     rates = FINETUNE_RATES if init == "phase1" else SCRATCH_RATES
-    default = {f.name: f.default for f in dataclasses.fields(TrainConfig)}
+    default = field_defaults()
     return dataclasses.replace(cfg, learner="ppo", rollout_steps=default["rollout_steps"], **rates,
                                **{k: default[k] for k in SAC_ONLY})
 
@@ -470,7 +475,7 @@ def check_session_name(name: str, option: str = "--session") -> None:
 def check_learner_options(cfg: TrainConfig, given: tuple[str, ...] | None = None) -> None:
     """Refuse an option of the other learner: one that differs from its default (or, with ``given``,
     one the user gave), naming the option and both learners."""
-    defaults = {f.name: f.default for f in dataclasses.fields(TrainConfig)}
+    defaults = field_defaults()
     other = PPO_ONLY if cfg.learner == "sac" else SAC_ONLY
     owner = "ppo" if cfg.learner == "sac" else "sac"
     for k in other:

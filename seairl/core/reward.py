@@ -133,6 +133,12 @@ class Reward:
         r = self.r_hat(Transitions(s_abs, torch.zeros(n, m.act_dim), c1h, s_abs, c1h))
         return r / (1.0 - self.gamma)
 
+    def update_scale(self, r_hat: torch.Tensor) -> None:
+        """Move the running σ with a rollout's r̂ (:func:`seairl.core.losses.running_scale`; only with
+        ``normalize_rewards``)."""
+        if self.normalize:
+            self.scale = L.running_scale(self.scale, r_hat)
+
     @torch.no_grad()
     def policy_reward(self, b: Transitions, phi=None, r_hat: torch.Tensor | None = None,
                       update_scale: bool = False) -> torch.Tensor:
@@ -144,8 +150,8 @@ class Reward:
         rollout); ``r_hat``: :meth:`r_hat` of ``b`` if the caller already has it."""
         if r_hat is None:
             r_hat = self.r_hat(b, phi)
-        if update_scale and self.normalize:
-            self.scale = L.running_scale(self.scale, r_hat)
+        if update_scale:
+            self.update_scale(r_hat)
         tail = None
         if self.absorbing and b.terminal is not None:
             tail = torch.zeros_like(r_hat)

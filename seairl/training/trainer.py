@@ -139,22 +139,34 @@ class Trainer:
             batch = LearnerBatch(f["s"], f["c1h"], f["a"], f["logp"], r_learn, b.value, b.terminal, b.end,
                                  s_next=f["s_next"], cn1h=f["cn1h"])
             stats["reward/log_q_mean"] = float(b.log_q.mean())
-        w_bc = self.bc_weight_now()
-        if w_bc > 0:
-            stats["losses/bc_weight"] = w_bc
-        terms = [self.empowerment.policy_term(f) if self.empowerment else None, self.expert.bc_term(m, w_bc, self.gen)]
-        terms = [t for t in terms if t is not None]      # λ_I l_I (Eq. 13: −λ_I l_I in the objective), BC
-        extra = None if not terms else (lambda idx, logp: sum(t(idx, logp) for t in terms))
+        extra = self.policy_terms(f, self.empowerment is not None, stats)
         # let the reward catch up first (disc_warmup_iters): π frozen, V fitted
         ppo = self.learner.update(batch, extra, policy_frozen=it < cfg.disc_warmup_iters)
         stats.update({"losses/policy": finite("policy", ppo["losses/policy"], it),
                       "losses/value": finite("value", ppo["losses/value"], it),
                       "losses/entropy": float(ppo["losses/entropy"].detach()),
                       "policy/log_std_mean": float(m.policy.log_std.detach().mean())})
-        if m.latent_dim:
-            frac = torch.bincount(f["c"], minlength=m.latent_dim).float() / f["n"]
-            stats.update({f"posterior/c{k}_fraction": float(frac[k]) for k in range(m.latent_dim)})
+        stats.update(self.latent_fractions(f))
         return stats
+
+    def policy_terms(self, rows: dict, l_I: bool, stats: dict):
+        """The extra policy-loss terms ``extra(idx, log_prob)`` over ``rows`` (None if there are none):
+        λ_I l_I (Eq. 13: −λ_I l_I in the objective; ``l_I`` and λ_I > 0) and the annealed BC term (its
+        weight logged into ``stats``)."""
+        w_bc = self.bc_weight_now()
+        if w_bc > 0:
+            stats["losses/bc_weight"] = w_bc
+        terms = [self.empowerment.policy_term(rows) if l_I else None, self.expert.bc_term(self.models, w_bc, self.gen)]
+        terms = [t for t in terms if t is not None]
+        return None if not terms else (lambda idx, logp: sum(t(idx, logp) for t in terms))
+
+    def latent_fractions(self, f: dict) -> dict:
+        """The share of each c in rollout rows ``f`` (none without a latent)."""
+        K = self.models.latent_dim
+        if not K:
+            return {}
+        frac = torch.bincount(f["c"], minlength=K).float() / f["n"]
+        return {f"posterior/c{k}_fraction": float(frac[k]) for k in range(K)}
 
     def update_off_policy(self, b: Batch) -> dict:
         """Steps 2-4 for ``--learner sac`` (DAC): rollout ``b`` joins the replay buffer; once it holds
@@ -177,7 +189,7 @@ class Trainer:
             fresh = transitions(f)
             r_hat = self.reward.r_hat(fresh)
             stats["reward/r_hat_mean"] = float(r_hat.mean())
-            self.reward.policy_reward(fresh, r_hat=r_hat, update_scale=True)      # σ moves with the new rollout
+            self.reward.update_scale(r_hat)          # σ moves with the new rollout
             if cfg.normalize_rewards:
                 stats["reward/scale"] = self.reward.scale
             R = sac.sample(sac.updates_per_iteration(f["n"]) * cfg.sac_batch, log_pi=False)
@@ -188,20 +200,13 @@ class Trainer:
             if l_I_term:         # Ω and Φ are fixed during SAC's steps: their terms once for all rows
                 R["log_omega"] = m.inverse.log_prob(R["a"], R["s"], R["c1h"], R["s_next"])
                 R["phi"] = self.reward.potential_terms(replayed)
-        w_bc = self.bc_weight_now()
-        if w_bc > 0:
-            stats["losses/bc_weight"] = w_bc
-        terms = [self.empowerment.policy_term(R) if l_I_term else None, self.expert.bc_term(m, w_bc, self.gen)]
-        terms = [t for t in terms if t is not None]
-        extra = None if not terms else (lambda idx, logp: sum(t(idx, logp) for t in terms))
+        extra = self.policy_terms(R, l_I_term, stats)
         out = sac.update(R, r_learn, extra, policy_frozen=it < cfg.disc_warmup_iters)
         stats.update({"losses/policy": finite("policy", out.pop("losses/policy"), it),
                       "losses/value": finite("critic", out.pop("losses/value"), it),
                       "losses/entropy": float(out.pop("losses/entropy")),
                       "policy/log_std_mean": float(m.policy.log_std.detach().mean()), **out})
-        if m.latent_dim:
-            frac = torch.bincount(f["c"], minlength=m.latent_dim).float() / f["n"]
-            stats.update({f"posterior/c{k}_fraction": float(frac[k]) for k in range(m.latent_dim)})
+        stats.update(self.latent_fractions(f))
         return stats
 
     def bc_weight_now(self) -> float:
