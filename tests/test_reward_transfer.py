@@ -17,8 +17,9 @@ from seairl.training.trainer import Trainer
 def ml5_sessions(demo_dir, tmp_path_factory):
     root = tmp_path_factory.mktemp("sessions")
     out = {}
-    for algo in ("seairl", "gail"):
-        cfg = tiny_config(algo, "ml5", demo_dir, root, session=f"{algo}-ml5")
+    for algo in ("seairl", "gail", "bc"):
+        extra = dict(steps=0, bc_iters=20) if algo == "bc" else {}
+        cfg = tiny_config(algo, "ml5", demo_dir, root, session=f"{algo}-ml5", **extra)
         Trainer(cfg, progress=False).train()
         out[algo] = root / cfg.session
     return out
@@ -75,15 +76,103 @@ def test_learned_reward_trains_with_stable_baselines3(ml5_sessions):
     assert any(not torch.equal(b, p) for b, p in zip(before, model.policy.parameters()))
 
 
-@pytest.mark.parametrize("algo,init", [("seairl", "phase1"), ("gail", "phase1"), ("seairl", "scratch")])
-def test_transfer_command(ml5_sessions, algo, init):
+@pytest.mark.parametrize("algo,init,learner", [("seairl", "phase1", "ppo"), ("gail", "phase1", "ppo"),
+                                               ("seairl", "scratch", "ppo"), ("seairl", "phase1", "sac"),
+                                               ("gail", "scratch", "sac")])
+def test_transfer_command(ml5_sessions, algo, init, learner):
+    """Each learner and each start writes transfer/<name>/ with its curve (evals at every iteration),
+    run.json and the trained policy."""
+    import json
     session = ml5_sessions[algo]
+    extra = ["--learner", learner] if learner == "sac" else []
     r = subprocess.run([sys.executable, "-m", "seairl.cli", "transfer", str(session), "--init", init,
-                        "--steps", "128", "--eval-every", "1"], capture_output=True, text=True, timeout=600)
+                        "--steps", "128", "--eval-every", "1", *extra], capture_output=True, text=True, timeout=600)
     assert r.returncode == 0, r.stderr[-3000:]
-    ev = read_table(session / "transfer" / init, "evals")
+    name = init if learner == "ppo" else f"sac-{init}"
+    ev = read_table(session / "transfer" / name, "evals")
     assert set(ev["scenario"]) == set(get_suite("ml5").transfer_scenarios)
-    assert sorted(set(ev["iteration"])) == [0, 1, 2]     # 128 steps = 2 iterations of 2 envs x 32
+    # 128 steps = 2 iterations of 2 envs x 32 (PPO, the tiny session's rollouts), 4 of 2 x 32... for SAC: 32 per env
+    assert sorted(set(ev["iteration"])) == [0, 1, 2]
+    run = json.loads((session / "transfer" / name / "run.json").read_text())
+    assert run["learner"] == learner and run["init"] == init and run["reward"] == "learned" and run["env_steps"] == 128
+    saved = torch.load(session / "transfer" / name / "policy.pt", weights_only=True)
+    assert saved["squash"] == (learner == "sac")
+
+
+def test_sac_transfer_learns_from_the_frozen_reward(ml5_sessions, monkeypatch):
+    """SAC's critic targets in the transfer phase are built from the wrapper's r̂ / σ, stored with each
+    transition (the environment's reward is kept beside it, unused); a PPO session's phase-1 policy
+    becomes SAC's squashed policy with the same mean net (so the start's mean action is tanh(μ))."""
+    import seairl.core.losses as L
+    import seairl.training.transfer as T
+    from seairl.core.config import transfer_config
+    session = ml5_sessions["seairl"]
+    models, cfg, _ = load_models(session)
+    pol = T.start_policy(models, transfer_config(cfg, "sac", "phase1"), "phase1", squash=True)
+    s = torch.randn(5, models.obs_dim + 1); c = models.one_hot(torch.tensor([0, 1, 0, 1, 0]))
+    torch.testing.assert_close(pol.mean_action(s, c), torch.tanh(models.policy.mean_action(s, c)))
+    seen = []
+    real = L.soft_bellman_target
+
+    def spy(r, *a, **kw):
+        seen.append(r.clone())
+        return real(r, *a, **kw)
+    monkeypatch.setattr(L, "soft_bellman_target", spy)
+    monkeypatch.setattr(T.SAC, "ready", property(lambda self: len(self.buffer) >= 64))
+    stored = []
+    real_add = T.ReplayBuffer.add
+    monkeypatch.setattr(T.ReplayBuffer, "add", lambda self, rows: (stored.append(rows), real_add(self, rows))[1])
+    T.transfer(session, steps=64, init="phase1", seed=0, eval_every=0, progress=False, name="sac-spy", learner="sac")
+    m = read_table(session / "transfer" / "sac-spy", "metrics")
+    assert seen, "SAC never updated"
+    allowed = torch.cat([r["r"] for r in stored])
+    assert torch.isin(seen[0], allowed).all()                   # every target's r is a stored learned reward
+    assert not torch.allclose(allowed, torch.cat([r["env_reward"] for r in stored]))
+    raw = float(m.loc[m.iteration == 1, "reward/r_hat_mean"].iloc[0])
+    assert float(allowed.mean()) == pytest.approx(raw / float(m["reward/scale"].iloc[-1]), rel=1e-4)
+
+
+def test_oracle_learns_from_the_environment_reward(ml5_sessions, monkeypatch):
+    """--reward env: PPO's GAE sees the environment's reward ÷ its std over the first rollout."""
+    import seairl.core.losses as L
+    import seairl.training.transfer as T
+    seen = []
+    real_gae = L.gae
+
+    def spy(r, *a, **kw):
+        seen.append(r.clone())
+        return real_gae(r, *a, **kw)
+    monkeypatch.setattr(L, "gae", spy)
+    session = ml5_sessions["gail"]
+    T.transfer(session, steps=128, init="phase1", seed=0, eval_every=0, progress=False, reward="env")
+    m = read_table(session / "transfer" / "oracle-ppo-phase1", "metrics")
+    scale = float(m["reward/oracle_scale"].iloc[-1])
+    assert scale > 0
+    for it, r in zip((1, 2), seen):
+        assert float(r.mean()) == pytest.approx(float(m.loc[m.iteration == it, "reward/env_mean"].iloc[0]) / scale,
+                                                rel=1e-4)
+
+
+def test_transfer_controls(ml5_sessions, tmp_path):
+    """--controls: the learned-reward run, the oracle and the zero-shot policies (phase-1 and a BC
+    session found beside it) in one command."""
+    import json
+    session = ml5_sessions["seairl"]
+    r = subprocess.run([sys.executable, "-m", "seairl.cli", "transfer", str(session), "--controls", "--name", "x"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0 and "--controls names its runs itself" in r.stderr + r.stdout
+    r = subprocess.run([sys.executable, "-m", "seairl.cli", "transfer", str(session), "--controls", "--steps", "64",
+                        "--eval-every", "0", "--init", "scratch", "--eval-episodes", "1", "--learner", "sac"],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    out = json.loads(r.stdout[r.stdout.index("{"):])
+    assert set(out) == {"learned", "oracle", "zero_shot"}
+    t = session / "transfer"
+    for name in ("sac-scratch", "oracle-sac-scratch", "zero-shot"):
+        assert (t / name / "evals.parquet").is_file() and (t / name / "run.json").is_file()
+    zs = read_table(t / "zero-shot", "evals")
+    assert set(zs["policy"]) == {"phase1", "bc"} and len(zs) == 2 * len(get_suite("ml5").transfer_scenarios)
+    assert json.loads((t / "zero-shot" / "run.json").read_text())["bc_session"].endswith("bc-ml5")
 
 
 def test_eval_command_writes_into_session(ml5_sessions):

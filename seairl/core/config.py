@@ -385,15 +385,31 @@ def field_defaults() -> dict:
 
 
 def transfer_ppo_config(cfg: TrainConfig, init: str) -> TrainConfig:
-    """The config the transfer phase's PPO reads: the session's own, or for a ``--learner sac`` session
+    """The config a transfer run's PPO reads: the session's own, or for a ``--learner sac`` session
     PPO's rollout length and rates (:data:`FINETUNE_RATES` from the phase-1 policy, :data:`SCRATCH_RATES`
-    from scratch) — transfer runs PPO for every session until it has a SAC path (issue 15)."""
+    from scratch)."""
     if cfg.learner == "ppo":
         return cfg
     rates = FINETUNE_RATES if init == "phase1" else SCRATCH_RATES
     default = field_defaults()
     return dataclasses.replace(cfg, learner="ppo", rollout_steps=default["rollout_steps"], **rates,
                                **{k: default[k] for k in SAC_ONLY})
+
+
+def transfer_config(cfg: TrainConfig, learner: str, init: str) -> TrainConfig:
+    """The config a transfer run with ``learner`` reads (``seairl transfer --learner``): the session's
+    own where the learners agree; PPO's (:func:`transfer_ppo_config`) for a SAC session; for a PPO
+    session SAC's defaults (:data:`SAC_DEFAULTS`' rollout length, the ``sac_*`` fields' defaults,
+    which a PPO session still holds)."""
+    if learner == "ppo":
+        return transfer_ppo_config(cfg, init)
+    if learner != "sac":
+        raise ConfigError(f"--learner must be 'ppo' or 'sac', got {learner!r}")
+    if cfg.learner == "sac":
+        return cfg
+    default = field_defaults()
+    return dataclasses.replace(cfg, learner="sac", rollout_steps=SAC_DEFAULTS["rollout_steps"],
+                               **{k: default[k] for k in PPO_ONLY})
 
 
 def preset(algo: str, **overrides) -> TrainConfig:

@@ -75,10 +75,12 @@ class TwinCritic(nn.Module):
 
 
 class ReplayBuffer:
-    """A ring buffer of transitions (:data:`BUFFER_KEYS`), allocated at the first :meth:`add`."""
+    """A ring buffer of transitions (``keys``: name → dtype, default :data:`BUFFER_KEYS`), allocated
+    at the first :meth:`add`."""
 
-    def __init__(self, capacity: int):
+    def __init__(self, capacity: int, keys: dict | None = None):
         self.capacity, self.size, self.pos = int(capacity), 0, 0
+        self.keys = dict(keys or BUFFER_KEYS)
         self.data: dict[str, torch.Tensor] = {}
 
     def __len__(self) -> int:
@@ -88,9 +90,9 @@ class ReplayBuffer:
         n = len(rows["s"])
         if not self.data:
             self.data = {k: torch.zeros((self.capacity, *rows[k].shape[1:]), dtype=dt)
-                         for k, dt in BUFFER_KEYS.items()}
+                         for k, dt in self.keys.items()}
         idx = (self.pos + torch.arange(n)) % self.capacity
-        for k, dt in BUFFER_KEYS.items():
+        for k, dt in self.keys.items():
             self.data[k][idx] = rows[k].to(dt)
         self.pos = int((self.pos + n) % self.capacity)
         self.size = min(self.capacity, self.size + n)
@@ -108,7 +110,7 @@ class ReplayBuffer:
         return {"capacity": self.capacity, "rows": {k: v[order].clone() for k, v in self.data.items()}}
 
     def load_state_dict(self, st: dict) -> None:
-        self.__init__(int(st["capacity"]))
+        self.__init__(int(st["capacity"]), self.keys)
         rows = st["rows"]
         if rows and len(rows["s"]):
             self.add(rows)

@@ -251,37 +251,70 @@ def eval_(session: tyro.conf.Positional[Path], checkpoint: str = "", episodes: i
 
 
 def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: int = 100_000,
-              init: Literal["phase1", "scratch"] = "phase1", seed: int = 0, eval_every: int = 10,
-              name: str = "", overwrite: bool = False) -> None:
-    """Train a policy with PPO on SESSION's frozen reward + posterior in the transfer scenarios.
+              init: Literal["phase1", "scratch"] = "phase1", learner: Literal["ppo", "sac"] = "ppo",
+              reward: Literal["learned", "env"] = "learned", controls: bool = False, bc: str = "",
+              seed: int = 0, eval_every: int = 10, eval_episodes: int = 0, name: str = "",
+              overwrite: bool = False) -> None:
+    """Train a new policy on SESSION's frozen learned reward + posterior in the transfer scenarios.
 
-    Uses :class:`seairl.LearnedReward` (the public wrapper). Works for every algorithm
-    (GAIL/DIGAIL transfer their discriminator reward). Results: ``<session>/transfer/<name>/``
-    (default name: the init). An existing transfer folder is never written into: choose another
-    ``--name`` or ``--overwrite`` (the old one moves to the sessions folder's .trash/).
+    One multi-scenario policy for the suite's transfer scenarios, through :class:`seairl.LearnedReward`
+    (the public wrapper); works for every algorithm (GAIL/DIGAIL transfer their discriminator reward).
+    Results: ``<session>/transfer/<name>/`` (evals.parquet = the success curve, metrics.parquet,
+    run.json, policy.pt). An existing transfer folder is never written into: choose another ``--name``
+    or ``--overwrite`` (the old one moves to the sessions folder's .trash/).
+
+    With ``--controls`` the same command also runs the controls that say what the number means:
+    the *oracle* (the same learner, start and budget on the environment's own reward,
+    ``transfer/oracle-<learner>-<init>/``) and the *zero-shot* policies (the phase-1 policy and the BC
+    session's, unchanged, ``transfer/zero-shot/``). The no-latent rewards (GAIL's, EAIRL's) are their
+    own sessions' transfer runs: ``python -m seairl.bench.transfer`` runs all of them over a grid.
 
     Args:
         session: a session trained on ml5.
         suite: must be the session's suite (ml5).
-        steps: PPO environment steps (>= 1).
-        init: start from the phase-1 policy or from scratch (the control).
+        steps: environment steps of the new policy (>= 1).
+        init: start from the phase-1 policy or from scratch.
+        learner: ppo or sac (SAC's defaults: ``seairl train --help``; a PPO session's phase-1 policy is made
+            tanh-squashed for SAC, with its mean net and log-std).
+        reward: learned (the session's r̂) or env (the oracle: the environment's own reward).
+        controls: also run the oracle and the zero-shot policies (see above).
+        bc: the BC session for the zero-shot control (default: a bc session of the same suite and seed
+            beside SESSION, if there is one).
         seed: seed of the transfer run.
-        eval_every: evaluate every n PPO iterations (0 = only at the start and the end).
-        name: the results folder under transfer/ (default: the init).
+        eval_every: evaluate every n iterations (0 = only at the start and the end).
+        eval_episodes: evaluation episodes per transfer scenario (0 = the session's eval_episodes).
+        name: the results folder under transfer/ (default: <init> for PPO on the learned reward, else
+            [oracle-]<learner>-<init>).
         overwrite: move an existing results folder of that name to .trash/ first.
     """
     from seairl.core.config import check_range
     from seairl.io.sessions import read_config
-    from seairl.training.transfer import transfer
+    from seairl.training.transfer import find_bc_session, transfer, zero_shot
 
     check_range("steps", steps, 1)
     check_range("eval_every", eval_every, 0)
+    check_range("eval_episodes", eval_episodes, 0)
     check_range("seed", seed, 0)
     cfg = read_config(session)
     if cfg.suite != suite:
         raise SystemExit(f"error: session {session} was trained on {cfg.suite!r}, not --suite {suite!r}")
-    print(json.dumps(transfer(session, steps=steps, init=init, seed=seed, eval_every=eval_every,
-                              name=name or None, overwrite=overwrite), indent=2))
+    if controls and (name or reward != "learned"):
+        raise SystemExit("error: --controls names its runs itself (the learned reward, the oracle, zero-shot): "
+                         "drop --name / --reward")
+    bc_session = Path(bc) if bc else (find_bc_session(session) if controls else None)
+    if bc and not (bc_session / "config.json").is_file():
+        raise SystemExit(f"error: --bc {bc} is not a session folder (no config.json)")
+    kw = dict(steps=steps, init=init, seed=seed, eval_every=eval_every, eval_episodes=eval_episodes or None,
+              learner=learner, overwrite=overwrite)
+    out = {"learned" if controls else reward: transfer(session, reward=reward, name=name or None, **kw)}
+    if controls:
+        out["oracle"] = transfer(session, reward="env", **kw)
+        out["zero_shot"] = zero_shot(session, bc_session, episodes=eval_episodes or cfg.eval_episodes,
+                                     overwrite=overwrite)
+        if bc_session is None:
+            print(f"note: no BC session of suite {cfg.suite} and seed {cfg.seed} beside {session}: the zero-shot "
+                  f"control has the phase-1 policy only (pass --bc SESSION)", file=sys.stderr)
+    print(json.dumps(out if controls else out[reward], indent=2))
 
 
 def view(session: tyro.conf.Positional[Path], checkpoint: str = "", scenario: str = "", compare: str = "",

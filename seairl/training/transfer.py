@@ -1,11 +1,28 @@
-"""Transfer phase (ML5): PPO on a session's frozen learned reward, in scenarios without demonstrations.
+"""Transfer phase (ML5, issue 15): a new policy trained on a session's frozen learned reward in the
+scenarios it never saw demonstrations of, with the controls that say what the number means.
 
 The environments are the suite's transfer scenarios wrapped in
 :class:`seairl.training.learned_reward.LearnedReward` (exactly the public wrapper), so the policy sees
-r̂ from the frozen reward, potential and posterior, and the posterior's c in its
-observation. The policy starts from the phase-1 policy (``init="phase1"``: its sub-task
-skills are what should recombine) or from scratch (the control). The metric is
-success on the transfer scenarios. Results go to ``<session>/transfer/<init>/``.
+r̂ / σ from the frozen reward, potential and posterior (:meth:`seairl.core.reward.Reward.policy_reward`),
+and the frozen posterior's c in its observation. **One multi-scenario policy** is trained for the
+five transfer scenarios together (each reset draws one, as in phase 1), not one per scenario.
+
+* ``learner``: ``ppo`` (:class:`seairl.core.ppo.PPO`) or ``sac`` (:class:`seairl.core.sac.SAC`, the
+  frozen reward stored with each transition, since nothing in it moves).
+* ``init``: ``phase1`` — the phase-1 policy (its sub-task skills are what should recombine; PPO also
+  starts from the phase-1 value net, SAC on a SAC session from its critics); a PPO session's
+  unsquashed policy becomes SAC's tanh-squashed one with the same mean net and log-std (the
+  iteration-0 evaluation measures that start) — or ``scratch`` (a random policy).
+* ``reward``: ``learned`` (the session's r̂), or ``env`` — the **oracle control**: the same learner,
+  start, posterior c and budget on the environment's own reward, divided by its standard deviation
+  over the first rollout (frozen) so it is on the O(1) scale the learned reward has. It says whether
+  the budget is enough at all.
+
+Written to ``<session>/transfer/<name>/``: ``evals.parquet`` (the curve: success and return per
+transfer scenario at every evaluation), ``metrics.parquet`` (one row per iteration), ``run.json``
+(what ran, the start and the end) and ``policy.pt`` (the trained policy, for the reward-correlation
+study, :mod:`seairl.analysis.transfer_study`). Evaluations use their own seeds (2,000,000 + …); nothing
+here is chosen by them.
 """
 from __future__ import annotations
 
@@ -19,16 +36,30 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from ..core.config import transfer_ppo_config
+from ..core.config import transfer_config
 from ..envs import get_suite
 from .evaluation import evaluate_policy
 from ..core.networks import GaussianPolicy, StateLatentNet
 from ..core.ppo import PPO, LearnerBatch
 from ..core.reward import Reward
-from ..io.sessions import load_models
+from ..core.sac import BUFFER_KEYS, SAC, ReplayBuffer
+from ..io.sessions import load_models, atomic_path, write_json
 from .learned_reward import LearnedReward
 from ..core.rollout import step_envs
 from ..io.sessions import claim_folder, session_trash, write_table
+
+LEARNERS = ("ppo", "sac")
+INITS = ("phase1", "scratch")
+REWARDS = ("learned", "env")
+TRANSFER_EVAL_SEED = 2_000_000
+
+
+def default_name(init: str, learner: str = "ppo", reward: str = "learned") -> str:
+    """``transfer/<name>/`` of a run: ``<init>`` for PPO on the learned reward (the grid's), else
+    ``[oracle-]<learner>-<init>``."""
+    if learner == "ppo" and reward == "learned":
+        return init
+    return f"{'oracle-' if reward == 'env' else ''}{learner}-{init}"
 
 
 class _WrappedFn:
@@ -42,11 +73,12 @@ class _WrappedFn:
 def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed: int = 0,
              eval_every: int = 10, eval_episodes: int | None = None, progress: bool = True,
              checkpoint=None, final_episodes: int | None = None, name: str | None = None,
-             overwrite: bool = False) -> dict:
-    """PPO on the transfer scenarios; evaluates every ``eval_every`` iterations with ``eval_episodes``
-    per scenario and at the end with ``final_episodes`` (default: the same).
+             overwrite: bool = False, learner: str = "ppo", reward: str = "learned") -> dict:
+    """Train a policy with ``learner`` on ``reward`` (``learned``, or ``env`` = the oracle) in the
+    transfer scenarios from ``init``; evaluates at the start, every ``eval_every`` iterations with
+    ``eval_episodes`` per scenario and at the end with ``final_episodes`` (default: the same).
 
-    Results go to ``<session>/transfer/<name>/`` (default name: ``init``), claimed like a session
+    Results go to ``<session>/transfer/<name>/`` (default: :func:`default_name`), claimed like a session
     (:func:`seairl.io.sessions.claim_folder`): an existing folder is refused unless ``overwrite`` moves
     it to the sessions folder's ``.trash/``; its lock is held while the run goes; a run that fails
     before its first evaluation is written removes the folder it made."""
@@ -56,16 +88,17 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     models, cfg, st = load_models(session_dir, checkpoint)
     # PPO sees Reward.policy_reward, r̂ / σ as in phase 1 (σ: the session's running reward scale at the
     # checkpoint), so the phase-1 value net it may start from is on the scale of the returns it now fits
-    reward = Reward.from_checkpoint(models, cfg, st)
+    learned = Reward.from_checkpoint(models, cfg, st)
     suite = get_suite(cfg.suite)
     if not suite.transfer_scenarios:
         raise ValueError(f"session {session_dir} is on suite {cfg.suite!r}, which has no transfer "
                          f"scenarios (only ml5 has)")
     torch.manual_seed(seed)
-    if init not in ("phase1", "scratch"):
-        raise ValueError(f"--init must be 'phase1' or 'scratch', got {init!r}")
+    for opt, v, ok in (("--init", init, INITS), ("--learner", learner, LEARNERS), ("--reward", reward, REWARDS)):
+        if v not in ok:
+            raise ValueError(f"{opt} must be one of {', '.join(ok)}, got {v!r}")
     session_dir = Path(session_dir)
-    name = name or init
+    name = name or default_name(init, learner, reward)
     from ..core.config import check_session_name
     check_session_name(name, "--name")
     out_dir = session_dir / "transfer" / name
@@ -74,8 +107,14 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
                          ways_on=f"Choose another --name, or --overwrite to move it to {session_trash(session_dir)}/ "
                                  f"(nothing is deleted).")
     try:
-        return _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
-                         final_episodes)
+        t0 = time.time()
+        out = _transfer(learned, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
+                        final_episodes, learner, reward, st)
+        out.update(session=str(session_dir), name=name, steps=steps, seed=seed, learner=learner, reward=reward,
+                   algo=cfg.algo, session_seed=cfg.seed, wall_time_s=time.time() - t0,
+                   checkpoint=str(checkpoint) if checkpoint else "latest")
+        write_json(out_dir / "run.json", out)
+        return out
     except BaseException:
         if not (out_dir / "evals.parquet").exists():
             claim.abandon()     # nothing written yet worth keeping: the folder this run made goes
@@ -84,20 +123,50 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
         claim.release()
 
 
-def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
-              final_episodes) -> dict:
-    models, scale = reward.models, reward.sigma
+def start_policy(models, cfg, init: str, squash: bool) -> GaussianPolicy:
+    """The transfer run's π: a copy of the phase-1 policy (``init="phase1"``; an unsquashed one made
+    squashed for SAC with the same mean net and log-std), or a fresh one (``scratch``)."""
     K, S, A = models.latent_dim, models.obs_dim, models.act_dim
-    feat = S + 1
+    if init == "scratch":
+        return GaussianPolicy(S + 1, K, A, tuple(cfg.hidden), cfg.init_log_std, squash=squash)
+    policy = copy.deepcopy(models.policy)
+    policy.squash = squash
+    return policy.requires_grad_(True).train()
+
+
+def _env_reward(e) -> np.ndarray:
+    """The environment's own reward of a vector step through :class:`LearnedReward` (``final_info``
+    where an episode ended, since the returned info already belongs to the next episode)."""
+    r = np.asarray(e.info["env_reward"], np.float64).copy()
+    fin = e.info.get("final_info")
+    if e.done.any() and fin is not None and "env_reward" in fin:
+        r[e.done] = np.asarray(fin["env_reward"], np.float64)[e.done]
+    return r
+
+
+def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
+              final_episodes, learner_name, reward_source, st) -> dict:
+    models, scale = reward.models, reward.sigma
+    K, S = models.latent_dim, models.obs_dim
     gen = torch.Generator().manual_seed(seed)
-    if init == "phase1":
-        policy, value = copy.deepcopy(models.policy), copy.deepcopy(models.value)
+    cfg = transfer_config(cfg, learner_name, init)
+    policy = start_policy(models, cfg, init, squash=learner_name == "sac")
+    if learner_name == "ppo":
+        if init == "phase1":
+            value = copy.deepcopy(models.value).requires_grad_(True).train()
+        else:
+            value = StateLatentNet(S + 1, K, tuple(cfg.hidden))
+        learner = PPO(policy, value, cfg, gen)
     else:
-        policy = GaussianPolicy(feat, K, A, tuple(cfg.hidden), cfg.init_log_std, squash=models.policy.squash)
-        value = StateLatentNet(feat, K, tuple(cfg.hidden))
-    policy.requires_grad_(True); value.requires_grad_(True)
-    cfg = transfer_ppo_config(cfg, init)            # a SAC session's transfer: PPO's rollouts and rates
-    learner = PPO(policy, value, cfg, gen)          # the learner of phase 1 (seairl.core.ppo) for PPO sessions
+        env0 = suite.make_env(transfer=True)
+        try:
+            SAC.check_action_box(env0.action_space.low, env0.action_space.high)
+        finally:
+            env0.close()
+        learner = SAC(policy, models, cfg, gen)
+        learner.buffer = ReplayBuffer(cfg.sac_buffer, {**BUFFER_KEYS, "r": torch.float32})   # + the frozen reward
+        if init == "phase1" and "sac" in st:        # a SAC session: its critics fitted the same reward
+            learner.load_state_dict({"sac": {**st["sac"], "opt_actor": learner.opt_actor.state_dict()}})
     eval_models = copy.copy(models)
     eval_models.policy = policy                    # Q still drives c at evaluation
     N, T = cfg.num_envs, learner.rollout_steps
@@ -107,7 +176,7 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
     metrics, evals = [], []
 
     def run_eval(it, env_steps, n=episodes):
-        res, _ = evaluate_policy(eval_models, suite, suite.transfer_scenarios, n, seed=2_000_000)
+        res, _ = evaluate_policy(eval_models, suite, suite.transfer_scenarios, n, seed=TRANSFER_EVAL_SEED)
         for scn in suite.transfer_scenarios:
             rs = [r for r in res if r["scenario"] == scn]
             evals.append({"iteration": it, "env_step": env_steps, "scenario": scn, "episodes": len(rs),
@@ -120,49 +189,137 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
         o = torch.as_tensor(o, dtype=torch.float32)
         return models.norm.features(o[:, :S]), o[:, S:]
 
+    def index(c1h):
+        return c1h.argmax(-1) if K else torch.zeros(len(c1h), dtype=torch.long)
+
     obs, _ = envs.reset(seed=seed)
     succ0 = run_eval(0, 0)
     metrics.append({"iteration": 0, "env_step": 0, "eval/success_rate": succ0})
     iters = math.ceil(steps / (N * T))
-    bar = tqdm(range(1, iters + 1), desc=f"transfer ({init})", disable=not progress)
+    tag = f"{'oracle ' if reward_source == 'env' else ''}{learner_name}, {init}"
+    bar = tqdm(range(1, iters + 1), desc=f"transfer ({tag})", disable=not progress)
     env_steps, t0 = 0, time.time()
+    oracle_scale = None                 # the env reward's std over the first rollout (oracle only)
     for it in bar:
-        buf = {k: [] for k in ("s", "c", "a", "logp", "v", "r", "v_next", "term", "end")}
+        buf = {k: [] for k in ("s", "c", "a", "logp", "v", "r", "r_env", "sn", "cn", "v_next", "term", "end")}
         for _ in range(T):
             with torch.no_grad():
                 s, c1h = split(obs)
-                if policy.squash:           # a SAC session's squashed π (a = tanh(u))
-                    a, logp, _ = policy.sample(s, c1h)
+                if policy.squash:           # SAC's (or a SAC session's) squashed π (a = tanh(u))
+                    a, logp, _ = policy.sample(s, c1h, generator=gen)
                 else:
                     dist = policy.dist(s, c1h)
                     a = dist.sample()
                     logp = dist.log_prob(a).sum(-1)
-                v = value(s, c1h)
+                v = value(s, c1h) if learner_name == "ppo" else torch.zeros(N)
             e = step_envs(envs, a.numpy())          # real s' (final_obs) where an episode ended
-            r, term, done = e.reward, e.terminated, e.done
             with torch.no_grad():
                 sn, cn = split(e.real_next)
-                v_next = value(sn, cn)
-            for k, x in (("s", s), ("c", c1h), ("a", a), ("logp", logp), ("v", v),
-                         ("r", torch.as_tensor(r, dtype=torch.float32)), ("v_next", v_next),
-                         ("term", torch.as_tensor(term, dtype=torch.float32)),
-                         ("end", torch.as_tensor(done, dtype=torch.float32))):
+                v_next = value(sn, cn) if learner_name == "ppo" else torch.zeros(N)
+            for k, x in (("s", s), ("c", c1h), ("a", a), ("logp", logp), ("v", v), ("sn", sn), ("cn", cn),
+                         ("r", torch.as_tensor(e.reward, dtype=torch.float32)),
+                         ("r_env", torch.as_tensor(_env_reward(e), dtype=torch.float32)), ("v_next", v_next),
+                         ("term", torch.as_tensor(e.terminated, dtype=torch.float32)),
+                         ("end", torch.as_tensor(e.done, dtype=torch.float32))):
                 buf[k].append(x)
             obs = e.obs
         env_steps += N * T
         B = {k: torch.stack(v) for k, v in buf.items()}
-        # B["r"] is Reward.policy_reward (÷σ, absorbing tail at terminal steps): the bootstrap is cut there
+        if reward_source == "env":
+            if oracle_scale is None:
+                oracle_scale = max(float(B["r_env"].std()), 1e-8)
+            r_learn = B["r_env"] / oracle_scale
+        else:       # Reward.policy_reward (÷σ, absorbing tail at terminal steps): the bootstrap is cut there
+            r_learn = B["r"]
         flat = lambda x: x.reshape(N * T, *x.shape[2:])
-        st = learner.update(LearnerBatch(flat(B["s"]), flat(B["c"]), flat(B["a"]), flat(B["logp"]), B["r"], B["v"],
-                                         B["term"], B["end"], v_next=B["v_next"]))
+        if learner_name == "ppo":
+            out = learner.update(LearnerBatch(flat(B["s"]), flat(B["c"]), flat(B["a"]), flat(B["logp"]), r_learn,
+                                              B["v"], B["term"], B["end"], v_next=B["v_next"]))
+        else:
+            learner.observe({"s": flat(B["s"]), "a": flat(B["a"]), "c": index(flat(B["c"])),
+                             "s_next": flat(B["sn"]), "c_next": index(flat(B["cn"])), "terminal": flat(B["term"]),
+                             "log_q": torch.zeros(N * T), "steps_left": torch.zeros(N * T),
+                             "env_reward": flat(B["r_env"]), "r": flat(r_learn)})  # r: the frozen reward learnt from
+            out = {"sac/buffer": len(learner.buffer)}
+            if learner.ready:
+                R = learner.sample(learner.updates_per_iteration(N * T) * cfg.sac_batch, log_pi=False)
+                out = learner.update(R, R["r"])
         row = {"iteration": it, "env_step": env_steps, "wall_time": time.time() - t0,
                "reward/r_hat_mean": float(B["r"].mean()) * scale, "reward/scale": scale,
-               **{k: float(v.detach()) for k, v in st.items()}}
+               "reward/env_mean": float(B["r_env"].mean()),
+               **({"reward/oracle_scale": oracle_scale} if oracle_scale else {}),
+               **{k: float(v.detach()) if torch.is_tensor(v) else float(v) for k, v in out.items()}}
         if (eval_every and it % eval_every == 0) or it == iters:
             row["eval/success_rate"] = run_eval(it, env_steps, final_episodes or episodes if it == iters else episodes)
             bar.set_postfix(success=f"{row['eval/success_rate']:.2f}")
         metrics.append(row)
         write_table(out_dir / "metrics.parquet", metrics)
     envs.close()
+    with atomic_path(out_dir / "policy.pt") as tmp:
+        torch.save({"policy": policy.state_dict(), "squash": policy.squash}, tmp)
     return {"init": init, "initial_success": succ0, "final_success": metrics[-1]["eval/success_rate"],
-            "out": str(out_dir)}
+            "out": str(out_dir), "env_steps": env_steps}
+
+
+def find_bc_session(session_dir: Path) -> Path | None:
+    """A BC session beside ``session_dir`` (same sessions folder, suite and seed), or None."""
+    from ..io.sessions import SessionError, read_config
+    session_dir = Path(session_dir)
+    cfg = read_config(session_dir)
+    for p in sorted(session_dir.parent.iterdir()):
+        if p == session_dir or not (p / "config.json").is_file():
+            continue
+        try:
+            c = read_config(p)
+        except (SessionError, ValueError):
+            continue
+        if c.algo == "bc" and c.suite == cfg.suite and c.seed == cfg.seed:
+            return p
+    return None
+
+
+def zero_shot(session_dir: Path, bc_session: Path | None = None, episodes: int = 10, checkpoint=None,
+              name: str = "zero-shot", overwrite: bool = False) -> dict:
+    """The zero-shot control: the session's phase-1 policy and (if given) a BC session's policy run
+    unchanged on the transfer scenarios (c from the session's posterior for the former, none for BC),
+    ``episodes`` per scenario on the transfer evaluation seeds. Writes
+    ``<session>/transfer/<name>/evals.parquet`` (a ``policy`` column: ``phase1`` / ``bc``) and
+    ``run.json``; claimed like a transfer run."""
+    session_dir = Path(session_dir)
+    models, cfg, _ = load_models(session_dir, checkpoint)
+    suite = get_suite(cfg.suite)
+    if not suite.transfer_scenarios:
+        raise ValueError(f"session {session_dir} is on suite {cfg.suite!r}, which has no transfer scenarios")
+    policies = {"phase1": models}
+    if bc_session is not None:
+        bc_models, bc_cfg, _ = load_models(bc_session)
+        if bc_cfg.suite != cfg.suite:
+            raise ValueError(f"--bc {bc_session} was trained on {bc_cfg.suite!r}, not {cfg.suite!r}")
+        policies["bc"] = bc_models
+    out_dir = session_dir / "transfer" / name
+    claim = claim_folder(out_dir, overwrite=overwrite, what="zero-shot evaluation", trash_dir=session_trash(session_dir),
+                         trash_label=f"{session_dir.name}-transfer-{name}",
+                         ways_on=f"Choose another --name, or --overwrite to move it to {session_trash(session_dir)}/ "
+                                 f"(nothing is deleted).")
+    try:
+        rows = []
+        for pol, m in policies.items():
+            res, _ = evaluate_policy(m, suite, suite.transfer_scenarios, episodes, seed=TRANSFER_EVAL_SEED)
+            for scn in suite.transfer_scenarios:
+                rs = [r for r in res if r["scenario"] == scn]
+                rows.append({"policy": pol, "iteration": 0, "env_step": 0, "scenario": scn, "episodes": len(rs),
+                             "success_rate": float(np.mean([r["success"] for r in rs])),
+                             "mean_return": float(np.mean([r["return"] for r in rs]))})
+        write_table(out_dir / "evals.parquet", rows)
+        out = {"session": str(session_dir), "name": name, "algo": cfg.algo, "session_seed": cfg.seed,
+               "bc_session": str(bc_session) if bc_session else None, "episodes": episodes,
+               **{f"{pol}_success": float(np.mean([r["success_rate"] for r in rows if r["policy"] == pol]))
+                  for pol in policies}}
+        write_json(out_dir / "run.json", out)
+        return out
+    except BaseException:
+        if not (out_dir / "evals.parquet").exists():
+            claim.abandon()
+        raise
+    finally:
+        claim.release()
