@@ -217,3 +217,36 @@ def test_transfer_fits_returns_on_the_phase1_reward_scale(ml5_sessions, monkeypa
     raw_mean = float(m.loc[m.iteration == 1, "reward/r_hat_mean"].iloc[0])
     assert float(seen[0].mean()) == pytest.approx(raw_mean / sigma, rel=1e-5)
     assert float(m.loc[m.iteration == 1, "reward/scale"].iloc[0]) == pytest.approx(sigma)
+
+
+def test_transfer_study_on_a_tiny_grid(demo_dir, tmp_path):
+    """python -m seairl.bench.transfer on a grid folder: learned runs for each reward, the oracle,
+    zero-shot (phase-1 and BC), the reward correlations and the swapping pattern, in its .json/.md;
+    rerunning it skips what is finished."""
+    import json
+    from seairl.bench import transfer as bench
+    grid = tmp_path / "grid"
+    for algo in ("gail", "seairl", "bc"):
+        extra = dict(steps=0, bc_iters=20) if algo == "bc" else {}
+        Trainer(tiny_config(algo, "ml5", demo_dir, grid, session=f"{algo}-ml5-s0", **extra), progress=False).train()
+    out = tmp_path / "res" / "transfer"
+    argv = [str(grid), "--algos", "gail", "seairl", "--steps", "64", "--seeds", "0", "--eval-every", "1",
+            "--eval-episodes", "1", "--corr-episodes", "1", "--out", str(out)]
+    bench.main(argv)
+    res = json.loads(out.with_suffix(".json").read_text())
+    labels = [r["reward"] for r in res["rows"]]
+    assert labels == ["gail", "seairl", "oracle (seairl's c and start)"]
+    assert all(r["seeds"] == 1 for r in res["rows"]) and len(res["zero_shot_bc"]) == 1
+    assert all(len(c) == 2 for c in res["curves"].values())         # iterations 0 and 1 (64 steps)
+    corr = res["correlation"]["seairl"][0]
+    assert set(corr) == {"expert", "zero_shot", "trained", "all"}
+    assert corr["expert"]["success"] >= 0.6                  # the scripted experts solve the transfer scenarios
+    for k in ("pearson", "spearman"):
+        assert -1 <= corr["all"]["step"][k] <= 1
+    swap = res["latent_swap"]["0"]
+    assert len(swap) == 5 and all(len(p["train"]["c"]) == len(p["train"]["phase"]) > 0 for p in swap)
+    md = out.with_suffix(".md").read_text()
+    assert "oracle" in md and "swapping pattern" in md and "BC policy, zero-shot" in md
+    t0 = (grid / "seairl-ml5-s0" / "transfer" / "study-ppo-phase1-64" / "run.json").stat().st_mtime
+    bench.main(argv)                                            # resumable: nothing rerun
+    assert (grid / "seairl-ml5-s0" / "transfer" / "study-ppo-phase1-64" / "run.json").stat().st_mtime == t0
