@@ -250,3 +250,18 @@ def test_transfer_study_on_a_tiny_grid(demo_dir, tmp_path):
     t0 = (grid / "seairl-ml5-s0" / "transfer" / "study-ppo-phase1-64" / "run.json").stat().st_mtime
     bench.main(argv)                                            # resumable: nothing rerun
     assert (grid / "seairl-ml5-s0" / "transfer" / "study-ppo-phase1-64" / "run.json").stat().st_mtime == t0
+
+
+def test_sb3_sac_example_trains_on_the_learned_reward(ml5_sessions):
+    """examples/sb3_sac_transfer.py: SB3's SAC on a transfer scenario through seairl.LearnedReward;
+    the script asserts on SAC's replay buffer that every reward it learned from is the session's
+    r̂ / σ of that transition (and exits non-zero otherwise)."""
+    from pathlib import Path
+    ex = Path(__file__).resolve().parents[1] / "examples" / "sb3_sac_transfer.py"
+    r = subprocess.run([sys.executable, str(ex), str(ml5_sessions["seairl"]), "--steps", "300",
+                        "--learning-starts", "100", "--eval-episodes", "1"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "'transitions_checked': 300" in r.stdout
+    r = subprocess.run([sys.executable, str(ex), str(ml5_sessions["seairl"]), "--scenario", "door-unlock-v3"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0 and "not a transfer scenario" in r.stderr
