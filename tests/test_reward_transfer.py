@@ -1,5 +1,6 @@
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -256,7 +257,6 @@ def test_sb3_sac_example_trains_on_the_learned_reward(ml5_sessions):
     """examples/sb3_sac_transfer.py: SB3's SAC on a transfer scenario through seairl.LearnedReward;
     the script asserts on SAC's replay buffer that every reward it learned from is the session's
     r̂ / σ of that transition (and exits non-zero otherwise)."""
-    from pathlib import Path
     ex = Path(__file__).resolve().parents[1] / "examples" / "sb3_sac_transfer.py"
     r = subprocess.run([sys.executable, str(ex), str(ml5_sessions["seairl"]), "--steps", "300",
                         "--learning-starts", "100", "--eval-episodes", "1"], capture_output=True, text=True, timeout=600)
@@ -265,3 +265,39 @@ def test_sb3_sac_example_trains_on_the_learned_reward(ml5_sessions):
     r = subprocess.run([sys.executable, str(ex), str(ml5_sessions["seairl"]), "--scenario", "door-unlock-v3"],
                        capture_output=True, text=True, timeout=120)
     assert r.returncode != 0 and "not a transfer scenario" in r.stderr
+
+
+def test_transfer_page_shows_the_study(demo_dir, tmp_path):
+    """The workbench's Reward transfer page on a study's results: one curve per reward plus the
+    oracle, BC zero-shot as a reference line, the correlation table and the swapping pattern — the
+    numbers those of the study's own files."""
+    import json
+    import os
+    from streamlit.testing.v1 import AppTest
+    from seairl.bench import transfer as bench
+    grid = tmp_path / "grid"
+    for algo in ("gail", "seairl", "bc"):
+        extra = dict(steps=0, bc_iters=20) if algo == "bc" else {}
+        Trainer(tiny_config(algo, "ml5", demo_dir, grid, session=f"{algo}-ml5-s0", **extra), progress=False).train()
+    at0 = AppTest.from_file(str(Path(__file__).resolve().parent.parent / "workbench" / "app.py"),
+                            default_timeout=120)
+    os.environ["SEAIRL_SESSIONS_DIR"] = str(grid)
+    at0.run(); at0.switch_page("views/transfer.py"); at0.run()
+    assert not at0.exception and any("has a transfer run yet" in i.value for i in at0.info)
+    bench.main([str(grid), "--algos", "gail", "seairl", "--steps", "64", "--seeds", "0", "--eval-every", "1",
+                "--eval-episodes", "1", "--corr-episodes", "1", "--out", str(tmp_path / "res")])
+    res = json.loads((tmp_path / "res.json").read_text())
+    at = AppTest.from_file(str(Path(__file__).resolve().parent.parent / "workbench" / "app.py"),
+                           default_timeout=120)
+    at.run(); at.switch_page("views/transfer.py"); at.run()
+    assert not at.exception, [e.value for e in at.exception]
+    figs = [json.loads(el.proto.spec) for el in at.get("plotly_chart")]
+    curves = {t["name"] for t in figs[0]["data"] if t.get("mode") != "none" and t.get("name")}
+    assert {"gail (n=1)", "seairl (n=1)", "oracle (env reward) (n=1)"} <= curves
+    assert any("BC zero-shot" in a.get("text", "") for a in figs[0]["layout"].get("annotations", []))
+    tab = at.dataframe[0].value
+    want = {r["reward"]: r["final"][0] for r in res["rows"]}
+    assert tab.set_index("reward").loc["seairl", "final"] == pytest.approx(want["seairl"], abs=1e-3)
+    corr = at.dataframe[1].value
+    assert set(corr["rollouts"]) == {"expert", "zero_shot", "trained", "all"}
+    assert len(figs) == 2 and len(figs[1]["data"]) > 0              # the swapping pattern

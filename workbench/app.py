@@ -20,6 +20,7 @@ pages = [
     st.Page(str(HERE / "views" / "clusters.py"), title="Sub-task clusters (t-SNE)", icon=":material/scatter_plot:"),
     st.Page(str(HERE / "views" / "timeline.py"), title="Latent timeline", icon=":material/timeline:"),
     st.Page(str(HERE / "views" / "compare.py"), title="Compare checkpoints", icon=":material/compare:"),
+    st.Page(str(HERE / "views" / "transfer.py"), title="Reward transfer", icon=":material/swap_horiz:"),
     st.Page(str(HERE / "views" / "grid.py"), title="Reproduction grid", icon=":material/table:"),
 ]
 page = st.navigation(pages)

@@ -33,6 +33,7 @@ PAGES = {"sessions": ("Sessions & learning curves", "Sessions & learning curves"
          "clusters": ("Sub-task clusters (t-SNE)", "Sub-task clusters"),
          "timeline": ("Latent timeline", "Latent timeline"),
          "compare": ("Compare checkpoints", "Compare checkpoints"),
+         "transfer": ("Reward transfer", "Reward transfer (ML5)"),
          "grid": ("Reproduction grid", "Reproduction grid")}
 REPO = Path(__file__).resolve().parents[2]
 # a page is drawn when Streamlit is idle (IDLE) and one of these is on it

@@ -643,3 +643,26 @@ def transfer_results(root: Path) -> dict[str, pd.DataFrame]:
             if t is not None:
                 out[sub.name] = t
     return out
+
+
+def transfer_runs(root: Path) -> dict[str, dict]:
+    """The session's transfer runs (``seairl transfer``, ``python -m seairl.bench.transfer``) by folder
+    name: ``{"evals": the curve table, "run": run.json or None}``; the zero-shot control's evals carry
+    a ``policy`` column."""
+    out = {}
+    d = Path(root) / "transfer"
+    if d.exists():
+        for sub in sorted(p for p in d.iterdir() if p.is_dir()):
+            t = read_table(sub, "evals")
+            if t is None:
+                continue
+            run = sub / "run.json"
+            out[sub.name] = {"evals": t, "run": json.loads(run.read_text()) if run.is_file() else None}
+    return out
+
+
+def transfer_file(root: Path, name: str):
+    """A JSON result beside the transfer runs (``transfer/<name>``: a reward correlation, the latent
+    swap), or None if there is none."""
+    p = Path(root) / "transfer" / name
+    return json.loads(p.read_text()) if p.is_file() else None

@@ -1,0 +1,148 @@
+"""Reward transfer (ML5, issue 15): success on the transfer scenarios vs environment steps for every
+learned reward, the oracle and the zero-shot policies; the learned reward's correlation with the
+task; the swapping pattern of c (paper Fig. 7)."""
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import plotly.graph_objects as go
+import streamlit as st
+from plotly.subplots import make_subplots
+
+from seairl.analysis.figures import algo_curve, reference_line
+from seairl.palette import latent_hex, latent_label
+from workbench.common import S, default_session, no_sessions_message, sessions_dir, usable_sessions
+
+st.title("Reward transfer (ML5)")
+root = sessions_dir()
+rows = [r for r in usable_sessions(root) if r.get("suite") == "ml5"]
+if not rows:
+    no_sessions_message(root)
+    st.stop()
+
+
+@st.cache_data(ttl=10, show_spinner=False)
+def runs_of(path: str) -> dict:
+    return S.transfer_runs(Path(path))
+
+
+runs = {r["name"]: runs_of(r["path"]) for r in rows}
+names = sorted({n for rs in runs.values() for n in rs if n != "zero-shot" and not n.startswith("oracle-")})
+if not names:
+    st.info(f"None of the {len(rows)} ML5 sessions in `{root}/` has a transfer run yet. Run one with "
+            "`seairl transfer SESSION --controls` (a session's reward, the oracle and the zero-shot policies) "
+            "or `python -m seairl.bench.transfer GRID` (every reward of a grid, 3 seeds).")
+    st.stop()
+prefer = [n for n in names if n.startswith("study-")]
+name = st.selectbox("Transfer run", names, index=names.index(prefer[-1]) if prefer else 0,
+                    help="the folder under transfer/: `phase1` is the grid's PPO run; `study-<learner>-<init>-<steps>` "
+                         "the transfer study's")
+
+
+def curve(ev: pd.DataFrame) -> pd.Series:
+    return ev.groupby("env_step")["success_rate"].mean()
+
+
+by_algo: dict[str, list[pd.Series]] = {}
+oracle: list[pd.Series] = []
+bc, wall = [], {}
+for r in rows:
+    rs = runs[r["name"]]
+    if name in rs:
+        by_algo.setdefault(r["algo"], []).append(curve(rs[name]["evals"]))
+        if rs[name]["run"]:
+            wall.setdefault(r["algo"], []).append(rs[name]["run"].get("wall_time_s", np.nan) / 60)
+    if f"oracle-{name}" in rs:
+        oracle.append(curve(rs[f"oracle-{name}"]["evals"]))
+    z = rs.get("zero-shot")
+    if z is not None and (z["evals"]["policy"] == "bc").any():
+        bc.append(float(z["evals"][z["evals"]["policy"] == "bc"]["success_rate"].mean()))
+
+fig = go.Figure()
+table = []
+
+
+def add(label, algo, cs, dash=None):
+    steps = sorted(set().union(*[set(c.index) for c in cs]))
+    m = np.array([np.mean([c[x] for c in cs if x in c.index]) for x in steps])
+    s = np.array([np.std([c[x] for c in cs if x in c.index]) for x in steps])
+    traces = algo_curve(algo, np.array(steps), m, s if len(cs) > 1 else None, name=f"{label} (n={len(cs)})")
+    if dash:
+        for t in traces:
+            t.line.dash = dash
+    fig.add_traces(traces)
+    finals = [float(c.iloc[-1]) for c in cs]
+    table.append({"reward": label, "seeds": len(cs), "start (zero-shot)": round(float(np.mean([c.iloc[0] for c in cs])), 3),
+                  "final": round(float(np.mean(finals)), 3), "final std": round(float(np.std(finals)), 3),
+                  "wall min per run": round(float(np.nanmean(wall.get(algo, [np.nan]))), 1) if label == algo else None})
+
+
+for algo in ("gail", "digail", "eairl", "seairl"):
+    if algo in by_algo:
+        add(algo, algo, by_algo[algo])
+if oracle:
+    add("oracle (env reward)", "expert", oracle, dash="dot")
+reference_line(fig, "bc", float(np.mean(bc)) if bc else None, f"BC zero-shot (n={len(bc)})")
+fig.update_layout(height=430, xaxis_title="environment steps of the new policy",
+                  yaxis=dict(range=[0, 1.05], title="success, mean over the 5 transfer scenarios"),
+                  title=f"Transfer success vs steps: {name}")
+st.plotly_chart(fig, width="stretch")
+st.dataframe(pd.DataFrame(table), hide_index=True)
+st.caption("One multi-scenario policy per run, trained only on the frozen reward (c from the frozen posterior). "
+           "The oracle learns from the environment's reward with the same learner, start and budget: where it "
+           "fails, the budget is too small to tell anything about the learned rewards. Final = the last "
+           "evaluation (no best-checkpoint picking).")
+
+st.subheader("Does the learned reward rank behaviour like the task does?")
+corr = []
+for r in rows:
+    c = S.transfer_file(Path(r["path"]), f"{name}-reward-correlation.json")
+    if c is None:
+        continue
+    for pol, v in c["policies"].items():
+        corr.append({"algo": r["algo"], "session": r["name"], "rollouts": pol, "success": v["success"],
+                     "Σr̂ per episode": v["mean_r_hat_return"],
+                     "step Pearson": v["step"]["pearson"], "step Spearman": v["step"]["spearman"],
+                     "episode Σr̂ vs return (Spearman)": v["episode_env_return"]["spearman"],
+                     "episode Σr̂ vs success (Spearman)": v["episode_success"]["spearman"]})
+if corr:
+    df = pd.DataFrame(corr)
+    num = [c for c in df.columns if c not in ("algo", "session", "rollouts")]
+    st.dataframe(df.groupby(["algo", "rollouts"])[num].mean().round(3).reset_index(), hide_index=True)
+    st.caption("r̂ (before ÷σ) vs the environment's reward on transfer-scenario rollouts of the scripted expert, "
+               "the phase-1 policy zero-shot and the trained policy; `all` pools them. Mean over sessions.")
+else:
+    st.info("No reward correlations for this run yet (`python -m seairl.bench.transfer` writes them).")
+
+st.subheader("The swapping pattern (Fig. 7)")
+with_swap = [r for r in rows if S.transfer_file(Path(r["path"]), "latent-swap.json") is not None]
+if not with_swap:
+    st.info("No swapping pattern yet (`python -m seairl.bench.transfer` writes it for the SEAIRL sessions).")
+    st.stop()
+pick = with_swap[st.selectbox("Session", range(len(with_swap)), index=default_session(with_swap),
+                              format_func=lambda i: with_swap[i]["name"], key="swap_session")]
+swap = S.transfer_file(Path(pick["path"]), "latent-swap.json")
+labels = []
+for p in swap:
+    for role in ("train", "transfer"):
+        labels += [f"{p[role]['scenario']} c", f"{p[role]['scenario']} phase"]
+fig = make_subplots(rows=len(labels), cols=1, shared_xaxes=True, vertical_spacing=0.01)
+i = 0
+for p in swap:
+    for role in ("train", "transfer"):
+        for key in ("c", "phase"):
+            i += 1
+            seq = np.asarray(p[role][key])
+            for k in sorted(set(seq.tolist())):
+                t = np.flatnonzero(seq == k)
+                fig.add_trace(go.Bar(x=t, y=np.ones(len(t)), marker_color=latent_hex(int(k)), marker_line_width=0,
+                                     width=1, name=latent_label(int(k)) if key == "c" else f"phase {k}",
+                                     showlegend=False, hovertemplate=f"{labels[i - 1]}: {k} at step %{{x}}"),
+                              row=i, col=1)
+            fig.update_yaxes(showticklabels=False, title_text=labels[i - 1], title_font_size=9, row=i, col=1)
+fig.update_layout(height=26 * len(labels) + 80, bargap=0, title=f"{pick['name']}: c and the true phase along "
+                  "one expert episode of each train scenario and its transfer scenario")
+st.plotly_chart(fig, width="stretch")
+st.caption("Each pair: the train scenario (demonstrated) and its transfer scenario (never demonstrated), which "
+           "recombines the same sub-tasks. Colours of c are the posterior's sub-tasks; phase colours are the "
+           "scripted expert's own branches (their numbering is the expert's, not c's).")
