@@ -125,3 +125,48 @@ def test_ensure_demos_makes_only_the_default_file_and_the_trainer_only_reads(ml5
         load_training_demos(str(p), "ml5", ("door-unlock-v3", "door-lock-v3"))
     with pytest.raises(DatasetError, match="no built-in expert"):
         ensure_demos(preset("gail", suite="gym:InvertedPendulum-v5"), progress=False)
+
+
+def test_subsample_keeps_exact_transitions_and_the_terminal_one(demo_dir, tmp_path):
+    """DAC's protocol: every k-th transition of each episode from a random offset < k, each with its
+    own real s' and flags, plus every terminal transition (its absorbing information); the CLI
+    writes it with --episodes N --subsample k and a training session reads it."""
+    import subprocess
+    import sys
+    from seairl.data.demos import load_demos, subsample
+    d = load_demos(demo_dir / "hopper_demos.npz")
+    d.terminated[d.episode_slices()[0].stop - 1] = True        # make episode 0 end in a termination
+    sub = subsample(d, 20, seed=3)
+    assert sub.meta["subsample"] == {"every": 20, "seed": 3, "transitions_before": len(d)}
+    assert sub.num_episodes == d.num_episodes
+    for e, sl in enumerate(d.episode_slices()):
+        full_obs = d.obs[sl]
+        kept = sub.obs[sub.episode == e]
+        idx = [int(np.flatnonzero((full_obs == o).all(1))[0]) for o in kept]
+        off, n = idx[0], len(full_obs)
+        want = list(range(off, n, 20))
+        if d.terminated[sl.stop - 1] and want[-1] != n - 1:
+            want.append(n - 1)                                   # the terminal transition is always kept
+        assert 0 <= off < 20 and idx == want
+        for j, i in enumerate(idx):          # s, a, s' and the flags are the original row's
+            for k in ("action", "next_obs", "terminated", "truncated", "reward"):
+                np.testing.assert_array_equal(getattr(sub, k)[sub.episode == e][j], getattr(d, k)[sl][i])
+        if d.terminated[sl.stop - 1]:
+            assert idx[-1] == len(full_obs) - 1 and sub.terminated[sub.episode == e][-1]
+    assert sub.meta["episode_return"] == d.meta["episode_return"]
+    out = tmp_path / "few.npz"
+    r = subprocess.run([sys.executable, "-m", "seairl.cli", "demos", "--import", str(demo_dir / "hopper_demos.npz"),
+                        "--episodes", "1", "--subsample", "20", "--out", str(out)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    few = load_demos(out)
+    n0 = d.episode_slices()[0].stop                              # episode 0 of the file (untouched on disk)
+    assert few.num_episodes == 1 and len(few) in (n0 // 20, n0 // 20 + 1)
+    r = subprocess.run([sys.executable, "-m", "seairl.cli", "demos", "--import", str(out), "--subsample", "0",
+                        "--out", str(tmp_path / "bad.npz")], capture_output=True, text=True)
+    assert r.returncode != 0 and "subsample" in r.stderr
+    from conftest import tiny_config
+    from seairl.training.trainer import Trainer
+    for algo in ("gail", "seairl"):          # both kinds of preset train on subsampled demonstrations
+        cfg = tiny_config(algo, "hopper", demo_dir, tmp_path / "s", demos=str(out), session=f"{algo}-few")
+        Trainer(cfg, progress=False).train()
+        assert (tmp_path / "s" / f"{algo}-few" / "checkpoints").is_dir()

@@ -210,6 +210,52 @@ def save_any(demos: Demos, spec: str | Path) -> str:
     return str(save_demos(demos, spec))
 
 
+def subsample(demos: Demos, every: int, seed: int = 0) -> Demos:
+    """DAC's few-demonstration protocol (Kostrikov et al. 2019, after GAIL's): keep every
+    ``every``-th transition of each episode from a random offset in [0, every) (drawn per episode
+    with ``seed``), and always the episode's terminal transition, which carries the absorbing-state
+    information (an episode cut by the time limit keeps only its sampled rows). Each kept row keeps
+    its own real s_{t+1} and flags, so (s, a, s') and terminated/truncated stay exact; what is lost is
+    the sequence: consecutive kept rows are ``every`` steps apart. GAIL/EAIRL/BC read transitions
+    only; the posterior methods (DIGAIL/SEAIRL) read each episode's kept rows as a sequence with a
+    time step of ``every`` (our interpretation: the paper has no few-demonstration setting).
+    ``meta["subsample"]`` records what was done; the per-episode returns stay the full episodes'."""
+    if every < 1:
+        raise DatasetError(f"--subsample must be >= 1 (got {every})")
+    if every == 1:
+        return demos
+    rng = np.random.default_rng(seed)
+    keep = []
+    for sl in demos.episode_slices():
+        n = sl.stop - sl.start
+        off = int(rng.integers(min(every, n)))
+        rows = set(range(sl.start + off, sl.stop, every))
+        if demos.terminated[sl.stop - 1]:
+            rows.add(sl.stop - 1)
+        keep += sorted(rows)
+    keep = np.asarray(keep, int)
+    meta = dict(demos.meta, subsample={"every": int(every), "seed": int(seed), "transitions_before": len(demos)})
+    return Demos(**{k: getattr(demos, k)[keep] for k in ARRAY_KEYS}, meta=meta)
+
+
+def first_episodes(demos: Demos, per_scenario: int) -> Demos:
+    """The first ``per_scenario`` episodes of each scenario (episode indices renumbered 0..)."""
+    chosen = []
+    for k in np.unique(demos.scenario):
+        eps = np.unique(demos.episode[demos.scenario == k])[:per_scenario]
+        chosen += eps.tolist()
+    chosen = sorted(chosen)
+    rows = np.isin(demos.episode, chosen)
+    renum = {e: i for i, e in enumerate(chosen)}
+    arr = {k: getattr(demos, k)[rows] for k in ARRAY_KEYS}
+    arr["episode"] = np.array([renum[e] for e in arr["episode"]], demos.episode.dtype)
+    meta = dict(demos.meta)
+    for key in ("episode_return", "episode_success"):
+        if isinstance(meta.get(key), list) and len(meta[key]) == demos.num_episodes:
+            meta[key] = [meta[key][e] for e in chosen]
+    return Demos(**arr, meta=meta)
+
+
 def demos_from_episodes(episodes: list[dict], meta: dict) -> Demos:
     """Concatenate per-episode columns (keys of :data:`ARRAY_KEYS` but ``episode``) into a
     :class:`Demos`, numbering episodes in order, with the file's dtypes."""

@@ -27,7 +27,7 @@ def suites() -> None:
 def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: int = 0, seed: int = 0,
           scenario: tuple[str, ...] = (), keep_failed: bool = False, from_sb3: Path | None = None,
           algo: Literal["auto", "sac", "td3", "ppo"] = "auto", deterministic: bool = True,
-          import_: Annotated[str, tyro.conf.arg(name="import")] = "") -> None:
+          import_: Annotated[str, tyro.conf.arg(name="import")] = "", subsample: int = 1) -> None:
     """Write expert demonstrations of SUITE to OUT: a .npz (see seairl.data.demos) or a local Minari
     dataset (OUT = minari:<dataset-id>, see seairl.data.minari_io).
 
@@ -50,7 +50,11 @@ def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: 
             its spaces must match the suite's. No ground-truth phases (true_phase = -1).
         algo: (--from-sb3) the checkpoint's algorithm; auto = read from the checkpoint.
         deterministic: (--from-sb3) act with the policy's mean/mode (--no-deterministic samples).
-        import_: convert this dataset (minari:<dataset-id> or a .npz) to OUT instead of collecting.
+        import_: convert this dataset (minari:<dataset-id> or a .npz) to OUT instead of collecting
+            (with --episodes N: only its first N episodes per scenario).
+        subsample: keep every n-th transition of each episode from a random offset (drawn with --seed), and
+            always its terminal transition: DAC's few-demonstration protocol, e.g. --episodes 4 --subsample 20
+            (seairl.data.demos.subsample; 1 = keep all).
     """
     from seairl.core.config import ConfigError, check_range
     from seairl.data.demos import DatasetError, collect_demos, is_minari, load_any, save_any
@@ -58,6 +62,7 @@ def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: 
     check_range("episodes_per_scenario", episodes_per_scenario, 1)
     check_range("episodes", episodes, 0)
     check_range("seed", seed, 0)
+    check_range("subsample", subsample, 1)
     n = episodes or episodes_per_scenario
     if is_minari(out):                          # refuse before minutes of rollouts
         from seairl.data.minari_io import dataset_path
@@ -68,6 +73,9 @@ def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: 
         if from_sb3 is not None:
             raise ConfigError("--import and --from-sb3 are two different sources: give one")
         d = load_any(import_, suite=suite or None)
+        if episodes:
+            from seairl.data.demos import first_episodes
+            d = first_episodes(d, episodes)
     elif not suite:
         raise ConfigError("--suite is required (hopper, walker, fetch, mt10, ml5 or gym:<EnvId>)")
     elif from_sb3 is not None:
@@ -76,8 +84,12 @@ def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: 
                               deterministic=deterministic)
     else:
         d = collect_demos(suite, n, seed=seed, scenarios=scenario or None, keep_failed=keep_failed)
+    if subsample > 1:
+        from seairl.data.demos import subsample as subsample_demos
+        d = subsample_demos(d, subsample, seed=seed)
     where = save_any(d, out)
-    print(f"wrote {where}: {len(d)} transitions, {d.num_episodes} episodes, "
+    print(f"wrote {where}: {len(d)} transitions" + (f" (every {subsample}th of {d.meta['subsample']['transitions_before']})"
+                                                    if subsample > 1 else "") + f", {d.num_episodes} episodes, "
           f"mean return {np.mean(d.meta['episode_return']):.1f}, "
           f"success {np.mean(d.meta['episode_success']):.2f}"
           + ("" if d.has_true_phases else " (no ground-truth phases)"))
