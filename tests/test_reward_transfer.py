@@ -248,6 +248,8 @@ def test_transfer_study_on_a_tiny_grid(demo_dir, tmp_path):
     assert len(swap) == 5 and all(len(p["train"]["c"]) == len(p["train"]["phase"]) > 0 for p in swap)
     md = out.with_suffix(".md").read_text()
     assert "oracle" in md and "swapping pattern" in md and "BC policy, zero-shot" in md
+    from seairl.analysis.transfer_study import studies_in
+    assert studies_in(grid) == {"study-ppo-phase1-64": {"algos": ["gail", "seairl"], "seeds": [0], "oracle_from": "seairl"}}
     t0 = (grid / "seairl-ml5-s0" / "transfer" / "study-ppo-phase1-64" / "run.json").stat().st_mtime
     bench.main(argv)                                            # resumable: nothing rerun
     assert (grid / "seairl-ml5-s0" / "transfer" / "study-ppo-phase1-64" / "run.json").stat().st_mtime == t0

@@ -347,7 +347,8 @@ def export_results(grid_dir: Path, data_dir: Path) -> Path:
         for f in _RESULT_FILES:
             if (src / f).exists():
                 shutil.copy2(src / f, dst / f)
-        for f in list((src / "eval").glob("*.json")) + list((src / "transfer").glob("*/*.parquet")):
+        for f in (list((src / "eval").glob("*.json")) + list((src / "transfer").glob("*/*.parquet"))
+                  + list((src / "transfer").glob("*/run.json")) + list((src / "transfer").glob("*.json"))):
             (dst / f.relative_to(src)).parent.mkdir(parents=True, exist_ok=True)
             shutil.copy2(f, dst / f.relative_to(src))
         its = S.list_analysis(src)
@@ -439,6 +440,14 @@ def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None 
                   f"{ALGO_LABEL[best_other]} {means[best_other]:.2f}"
                   + (f" (paper: best is {ALGO_LABEL[paper_best]})" if paper_best else "") + ".")
     md.append("")
+
+    from .transfer_study import studies_in, study_markdown, summarise_study
+    for name, st in studies_in(Path(grid_dir)).items():
+        runs = [json.loads(p.read_text()) for p in Path(grid_dir).glob(f"*-ml5-s*/transfer/{name}/run.json")]
+        info = {k: runs[0].get(k) for k in ("learner", "init", "steps")} if runs else {}
+        res = summarise_study(Path(grid_dir), name, st["algos"], st["seeds"], st["oracle_from"], **info,
+                              machine=f"{m.get('cpu', '?')}, {m.get('cores', '?')} cores")
+        md += study_markdown(res, level=2) + [""]
 
     md += ["## Start, peak and end of the adversarial phase", "",
            "From each session's in-training evaluations on its train scenarios (same positions every "

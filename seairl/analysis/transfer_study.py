@@ -16,6 +16,7 @@ Both are deterministic given their seeds (the transfer evaluation seeds' range i
 """
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -24,6 +25,7 @@ import torch
 from ..core.networks import GaussianPolicy
 
 STUDY_SEED = 3_000_000
+ADVERSARIAL = ("gail", "digail", "eairl", "seairl")
 
 
 def _episode(env, act, seed: int) -> dict:
@@ -167,3 +169,143 @@ def latent_swap(session_dir: Path, seed: int = STUDY_SEED) -> list[dict]:
                          "success": success, "phase_names": list(ex.phase_names)}
         out.append(row)
     return out
+
+
+def run_finished(run_dir: Path) -> bool:
+    """Whether a transfer run (or zero-shot evaluation) finished: it wrote ``run.json`` last."""
+    return (Path(run_dir) / "run.json").is_file()
+
+
+def summarise_study(grid: Path, name: str, algos=ADVERSARIAL, seeds=(0, 1, 2), oracle_from: str = "seairl",
+                    **info) -> dict:
+    """The transfer study ``name`` (``transfer/<name>/`` of every ``<algo>-ml5-s<seed>`` session of ``grid``):
+    per reward the start and final success (mean ± std over seeds), the curves, wall times; BC's
+    zero-shot success; the reward correlations; the swapping pattern. ``info`` is copied in."""
+    import pandas as pd
+
+    grid = Path(grid)
+    rows, curves = [], {}
+    series = [(a, name, a) for a in algos] + [(f"oracle ({oracle_from}'s c and start)", f"oracle-{name}",
+                                                    oracle_from)]
+    for label, run, algo in series:
+        finals, starts, walls, cur = [], [], [], []
+        for seed in seeds:
+            d = grid / f"{algo}-ml5-s{seed}" / "transfer" / run
+            if not run_finished(d):
+                continue
+            info = json.loads((d / "run.json").read_text())
+            ev = pd.read_parquet(d / "evals.parquet")
+            per = ev.groupby("env_step")["success_rate"].mean()
+            cur.append(per)
+            finals.append(float(per.iloc[-1])); starts.append(float(per.iloc[0])); walls.append(info["wall_time_s"])
+        if not finals:
+            continue
+        steps = sorted(set().union(*[set(c.index) for c in cur]))
+        curves[label] = {int(x): [float(np.mean([c[x] for c in cur if x in c.index])),
+                                  float(np.std([c[x] for c in cur if x in c.index]))] for x in steps}
+        rows.append({"reward": label, "seeds": len(finals), "start": [float(np.mean(starts)), float(np.std(starts))],
+                     "final": [float(np.mean(finals)), float(np.std(finals))],
+                     "wall_min": float(np.mean(walls)) / 60})
+    zs = {"phase1": {}, "bc": []}
+    for seed in seeds:
+        d = grid / f"{oracle_from}-ml5-s{seed}" / "transfer" / "zero-shot"
+        if run_finished(d):
+            t = pd.read_parquet(d / "evals.parquet")
+            if (t["policy"] == "bc").any():
+                zs["bc"].append(float(t[t["policy"] == "bc"]["success_rate"].mean()))
+    corr = {}
+    for algo in algos:
+        per = []
+        for seed in seeds:
+            p = grid / f"{algo}-ml5-s{seed}" / "transfer" / f"{name}-reward-correlation.json"
+            if p.is_file():
+                per.append(json.loads(p.read_text())["policies"])
+        if per:
+            corr[algo] = per
+    swaps = {}
+    for seed in seeds:
+        p = grid / f"{oracle_from}-ml5-s{seed}" / "transfer" / "latent-swap.json"
+        if p.is_file():
+            swaps[seed] = json.loads(p.read_text())
+    return {"grid": str(grid), "name": name, "seeds": list(seeds), "oracle_from": oracle_from, **info,
+            "rows": rows, "curves": curves, "zero_shot_bc": zs["bc"], "correlation": corr, "latent_swap": swaps}
+
+
+def _pm(x) -> str:
+    return f"{x[0]:.2f} ± {x[1]:.2f}"
+
+
+def study_markdown(res: dict, level: int = 1) -> list[str]:
+    """The study as Markdown lines (``level``: its title's heading level)."""
+    h = "#" * level
+    L = [f"{h} Reward transfer on ML5 against its controls ({res['learner'].upper()}, start: {res['init']}, "
+         f"{res['steps']:,} environment steps)", "",
+         f"Made by `python -m seairl.bench.transfer {res['grid']} --learner {res['learner']} --init {res['init']} "
+         f"--steps {res['steps']}` (transfer runs `{res['name']}`) on {res.get('machine', '?')}. One multi-scenario "
+         f"policy per run on the five transfer scenarios; success = mean over the five ({res.get('eval_episodes', '?')} "
+         f"episodes each, the transfer evaluation seeds); final = the last evaluation (no best-checkpoint picking); "
+         f"mean ± std over seeds {res['seeds']}.", "",
+         "| reward the new policy learns from | seeds | start (zero-shot) | final | wall time per run |",
+         "|---|---|---|---|---|"]
+    for r in res["rows"]:
+        L.append(f"| {r['reward']} | {r['seeds']} | {_pm(r['start'])} | {_pm(r['final'])} | {r['wall_min']:.1f} min |")
+    if res["zero_shot_bc"]:
+        b = res["zero_shot_bc"]
+        L.append(f"| BC policy, zero-shot (no transfer) | {len(b)} | {np.mean(b):.2f} ± {np.std(b):.2f} | — | — |")
+    L += ["", "Success vs environment steps (mean ± std over seeds):", ""]
+    for label, cur in res["curves"].items():
+        L.append(f"- {label}: " + "; ".join(f"{int(k) // 1000}k: {v[0]:.2f} ± {v[1]:.2f}" for k, v in cur.items()))
+    if res["correlation"]:
+        L += ["", f"{h}# Does the learned reward rank behaviour like the task does?", "",
+              "Correlation of the session's r̂ with the environment on transfer-scenario rollouts (expert, "
+              "phase-1 zero-shot and trained policies pooled; mean over seeds): per step r̂ vs env reward, "
+              "per episode Σ r̂ vs env return and vs success (Spearman).", "",
+              "| reward | step Pearson | step Spearman | episode Σr̂ vs return | episode Σr̂ vs success | "
+              "Σr̂: expert / zero-shot / trained |", "|---|---|---|---|---|---|"]
+
+        def m(per, *keys):
+            vals = []
+            for p in per:
+                v = p
+                for k in keys:
+                    v = v[k]
+                if v is not None:
+                    vals.append(v)
+            return f"{np.mean(vals):.2f}" if vals else "—"
+        for algo, per in res["correlation"].items():
+            L.append(f"| {algo} | {m(per, 'all', 'step', 'pearson')} | {m(per, 'all', 'step', 'spearman')} | "
+                     f"{m(per, 'all', 'episode_env_return', 'spearman')} | {m(per, 'all', 'episode_success', 'spearman')} | "
+                     f"{m(per, 'expert', 'mean_r_hat_return')} / {m(per, 'zero_shot', 'mean_r_hat_return')} / "
+                     f"{m(per, 'trained', 'mean_r_hat_return')} |")
+    if res["latent_swap"]:
+        seed, pairs = next(iter(res["latent_swap"].items()))
+        L += ["", f"{h}# The swapping pattern (Fig. 7), {res['oracle_from']} seed {seed}", "",
+              "c (the frozen posterior's argmax) along one expert episode of each train scenario and of its "
+              "transfer scenario, run-length encoded as c×steps; the expert's true phases beside it.", "",
+              "| scenario | c | true phase |", "|---|---|---|"]
+        for p in pairs:
+            for role in ("train", "transfer"):
+                r = p[role]
+                enc = lambda rs: ", ".join(f"{v}×{n}" for v, n in rs[:8]) + (" …" if len(rs) > 8 else "")
+                L.append(f"| {r['scenario']} ({role}) | {enc(r['c_runs'])} | {enc(r['phase_runs'])} |")
+    return L
+
+
+
+
+def studies_in(grid: Path) -> dict[str, dict]:
+    """The transfer studies found in ``grid``'s ML5 sessions: ``{name: {algos, seeds, oracle_from}}``
+    (``study-*`` folders under ``transfer/``; the oracle's session is the one holding ``oracle-<name>``)."""
+    out: dict[str, dict] = {}
+    for s in sorted(Path(grid).glob("*-ml5-s*")):
+        algo, _, seed = s.name.partition("-ml5-s")
+        if not seed.isdigit() or not (s / "transfer").is_dir():
+            continue
+        for d in (s / "transfer").iterdir():
+            if d.name.startswith("study-") and run_finished(d):
+                st = out.setdefault(d.name, {"algos": set(), "seeds": set(), "oracle_from": "seairl"})
+                st["algos"].add(algo); st["seeds"].add(int(seed))
+                if run_finished(s / "transfer" / f"oracle-{d.name}"):
+                    st["oracle_from"] = algo
+    return {k: {"algos": [a for a in ADVERSARIAL if a in v["algos"]], "seeds": sorted(v["seeds"]),
+                "oracle_from": v["oracle_from"]} for k, v in out.items()}

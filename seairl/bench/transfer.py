@@ -29,22 +29,16 @@ import shutil
 import time
 from pathlib import Path
 
-import numpy as np
-
-ADVERSARIAL = ("gail", "digail", "eairl", "seairl")
+from seairl.analysis.transfer_study import ADVERSARIAL, run_finished
 
 
 def study_name(learner: str, init: str, steps: int) -> str:
     return f"study-{learner}-{init}-" + (f"{steps // 1000}k" if steps % 1000 == 0 else str(steps))
 
 
-def _done(run_dir: Path) -> bool:
-    return (run_dir / "run.json").is_file()
-
-
 def _clear_unfinished(run_dir: Path) -> None:
     """An interrupted run (no run.json) is rerun: its folder goes to the sessions folder's .trash/."""
-    if run_dir.exists() and not _done(run_dir):
+    if run_dir.exists() and not run_finished(run_dir):
         from seairl.io.sessions import session_trash
         dest = session_trash(run_dir.parents[1]) / f"{run_dir.parents[1].name}-{run_dir.name}-{time.strftime('%Y%m%d-%H%M%S')}"
         dest.parent.mkdir(parents=True, exist_ok=True)
@@ -68,7 +62,7 @@ def run_seed(args, seed: int, log) -> None:
         jobs = [(name, "learned")] + ([(f"oracle-{name}", "env")] if algo == args.oracle_from else [])
         for run, reward in jobs:
             d = s / "transfer" / run
-            if _done(d):
+            if run_finished(d):
                 continue
             _clear_unfinished(d)
             out = transfer(s, name=run, reward=reward, **kw)
@@ -80,7 +74,7 @@ def run_seed(args, seed: int, log) -> None:
             log(f"{s.name}: reward correlation")
         if algo == args.oracle_from:
             z = s / "transfer" / "zero-shot"
-            if not _done(z):
+            if not run_finished(z):
                 _clear_unfinished(z)
                 bc = grid / f"bc-ml5-s{seed}"
                 zero_shot(s, bc if (bc / "config.json").is_file() else None, episodes=args.eval_episodes)
@@ -91,114 +85,15 @@ def run_seed(args, seed: int, log) -> None:
 
 
 def summarise(args) -> dict:
-    import pandas as pd
-
-    grid = Path(args.grid)
-    name = study_name(args.learner, args.init, args.steps)
-    rows, curves = [], {}
-    series = [(a, name, a) for a in args.algos] + [(f"oracle ({args.oracle_from}'s c and start)", f"oracle-{name}",
-                                                    args.oracle_from)]
-    for label, run, algo in series:
-        finals, starts, walls, cur = [], [], [], []
-        for seed in args.seeds:
-            d = grid / f"{algo}-ml5-s{seed}" / "transfer" / run
-            if not _done(d):
-                continue
-            info = json.loads((d / "run.json").read_text())
-            ev = pd.read_parquet(d / "evals.parquet")
-            per = ev.groupby("env_step")["success_rate"].mean()
-            cur.append(per)
-            finals.append(float(per.iloc[-1])); starts.append(float(per.iloc[0])); walls.append(info["wall_time_s"])
-        if not finals:
-            continue
-        steps = sorted(set().union(*[set(c.index) for c in cur]))
-        curves[label] = {int(x): [float(np.mean([c[x] for c in cur if x in c.index])),
-                                  float(np.std([c[x] for c in cur if x in c.index]))] for x in steps}
-        rows.append({"reward": label, "seeds": len(finals), "start": [float(np.mean(starts)), float(np.std(starts))],
-                     "final": [float(np.mean(finals)), float(np.std(finals))],
-                     "wall_min": float(np.mean(walls)) / 60})
-    zs = {"phase1": {}, "bc": []}
-    for seed in args.seeds:
-        d = grid / f"{args.oracle_from}-ml5-s{seed}" / "transfer" / "zero-shot"
-        if _done(d):
-            t = pd.read_parquet(d / "evals.parquet")
-            if (t["policy"] == "bc").any():
-                zs["bc"].append(float(t[t["policy"] == "bc"]["success_rate"].mean()))
-    corr = {}
-    for algo in args.algos:
-        per = []
-        for seed in args.seeds:
-            p = grid / f"{algo}-ml5-s{seed}" / "transfer" / f"{name}-reward-correlation.json"
-            if p.is_file():
-                per.append(json.loads(p.read_text())["policies"])
-        if per:
-            corr[algo] = per
-    swaps = {}
-    for seed in args.seeds:
-        p = grid / f"{args.oracle_from}-ml5-s{seed}" / "transfer" / "latent-swap.json"
-        if p.is_file():
-            swaps[seed] = json.loads(p.read_text())
-    return {"grid": str(grid), "learner": args.learner, "init": args.init, "steps": args.steps,
-            "seeds": args.seeds, "eval_episodes": args.eval_episodes, "oracle_from": args.oracle_from,
-            "machine": f"{platform.machine()}, {os.cpu_count()} cores", "rows": rows, "curves": curves,
-            "zero_shot_bc": zs["bc"], "correlation": corr, "latent_swap": swaps}
-
-
-def _pm(x) -> str:
-    return f"{x[0]:.2f} ± {x[1]:.2f}"
+    from seairl.analysis.transfer_study import summarise_study
+    return summarise_study(Path(args.grid), study_name(args.learner, args.init, args.steps), args.algos, args.seeds,
+                           args.oracle_from, learner=args.learner, init=args.init, steps=args.steps,
+                           eval_episodes=args.eval_episodes, machine=f"{platform.machine()}, {os.cpu_count()} cores")
 
 
 def write_md(res: dict, path: Path) -> None:
-    L = [f"# Reward transfer on ML5 against its controls ({res['learner'].upper()}, start: {res['init']}, "
-         f"{res['steps']:,} environment steps)", "",
-         f"Made by `python -m seairl.bench.transfer {res['grid']} --learner {res['learner']} --init {res['init']} "
-         f"--steps {res['steps']}` on {res['machine']}. One multi-scenario policy per run on the five transfer "
-         f"scenarios; success = mean over the five ({res['eval_episodes']} episodes each, the transfer evaluation "
-         f"seeds); final = the last evaluation (no best-checkpoint picking); mean ± std over seeds {res['seeds']}.", "",
-         "| reward the new policy learns from | seeds | start (zero-shot) | final | wall time per run |",
-         "|---|---|---|---|---|"]
-    for r in res["rows"]:
-        L.append(f"| {r['reward']} | {r['seeds']} | {_pm(r['start'])} | {_pm(r['final'])} | {r['wall_min']:.1f} min |")
-    if res["zero_shot_bc"]:
-        b = res["zero_shot_bc"]
-        L.append(f"| BC policy, zero-shot (no transfer) | {len(b)} | {np.mean(b):.2f} ± {np.std(b):.2f} | — | — |")
-    L += ["", "Success vs environment steps (mean ± std over seeds):", ""]
-    for label, cur in res["curves"].items():
-        L.append(f"- {label}: " + "; ".join(f"{int(k) // 1000}k: {v[0]:.2f} ± {v[1]:.2f}" for k, v in cur.items()))
-    if res["correlation"]:
-        L += ["", "## Does the learned reward rank behaviour like the task does?", "",
-              "Correlation of the session's r̂ with the environment on transfer-scenario rollouts (expert, "
-              "phase-1 zero-shot and trained policies pooled; mean over seeds): per step r̂ vs env reward, "
-              "per episode Σ r̂ vs env return and vs success (Spearman).", "",
-              "| reward | step Pearson | step Spearman | episode Σr̂ vs return | episode Σr̂ vs success | "
-              "Σr̂: expert / zero-shot / trained |", "|---|---|---|---|---|---|"]
-
-        def m(per, *keys):
-            vals = []
-            for p in per:
-                v = p
-                for k in keys:
-                    v = v[k]
-                if v is not None:
-                    vals.append(v)
-            return f"{np.mean(vals):.2f}" if vals else "—"
-        for algo, per in res["correlation"].items():
-            L.append(f"| {algo} | {m(per, 'all', 'step', 'pearson')} | {m(per, 'all', 'step', 'spearman')} | "
-                     f"{m(per, 'all', 'episode_env_return', 'spearman')} | {m(per, 'all', 'episode_success', 'spearman')} | "
-                     f"{m(per, 'expert', 'mean_r_hat_return')} / {m(per, 'zero_shot', 'mean_r_hat_return')} / "
-                     f"{m(per, 'trained', 'mean_r_hat_return')} |")
-    if res["latent_swap"]:
-        seed, pairs = next(iter(res["latent_swap"].items()))
-        L += ["", f"## The swapping pattern (Fig. 7), {res['oracle_from']} seed {seed}", "",
-              "c (the frozen posterior's argmax) along one expert episode of each train scenario and of its "
-              "transfer scenario, run-length encoded as c×steps; the expert's true phases beside it.", "",
-              "| scenario | c | true phase |", "|---|---|---|"]
-        for p in pairs:
-            for role in ("train", "transfer"):
-                r = p[role]
-                enc = lambda rs: ", ".join(f"{v}×{n}" for v, n in rs[:8]) + (" …" if len(rs) > 8 else "")
-                L.append(f"| {r['scenario']} ({role}) | {enc(r['c_runs'])} | {enc(r['phase_runs'])} |")
-    path.write_text("\n".join(L) + "\n")
+    from seairl.analysis.transfer_study import study_markdown
+    path.write_text("\n".join(study_markdown(res)) + "\n")
 
 
 def main(argv=None) -> None:

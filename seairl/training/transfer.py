@@ -258,7 +258,8 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
     with atomic_path(out_dir / "policy.pt") as tmp:
         torch.save({"policy": policy.state_dict(), "squash": policy.squash}, tmp)
     return {"init": init, "initial_success": succ0, "final_success": metrics[-1]["eval/success_rate"],
-            "out": str(out_dir), "env_steps": env_steps}
+            "out": str(out_dir), "env_steps": env_steps, "eval_episodes": episodes,
+            "final_episodes": final_episodes or episodes}
 
 
 def find_bc_session(session_dir: Path) -> Path | None:
