@@ -134,24 +134,36 @@ def test_sac_transfer_learns_from_the_frozen_reward(ml5_sessions, monkeypatch):
 
 
 def test_oracle_learns_from_the_environment_reward(ml5_sessions, monkeypatch):
-    """--reward env: PPO's GAE sees the environment's reward ÷ its std over the first rollout."""
+    """--reward env: PPO's GAE sees the environment's reward (as each wrapped env returned it, also at
+    the step that ends an episode, when the vector env's info belongs to the next one) ÷ its std over
+    the first rollout. 448 steps of 2 envs cross ML5's 200-step episode end twice."""
     import seairl.core.losses as L
     import seairl.training.transfer as T
-    seen = []
+    seen, served = [], []
     real_gae = L.gae
 
     def spy(r, *a, **kw):
         seen.append(r.clone())
         return real_gae(r, *a, **kw)
     monkeypatch.setattr(L, "gae", spy)
+    real_step = LearnedReward.step
+
+    def step(self, a):
+        out = real_step(self, a)
+        served.append(out[4]["env_reward"])
+        return out
+    monkeypatch.setattr(LearnedReward, "step", step)
     session = ml5_sessions["gail"]
-    T.transfer(session, steps=128, init="phase1", seed=0, eval_every=0, progress=False, reward="env")
+    T.transfer(session, steps=448, init="phase1", seed=0, eval_every=0, progress=False, reward="env")
     m = read_table(session / "transfer" / "oracle-ppo-phase1", "metrics")
     scale = float(m["reward/oracle_scale"].iloc[-1])
-    assert scale > 0
-    for it, r in zip((1, 2), seen):
-        assert float(r.mean()) == pytest.approx(float(m.loc[m.iteration == it, "reward/env_mean"].iloc[0]) / scale,
-                                                rel=1e-4)
+    assert len(served) == 448                       # (evaluations step the suite's own envs, not the wrapper)
+    train = np.array(served, np.float32)
+    assert len(seen) == 7 and scale > 0
+    got = torch.cat([r.reshape(-1) for r in seen]).numpy()     # [T, N] per iteration, time-major
+    np.testing.assert_allclose(got, train / scale, rtol=1e-5)
+    first = train[:64]
+    assert scale == pytest.approx(float(torch.tensor(first).std()), rel=1e-5)
 
 
 def test_transfer_controls(ml5_sessions, tmp_path):

@@ -136,10 +136,14 @@ def start_policy(models, cfg, init: str, squash: bool) -> GaussianPolicy:
 
 def _env_reward(e) -> np.ndarray:
     """The environment's own reward of a vector step through :class:`LearnedReward` (``final_info``
-    where an episode ended, since the returned info already belongs to the next episode)."""
-    r = np.asarray(e.info["env_reward"], np.float64).copy()
+    where an episode ended, since the returned info already belongs to the next episode; when every
+    environment ended at once the info has no ``env_reward`` at all)."""
+    n = len(e.done)
+    r = np.asarray(e.info["env_reward"], np.float64).copy() if "env_reward" in e.info else np.zeros(n)
     fin = e.info.get("final_info")
-    if e.done.any() and fin is not None and "env_reward" in fin:
+    if e.done.any():
+        if fin is None or "env_reward" not in fin:
+            raise KeyError("an episode ended but the vector env's final_info has no env_reward")
         r[e.done] = np.asarray(fin["env_reward"], np.float64)[e.done]
     return r
 
