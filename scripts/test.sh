@@ -15,5 +15,5 @@ export OMP_NUM_THREADS=1
 # pytest's exit status is the script's: 5 (no tests collected) fails CI too.
 # Two pytest-xdist workers (the tests are single-threaded; CI has 2 cores): SEAIRL_TEST_WORKERS=0 runs serially.
 W=${SEAIRL_TEST_WORKERS:-2}
-XDIST=(); [ "$W" != 0 ] && XDIST=(-n "$W" --dist load)
+XDIST=(); [ "$W" != 0 ] && XDIST=(-n "$W" --dist loadgroup)   # load, but tests marked xdist_group(name) share a worker
 exec .venv/bin/python -m pytest -q -ra --durations=15 "${XDIST[@]}" tests "$@"

@@ -232,20 +232,44 @@ def test_transfer_fits_returns_on_the_phase1_reward_scale(ml5_sessions, monkeypa
     assert float(m.loc[m.iteration == 1, "reward/scale"].iloc[0]) == pytest.approx(sigma)
 
 
-def test_transfer_study_on_a_tiny_grid(demo_dir, tmp_path):
+def test_sb3_sac_example_trains_on_the_learned_reward(ml5_sessions):
+    """examples/sb3_sac_transfer.py: SB3's SAC on a transfer scenario through seairl.LearnedReward;
+    the script asserts on SAC's replay buffer that every reward it learned from is the session's
+    r̂ / σ of that transition (and exits non-zero otherwise)."""
+    ex = Path(__file__).resolve().parents[1] / "examples" / "sb3_sac_transfer.py"
+    r = subprocess.run([sys.executable, str(ex), str(ml5_sessions["seairl"]), "--steps", "300",
+                        "--learning-starts", "100", "--eval-episodes", "1"], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "'transitions_checked': 300" in r.stdout
+    r = subprocess.run([sys.executable, str(ex), str(ml5_sessions["seairl"]), "--scenario", "door-unlock-v3"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0 and "not a transfer scenario" in r.stderr
+
+
+@pytest.fixture(scope="module")
+def tiny_study(demo_dir, tmp_path_factory):
+    """A tiny ML5 grid folder (GAIL, SEAIRL, BC at seed 0) and the transfer study run on it."""
+    from seairl.bench import transfer as bench
+    tmp = tmp_path_factory.mktemp("study")
+    grid = tmp / "grid"
+    for algo in ("gail", "seairl", "bc"):
+        extra = dict(steps=0, bc_iters=20) if algo == "bc" else {}
+        Trainer(tiny_config(algo, "ml5", demo_dir, grid, session=f"{algo}-ml5-s0", **extra), progress=False).train()
+    out = tmp / "res" / "transfer"
+    argv = [str(grid), "--algos", "gail", "seairl", "--steps", "64", "--seeds", "0", "--eval-every", "1",
+            "--eval-episodes", "1", "--corr-episodes", "1", "--out", str(out)]
+    bench.main(argv)
+    return grid, out, argv
+
+
+@pytest.mark.xdist_group("tiny_study")       # one worker builds the study for both tests
+def test_transfer_study_on_a_tiny_grid(tiny_study):
     """python -m seairl.bench.transfer on a grid folder: learned runs for each reward, the oracle,
     zero-shot (phase-1 and BC), the reward correlations and the swapping pattern, in its .json/.md;
     rerunning it skips what is finished."""
     import json
     from seairl.bench import transfer as bench
-    grid = tmp_path / "grid"
-    for algo in ("gail", "seairl", "bc"):
-        extra = dict(steps=0, bc_iters=20) if algo == "bc" else {}
-        Trainer(tiny_config(algo, "ml5", demo_dir, grid, session=f"{algo}-ml5-s0", **extra), progress=False).train()
-    out = tmp_path / "res" / "transfer"
-    argv = [str(grid), "--algos", "gail", "seairl", "--steps", "64", "--seeds", "0", "--eval-every", "1",
-            "--eval-episodes", "1", "--corr-episodes", "1", "--out", str(out)]
-    bench.main(argv)
+    grid, out, argv = tiny_study
     res = json.loads(out.with_suffix(".json").read_text())
     labels = [r["reward"] for r in res["rows"]]
     assert labels == ["gail", "seairl", "oracle (seairl's c and start)"]
@@ -267,42 +291,26 @@ def test_transfer_study_on_a_tiny_grid(demo_dir, tmp_path):
     assert (grid / "seairl-ml5-s0" / "transfer" / "study-ppo-phase1-64" / "run.json").stat().st_mtime == t0
 
 
-def test_sb3_sac_example_trains_on_the_learned_reward(ml5_sessions):
-    """examples/sb3_sac_transfer.py: SB3's SAC on a transfer scenario through seairl.LearnedReward;
-    the script asserts on SAC's replay buffer that every reward it learned from is the session's
-    r̂ / σ of that transition (and exits non-zero otherwise)."""
-    ex = Path(__file__).resolve().parents[1] / "examples" / "sb3_sac_transfer.py"
-    r = subprocess.run([sys.executable, str(ex), str(ml5_sessions["seairl"]), "--steps", "300",
-                        "--learning-starts", "100", "--eval-episodes", "1"], capture_output=True, text=True, timeout=600)
-    assert r.returncode == 0, r.stderr[-3000:]
-    assert "'transitions_checked': 300" in r.stdout
-    r = subprocess.run([sys.executable, str(ex), str(ml5_sessions["seairl"]), "--scenario", "door-unlock-v3"],
-                       capture_output=True, text=True, timeout=120)
-    assert r.returncode != 0 and "not a transfer scenario" in r.stderr
-
-
-def test_transfer_page_shows_the_study(demo_dir, tmp_path):
+@pytest.mark.xdist_group("tiny_study")
+def test_transfer_page_shows_the_study(tiny_study, tmp_path):
     """The workbench's Reward transfer page on a study's results: one curve per reward plus the
     oracle, BC zero-shot as a reference line, the correlation table and the swapping pattern — the
-    numbers those of the study's own files."""
+    numbers those of the study's own files; on sessions without transfer runs it says how to make them."""
     import json
     import os
+    import shutil
     from streamlit.testing.v1 import AppTest
-    from seairl.bench import transfer as bench
-    grid = tmp_path / "grid"
-    for algo in ("gail", "seairl", "bc"):
-        extra = dict(steps=0, bc_iters=20) if algo == "bc" else {}
-        Trainer(tiny_config(algo, "ml5", demo_dir, grid, session=f"{algo}-ml5-s0", **extra), progress=False).train()
-    at0 = AppTest.from_file(str(Path(__file__).resolve().parent.parent / "workbench" / "app.py"),
-                            default_timeout=120)
-    os.environ["SEAIRL_SESSIONS_DIR"] = str(grid)
+    grid, out, _ = tiny_study
+    app = str(Path(__file__).resolve().parent.parent / "workbench" / "app.py")
+    bare = tmp_path / "bare"
+    shutil.copytree(grid / "gail-ml5-s0", bare / "gail-ml5-s0", ignore=shutil.ignore_patterns("transfer"))
+    os.environ["SEAIRL_SESSIONS_DIR"] = str(bare)
+    at0 = AppTest.from_file(app, default_timeout=120)
     at0.run(); at0.switch_page("views/transfer.py"); at0.run()
     assert not at0.exception and any("has a transfer run yet" in i.value for i in at0.info)
-    bench.main([str(grid), "--algos", "gail", "seairl", "--steps", "64", "--seeds", "0", "--eval-every", "1",
-                "--eval-episodes", "1", "--corr-episodes", "1", "--out", str(tmp_path / "res")])
-    res = json.loads((tmp_path / "res.json").read_text())
-    at = AppTest.from_file(str(Path(__file__).resolve().parent.parent / "workbench" / "app.py"),
-                           default_timeout=120)
+    res = json.loads(out.with_suffix(".json").read_text())
+    os.environ["SEAIRL_SESSIONS_DIR"] = str(grid)
+    at = AppTest.from_file(app, default_timeout=120)
     at.run(); at.switch_page("views/transfer.py"); at.run()
     assert not at.exception, [e.value for e in at.exception]
     figs = [json.loads(el.proto.spec) for el in at.get("plotly_chart")]
