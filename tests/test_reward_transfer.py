@@ -180,6 +180,10 @@ def test_transfer_controls(ml5_sessions, tmp_path):
     assert r.returncode == 0, r.stderr[-3000:]
     out = json.loads(r.stdout[r.stdout.index("{"):])
     assert set(out) == {"learned", "oracle", "zero_shot"}
+    bc = ml5_sessions["bc"]
+    r = subprocess.run([sys.executable, "-m", "seairl.cli", "transfer", str(bc), "--steps", "64"],
+                       capture_output=True, text=True, timeout=120)
+    assert r.returncode != 0 and "learned no reward to transfer" in r.stderr and not (bc / "transfer").exists()
     t = session / "transfer"
     for name in ("sac-scratch", "oracle-sac-scratch", "zero-shot"):
         assert (t / name / "evals.parquet").is_file() and (t / name / "run.json").is_file()

@@ -86,6 +86,11 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     check_range("steps", steps, 1)
     check_range("eval_every", eval_every, 0)
     models, cfg, st = load_models(session_dir, checkpoint)
+    if cfg.algo == "bc":
+        from ..core.config import ConfigError
+        raise ConfigError(f"session {session_dir} is behaviour cloning (--algo bc): it learned no reward to transfer. "
+                         f"Its policy's zero-shot success is a control: `seairl transfer OTHER_SESSION --controls "
+                         f"--bc {session_dir}`")
     # PPO sees Reward.policy_reward, r̂ / σ as in phase 1 (σ: the session's running reward scale at the
     # checkpoint), so the phase-1 value net it may start from is on the scale of the returns it now fits
     learned = Reward.from_checkpoint(models, cfg, st)
