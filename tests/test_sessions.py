@@ -167,3 +167,38 @@ def test_recording_knows_each_rollouts_frames_and_workspace(recorded_session):
     assert it == its[-1] and fr == frames[scenarios[0]][it]
     with pytest.raises(ValueError, match="no rollout of scenario 'nope'"):
         rollout_blueprint(rrd, "nope", 0)
+
+
+def test_sac_sigkill_then_resume_restores_its_buffer_at_the_checkpoint(demo_dir, tmp_path):
+    """A SAC session SIGKILLed mid-run resumes like a PPO one: from its last checkpoint, with the
+    replay buffer written beside that checkpoint (exactly the transitions collected up to it), and
+    its metrics continue without gaps or duplicates."""
+    import dataclasses
+    cfg = tiny_config("eairl", "ml5", demo_dir, tmp_path, steps=60 * 64, eval_every=0, checkpoint_every=3,
+                      session="killed-sac", learner="sac", sac_warmup_steps=64, sac_batch=32, disc_batch=32,
+                      sac_utd=0.25)
+    cfg_path = tmp_path / "cfg.json"
+    cfg_path.write_text(json.dumps(dataclasses.asdict(cfg)))
+    code = ("import json; from seairl.core.config import TrainConfig; from seairl.training.trainer import Trainer\n"
+            f"Trainer(TrainConfig.from_dict(json.load(open({str(cfg_path)!r}))), progress=False).train()\n")
+    proc = subprocess.Popen([sys.executable, "-c", code], env={**os.environ, "SEAIRL_RERUN": "off"})
+    root = tmp_path / "killed-sac"
+    deadline = time.time() + 300
+    while time.time() < deadline:
+        try:
+            if len(pd.read_parquet(root / "metrics.parquet")) >= 11:
+                break
+        except Exception:
+            pass
+        time.sleep(0.2)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait()
+    assert session_status(root)["state"] == "crashed" and not is_locked(root)
+    ck_iter = int(load_checkpoint(list_checkpoints(root)[-1])["iteration"])
+    assert ck_iter >= 9
+    tr = Trainer.resume(root, progress=False, steps=(ck_iter + 4) * 64)
+    assert tr.iteration == ck_iter and len(tr.learner.buffer) == ck_iter * 64
+    tr.train()
+    after = read_table(root, "metrics")
+    assert list(after["iteration"]) == list(range(0, ck_iter + 5))
+    assert len(tr.learner.buffer) == (ck_iter + 4) * 64 and session_status(root)["state"] == "finished"
