@@ -225,11 +225,14 @@ def test_timeline_buttons_open_viser_and_rerun(sessions_root):
         for key in ("viser_url", "rerun_url"):
             url = at.session_state[key]
             assert url.startswith("http://127.0.0.1:") and _get(url) == 200, key
+        copy = at.session_state["rerun_proc"]["cleanup"][0]
+        assert copy.is_file() and "seairl-rerun" in str(copy)      # the served copy, not the session's file
     finally:
         from workbench.common import stop_background
-        procs = [at.session_state[k]["proc"] for k in ("viser_proc", "rerun_proc") if k in at.session_state]
-        for p in procs:
-            stop_background(p)
+        for k in ("viser_proc", "rerun_proc"):
+            if k in at.session_state:
+                stop_background(at.session_state[k]["proc"], at.session_state[k].get("cleanup", ()))
+    assert not copy.exists(), "the temporary recording copy outlived its viewer"
     # nothing it started is left running (rerun's launcher starts the real binary as a child)
     import subprocess as sp
     left = sp.run(["pgrep", "-f", f"--web-viewer-port {url.split(':')[2].split('?')[0]}"], capture_output=True, text=True)

@@ -129,13 +129,15 @@ BACKGROUND_KEYS = {"viser_proc": "viser_url", "rerun_proc": "rerun_url", "viser_
 _STARTED: list = []                                                  # every one, for the exit handler
 
 
-def launch_background(key: str, cmd: list[str], ready_text: str, timeout: float = 60.0, count: int = 1):
+def launch_background(key: str, cmd: list[str], ready_text: str, timeout: float = 60.0, count: int = 1,
+                      cleanup=()):
     """Start ``cmd`` once per browser session (kept in session state) and return the URL it prints
     (``count`` > 1: the first ``count`` URLs, as a list).
 
     Used for the viser viewer and the Rerun web viewer; a new request replaces the old process.
     The process is stopped when the user opens a page that does not show it (:func:`leave_page`)
-    and when the workbench exits.
+    and when the workbench exits; the temporary files in ``cleanup`` (e.g. the recording copy the
+    Rerun viewer serves) are removed with it.
     """
     import re
     import subprocess
@@ -146,11 +148,12 @@ def launch_background(key: str, cmd: list[str], ready_text: str, timeout: float 
     if old is not None and old["cmd"] == cmd and old["proc"].poll() is None:
         return old["url"]
     if old is not None:
-        stop_background(old["proc"])
+        stop_background(old["proc"], old.get("cleanup", ()))
     # its own process group: `rerun` is a launcher that starts the real binary as a child
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True)
     _register_exit_handler()
+    proc.cleanup = [Path(c) for c in cleanup]
     _STARTED.append(proc)
     urls, t0, lines = [], time.time(), []
     while time.time() - t0 < timeout and len(urls) < count:
@@ -164,11 +167,11 @@ def launch_background(key: str, cmd: list[str], ready_text: str, timeout: float 
         if m:
             urls.append(m.group(1))
     if len(urls) < count:
-        stop_background(proc)
+        stop_background(proc, proc.cleanup)
         st.error("could not start: " + " ".join(cmd) + "\n\n" + "".join(lines[-10:]))
         return None
     url = urls[0] if count == 1 else urls
-    ss[key] = {"cmd": cmd, "proc": proc, "url": url}
+    ss[key] = {"cmd": cmd, "proc": proc, "url": url, "cleanup": proc.cleanup}
     return url
 
 
@@ -177,7 +180,7 @@ def leave_page(keep: tuple[str, ...] = ()) -> None:
     ss = st.session_state
     for key, url_key in BACKGROUND_KEYS.items():
         if key not in keep and ss.get(key) is not None:
-            stop_background(ss[key]["proc"])
+            stop_background(ss[key]["proc"], ss[key].get("cleanup", ()))
             ss[key] = None
             ss.pop(url_key, None)
 
@@ -188,15 +191,24 @@ _EXIT_HANDLER = []
 def _register_exit_handler() -> None:
     if not _EXIT_HANDLER:
         import atexit
-        atexit.register(lambda: [stop_background(p) for p in _STARTED if p.poll() is None])
+        atexit.register(lambda: [stop_background(p, getattr(p, "cleanup", ())) for p in _STARTED])
         _EXIT_HANDLER.append(True)
 
 
-def stop_background(proc) -> None:
-    """Stop a process started by :func:`launch_background` and everything it started."""
+def stop_background(proc, cleanup=()) -> None:
+    """Stop a process started by :func:`launch_background` and everything it started, then remove
+    its temporary files ``cleanup``."""
+    try:
+        _kill_group(proc)
+    finally:
+        for f in cleanup:
+            Path(f).unlink(missing_ok=True)
+
+
+def _kill_group(proc) -> None:
     import os
     import signal
-    try:
+    try:       # the whole group, even when the launcher itself has exited (rerun starts a child)
         os.killpg(proc.pid, signal.SIGTERM)
         proc.wait(10)
     except ProcessLookupError:

@@ -54,7 +54,7 @@ with c2:
                 url = launch_background("rerun_proc", [str(Path(sys.executable).with_name("rerun")), "--serve-web",
                                                        "--bind", "127.0.0.1", "--web-viewer-port", str(port),
                                                        "--port", str(free_port()), str(view)],
-                                        r"connect at (http://\S+)")
+                                        r"connect at (http://\S+)", cleanup=[view])
                 if url:
                     st.session_state.rerun_url = url
         if st.session_state.get("rerun_url"):
