@@ -265,8 +265,8 @@ def eval_(session: tyro.conf.Positional[Path], checkpoint: str = "", episodes: i
 def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: int = 100_000,
               init: Literal["phase1", "scratch"] = "phase1", learner: Literal["ppo", "sac"] = "ppo",
               reward: Literal["learned", "env"] = "learned", controls: bool = False, bc: str = "",
-              seed: int = 0, eval_every: int = 10, eval_episodes: int = 0, name: str = "",
-              overwrite: bool = False) -> None:
+              seed: int = 0, eval_every: int = 10, eval_episodes: int = 0, eval_seed: int = 2_000_000,
+              name: str = "", overwrite: bool = False) -> None:
     """Train a new policy on SESSION's frozen learned reward + posterior in the transfer scenarios.
 
     One multi-scenario policy for the suite's transfer scenarios, through :class:`seairl.LearnedReward`
@@ -295,6 +295,8 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
         seed: seed of the transfer run.
         eval_every: evaluate every n iterations (0 = only at the start and the end).
         eval_episodes: evaluation episodes per transfer scenario (0 = the session's eval_episodes).
+        eval_seed: base seed of the evaluation positions (reported runs: 2,000,000; search a budget on others,
+            e.g. 5,000,000, so that no reported evaluation is looked at).
         name: the results folder under transfer/ (default: <init> for PPO on the learned reward, else
             [oracle-]<learner>-<init>).
         overwrite: move an existing results folder of that name to .trash/ first.
@@ -316,8 +318,9 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
     bc_session = Path(bc) if bc else (find_bc_session(session) if controls else None)
     if bc and not (bc_session / "config.json").is_file():
         raise SystemExit(f"error: --bc {bc} is not a session folder (no config.json)")
+    check_range("eval_seed", eval_seed, 0)
     kw = dict(steps=steps, init=init, seed=seed, eval_every=eval_every, eval_episodes=eval_episodes or None,
-              learner=learner, overwrite=overwrite)
+              learner=learner, overwrite=overwrite, eval_seed=eval_seed)
     out = {"learned" if controls else reward: transfer(session, reward=reward, name=name or None, **kw)}
     if controls:
         out["oracle"] = transfer(session, reward="env", **kw)

@@ -73,10 +73,13 @@ class _WrappedFn:
 def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed: int = 0,
              eval_every: int = 10, eval_episodes: int | None = None, progress: bool = True,
              checkpoint=None, final_episodes: int | None = None, name: str | None = None,
-             overwrite: bool = False, learner: str = "ppo", reward: str = "learned") -> dict:
+             overwrite: bool = False, learner: str = "ppo", reward: str = "learned",
+             eval_seed: int = TRANSFER_EVAL_SEED) -> dict:
     """Train a policy with ``learner`` on ``reward`` (``learned``, or ``env`` = the oracle) in the
     transfer scenarios from ``init``; evaluates at the start, every ``eval_every`` iterations with
-    ``eval_episodes`` per scenario and at the end with ``final_episodes`` (default: the same).
+    ``eval_episodes`` per scenario and at the end with ``final_episodes`` (default: the same), on
+    positions drawn from ``eval_seed`` (the reported runs' 2,000,000; a budget search uses other, tuning
+    positions, so no reported evaluation is looked at).
 
     Results go to ``<session>/transfer/<name>/`` (default: :func:`default_name`), claimed like a session
     (:func:`seairl.io.sessions.claim_folder`): an existing folder is refused unless ``overwrite`` moves
@@ -114,7 +117,7 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     try:
         t0 = time.time()
         out = _transfer(learned, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
-                        final_episodes, learner, reward, st)
+                        final_episodes, learner, reward, st, eval_seed)
         out.update(session=str(session_dir), name=name, steps=steps, seed=seed, learner=learner, reward=reward,
                    algo=cfg.algo, session_seed=cfg.seed, wall_time_s=time.time() - t0,
                    checkpoint=str(checkpoint) if checkpoint else "latest")
@@ -154,7 +157,7 @@ def _env_reward(e) -> np.ndarray:
 
 
 def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
-              final_episodes, learner_name, reward_source, st) -> dict:
+              final_episodes, learner_name, reward_source, st, eval_seed=TRANSFER_EVAL_SEED) -> dict:
     models, scale = reward.models, reward.sigma
     K, S = models.latent_dim, models.obs_dim
     gen = torch.Generator().manual_seed(seed)
@@ -185,7 +188,7 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
     metrics, evals = [], []
 
     def run_eval(it, env_steps, n=episodes):
-        res, _ = evaluate_policy(eval_models, suite, suite.transfer_scenarios, n, seed=TRANSFER_EVAL_SEED)
+        res, _ = evaluate_policy(eval_models, suite, suite.transfer_scenarios, n, seed=eval_seed)
         for scn in suite.transfer_scenarios:
             rs = [r for r in res if r["scenario"] == scn]
             evals.append({"iteration": it, "env_step": env_steps, "scenario": scn, "episodes": len(rs),
@@ -267,7 +270,7 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
     with atomic_path(out_dir / "policy.pt") as tmp:
         torch.save({"policy": policy.state_dict(), "squash": policy.squash}, tmp)
     return {"init": init, "initial_success": succ0, "final_success": metrics[-1]["eval/success_rate"],
-            "out": str(out_dir), "env_steps": env_steps, "eval_episodes": episodes,
+            "out": str(out_dir), "env_steps": env_steps, "eval_episodes": episodes, "eval_seed": eval_seed,
             "final_episodes": final_episodes or episodes}
 
 
