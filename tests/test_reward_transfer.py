@@ -77,9 +77,8 @@ def test_learned_reward_trains_with_stable_baselines3(ml5_sessions):
     assert any(not torch.equal(b, p) for b, p in zip(before, model.policy.parameters()))
 
 
-@pytest.mark.parametrize("algo,init,learner", [("seairl", "phase1", "ppo"), ("gail", "phase1", "ppo"),
-                                               ("seairl", "scratch", "ppo"), ("seairl", "phase1", "sac"),
-                                               ("gail", "scratch", "sac")])
+@pytest.mark.parametrize("algo,init,learner", [("seairl", "phase1", "ppo"), ("gail", "scratch", "ppo"),
+                                               ("seairl", "phase1", "sac")])      # sac + scratch: the controls test
 def test_transfer_command(ml5_sessions, algo, init, learner):
     """Each learner and each start writes transfer/<name>/ with its curve (evals at every iteration),
     run.json and the trained policy."""
