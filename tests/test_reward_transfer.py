@@ -292,6 +292,17 @@ def test_transfer_study_on_a_tiny_grid(tiny_study):
     t0 = (grid / "seairl-ml5-s0" / "transfer" / "study-ppo-phase1-64" / "run.json").stat().st_mtime
     bench.main(argv)                                            # resumable: nothing rerun
     assert (grid / "seairl-ml5-s0" / "transfer" / "study-ppo-phase1-64" / "run.json").stat().st_mtime == t0
+    # --learned-run: the learned rewards' existing runs (e.g. a grid's transfer phase) are reused and the
+    # oracle copies their settings
+    from seairl.training.transfer import transfer
+    for algo in ("gail", "seairl"):
+        transfer(grid / f"{algo}-ml5-s0", steps=128, eval_every=1, eval_episodes=1, progress=False, name="mine")
+    out2 = out.with_name("reuse")
+    bench.main([str(grid), "--algos", "gail", "seairl", "--seeds", "0", "--learned-run", "mine", "--corr-episodes", "1",
+                "--out", str(out2)])
+    oracle = json.loads((grid / "seairl-ml5-s0" / "transfer" / "oracle-mine" / "run.json").read_text())
+    assert (oracle["steps"], oracle["eval_every"], oracle["eval_episodes"], oracle["reward"]) == (128, 1, 1, "env")
+    assert "mine" in studies_in(grid) and "--learned-run mine" in out2.with_suffix(".md").read_text()
 
 
 @pytest.mark.xdist_group("tiny_study")

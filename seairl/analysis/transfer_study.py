@@ -193,11 +193,11 @@ def summarise_study(grid: Path, name: str, algos=ADVERSARIAL, seeds=(0, 1, 2), o
             d = grid / f"{algo}-ml5-s{seed}" / "transfer" / run
             if not run_finished(d):
                 continue
-            info = json.loads((d / "run.json").read_text())
+            run_info = json.loads((d / "run.json").read_text())
             ev = pd.read_parquet(d / "evals.parquet")
             per = ev.groupby("env_step")["success_rate"].mean()
             cur.append(per)
-            finals.append(float(per.iloc[-1])); starts.append(float(per.iloc[0])); walls.append(info["wall_time_s"])
+            finals.append(float(per.iloc[-1])); starts.append(float(per.iloc[0])); walls.append(run_info["wall_time_s"])
         if not finals:
             continue
         steps = sorted(set().union(*[set(c.index) for c in cur]))
@@ -240,10 +240,14 @@ def study_markdown(res: dict, level: int = 1) -> list[str]:
     h = "#" * level
     L = [f"{h} Reward transfer on ML5 against its controls ({res['learner'].upper()}, start: {res['init']}, "
          f"{res['steps']:,} environment steps)", "",
-         f"Made by `python -m seairl.bench.transfer {res['grid']} --learner {res['learner']} --init {res['init']} "
-         f"--steps {res['steps']}` (transfer runs `{res['name']}`) on {res.get('machine', '?')}. One multi-scenario "
-         f"policy per run on the five transfer scenarios; success = mean over the five ({res.get('eval_episodes', '?')} "
-         f"episodes each, the transfer evaluation seeds); final = the last evaluation (no best-checkpoint picking); "
+         f"Made by `python -m seairl.bench.transfer {res['grid']} "
+         + (f"--learned-run {res['learned_run']}` (the learned rewards' runs are the grid's own transfer phase; the "
+            f"oracle ran with their settings)" if res.get("learned_run") else
+            f"--learner {res['learner']} --init {res['init']} --steps {res['steps']}` (transfer runs `{res['name']}`)")
+         + f" on {res.get('machine', '?')}. One multi-scenario "
+         f"policy per run on the five transfer scenarios; success = mean over the five (the transfer evaluation seeds; "
+         f"{res.get('eval_episodes', '?')} episodes each at the start and during, {res.get('final_episodes', res.get('eval_episodes', '?'))} "
+         f"at the end and for the zero-shot BC policy); final = the last evaluation (no best-checkpoint picking); "
          f"mean ± std over seeds {res['seeds']}.", "",
          "| reward the new policy learns from | seeds | start (zero-shot) | final | wall time per run |",
          "|---|---|---|---|---|"]
@@ -294,17 +298,22 @@ def study_markdown(res: dict, level: int = 1) -> list[str]:
 
 
 def studies_in(grid: Path) -> dict[str, dict]:
-    """The transfer studies found in ``grid``'s ML5 sessions: ``{name: {algos, seeds, oracle_from}}``
-    (``study-*`` folders under ``transfer/``; the oracle's session is the one holding ``oracle-<name>``)."""
-    out: dict[str, dict] = {}
+    """The transfer studies found in ``grid``'s ML5 sessions: ``{name: {algos, seeds, oracle_from}}`` —
+    the ``study-*`` runs and any learned-reward run with an ``oracle-<name>`` beside it in some session
+    (``--learned-run``; the oracle's session is the one holding it)."""
+    sessions = []
     for s in sorted(Path(grid).glob("*-ml5-s*")):
         algo, _, seed = s.name.partition("-ml5-s")
-        if not seed.isdigit() or not (s / "transfer").is_dir():
-            continue
+        if seed.isdigit() and (s / "transfer").is_dir():
+            sessions.append((s, algo, int(seed)))
+    with_oracle = {d.name[len("oracle-"):] for s, _, _ in sessions for d in (s / "transfer").iterdir()
+                   if d.name.startswith("oracle-") and run_finished(d)}
+    out: dict[str, dict] = {}
+    for s, algo, seed in sessions:
         for d in (s / "transfer").iterdir():
-            if d.name.startswith("study-") and run_finished(d):
+            if (d.name.startswith("study-") or d.name in with_oracle) and run_finished(d):
                 st = out.setdefault(d.name, {"algos": set(), "seeds": set(), "oracle_from": "seairl"})
-                st["algos"].add(algo); st["seeds"].add(int(seed))
+                st["algos"].add(algo); st["seeds"].add(seed)
                 if run_finished(s / "transfer" / f"oracle-{d.name}"):
                     st["oracle_from"] = algo
     return {k: {"algos": [a for a in ADVERSARIAL if a in v["algos"]], "seeds": sorted(v["seeds"]),

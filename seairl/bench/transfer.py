@@ -51,9 +51,9 @@ def run_seed(args, seed: int, log) -> None:
     from seairl.training.transfer import transfer, zero_shot
 
     grid = Path(args.grid)
-    name = study_name(args.learner, args.init, args.steps)
+    name = args.learned_run or study_name(args.learner, args.init, args.steps)
     kw = dict(steps=args.steps, init=args.init, seed=seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
-              learner=args.learner, progress=False)
+              final_episodes=args.final_episodes or None, learner=args.learner, progress=False)
     for algo in args.algos:
         s = grid / f"{algo}-ml5-s{seed}"
         if not (s / "config.json").is_file():
@@ -63,6 +63,9 @@ def run_seed(args, seed: int, log) -> None:
         for run, reward in jobs:
             d = s / "transfer" / run
             if run_finished(d):
+                continue
+            if reward == "learned" and args.learned_run:
+                log(f"{s.name}: no finished transfer/{run}/ (--learned-run), skipped")
                 continue
             _clear_unfinished(d)
             out = transfer(s, name=run, reward=reward, **kw)
@@ -77,7 +80,8 @@ def run_seed(args, seed: int, log) -> None:
             if not run_finished(z):
                 _clear_unfinished(z)
                 bc = grid / f"bc-ml5-s{seed}"
-                zero_shot(s, bc if (bc / "config.json").is_file() else None, episodes=args.eval_episodes)
+                zero_shot(s, bc if (bc / "config.json").is_file() else None,
+                          episodes=args.final_episodes or args.eval_episodes)
                 log(f"{s.name}: zero-shot")
             sw = s / "transfer" / "latent-swap.json"
             if not sw.is_file():
@@ -86,9 +90,11 @@ def run_seed(args, seed: int, log) -> None:
 
 def summarise(args) -> dict:
     from seairl.analysis.transfer_study import summarise_study
-    return summarise_study(Path(args.grid), study_name(args.learner, args.init, args.steps), args.algos, args.seeds,
+    return summarise_study(Path(args.grid), args.learned_run or study_name(args.learner, args.init, args.steps),
+                           args.algos, args.seeds,
                            args.oracle_from, learner=args.learner, init=args.init, steps=args.steps,
-                           eval_episodes=args.eval_episodes, machine=f"{platform.machine()}, {os.cpu_count()} cores")
+                           eval_episodes=args.eval_episodes, final_episodes=args.final_episodes or args.eval_episodes,
+                           learned_run=args.learned_run, machine=f"{platform.machine()}, {os.cpu_count()} cores")
 
 
 def write_md(res: dict, path: Path) -> None:
@@ -110,6 +116,12 @@ def main(argv=None) -> None:
     ap.add_argument("--eval-episodes", type=int, default=10, help="episodes per transfer scenario per evaluation")
     ap.add_argument("--corr-episodes", type=int, default=2, help="episodes per scenario per policy for correlations")
     ap.add_argument("--out", type=Path, default=Path("docs/results/transfer_ml5"))
+    ap.add_argument("--final-episodes", type=int, default=0,
+                    help="episodes per transfer scenario of the last evaluation (0 = --eval-episodes)")
+    ap.add_argument("--learned-run", default="",
+                    help="reuse the finished transfer/<NAME>/ runs of the learned rewards (e.g. the grid's own `phase1`) "
+                         "instead of training new ones; the oracle then copies their steps, start, learner and "
+                         "evaluation episodes from their run.json (give the same --eval-every)")
     ap.add_argument("--summarise-only", action="store_true")
     args = ap.parse_args(argv)
     if not Path(args.grid).is_dir():
@@ -117,6 +129,15 @@ def main(argv=None) -> None:
     from seairl.core.config import check_range
     for k in ("steps", "eval_episodes", "corr_episodes"):
         check_range(k, getattr(args, k), 1)
+    if args.learned_run:            # the oracle runs with the learned runs' own settings
+        runs = sorted(Path(args.grid).glob(f"*-ml5-s*/transfer/{args.learned_run}/run.json"))
+        if not runs:
+            raise SystemExit(f"error: --learned-run {args.learned_run}: no finished transfer/{args.learned_run}/ "
+                             f"in {args.grid}")
+        r = json.loads(runs[0].read_text())
+        args.steps, args.init, args.learner = r["steps"], r["init"], r["learner"]
+        args.eval_episodes, args.final_episodes = r["eval_episodes"], r.get("final_episodes") or r["eval_episodes"]
+        args.eval_every = r.get("eval_every", args.eval_every)
     t0 = time.time()
     log = lambda msg: print(f"[{(time.time() - t0) / 60:.1f} min] {msg}", flush=True)
     if not args.summarise_only:

@@ -271,6 +271,7 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
         torch.save({"policy": policy.state_dict(), "squash": policy.squash}, tmp)
     return {"init": init, "initial_success": succ0, "final_success": metrics[-1]["eval/success_rate"],
             "out": str(out_dir), "env_steps": env_steps, "eval_episodes": episodes, "eval_seed": eval_seed,
+            "eval_every": eval_every,
             "final_episodes": final_episodes or episodes}
 
 
