@@ -11,7 +11,6 @@ evaluation: the final checkpoint is what the tables report.
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import platform
 import subprocess
@@ -143,11 +142,8 @@ def main(argv=None) -> None:
         with ThreadPoolExecutor(args.workers) as ex:
             for msg in ex.map(lambda j: run_one(args, *j), jobs):
                 print(f"[{(time.time() - t0) / 60:.1f} min] {msg}", flush=True)
-    res = summarise(args)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.with_suffix(".json").write_text(json.dumps(res, indent=1))
-    write_md(res, args.out.with_suffix(".md"))
-    print(args.out.with_suffix(".md").read_text())
+    from seairl.bench import write_results
+    write_results(summarise(args), args.out, write_md)
 
 
 if __name__ == "__main__":

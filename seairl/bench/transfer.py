@@ -143,11 +143,8 @@ def main(argv=None) -> None:
     if not args.summarise_only:
         for seed in args.seeds:
             run_seed(args, seed, log)
-    res = summarise(args)
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    args.out.with_suffix(".json").write_text(json.dumps(res, indent=1))
-    write_md(res, args.out.with_suffix(".md"))
-    print(args.out.with_suffix(".md").read_text())
+    from seairl.bench import write_results
+    write_results(summarise(args), args.out, write_md)
 
 
 if __name__ == "__main__":

@@ -70,6 +70,25 @@ class _WrappedFn:
         return LearnedReward(self.suite.make_env(transfer=True, seed=self.seed), self.reward)
 
 
+def _claim(session_dir: Path, name: str, overwrite: bool, what: str):
+    """Claim ``<session>/transfer/<name>/`` like a session (:func:`seairl.io.sessions.claim_folder`)."""
+    return claim_folder(session_dir / "transfer" / name, overwrite=overwrite, what=what,
+                        trash_dir=session_trash(session_dir), trash_label=f"{session_dir.name}-transfer-{name}",
+                        ways_on=f"Choose another --name, or --overwrite to move it to {session_trash(session_dir)}/ "
+                                f"(nothing is deleted).")
+
+
+def _scenario_rows(res: list[dict], scenarios, **extra) -> list[dict]:
+    """One row per scenario of evaluation results ``res``: episodes, success rate, mean return."""
+    rows = []
+    for scn in scenarios:
+        rs = [r for r in res if r["scenario"] == scn]
+        rows.append({**extra, "scenario": scn, "episodes": len(rs),
+                     "success_rate": float(np.mean([r["success"] for r in rs])),
+                     "mean_return": float(np.mean([r["return"] for r in rs]))})
+    return rows
+
+
 def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed: int = 0,
              eval_every: int = 10, eval_episodes: int | None = None, progress: bool = True,
              checkpoint=None, final_episodes: int | None = None, name: str | None = None,
@@ -110,10 +129,7 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     from ..core.config import check_session_name
     check_session_name(name, "--name")
     out_dir = session_dir / "transfer" / name
-    claim = claim_folder(out_dir, overwrite=overwrite, what="transfer run", trash_dir=session_trash(session_dir),
-                         trash_label=f"{session_dir.name}-transfer-{name}",
-                         ways_on=f"Choose another --name, or --overwrite to move it to {session_trash(session_dir)}/ "
-                                 f"(nothing is deleted).")
+    claim = _claim(session_dir, name, overwrite, "transfer run")
     try:
         t0 = time.time()
         out = _transfer(learned, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
@@ -189,11 +205,7 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
 
     def run_eval(it, env_steps, n=episodes):
         res, _ = evaluate_policy(eval_models, suite, suite.transfer_scenarios, n, seed=eval_seed)
-        for scn in suite.transfer_scenarios:
-            rs = [r for r in res if r["scenario"] == scn]
-            evals.append({"iteration": it, "env_step": env_steps, "scenario": scn, "episodes": len(rs),
-                          "success_rate": float(np.mean([r["success"] for r in rs])),
-                          "mean_return": float(np.mean([r["return"] for r in rs]))})
+        evals.extend(_scenario_rows(res, suite.transfer_scenarios, iteration=it, env_step=env_steps))
         write_table(out_dir / "evals.parquet", evals)
         return float(np.mean([r["success"] for r in res]))
 
@@ -311,19 +323,12 @@ def zero_shot(session_dir: Path, bc_session: Path | None = None, episodes: int =
             raise ValueError(f"--bc {bc_session} was trained on {bc_cfg.suite!r}, not {cfg.suite!r}")
         policies["bc"] = bc_models
     out_dir = session_dir / "transfer" / name
-    claim = claim_folder(out_dir, overwrite=overwrite, what="zero-shot evaluation", trash_dir=session_trash(session_dir),
-                         trash_label=f"{session_dir.name}-transfer-{name}",
-                         ways_on=f"Choose another --name, or --overwrite to move it to {session_trash(session_dir)}/ "
-                                 f"(nothing is deleted).")
+    claim = _claim(session_dir, name, overwrite, "zero-shot evaluation")
     try:
         rows = []
         for pol, m in policies.items():
             res, _ = evaluate_policy(m, suite, suite.transfer_scenarios, episodes, seed=TRANSFER_EVAL_SEED)
-            for scn in suite.transfer_scenarios:
-                rs = [r for r in res if r["scenario"] == scn]
-                rows.append({"policy": pol, "iteration": 0, "env_step": 0, "scenario": scn, "episodes": len(rs),
-                             "success_rate": float(np.mean([r["success"] for r in rs])),
-                             "mean_return": float(np.mean([r["return"] for r in rs]))})
+            rows.extend(_scenario_rows(res, suite.transfer_scenarios, policy=pol, iteration=0, env_step=0))
         write_table(out_dir / "evals.parquet", rows)
         out = {"session": str(session_dir), "name": name, "algo": cfg.algo, "session_seed": cfg.seed,
                "bc_session": str(bc_session) if bc_session else None, "episodes": episodes,
