@@ -99,7 +99,8 @@ def write_md(res: dict, path: Path) -> None:
              f"are under a shared load). Expert (the demonstrations' mean return): {res['expert_return']:.0f}; "
              f"target {t:g} × expert = {t * res['expert_return']:.0f}. Final = the last checkpoint's evaluation "
              f"(no best-checkpoint picking); mean ± std over seeds.", "",
-             f"Options for every session: `{res['extra'] or '-'}`; SAC sessions also `{res['sac_extra'] or '-'}`.", "",
+             f"Options for every session: `{res['extra'] or '(none)'}`"
+             + (f"; SAC sessions also `{res['sac_extra']}`." if res['sac_extra'] else "; SAC sessions: its defaults."), "",
              "| algo | learner | seeds | final return | final / expert | steps to target (per seed) | wall time per session |",
              "|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
