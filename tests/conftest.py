@@ -37,3 +37,15 @@ def pytest_collection_modifyitems(config, items):
     `--dist load` hands them out round-robin at the start and no worker is left with one of
     them at the end."""
     items.sort(key=lambda item: item.get_closest_marker("slow") is None)
+
+
+@pytest.fixture(autouse=True)
+def _restore_main_module():
+    """Streamlit's AppTest runs the app as ``__main__`` and leaves it there: a later test in the same
+    worker that spawns processes (async vector envs) then had its children re-run the workbench script
+    (``'Page' object has no attribute '_title'``). Every test gets the ``__main__`` it started with back."""
+    import sys
+    main = sys.modules.get("__main__")
+    yield
+    if main is not None and sys.modules.get("__main__") is not main:
+        sys.modules["__main__"] = main

@@ -12,6 +12,16 @@ from it, so a change of a default elsewhere does not change what is compared. Re
 a change is *meant* to alter numbers, and say so in the commit) with::
 
     python -m tests.test_equivalence --record
+
+**Per platform.** MuJoCo's and torch's float results differ in the last bits between CPUs (seen: the
+reference recorded on one machine, the same commit on an AMD EPYC machine gave Hopper evaluation
+returns 2e-4 apart, and everything downstream drifts further). The reference therefore belongs to a
+*float platform*, named by :func:`platform_canary` (a short Hopper rollout and a torch matmul chain,
+hashed): ``equivalence-<canary>.json`` where one was recorded for this platform, else
+``equivalence.json`` (the original machine's). A new platform's reference is recorded from a commit
+whose numbers are trusted (one that passed on another platform), with the configs of the original::
+
+    PYTHONPATH=<checkout of that commit> python tests/test_equivalence.py --record-platform
 """
 from __future__ import annotations
 
@@ -28,8 +38,36 @@ REFERENCE = Path(__file__).parent / "data" / "equivalence.json"
 RTOL, ATOL = 1e-5, 1e-6
 CASES = [("gail", "hopper"), ("digail", "hopper"), ("eairl", "hopper"), ("seairl", "hopper"),
          ("seairl", "ml5")]
-SKIP_KEYS = ("wall_time", "time/")
+SKIP_KEYS = ("wall_time", "time/", "reward/env_mean")   # reward/env_mean: a diagnostic added after the reference
 ML5_SCENARIOS = ("door-unlock-v3",)
+
+
+def platform_canary() -> str:
+    """A fingerprint of this machine's float behaviour: 100 Hopper steps with fixed actions and a
+    chain of torch matmuls, hashed (12 hex digits)."""
+    import hashlib
+    import torch
+    from seairl.envs import get_suite
+    env = get_suite("hopper").make_env(seed=0)
+    obs, _ = env.reset(seed=0)
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        obs, _, term, trunc, _ = env.step(rng.uniform(-1, 1, env.action_space.shape).astype(np.float32))
+        if term or trunc:
+            break
+    env.close()
+    g = torch.Generator().manual_seed(0)
+    x, w = torch.randn(64, 64, generator=g), torch.randn(64, 64, generator=g)
+    with torch.no_grad():
+        for _ in range(8):
+            x = torch.tanh(x @ w / 8)
+    return hashlib.sha1(np.asarray(obs, np.float64).tobytes() + x.numpy().tobytes()).hexdigest()[:12]
+
+
+def reference_path() -> Path:
+    """This platform's reference if one was recorded, else the original's."""
+    own = REFERENCE.with_name(f"equivalence-{platform_canary()}.json")
+    return own if own.exists() else REFERENCE
 
 
 def _config(algo, suite, demos, sessions):
@@ -121,7 +159,11 @@ def _cases():
 
 def test_every_preset_matches_the_recorded_reference(tmp_path):
     os.environ.setdefault("SEAIRL_RERUN", "off")
-    ref = json.loads(REFERENCE.read_text())
+    import torch
+    torch.set_num_threads(1)
+    path = reference_path()
+    print(f"equivalence reference: {path.name} (platform canary {platform_canary()})")
+    ref = json.loads(path.read_text())
     assert sorted(ref) == sorted(_cases())
     for algo, suite in CASES:
         want = ref[f"{algo}-{suite}"]
@@ -144,8 +186,26 @@ def record() -> None:
     print(f"wrote {REFERENCE}")
 
 
+def record_platform() -> None:
+    """Record this platform's reference (``equivalence-<canary>.json``) with the original's configs."""
+    import tempfile
+    import torch
+    os.environ["SEAIRL_RERUN"] = "off"
+    torch.set_num_threads(1)
+    original = json.loads(REFERENCE.read_text())
+    ref = {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for algo, suite in CASES:
+            ref[f"{algo}-{suite}"] = run_case(algo, suite, tmp, cfg_dict=original[f"{algo}-{suite}"]["config"])
+    out = REFERENCE.with_name(f"equivalence-{platform_canary()}.json")
+    out.write_text(json.dumps(ref, indent=1, sort_keys=True) + "\n")
+    print(f"wrote {out}")
+
+
 if __name__ == "__main__":
-    if "--record" in sys.argv:
+    if "--record-platform" in sys.argv:
+        record_platform()
+    elif "--record" in sys.argv:
         record()
     else:
         print(__doc__)
