@@ -419,12 +419,12 @@ def test_compare_page_embeds_both_rollouts_stepped_by_one_slider(sessions_root):
         for i in range(2):       # (no scrolling: the page may still be laying out; screenshots scroll)
             frames.nth(i).content_frame.locator("canvas").first.wait_for(timeout=90_000)
         page.wait_for_timeout(6000)
-        before = [_nonblank(frames.nth(i).screenshot()) for i in range(2)]
+        before = [_nonblank(frames.nth(i).screenshot(timeout=120_000)) for i in range(2)]   # loaded CI: slow to settle
         slider = frames.nth(0).content_frame.get_by_role("slider").first
         slider.focus()
         slider.press("End")                              # the last frame of the rollout
         page.wait_for_timeout(4000)
-        after = [_nonblank(frames.nth(i).screenshot()) for i in range(2)]
+        after = [_nonblank(frames.nth(i).screenshot(timeout=120_000)) for i in range(2)]
         for side, b, a in zip("AB", before, after):
             assert np.abs(a - b).mean() > 0.5, f"{side}'s view did not move with A's slider"
         page.screenshot(path=str(ARTIFACTS / "workbench-compare-3d.png"), full_page=True)
