@@ -18,6 +18,17 @@ reported evaluation):
 
 Sessions go to ``--work`` (default ``sessions/ablation-finetune``; resumable: finished sessions are
 skipped); results to ``docs/results/finetune_ablation.json`` and ``.md``.
+
+The variants differ only after pretraining, so the pretrained start of each (algorithm, suite,
+seed) is fitted once and reused (``<work>/starts/``: the networks, the pretraining summary and
+every random generator's state right after :meth:`Trainer.pretrain`, so a session from the cache
+is the session that would have pretrained itself; ``tests/test_finetune_bench.py`` pins that).
+
+A row carries the fingerprint of the configuration it ran (all fields but the variant's own and
+the session's name), so the results file keeps finished rows across machines and sessions:
+``write_results`` merges the rows already in ``out`` with the finished sessions under ``work``
+and drops rows whose fingerprint differs from today's defaults (they are moved to
+``superseded`` in the JSON, not shown in the table).
 """
 from __future__ import annotations
 
@@ -42,13 +53,87 @@ VARIANTS: dict[str, dict] = {
 }
 
 
+VARIANT_FIELDS = sorted({k for v in VARIANTS.values() for k in v} | {"bc_anneal_iters"})
+"""Fields some variant sets: left out of the start's and the row's fingerprint."""
+
+
+def fingerprint(cfg, leave_out=()) -> str:
+    """SHA-1 (12 hex digits) of ``cfg``'s fields except the session's place, the seed's bookkeeping
+    and ``leave_out``: two configs with one fingerprint train the same thing."""
+    import hashlib
+
+    import dataclasses
+
+    d = {k: v for k, v in dataclasses.asdict(cfg).items() if k not in {"session", "sessions_dir", "demos", *leave_out}}
+    return hashlib.sha1(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:12]
+
+
+def use_start_cache(tr, cache_dir: Path) -> None:
+    """Make ``tr.pretrain`` read the pretrained start from ``cache_dir`` (fitting and writing it
+    there on a miss). The file is keyed by the config's fingerprint without the variants' fields
+    (they act after pretraining) and holds what :meth:`Trainer.pretrain` leaves behind: the
+    networks, the fit's loss and summary, and the torch, generator and numpy random states."""
+    import torch
+
+    from seairl.core.adversarial import ExpertTransitions
+
+    key = fingerprint(tr.cfg, leave_out=("seed",) + tuple(VARIANT_FIELDS))
+    path = Path(cache_dir) / f"{tr.cfg.algo}-{tr.cfg.suite}-s{tr.cfg.seed}-{key}.pt"
+    fit = tr.pretrain
+
+    def pretrain() -> None:
+        t0 = time.time()
+        try:
+            load_or_fit()
+        finally:
+            tr.pretrain_wall = time.time() - t0
+
+    def load_or_fit() -> None:
+        if path.exists():
+            st = torch.load(path, weights_only=False)
+            tr.models.load_state_dict(st["models"])
+            if tr.models.posterior is not None:
+                tr.models.posterior.requires_grad_(False)
+            tr.bc_loss, tr.pretrain_summary = st["bc_loss"], st["pretrain_summary"]
+            torch.set_rng_state(st["torch_rng"])
+            tr.gen.set_state(st["gen_rng"])
+            tr.rng.bit_generator.state = st["np_rng"]
+            tr.models.sync_target()
+            tr.expert = ExpertTransitions.label(tr.models, tr.demos, tr.cfg.absorbing)
+            return
+        fit()
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_suffix(f".tmp{os.getpid()}")
+        torch.save({"models": tr.models.state_dict(), "bc_loss": tr.bc_loss, "pretrain_summary": tr.pretrain_summary,
+                    "torch_rng": torch.get_rng_state(), "gen_rng": tr.gen.get_state(),
+                    "np_rng": tr.rng.bit_generator.state}, tmp)
+        os.replace(tmp, path)
+
+    tr.pretrain = pretrain
+
+
+def job_config(variant: str, algo: str, suite: str, seed: int, work, demos):
+    """The session of one (variant, algorithm, suite, seed): the ``small`` budget's steps for the
+    suite, its evaluation spacing, the variant's overrides."""
+    from seairl.core.config import BUDGETS, preset
+
+    b = BUDGETS["small"]
+    steps = b.steps[suite]
+    iters = -(-steps // 2048)
+    over = dict(VARIANTS[variant])
+    if over.get("bc_anneal_iters") == -1:
+        over["bc_anneal_iters"] = iters
+    return preset(algo, suite=suite, seed=seed, steps=steps, demos=str(demos), sessions_dir=str(work),
+                  session=f"{variant}-{algo}-{suite}-s{seed}", eval_every=max(1, iters // (b.evals + 1)),
+                  eval_episodes=b.eval_episodes, scenarios=(), **over), over
+
+
 def _job(args) -> dict:
     variant, algo, suite, seed, work, demos = args
     os.environ.setdefault("OMP_NUM_THREADS", "1")
     os.environ["SEAIRL_RERUN"] = "off"
     import torch
 
-    from seairl.core.config import BUDGETS, preset
     from seairl.training.evaluation import evaluate_session, policy_movement
     from seairl.io.sessions import list_checkpoints
     from seairl.training.trainer import Trainer
@@ -58,20 +143,14 @@ def _job(args) -> dict:
     out_file = root / "ablation.json"
     if out_file.exists():
         return json.loads(out_file.read_text())
-    b = BUDGETS["small"]
-    steps = b.steps[suite]
-    iters = -(-steps // 2048)
-    over = dict(VARIANTS[variant])
-    if over.get("bc_anneal_iters") == -1:
-        over["bc_anneal_iters"] = iters
-    scen = ()
-    cfg = preset(algo, suite=suite, seed=seed, steps=steps, demos=str(demos), sessions_dir=str(work),
-                 session=name, eval_every=max(1, iters // (b.evals + 1)), eval_episodes=b.eval_episodes,
-                 scenarios=scen, **over)
+    cfg, over = job_config(variant, algo, suite, seed, work, demos)
+    steps = cfg.steps
     t0 = time.time()
     tr = Trainer.resume(root, progress=False) if (root / "config.json").exists() else Trainer(cfg, progress=False)
+    tr.pretrain_wall = 0.0        # stays 0 on a resumed session (its start was made before)
+    use_start_cache(tr, Path(work) / "starts")
     tr.train()
-    wall = time.time() - t0
+    wall = time.time() - t0 - tr.pretrain_wall
     ck = list_checkpoints(root)
     start = evaluate_session(root, ck[0].name, episodes=10, seed=TUNING_SEED, name="tune-start", overwrite=True)
     end = evaluate_session(root, ck[-1].name, episodes=10, seed=TUNING_SEED, name="tune-end", overwrite=True)
@@ -84,7 +163,9 @@ def _job(args) -> dict:
     res = {"variant": variant, "algo": algo, "suite": suite, "seed": seed, "steps": steps, "metric": start["metric"],
            "start": start["mean_success_rate"] if key == "success_rate" else start["mean_return"],
            "end": end["mean_success_rate"] if key == "success_rate" else end["mean_return"],
-           "peak_in_training": float(per_it.max()), "moved": moved, "wall_s": wall, "overrides": over}
+           "peak_in_training": float(per_it.max()), "moved": moved, "wall_s": wall,
+           "pretrain_s": float((tr.pretrain_summary or {}).get("seconds", 0.0)), "overrides": over,
+           "fingerprint": fingerprint(tr.cfg, leave_out=("seed",) + tuple(VARIANT_FIELDS))}
     out_file.write_text(json.dumps(res, indent=2))
     return res
 
@@ -132,22 +213,48 @@ def main(suites=("fetch", "ml5"), algos=("seairl",), variants=tuple(VARIANTS), s
     return write_results(work, out, workers)
 
 
+def current_fingerprint(algo: str, suite: str) -> str:
+    """The fingerprint a row of (algo, suite) has when it ran at today's defaults."""
+    cfg, _ = job_config("base", algo, suite, 0, "sessions", "demos.npz")
+    return fingerprint(cfg.resolved(), leave_out=("seed",) + tuple(VARIANT_FIELDS))
+
+
+def merge_rows(kept: list[dict], finished: list[dict]) -> tuple[list[dict], list[dict]]:
+    """(current, superseded): ``finished`` rows replace ``kept`` ones of the same (variant, algo,
+    suite, seed); a row whose fingerprint is not today's for its (algo, suite) is superseded."""
+    key = lambda r: (r["variant"], r["algo"], r["suite"], r["seed"])
+    by_key = {key(r): r for r in kept}
+    by_key.update({key(r): r for r in finished})
+    today: dict = {}
+    current, superseded = [], []
+    for r in by_key.values():
+        fp = today.setdefault((r["algo"], r["suite"]), current_fingerprint(r["algo"], r["suite"]))
+        (current if r.get("fingerprint") == fp else superseded).append(r)
+    return current, superseded
+
+
 def write_results(work: Path = Path("sessions/ablation-finetune"), out: Path = Path("docs/results/finetune_ablation.json"),
                   workers: int = 2) -> list[dict]:
-    """The table of every finished session under ``work`` (``*/ablation.json``), all suites together."""
-    rows = [json.loads(p.read_text()) for p in sorted(Path(work).glob("*/ablation.json"))]
+    """The table of every finished session under ``work`` (``*/ablation.json``) and the rows already
+    in ``out`` that ran at today's defaults (:func:`merge_rows`), all suites together."""
+    out = Path(out)
+    finished = [json.loads(p.read_text()) for p in sorted(Path(work).glob("*/ablation.json"))]
+    before = json.loads(out.read_text()) if out.exists() else {}
+    rows, superseded = merge_rows(before.get("rows", []) + before.get("superseded", []), finished)
     vorder = {v: i for i, v in enumerate(VARIANTS)}
     sorder = {s: i for i, s in enumerate(("hopper", "walker", "fetch", "mt10", "ml5"))}
-    rows.sort(key=lambda r: (sorder.get(r["suite"], 9), r["algo"], vorder.get(r["variant"], 99), r["seed"]))
+    order = lambda r: (sorder.get(r["suite"], 9), r["algo"], vorder.get(r["variant"], 99), r["seed"])
+    rows.sort(key=order)
+    superseded.sort(key=order)
     import platform
     meta = {"machine": f"{platform.machine()}, {os.cpu_count()} CPUs", "workers": workers,
             "sessions_wall_s": sum(r["wall_s"] for r in rows), "tuning_seed": TUNING_SEED,
             "date": time.strftime("%Y-%m-%d")}
-    out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"meta": meta, "rows": rows}, indent=2))
+    out.write_text(json.dumps({"meta": meta, "rows": rows, "superseded": superseded}, indent=2))
     md = (f"# Fine-tuning ablation (issue 12)\n\n`python -m seairl.bench.finetune` on {meta['date']}, {meta['machine']}, "
-          f"{workers} sessions at a time (wall times are per session, with that load). Steps: the `small` budget's "
+          f"{workers} sessions at a time (wall = the fine-tuning phase of one session with that load; the pretrained start of "
+          f"each seed is fitted once and shared by the variants, its fit time is in the JSON as `pretrain_s`). Steps: the `small` budget's "
           f"per suite. Start/end on tuning positions (seed {TUNING_SEED:,}, 10 episodes per scenario), mean ± std over "
           f"seeds; the final checkpoint, never the best. moved = mean ‖μ_end − μ_start‖ on the demonstrations' states.\n\n"
           + _table(rows) + "\n")

@@ -1,0 +1,62 @@
+"""The fine-tuning ablation's bookkeeping (seairl/bench/finetune.py): a session started from the
+shared pretrained start is the session that pretrained itself, and results files keep only rows
+that ran at today's defaults."""
+import numpy as np
+import pandas as pd
+import torch
+
+from conftest import tiny_config
+
+
+def _states_equal(a: dict, b: dict) -> bool:
+    return a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_cached_start_is_the_fitted_start(demo_dir, tmp_path):
+    from seairl.bench.finetune import use_start_cache
+    from seairl.training.trainer import Trainer
+
+    cache = tmp_path / "starts"
+    runs = {}
+    for name in ("fits", "reads"):
+        cfg = tiny_config("seairl", "ml5", demo_dir, tmp_path, session=name, pretrain_max_steps=30,
+                          pretrain_min_steps=0, steps=2 * 2 * 32 * 2)
+        tr = Trainer(cfg, progress=False)
+        use_start_cache(tr, cache)
+        tr.train()
+        runs[name] = tr
+        if name == "fits":
+            assert len(list(cache.glob("*.pt"))) == 1, "the first session writes the start"
+    assert len(list(cache.glob("*.pt"))) == 1, "the second one reads it"
+    a, b = runs["fits"], runs["reads"]
+    assert _states_equal(a.models.state_dict(), b.models.state_dict()), "same networks after fine-tuning"
+    assert torch.equal(a.gen.get_state(), b.gen.get_state())
+    assert a.pretrain_summary == b.pretrain_summary
+    ea = pd.read_parquet(a.root / "evals.parquet")
+    eb = pd.read_parquet(b.root / "evals.parquet")
+    np.testing.assert_array_equal(ea["mean_return"].to_numpy(), eb["mean_return"].to_numpy())
+    # the cache is keyed by everything that acts before fine-tuning: another seed misses it
+    cfg = tiny_config("seairl", "ml5", demo_dir, tmp_path, session="seed1", seed=1, pretrain_max_steps=30,
+                      pretrain_min_steps=0)
+    tr = Trainer(cfg, progress=False)
+    use_start_cache(tr, cache)
+    tr.pretrain()
+    assert len(list(cache.glob("*.pt"))) == 2
+    assert not _states_equal(a.models.policy.state_dict(), tr.models.policy.state_dict())
+
+
+def test_results_keep_only_rows_at_todays_defaults():
+    from seairl.bench.finetune import VARIANT_FIELDS, fingerprint, job_config, merge_rows
+
+    cfg, _ = job_config("grad-penalty", "seairl", "ml5", 2, "elsewhere", "other.npz")
+    today = fingerprint(cfg.resolved(), leave_out=("seed",) + tuple(VARIANT_FIELDS))
+    cfg_old, _ = job_config("base", "seairl", "ml5", 0, "s", "d.npz")
+    cfg_old.pretrain_window = cfg_old.pretrain_window + 1        # another start: another recipe
+    old = fingerprint(cfg_old.resolved(), leave_out=("seed",) + tuple(VARIANT_FIELDS))
+    assert old != today
+    row = lambda v, seed, fp, end: dict(variant=v, algo="seairl", suite="ml5", seed=seed, fingerprint=fp, end=end)
+    kept = [row("base", 0, today, 0.5), row("base", 1, old, 0.1), row("replay", 0, None, 0.2)]
+    finished = [row("base", 0, today, 0.9), row("entropy", 2, today, 0.7)]
+    current, superseded = merge_rows(kept, finished)
+    assert sorted((r["variant"], r["seed"], r["end"]) for r in current) == [("base", 0, 0.9), ("entropy", 2, 0.7)]
+    assert sorted((r["variant"], r["seed"]) for r in superseded) == [("base", 1), ("replay", 0)]
