@@ -120,8 +120,9 @@ def test_sac_transfer_learns_from_the_frozen_reward(ml5_sessions, monkeypatch):
     monkeypatch.setattr(L, "soft_bellman_target", spy)
     monkeypatch.setattr(T.SAC, "ready", property(lambda self: len(self.buffer) >= 64))
     stored = []
-    real_add = T.ReplayBuffer.add
-    monkeypatch.setattr(T.ReplayBuffer, "add", lambda self, rows: (stored.append(rows), real_add(self, rows))[1])
+    from seairl.core.sac import ReplayBuffer
+    real_add = ReplayBuffer.add
+    monkeypatch.setattr(ReplayBuffer, "add", lambda self, rows: (stored.append(rows), real_add(self, rows))[1])
     T.transfer(session, steps=64, init="phase1", seed=0, eval_every=0, progress=False, name="sac-spy", learner="sac")
     m = read_table(session / "transfer" / "sac-spy", "metrics")
     assert seen, "SAC never updated"
@@ -145,24 +146,72 @@ def test_oracle_learns_from_the_environment_reward(ml5_sessions, monkeypatch):
         seen.append(r.clone())
         return real_gae(r, *a, **kw)
     monkeypatch.setattr(L, "gae", spy)
-    real_step = LearnedReward.step
+    real_step = T.step_envs
 
-    def step(self, a):
-        out = real_step(self, a)
-        served.append(out[4]["env_reward"])
-        return out
-    monkeypatch.setattr(LearnedReward, "step", step)
+    def step(envs, a):
+        e = real_step(envs, a)
+        served.append(e.reward.copy())      # each env's own reward, also where its episode ended
+        return e
+    monkeypatch.setattr(T, "step_envs", step)
     session = ml5_sessions["gail"]
     T.transfer(session, steps=448, init="phase1", seed=0, eval_every=0, progress=False, reward="env")
     m = read_table(session / "transfer" / "oracle-ppo-phase1", "metrics")
     scale = float(m["reward/oracle_scale"].iloc[-1])
-    assert len(served) == 448                       # (evaluations step the suite's own envs, not the wrapper)
-    train = np.array(served, np.float32)
+    assert len(served) == 224                       # steps of the 2 training envs (evaluations step their own)
+    train = np.concatenate(served).astype(np.float32)
     assert len(seen) == 7 and scale > 0
     got = torch.cat([r.reshape(-1) for r in seen]).numpy()     # [T, N] per iteration, time-major
     np.testing.assert_allclose(got, train / scale, rtol=1e-5)
     first = train[:64]
     assert scale == pytest.approx(float(torch.tensor(first).std()), rel=1e-5)
+
+
+@pytest.mark.parametrize("algo", ["seairl", "gail"])
+def test_batched_transfer_rollout_is_the_public_wrapper(ml5_sessions, algo):
+    """The transfer phase's batched rollout serves, step by step, what LearnedReward-wrapped
+    environments with the same seeds serve for the same actions: c in the observation, the
+    frozen reward r̂ / σ (+ the absorbing tail), the environment's reward; 210 steps cross ML5's
+    200-step episode end, where the next episode's c starts from a zero history."""
+    import copy
+
+    import gymnasium as gym
+
+    from seairl.core.reward import Reward
+    from seairl.training.transfer import TransferRollout
+
+    def env_reward(done, info):         # through the wrapper: final_info where an episode ended
+        r = np.asarray(info["env_reward"], np.float64).copy() if "env_reward" in info else np.zeros(len(done))
+        if done.any():
+            r[done] = np.asarray(info["final_info"]["env_reward"], np.float64)[done]
+        return r
+    session = ml5_sessions[algo]
+    models, cfg, st = load_models(session)
+    reward = Reward.from_checkpoint(models, cfg, st)
+    suite = get_suite("ml5")
+    N, T, seed = 2, 210, 3
+    wrapped = gym.vector.SyncVectorEnv(
+        [lambda i=i: LearnedReward(suite.make_env(transfer=True, seed=seed * 10_000 + i), reward) for i in range(N)],
+        autoreset_mode="SameStep")
+    obs, _ = wrapped.reset(seed=seed)
+    roll = TransferRollout(reward, suite, N, seed, cfg.absorbing)
+    B = roll.collect(copy.deepcopy(models.policy), None, T, torch.Generator().manual_seed(0))
+    roll.close()
+    K, S = models.latent_dim, models.obs_dim
+    low, high = wrapped.single_action_space.low, wrapped.single_action_space.high
+    ended = 0
+    for t in range(T):
+        np.testing.assert_allclose(models.norm.features(torch.as_tensor(obs[:, :S])).numpy(), B["s"][t].numpy(),
+                                   rtol=1e-5, atol=1e-6)
+        if K:
+            np.testing.assert_array_equal(obs[:, S:], B["c"][t].numpy())
+        obs, r, term, trunc, info = wrapped.step(np.clip(B["a"][t].numpy(), low, high))
+        done = term | trunc
+        ended += int(done.sum())
+        np.testing.assert_allclose(r, B["r"][t].numpy(), rtol=1e-4, atol=1e-5)
+        np.testing.assert_allclose(env_reward(done, info), B["r_env"][t].numpy(), rtol=1e-6)
+        np.testing.assert_array_equal(done, B["end"][t].numpy().astype(bool))
+    wrapped.close()
+    assert ended == N and float(B["r"].std()) > 0
 
 
 def test_transfer_controls(ml5_sessions, tmp_path):

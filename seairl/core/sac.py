@@ -122,7 +122,10 @@ class SAC:
     Checkpoint state: ``{"sac": {critic, critic_target, log_alpha, optimisers}}``; the buffer is
     written beside the checkpoint (:meth:`buffer_state`)."""
 
-    def __init__(self, policy, models, cfg, generator: torch.Generator):
+    def __init__(self, policy, models, cfg, generator: torch.Generator, buffer_keys: dict | None = None):
+        """``buffer_keys``: what a replayed transition holds (name → dtype; default :data:`BUFFER_KEYS`,
+        what the trainer's discriminator, Ω/Φ and reward read; the transfer phase stores its frozen
+        reward ``r`` instead)."""
         self.policy, self.cfg, self.generator = policy, cfg, generator
         self.models = models
         inp = policy.mean_net[0].in_features + models.act_dim
@@ -135,7 +138,7 @@ class SAC:
         self.opt_actor = torch.optim.Adam(policy.parameters(), lr=cfg.sac_lr, fused=True)
         self.opt_critic = torch.optim.Adam(self.critic.parameters(), lr=cfg.sac_lr, fused=True)
         self.opt_alpha = torch.optim.Adam([self.log_alpha], lr=cfg.sac_lr) if self.learn_alpha else None
-        self.buffer = ReplayBuffer(cfg.sac_buffer)
+        self.buffer = ReplayBuffer(cfg.sac_buffer, buffer_keys)
         if not policy.squash:
             raise ValueError("SAC needs the squashed policy (Models of a --learner sac config)")
 

@@ -1,10 +1,11 @@
 """Transfer phase (ML5, issue 15): a new policy trained on a session's frozen learned reward in the
 scenarios it never saw demonstrations of, with the controls that say what the number means.
 
-The environments are the suite's transfer scenarios wrapped in
-:class:`seairl.training.learned_reward.LearnedReward` (exactly the public wrapper), so the policy sees
-r̂ / σ from the frozen reward, potential and posterior (:meth:`seairl.core.reward.Reward.policy_reward`),
-and the frozen posterior's c in its observation. **One multi-scenario policy** is trained for the
+The policy sees r̂ / σ from the frozen reward, potential and posterior
+(:meth:`seairl.core.reward.Reward.policy_reward`) and the frozen posterior's argmax c beside the state:
+what :class:`seairl.training.learned_reward.LearnedReward` (the public wrapper) serves one environment,
+computed here for the vector of environments in one batch (:class:`TransferRollout`; a test pins it
+to the wrapper step by step). **One multi-scenario policy** is trained for the
 five transfer scenarios together (each reset draws one, as in phase 1), not one per scenario.
 
 * ``learner``: ``ppo`` (:class:`seairl.core.ppo.PPO`) or ``sac`` (:class:`seairl.core.sac.SAC`, the
@@ -31,7 +32,6 @@ import math
 import time
 from pathlib import Path
 
-import gymnasium as gym
 import numpy as np
 import torch
 from tqdm.auto import tqdm
@@ -41,11 +41,10 @@ from ..envs import get_suite
 from .evaluation import evaluate_policy
 from ..core.networks import GaussianPolicy, StateLatentNet
 from ..core.ppo import PPO, LearnerBatch
-from ..core.reward import Reward
-from ..core.sac import BUFFER_KEYS, SAC, ReplayBuffer
+from ..core.reward import Reward, Transitions
+from ..core.sac import SAC
 from ..io.sessions import load_models, atomic_path, write_json
-from .learned_reward import LearnedReward
-from ..core.rollout import step_envs
+from ..core.rollout import RolloutStepper, step_envs
 from ..io.sessions import claim_folder, session_trash, write_table
 
 LEARNERS = ("ppo", "sac")
@@ -60,14 +59,6 @@ def default_name(init: str, learner: str = "ppo", reward: str = "learned") -> st
     if learner == "ppo" and reward == "learned":
         return init
     return f"{'oracle-' if reward == 'env' else ''}{learner}-{init}"
-
-
-class _WrappedFn:
-    def __init__(self, suite, reward, seed):
-        self.suite, self.reward, self.seed = suite, reward, seed
-
-    def __call__(self):
-        return LearnedReward(self.suite.make_env(transfer=True, seed=self.seed), self.reward)
 
 
 def _claim(session_dir: Path, name: str, overwrite: bool, what: str):
@@ -158,18 +149,91 @@ def start_policy(models, cfg, init: str, squash: bool) -> GaussianPolicy:
     return policy.requires_grad_(True).train()
 
 
-def _env_reward(e) -> np.ndarray:
-    """The environment's own reward of a vector step through :class:`LearnedReward` (``final_info``
-    where an episode ended, since the returned info already belongs to the next episode; when every
-    environment ended at once the info has no ``env_reward`` at all)."""
-    n = len(e.done)
-    r = np.asarray(e.info["env_reward"], np.float64).copy() if "env_reward" in e.info else np.zeros(n)
-    fin = e.info.get("final_info")
-    if e.done.any():
-        if fin is None or "env_reward" not in fin:
-            raise KeyError("an episode ended but the vector env's final_info has no env_reward")
-        r[e.done] = np.asarray(fin["env_reward"], np.float64)[e.done]
-    return r
+TRANSFER_BUFFER_KEYS = {"s": torch.float32, "a": torch.float32, "c": torch.long, "s_next": torch.float32,
+                        "c_next": torch.long, "terminal": torch.float32, "env_reward": torch.float32,
+                        "r": torch.float32}
+"""SAC's replayed transition in the transfer phase: the frozen reward ``r`` the critics learn from is
+stored with it (nothing in it moves), the environment's reward beside it (the oracle's source)."""
+
+
+class TransferRollout:
+    """``n`` transfer-scenario environments (``suite.make_vec``, env ``i`` seeded ``seed`` × 10,000 + i,
+    reset with ``seed``) stepped in one batch with the frozen posterior and reward of ``reward``:
+    c_t = argmax Q(s_t, a_{t-1}, c_{t-1}) (zero history at an episode's start), a_t from the transfer
+    policy, then the frozen :meth:`Reward.policy_reward` of the whole rollout in one call. Step by
+    step this is what ``n`` :class:`~seairl.training.learned_reward.LearnedReward`-wrapped environments
+    with the same seeds serve (tests/test_reward_transfer.py pins it): r̂ and c' from the clipped
+    action the environment took, c' = c at a terminal step with an absorbing state."""
+
+    def __init__(self, reward: Reward, suite, n: int, seed: int, absorbing: bool):
+        self.reward, self.models, self.n, self.absorbing = reward, reward.models, n, absorbing
+        self.envs = suite.make_vec(n, transfer=True, seed=seed * 10_000)
+        obs, _ = self.envs.reset(seed=seed)
+        self.stepper = RolloutStepper(self.models, n, sample_c=False, sample_a=False)
+        self.s = self.stepper.features(obs)
+        st = self.stepper.latent(self.s)
+        self.c, self.log_q = st.c, st.log_q
+
+    @torch.no_grad()
+    def collect(self, policy, value, T: int, gen: torch.Generator) -> dict:
+        """``T`` steps of every environment with ``policy`` (and ``value``: PPO's V, else None):
+        ``[T, n, ·]`` tensors ``s``, ``c`` (one-hot), ``a`` (as sampled), ``logp``, ``v``, ``sn``/``cn``
+        (the real s' of every row and its c', what V and SAC read; ``ci``/``cni`` their indices), ``r``
+        (the frozen reward),
+        ``r_env`` (the environment's), ``term``, ``end``."""
+        m, stepper, n = self.models, self.stepper, self.n
+        low, high = self.envs.single_action_space.low, self.envs.single_action_space.high
+        keys = ("s", "c", "a", "logp", "sn", "cn", "r_env", "term", "end", "a_env", "sn_abs",
+                "cn_abs", "log_q", "ci", "cni")
+        buf = {k: [] for k in keys}
+        for _ in range(T):
+            s, c1h = self.s, m.one_hot(self.c)
+            if policy.squash:           # SAC's (or a SAC session's) squashed π (a = tanh(u))
+                a, logp, _ = policy.sample(s, c1h, generator=gen)
+            else:
+                dist = policy.dist(s, c1h)
+                a = dist.sample()
+                logp = dist.log_prob(a).sum(-1)
+            e = step_envs(self.envs, a.numpy())         # real s' (final_obs) where an episode ended
+            a_env = torch.as_tensor(np.clip(a.numpy(), low, high))
+            term = torch.as_tensor(e.terminated, dtype=torch.float32)
+            sn = stepper.features(e.real_next)
+            stepper.advance(a_env.clone(), c1h.clone())    # (reset below zeroes its rows in place)
+            nxt = stepper.latent(sn)                    # c' = argmax Q(s', a_t, c_t)
+            cn = m.one_hot(nxt.c)
+            absorbing = term.bool() if self.absorbing else torch.zeros(n, dtype=torch.bool)
+            sn_abs = m.norm.features(torch.as_tensor(np.asarray(e.real_next), dtype=torch.float32), term) \
+                if self.absorbing else sn
+            cn_abs = torch.where(absorbing[:, None], c1h, cn)     # s_a keeps the sub-task
+            for k, x in (("s", s), ("c", c1h), ("a", a), ("logp", logp), ("sn", sn), ("cn", cn),
+                         ("r_env", torch.as_tensor(e.reward, dtype=torch.float32)), ("term", term),
+                         ("end", torch.as_tensor(e.done, dtype=torch.float32)), ("a_env", a_env),
+                         ("sn_abs", sn_abs), ("cn_abs", cn_abs), ("log_q", self.log_q), ("ci", self.c), ("cni", nxt.c)):
+                buf[k].append(x)
+            # the next step: where an episode goes on, s' and c' carry over; where one ended, the next
+            # episode's first state with a zero history
+            self.s, self.c, self.log_q = sn, nxt.c, nxt.log_q
+            done = np.flatnonzero(e.done)
+            if len(done):
+                stepper.reset(rows=done)
+                self.s = sn.clone()
+                self.s[done] = stepper.features(e.obs[done])
+                first = stepper.latent(self.s[done], rows=done)
+                self.c, self.log_q = self.c.clone(), self.log_q.clone()
+                self.c[done], self.log_q[done] = first.c, first.log_q
+        B = {k: torch.stack(x) for k, x in buf.items()}
+        flat = lambda x: x.reshape(T * n, *x.shape[2:])
+        tr = Transitions(flat(B["s"]), flat(B["a_env"]), flat(B["c"]), flat(B["sn_abs"]), flat(B["cn_abs"]),
+                         terminal=flat(B["term"]), log_q=flat(B["log_q"]))
+        B["r"] = self.reward.policy_reward(tr).reshape(T, n)
+        # V does not move during a rollout: V(s_t, c_t) and V(s', c') of every row in two calls
+        zeros = torch.zeros(T, n)
+        B["v"] = value(flat(B["s"]), flat(B["c"])).reshape(T, n) if value is not None else zeros
+        B["v_next"] = value(flat(B["sn"]), flat(B["cn"])).reshape(T, n) if value is not None else zeros
+        return B
+
+    def close(self) -> None:
+        self.envs.close()
 
 
 def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
@@ -191,15 +255,13 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
             SAC.check_action_box(env0.action_space.low, env0.action_space.high)
         finally:
             env0.close()
-        learner = SAC(policy, models, cfg, gen)
-        learner.buffer = ReplayBuffer(cfg.sac_buffer, {**BUFFER_KEYS, "r": torch.float32})   # + the frozen reward
+        learner = SAC(policy, models, cfg, gen, buffer_keys=TRANSFER_BUFFER_KEYS)
         if init == "phase1" and "sac" in st:        # a SAC session: its critics fitted the same reward
             learner.load_state_dict({"sac": {**st["sac"], "opt_actor": learner.opt_actor.state_dict()}})
     eval_models = copy.copy(models)
     eval_models.policy = policy                    # Q still drives c at evaluation
     N, T = cfg.num_envs, learner.rollout_steps
-    envs = gym.vector.SyncVectorEnv([_WrappedFn(suite, reward, seed * 10_000 + i) for i in range(N)],
-                                    autoreset_mode="SameStep")
+    rollout = TransferRollout(reward, suite, N, seed, cfg.absorbing)
     episodes = eval_episodes or cfg.eval_episodes
     metrics, evals = [], []
 
@@ -209,76 +271,47 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
         write_table(out_dir / "evals.parquet", evals)
         return float(np.mean([r["success"] for r in res]))
 
-    def split(o):
-        o = torch.as_tensor(o, dtype=torch.float32)
-        return models.norm.features(o[:, :S]), o[:, S:]
-
-    def index(c1h):
-        return c1h.argmax(-1) if K else torch.zeros(len(c1h), dtype=torch.long)
-
-    obs, _ = envs.reset(seed=seed)
-    succ0 = run_eval(0, 0)
-    metrics.append({"iteration": 0, "env_step": 0, "eval/success_rate": succ0})
-    iters = math.ceil(steps / (N * T))
-    tag = f"{'oracle ' if reward_source == 'env' else ''}{learner_name}, {init}"
-    bar = tqdm(range(1, iters + 1), desc=f"transfer ({tag})", disable=not progress)
-    env_steps, t0 = 0, time.time()
-    oracle_scale = None                 # the env reward's std over the first rollout (oracle only)
-    for it in bar:
-        buf = {k: [] for k in ("s", "c", "a", "logp", "v", "r", "r_env", "sn", "cn", "v_next", "term", "end")}
-        for _ in range(T):
-            with torch.no_grad():
-                s, c1h = split(obs)
-                if policy.squash:           # SAC's (or a SAC session's) squashed π (a = tanh(u))
-                    a, logp, _ = policy.sample(s, c1h, generator=gen)
-                else:
-                    dist = policy.dist(s, c1h)
-                    a = dist.sample()
-                    logp = dist.log_prob(a).sum(-1)
-                v = value(s, c1h) if learner_name == "ppo" else torch.zeros(N)
-            e = step_envs(envs, a.numpy())          # real s' (final_obs) where an episode ended
-            with torch.no_grad():
-                sn, cn = split(e.real_next)
-                v_next = value(sn, cn) if learner_name == "ppo" else torch.zeros(N)
-            for k, x in (("s", s), ("c", c1h), ("a", a), ("logp", logp), ("v", v), ("sn", sn), ("cn", cn),
-                         ("r", torch.as_tensor(e.reward, dtype=torch.float32)),
-                         ("r_env", torch.as_tensor(_env_reward(e), dtype=torch.float32)), ("v_next", v_next),
-                         ("term", torch.as_tensor(e.terminated, dtype=torch.float32)),
-                         ("end", torch.as_tensor(e.done, dtype=torch.float32))):
-                buf[k].append(x)
-            obs = e.obs
-        env_steps += N * T
-        B = {k: torch.stack(v) for k, v in buf.items()}
-        if reward_source == "env":
-            if oracle_scale is None:
-                oracle_scale = max(float(B["r_env"].std()), 1e-8)
-            r_learn = B["r_env"] / oracle_scale
-        else:       # Reward.policy_reward (÷σ, absorbing tail at terminal steps): the bootstrap is cut there
-            r_learn = B["r"]
-        flat = lambda x: x.reshape(N * T, *x.shape[2:])
-        if learner_name == "ppo":
-            out = learner.update(LearnerBatch(flat(B["s"]), flat(B["c"]), flat(B["a"]), flat(B["logp"]), r_learn,
-                                              B["v"], B["term"], B["end"], v_next=B["v_next"]))
-        else:
-            learner.observe({"s": flat(B["s"]), "a": flat(B["a"]), "c": index(flat(B["c"])),
-                             "s_next": flat(B["sn"]), "c_next": index(flat(B["cn"])), "terminal": flat(B["term"]),
-                             "log_q": torch.zeros(N * T), "steps_left": torch.zeros(N * T),
-                             "env_reward": flat(B["r_env"]), "r": flat(r_learn)})  # r: the frozen reward learnt from
-            out = {"sac/buffer": len(learner.buffer)}
-            if learner.ready:
-                R = learner.sample(learner.updates_per_iteration(N * T) * cfg.sac_batch, log_pi=False)
-                out = learner.update(R, R["r"])
-        row = {"iteration": it, "env_step": env_steps, "wall_time": time.time() - t0,
-               "reward/r_hat_mean": float(B["r"].mean()) * scale, "reward/scale": scale,
-               "reward/env_mean": float(B["r_env"].mean()),
-               **({"reward/oracle_scale": oracle_scale} if oracle_scale else {}),
-               **{k: float(v.detach()) if torch.is_tensor(v) else float(v) for k, v in out.items()}}
-        if (eval_every and it % eval_every == 0) or it == iters:
-            row["eval/success_rate"] = run_eval(it, env_steps, final_episodes or episodes if it == iters else episodes)
-            bar.set_postfix(success=f"{row['eval/success_rate']:.2f}")
-        metrics.append(row)
-        write_table(out_dir / "metrics.parquet", metrics)
-    envs.close()
+    try:
+        succ0 = run_eval(0, 0)
+        metrics.append({"iteration": 0, "env_step": 0, "eval/success_rate": succ0})
+        iters = math.ceil(steps / (N * T))
+        tag = f"{'oracle ' if reward_source == 'env' else ''}{learner_name}, {init}"
+        bar = tqdm(range(1, iters + 1), desc=f"transfer ({tag})", disable=not progress)
+        env_steps, t0 = 0, time.time()
+        oracle_scale = None                 # the env reward's std over the first rollout (oracle only)
+        for it in bar:
+            B = rollout.collect(policy, value if learner_name == "ppo" else None, T, gen)
+            env_steps += N * T
+            if reward_source == "env":
+                if oracle_scale is None:
+                    oracle_scale = max(float(B["r_env"].std()), 1e-8)
+                r_learn = B["r_env"] / oracle_scale
+            else:       # Reward.policy_reward (÷σ, absorbing tail at terminal steps): the bootstrap is cut there
+                r_learn = B["r"]
+            flat = lambda x: x.reshape(N * T, *x.shape[2:])
+            if learner_name == "ppo":
+                out = learner.update(LearnerBatch(flat(B["s"]), flat(B["c"]), flat(B["a"]), flat(B["logp"]), r_learn,
+                                                  B["v"], B["term"], B["end"], v_next=B["v_next"]))
+            else:
+                learner.observe({"s": flat(B["s"]), "a": flat(B["a"]), "c": flat(B["ci"]),
+                                 "s_next": flat(B["sn"]), "c_next": flat(B["cni"]), "terminal": flat(B["term"]),
+                                 "env_reward": flat(B["r_env"]), "r": flat(r_learn)})  # r: the frozen reward learnt from
+                out = {"sac/buffer": len(learner.buffer)}
+                if learner.ready:
+                    R = learner.sample(learner.updates_per_iteration(N * T) * cfg.sac_batch, log_pi=False)
+                    out = learner.update(R, R["r"])
+            row = {"iteration": it, "env_step": env_steps, "wall_time": time.time() - t0,
+                   "reward/r_hat_mean": float(B["r"].mean()) * scale, "reward/scale": scale,
+                   "reward/env_mean": float(B["r_env"].mean()),
+                   **({"reward/oracle_scale": oracle_scale} if oracle_scale else {}),
+                   **{k: float(v.detach()) if torch.is_tensor(v) else float(v) for k, v in out.items()}}
+            if (eval_every and it % eval_every == 0) or it == iters:
+                row["eval/success_rate"] = run_eval(it, env_steps, final_episodes or episodes if it == iters else episodes)
+                bar.set_postfix(success=f"{row['eval/success_rate']:.2f}")
+            metrics.append(row)
+            write_table(out_dir / "metrics.parquet", metrics)
+    finally:
+        rollout.close()
     with atomic_path(out_dir / "policy.pt") as tmp:
         torch.save({"policy": policy.state_dict(), "squash": policy.squash}, tmp)
     return {"init": init, "initial_success": succ0, "final_success": metrics[-1]["eval/success_rate"],
