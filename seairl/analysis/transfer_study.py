@@ -86,13 +86,14 @@ def reward_correlation(session_dir: Path, run: str | None = None, episodes: int 
     return and success, and ``step`` (r̂ vs env reward, all steps pooled) / ``episode`` (Σ r̂ vs env
     return and vs success, all episodes pooled) correlations, plus the same pooled over all policies
     (``all``) — the ranking across behaviours of different quality is the question."""
+    from ..core.reward import Reward
     from ..envs import get_suite
     from ..io.sessions import load_models
     from ..training.learned_reward import LearnedReward
 
-    models, cfg, _ = load_models(session_dir)
+    models, cfg, st = load_models(session_dir)
     suite = get_suite(cfg.suite)
-    reward = LearnedReward.from_session(session_dir, env=suite.make_env(transfer=True)).reward
+    reward = Reward.from_checkpoint(models, cfg, st)
     actors = {"expert": None, "zero_shot": _policy_actor(models, models.policy)}
     if run:
         actors["trained"] = _policy_actor(models, load_transfer_policy(Path(session_dir) / "transfer" / run, models))
@@ -139,17 +140,18 @@ def latent_swap(session_dir: Path, seed: int = STUDY_SEED) -> list[dict]:
     from ..envs import get_suite
     from ..envs.metaworld_suites import ML5_PAIRS
     from ..experts.metaworld_expert import MetaWorldExpert
+    from ..core.reward import Reward
     from ..io.sessions import load_models, read_config
     from ..training.learned_reward import LearnedReward
 
     cfg = read_config(session_dir)
     if cfg.suite != "ml5":
         raise ValueError(f"the swapping pattern is ML5's (train/transfer pairs); session {session_dir} is {cfg.suite}")
-    models, _, _ = load_models(session_dir)
+    models, cfg, st = load_models(session_dir)
     if not models.latent_dim:
         raise ValueError(f"session {session_dir} ({cfg.algo}) has no posterior: no c to show")
     suite = get_suite("ml5")
-    reward = LearnedReward.from_session(session_dir, env=suite.make_env(transfer=True)).reward
+    reward = Reward.from_checkpoint(models, cfg, st)
     out = []
     for k, pair in enumerate(ML5_PAIRS):
         row = {"pair": list(pair)}

@@ -25,7 +25,6 @@ import argparse
 import json
 import os
 import platform
-import shutil
 import time
 from pathlib import Path
 
@@ -34,15 +33,6 @@ from seairl.analysis.transfer_study import ADVERSARIAL, run_finished
 
 def study_name(learner: str, init: str, steps: int) -> str:
     return f"study-{learner}-{init}-" + (f"{steps // 1000}k" if steps % 1000 == 0 else str(steps))
-
-
-def _clear_unfinished(run_dir: Path) -> None:
-    """An interrupted run (no run.json) is rerun: its folder goes to the sessions folder's .trash/."""
-    if run_dir.exists() and not run_finished(run_dir):
-        from seairl.io.sessions import session_trash
-        dest = session_trash(run_dir.parents[1]) / f"{run_dir.parents[1].name}-{run_dir.name}-{time.strftime('%Y%m%d-%H%M%S')}"
-        dest.parent.mkdir(parents=True, exist_ok=True)
-        shutil.move(str(run_dir), dest)
 
 
 def run_seed(args, seed: int, log) -> None:
@@ -67,8 +57,8 @@ def run_seed(args, seed: int, log) -> None:
             if reward == "learned" and args.learned_run:
                 log(f"{s.name}: no finished transfer/{run}/ (--learned-run), skipped")
                 continue
-            _clear_unfinished(d)
-            out = transfer(s, name=run, reward=reward, **kw)
+            # an interrupted run (no run.json) is rerun: overwrite moves its folder to the sessions folder's .trash/
+            out = transfer(s, name=run, reward=reward, overwrite=d.exists(), **kw)
             log(f"{s.name} {run}: {out['initial_success']:.2f} -> {out['final_success']:.2f} "
                 f"({out['wall_time_s'] / 60:.1f} min)")
         c = s / "transfer" / f"{name}-reward-correlation.json"
@@ -78,10 +68,9 @@ def run_seed(args, seed: int, log) -> None:
         if algo == args.oracle_from:
             z = s / "transfer" / "zero-shot"
             if not run_finished(z):
-                _clear_unfinished(z)
                 bc = grid / f"bc-ml5-s{seed}"
                 zero_shot(s, bc if (bc / "config.json").is_file() else None,
-                          episodes=args.final_episodes or args.eval_episodes)
+                          episodes=args.final_episodes or args.eval_episodes, overwrite=z.exists())
                 log(f"{s.name}: zero-shot")
             sw = s / "transfer" / "latent-swap.json"
             if not sw.is_file():

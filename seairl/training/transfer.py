@@ -325,7 +325,8 @@ def find_bc_session(session_dir: Path) -> Path | None:
     from ..io.sessions import SessionError, read_config
     session_dir = Path(session_dir)
     cfg = read_config(session_dir)
-    for p in sorted(session_dir.parent.iterdir()):
+    grid_name = session_dir.parent / f"bc-{cfg.suite}-s{cfg.seed}"     # the grid's name for it, tried first
+    for p in [grid_name] + sorted(session_dir.parent.iterdir()):
         if p == session_dir or not (p / "config.json").is_file():
             continue
         try:

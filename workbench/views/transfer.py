@@ -115,13 +115,14 @@ else:
     st.info("No reward correlations for this run yet (`python -m seairl.bench.transfer` writes them).")
 
 st.subheader("The swapping pattern (Fig. 7)")
-with_swap = [r for r in rows if S.transfer_file(Path(r["path"]), "latent-swap.json") is not None]
+swaps = {r["path"]: S.transfer_file(Path(r["path"]), "latent-swap.json") for r in rows}   # each file read once
+with_swap = [r for r in rows if swaps[r["path"]] is not None]
 if not with_swap:
     st.info("No swapping pattern yet (`python -m seairl.bench.transfer` writes it for the SEAIRL sessions).")
     st.stop()
 pick = with_swap[st.selectbox("Session", range(len(with_swap)), index=default_session(with_swap),
                               format_func=lambda i: with_swap[i]["name"], key="swap_session")]
-swap = S.transfer_file(Path(pick["path"]), "latent-swap.json")
+swap = swaps[pick["path"]]
 labels = []
 for p in swap:
     for role in ("train", "transfer"):
