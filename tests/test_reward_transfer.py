@@ -277,7 +277,14 @@ def test_transfer_fits_returns_on_the_phase1_reward_scale(ml5_sessions, monkeypa
         seen.append(r.clone())
         return real_gae(r, *a, **kw)
     monkeypatch.setattr(L, "gae", spy)           # the PPO learner's GAE
-    T.transfer(session, steps=64, init="phase1", seed=0, eval_every=0, progress=False, name="scale-check")
+    threads = torch.get_num_threads()
+    torch.set_num_threads(2)
+    try:
+        T.transfer(session, steps=64, init="phase1", seed=0, eval_every=0, progress=False, name="scale-check")
+        # the session's torch_threads (1), as the trainer: two sessions side by side do not oversubscribe the cores
+        assert torch.get_num_threads() == load_models(session)[1].torch_threads == 1
+    finally:
+        torch.set_num_threads(threads)
     m = read_table(session / "transfer" / "scale-check", "metrics")
     raw_mean = float(m.loc[m.iteration == 1, "reward/r_hat_mean"].iloc[0])
     assert float(seen[0].mean()) == pytest.approx(raw_mean / sigma, rel=1e-5)
