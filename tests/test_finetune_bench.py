@@ -45,8 +45,10 @@ def test_cached_start_is_the_fitted_start(demo_dir, tmp_path):
     assert not _states_equal(a.models.policy.state_dict(), tr.models.policy.state_dict())
 
 
-def test_results_keep_only_rows_at_todays_defaults():
-    from seairl.bench.finetune import VARIANT_FIELDS, fingerprint, job_config, merge_rows
+def test_results_keep_only_rows_at_todays_defaults(tmp_path):
+    import json
+
+    from seairl.bench.finetune import VARIANT_FIELDS, committed_keys, fingerprint, job_config, merge_rows
 
     cfg, _ = job_config("grad-penalty", "seairl", "ml5", 2, "elsewhere", "other.npz")
     today = fingerprint(cfg.resolved(), leave_out=("seed",) + tuple(VARIANT_FIELDS))
@@ -60,3 +62,8 @@ def test_results_keep_only_rows_at_todays_defaults():
     current, superseded = merge_rows(kept, finished)
     assert sorted((r["variant"], r["seed"], r["end"]) for r in current) == [("base", 0, 0.9), ("entropy", 2, 0.7)]
     assert sorted((r["variant"], r["seed"]) for r in superseded) == [("base", 1), ("replay", 0)]
+    # a results file's current rows are not run again (the bench skips them), its superseded ones are
+    out = tmp_path / "ablation.json"
+    out.write_text(json.dumps({"rows": current + superseded, "superseded": []}))
+    assert committed_keys(out) == {("base", "seairl", "ml5", 0), ("entropy", "seairl", "ml5", 2)}
+    assert committed_keys(tmp_path / "missing.json") == set()

@@ -17,7 +17,7 @@ reported evaluation):
 * wall time of the session.
 
 Sessions go to ``--work`` (default ``sessions/ablation-finetune``; resumable: finished sessions are
-skipped); results to ``docs/results/finetune_ablation.json`` and ``.md``.
+skipped, and so are rows already in the results file at today's defaults); results to ``docs/results/finetune_ablation.json`` and ``.md``.
 
 The variants differ only after pretraining, so the pretrained start of each (algorithm, suite,
 seed) is fitted once and reused (``<work>/starts/``: the networks, the pretraining summary and
@@ -38,7 +38,6 @@ import os
 import time
 from pathlib import Path
 
-import numpy as np
 
 TUNING_SEED = 5_000_000
 
@@ -200,6 +199,11 @@ def main(suites=("fetch", "ml5"), algos=("seairl",), variants=tuple(VARIANTS), s
         demos[suite] = p
     jobs = [(v, a, s, seed, str(work), str(demos[s])) for s in suites for a in algos for v in variants
             for seed in range(seeds)]
+    done = committed_keys(out)      # rows already in the results file at today's defaults (another machine's)
+    if done:
+        kept = [j for j in jobs if j[:4] not in done]
+        print(f"{len(jobs) - len(kept)} of {len(jobs)} sessions already in {out} at today's defaults: skipped")
+        jobs = kept
     t0 = time.time()
     import signal
     import sys
@@ -231,6 +235,16 @@ def merge_rows(kept: list[dict], finished: list[dict]) -> tuple[list[dict], list
         fp = today.setdefault((r["algo"], r["suite"]), current_fingerprint(r["algo"], r["suite"]))
         (current if r.get("fingerprint") == fp else superseded).append(r)
     return current, superseded
+
+
+def committed_keys(out: Path) -> set:
+    """(variant, algo, suite, seed) of the rows in the results file ``out`` that ran at today's defaults."""
+    out = Path(out)
+    if not out.exists():
+        return set()
+    before = json.loads(out.read_text())
+    current, _ = merge_rows(before.get("rows", []), [])
+    return {(r["variant"], r["algo"], r["suite"], r["seed"]) for r in current}
 
 
 def write_results(work: Path = Path("sessions/ablation-finetune"), out: Path = Path("docs/results/finetune_ablation.json"),
