@@ -67,6 +67,12 @@ def fingerprint(cfg, leave_out=()) -> str:
     return hashlib.sha1(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
+def recipe_fingerprint(cfg) -> str:
+    """What the variants and seeds of one (algo, suite) share: the fingerprint without the seed and
+    the variants' fields (the start cache's key, beside the seed in its file name, and a row's stamp)."""
+    return fingerprint(cfg, leave_out=("seed",) + tuple(VARIANT_FIELDS))
+
+
 def use_start_cache(tr, cache_dir: Path) -> None:
     """Make ``tr.pretrain`` read the pretrained start from ``cache_dir`` (fitting and writing it
     there on a miss). The file is keyed by the config's fingerprint without the variants' fields
@@ -76,7 +82,7 @@ def use_start_cache(tr, cache_dir: Path) -> None:
 
     from seairl.core.adversarial import ExpertTransitions
 
-    key = fingerprint(tr.cfg, leave_out=("seed",) + tuple(VARIANT_FIELDS))
+    key = recipe_fingerprint(tr.cfg)
     path = Path(cache_dir) / f"{tr.cfg.algo}-{tr.cfg.suite}-s{tr.cfg.seed}-{key}.pt"
     fit = tr.pretrain
 
@@ -164,7 +170,7 @@ def _job(args) -> dict:
            "end": end["mean_success_rate"] if key == "success_rate" else end["mean_return"],
            "peak_in_training": float(per_it.max()), "moved": moved, "wall_s": wall,
            "pretrain_s": float((tr.pretrain_summary or {}).get("seconds", 0.0)), "overrides": over,
-           "fingerprint": fingerprint(tr.cfg, leave_out=("seed",) + tuple(VARIANT_FIELDS))}
+           "fingerprint": recipe_fingerprint(tr.cfg)}
     out_file.write_text(json.dumps(res, indent=2))
     return res
 
@@ -220,7 +226,7 @@ def main(suites=("fetch", "ml5"), algos=("seairl",), variants=tuple(VARIANTS), s
 def current_fingerprint(algo: str, suite: str) -> str:
     """The fingerprint a row of (algo, suite) has when it ran at today's defaults."""
     cfg, _ = job_config("base", algo, suite, 0, "sessions", "demos.npz")
-    return fingerprint(cfg.resolved(), leave_out=("seed",) + tuple(VARIANT_FIELDS))
+    return recipe_fingerprint(cfg.resolved())
 
 
 def merge_rows(kept: list[dict], finished: list[dict]) -> tuple[list[dict], list[dict]]:

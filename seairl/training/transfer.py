@@ -203,8 +203,12 @@ class TransferRollout:
             nxt = stepper.latent(sn)                    # c' = argmax Q(s', a_t, c_t)
             cn = m.one_hot(nxt.c)
             absorbing = term.bool() if self.absorbing else torch.zeros(n, dtype=torch.bool)
-            sn_abs = m.norm.features(torch.as_tensor(np.asarray(e.real_next), dtype=torch.float32), term) \
-                if self.absorbing else sn
+            sn_abs = sn                                 # s_a's features where the episode terminated
+            if absorbing.any():
+                sn_abs = sn.clone()
+                rows = absorbing.nonzero(as_tuple=True)[0]
+                sn_abs[rows] = m.norm.features(torch.as_tensor(np.asarray(e.real_next)[rows.numpy()], dtype=torch.float32),
+                                               torch.ones(len(rows)))
             cn_abs = torch.where(absorbing[:, None], c1h, cn)     # s_a keeps the sub-task
             for k, x in (("s", s), ("c", c1h), ("a", a), ("logp", logp), ("sn", sn), ("cn", cn),
                          ("r_env", torch.as_tensor(e.reward, dtype=torch.float32)), ("term", term),
