@@ -67,3 +67,25 @@ def test_results_keep_only_rows_at_todays_defaults(tmp_path):
     out.write_text(json.dumps({"rows": current + superseded, "superseded": []}))
     assert committed_keys(out) == {("base", "seairl", "ml5", 0), ("entropy", "seairl", "ml5", 2)}
     assert committed_keys(tmp_path / "missing.json") == set()
+
+
+def test_a_field_added_at_its_neutral_value_keeps_the_fingerprint():
+    """posterior_hidden (added after rows were committed) changes a row's fingerprint only where it
+    changes the networks: empty or equal to ``hidden`` (or no posterior) is the recipe of before."""
+    import dataclasses
+
+    from seairl.bench.finetune import fingerprint, job_config
+
+    cfg, _ = job_config("base", "seairl", "ml5", 0, "s", "d.npz")
+    d = dataclasses.asdict(cfg)
+    del d["posterior_hidden"]
+    # the fingerprint of a config without the field, computed as the bench did before it existed
+    import hashlib
+    import json
+    d = {k: v for k, v in d.items() if k not in {"session", "sessions_dir", "demos"}}
+    before = hashlib.sha1(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:12]
+    assert fingerprint(cfg) == before
+    assert fingerprint(dataclasses.replace(cfg, posterior_hidden=tuple(cfg.hidden))) == before
+    assert fingerprint(dataclasses.replace(cfg, posterior_hidden=(64, 64))) != before
+    gail, _ = job_config("base", "gail", "ml5", 0, "s", "d.npz")
+    assert fingerprint(dataclasses.replace(gail, posterior_hidden=(64, 64))) == fingerprint(gail)

@@ -97,3 +97,17 @@ def test_numpy_actor_samples_c_from_q():
     p = torch.softmax(torch.tensor([1.5, 0.0, -1.0]), 0).numpy()
     freq = np.bincount(c, minlength=3) / n
     assert np.allclose(freq, p, atol=0.015), (freq, p)
+
+
+def test_posterior_width_is_its_own_field():
+    """``posterior_hidden`` sizes Q alone; empty = the policy's ``hidden`` (the layout before it)."""
+    from seairl.core.config import ConfigError, preset
+    from seairl.core.models import Models
+
+    widths = lambda net: [m.out_features for m in net.modules() if isinstance(m, torch.nn.Linear)]
+    m = Models(5, 2, preset("seairl", suite="ml5", hidden=(32, 32)))
+    assert widths(m.posterior.net) == [32, 32, 3] and widths(m.policy.mean_net) == [32, 32, 2]
+    m = Models(5, 2, preset("seairl", suite="ml5", hidden=(32, 32), posterior_hidden=(8,)))
+    assert widths(m.posterior.net) == [8, 3] and widths(m.policy.mean_net) == [32, 32, 2]
+    with pytest.raises(ConfigError, match="--posterior-hidden"):
+        preset("seairl", suite="ml5", posterior_hidden=(0,))

@@ -64,6 +64,11 @@ def fingerprint(cfg, leave_out=()) -> str:
     import dataclasses
 
     d = {k: v for k, v in dataclasses.asdict(cfg).items() if k not in {"session", "sessions_dir", "demos", *leave_out}}
+    # fields added after rows were committed leave the fingerprint as it was where they change nothing:
+    # posterior_hidden where Q has the policy's width (or there is no Q)
+    ph = tuple(d.get("posterior_hidden", ()))
+    if not ph or ph == tuple(d.get("hidden", ())) or d.get("latent") == "none":
+        d.pop("posterior_hidden", None)
     return hashlib.sha1(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 
@@ -192,9 +197,29 @@ def _table(rows: list[dict]) -> str:
 
 def main(suites=("fetch", "ml5"), algos=("seairl",), variants=tuple(VARIANTS), seeds: int = 3, workers: int = 2,
          work: Path = Path("sessions/ablation-finetune"), out: Path = Path("docs/results/finetune_ablation.json")) -> list[dict]:
+    """Run the fine-tuning ablation (sessions at the ``small`` budget's steps, scored on tuning positions).
+
+    Args:
+        suites: suites to run (hopper, walker, fetch, mt10, ml5; ML5 uses its train scenarios only).
+        algos: presets to ablate (gail, digail, eairl, seairl).
+        variants: which of base (every ingredient off), value-warmup, grad-penalty, replay, entropy and
+            bc (the annealed BC term, today's default) to run.
+        seeds: seeds 0..n-1 per (variant, algorithm, suite).
+        workers: sessions run at once, one torch thread each (2 on this 2-core machine).
+        work: folder for the sessions and the shared pretrained starts (resumable: finished sessions
+            and rows already in --out at today's defaults are skipped).
+        out: the results file (.json; a .md table is written beside it).
+    """
     from seairl.core.config import BUDGETS
     from seairl.data.demos import collect_demos, save_demos
 
+    from seairl.core.config import ALGOS
+    from seairl.envs import SUITES
+
+    for name, given, valid in (("--variants", variants, VARIANTS), ("--algos", algos, ALGOS), ("--suites", suites, SUITES)):
+        bad = [x for x in given if x not in valid]
+        if bad:
+            raise SystemExit(f"{name}: unknown {', '.join(map(repr, bad))}; valid: {', '.join(valid)}")
     work = Path(work).absolute()
     work.mkdir(parents=True, exist_ok=True)
     demos = {}

@@ -111,8 +111,11 @@ class TrainConfig:
 
     # --- networks ---
     hidden: tuple[int, ...] = (256, 256)
-    """Hidden layers of the policy π, its value net V (the rollout actor fuses the two, so they
-    share a shape) and the posterior Q. 2x256 = the BC row; (64, 64) is the DIGAIL/EAIRL papers' size."""
+    """Hidden layers of the policy π and its value net V (the rollout actor fuses the two, so they
+    share a shape); also of the posterior Q unless ``posterior_hidden`` is set. 2x256 = the BC row;
+    (64, 64) is the DIGAIL/EAIRL papers' size."""
+    posterior_hidden: tuple[int, ...] = ()
+    """Hidden layers of the posterior Q_ψ(c|s,a_prev,c_prev); empty = the same as ``hidden``."""
     reward_hidden: tuple[int, ...] = (64, 64)
     """Hidden layers of the reward r_ξ, the potential Φ (and Φ') and the inverse model Ω."""
     init_log_std: float = -0.5
@@ -315,7 +318,7 @@ class TrainConfig:
         unknown = set(d) - names
         if unknown:
             raise ConfigError(f"unknown config fields {sorted(unknown)}")
-        for k in ("scenarios", "hidden", "reward_hidden"):
+        for k in ("scenarios", "hidden", "reward_hidden", "posterior_hidden"):
             if k in d and isinstance(d[k], list):
                 d[k] = tuple(d[k])
         return cls(**d)
@@ -473,6 +476,9 @@ def check_ranges(cfg: "TrainConfig") -> None:
         v = getattr(cfg, k)
         if not v or any(isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in v):
             raise ConfigError(f"--{k.replace('_', '-')} must be one or more layer widths >= 1 (got {v!r})")
+    ph = cfg.posterior_hidden
+    if any(isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in ph):
+        raise ConfigError(f"--posterior-hidden must be layer widths >= 1, or none for --hidden's (got {ph!r})")
     if cfg.algo != "bc" and cfg.steps < 1:
         raise ConfigError(f"--steps must be >= 1 for --algo {cfg.algo} (got {cfg.steps}): the adversarial "
                           f"phase needs environment steps (only --algo bc trains with --steps 0)")
