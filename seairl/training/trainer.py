@@ -42,6 +42,7 @@ import torch
 
 from ..core.adversarial import (Discriminator, Empowerment, ExpertTransitions, TrainingDiverged, bc_weight, finite,
                           transitions)
+from ..core import configure_torch
 from ..core.config import TrainConfig, check_range
 from ..data.demos import load_training_demos
 from ..envs import get_suite
@@ -71,7 +72,7 @@ class Trainer:
         self.recorder = SessionRecorder(self.root, cfg, cfg.latent_dim, overwrite=overwrite)
         if not _resuming:       # refuse before any work
             self.recorder.check_free()
-        torch.set_num_threads(cfg.torch_threads)
+        configure_torch(cfg.torch_threads)
         torch.manual_seed(cfg.seed)
         self.rng = np.random.default_rng(cfg.seed)
         self.gen = torch.Generator().manual_seed(cfg.seed)

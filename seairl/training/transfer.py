@@ -36,6 +36,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
+from ..core import configure_torch
 from ..core.config import transfer_config
 from ..envs import get_suite
 from .evaluation import evaluate_policy
@@ -111,7 +112,7 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     if not suite.transfer_scenarios:
         raise ValueError(f"session {session_dir} is on suite {cfg.suite!r}, which has no transfer "
                          f"scenarios (only ml5 has)")
-    torch.set_num_threads(cfg.torch_threads)       # as the trainer (1 by default: sessions run side by side)
+    configure_torch(cfg.torch_threads)       # as the trainer (1 thread by default: sessions run side by side)
     torch.manual_seed(seed)
     for opt, v, ok in (("--init", init, INITS), ("--learner", learner, LEARNERS), ("--reward", reward, REWARDS)):
         if v not in ok:
