@@ -129,6 +129,41 @@ def test_corrupt_files_are_named_and_listing_still_works(demo_dir, tmp_path):
         assert rows[name]["state"] == "corrupt" and name in rows[name]["error"]
 
 
+def test_a_checkpoint_pruned_while_being_read_is_not_corruption(demo_dir, tmp_path, monkeypatch):
+    """A running session prunes old checkpoints as it writes new ones, so the newest file a reader
+    listed can be gone when it opens it (seen: ``seairl sessions`` called a running session corrupt
+    on a loaded machine). Readers list again; a checkpoint that is there and does not load stays an error."""
+    import seairl.io.sessions as S
+    from seairl.training.evaluation import evaluate_session
+
+    root = tmp_path / "run"
+    Trainer(tiny_config("gail", "ml5", demo_dir, tmp_path, session="run"), progress=False).train()
+    real = S.list_checkpoints
+    newest = real(root)[-1]
+    calls = {"n": 0}
+
+    def listing_that_raced(r):        # the first listing of each read names a file pruned just after
+        calls["n"] += 1
+        found = real(r)
+        return found + [found[-1].with_name("ckpt-999999.pt")] if calls["n"] % 2 else found
+
+    monkeypatch.setattr(S, "list_checkpoints", listing_that_raced)
+    assert S.load_latest_checkpoint(root)[0] == newest
+    calls["n"] = 0
+    st = S.session_status(root)
+    assert st["state"] == "finished", st
+    calls["n"] = 1      # the next listing races
+    m, _, ck = S.load_models(root)
+    assert ck["iteration"] == S.load_checkpoint(newest)["iteration"]
+    calls["n"] = 1
+    out = evaluate_session(root, None, 1, 0, name="raced")
+    assert out["checkpoint"] == newest.name and out["iteration"] == S.load_checkpoint(newest)["iteration"]
+    monkeypatch.setattr(S, "list_checkpoints", real)
+    newest.write_bytes(newest.read_bytes()[:1000])      # there, but truncated: still corrupt
+    with pytest.raises(SessionError, match="corrupt or truncated"):
+        S.load_latest_checkpoint(root)
+
+
 def test_pickled_objects_in_checkpoints_are_refused(tmp_path):
     class Evil:
         def __reduce__(self):

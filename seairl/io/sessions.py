@@ -439,6 +439,23 @@ def list_checkpoints(root: Path) -> list[Path]:
     return sorted(found, key=lambda p: int(CKPT_RE.search(p.name).group(1)))
 
 
+def load_latest_checkpoint(root: Path, tries: int = 5) -> tuple[Path, dict] | None:
+    """(path, state) of the session's newest checkpoint, or None without one. A running session
+    prunes old checkpoints as it writes new ones (:meth:`SessionWriter.save_checkpoint`), so the
+    newest file listed may be gone by the time it is read: then the folder is listed again. Only a
+    checkpoint that is there and does not load is an error (:class:`SessionError`)."""
+    for _ in range(tries):
+        ck = list_checkpoints(root)
+        if not ck:
+            return None
+        try:
+            return ck[-1], load_checkpoint(ck[-1])
+        except SessionError:
+            if ck[-1].exists():
+                raise
+    raise SessionError(f"{Path(root) / 'checkpoints'}: the newest checkpoint vanished {tries} times while being read")
+
+
 def load_checkpoint(path: Path) -> dict:
     """Load a checkpoint with ``weights_only=True``: pickled Python objects are refused."""
     import pickle
@@ -462,19 +479,26 @@ def load_checkpoint(path: Path) -> dict:
 
 def load_models(session_dir: str | Path, checkpoint: str | Path | None = None):
     """The session's networks from ``checkpoint`` (default: its latest), frozen, eval mode."""
-    from ..core.models import Models
 
     session_dir = Path(session_dir)
     cfg = read_config(session_dir)
     if checkpoint is None:
-        ckpts = list_checkpoints(session_dir)
-        if not ckpts:
+        latest = load_latest_checkpoint(session_dir)
+        if latest is None:
             raise SessionError(f"session {session_dir} has no checkpoints")
-        checkpoint = ckpts[-1]
-    checkpoint = Path(checkpoint)
-    if not checkpoint.is_absolute() and not checkpoint.exists():
-        checkpoint = session_dir / "checkpoints" / checkpoint
-    st = load_checkpoint(checkpoint)
+        st = latest[1]
+    else:
+        checkpoint = Path(checkpoint)
+        if not checkpoint.is_absolute() and not checkpoint.exists():
+            checkpoint = session_dir / "checkpoints" / checkpoint
+        st = load_checkpoint(checkpoint)
+    return models_from_state(cfg, st), cfg, st
+
+
+def models_from_state(cfg, st: dict):
+    """The networks of a loaded checkpoint ``st`` of a session with config ``cfg``, frozen, eval mode."""
+    from ..core.models import Models
+
     sd = st["models"]
     obs_dim = sd["norm.mean"].shape[0]
     act_dim = sd["policy.log_std"].shape[0]
@@ -482,7 +506,7 @@ def load_models(session_dir: str | Path, checkpoint: str | Path | None = None):
     models.load_state_dict(sd)
     models.requires_grad_(False)
     models.eval()
-    return models, cfg, st
+    return models
 
 def read_config(root: Path):
     """The session's resolved :class:`TrainConfig` (newer schema versions are refused)."""
@@ -542,10 +566,8 @@ def session_status(root: Path) -> dict:
             info["best_success"] = float(per_iter.max())
             info["final_success"] = float(per_iter.iloc[-1])
             info["final_return"] = float(ev.groupby("iteration")["mean_return"].mean().iloc[-1])
-        ck = list_checkpoints(root)
-        info["checkpoints"] = len(ck)
-        if ck:
-            load_checkpoint(ck[-1])
+        info["checkpoints"] = len(list_checkpoints(root))
+        load_latest_checkpoint(root)        # the newest checkpoint loads (a running session prunes old ones)
     except (SessionError, json.JSONDecodeError) as e:
         info.update(state="corrupt", error=str(e))
     return info

@@ -143,12 +143,20 @@ def evaluate_session(session, checkpoint: str | None = None, episodes: int = 10,
     from pathlib import Path
 
     from ..envs import get_suite
-    from ..io.sessions import load_models
-    from ..io.sessions import SessionExists, list_checkpoints, move_to_trash, session_trash, write_json
+    from ..io.sessions import (SessionError, SessionExists, load_latest_checkpoint, load_models, models_from_state,
+                               move_to_trash, read_config, session_trash, write_json)
 
     session = Path(session)
-    m, cfg, st = load_models(session, checkpoint or None)
-    ckpt = checkpoint or list_checkpoints(session)[-1].name
+    if checkpoint:
+        m, cfg, st = load_models(session, checkpoint)
+        ckpt = checkpoint
+    else:       # the newest checkpoint, named after the file that was read (a running session adds more)
+        latest = load_latest_checkpoint(session)
+        if latest is None:
+            raise SessionError(f"session {session} has no checkpoints")
+        cfg = read_config(session)
+        ckpt, st = latest[0].name, latest[1]
+        m = models_from_state(cfg, st)
     name = name or (Path(ckpt).stem + ("-transfer" if transfer else ""))
     from ..core.config import check_session_name
     check_session_name(name, "--name")
