@@ -371,7 +371,7 @@ class SessionWriter:
         every iteration that is a multiple of 50 (older ones are pruned)."""
         import torch
 
-        path = self.root / "checkpoints" / f"ckpt-{iteration:06d}.pt"
+        path = self.root / "checkpoints" / checkpoint_name(iteration)
         with atomic_path(path) as tmp:
             torch.save(state, tmp)
         ckpts = list_checkpoints(self.root)
@@ -429,6 +429,11 @@ def read_replay(root: Path, iteration: int) -> dict:
     if found != int(iteration):
         raise ReplayBufferError(f"the replay buffer {path} is of iteration {found}, the checkpoint of {iteration}")
     return st
+
+
+def checkpoint_name(iteration: int) -> str:
+    """The file name of iteration ``iteration``'s checkpoint (matches :data:`CKPT_RE`)."""
+    return f"ckpt-{int(iteration):06d}.pt"
 
 
 def list_checkpoints(root: Path) -> list[Path]:
@@ -492,11 +497,6 @@ def load_models(session_dir: str | Path, checkpoint: str | Path | None = None):
         if not checkpoint.is_absolute() and not checkpoint.exists():
             checkpoint = session_dir / "checkpoints" / checkpoint
         st = load_checkpoint(checkpoint)
-    return models_from_state(cfg, st), cfg, st
-
-
-def models_from_state(cfg, st: dict):
-    """The networks of a loaded checkpoint ``st`` of a session with config ``cfg``, frozen, eval mode."""
     from ..core.models import Models
 
     sd = st["models"]
@@ -506,7 +506,7 @@ def models_from_state(cfg, st: dict):
     models.load_state_dict(sd)
     models.requires_grad_(False)
     models.eval()
-    return models
+    return models, cfg, st
 
 def read_config(root: Path):
     """The session's resolved :class:`TrainConfig` (newer schema versions are refused)."""

@@ -143,20 +143,12 @@ def evaluate_session(session, checkpoint: str | None = None, episodes: int = 10,
     from pathlib import Path
 
     from ..envs import get_suite
-    from ..io.sessions import (SessionError, SessionExists, load_latest_checkpoint, load_models, models_from_state,
-                               move_to_trash, read_config, session_trash, write_json)
+    from ..io.sessions import SessionExists, checkpoint_name, load_models, move_to_trash, session_trash, write_json
 
     session = Path(session)
-    if checkpoint:
-        m, cfg, st = load_models(session, checkpoint)
-        ckpt = checkpoint
-    else:       # the newest checkpoint, named after the file that was read (a running session adds more)
-        latest = load_latest_checkpoint(session)
-        if latest is None:
-            raise SessionError(f"session {session} has no checkpoints")
-        cfg = read_config(session)
-        ckpt, st = latest[0].name, latest[1]
-        m = models_from_state(cfg, st)
+    m, cfg, st = load_models(session, checkpoint or None)
+    # named after the checkpoint that was read (a running session may have written a newer one since)
+    ckpt = checkpoint or checkpoint_name(st["iteration"])
     name = name or (Path(ckpt).stem + ("-transfer" if transfer else ""))
     from ..core.config import check_session_name
     check_session_name(name, "--name")
