@@ -146,3 +146,25 @@ def test_old_config_fields_are_mapped():
     assert TrainConfig.from_dict(gail).init == "scratch"            # bc_init was ignored without Q
     assert TrainConfig.from_dict({**gail, "bc_iters": 500}).init == "pretrained"
     assert TrainConfig.from_dict(gail).latent == "none"
+
+
+def test_one_closed_pass_over_heldout_and_training_episodes_equals_two():
+    """The fit measures held-out −log π and refreshes the training windows' context in one closed pass
+    over both sets of episodes (episodes of different lengths, padded): each episode's c, μ and the fed-back
+    c_{t-1}, a_{t-1} must be those of a pass over its own set alone (rows do not interact)."""
+    torch.manual_seed(0)
+    lens = [7, 12, 9, 12, 5, 10]
+    feats = torch.randn(sum(lens), 5)
+    acts = torch.tanh(torch.randn(sum(lens), 2))
+    ends = np.cumsum([0] + lens)
+    slices = [slice(int(a), int(b)) for a, b in zip(ends[:-1], ends[1:])]
+    S, A, M = pad_episodes(feats, acts, slices)
+    pol, post = GaussianPolicy(5, 3, 2, (32, 32), 0.0), Posterior(5, 2, 3, (32, 32))
+    va, tr = np.array([1, 4]), np.array([0, 2, 3, 5])
+    joint = closed_pass(post, pol, torch.cat([S[va], S[tr]]), torch.cat([A[va], A[tr]]),
+                        torch.cat([M[va], M[tr]]), "policy")
+    for rows, part in ((slice(0, 2), va), (slice(2, 6), tr)):
+        alone = closed_pass(post, pol, S[part], A[part], M[part], "policy")
+        for j, (x, y) in enumerate(zip(joint, alone)):
+            m = M[part].bool()
+            assert torch.allclose(x[rows][m], y[m], atol=1e-5), j

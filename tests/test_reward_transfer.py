@@ -393,3 +393,42 @@ def test_transfer_page_shows_the_study(tiny_study, tmp_path):
     corr = at.dataframe[1].value
     assert set(corr["rollouts"]) == {"expert", "zero_shot", "trained", "all"}
     assert len(figs) == 2 and len(figs[1]["data"]) > 0              # the swapping pattern
+
+
+def test_policy_warmup_and_the_train_scenario_harness(ml5_sessions, monkeypatch):
+    """--policy-warmup N: for the first N environment steps only SAC's critics learn (π keeps its
+    start, the temperature too; the critic loss is reported); after it π moves. --scenarios train:
+    the same run's rollouts and evaluations are on the session's train scenarios, not the transfer
+    ones, and its folder says so."""
+    import json
+
+    import seairl.training.transfer as T
+    from seairl.core.config import transfer_config
+    session = ml5_sessions["seairl"]
+    models, cfg, _ = load_models(session)
+    start = T.start_policy(models, transfer_config(cfg, "sac", "phase1"), "phase1", squash=True).state_dict()
+    monkeypatch.setattr(T.SAC, "ready", property(lambda self: len(self.buffer) >= 64))
+    from seairl.envs.base import Suite
+    made = []
+    real_vec = Suite.make_vec
+
+    def spy_vec(self, n, scenarios=None, seed=0, transfer=False, **kw):
+        made.append(set(self.resolve_scenarios(scenarios, transfer)))
+        return real_vec(self, n, scenarios, seed=seed, transfer=transfer, **kw)
+    monkeypatch.setattr(Suite, "make_vec", spy_vec)
+    train = set(get_suite("ml5").resolve_scenarios(cfg.scenarios or None))
+    for warmup, moved in ((128, False), (64, True)):
+        out = T.transfer(session, steps=128, init="phase1", seed=0, eval_every=1, progress=False, learner="sac",
+                         reward="env", scenarios="train", policy_warmup=warmup)
+        name = f"oracle-sac-phase1-warmup{warmup}-train"
+        assert Path(out["out"]).name == name
+        run = json.loads((session / "transfer" / name / "run.json").read_text())
+        assert run["scenarios"] == "train" and run["policy_warmup"] == warmup
+        ev = read_table(session / "transfer" / name, "evals")
+        assert set(ev["scenario"]) == train and not train & set(get_suite("ml5").transfer_scenarios)
+        assert made[-1] == train                                           # the training rollouts' scenarios
+        m = read_table(session / "transfer" / name, "metrics")
+        assert (m.loc[m.iteration >= 1, "losses/value"] > 0).all()          # the critics learned throughout
+        pol = torch.load(session / "transfer" / name / "policy.pt", weights_only=True)["policy"]
+        same = all(torch.equal(pol[k], start[k]) for k in start)
+        assert same != moved, (warmup, same)

@@ -308,11 +308,130 @@ def write_results(work: Path = Path("sessions/ablation-finetune"), out: Path = P
     return rows
 
 
+def _precise_job(args) -> dict:
+    root, episodes = args
+    os.environ.setdefault("OMP_NUM_THREADS", "1")
+    os.environ["SEAIRL_RERUN"] = "off"
+    import numpy as np
+    import torch
+
+    from seairl.core import configure_torch
+    from seairl.envs import get_suite
+    from seairl.io.sessions import list_checkpoints, load_models
+    from seairl.training.evaluation import evaluate_policy
+
+    configure_torch(1)
+    root = Path(root)
+    row = json.loads((root / "ablation.json").read_text())
+    ck = list_checkpoints(root)
+    scores = {}
+    for which, c in (("start", ck[0]), ("end", ck[-1])):
+        models, cfg, _ = load_models(root, c.name)
+        suite = get_suite(cfg.suite)
+        scen = suite.resolve_scenarios(cfg.scenarios or None)
+        key = "success" if suite.metric == "success" else "return"
+        res = []
+        for i in range(-(-episodes // 10)):     # 10 at a time: the pool holds 10 environments per scenario
+            n = min(10, episodes - 10 * i)      # positions TUNING_SEED + 1000 k + 10 i + j: one call's positions
+            with torch.no_grad():
+                res += evaluate_policy(models, suite, scen, n, seed=TUNING_SEED + 10 * i)[0]
+        res.sort(key=lambda r: r["seed"])
+        scores[which] = np.array([r[key] for r in res], dtype=float)
+        seeds = [r["seed"] for r in res]
+        if which == "start":
+            start_seeds = seeds
+        assert seeds == start_seeds, "start and end were evaluated on different positions"
+    d = scores["end"] - scores["start"]          # the same positions for start and end: paired per episode
+    return {k: row[k] for k in ("variant", "algo", "suite", "seed", "metric", "fingerprint")} | {
+        "session": root.name, "episodes_per_scenario": episodes, "episodes": int(len(d)), "start": float(scores["start"].mean()),
+        "end": float(scores["end"].mean()), "diff": float(d.mean()), "diff_se": float(d.std(ddof=1) / np.sqrt(len(d)))}
+
+
+def precise(variants: tuple[str, ...] = ("bc",), suites: tuple[str, ...] = ("hopper", "fetch", "mt10"),
+            episodes: int = 50, min_per_suite: int = 200, workers: int = 2,
+            work: Path = Path("sessions/ablation-finetune"), out: Path = Path("docs/results/finetune_precise.json")) -> list[dict]:
+    """Re-measure the start and the end of finished ablation sessions with many more episodes.
+
+    The ablation's start and end (10 episodes per scenario) are as noisy as the differences it looks
+    for (MT10: ±0.045 per evaluation of 100 episodes, so ±0.06 on end − start). Here the iteration-0 and the
+    final checkpoint of each finished session of ``variants`` × ``suites`` are evaluated on the same
+    ``episodes`` per scenario (at least ``min_per_suite`` per suite) of the tuning positions, so each
+    episode's end − start is a paired difference; the table gives mean ± std over seeds and, per
+    seed, the standard error of its paired difference. Resumable: sessions already in ``out`` at the
+    same episodes are kept, not re-run. Nothing is chosen from this: it measures.
+
+    Args:
+        variants: ablation variants whose sessions to re-measure (bc is today's default recipe).
+        suites: suites to re-measure (ML5's train scenarios start and end at 1.00: nothing to resolve).
+        episodes: episodes per scenario for the start and the end checkpoint (the ablation used 10).
+        min_per_suite: at least this many episodes per suite (Fetch and Hopper have one scenario).
+        workers: sessions evaluated at once, one torch thread each.
+        work: the ablation's sessions folder.
+        out: the results file (.json; a .md table beside it); rows in it are kept and skipped.
+    """
+    from seairl.envs import SUITES, get_suite
+
+    for name, given, valid in (("--variants", variants, VARIANTS), ("--suites", suites, SUITES)):
+        bad = [x for x in given if x not in valid]
+        if bad:
+            raise SystemExit(f"{name}: unknown {', '.join(map(repr, bad))}; valid: {', '.join(valid)}")
+    out = Path(out)
+    rows = json.loads(out.read_text())["rows"] if out.exists() else []     # resumable: measured rows are kept
+    have = {(r["session"], r["episodes_per_scenario"]) for r in rows}
+    jobs = []
+    for suite in suites:
+        eps = max(episodes, -(-min_per_suite // len(get_suite(suite).resolve_scenarios(None))))
+        for v in variants:
+            for p in sorted(Path(work).glob(f"{v}-*-{suite}-s*/ablation.json")):
+                r = json.loads(p.read_text())
+                if r["variant"] == v and r.get("fingerprint") == current_fingerprint(r["algo"], suite) \
+                        and (p.parent.name, eps) not in have:
+                    jobs.append((str(p.parent), eps))
+    if not jobs and not rows:
+        raise SystemExit(f"no finished sessions at today's defaults under {work} for {variants} × {suites}")
+    t0 = time.time()
+    with mp.get_context("spawn").Pool(workers, maxtasksperchild=1) as pool:
+        for i, r in enumerate(pool.imap_unordered(_precise_job, jobs), 1):
+            print(f"[{i}/{len(jobs)} {time.time() - t0:.0f}s] {r['variant']} {r['suite']} s{r['seed']}: start {r['start']:.3f} "
+                  f"end {r['end']:.3f} diff {r['diff']:+.3f} ± {r['diff_se']:.3f} (se, {r['episodes']} episodes)", flush=True)
+            rows.append(r)
+            _write_precise(out, rows, episodes, min_per_suite)
+    return _write_precise(out, rows, episodes, min_per_suite)
+
+
+def _write_precise(out: Path, rows: list[dict], episodes: int, min_per_suite: int) -> list[dict]:
+    import pandas as pd
+
+    rows.sort(key=lambda r: (r["suite"], r["variant"], r["seed"]))
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps({"meta": {"tuning_seed": TUNING_SEED, "date": time.strftime("%Y-%m-%d"),
+                                        "command": "python -m seairl.bench.finetune precise"}, "rows": rows}, indent=2))
+    df = pd.DataFrame(rows)
+    lines = ["| variant | algo | suite | metric | episodes per seed | start | end | end − start (over seeds) | per seed: end − start ± se |",
+             "|---|---|---|---|---:|---:|---:|---:|---|"]
+    for (suite, algo, variant), g in df.groupby(["suite", "algo", "variant"], sort=False):
+        fmt = (lambda x: f"{x:.3f}") if g["metric"].iloc[0] == "success" else (lambda x: f"{x:,.0f}")
+        per = "; ".join(f"s{r.seed}: {fmt(r.diff)} ± {fmt(r.diff_se)}" for r in g.itertuples())
+        lines.append(f"| {variant} | {algo} | {suite} | {g['metric'].iloc[0]} | {g['episodes'].iloc[0]} "
+                     f"| {fmt(g['start'].mean())} ± {fmt(g['start'].std(ddof=0))} | {fmt(g['end'].mean())} ± {fmt(g['end'].std(ddof=0))} "
+                     f"| {fmt(g['diff'].mean())} ± {fmt(g['diff'].std(ddof=0))} | {per} |")
+    md = (f"# Fine-tuning: start and end measured precisely\n\n`python -m seairl.bench.finetune precise` on {time.strftime('%Y-%m-%d')}: "
+          f"the iteration-0 and final checkpoints of the fine-tuning ablation's sessions (docs/results/finetune_ablation.md), "
+          f"evaluated on the same tuning positions (seed {TUNING_SEED:,} + j, deterministic) with {episodes} episodes per "
+          f"scenario (at least {min_per_suite} per suite) instead of 10: each episode's end − start is paired. "
+          "Mean ± std over seeds; se = standard error of one seed's paired difference (evaluation noise only). "
+          "The final checkpoint, never the best.\n\n" + "\n".join(lines) + "\n")
+    out.with_suffix(".md").write_text(md)
+    return rows
+
+
 if __name__ == "__main__":
     import sys
 
     import tyro
     if sys.argv[1:2] == ["table"]:          # python -m seairl.bench.finetune table: rebuild the results files
         tyro.cli(write_results, args=sys.argv[2:])
+    elif sys.argv[1:2] == ["precise"]:      # python -m seairl.bench.finetune precise: start/end with many episodes
+        tyro.cli(precise, args=sys.argv[2:])
     else:
         tyro.cli(main)

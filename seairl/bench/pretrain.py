@@ -160,6 +160,9 @@ def main(argv=None):
 def write(out: Path, rows: list[dict], a) -> None:
     out.parent.mkdir(parents=True, exist_ok=True)
     meta = {"command": "python -m seairl.bench.pretrain --suites " + " ".join(a.suites) + f" --seeds {a.seeds}"
+            + (f" --episodes {a.episodes}" if a.episodes != 10 else "")
+            + (" --algos " + " ".join(a.algos) if a.algos != ["bc", "gail", "seairl"] else "")
+            + (f" --eval-seed {a.eval_seed}" if a.eval_seed != TUNING_SEED else "")
             + (" --set " + " ".join(a.set) if a.set else ""), "eval_seed": a.eval_seed,
             "episodes_per_scenario": a.episodes, "threads": 1, "host": platform.node(),
             "date": time.strftime("%Y-%m-%d"), "shared_starts": SHARED}

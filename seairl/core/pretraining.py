@@ -147,10 +147,25 @@ def pretrain_policy(policy, posterior, feats: torch.Tensor, actions: torch.Tenso
     history = []
     ctx_c = ctx_a = None
 
+    # The held-out measurement and the context refresh are one closed pass over the held-out and the
+    # training episodes together (the pass is sequential in t, so its cost is its length, not its batch:
+    # two passes cost twice one; Hopper's 1,000-step episodes made them ~20 % of the fit).
+    separate = K > 0 and not (len(va_eps) == len(tr_eps) and np.array_equal(va_eps, tr_eps))
+    nv = len(va_eps)
+    Sj, Aj, Mj = (torch.cat([Sv, St]), torch.cat([Av, At]), torch.cat([Mv, Mt])) if separate else (Sv, Av, Mv)
+
     def refresh():
         nonlocal ctx_c, ctx_a
         if K > 0:
             _, _, ctx_c, ctx_a, _ = closed_pass(posterior, policy, St, At, Mt, prev_action)
+
+    def heldout_and_refresh():
+        """Held-out (log π, μ, c) with the current networks, and the training windows' context refreshed."""
+        nonlocal ctx_c, ctx_a
+        lp, mu, cp, ap, cv = closed_pass(posterior, policy, Sj, Aj, Mj, prev_action)
+        if K > 0:
+            ctx_c, ctx_a = (cp[nv:], ap[nv:]) if separate else (cp, ap)
+        return lp[:nv], mu[:nv], cv[:nv]
 
     def temperature(step):
         return temp_start * (temp_end / temp_start) ** min(step / max(temp_steps, 1), 1.0)
@@ -188,7 +203,7 @@ def pretrain_policy(policy, posterior, feats: torch.Tensor, actions: torch.Tenso
         loss_v = float(loss.detach())
         last = step == max_steps - 1
         if (step + 1) % eval_every == 0 or last:
-            lp, mu, _, _, cv = closed_pass(posterior, policy, Sv, Av, Mv, prev_action)
+            lp, mu, cv = heldout_and_refresh()
             nll = profile_nll(policy.pre_squash(Av), mu, Mv)
             sw = float(((cv[:, 1:] != cv[:, :-1]).float() * Mv[:, 1:]).sum() / Mv[:, 1:].sum().clamp_min(1)) if K else 0.0
             rec = {"pretrain/step": step + 1, "pretrain/heldout_neg_log_pi": nll, "pretrain/train_loss": loss_v,
@@ -208,7 +223,6 @@ def pretrain_policy(policy, posterior, feats: torch.Tensor, actions: torch.Tenso
             if counting and bad >= patience:
                 stopped = "patience"
                 break
-            refresh()
     bar.close()
     steps = step + 1
     if best_state is not None:

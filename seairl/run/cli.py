@@ -266,7 +266,8 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
               init: Literal["phase1", "scratch"] = "phase1", learner: Literal["ppo", "sac"] = "ppo",
               reward: Literal["learned", "env"] = "learned", controls: bool = False, bc: str = "",
               seed: int = 0, eval_every: int = 10, eval_episodes: int = 0, eval_seed: int = 2_000_000,
-              name: str = "", overwrite: bool = False) -> None:
+              name: str = "", overwrite: bool = False, policy_warmup: int = 0,
+              scenarios: Literal["transfer", "train"] = "transfer") -> None:
     """Train a new policy on SESSION's frozen learned reward + posterior in the transfer scenarios.
 
     One multi-scenario policy for the suite's transfer scenarios, through :class:`seairl.LearnedReward`
@@ -300,6 +301,11 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
         name: the results folder under transfer/ (default: <init> for PPO on the learned reward, else
             [oracle-]<learner>-<init>).
         overwrite: move an existing results folder of that name to .trash/ first.
+        policy_warmup: environment steps at the start during which only the critics (SAC) or V (PPO) learn
+            and π stays as it started (0 = none).
+        scenarios: transfer (the suite's transfer scenarios), or train: the same run on the session's
+            train scenarios, a tuning harness for transfer settings that looks at no transfer scenario
+            (folder name ends in -train).
     """
     from seairl.core.config import check_range
     from seairl.io.sessions import read_config
@@ -309,6 +315,10 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
     check_range("eval_every", eval_every, 0)
     check_range("eval_episodes", eval_episodes, 0)
     check_range("seed", seed, 0)
+    check_range("policy_warmup", policy_warmup, 0)
+    if controls and scenarios == "train":
+        raise SystemExit("error: --controls measures the transfer scenarios; drop --scenarios train "
+                         "(run the oracle on the train scenarios with --reward env --scenarios train)")
     cfg = read_config(session)
     if cfg.suite != suite:
         raise SystemExit(f"error: session {session} was trained on {cfg.suite!r}, not --suite {suite!r}")
@@ -320,7 +330,8 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
         raise SystemExit(f"error: --bc {bc} is not a session folder (no config.json)")
     check_range("eval_seed", eval_seed, 0)
     kw = dict(steps=steps, init=init, seed=seed, eval_every=eval_every, eval_episodes=eval_episodes or None,
-              learner=learner, overwrite=overwrite, eval_seed=eval_seed)
+              learner=learner, overwrite=overwrite, eval_seed=eval_seed, policy_warmup=policy_warmup,
+              scenarios=scenarios)
     out = {"learned" if controls else reward: transfer(session, reward=reward, name=name or None, **kw)}
     if controls:
         out["oracle"] = transfer(session, reward="env", **kw)

@@ -51,15 +51,16 @@ from ..io.sessions import claim_folder, session_trash, write_table
 LEARNERS = ("ppo", "sac")
 INITS = ("phase1", "scratch")
 REWARDS = ("learned", "env")
+SCENARIO_SETS = ("transfer", "train")
 TRANSFER_EVAL_SEED = 2_000_000
 
 
-def default_name(init: str, learner: str = "ppo", reward: str = "learned") -> str:
+def default_name(init: str, learner: str = "ppo", reward: str = "learned", scenarios: str = "transfer",
+                 policy_warmup: int = 0) -> str:
     """``transfer/<name>/`` of a run: ``<init>`` for PPO on the learned reward (the grid's), else
-    ``[oracle-]<learner>-<init>``."""
-    if learner == "ppo" and reward == "learned":
-        return init
-    return f"{'oracle-' if reward == 'env' else ''}{learner}-{init}"
+    ``[oracle-]<learner>-<init>``; ``-warmup<N>`` with a policy warm-up, ``-train`` on the train scenarios."""
+    name = init if learner == "ppo" and reward == "learned" else f"{'oracle-' if reward == 'env' else ''}{learner}-{init}"
+    return name + (f"-warmup{policy_warmup}" if policy_warmup else "") + ("-train" if scenarios == "train" else "")
 
 
 def _claim(session_dir: Path, name: str, overwrite: bool, what: str):
@@ -85,12 +86,17 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
              eval_every: int = 10, eval_episodes: int | None = None, progress: bool = True,
              checkpoint=None, final_episodes: int | None = None, name: str | None = None,
              overwrite: bool = False, learner: str = "ppo", reward: str = "learned",
-             eval_seed: int = TRANSFER_EVAL_SEED) -> dict:
+             eval_seed: int = TRANSFER_EVAL_SEED, scenarios: str = "transfer", policy_warmup: int = 0) -> dict:
     """Train a policy with ``learner`` on ``reward`` (``learned``, or ``env`` = the oracle) in the
     transfer scenarios from ``init``; evaluates at the start, every ``eval_every`` iterations with
     ``eval_episodes`` per scenario and at the end with ``final_episodes`` (default: the same), on
     positions drawn from ``eval_seed`` (the reported runs' 2,000,000; a budget search uses other, tuning
     positions, so no reported evaluation is looked at).
+
+    ``scenarios="train"`` runs the same thing on the session's *train* scenarios instead (its
+    demonstrated ones): a tuning harness, so that a transfer-phase setting (e.g. ``policy_warmup``) can
+    be chosen where choosing looks at no transfer scenario. ``policy_warmup``: for the first this many
+    environment steps only the critics (SAC) or V (PPO) learn, π stays as it started.
 
     Results go to ``<session>/transfer/<name>/`` (default: :func:`default_name`), claimed like a session
     (:func:`seairl.io.sessions.claim_folder`): an existing folder is refused unless ``overwrite`` moves
@@ -99,6 +105,9 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     from ..core.config import check_range
     check_range("steps", steps, 1)
     check_range("eval_every", eval_every, 0)
+    check_range("policy_warmup", policy_warmup, 0)
+    if scenarios not in SCENARIO_SETS:
+        raise ValueError(f"scenarios must be one of {', '.join(SCENARIO_SETS)}, got {scenarios!r}")
     models, cfg, st = load_models(session_dir, checkpoint)
     if cfg.algo == "bc":
         from ..core.config import ConfigError
@@ -118,7 +127,7 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
         if v not in ok:
             raise ValueError(f"{opt} must be one of {', '.join(ok)}, got {v!r}")
     session_dir = Path(session_dir)
-    name = name or default_name(init, learner, reward)
+    name = name or default_name(init, learner, reward, scenarios, policy_warmup)
     from ..core.config import check_session_name
     check_session_name(name, "--name")
     out_dir = session_dir / "transfer" / name
@@ -126,8 +135,8 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     try:
         t0 = time.time()
         out = _transfer(learned, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
-                        final_episodes, learner, reward, st, eval_seed)
-        out.update(session=str(session_dir), name=name, steps=steps, seed=seed, learner=learner, reward=reward,
+                        final_episodes, learner, reward, st, eval_seed, scenarios, policy_warmup)
+        out.update(scenarios=scenarios, policy_warmup=policy_warmup, session=str(session_dir), name=name, steps=steps, seed=seed, learner=learner, reward=reward,
                    algo=cfg.algo, session_seed=cfg.seed, wall_time_s=time.time() - t0,
                    checkpoint=str(checkpoint) if checkpoint else "latest")
         write_json(out_dir / "run.json", out)
@@ -167,9 +176,9 @@ class TransferRollout:
     with the same seeds serve (tests/test_reward_transfer.py pins it): r̂ and c' from the clipped
     action the environment took, c' = c at a terminal step with an absorbing state."""
 
-    def __init__(self, reward: Reward, suite, n: int, seed: int, absorbing: bool):
+    def __init__(self, reward: Reward, suite, n: int, seed: int, absorbing: bool, scenarios=None):
         self.reward, self.models, self.n, self.absorbing = reward, reward.models, n, absorbing
-        self.envs = suite.make_vec(n, transfer=True, seed=seed * 10_000)
+        self.envs = suite.make_vec(n, scenarios, transfer=scenarios is None, seed=seed * 10_000)
         obs, _ = self.envs.reset(seed=seed)
         self.stepper = RolloutStepper(self.models, n, sample_c=False, sample_a=False)
         self.s = self.stepper.features(obs)
@@ -243,7 +252,8 @@ class TransferRollout:
 
 
 def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
-              final_episodes, learner_name, reward_source, st, eval_seed=TRANSFER_EVAL_SEED) -> dict:
+              final_episodes, learner_name, reward_source, st, eval_seed=TRANSFER_EVAL_SEED,
+              scenarios="transfer", policy_warmup=0) -> dict:
     models, scale = reward.models, reward.sigma
     K, S = models.latent_dim, models.obs_dim
     gen = torch.Generator().manual_seed(seed)
@@ -267,13 +277,14 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
     eval_models = copy.copy(models)
     eval_models.policy = policy                    # Q still drives c at evaluation
     N, T = cfg.num_envs, learner.rollout_steps
-    rollout = TransferRollout(reward, suite, N, seed, cfg.absorbing)
+    scen = suite.transfer_scenarios if scenarios == "transfer" else suite.resolve_scenarios(cfg.scenarios or None)
+    rollout = TransferRollout(reward, suite, N, seed, cfg.absorbing, None if scenarios == "transfer" else scen)
     episodes = eval_episodes or cfg.eval_episodes
     metrics, evals = [], []
 
     def run_eval(it, env_steps, n=episodes):
-        res, _ = evaluate_policy(eval_models, suite, suite.transfer_scenarios, n, seed=eval_seed)
-        evals.extend(_scenario_rows(res, suite.transfer_scenarios, iteration=it, env_step=env_steps))
+        res, _ = evaluate_policy(eval_models, suite, scen, n, seed=eval_seed)
+        evals.extend(_scenario_rows(res, scen, iteration=it, env_step=env_steps))
         write_table(out_dir / "evals.parquet", evals)
         return float(np.mean([r["success"] for r in res]))
 
@@ -281,13 +292,15 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
         succ0 = run_eval(0, 0)
         metrics.append({"iteration": 0, "env_step": 0, "eval/success_rate": succ0})
         iters = math.ceil(steps / (N * T))
-        tag = f"{'oracle ' if reward_source == 'env' else ''}{learner_name}, {init}"
+        tag = (f"{'oracle ' if reward_source == 'env' else ''}{learner_name}, {init}"
+               + (f", warm-up {policy_warmup:,}" if policy_warmup else "") + (", TRAIN scenarios" if scenarios == "train" else ""))
         bar = tqdm(range(1, iters + 1), desc=f"transfer ({tag})", disable=not progress)
         env_steps, t0 = 0, time.time()
         oracle_scale = None                 # the env reward's std over the first rollout (oracle only)
         for it in bar:
             B = rollout.collect(policy, value if learner_name == "ppo" else None, T, gen)
             env_steps += N * T
+            frozen = env_steps <= policy_warmup         # the warm-up: critics / V only, π as it started
             if reward_source == "env":
                 if oracle_scale is None:
                     oracle_scale = max(float(B["r_env"].std()), 1e-8)
@@ -297,7 +310,8 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
             flat = lambda x: x.reshape(N * T, *x.shape[2:])
             if learner_name == "ppo":
                 out = learner.update(LearnerBatch(flat(B["s"]), flat(B["c"]), flat(B["a"]), flat(B["logp"]), r_learn,
-                                                  B["v"], B["term"], B["end"], v_next=B["v_next"]))
+                                                  B["v"], B["term"], B["end"], v_next=B["v_next"]),
+                                     policy_frozen=frozen)
             else:
                 learner.observe({"s": flat(B["s"]), "a": flat(B["a"]), "c": flat(B["ci"]),
                                  "s_next": flat(B["sn"]), "c_next": flat(B["cni"]), "terminal": flat(B["term"]),
@@ -305,7 +319,7 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
                 out = {"sac/buffer": len(learner.buffer)}
                 if learner.ready:
                     R = learner.sample(learner.updates_per_iteration(N * T) * cfg.sac_batch, log_pi=False)
-                    out = learner.update(R, R["r"])
+                    out = learner.update(R, R["r"], policy_frozen=frozen)
             row = {"iteration": it, "env_step": env_steps, "wall_time": time.time() - t0,
                    "reward/r_hat_mean": float(B["r"].mean()) * scale, "reward/scale": scale,
                    "reward/env_mean": float(B["r_env"].mean()),
