@@ -432,3 +432,51 @@ def test_policy_warmup_and_the_train_scenario_harness(ml5_sessions, monkeypatch)
         pol = torch.load(session / "transfer" / name / "policy.pt", weights_only=True)["policy"]
         same = all(torch.equal(pol[k], start[k]) for k in start)
         assert same != moved, (warmup, same)
+
+
+def test_sac_target_entropy_from_the_start_and_the_anchor(ml5_sessions, monkeypatch):
+    """--target-entropy start: the temperature's target is −mean log π of the start policy's actions in
+    the first rollout; --anchor W: the actor's extra loss is W × max(|Q̄|, 1) × E‖a_π − a_start‖² (0 at the
+    start), its weight annealed towards 0 over the run; bad values are refused naming the option."""
+    import copy
+
+    import seairl.training.transfer as T
+    from seairl.core.config import ConfigError, transfer_config
+    session = ml5_sessions["seairl"]
+    models, cfg, _ = load_models(session)
+    pol = T.start_policy(models, transfer_config(cfg, "sac", "phase1"), "phase1", squash=True)
+    start = copy.deepcopy(pol)
+    s = torch.randn(6, models.obs_dim + 1); c1h = models.one_hot(torch.tensor([0, 1, 0, 1, 0, 1]))
+    rows = {"s": s, "c1h": c1h}
+    idx = torch.arange(6)
+    assert float(T.anchor_term(pol, start, rows, 3.0)(idx, None).detach()) == 0.0
+    with torch.no_grad():
+        for p in pol.mean_net.parameters():
+            p.add_(0.1)
+    want = 3.0 * ((pol.mean_action(s, c1h) - start.mean_action(s, c1h)) ** 2).sum(-1).mean()
+    torch.testing.assert_close(T.anchor_term(pol, start, rows, 3.0)(idx, None), want)
+
+    first = []
+    real_collect = T.TransferRollout.collect
+
+    def spy(self, *a, **kw):
+        B = real_collect(self, *a, **kw)
+        first.append(B["logp"].clone())
+        return B
+    monkeypatch.setattr(T.TransferRollout, "collect", spy)
+    monkeypatch.setattr(T.SAC, "ready", property(lambda self: len(self.buffer) >= 64))
+    out = T.transfer(session, steps=192, init="phase1", seed=0, eval_every=0, progress=False, learner="sac",
+                     reward="env", target_entropy="start", anchor=0.5)
+    m = read_table(Path(out["out"]), "metrics")
+    assert Path(out["out"]).name == "oracle-sac-phase1-entstart-anchor0.5"
+    assert m["sac/target_entropy"].dropna().nunique() == 1
+    assert float(m["sac/target_entropy"].dropna().iloc[0]) == pytest.approx(float(-first[0].mean()), rel=1e-5)
+    upd = m.dropna(subset=["transfer/anchor_weight"])        # 3 iterations of 64 steps, an update after each
+    w, q = upd["transfer/anchor_weight"].to_numpy(), upd["sac/q_mean"].to_numpy()
+    want = [0.5 * (1 - 64 * i / 192) * max(abs(q[i - 1]) if i else 1.0, 1.0) for i in range(3)]
+    np.testing.assert_allclose(w, want, rtol=1e-6)
+    for kw, opt in ((dict(learner="sac", target_entropy="lots"), "--target-entropy"), (dict(learner="ppo", anchor=1.0), "--anchor"),
+                    (dict(learner="ppo", target_entropy="start"), "--target-entropy"), (dict(learner="sac", anchor=-1.0), "--anchor")):
+        with pytest.raises(ConfigError, match=opt):
+            T.transfer(session, steps=64, progress=False, name="never", **kw)
+    assert not (session / "transfer" / "never").exists()

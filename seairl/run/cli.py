@@ -267,7 +267,7 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
               reward: Literal["learned", "env"] = "learned", controls: bool = False, bc: str = "",
               seed: int = 0, eval_every: int = 10, eval_episodes: int = 0, eval_seed: int = 2_000_000,
               name: str = "", overwrite: bool = False, policy_warmup: int = 0,
-              scenarios: Literal["transfer", "train"] = "transfer") -> None:
+              scenarios: Literal["transfer", "train"] = "transfer", target_entropy: str = "", anchor: float = 0.0) -> None:
     """Train a new policy on SESSION's frozen learned reward + posterior in the transfer scenarios.
 
     One multi-scenario policy for the suite's transfer scenarios, through :class:`seairl.LearnedReward`
@@ -306,6 +306,12 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
         scenarios: transfer (the suite's transfer scenarios), or train: the same run on the session's
             train scenarios, a tuning harness for transfer settings that looks at no transfer scenario
             (folder name ends in -train).
+        target_entropy: SAC's learned-temperature target: empty = the session's (sac_target_entropy x |A|,
+            -|A| by default), start = the start policy's own entropy over its first rollout, or a number per
+            action dimension.
+        anchor: SAC, a deviation for a pretrained start: weight of the actor-loss term that keeps pi's
+            deterministic action near the start policy's on replayed states (x the critics' mean |Q|, as
+            TD3+BC), annealed to 0 over the run (0 = off).
     """
     from seairl.core.config import check_range
     from seairl.io.sessions import read_config
@@ -331,7 +337,7 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
     check_range("eval_seed", eval_seed, 0)
     kw = dict(steps=steps, init=init, seed=seed, eval_every=eval_every, eval_episodes=eval_episodes or None,
               learner=learner, overwrite=overwrite, eval_seed=eval_seed, policy_warmup=policy_warmup,
-              scenarios=scenarios)
+              scenarios=scenarios, target_entropy=target_entropy, anchor=anchor)
     out = {"learned" if controls else reward: transfer(session, reward=reward, name=name or None, **kw)}
     if controls:
         out["oracle"] = transfer(session, reward="env", **kw)

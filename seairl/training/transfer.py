@@ -56,11 +56,30 @@ TRANSFER_EVAL_SEED = 2_000_000
 
 
 def default_name(init: str, learner: str = "ppo", reward: str = "learned", scenarios: str = "transfer",
-                 policy_warmup: int = 0) -> str:
+                 policy_warmup: int = 0, target_entropy: str = "", anchor: float = 0.0) -> str:
     """``transfer/<name>/`` of a run: ``<init>`` for PPO on the learned reward (the grid's), else
-    ``[oracle-]<learner>-<init>``; ``-warmup<N>`` with a policy warm-up, ``-train`` on the train scenarios."""
+    ``[oracle-]<learner>-<init>``; ``-warmup<N>`` with a policy warm-up, ``-ent<H>`` with a target
+    entropy, ``-train`` on the train scenarios."""
     name = init if learner == "ppo" and reward == "learned" else f"{'oracle-' if reward == 'env' else ''}{learner}-{init}"
-    return name + (f"-warmup{policy_warmup}" if policy_warmup else "") + ("-train" if scenarios == "train" else "")
+    return (name + (f"-warmup{policy_warmup}" if policy_warmup else "") + (f"-ent{target_entropy}" if target_entropy else "")
+            + (f"-anchor{anchor:g}" if anchor else "")
+            + ("-train" if scenarios == "train" else ""))
+
+
+def parse_target_entropy(value: str) -> str:
+    """``--target-entropy``: "" (the session's ``sac_target_entropy`` × |A|), ``start`` or a number
+    (per action dimension); returns it normalised, or raises naming the option."""
+    from ..core.config import ConfigError
+    v = str(value).strip()
+    if v in ("", "start"):
+        return v
+    try:
+        x = float(v)
+    except ValueError:
+        raise ConfigError(f"--target-entropy must be 'start' or a number (per action dimension), got {value!r}") from None
+    if not math.isfinite(x):
+        raise ConfigError(f"--target-entropy must be finite, got {value!r}")
+    return f"{x:g}"
 
 
 def _claim(session_dir: Path, name: str, overwrite: bool, what: str):
@@ -86,7 +105,8 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
              eval_every: int = 10, eval_episodes: int | None = None, progress: bool = True,
              checkpoint=None, final_episodes: int | None = None, name: str | None = None,
              overwrite: bool = False, learner: str = "ppo", reward: str = "learned",
-             eval_seed: int = TRANSFER_EVAL_SEED, scenarios: str = "transfer", policy_warmup: int = 0) -> dict:
+             eval_seed: int = TRANSFER_EVAL_SEED, scenarios: str = "transfer", policy_warmup: int = 0,
+             target_entropy: str = "", anchor: float = 0.0) -> dict:
     """Train a policy with ``learner`` on ``reward`` (``learned``, or ``env`` = the oracle) in the
     transfer scenarios from ``init``; evaluates at the start, every ``eval_every`` iterations with
     ``eval_episodes`` per scenario and at the end with ``final_episodes`` (default: the same), on
@@ -97,6 +117,15 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     demonstrated ones): a tuning harness, so that a transfer-phase setting (e.g. ``policy_warmup``) can
     be chosen where choosing looks at no transfer scenario. ``policy_warmup``: for the first this many
     environment steps only the critics (SAC) or V (PPO) learn, π stays as it started.
+    ``target_entropy`` (SAC): the learned temperature's target H̄ — "" the session's
+    (``sac_target_entropy`` × |A|, −|A| by default), ``start`` the start policy's own entropy (−mean log π
+    of its actions over the first rollout; a pretrained π is far more certain than −|A|, and SAC's
+    temperature then widens it), or a number per action dimension.
+    ``anchor`` (SAC): a deviation for a pretrained start — the actor's loss gains
+    ``anchor × |Q̄| × E‖a_π(s,c) − a_start(s,c)‖²`` on the replayed states (deterministic actions of π
+    and of the frozen start policy; |Q̄| the critics' mean target of the last update, the TD3+BC
+    normalisation, so the weight does not depend on the reward's scale), annealed linearly to 0 over
+    the run's steps.
 
     Results go to ``<session>/transfer/<name>/`` (default: :func:`default_name`), claimed like a session
     (:func:`seairl.io.sessions.claim_folder`): an existing folder is refused unless ``overwrite`` moves
@@ -106,6 +135,14 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     check_range("steps", steps, 1)
     check_range("eval_every", eval_every, 0)
     check_range("policy_warmup", policy_warmup, 0)
+    target_entropy = parse_target_entropy(target_entropy)
+    check_range("anchor", anchor, 0)
+    if anchor and learner != "sac":
+        from ..core.config import ConfigError
+        raise ConfigError(f"--anchor is SAC's (an actor-loss term); --learner {learner} has none")
+    if target_entropy and learner != "sac":
+        from ..core.config import ConfigError
+        raise ConfigError(f"--target-entropy is SAC's (the learned temperature's target); --learner {learner} has none")
     if scenarios not in SCENARIO_SETS:
         raise ValueError(f"scenarios must be one of {', '.join(SCENARIO_SETS)}, got {scenarios!r}")
     models, cfg, st = load_models(session_dir, checkpoint)
@@ -127,7 +164,7 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
         if v not in ok:
             raise ValueError(f"{opt} must be one of {', '.join(ok)}, got {v!r}")
     session_dir = Path(session_dir)
-    name = name or default_name(init, learner, reward, scenarios, policy_warmup)
+    name = name or default_name(init, learner, reward, scenarios, policy_warmup, target_entropy, anchor)
     from ..core.config import check_session_name
     check_session_name(name, "--name")
     out_dir = session_dir / "transfer" / name
@@ -135,8 +172,8 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     try:
         t0 = time.time()
         out = _transfer(learned, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
-                        final_episodes, learner, reward, st, eval_seed, scenarios, policy_warmup)
-        out.update(scenarios=scenarios, policy_warmup=policy_warmup, session=str(session_dir), name=name, steps=steps, seed=seed, learner=learner, reward=reward,
+                        final_episodes, learner, reward, st, eval_seed, scenarios, policy_warmup, target_entropy, anchor)
+        out.update(scenarios=scenarios, policy_warmup=policy_warmup, target_entropy=target_entropy or "session", anchor=anchor, session=str(session_dir), name=name, steps=steps, seed=seed, learner=learner, reward=reward,
                    algo=cfg.algo, session_seed=cfg.seed, wall_time_s=time.time() - t0,
                    checkpoint=str(checkpoint) if checkpoint else "latest")
         write_json(out_dir / "run.json", out)
@@ -147,6 +184,17 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
         raise
     finally:
         claim.release()
+
+
+def anchor_term(policy, start, rows: dict, weight: float):
+    """SAC's ``extra_loss`` for ``--anchor``: ``weight`` × E‖a_π(s,c) − a_start(s,c)‖² over a minibatch's
+    rows of ``rows`` (deterministic actions; ``start`` frozen)."""
+    def term(idx, _log_prob):
+        s, c1h = rows["s"][idx], rows["c1h"][idx]
+        with torch.no_grad():
+            a0 = start.mean_action(s, c1h)
+        return weight * ((policy.mean_action(s, c1h) - a0) ** 2).sum(-1).mean()
+    return term
 
 
 def start_policy(models, cfg, init: str, squash: bool) -> GaussianPolicy:
@@ -253,7 +301,7 @@ class TransferRollout:
 
 def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
               final_episodes, learner_name, reward_source, st, eval_seed=TRANSFER_EVAL_SEED,
-              scenarios="transfer", policy_warmup=0) -> dict:
+              scenarios="transfer", policy_warmup=0, target_entropy="", anchor=0.0) -> dict:
     models, scale = reward.models, reward.sigma
     K, S = models.latent_dim, models.obs_dim
     gen = torch.Generator().manual_seed(seed)
@@ -274,6 +322,9 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
         learner = SAC(policy, models, cfg, gen, buffer_keys=TRANSFER_BUFFER_KEYS)
         if init == "phase1" and "sac" in st:        # a SAC session: its critics fitted the same reward
             learner.load_state_dict({"sac": {**st["sac"], "opt_actor": learner.opt_actor.state_dict()}})
+        if target_entropy not in ("", "start"):
+            learner.target_entropy = float(target_entropy) * models.act_dim
+    start = copy.deepcopy(policy).requires_grad_(False) if anchor else None
     eval_models = copy.copy(models)
     eval_models.policy = policy                    # Q still drives c at evaluation
     N, T = cfg.num_envs, learner.rollout_steps
@@ -297,8 +348,11 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
         bar = tqdm(range(1, iters + 1), desc=f"transfer ({tag})", disable=not progress)
         env_steps, t0 = 0, time.time()
         oracle_scale = None                 # the env reward's std over the first rollout (oracle only)
+        q_bar = 1.0                         # the critics' mean target of the last SAC update (--anchor)
         for it in bar:
             B = rollout.collect(policy, value if learner_name == "ppo" else None, T, gen)
+            if it == 1 and target_entropy == "start":      # the start's own entropy: −E[log π(a|s,c)] of its actions
+                learner.target_entropy = float(-B["logp"].mean())
             env_steps += N * T
             frozen = env_steps <= policy_warmup         # the warm-up: critics / V only, π as it started
             if reward_source == "env":
@@ -319,11 +373,18 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
                 out = {"sac/buffer": len(learner.buffer)}
                 if learner.ready:
                     R = learner.sample(learner.updates_per_iteration(N * T) * cfg.sac_batch, log_pi=False)
-                    out = learner.update(R, R["r"], policy_frozen=frozen)
+                    # --anchor: annealed linearly from the first update to 0 at the run's last step
+                    w = anchor * max(0.0, 1.0 - (env_steps - N * T) / steps) * max(abs(q_bar), 1.0)
+                    out = learner.update(R, R["r"], extra_loss=anchor_term(policy, start, R, w) if anchor else None,
+                                         policy_frozen=frozen)
+                    q_bar = float(out["sac/q_mean"])
+                    if anchor:
+                        out["transfer/anchor_weight"] = w
             row = {"iteration": it, "env_step": env_steps, "wall_time": time.time() - t0,
                    "reward/r_hat_mean": float(B["r"].mean()) * scale, "reward/scale": scale,
                    "reward/env_mean": float(B["r_env"].mean()),
                    **({"reward/oracle_scale": oracle_scale} if oracle_scale else {}),
+                   **({"sac/target_entropy": learner.target_entropy} if learner_name == "sac" else {}),
                    **{k: float(v.detach()) if torch.is_tensor(v) else float(v) for k, v in out.items()}}
             if (eval_every and it % eval_every == 0) or it == iters:
                 row["eval/success_rate"] = run_eval(it, env_steps, final_episodes or episodes if it == iters else episodes)
