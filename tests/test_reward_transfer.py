@@ -417,10 +417,10 @@ def test_policy_warmup_and_the_train_scenario_harness(ml5_sessions, monkeypatch)
         return real_vec(self, n, scenarios, seed=seed, transfer=transfer, **kw)
     monkeypatch.setattr(Suite, "make_vec", spy_vec)
     train = set(get_suite("ml5").resolve_scenarios(cfg.scenarios or None))
-    for warmup, moved in ((128, False), (64, True)):
+    for warmup, moved, alpha in ((128, False, None), (64, True, 0.05)):      # --alpha: a fixed temperature
         out = T.transfer(session, steps=128, init="phase1", seed=0, eval_every=1, progress=False, learner="sac",
-                         reward="env", scenarios="train", policy_warmup=warmup)
-        name = f"oracle-sac-phase1-warmup{warmup}-train"
+                         reward="env", scenarios="train", policy_warmup=warmup, alpha=alpha)
+        name = f"oracle-sac-phase1-warmup{warmup}{'-alpha0.05' if alpha else ''}-train"
         assert Path(out["out"]).name == name
         run = json.loads((session / "transfer" / name / "run.json").read_text())
         assert run["scenarios"] == "train" and run["policy_warmup"] == warmup
@@ -429,6 +429,8 @@ def test_policy_warmup_and_the_train_scenario_harness(ml5_sessions, monkeypatch)
         assert made[-1] == train                                           # the training rollouts' scenarios
         m = read_table(session / "transfer" / name, "metrics")
         assert (m.loc[m.iteration >= 1, "losses/value"] > 0).all()          # the critics learned throughout
+        if alpha:
+            np.testing.assert_allclose(m.loc[m.iteration >= 1, "sac/alpha"], alpha, rtol=1e-6)
         pol = torch.load(session / "transfer" / name / "policy.pt", weights_only=True)["policy"]
         same = all(torch.equal(pol[k], start[k]) for k in start)
         assert same != moved, (warmup, same)
@@ -476,7 +478,9 @@ def test_sac_target_entropy_from_the_start_and_the_anchor(ml5_sessions, monkeypa
     want = [0.5 * (1 - 64 * i / 192) * max(abs(q[i - 1]) if i else 1.0, 1.0) for i in range(3)]
     np.testing.assert_allclose(w, want, rtol=1e-6)
     for kw, opt in ((dict(learner="sac", target_entropy="lots"), "--target-entropy"), (dict(learner="ppo", anchor=1.0), "--anchor"),
-                    (dict(learner="ppo", target_entropy="start"), "--target-entropy"), (dict(learner="sac", anchor=-1.0), "--anchor")):
+                    (dict(learner="ppo", target_entropy="start"), "--target-entropy"), (dict(learner="sac", anchor=-1.0), "--anchor"),
+                    (dict(learner="ppo", alpha=0.1), "--alpha"), (dict(learner="sac", alpha=0.1, target_entropy="start"), "--alpha"),
+                    (dict(learner="sac", alpha=-0.1), "--alpha")):
         with pytest.raises(ConfigError, match=opt):
             T.transfer(session, steps=64, progress=False, name="never", **kw)
     assert not (session / "transfer" / "never").exists()

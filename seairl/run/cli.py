@@ -267,7 +267,8 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
               reward: Literal["learned", "env"] = "learned", controls: bool = False, bc: str = "",
               seed: int = 0, eval_every: int = 10, eval_episodes: int = 0, eval_seed: int = 2_000_000,
               name: str = "", overwrite: bool = False, policy_warmup: int = 0,
-              scenarios: Literal["transfer", "train"] = "transfer", target_entropy: str = "", anchor: float = 0.0) -> None:
+              scenarios: Literal["transfer", "train"] = "transfer", target_entropy: str = "", anchor: float = 0.0,
+              alpha: float = -1.0) -> None:
     """Train a new policy on SESSION's frozen learned reward + posterior in the transfer scenarios.
 
     One multi-scenario policy for the suite's transfer scenarios, through :class:`seairl.LearnedReward`
@@ -312,6 +313,7 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
         anchor: SAC, a deviation for a pretrained start: weight of the actor-loss term that keeps pi's
             deterministic action near the start policy's on replayed states (x the critics' mean |Q|, as
             TD3+BC), annealed to 0 over the run (0 = off).
+        alpha: SAC, a fixed entropy temperature >= 0 (negative = the session's, learned by default).
     """
     from seairl.core.config import check_range
     from seairl.io.sessions import read_config
@@ -337,7 +339,8 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
     check_range("eval_seed", eval_seed, 0)
     kw = dict(steps=steps, init=init, seed=seed, eval_every=eval_every, eval_episodes=eval_episodes or None,
               learner=learner, overwrite=overwrite, eval_seed=eval_seed, policy_warmup=policy_warmup,
-              scenarios=scenarios, target_entropy=target_entropy, anchor=anchor)
+              scenarios=scenarios, target_entropy=target_entropy, anchor=anchor,
+              alpha=None if alpha < 0 else alpha)
     out = {"learned" if controls else reward: transfer(session, reward=reward, name=name or None, **kw)}
     if controls:
         out["oracle"] = transfer(session, reward="env", **kw)

@@ -28,6 +28,7 @@ here is chosen by them.
 from __future__ import annotations
 
 import copy
+import dataclasses
 import math
 import time
 from pathlib import Path
@@ -56,13 +57,14 @@ TRANSFER_EVAL_SEED = 2_000_000
 
 
 def default_name(init: str, learner: str = "ppo", reward: str = "learned", scenarios: str = "transfer",
-                 policy_warmup: int = 0, target_entropy: str = "", anchor: float = 0.0) -> str:
+                 policy_warmup: int = 0, target_entropy: str = "", anchor: float = 0.0,
+                 alpha: float | None = None) -> str:
     """``transfer/<name>/`` of a run: ``<init>`` for PPO on the learned reward (the grid's), else
     ``[oracle-]<learner>-<init>``; ``-warmup<N>`` with a policy warm-up, ``-ent<H>`` with a target
     entropy, ``-train`` on the train scenarios."""
     name = init if learner == "ppo" and reward == "learned" else f"{'oracle-' if reward == 'env' else ''}{learner}-{init}"
     return (name + (f"-warmup{policy_warmup}" if policy_warmup else "") + (f"-ent{target_entropy}" if target_entropy else "")
-            + (f"-anchor{anchor:g}" if anchor else "")
+            + (f"-anchor{anchor:g}" if anchor else "") + (f"-alpha{alpha:g}" if alpha is not None else "")
             + ("-train" if scenarios == "train" else ""))
 
 
@@ -106,7 +108,7 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
              checkpoint=None, final_episodes: int | None = None, name: str | None = None,
              overwrite: bool = False, learner: str = "ppo", reward: str = "learned",
              eval_seed: int = TRANSFER_EVAL_SEED, scenarios: str = "transfer", policy_warmup: int = 0,
-             target_entropy: str = "", anchor: float = 0.0) -> dict:
+             target_entropy: str = "", anchor: float = 0.0, alpha: float | None = None) -> dict:
     """Train a policy with ``learner`` on ``reward`` (``learned``, or ``env`` = the oracle) in the
     transfer scenarios from ``init``; evaluates at the start, every ``eval_every`` iterations with
     ``eval_episodes`` per scenario and at the end with ``final_episodes`` (default: the same), on
@@ -121,6 +123,8 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     (``sac_target_entropy`` × |A|, −|A| by default), ``start`` the start policy's own entropy (−mean log π
     of its actions over the first rollout; a pretrained π is far more certain than −|A|, and SAC's
     temperature then widens it), or a number per action dimension.
+    ``alpha`` (SAC): a fixed entropy temperature α ≥ 0 instead of the session's (``sac_alpha``; learned
+    by default); ``target_entropy`` then has no effect and is refused.
     ``anchor`` (SAC): a deviation for a pretrained start — the actor's loss gains
     ``anchor × |Q̄| × E‖a_π(s,c) − a_start(s,c)‖²`` on the replayed states (deterministic actions of π
     and of the frozen start policy; |Q̄| the critics' mean target of the last update, the TD3+BC
@@ -137,6 +141,12 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     check_range("policy_warmup", policy_warmup, 0)
     target_entropy = parse_target_entropy(target_entropy)
     check_range("anchor", anchor, 0)
+    if alpha is not None:
+        from ..core.config import ConfigError
+        check_range("alpha", alpha, 0)
+        if learner != "sac" or target_entropy:
+            raise ConfigError("--alpha is SAC's fixed temperature: it needs --learner sac and no --target-entropy "
+                              f"(got --learner {learner}{', --target-entropy ' + target_entropy if target_entropy else ''})")
     if anchor and learner != "sac":
         from ..core.config import ConfigError
         raise ConfigError(f"--anchor is SAC's (an actor-loss term); --learner {learner} has none")
@@ -164,7 +174,7 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
         if v not in ok:
             raise ValueError(f"{opt} must be one of {', '.join(ok)}, got {v!r}")
     session_dir = Path(session_dir)
-    name = name or default_name(init, learner, reward, scenarios, policy_warmup, target_entropy, anchor)
+    name = name or default_name(init, learner, reward, scenarios, policy_warmup, target_entropy, anchor, alpha)
     from ..core.config import check_session_name
     check_session_name(name, "--name")
     out_dir = session_dir / "transfer" / name
@@ -172,8 +182,10 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     try:
         t0 = time.time()
         out = _transfer(learned, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
-                        final_episodes, learner, reward, st, eval_seed, scenarios, policy_warmup, target_entropy, anchor)
-        out.update(scenarios=scenarios, policy_warmup=policy_warmup, target_entropy=target_entropy or "session", anchor=anchor, session=str(session_dir), name=name, steps=steps, seed=seed, learner=learner, reward=reward,
+                        final_episodes, learner, reward, st, eval_seed, scenarios, policy_warmup, target_entropy, anchor,
+                        alpha)
+        out.update(scenarios=scenarios, policy_warmup=policy_warmup, target_entropy=target_entropy or "session", anchor=anchor,
+                   alpha="session" if alpha is None else alpha, session=str(session_dir), name=name, steps=steps, seed=seed, learner=learner, reward=reward,
                    algo=cfg.algo, session_seed=cfg.seed, wall_time_s=time.time() - t0,
                    checkpoint=str(checkpoint) if checkpoint else "latest")
         write_json(out_dir / "run.json", out)
@@ -301,11 +313,13 @@ class TransferRollout:
 
 def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
               final_episodes, learner_name, reward_source, st, eval_seed=TRANSFER_EVAL_SEED,
-              scenarios="transfer", policy_warmup=0, target_entropy="", anchor=0.0) -> dict:
+              scenarios="transfer", policy_warmup=0, target_entropy="", anchor=0.0, alpha=None) -> dict:
     models, scale = reward.models, reward.sigma
     K, S = models.latent_dim, models.obs_dim
     gen = torch.Generator().manual_seed(seed)
     cfg = transfer_config(cfg, learner_name, init)
+    if alpha is not None:
+        cfg = dataclasses.replace(cfg, sac_alpha=float(alpha))
     policy = start_policy(models, cfg, init, squash=learner_name == "sac")
     if learner_name == "ppo":
         if init == "phase1":
