@@ -18,6 +18,12 @@ five transfer scenarios together (each reset draws one, as in phase 1), not one 
   start, posterior c and budget on the environment's own reward, divided by its standard deviation
   over the first rollout (frozen) so it is on the O(1) scale the learned reward has. It says whether
   the budget is enough at all.
+* SAC from a pretrained start (measured on the train scenarios, docs/results/transfer_budget_search.md):
+  ``alpha`` (a fixed temperature), ``target_entropy`` (the learned temperature's target, e.g. the
+  start's own), ``policy_warmup`` (critics alone for the first N steps) and ``anchor`` (an annealed
+  actor-loss term that keeps π's action near the start's; a deviation from SAC, off by default).
+* ``scenarios="train"``: the same run on the session's train scenarios — a tuning harness, so
+  transfer settings are chosen without looking at a transfer scenario.
 
 Written to ``<session>/transfer/<name>/``: ``evals.parquet`` (the curve: success and return per
 transfer scenario at every evaluation), ``metrics.parquet`` (one row per iteration), ``run.json``
