@@ -168,3 +168,39 @@ def test_one_closed_pass_over_heldout_and_training_episodes_equals_two():
         for j, (x, y) in enumerate(zip(joint, alone)):
             m = M[part].bool()
             assert torch.allclose(x[rows][m], y[m], atol=1e-5), j
+
+
+def test_the_fit_takes_context_from_training_rows_and_the_measure_from_heldout_rows(monkeypatch):
+    """The joint pass is [held-out episodes, training episodes]: poison the rows each use must not read
+    (the held-out rows' c_{t-1}, a_{t-1} for the training windows' context; the training rows' μ and
+    log π for the held-out measure) and the fit must be exactly the unpoisoned one — a slice off by the
+    held-out count would feed NaN into the windows or the measure."""
+    import seairl.core.pretraining as P
+    feats, acts, slices, scen = _episodes(n_eps=8, T=10)
+    nv = len(split_episodes(scen, 0.25, 0)[1])
+    n = len(slices)
+    real, joint = P.closed_pass, []
+
+    def poisoned(posterior, policy, S, A, M, prev):
+        lp, mu, cp, ap, c = real(posterior, policy, S, A, M, prev)
+        if S.shape[0] == n:
+            joint.append(1)
+            lp, mu, cp, ap = lp.clone(), mu.clone(), cp.clone(), ap.clone()
+            cp[:nv] = float("nan"); ap[:nv] = float("nan")
+            mu[nv:] = float("nan"); lp[nv:] = float("nan")
+        return lp, mu, cp, ap, c
+
+    outs = []
+    for patch in (False, True):
+        if patch:
+            monkeypatch.setattr(P, "closed_pass", poisoned)
+        torch.manual_seed(0)
+        pol, q = GaussianPolicy(5, 3, 2, (32, 32), -0.5), Posterior(5, 2, 3, (32, 32))
+        out = pretrain_policy(pol, q, feats, acts, slices, scen, max_steps=120, eval_every=20, heldout=0.25,
+                              temp_steps=40, progress=False)
+        outs.append((out, {k: v.clone() for k, v in pol.state_dict().items()}))
+    assert joint, "the held-out measure and the context refresh were not one pass"
+    (a, pa), (b, pb) = outs
+    assert [r["pretrain/heldout_neg_log_pi"] for r in a["history"]] == [r["pretrain/heldout_neg_log_pi"] for r in b["history"]]
+    assert np.isfinite([r["pretrain/heldout_neg_log_pi"] for r in b["history"]]).all()
+    assert all(torch.equal(pa[k], pb[k]) for k in pa)

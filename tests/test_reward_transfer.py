@@ -431,6 +431,8 @@ def test_policy_warmup_and_the_train_scenario_harness(ml5_sessions, monkeypatch)
         assert (m.loc[m.iteration >= 1, "losses/value"] > 0).all()          # the critics learned throughout
         if alpha:
             np.testing.assert_allclose(m.loc[m.iteration >= 1, "sac/alpha"], alpha, rtol=1e-6)
+        else:       # the warm-up freezes the learned temperature with π: α stays at its start
+            np.testing.assert_allclose(m.loc[m.iteration >= 1, "sac/alpha"], cfg.sac_init_alpha, rtol=1e-6)
         pol = torch.load(session / "transfer" / name / "policy.pt", weights_only=True)["policy"]
         same = all(torch.equal(pol[k], start[k]) for k in start)
         assert same != moved, (warmup, same)
@@ -467,8 +469,16 @@ def test_sac_target_entropy_from_the_start_and_the_anchor(ml5_sessions, monkeypa
         return B
     monkeypatch.setattr(T.TransferRollout, "collect", spy)
     monkeypatch.setattr(T.SAC, "ready", property(lambda self: len(self.buffer) >= 64))
+    extras = []
+    real_update = T.SAC.update
+
+    def spy_update(self, rows, reward, extra_loss=None, policy_frozen=False):
+        extras.append(extra_loss)
+        return real_update(self, rows, reward, extra_loss=extra_loss, policy_frozen=policy_frozen)
+    monkeypatch.setattr(T.SAC, "update", spy_update)
     out = T.transfer(session, steps=192, init="phase1", seed=0, eval_every=0, progress=False, learner="sac",
                      reward="env", target_entropy="start", anchor=0.5)
+    assert len(extras) == 3 and all(callable(e) for e in extras)       # the anchor reaches every actor update
     m = read_table(Path(out["out"]), "metrics")
     assert Path(out["out"]).name == "oracle-sac-phase1-entstart-anchor0.5"
     assert m["sac/target_entropy"].dropna().nunique() == 1

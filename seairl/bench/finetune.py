@@ -331,7 +331,7 @@ def _precise_job(args) -> dict:
         scen = suite.resolve_scenarios(cfg.scenarios or None)
         key = "success" if suite.metric == "success" else "return"
         res = []
-        for i in range(-(-episodes // 10)):     # 10 at a time: the pool holds 10 environments per scenario
+        for i in range(-(-episodes // 10)):     # 10 at a time, so the pool builds only 10 environments per scenario
             n = min(10, episodes - 10 * i)      # positions TUNING_SEED + 1000 k + 10 i + j: one call's positions
             with torch.no_grad():
                 res += evaluate_policy(models, suite, scen, n, seed=TUNING_SEED + 10 * i)[0]
@@ -377,16 +377,19 @@ def precise(variants: tuple[str, ...] = ("bc",), suites: tuple[str, ...] = ("hop
             raise SystemExit(f"{name}: unknown {', '.join(map(repr, bad))}; valid: {', '.join(valid)}")
     out = Path(out)
     rows = json.loads(out.read_text())["rows"] if out.exists() else []     # resumable: measured rows are kept
-    have = {(r["session"], r["episodes_per_scenario"]) for r in rows}
     jobs = []
     for suite in suites:
         eps = max(episodes, -(-min_per_suite // len(get_suite(suite).resolve_scenarios(None))))
         for v in variants:
             for p in sorted(Path(work).glob(f"{v}-*-{suite}-s*/ablation.json")):
                 r = json.loads(p.read_text())
-                if r["variant"] == v and r.get("fingerprint") == current_fingerprint(r["algo"], suite) \
-                        and (p.parent.name, eps) not in have:
-                    jobs.append((str(p.parent), eps))
+                if r["variant"] != v or r.get("fingerprint") != current_fingerprint(r["algo"], suite):
+                    continue
+                key = (p.parent.name, r["fingerprint"], eps)
+                if any((o["session"], o["fingerprint"], o["episodes_per_scenario"]) == key for o in rows):
+                    continue                 # measured already, at these settings
+                rows = [o for o in rows if o["session"] != p.parent.name]    # an older measurement is replaced
+                jobs.append((str(p.parent), eps))
     if not jobs and not rows:
         raise SystemExit(f"no finished sessions at today's defaults under {work} for {variants} × {suites}")
     t0 = time.time()
@@ -417,7 +420,7 @@ def _write_precise(out: Path, rows: list[dict], episodes: int, min_per_suite: in
                      f"| {fmt(g['diff'].mean())} ± {fmt(g['diff'].std(ddof=0))} | {per} |")
     md = (f"# Fine-tuning: start and end measured precisely\n\n`python -m seairl.bench.finetune precise` on {time.strftime('%Y-%m-%d')}: "
           f"the iteration-0 and final checkpoints of the fine-tuning ablation's sessions (docs/results/finetune_ablation.md), "
-          f"evaluated on the same tuning positions (seed {TUNING_SEED:,} + j, deterministic) with {episodes} episodes per "
+          f"evaluated on the same tuning positions (seed {TUNING_SEED:,} + 1,000 k + j for scenario k, deterministic) with {episodes} episodes per "
           f"scenario (at least {min_per_suite} per suite) instead of 10: each episode's end − start is paired. "
           "Mean ± std over seeds; se = standard error of one seed's paired difference (evaluation noise only). "
           "The final checkpoint, never the best.\n\n" + "\n".join(lines) + "\n")

@@ -300,7 +300,7 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
         eval_seed: base seed of the evaluation positions (reported runs: 2,000,000; search a budget on others,
             e.g. 5,000,000, so that no reported evaluation is looked at).
         name: the results folder under transfer/ (default: <init> for PPO on the learned reward, else
-            [oracle-]<learner>-<init>).
+            [oracle-]<learner>-<init>; then -warmup<N>, -ent<H>, -anchor<W>, -alpha<A>, -train for those options).
         overwrite: move an existing results folder of that name to .trash/ first.
         policy_warmup: environment steps at the start during which only the critics (SAC) or V (PPO) learn
             and π stays as it started (0 = none).
@@ -311,8 +311,8 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
             -|A| by default), start = the start policy's own entropy over its first rollout, or a number per
             action dimension.
         anchor: SAC, a deviation for a pretrained start: weight of the actor-loss term that keeps pi's
-            deterministic action near the start policy's on replayed states (x the critics' mean |Q|, as
-            TD3+BC), annealed to 0 over the run (0 = off).
+            deterministic action near the start policy's on replayed states (x max(1, |mean critic target|),
+            as TD3+BC), annealed linearly over the run (0 = off).
         alpha: SAC, a fixed entropy temperature >= 0 (negative = the session's, learned by default).
     """
     from seairl.core.config import check_range

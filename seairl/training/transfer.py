@@ -133,9 +133,10 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     by default); ``target_entropy`` then has no effect and is refused.
     ``anchor`` (SAC): a deviation for a pretrained start — the actor's loss gains
     ``anchor × |Q̄| × E‖a_π(s,c) − a_start(s,c)‖²`` on the replayed states (deterministic actions of π
-    and of the frozen start policy; |Q̄| the critics' mean target of the last update, the TD3+BC
-    normalisation, so the weight does not depend on the reward's scale), annealed linearly to 0 over
-    the run's steps.
+    and of the frozen start policy; |Q̄| = max(1, |mean soft Bellman target of the previous
+    iteration's last minibatch|), 1 for the first iteration's updates: TD3+BC's normalisation by the
+    critics' scale, so the weight does not depend on the reward's), scaled by 1 − (steps before this
+    iteration) / ``steps`` — 1 at the first iteration, anchor × N·T / steps at the last.
 
     Results go to ``<session>/transfer/<name>/`` (default: :func:`default_name`), claimed like a session
     (:func:`seairl.io.sessions.claim_folder`): an existing folder is refused unless ``overwrite`` moves
@@ -162,6 +163,10 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     if scenarios not in SCENARIO_SETS:
         raise ValueError(f"scenarios must be one of {', '.join(SCENARIO_SETS)}, got {scenarios!r}")
     models, cfg, st = load_models(session_dir, checkpoint)
+    if target_entropy and alpha is None and transfer_config(cfg, learner, init).sac_alpha >= 0:
+        from ..core.config import ConfigError
+        raise ConfigError(f"--target-entropy needs a learned temperature, but session {session_dir} has a fixed "
+                          f"sac_alpha ({cfg.sac_alpha}): drop --target-entropy")
     if cfg.algo == "bc":
         from ..core.config import ConfigError
         raise ConfigError(f"session {session_dir} is behaviour cloning (--algo bc): it learned no reward to transfer. "
@@ -393,7 +398,7 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
                 out = {"sac/buffer": len(learner.buffer)}
                 if learner.ready:
                     R = learner.sample(learner.updates_per_iteration(N * T) * cfg.sac_batch, log_pi=False)
-                    # --anchor: annealed linearly from the first update to 0 at the run's last step
+                    # --anchor: × 1 − (steps before this iteration) / steps (1 at iteration 1, N·T/steps at the last)
                     w = anchor * max(0.0, 1.0 - (env_steps - N * T) / steps) * max(abs(q_bar), 1.0)
                     out = learner.update(R, R["r"], extra_loss=anchor_term(policy, start, R, w) if anchor else None,
                                          policy_frozen=frozen)
