@@ -487,7 +487,15 @@ def test_sac_target_entropy_from_the_start_and_the_anchor(ml5_sessions, monkeypa
     w, q = upd["transfer/anchor_weight"].to_numpy(), upd["sac/q_mean"].to_numpy()
     want = [0.5 * (1 - 64 * i / 192) * max(abs(q[i - 1]) if i else 1.0, 1.0) for i in range(3)]
     np.testing.assert_allclose(w, want, rtol=1e-6)
-    for kw, opt in ((dict(learner="sac", target_entropy="lots"), "--target-entropy"), (dict(learner="ppo", anchor=1.0), "--anchor"),
+    extras.clear()          # --anchor-steps H: the weight reaches 0 after H steps and the term is dropped
+    out = T.transfer(session, steps=192, init="phase1", seed=0, eval_every=0, progress=False, learner="sac",
+                     reward="env", anchor=0.5, anchor_steps=128)
+    assert Path(out["out"]).name == "oracle-sac-phase1-anchor0.5-for128"
+    assert [callable(e) for e in extras] == [True, True, False]
+    w = read_table(Path(out["out"]), "metrics")["transfer/anchor_weight"].dropna().to_numpy()
+    assert w[0] == pytest.approx(0.5) and w[2] == 0.0
+    for kw, opt in ((dict(learner="sac", target_entropy="lots"), "--target-entropy"),
+                    (dict(learner="sac", anchor_steps=64), "--anchor-steps"), (dict(learner="ppo", anchor=1.0), "--anchor"),
                     (dict(learner="ppo", target_entropy="start"), "--target-entropy"), (dict(learner="sac", anchor=-1.0), "--anchor"),
                     (dict(learner="ppo", alpha=0.1), "--alpha"), (dict(learner="sac", alpha=0.1, target_entropy="start"), "--alpha"),
                     (dict(learner="sac", alpha=-0.1), "--alpha")):

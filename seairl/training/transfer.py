@@ -64,13 +64,13 @@ TRANSFER_EVAL_SEED = 2_000_000
 
 def default_name(init: str, learner: str = "ppo", reward: str = "learned", scenarios: str = "transfer",
                  policy_warmup: int = 0, target_entropy: str = "", anchor: float = 0.0,
-                 alpha: float | None = None) -> str:
+                 alpha: float | None = None, anchor_steps: int = 0) -> str:
     """``transfer/<name>/`` of a run: ``<init>`` for PPO on the learned reward (the grid's), else
     ``[oracle-]<learner>-<init>``; ``-warmup<N>`` with a policy warm-up, ``-ent<H>`` with a target
     entropy, ``-train`` on the train scenarios."""
     name = init if learner == "ppo" and reward == "learned" else f"{'oracle-' if reward == 'env' else ''}{learner}-{init}"
     return (name + (f"-warmup{policy_warmup}" if policy_warmup else "") + (f"-ent{target_entropy}" if target_entropy else "")
-            + (f"-anchor{anchor:g}" if anchor else "") + (f"-alpha{alpha:g}" if alpha is not None else "")
+            + (f"-anchor{anchor:g}" if anchor else "") + (f"-for{anchor_steps}" if anchor_steps else "") + (f"-alpha{alpha:g}" if alpha is not None else "")
             + ("-train" if scenarios == "train" else ""))
 
 
@@ -114,7 +114,8 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
              checkpoint=None, final_episodes: int | None = None, name: str | None = None,
              overwrite: bool = False, learner: str = "ppo", reward: str = "learned",
              eval_seed: int = TRANSFER_EVAL_SEED, scenarios: str = "transfer", policy_warmup: int = 0,
-             target_entropy: str = "", anchor: float = 0.0, alpha: float | None = None) -> dict:
+             target_entropy: str = "", anchor: float = 0.0, alpha: float | None = None,
+             anchor_steps: int = 0) -> dict:
     """Train a policy with ``learner`` on ``reward`` (``learned``, or ``env`` = the oracle) in the
     transfer scenarios from ``init``; evaluates at the start, every ``eval_every`` iterations with
     ``eval_episodes`` per scenario and at the end with ``final_episodes`` (default: the same), on
@@ -135,8 +136,9 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     ``anchor × |Q̄| × E‖a_π(s,c) − a_start(s,c)‖²`` on the replayed states (deterministic actions of π
     and of the frozen start policy; |Q̄| = max(1, |mean soft Bellman target of the previous
     iteration's last minibatch|), 1 for the first iteration's updates: TD3+BC's normalisation by the
-    critics' scale, so the weight does not depend on the reward's), scaled by 1 − (steps before this
-    iteration) / ``steps`` — 1 at the first iteration, anchor × N·T / steps at the last.
+    critics' scale, so the weight does not depend on the reward's), scaled by max(0, 1 − (steps before
+    this iteration) / H) with H = ``anchor_steps`` (0: the run's ``steps``, so anchor × N·T / steps at
+    the last iteration); after H steps the actor's loss is SAC's own.
 
     Results go to ``<session>/transfer/<name>/`` (default: :func:`default_name`), claimed like a session
     (:func:`seairl.io.sessions.claim_folder`): an existing folder is refused unless ``overwrite`` moves
@@ -148,6 +150,10 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     check_range("policy_warmup", policy_warmup, 0)
     target_entropy = parse_target_entropy(target_entropy)
     check_range("anchor", anchor, 0)
+    check_range("anchor_steps", anchor_steps, 0)
+    if anchor_steps and not anchor:
+        from ..core.config import ConfigError
+        raise ConfigError("--anchor-steps is the anchor's annealing horizon: it needs --anchor W > 0")
     if alpha is not None:
         from ..core.config import ConfigError
         check_range("alpha", alpha, 0)
@@ -185,7 +191,8 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
         if v not in ok:
             raise ValueError(f"{opt} must be one of {', '.join(ok)}, got {v!r}")
     session_dir = Path(session_dir)
-    name = name or default_name(init, learner, reward, scenarios, policy_warmup, target_entropy, anchor, alpha)
+    name = name or default_name(init, learner, reward, scenarios, policy_warmup, target_entropy, anchor, alpha,
+                                anchor_steps)
     from ..core.config import check_session_name
     check_session_name(name, "--name")
     out_dir = session_dir / "transfer" / name
@@ -194,9 +201,9 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
         t0 = time.time()
         out = _transfer(learned, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
                         final_episodes, learner, reward, st, eval_seed, scenarios, policy_warmup, target_entropy, anchor,
-                        alpha)
+                        alpha, anchor_steps)
         out.update(scenarios=scenarios, policy_warmup=policy_warmup, target_entropy=target_entropy or "session", anchor=anchor,
-                   alpha="session" if alpha is None else alpha, session=str(session_dir), name=name, steps=steps, seed=seed, learner=learner, reward=reward,
+                   anchor_steps=anchor_steps or steps, alpha="session" if alpha is None else alpha, session=str(session_dir), name=name, steps=steps, seed=seed, learner=learner, reward=reward,
                    algo=cfg.algo, session_seed=cfg.seed, wall_time_s=time.time() - t0,
                    checkpoint=str(checkpoint) if checkpoint else "latest")
         write_json(out_dir / "run.json", out)
@@ -324,7 +331,8 @@ class TransferRollout:
 
 def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
               final_episodes, learner_name, reward_source, st, eval_seed=TRANSFER_EVAL_SEED,
-              scenarios="transfer", policy_warmup=0, target_entropy="", anchor=0.0, alpha=None) -> dict:
+              scenarios="transfer", policy_warmup=0, target_entropy="", anchor=0.0, alpha=None,
+              anchor_steps=0) -> dict:
     models, scale = reward.models, reward.sigma
     K, S = models.latent_dim, models.obs_dim
     gen = torch.Generator().manual_seed(seed)
@@ -398,9 +406,9 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
                 out = {"sac/buffer": len(learner.buffer)}
                 if learner.ready:
                     R = learner.sample(learner.updates_per_iteration(N * T) * cfg.sac_batch, log_pi=False)
-                    # --anchor: × 1 − (steps before this iteration) / steps (1 at iteration 1, N·T/steps at the last)
-                    w = anchor * max(0.0, 1.0 - (env_steps - N * T) / steps) * max(abs(q_bar), 1.0)
-                    out = learner.update(R, R["r"], extra_loss=anchor_term(policy, start, R, w) if anchor else None,
+                    # --anchor: × max(0, 1 − (steps before this iteration) / H), H = anchor_steps or the run's steps
+                    w = anchor * max(0.0, 1.0 - (env_steps - N * T) / (anchor_steps or steps)) * max(abs(q_bar), 1.0)
+                    out = learner.update(R, R["r"], extra_loss=anchor_term(policy, start, R, w) if w > 0 else None,
                                          policy_frozen=frozen)
                     q_bar = float(out["sac/q_mean"])
                     if anchor:
