@@ -216,10 +216,7 @@ def main(suites=("fetch", "ml5"), algos=("seairl",), variants=tuple(VARIANTS), s
     from seairl.core.config import ALGOS
     from seairl.envs import SUITES
 
-    for name, given, valid in (("--variants", variants, VARIANTS), ("--algos", algos, ALGOS), ("--suites", suites, SUITES)):
-        bad = [x for x in given if x not in valid]
-        if bad:
-            raise SystemExit(f"{name}: unknown {', '.join(map(repr, bad))}; valid: {', '.join(valid)}")
+    _refuse_unknown(("--variants", variants, VARIANTS), ("--algos", algos, ALGOS), ("--suites", suites, SUITES))
     work = Path(work).absolute()
     work.mkdir(parents=True, exist_ok=True)
     demos = {}
@@ -246,6 +243,14 @@ def main(suites=("fetch", "ml5"), algos=("seairl",), variants=tuple(VARIANTS), s
             print(f"[{i}/{len(jobs)} {time.time() - t0:.0f}s] {r['variant']} {r['algo']} {r['suite']} s{r['seed']}: "
                   f"start {r['start']:.2f} end {r['end']:.2f} moved {r['moved']:.3f} ({r['wall_s']:.0f}s)", flush=True)
     return write_results(work, out, workers)
+
+
+def _refuse_unknown(*checks) -> None:
+    """SystemExit naming the option, for any (option, given names, valid names) with an unknown name."""
+    for name, given, valid in checks:
+        bad = [x for x in given if x not in valid]
+        if bad:
+            raise SystemExit(f"{name}: unknown {', '.join(map(repr, bad))}; valid: {', '.join(valid)}")
 
 
 def current_fingerprint(algo: str, suite: str) -> str:
@@ -371,10 +376,7 @@ def precise(variants: tuple[str, ...] = ("bc",), suites: tuple[str, ...] = ("hop
     """
     from seairl.envs import SUITES, get_suite
 
-    for name, given, valid in (("--variants", variants, VARIANTS), ("--suites", suites, SUITES)):
-        bad = [x for x in given if x not in valid]
-        if bad:
-            raise SystemExit(f"{name}: unknown {', '.join(map(repr, bad))}; valid: {', '.join(valid)}")
+    _refuse_unknown(("--variants", variants, VARIANTS), ("--suites", suites, SUITES))
     out = Path(out)
     rows = json.loads(out.read_text())["rows"] if out.exists() else []     # resumable: measured rows are kept
     jobs = []

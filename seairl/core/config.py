@@ -475,8 +475,8 @@ def check_ranges(cfg: "TrainConfig") -> None:
     for k, may_be_empty in (("hidden", False), ("reward_hidden", False), ("posterior_hidden", True)):
         v = getattr(cfg, k)
         if (not v and not may_be_empty) or any(isinstance(h, bool) or not isinstance(h, int) or h < 1 for h in v):
-            raise ConfigError(f"--{k.replace('_', '-')} must be one or more layer widths >= 1"
-                              f"{', or none for --hidden' + chr(39) + 's' if may_be_empty else ''} (got {v!r})")
+            alt = ", or none for --hidden's" if may_be_empty else ""
+            raise ConfigError(f"--{k.replace('_', '-')} must be one or more layer widths >= 1{alt} (got {v!r})")
     if cfg.algo != "bc" and cfg.steps < 1:
         raise ConfigError(f"--steps must be >= 1 for --algo {cfg.algo} (got {cfg.steps}): the adversarial "
                           f"phase needs environment steps (only --algo bc trains with --steps 0)")

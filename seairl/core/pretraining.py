@@ -154,11 +154,6 @@ def pretrain_policy(policy, posterior, feats: torch.Tensor, actions: torch.Tenso
     nv = len(va_eps)
     Sj, Aj, Mj = (torch.cat([Sv, St]), torch.cat([Av, At]), torch.cat([Mv, Mt])) if separate else (Sv, Av, Mv)
 
-    def refresh():
-        nonlocal ctx_c, ctx_a
-        if K > 0:
-            _, _, ctx_c, ctx_a, _ = closed_pass(posterior, policy, St, At, Mt, prev_action)
-
     def heldout_and_refresh():
         """Held-out (log π, μ, c) with the current networks, and the training windows' context refreshed."""
         nonlocal ctx_c, ctx_a
@@ -170,7 +165,7 @@ def pretrain_policy(policy, posterior, feats: torch.Tensor, actions: torch.Tenso
     def temperature(step):
         return temp_start * (temp_end / temp_start) ** min(step / max(temp_steps, 1), 1.0)
 
-    refresh()
+    heldout_and_refresh()             # the first windows' context
     bar = tqdm(range(max_steps), desc="pretraining", disable=not progress, unit="it")
     loss_v = float("nan")
     for step in bar:

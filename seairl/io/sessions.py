@@ -484,6 +484,7 @@ def load_checkpoint(path: Path) -> dict:
 
 def load_models(session_dir: str | Path, checkpoint: str | Path | None = None):
     """The session's networks from ``checkpoint`` (default: its latest), frozen, eval mode."""
+    from ..core.models import Models
 
     session_dir = Path(session_dir)
     cfg = read_config(session_dir)
@@ -497,8 +498,6 @@ def load_models(session_dir: str | Path, checkpoint: str | Path | None = None):
         if not checkpoint.is_absolute() and not checkpoint.exists():
             checkpoint = session_dir / "checkpoints" / checkpoint
         st = load_checkpoint(checkpoint)
-    from ..core.models import Models
-
     sd = st["models"]
     obs_dim = sd["norm.mean"].shape[0]
     act_dim = sd["policy.log_std"].shape[0]

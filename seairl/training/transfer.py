@@ -62,32 +62,69 @@ SCENARIO_SETS = ("transfer", "train")
 TRANSFER_EVAL_SEED = 2_000_000
 
 
-def default_name(init: str, learner: str = "ppo", reward: str = "learned", scenarios: str = "transfer",
-                 policy_warmup: int = 0, target_entropy: str = "", anchor: float = 0.0,
-                 alpha: float | None = None, anchor_steps: int = 0) -> str:
+@dataclasses.dataclass(frozen=True)
+class TransferOptions:
+    """What a transfer run does beyond learner, start and reward (see :func:`transfer`'s docstring)."""
+    scenarios: str = "transfer"
+    policy_warmup: int = 0
+    target_entropy: str = ""
+    anchor: float = 0.0
+    anchor_steps: int = 0
+    alpha: float | None = None
+
+    def checked(self, learner: str) -> "TransferOptions":
+        """These options validated for ``learner`` (errors name the option), ``target_entropy`` normalised."""
+        from ..core.config import ConfigError, check_range
+        if self.scenarios not in SCENARIO_SETS:
+            raise ValueError(f"scenarios must be one of {', '.join(SCENARIO_SETS)}, got {self.scenarios!r}")
+        check_range("policy_warmup", self.policy_warmup, 0)
+        check_range("anchor", self.anchor, 0)
+        check_range("anchor_steps", self.anchor_steps, 0)
+        te = str(self.target_entropy).strip()
+        if te not in ("", "start"):
+            try:
+                x = float(te)
+            except ValueError:
+                raise ConfigError(f"--target-entropy must be 'start' or a number (per action dimension), "
+                                  f"got {self.target_entropy!r}") from None
+            if not math.isfinite(x):
+                raise ConfigError(f"--target-entropy must be finite, got {self.target_entropy!r}")
+            te = f"{x:g}"
+        if self.anchor_steps and not self.anchor:
+            raise ConfigError("--anchor-steps is the anchor's annealing horizon: it needs --anchor W > 0")
+        if self.alpha is not None:
+            check_range("alpha", self.alpha, 0)
+            if learner != "sac" or te:
+                raise ConfigError("--alpha is SAC's fixed temperature: it needs --learner sac and no --target-entropy "
+                                  f"(got --learner {learner}{', --target-entropy ' + te if te else ''})")
+        if self.anchor and learner != "sac":
+            raise ConfigError(f"--anchor is SAC's (an actor-loss term); --learner {learner} has none")
+        if te and learner != "sac":
+            raise ConfigError(f"--target-entropy is SAC's (the learned temperature's target); --learner {learner} has none")
+        return dataclasses.replace(self, target_entropy=te)
+
+    def suffix(self) -> str:
+        """The folder name's tail: ``-warmup<N>``, ``-ent<H>``, ``-anchor<W>``, ``-for<H>``, ``-alpha<A>``, ``-train``."""
+        return ((f"-warmup{self.policy_warmup}" if self.policy_warmup else "")
+                + (f"-ent{self.target_entropy}" if self.target_entropy else "")
+                + (f"-anchor{self.anchor:g}" if self.anchor else "")
+                + (f"-for{self.anchor_steps}" if self.anchor_steps else "")
+                + (f"-alpha{self.alpha:g}" if self.alpha is not None else "")
+                + ("-train" if self.scenarios == "train" else ""))
+
+    def record(self, steps: int) -> dict:
+        """What run.json says of them (defaults spelled out)."""
+        return {"scenarios": self.scenarios, "policy_warmup": self.policy_warmup,
+                "target_entropy": self.target_entropy or "session", "anchor": self.anchor,
+                "anchor_steps": self.anchor_steps or steps, "alpha": "session" if self.alpha is None else self.alpha}
+
+
+def default_name(init: str, learner: str = "ppo", reward: str = "learned",
+                 options: TransferOptions = TransferOptions()) -> str:
     """``transfer/<name>/`` of a run: ``<init>`` for PPO on the learned reward (the grid's), else
-    ``[oracle-]<learner>-<init>``; ``-warmup<N>`` with a policy warm-up, ``-ent<H>`` with a target
-    entropy, ``-train`` on the train scenarios."""
+    ``[oracle-]<learner>-<init>``; then :meth:`TransferOptions.suffix`."""
     name = init if learner == "ppo" and reward == "learned" else f"{'oracle-' if reward == 'env' else ''}{learner}-{init}"
-    return (name + (f"-warmup{policy_warmup}" if policy_warmup else "") + (f"-ent{target_entropy}" if target_entropy else "")
-            + (f"-anchor{anchor:g}" if anchor else "") + (f"-for{anchor_steps}" if anchor_steps else "") + (f"-alpha{alpha:g}" if alpha is not None else "")
-            + ("-train" if scenarios == "train" else ""))
-
-
-def parse_target_entropy(value: str) -> str:
-    """``--target-entropy``: "" (the session's ``sac_target_entropy`` × |A|), ``start`` or a number
-    (per action dimension); returns it normalised, or raises naming the option."""
-    from ..core.config import ConfigError
-    v = str(value).strip()
-    if v in ("", "start"):
-        return v
-    try:
-        x = float(v)
-    except ValueError:
-        raise ConfigError(f"--target-entropy must be 'start' or a number (per action dimension), got {value!r}") from None
-    if not math.isfinite(x):
-        raise ConfigError(f"--target-entropy must be finite, got {value!r}")
-    return f"{x:g}"
+    return name + options.suffix()
 
 
 def _claim(session_dir: Path, name: str, overwrite: bool, what: str):
@@ -144,37 +181,15 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     (:func:`seairl.io.sessions.claim_folder`): an existing folder is refused unless ``overwrite`` moves
     it to the sessions folder's ``.trash/``; its lock is held while the run goes; a run that fails
     before its first evaluation is written removes the folder it made."""
-    from ..core.config import check_range
+    from ..core.config import ConfigError, check_range
     check_range("steps", steps, 1)
     check_range("eval_every", eval_every, 0)
-    check_range("policy_warmup", policy_warmup, 0)
-    target_entropy = parse_target_entropy(target_entropy)
-    check_range("anchor", anchor, 0)
-    check_range("anchor_steps", anchor_steps, 0)
-    if anchor_steps and not anchor:
-        from ..core.config import ConfigError
-        raise ConfigError("--anchor-steps is the anchor's annealing horizon: it needs --anchor W > 0")
-    if alpha is not None:
-        from ..core.config import ConfigError
-        check_range("alpha", alpha, 0)
-        if learner != "sac" or target_entropy:
-            raise ConfigError("--alpha is SAC's fixed temperature: it needs --learner sac and no --target-entropy "
-                              f"(got --learner {learner}{', --target-entropy ' + target_entropy if target_entropy else ''})")
-    if anchor and learner != "sac":
-        from ..core.config import ConfigError
-        raise ConfigError(f"--anchor is SAC's (an actor-loss term); --learner {learner} has none")
-    if target_entropy and learner != "sac":
-        from ..core.config import ConfigError
-        raise ConfigError(f"--target-entropy is SAC's (the learned temperature's target); --learner {learner} has none")
-    if scenarios not in SCENARIO_SETS:
-        raise ValueError(f"scenarios must be one of {', '.join(SCENARIO_SETS)}, got {scenarios!r}")
+    opts = TransferOptions(scenarios, policy_warmup, target_entropy, anchor, anchor_steps, alpha).checked(learner)
     models, cfg, st = load_models(session_dir, checkpoint)
-    if target_entropy and alpha is None and transfer_config(cfg, learner, init).sac_alpha >= 0:
-        from ..core.config import ConfigError
+    if opts.target_entropy and opts.alpha is None and transfer_config(cfg, learner, init).sac_alpha >= 0:
         raise ConfigError(f"--target-entropy needs a learned temperature, but session {session_dir} has a fixed "
                           f"sac_alpha ({cfg.sac_alpha}): drop --target-entropy")
     if cfg.algo == "bc":
-        from ..core.config import ConfigError
         raise ConfigError(f"session {session_dir} is behaviour cloning (--algo bc): it learned no reward to transfer. "
                          f"Its policy's zero-shot success is a control: `seairl transfer OTHER_SESSION --controls "
                          f"--bc {session_dir}`")
@@ -191,8 +206,7 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
         if v not in ok:
             raise ValueError(f"{opt} must be one of {', '.join(ok)}, got {v!r}")
     session_dir = Path(session_dir)
-    name = name or default_name(init, learner, reward, scenarios, policy_warmup, target_entropy, anchor, alpha,
-                                anchor_steps)
+    name = name or default_name(init, learner, reward, opts)
     from ..core.config import check_session_name
     check_session_name(name, "--name")
     out_dir = session_dir / "transfer" / name
@@ -200,10 +214,9 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     try:
         t0 = time.time()
         out = _transfer(learned, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
-                        final_episodes, learner, reward, st, eval_seed, scenarios, policy_warmup, target_entropy, anchor,
-                        alpha, anchor_steps)
-        out.update(scenarios=scenarios, policy_warmup=policy_warmup, target_entropy=target_entropy or "session", anchor=anchor,
-                   anchor_steps=anchor_steps or steps, alpha="session" if alpha is None else alpha, session=str(session_dir), name=name, steps=steps, seed=seed, learner=learner, reward=reward,
+                        final_episodes, learner, reward, st, eval_seed, opts)
+        out.update(**opts.record(steps), session=str(session_dir), name=name, steps=steps, seed=seed, learner=learner,
+                   reward=reward,
                    algo=cfg.algo, session_seed=cfg.seed, wall_time_s=time.time() - t0,
                    checkpoint=str(checkpoint) if checkpoint else "latest")
         write_json(out_dir / "run.json", out)
@@ -246,7 +259,7 @@ stored with it (nothing in it moves), the environment's reward beside it (the or
 
 
 class TransferRollout:
-    """``n`` transfer-scenario environments (``suite.make_vec``, env ``i`` seeded ``seed`` × 10,000 + i,
+    """``n`` environments of ``scenarios`` (default: the suite's transfer scenarios; ``suite.make_vec``, env ``i`` seeded ``seed`` × 10,000 + i,
     reset with ``seed``) stepped in one batch with the frozen posterior and reward of ``reward``:
     c_t = argmax Q(s_t, a_{t-1}, c_{t-1}) (zero history at an episode's start), a_t from the transfer
     policy, then the frozen :meth:`Reward.policy_reward` of the whole rollout in one call. Step by
@@ -256,7 +269,7 @@ class TransferRollout:
 
     def __init__(self, reward: Reward, suite, n: int, seed: int, absorbing: bool, scenarios=None):
         self.reward, self.models, self.n, self.absorbing = reward, reward.models, n, absorbing
-        self.envs = suite.make_vec(n, scenarios, transfer=scenarios is None, seed=seed * 10_000)
+        self.envs = suite.make_vec(n, scenarios or suite.transfer_scenarios, seed=seed * 10_000)
         obs, _ = self.envs.reset(seed=seed)
         self.stepper = RolloutStepper(self.models, n, sample_c=False, sample_a=False)
         self.s = self.stepper.features(obs)
@@ -331,14 +344,13 @@ class TransferRollout:
 
 def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
               final_episodes, learner_name, reward_source, st, eval_seed=TRANSFER_EVAL_SEED,
-              scenarios="transfer", policy_warmup=0, target_entropy="", anchor=0.0, alpha=None,
-              anchor_steps=0) -> dict:
+              opts: TransferOptions = TransferOptions()) -> dict:
     models, scale = reward.models, reward.sigma
     K, S = models.latent_dim, models.obs_dim
     gen = torch.Generator().manual_seed(seed)
     cfg = transfer_config(cfg, learner_name, init)
-    if alpha is not None:
-        cfg = dataclasses.replace(cfg, sac_alpha=float(alpha))
+    if opts.alpha is not None:
+        cfg = dataclasses.replace(cfg, sac_alpha=float(opts.alpha))
     policy = start_policy(models, cfg, init, squash=learner_name == "sac")
     if learner_name == "ppo":
         if init == "phase1":
@@ -355,14 +367,14 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
         learner = SAC(policy, models, cfg, gen, buffer_keys=TRANSFER_BUFFER_KEYS)
         if init == "phase1" and "sac" in st:        # a SAC session: its critics fitted the same reward
             learner.load_state_dict({"sac": {**st["sac"], "opt_actor": learner.opt_actor.state_dict()}})
-        if target_entropy not in ("", "start"):
-            learner.target_entropy = float(target_entropy) * models.act_dim
-    start = copy.deepcopy(policy).requires_grad_(False) if anchor else None
+        if opts.target_entropy not in ("", "start"):
+            learner.target_entropy = float(opts.target_entropy) * models.act_dim
+    start = copy.deepcopy(policy).requires_grad_(False) if opts.anchor else None
     eval_models = copy.copy(models)
     eval_models.policy = policy                    # Q still drives c at evaluation
     N, T = cfg.num_envs, learner.rollout_steps
-    scen = suite.transfer_scenarios if scenarios == "transfer" else suite.resolve_scenarios(cfg.scenarios or None)
-    rollout = TransferRollout(reward, suite, N, seed, cfg.absorbing, None if scenarios == "transfer" else scen)
+    scen = suite.transfer_scenarios if opts.scenarios == "transfer" else suite.resolve_scenarios(cfg.scenarios or None)
+    rollout = TransferRollout(reward, suite, N, seed, cfg.absorbing, scen)
     episodes = eval_episodes or cfg.eval_episodes
     metrics, evals = [], []
 
@@ -377,17 +389,18 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
         metrics.append({"iteration": 0, "env_step": 0, "eval/success_rate": succ0})
         iters = math.ceil(steps / (N * T))
         tag = (f"{'oracle ' if reward_source == 'env' else ''}{learner_name}, {init}"
-               + (f", warm-up {policy_warmup:,}" if policy_warmup else "") + (", TRAIN scenarios" if scenarios == "train" else ""))
+               + (f", warm-up {opts.policy_warmup:,}" if opts.policy_warmup else "")
+               + (", TRAIN scenarios" if opts.scenarios == "train" else ""))
         bar = tqdm(range(1, iters + 1), desc=f"transfer ({tag})", disable=not progress)
         env_steps, t0 = 0, time.time()
         oracle_scale = None                 # the env reward's std over the first rollout (oracle only)
         q_bar = 1.0                         # the critics' mean target of the last SAC update (--anchor)
         for it in bar:
             B = rollout.collect(policy, value if learner_name == "ppo" else None, T, gen)
-            if it == 1 and target_entropy == "start":      # the start's own entropy: −E[log π(a|s,c)] of its actions
+            if it == 1 and opts.target_entropy == "start":      # the start's own entropy: −E[log π(a|s,c)] of its actions
                 learner.target_entropy = float(-B["logp"].mean())
             env_steps += N * T
-            frozen = env_steps <= policy_warmup         # the warm-up: critics / V only, π as it started
+            frozen = env_steps <= opts.policy_warmup         # the warm-up: critics / V only, π as it started
             if reward_source == "env":
                 if oracle_scale is None:
                     oracle_scale = max(float(B["r_env"].std()), 1e-8)
@@ -407,11 +420,11 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
                 if learner.ready:
                     R = learner.sample(learner.updates_per_iteration(N * T) * cfg.sac_batch, log_pi=False)
                     # --anchor: × max(0, 1 − (steps before this iteration) / H), H = anchor_steps or the run's steps
-                    w = anchor * max(0.0, 1.0 - (env_steps - N * T) / (anchor_steps or steps)) * max(abs(q_bar), 1.0)
+                    w = opts.anchor * max(0.0, 1.0 - (env_steps - N * T) / (opts.anchor_steps or steps)) * max(abs(q_bar), 1.0)
                     out = learner.update(R, R["r"], extra_loss=anchor_term(policy, start, R, w) if w > 0 else None,
                                          policy_frozen=frozen)
                     q_bar = float(out["sac/q_mean"])
-                    if anchor:
+                    if opts.anchor:
                         out["transfer/anchor_weight"] = w
             row = {"iteration": it, "env_step": env_steps, "wall_time": time.time() - t0,
                    "reward/r_hat_mean": float(B["r"].mean()) * scale, "reward/scale": scale,
