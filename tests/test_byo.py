@@ -7,7 +7,6 @@ temporary MINARI_DATASETS_PATH. Nothing is downloaded.
 """
 import json
 import os
-from pathlib import Path
 
 import numpy as np
 import pandas as pd

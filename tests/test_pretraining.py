@@ -73,7 +73,7 @@ def test_vae_fit_learns_and_sets_log_std_from_heldout_residuals():
     va = split_episodes(scen, 0.25, 0)[1]
     _, mu0, _, _, _ = closed_pass(q, pol, S[va], A[va], M[va], "policy")
     before = profile_nll(A[va], mu0, M[va])
-    out = pretrain_policy(pol, q, feats, acts, slices, scen, max_steps=300, eval_every=50, heldout=0.25,
+    pretrain_policy(pol, q, feats, acts, slices, scen, max_steps=300, eval_every=50, heldout=0.25,
                           temp_steps=100, progress=False)
     _, mu, _, _, _ = closed_pass(q, pol, S[va], A[va], M[va], "policy")
     assert profile_nll(A[va], mu, M[va]) < before - 1.0

@@ -1,6 +1,5 @@
 """The reproduction grid on a local 2-CPU Ray instance (smoke budget) and its report."""
 import json
-import os
 import re
 from pathlib import Path
 

@@ -502,3 +502,42 @@ def test_sac_target_entropy_from_the_start_and_the_anchor(ml5_sessions, monkeypa
         with pytest.raises(ConfigError, match=opt):
             T.transfer(session, steps=64, progress=False, name="never", **kw)
     assert not (session / "transfer" / "never").exists()
+
+
+def test_sac_critic_layernorm_actor_lr_and_a_wider_start(ml5_sessions, monkeypatch):
+    """--critic-layernorm / --actor-lr reach the transfer run's SAC (its critics have LayerNorm, its actor
+    its own Adam rate), --start-log-std L raises the start's log-std to at least L in every dimension
+    and leaves the mean net as it was; all three are in the folder name and run.json, refused with PPO."""
+    import json
+
+    import seairl.training.transfer as T
+    from seairl.core.config import ConfigError, transfer_config
+    session = ml5_sessions["seairl"]
+    models, cfg, _ = load_models(session)
+    start = T.start_policy(models, transfer_config(cfg, "sac", "phase1"), "phase1", squash=True).state_dict()
+    monkeypatch.setattr(T.SAC, "ready", property(lambda self: len(self.buffer) >= 64))
+    seen = []
+    real_update = T.SAC.update
+
+    def spy_update(self, *a, **kw):
+        seen.append((self.critic.layernorm, self.opt_actor.param_groups[0]["lr"], self.opt_critic.param_groups[0]["lr"]))
+        return real_update(self, *a, **kw)
+    monkeypatch.setattr(T.SAC, "update", spy_update)
+    L = float(start["log_std"].min()) + 0.5          # above some dimensions' log-std, below others'
+    assert (start["log_std"] > L).any() and (start["log_std"] < L).any()
+    out = T.transfer(session, steps=128, init="phase1", seed=0, eval_every=0, progress=False, learner="sac",
+                     reward="env", policy_warmup=128, critic_layernorm=True, actor_lr=1e-5, start_log_std=L)
+    name = f"oracle-sac-phase1-warmup128-ln-actorlr1e-05-logstd{L:g}"
+    assert Path(out["out"]).name == name
+    assert seen and all(s == (True, 1e-5, cfg.sac_lr) for s in seen)
+    pol = torch.load(session / "transfer" / name / "policy.pt", weights_only=True)["policy"]
+    torch.testing.assert_close(pol["log_std"], start["log_std"].clamp(min=L))
+    assert all(torch.equal(pol[k], start[k]) for k in start if k != "log_std")
+    run = json.loads((session / "transfer" / name / "run.json").read_text())
+    assert run["critic_layernorm"] is True and run["actor_lr"] == 1e-5 and run["start_log_std"] == L
+    for kw, opt in ((dict(learner="ppo", critic_layernorm=True), "--critic-layernorm"),
+                    (dict(learner="ppo", actor_lr=1e-4), "--actor-lr"), (dict(learner="sac", actor_lr=0.0), "--actor-lr"),
+                    (dict(learner="sac", start_log_std=3.0), "--start-log-std")):
+        with pytest.raises(ConfigError, match=opt):
+            T.transfer(session, steps=64, progress=False, name="never", **kw)
+    assert not (session / "transfer" / "never").exists()

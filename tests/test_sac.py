@@ -51,6 +51,45 @@ def test_twin_critic_is_two_independent_mlps():
     assert not torch.allclose(out[0], out[1])
 
 
+def test_twin_critic_layernorm_is_rlpds():
+    """sac_critic_layernorm: Linear → LayerNorm (per critic gain and bias) → ReLU in every hidden
+    layer, so Q does not change when a hidden layer's weights and bias are scaled (plain ReLU nets' Q
+    scales with them)."""
+    c = TwinCritic(5, (8, 8), layernorm=True)
+    with torch.no_grad():
+        for g, b in zip(c.ln_gains, c.ln_biases):
+            g.uniform_(0.5, 1.5); b.uniform_(-0.2, 0.2)
+    s, a = torch.randn(4, 3), torch.randn(4, 2)
+    out = c(s, torch.zeros(4, 0), a)
+    x = torch.cat([s, a], -1)
+    for j in range(2):
+        h = x
+        for i in range(2):
+            z = h @ c.weights[i][j] + c.biases[i][j]
+            z = (z - z.mean(-1, keepdim=True)) / torch.sqrt(z.var(-1, unbiased=False, keepdim=True) + 1e-5)
+            h = torch.relu(z * c.ln_gains[i][j] + c.ln_biases[i][j])
+        torch.testing.assert_close(out[j], (h @ c.weights[2][j] + c.biases[2][j]).squeeze(-1))
+    plain = TwinCritic(5, (8, 8))
+    for net in (c, plain):
+        before = net(s, torch.zeros(4, 0), a)
+        with torch.no_grad():
+            net.weights[0].mul_(7.0); net.biases[0].mul_(7.0)
+        after = net(s, torch.zeros(4, 0), a)
+        assert torch.allclose(before, after, atol=1e-4) == (net is c)
+    assert "ln_gains.0" not in dict(plain.named_parameters())          # checkpoints of plain critics unchanged
+
+
+def test_actor_learning_rate_and_critic_layernorm_reach_sac():
+    from seairl.core.models import Models
+    cfg = preset("gail", suite="hopper", learner="sac", sac_actor_lr=1e-5, sac_critic_layernorm=True)
+    models = Models(11, 3, cfg)
+    sac = SAC(models.policy, models, cfg, torch.Generator().manual_seed(0))
+    assert sac.opt_actor.param_groups[0]["lr"] == 1e-5 and sac.opt_critic.param_groups[0]["lr"] == cfg.sac_lr
+    assert sac.critic.layernorm
+    with pytest.raises(ConfigError, match="--sac-actor-lr"):
+        preset("gail", learner="sac", sac_actor_lr=-1.0)
+
+
 def test_replay_buffer_ring_and_state_round_trip():
     buf = ReplayBuffer(5)
 

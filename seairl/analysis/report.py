@@ -403,7 +403,7 @@ def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None 
            f"sum {df['wall_s'].sum() / 60:.1f} CPU-min).",
            f"- **Seeds**: {int(seeds.min())}–{int(seeds.max())} per (algorithm, suite)"
            + ("" if seeds.min() == seeds.max() else " (see the n in each cell)") + ".",
-           f"- **Budget** (env steps of the adversarial phase): "
+           "- **Budget** (env steps of the adversarial phase): "
            + ", ".join(f"{s} {v:,}" for s, v in b.get("steps", {}).items())
            + f"; ML5 transfer {b.get('transfer_steps', 0):,} PPO steps; {b.get('demo_episodes', '?')} "
            f"demonstrations per scenario; final evaluation {b.get('final_episodes', '?')} episodes per scenario "

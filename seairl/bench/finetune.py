@@ -56,6 +56,10 @@ VARIANT_FIELDS = sorted({k for v in VARIANTS.values() for k in v} | {"bc_anneal_
 """Fields some variant sets: left out of the start's and the row's fingerprint."""
 
 
+ADDED_LATER = {"sac_actor_lr": 0.0, "sac_critic_layernorm": False}
+"""TrainConfig fields added after rows were committed, with the default that changes nothing."""
+
+
 def fingerprint(cfg, leave_out=()) -> str:
     """SHA-1 (12 hex digits) of ``cfg``'s fields except the session's place, the seed's bookkeeping
     and ``leave_out``: two configs with one fingerprint train the same thing."""
@@ -69,6 +73,9 @@ def fingerprint(cfg, leave_out=()) -> str:
     ph = tuple(d.get("posterior_hidden", ()))
     if not ph or ph == tuple(d.get("hidden", ())) or d.get("latent") == "none":
         d.pop("posterior_hidden", None)
+    for k, default in ADDED_LATER.items():        # and any field added later, at its default
+        if k in d and d[k] == default:
+            d.pop(k)
     return hashlib.sha1(json.dumps(d, sort_keys=True, default=str).encode()).hexdigest()[:12]
 
 

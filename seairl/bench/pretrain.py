@@ -29,11 +29,6 @@ TUNING_SEED = 5_000_000   # evaluation positions for choosing defaults (the curv
 
 def measure(algo: str, suite: str, seed: int, demos: str, episodes: int, eval_seed: int = TUNING_SEED,
             **overrides) -> dict:
-    from seairl.core.config import preset
-    from seairl.data.demos import ensure_demos
-    from seairl.training.evaluation import evaluate_policy
-    from seairl.training.trainer import Trainer
-
     import shutil
     import tempfile
 

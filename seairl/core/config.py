@@ -191,6 +191,11 @@ class TrainConfig:
     sac_target_entropy: float = -1.0
     """--learner sac: the learned temperature's target entropy per action dimension (−1: H̄ = −|A|,
     SAC's default)."""
+    sac_actor_lr: float = 0.0
+    """--learner sac: Adam learning rate of the actor π alone (0 = sac_lr)."""
+    sac_critic_layernorm: bool = False
+    """--learner sac: LayerNorm after every hidden layer of the twin critics (before the ReLU), as in
+    RLPD (Ball et al. 2023): bounds Q off the replayed actions (off = the plain MLP of SAC/DAC)."""
 
     # --- discriminator / reward ---
     disc_lr: float = 1e-3
@@ -367,7 +372,7 @@ PPO_ONLY = ("lr", "ppo_epochs", "minibatch_size", "clip", "value_coef", "max_gra
             "normalize_advantages", "disc_replay")
 """Options only --learner ppo reads (SAC replays from its buffer: no disc_replay)."""
 SAC_ONLY = ("sac_lr", "sac_batch", "sac_buffer", "sac_utd", "sac_warmup_steps", "sac_tau", "sac_alpha",
-            "sac_init_alpha", "sac_target_entropy")
+            "sac_init_alpha", "sac_target_entropy", "sac_actor_lr", "sac_critic_layernorm")
 """Options only --learner sac reads."""
 
 
@@ -444,7 +449,7 @@ RANGES: dict[str, tuple] = {
     "rerun_rollout_every": INT_MIN0, "torch_threads": INT_MIN1, "init_log_std": (-20, 2, True, True),
     "sac_lr": POS, "sac_batch": INT_MIN1, "sac_buffer": INT_MIN1, "sac_utd": POS, "sac_warmup_steps": INT_MIN0,
     "sac_tau": (0, 1, False, True), "sac_alpha": (None, None, True, True), "sac_init_alpha": POS,
-    "sac_target_entropy": (None, None, True, True),
+    "sac_target_entropy": (None, None, True, True), "sac_actor_lr": NONNEG,
 }
 
 

@@ -51,9 +51,10 @@ environment's own reward (for the oracle control only; no learned reward reads i
 
 class TwinCritic(nn.Module):
     """Q_1, Q_2(s, c, a) as one ensemble MLP (ReLU): each layer a batched matmul over the two
-    critics (half the ops of two nets). ``forward`` returns [2, n]."""
+    critics (half the ops of two nets). ``forward`` returns [2, n]. With ``layernorm`` every hidden
+    layer is Linear → LayerNorm (per critic, learned gain and bias) → ReLU (RLPD, Ball et al. 2023)."""
 
-    def __init__(self, inp: int, hidden: tuple[int, ...], n: int = 2):
+    def __init__(self, inp: int, hidden: tuple[int, ...], n: int = 2, layernorm: bool = False):
         super().__init__()
         dims = (inp, *hidden, 1)
         self.weights = nn.ParameterList()
@@ -63,6 +64,10 @@ class TwinCritic(nn.Module):
             self.weights.append(nn.Parameter(torch.empty(n, d_in, d_out).uniform_(-bound, bound)))
             self.biases.append(nn.Parameter(torch.empty(n, 1, d_out).uniform_(-bound, bound)))
         self.n = n
+        self.layernorm = bool(layernorm)
+        if self.layernorm:
+            self.ln_gains = nn.ParameterList([nn.Parameter(torch.ones(n, 1, d)) for d in hidden])
+            self.ln_biases = nn.ParameterList([nn.Parameter(torch.zeros(n, 1, d)) for d in hidden])
 
     def forward(self, s: torch.Tensor, c: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
         x = torch.cat([s, c, a], -1).expand(self.n, -1, -1)
@@ -70,6 +75,8 @@ class TwinCritic(nn.Module):
         for i, (w, b) in enumerate(zip(self.weights, self.biases)):
             x = torch.baddbmm(b, x, w)
             if i < last:
+                if self.layernorm:
+                    x = torch.nn.functional.layer_norm(x, x.shape[-1:]) * self.ln_gains[i] + self.ln_biases[i]
                 x = torch.relu(x)
         return x.squeeze(-1)
 
@@ -117,8 +124,9 @@ class ReplayBuffer:
 
 
 class SAC:
-    """SAC on π_θ(a|s,c) (the session's policy) with twin critics of ``cfg.hidden``; Adam at
-    ``cfg.sac_lr`` for actor, critics and temperature; ``generator`` draws minibatches and noise.
+    """SAC on π_θ(a|s,c) (the session's policy) with twin critics of ``cfg.hidden`` (LayerNorm with
+    ``cfg.sac_critic_layernorm``); Adam at ``cfg.sac_lr`` for critics and temperature and
+    ``cfg.sac_actor_lr or cfg.sac_lr`` for the actor; ``generator`` draws minibatches and noise.
     Checkpoint state: ``{"sac": {critic, critic_target, log_alpha, optimisers}}``; the buffer is
     written beside the checkpoint (:meth:`buffer_state`)."""
 
@@ -129,13 +137,13 @@ class SAC:
         self.policy, self.cfg, self.generator = policy, cfg, generator
         self.models = models
         inp = policy.mean_net[0].in_features + models.act_dim
-        self.critic = TwinCritic(inp, tuple(cfg.hidden))
+        self.critic = TwinCritic(inp, tuple(cfg.hidden), layernorm=cfg.sac_critic_layernorm)
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.learn_alpha = cfg.sac_alpha < 0
         self.log_alpha = torch.tensor(math.log(cfg.sac_init_alpha if self.learn_alpha else max(cfg.sac_alpha, 1e-30)),
                                       requires_grad=self.learn_alpha)
         self.target_entropy = float(cfg.sac_target_entropy) * models.act_dim      # H̄ = −|A| by default
-        self.opt_actor = torch.optim.Adam(policy.parameters(), lr=cfg.sac_lr, fused=True)
+        self.opt_actor = torch.optim.Adam(policy.parameters(), lr=cfg.sac_actor_lr or cfg.sac_lr, fused=True)
         self.opt_critic = torch.optim.Adam(self.critic.parameters(), lr=cfg.sac_lr, fused=True)
         self.opt_alpha = torch.optim.Adam([self.log_alpha], lr=cfg.sac_lr) if self.learn_alpha else None
         self.buffer = ReplayBuffer(cfg.sac_buffer, buffer_keys)

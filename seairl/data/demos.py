@@ -390,7 +390,7 @@ def load_training_demos(spec: str, suite: str, scenarios) -> Demos:
     :func:`load_any`) of ``suite``, restricted to the episodes of ``scenarios`` (each must have some).
     A missing file is a :class:`DatasetError` naming it and how to make it."""
     if not is_minari(spec) and not Path(spec).exists():
-        how = (f"`seairl train` makes it, or call seairl.data.demos.ensure_demos(cfg) first"
+        how = ("`seairl train` makes it, or call seairl.data.demos.ensure_demos(cfg) first"
                if Path(spec) == default_demos_path(suite) else f"make one with `seairl demos --suite {suite} --out {spec}`")
         raise _fail(Path(spec), f"does not exist ({how})")
     d = load_any(spec, suite=suite)

@@ -71,6 +71,9 @@ class TransferOptions:
     anchor: float = 0.0
     anchor_steps: int = 0
     alpha: float | None = None
+    critic_layernorm: bool = False
+    actor_lr: float | None = None
+    start_log_std: float | None = None
 
     def checked(self, learner: str) -> "TransferOptions":
         """These options validated for ``learner`` (errors name the option), ``target_entropy`` normalised."""
@@ -97,6 +100,13 @@ class TransferOptions:
             if learner != "sac" or te:
                 raise ConfigError("--alpha is SAC's fixed temperature: it needs --learner sac and no --target-entropy "
                                   f"(got --learner {learner}{', --target-entropy ' + te if te else ''})")
+        if self.actor_lr is not None:
+            check_range("actor_lr", self.actor_lr, 0, low_inclusive=False)
+        if (self.critic_layernorm or self.actor_lr is not None) and learner != "sac":
+            raise ConfigError(f"--critic-layernorm and --actor-lr are SAC's (its critics and actor); "
+                              f"--learner {learner} has neither")
+        if self.start_log_std is not None:
+            check_range("start_log_std", self.start_log_std, -5, 2)
         if self.anchor and learner != "sac":
             raise ConfigError(f"--anchor is SAC's (an actor-loss term); --learner {learner} has none")
         if te and learner != "sac":
@@ -104,19 +114,25 @@ class TransferOptions:
         return dataclasses.replace(self, target_entropy=te)
 
     def suffix(self) -> str:
-        """The folder name's tail: ``-warmup<N>``, ``-ent<H>``, ``-anchor<W>``, ``-for<H>``, ``-alpha<A>``, ``-train``."""
+        """The folder name's tail: ``-warmup<N>``, ``-ent<H>``, ``-anchor<W>``, ``-for<H>``, ``-alpha<A>``, ``-ln``, ``-actorlr<X>``, ``-logstd<L>``, ``-train``."""
         return ((f"-warmup{self.policy_warmup}" if self.policy_warmup else "")
                 + (f"-ent{self.target_entropy}" if self.target_entropy else "")
                 + (f"-anchor{self.anchor:g}" if self.anchor else "")
                 + (f"-for{self.anchor_steps}" if self.anchor_steps else "")
                 + (f"-alpha{self.alpha:g}" if self.alpha is not None else "")
+                + ("-ln" if self.critic_layernorm else "")
+                + (f"-actorlr{self.actor_lr:g}" if self.actor_lr is not None else "")
+                + (f"-logstd{self.start_log_std:g}" if self.start_log_std is not None else "")
                 + ("-train" if self.scenarios == "train" else ""))
 
     def record(self, steps: int) -> dict:
         """What run.json says of them (defaults spelled out)."""
         return {"scenarios": self.scenarios, "policy_warmup": self.policy_warmup,
                 "target_entropy": self.target_entropy or "session", "anchor": self.anchor,
-                "anchor_steps": self.anchor_steps or steps, "alpha": "session" if self.alpha is None else self.alpha}
+                "anchor_steps": self.anchor_steps or steps, "alpha": "session" if self.alpha is None else self.alpha,
+                "critic_layernorm": self.critic_layernorm,
+                "actor_lr": "session" if self.actor_lr is None else self.actor_lr,
+                "start_log_std": "start" if self.start_log_std is None else self.start_log_std}
 
 
 def default_name(init: str, learner: str = "ppo", reward: str = "learned",
@@ -152,7 +168,8 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
              overwrite: bool = False, learner: str = "ppo", reward: str = "learned",
              eval_seed: int = TRANSFER_EVAL_SEED, scenarios: str = "transfer", policy_warmup: int = 0,
              target_entropy: str = "", anchor: float = 0.0, alpha: float | None = None,
-             anchor_steps: int = 0) -> dict:
+             anchor_steps: int = 0, critic_layernorm: bool = False, actor_lr: float | None = None,
+             start_log_std: float | None = None) -> dict:
     """Train a policy with ``learner`` on ``reward`` (``learned``, or ``env`` = the oracle) in the
     transfer scenarios from ``init``; evaluates at the start, every ``eval_every`` iterations with
     ``eval_episodes`` per scenario and at the end with ``final_episodes`` (default: the same), on
@@ -176,6 +193,10 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     critics' scale, so the weight does not depend on the reward's), scaled by max(0, 1 − (steps before
     this iteration) / H) with H = ``anchor_steps`` (0: the run's ``steps``, so anchor × N·T / steps at
     the last iteration); after H steps the actor's loss is SAC's own.
+    ``critic_layernorm`` (SAC): critics with LayerNorm (``sac_critic_layernorm``, RLPD's); a SAC session's
+    phase-1 critics are then not loaded (they have none). ``actor_lr`` (SAC): the actor's own Adam rate
+    (``sac_actor_lr``) instead of the session's. ``start_log_std`` L: the start policy's log-std raised to
+    at least L in every action dimension (its mean untouched): wider exploration from a near-deterministic start.
 
     Results go to ``<session>/transfer/<name>/`` (default: :func:`default_name`), claimed like a session
     (:func:`seairl.io.sessions.claim_folder`): an existing folder is refused unless ``overwrite`` moves
@@ -184,7 +205,8 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     from ..core.config import ConfigError, check_range
     check_range("steps", steps, 1)
     check_range("eval_every", eval_every, 0)
-    opts = TransferOptions(scenarios, policy_warmup, target_entropy, anchor, anchor_steps, alpha).checked(learner)
+    opts = TransferOptions(scenarios, policy_warmup, target_entropy, anchor, anchor_steps, alpha,
+                           critic_layernorm, actor_lr, start_log_std).checked(learner)
     models, cfg, st = load_models(session_dir, checkpoint)
     if opts.target_entropy and opts.alpha is None and transfer_config(cfg, learner, init).sac_alpha >= 0:
         raise ConfigError(f"--target-entropy needs a learned temperature, but session {session_dir} has a fixed "
@@ -351,7 +373,15 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
     cfg = transfer_config(cfg, learner_name, init)
     if opts.alpha is not None:
         cfg = dataclasses.replace(cfg, sac_alpha=float(opts.alpha))
+    if opts.actor_lr is not None:
+        cfg = dataclasses.replace(cfg, sac_actor_lr=float(opts.actor_lr))
+    critics_reusable = cfg.sac_critic_layernorm == opts.critic_layernorm
+    if opts.critic_layernorm:
+        cfg = dataclasses.replace(cfg, sac_critic_layernorm=True)
     policy = start_policy(models, cfg, init, squash=learner_name == "sac")
+    if opts.start_log_std is not None:              # a wider start: σ raised to at least e^L (the mean untouched)
+        with torch.no_grad():
+            policy.log_std.clamp_(min=float(opts.start_log_std))
     if learner_name == "ppo":
         if init == "phase1":
             value = copy.deepcopy(models.value).requires_grad_(True).train()
@@ -365,7 +395,7 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
         finally:
             env0.close()
         learner = SAC(policy, models, cfg, gen, buffer_keys=TRANSFER_BUFFER_KEYS)
-        if init == "phase1" and "sac" in st:        # a SAC session: its critics fitted the same reward
+        if init == "phase1" and "sac" in st and critics_reusable:   # a SAC session: its critics fitted the same reward
             learner.load_state_dict({"sac": {**st["sac"], "opt_actor": learner.opt_actor.state_dict()}})
         if opts.target_entropy not in ("", "start"):
             learner.target_entropy = float(opts.target_entropy) * models.act_dim
