@@ -541,3 +541,72 @@ def test_sac_critic_layernorm_actor_lr_and_a_wider_start(ml5_sessions, monkeypat
         with pytest.raises(ConfigError, match=opt):
             T.transfer(session, steps=64, progress=False, name="never", **kw)
     assert not (session / "transfer" / "never").exists()
+
+
+def test_proposal_actor_takes_the_action_the_critics_prefer():
+    """--proposal (IBRL): per row, the action of π or of the frozen proposal with the higher min-of-twins
+    Q; the deterministic action compares the two means; take_share counts the proposal's rows."""
+    from seairl.core.networks import GaussianPolicy
+    from seairl.training.transfer import ProposalActor
+
+    class Critic(torch.nn.Module):          # Q_j(s, c, a) = −j·‖a − s[:, :2]‖² − ... : prefers actions near s[:, :2]
+        def forward(self, s, c, a):
+            d = ((a - s[:, :2]) ** 2).sum(-1)
+            return torch.stack([-d, -2 * d - 1])
+
+    g = torch.Generator().manual_seed(0)
+    pol, prop = GaussianPolicy(4, 0, 2, (8,), -1.0, squash=True), GaussianPolicy(4, 0, 2, (8,), -1.0, squash=True)
+    s, c = torch.rand(64, 4, generator=g) * 1.6 - 0.8, torch.zeros(64, 0)
+    actor = ProposalActor(pol, prop, Critic())
+    a = actor.mean_action(s, c)
+    a_pi, a_0 = pol.mean_action(s, c), prop.mean_action(s, c)
+    near0 = ((a_0 - s[:, :2]) ** 2).sum(-1) < ((a_pi - s[:, :2]) ** 2).sum(-1)
+    assert 0 < int(near0.sum()) < 64
+    torch.testing.assert_close(a, torch.where(near0[:, None], a_0, a_pi))
+    assert actor.take_share() == pytest.approx(float(near0.float().mean())) and actor.take_share() == 0.0
+    a, logp, mean = actor.sample(s, c, generator=torch.Generator().manual_seed(1))
+    assert a.shape == (64, 2) and a.abs().max() < 1 and 0 < actor.take_share() < 1
+
+
+def test_proposal_and_sac_set_reach_the_transfer_run(ml5_sessions, monkeypatch):
+    """--proposal: the rollouts and the evaluation act through ProposalActor, SAC.update bootstraps from
+    the frozen phase-1 policy, the share is logged and policy.pt holds the critics; --sac-set FIELD=VALUE
+    sets SAC's config fields for the run (in the folder name and run.json); bad pairs are refused."""
+    import json
+
+    import seairl.training.transfer as T
+    from seairl.core.config import ConfigError
+    session = ml5_sessions["seairl"]
+    monkeypatch.setattr(T.SAC, "ready", property(lambda self: len(self.buffer) >= 64))
+    seen = []
+    real_update = T.SAC.update
+
+    def spy_update(self, *a, **kw):
+        seen.append((kw.get("proposal"), self.cfg.sac_tau))
+        return real_update(self, *a, **kw)
+    monkeypatch.setattr(T.SAC, "update", spy_update)
+    out = T.transfer(session, steps=128, init="scratch", seed=0, eval_every=1, progress=False, learner="sac",
+                     reward="env", proposal=True, sac_set=("sac_tau=0.05",))
+    name = "oracle-sac-scratch-proposal-tau0.05"
+    assert Path(out["out"]).name == name
+    models, _, _ = load_models(session)
+    assert seen and all(p is not None and tau == 0.05 for p, tau in seen)
+    prop = seen[0][0]          # the frozen phase-1 policy, not the scratch π
+    for k, v in models.policy.state_dict().items():
+        torch.testing.assert_close(prop.state_dict()[k], v)
+    assert not any(p.requires_grad for p in prop.parameters())
+    m = read_table(session / "transfer" / name, "metrics")
+    share = m["transfer/proposal_share"].dropna()
+    assert len(share) == 2 and share.between(0, 1).all()
+    saved = torch.load(session / "transfer" / name / "policy.pt", weights_only=True)
+    assert "proposal_critic" in saved
+    run = json.loads((session / "transfer" / name / "run.json").read_text())
+    assert run["proposal"] is True and run["sac_set"] == {"sac_tau": 0.05}
+    for kw, opt in ((dict(learner="ppo", proposal=True), "--proposal"),
+                    (dict(learner="ppo", sac_set=("sac_tau=0.1",)), "--sac-set"),
+                    (dict(learner="sac", sac_set=("tau=0.1",)), "--sac-set"),
+                    (dict(learner="sac", sac_set=("sac_tau=fast",)), "--sac-set"),
+                    (dict(learner="sac", sac_set=("sac_tau=2",)), "--sac-tau")):
+        with pytest.raises(ConfigError, match=opt):
+            T.transfer(session, steps=64, progress=False, name="never", **kw)
+    assert not (session / "transfer" / "never").exists()

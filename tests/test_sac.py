@@ -23,6 +23,10 @@ def test_soft_bellman_target_by_hand():
     logp = torch.tensor([-1.0, 0.5, 2.0])
     y = L.soft_bellman_target(r, terminal, q_next, logp, alpha=0.2, gamma=0.9)
     assert torch.allclose(y, torch.tensor([1 + 0.9 * (3 + 0.2), 2.0, 0.5 + 0.9 * (1 - 0.4)]))
+    # IBRL's bootstrap: the better of π's soft value and the proposal's (twin-min, no entropy term)
+    q_prop = torch.tensor([[2.0, 9.0, 1.5], [6.0, 9.0, 0.9]])     # min = 2, 9, 0.9
+    y = L.soft_bellman_target(r, terminal, q_next, logp, alpha=0.2, gamma=0.9, q_proposal=q_prop)
+    assert torch.allclose(y, torch.tensor([1 + 0.9 * 3.2, 2.0, 0.5 + 0.9 * 0.9]))
 
 
 def test_actor_critic_and_temperature_losses_by_hand():

@@ -124,15 +124,25 @@ def learner_reward(r_hat: torch.Tensor, terminal: torch.Tensor | None, absorbing
 
 
 def soft_bellman_target(reward: torch.Tensor, terminal: torch.Tensor, q_next: torch.Tensor,
-                        log_pi_next: torch.Tensor, alpha: float, gamma: float) -> torch.Tensor:
+                        log_pi_next: torch.Tensor, alpha: float, gamma: float,
+                        q_proposal: torch.Tensor | None = None) -> torch.Tensor:
     """SAC's critic target (Haarnoja et al. 2018, clipped double-Q of TD3):
 
     y = r_learn + γ (1 − terminal) [min_j Q'_j(s', c', a') − α log π(a'|s', c')],   a' ~ π(·|s', c'),
 
     ``q_next`` [2, n] the twin target critics at (s', c', a'). ``terminal`` cuts the bootstrap: with an
     absorbing state the return after a termination is already in r_learn (the tail γ V(s_a),
-    :func:`learner_reward`); a truncation is not terminal and bootstraps from the real s'."""
-    return reward + gamma * (1.0 - terminal) * (q_next.min(0).values - alpha * log_pi_next)
+    :func:`learner_reward`); a truncation is not terminal and bootstraps from the real s'.
+
+    ``q_proposal`` [2, n] (IBRL's bootstrap, Hu et al. 2023; the transfer's ``--proposal``): the twin
+    target critics at a second actor's action a'_0 (a frozen start policy's deterministic one); the
+    bracket is then max(min_j Q'_j(s', c', a') − α log π(a'|s', c'), min_j Q'_j(s', c', a'_0)) — the
+    value of acting with whichever of the two the critics prefer, as the rollouts do (a'_0 has no
+    entropy term: it is not drawn from π)."""
+    v = q_next.min(0).values - alpha * log_pi_next
+    if q_proposal is not None:
+        v = torch.maximum(v, q_proposal.min(0).values)
+    return reward + gamma * (1.0 - terminal) * v
 
 
 def sac_critic_loss(q: torch.Tensor, target: torch.Tensor) -> torch.Tensor:

@@ -196,12 +196,15 @@ class SAC:
         """Gradient steps after a rollout of ``new_steps`` transitions: ``sac_utd`` × new_steps."""
         return max(1, round(self.cfg.sac_utd * new_steps))
 
-    def update(self, rows: dict, reward: torch.Tensor, extra_loss=None, policy_frozen: bool = False) -> dict:
+    def update(self, rows: dict, reward: torch.Tensor, extra_loss=None, policy_frozen: bool = False,
+               proposal=None) -> dict:
         """One gradient step per minibatch of ``rows`` (``U × sac_batch`` replayed rows from
         :meth:`sample`, ``reward`` [U·B] their r_learn): critics, then (unless ``policy_frozen``)
         actor and temperature, then the targets. ``extra_loss(idx, log_prob)`` is added to the actor
         loss, ``idx`` the minibatch's rows of ``rows`` and ``log_prob`` the current π's log-likelihood
-        of their stored actions (as PPO passes it). Returns the last step's losses."""
+        of their stored actions (as PPO passes it). ``proposal`` (a frozen policy): IBRL's bootstrap,
+        the target's bracket the better of π's soft value and the proposal's deterministic action's
+        (:func:`seairl.core.losses.soft_bellman_target`'s ``q_proposal``). Returns the last step's losses."""
         cfg, pol, gen = self.cfg, self.policy, self.generator
         B = cfg.sac_batch
         U = len(reward) // B
@@ -216,8 +219,10 @@ class SAC:
             alpha = self.alpha
             with torch.no_grad():
                 a2, logp2, _ = pol.sample(sn[sl], cn1h[sl], generator=gen)
+                q0 = None if proposal is None else self.critic_target(sn[sl], cn1h[sl],
+                                                                      proposal.mean_action(sn[sl], cn1h[sl]))
                 y = L.soft_bellman_target(reward[sl], term[sl], self.critic_target(sn[sl], cn1h[sl], a2),
-                                          logp2, alpha, gamma)
+                                          logp2, alpha, gamma, q_proposal=q0)
             l_q = L.sac_critic_loss(self.critic(s[sl], c1h[sl], a[sl]), y)
             self.opt_critic.zero_grad(); l_q.backward(); self.opt_critic.step()
             if not policy_frozen:

@@ -269,7 +269,8 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
               name: str = "", overwrite: bool = False, policy_warmup: int = 0,
               scenarios: Literal["transfer", "train"] = "transfer", target_entropy: str = "", anchor: float = 0.0,
               alpha: float = -1.0, anchor_steps: int = 0, critic_layernorm: bool = False,
-              actor_lr: float = 0.0, start_log_std: float | None = None) -> None:
+              actor_lr: float = 0.0, start_log_std: float | None = None, proposal: bool = False,
+              sac_set: tuple[str, ...] = ()) -> None:
     """Train a new policy on SESSION's frozen learned reward + posterior in the transfer scenarios.
 
     One multi-scenario policy for the suite's transfer scenarios, through :class:`seairl.LearnedReward`
@@ -301,7 +302,7 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
         eval_seed: base seed of the evaluation positions (reported runs: 2,000,000; search a budget on others,
             e.g. 5,000,000, so that no reported evaluation is looked at).
         name: the results folder under transfer/ (default: <init> for PPO on the learned reward, else
-            [oracle-]<learner>-<init>; then -warmup<N>, -ent<H>, -anchor<W>, -for<H>, -alpha<A>, -ln, -actorlr<X>, -logstd<L>, -train for those options).
+            [oracle-]<learner>-<init>; then -warmup<N>, -ent<H>, -anchor<W>, -for<H>, -alpha<A>, -ln, -actorlr<X>, -logstd<L>, -proposal, -<field><value> per --sac-set, -train for those options).
         overwrite: move an existing results folder of that name to .trash/ first.
         policy_warmup: environment steps at the start during which only the critics (SAC) or V (PPO) learn
             and π stays as it started (0 = none).
@@ -322,6 +323,10 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
         actor_lr: SAC: the actor's Adam learning rate (0 = the session's sac_actor_lr, i.e. sac_lr).
         start_log_std: raise the start policy's log-std to at least this (in [-5, 2]; its mean untouched):
             wider exploration from a near-deterministic pretrained start (default: the start's own).
+        proposal: SAC, IBRL (Hu et al. 2023): the phase-1 policy, frozen, acts beside pi wherever the critics
+            value its action higher, and the critics bootstrap from the better of the two (a deviation, off by default).
+        sac_set: SAC: FIELD=VALUE pairs for this run's SAC config fields (e.g. sac_tau=0.05 sac_utd=2; the
+            fields of `seairl train --help` that start with --sac-).
     """
     from seairl.core.config import check_range
     from seairl.io.sessions import read_config
@@ -349,7 +354,7 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
               learner=learner, overwrite=overwrite, eval_seed=eval_seed, policy_warmup=policy_warmup,
               scenarios=scenarios, target_entropy=target_entropy, anchor=anchor,
               alpha=None if alpha < 0 else alpha, anchor_steps=anchor_steps, critic_layernorm=critic_layernorm,
-              actor_lr=actor_lr or None, start_log_std=start_log_std)
+              actor_lr=actor_lr or None, start_log_std=start_log_std, proposal=proposal, sac_set=sac_set)
     out = {"learned" if controls else reward: transfer(session, reward=reward, name=name or None, **kw)}
     if controls:
         out["oracle"] = transfer(session, reward="env", **kw)

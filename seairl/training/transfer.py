@@ -74,6 +74,33 @@ class TransferOptions:
     critic_layernorm: bool = False
     actor_lr: float | None = None
     start_log_std: float | None = None
+    proposal: bool = False
+    sac_set: tuple = ()
+
+    def sac_overrides(self) -> dict:
+        """``sac_set``'s FIELD=VALUE pairs as {field: value} (SAC's own config fields only, typed as the
+        field; errors name --sac-set and the pair)."""
+        import dataclasses as dc
+
+        from ..core.config import SAC_ONLY, ConfigError, TrainConfig
+        types = {f.name: f.type for f in dc.fields(TrainConfig)}
+        out = {}
+        for kv in self.sac_set:
+            k, sep, v = str(kv).partition("=")
+            k = k.strip().replace("-", "_")
+            if not sep or k not in SAC_ONLY:
+                raise ConfigError(f"--sac-set {kv!r}: expected FIELD=VALUE with FIELD one of {', '.join(SAC_ONLY)}")
+            kind = str(types[k])
+            try:
+                if "bool" in kind:
+                    if v.lower() not in ("true", "false", "1", "0"):
+                        raise ValueError(v)
+                    out[k] = v.lower() in ("true", "1")
+                else:
+                    out[k] = int(v) if "int" in kind else float(v)
+            except ValueError:
+                raise ConfigError(f"--sac-set {kv!r}: {v!r} is not a {kind}") from None
+        return out
 
     def checked(self, learner: str) -> "TransferOptions":
         """These options validated for ``learner`` (errors name the option), ``target_entropy`` normalised."""
@@ -107,6 +134,12 @@ class TransferOptions:
                               f"--learner {learner} has neither")
         if self.start_log_std is not None:
             check_range("start_log_std", self.start_log_std, -5, 2)
+        if self.sac_set:
+            if learner != "sac":
+                raise ConfigError(f"--sac-set sets SAC's config fields; --learner {learner} has none")
+            self.sac_overrides()
+        if self.proposal and learner != "sac":
+            raise ConfigError(f"--proposal is SAC's (a second actor chosen by its critics); --learner {learner} has none")
         if self.anchor and learner != "sac":
             raise ConfigError(f"--anchor is SAC's (an actor-loss term); --learner {learner} has none")
         if te and learner != "sac":
@@ -114,7 +147,7 @@ class TransferOptions:
         return dataclasses.replace(self, target_entropy=te)
 
     def suffix(self) -> str:
-        """The folder name's tail: ``-warmup<N>``, ``-ent<H>``, ``-anchor<W>``, ``-for<H>``, ``-alpha<A>``, ``-ln``, ``-actorlr<X>``, ``-logstd<L>``, ``-train``."""
+        """The folder name's tail: ``-warmup<N>``, ``-ent<H>``, ``-anchor<W>``, ``-for<H>``, ``-alpha<A>``, ``-ln``, ``-actorlr<X>``, ``-logstd<L>``, ``-proposal``, ``-<field><value>`` per ``--sac-set``, ``-train``."""
         return ((f"-warmup{self.policy_warmup}" if self.policy_warmup else "")
                 + (f"-ent{self.target_entropy}" if self.target_entropy else "")
                 + (f"-anchor{self.anchor:g}" if self.anchor else "")
@@ -123,6 +156,9 @@ class TransferOptions:
                 + ("-ln" if self.critic_layernorm else "")
                 + (f"-actorlr{self.actor_lr:g}" if self.actor_lr is not None else "")
                 + (f"-logstd{self.start_log_std:g}" if self.start_log_std is not None else "")
+                + ("-proposal" if self.proposal else "")
+                + "".join(f"-{k.removeprefix('sac_').replace('_', '')}{v:g}" if not isinstance(v, bool)
+                          else f"-{k.removeprefix('sac_').replace('_', '')}{int(v)}" for k, v in self.sac_overrides().items())
                 + ("-train" if self.scenarios == "train" else ""))
 
     def record(self, steps: int) -> dict:
@@ -132,7 +168,8 @@ class TransferOptions:
                 "anchor_steps": self.anchor_steps or steps, "alpha": "session" if self.alpha is None else self.alpha,
                 "critic_layernorm": self.critic_layernorm,
                 "actor_lr": "session" if self.actor_lr is None else self.actor_lr,
-                "start_log_std": "start" if self.start_log_std is None else self.start_log_std}
+                "start_log_std": "start" if self.start_log_std is None else self.start_log_std,
+                "proposal": self.proposal, "sac_set": self.sac_overrides()}
 
 
 def default_name(init: str, learner: str = "ppo", reward: str = "learned",
@@ -169,7 +206,7 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
              eval_seed: int = TRANSFER_EVAL_SEED, scenarios: str = "transfer", policy_warmup: int = 0,
              target_entropy: str = "", anchor: float = 0.0, alpha: float | None = None,
              anchor_steps: int = 0, critic_layernorm: bool = False, actor_lr: float | None = None,
-             start_log_std: float | None = None) -> dict:
+             start_log_std: float | None = None, proposal: bool = False, sac_set=()) -> dict:
     """Train a policy with ``learner`` on ``reward`` (``learned``, or ``env`` = the oracle) in the
     transfer scenarios from ``init``; evaluates at the start, every ``eval_every`` iterations with
     ``eval_episodes`` per scenario and at the end with ``final_episodes`` (default: the same), on
@@ -197,6 +234,12 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     phase-1 critics are then not loaded (they have none). ``actor_lr`` (SAC): the actor's own Adam rate
     (``sac_actor_lr``) instead of the session's. ``start_log_std`` L: the start policy's log-std raised to
     at least L in every action dimension (its mean untouched): wider exploration from a near-deterministic start.
+    ``proposal`` (SAC): IBRL's second actor — the phase-1 policy, frozen, acts wherever the critics value its
+    action above π's (:class:`ProposalActor`, in the rollouts and the evaluation) and the critics' target
+    bootstraps from the better of the two; the share of rollout rows that took its action is logged
+    (``transfer/proposal_share``) and ``policy.pt`` holds the critics as well (the evaluated policy needs them).
+    ``sac_set`` (SAC): ``FIELD=VALUE`` strings setting any of SAC's config fields (:data:`SAC_ONLY`, e.g.
+    ``sac_tau=0.05``) for this run, validated as the session's config is.
 
     Results go to ``<session>/transfer/<name>/`` (default: :func:`default_name`), claimed like a session
     (:func:`seairl.io.sessions.claim_folder`): an existing folder is refused unless ``overwrite`` moves
@@ -206,7 +249,7 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     check_range("steps", steps, 1)
     check_range("eval_every", eval_every, 0)
     opts = TransferOptions(scenarios, policy_warmup, target_entropy, anchor, anchor_steps, alpha,
-                           critic_layernorm, actor_lr, start_log_std).checked(learner)
+                           critic_layernorm, actor_lr, start_log_std, proposal, tuple(sac_set)).checked(learner)
     models, cfg, st = load_models(session_dir, checkpoint)
     if opts.target_entropy and opts.alpha is None and transfer_config(cfg, learner, init).sac_alpha >= 0:
         raise ConfigError(f"--target-entropy needs a learned temperature, but session {session_dir} has a fixed "
@@ -260,6 +303,41 @@ def anchor_term(policy, start, rows: dict, weight: float):
             a0 = start.mean_action(s, c1h)
         return weight * ((policy.mean_action(s, c1h) - a0) ** 2).sum(-1).mean()
     return term
+
+
+class ProposalActor(torch.nn.Module):
+    """``--proposal`` (IBRL, Hu et al. 2023, "Imitation Bootstrapped Reinforcement Learning"): act with
+    whichever of two actions the critics value higher (min of the twins), per row — SAC's π's and a frozen
+    ``proposal`` policy's (the phase-1 policy). Sampling (training rollouts) compares π's sample with the
+    proposal's; the deterministic action (evaluation) compares their means. It stands where the
+    rollouts and the evaluation read a squashed policy (``sample``, ``mean_action``); SAC's updates
+    train π alone (the bootstrap's side is :meth:`seairl.core.sac.SAC.update`'s ``proposal``).
+    :meth:`take_share` is the fraction of the rows that took the proposal's action since it was last called."""
+    squash = True
+
+    def __init__(self, policy, proposal, critic):
+        super().__init__()
+        self.policy, self.proposal, self.critic = policy, proposal, critic
+        self._taken = self._rows = 0
+
+    def take_share(self) -> float:
+        share = self._taken / max(self._rows, 1)
+        self._taken = self._rows = 0
+        return share
+
+    @torch.no_grad()
+    def _pick(self, s, c1h, a, a0):
+        use0 = self.critic(s, c1h, a0).min(0).values > self.critic(s, c1h, a).min(0).values
+        self._taken += int(use0.sum()); self._rows += len(use0)
+        return torch.where(use0[:, None], a0, a)
+
+    def sample(self, s, c1h, generator=None):
+        a, logp, mean = self.policy.sample(s, c1h, generator=generator)
+        a0 = self.proposal.sample(s, c1h, generator=generator)[0]
+        return self._pick(s, c1h, a, a0), logp, mean       # logp: π's own sample's (SAC stores no logp)
+
+    def mean_action(self, s, c1h):
+        return self._pick(s, c1h, self.policy.mean_action(s, c1h), self.proposal.mean_action(s, c1h))
 
 
 def start_policy(models, cfg, init: str, squash: bool) -> GaussianPolicy:
@@ -371,13 +449,18 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
     K, S = models.latent_dim, models.obs_dim
     gen = torch.Generator().manual_seed(seed)
     cfg = transfer_config(cfg, learner_name, init)
+    session_layernorm = cfg.sac_critic_layernorm
     if opts.alpha is not None:
         cfg = dataclasses.replace(cfg, sac_alpha=float(opts.alpha))
     if opts.actor_lr is not None:
         cfg = dataclasses.replace(cfg, sac_actor_lr=float(opts.actor_lr))
-    critics_reusable = cfg.sac_critic_layernorm == opts.critic_layernorm
     if opts.critic_layernorm:
         cfg = dataclasses.replace(cfg, sac_critic_layernorm=True)
+    if opts.sac_set:
+        from ..core.config import check_ranges
+        cfg = dataclasses.replace(cfg, **opts.sac_overrides())
+        check_ranges(cfg)
+    critics_reusable = cfg.sac_critic_layernorm == session_layernorm      # a SAC session's critics fit this net
     policy = start_policy(models, cfg, init, squash=learner_name == "sac")
     if opts.start_log_std is not None:              # a wider start: σ raised to at least e^L (the mean untouched)
         with torch.no_grad():
@@ -400,8 +483,13 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
         if opts.target_entropy not in ("", "start"):
             learner.target_entropy = float(opts.target_entropy) * models.act_dim
     start = copy.deepcopy(policy).requires_grad_(False) if opts.anchor else None
+    proposal = actor = None
+    if opts.proposal:           # the phase-1 policy, frozen, beside π (whatever π's start)
+        proposal = start_policy(models, cfg, "phase1", squash=True).requires_grad_(False)
+        actor = ProposalActor(policy, proposal, learner.critic)
     eval_models = copy.copy(models)
-    eval_models.policy = policy                    # Q still drives c at evaluation
+    eval_models._modules = dict(models._modules)   # its own module table: the session's models keep their π
+    eval_models.policy = actor or policy           # Q still drives c at evaluation
     N, T = cfg.num_envs, learner.rollout_steps
     scen = suite.transfer_scenarios if opts.scenarios == "transfer" else suite.resolve_scenarios(cfg.scenarios or None)
     rollout = TransferRollout(reward, suite, N, seed, cfg.absorbing, scen)
@@ -426,7 +514,10 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
         oracle_scale = None                 # the env reward's std over the first rollout (oracle only)
         q_bar = 1.0                         # the critics' mean target of the last SAC update (--anchor)
         for it in bar:
-            B = rollout.collect(policy, value if learner_name == "ppo" else None, T, gen)
+            if actor:
+                actor.take_share()                  # (drops the evaluations' rows)
+            B = rollout.collect(actor or policy, value if learner_name == "ppo" else None, T, gen)
+            share = actor.take_share() if actor else None     # of this rollout's rows
             if it == 1 and opts.target_entropy == "start":      # the start's own entropy: −E[log π(a|s,c)] of its actions
                 learner.target_entropy = float(-B["logp"].mean())
             env_steps += N * T
@@ -452,7 +543,7 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
                     # --anchor: × max(0, 1 − (steps before this iteration) / H), H = anchor_steps or the run's steps
                     w = opts.anchor * max(0.0, 1.0 - (env_steps - N * T) / (opts.anchor_steps or steps)) * max(abs(q_bar), 1.0)
                     out = learner.update(R, R["r"], extra_loss=anchor_term(policy, start, R, w) if w > 0 else None,
-                                         policy_frozen=frozen)
+                                         policy_frozen=frozen, proposal=proposal)
                     q_bar = float(out["sac/q_mean"])
                     if opts.anchor:
                         out["transfer/anchor_weight"] = w
@@ -461,6 +552,7 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
                    "reward/env_mean": float(B["r_env"].mean()),
                    **({"reward/oracle_scale": oracle_scale} if oracle_scale else {}),
                    **({"sac/target_entropy": learner.target_entropy} if learner_name == "sac" else {}),
+                   **({"transfer/proposal_share": share} if actor else {}),
                    **{k: float(v.detach()) if torch.is_tensor(v) else float(v) for k, v in out.items()}}
             if (eval_every and it % eval_every == 0) or it == iters:
                 row["eval/success_rate"] = run_eval(it, env_steps, final_episodes or episodes if it == iters else episodes)
@@ -470,7 +562,8 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
     finally:
         rollout.close()
     with atomic_path(out_dir / "policy.pt") as tmp:
-        torch.save({"policy": policy.state_dict(), "squash": policy.squash}, tmp)
+        torch.save({"policy": policy.state_dict(), "squash": policy.squash,
+                    **({"proposal_critic": learner.critic.state_dict()} if actor else {})}, tmp)
     return {"init": init, "initial_success": succ0, "final_success": metrics[-1]["eval/success_rate"],
             "out": str(out_dir), "env_steps": env_steps, "eval_episodes": episodes, "eval_seed": eval_seed,
             "eval_every": eval_every,
