@@ -29,6 +29,32 @@ def test_soft_bellman_target_by_hand():
     assert torch.allclose(y, torch.tensor([1 + 0.9 * 3.2, 2.0, 0.5 + 0.9 * 0.9]))
 
 
+def test_cql_penalty_by_hand_and_on_a_minibatch():
+    """CQL(H): Σ_j mean_s[logsumexp_k(Q_j(s,a_k) − log μ(a_k)) − Q_j(s,a_data)]; SAC.cql_term draws N
+    uniform actions (log μ = −A log 2) and N of π at s and at s', all valued at s."""
+    q_data = torch.tensor([[1.0, 2.0], [0.0, 1.0]])
+    q_s = torch.tensor([[[1.0, 3.0], [0.0, 0.0]], [[2.0, 2.0], [1.0, -1.0]]])      # [2, n=2, N=2]
+    logd = torch.tensor([[0.0, 1.0], [-1.0, 0.0]])
+    want = sum(float(torch.logsumexp(q_s[j, i] - logd[i], 0) - q_data[j, i]) for j in range(2) for i in range(2)) / 2
+    assert float(L.cql_penalty(q_data, q_s, logd)) == pytest.approx(want)
+    from seairl.core.models import Models
+    cfg = preset("gail", suite="hopper", learner="sac", sac_cql_weight=1.0, sac_cql_samples=3)
+    m = Models(11, 3, cfg)
+    sac = SAC(m.policy, m, cfg, torch.Generator().manual_seed(0))
+    g = torch.Generator().manual_seed(5)
+    s, sn, a = torch.randn(4, 12, generator=g), torch.randn(4, 12, generator=g), torch.rand(4, 3, generator=g) * 2 - 1
+    c = torch.zeros(4, 0)
+    twin = torch.Generator(); twin.set_state(sac.generator.get_state())
+    got = sac.cql_term(s, c, sn, c, sac.critic(s, c, a))
+    rep = lambda x: x.repeat_interleave(3, 0)
+    a_u = torch.rand(12, 3, generator=twin) * 2 - 1
+    a_s, lp_s, _ = m.policy.sample(rep(s), rep(c), generator=twin)
+    a_n, lp_n, _ = m.policy.sample(rep(sn), rep(c), generator=twin)
+    q = torch.stack([sac.critic(rep(s), rep(c), x).reshape(2, 4, 3) for x in (a_u, a_s, a_n)], 2).reshape(2, 4, 9)
+    logd = torch.cat([torch.full((4, 3), -3 * math.log(2)), lp_s.reshape(4, 3), lp_n.reshape(4, 3)], -1)
+    torch.testing.assert_close(got, L.cql_penalty(sac.critic(s, c, a), q, logd))
+
+
 def test_actor_critic_and_temperature_losses_by_hand():
     q = torch.tensor([[1.0, 2.0], [0.0, 3.0]])
     y = torch.tensor([1.0, 1.0])

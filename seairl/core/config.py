@@ -193,6 +193,11 @@ class TrainConfig:
     SAC's default)."""
     sac_actor_lr: float = 0.0
     """--learner sac: Adam learning rate of the actor π alone (0 = sac_lr)."""
+    sac_cql_weight: float = 0.0
+    """--learner sac: weight of CQL(H)'s conservative critic term (Kumar et al. 2020; 0 = off, plain SAC):
+    Q pushed down on uniform and π-sampled actions, up on the replayed ones."""
+    sac_cql_samples: int = 4
+    """--learner sac: actions per state of each kind (uniform, π at s, π at s') in the CQL term."""
     sac_critic_layernorm: bool = False
     """--learner sac: LayerNorm after every hidden layer of the twin critics (before the ReLU), as in
     RLPD (Ball et al. 2023): bounds Q off the replayed actions (off = the plain MLP of SAC/DAC)."""
@@ -372,7 +377,8 @@ PPO_ONLY = ("lr", "ppo_epochs", "minibatch_size", "clip", "value_coef", "max_gra
             "normalize_advantages", "disc_replay")
 """Options only --learner ppo reads (SAC replays from its buffer: no disc_replay)."""
 SAC_ONLY = ("sac_lr", "sac_batch", "sac_buffer", "sac_utd", "sac_warmup_steps", "sac_tau", "sac_alpha",
-            "sac_init_alpha", "sac_target_entropy", "sac_actor_lr", "sac_critic_layernorm")
+            "sac_init_alpha", "sac_target_entropy", "sac_actor_lr", "sac_critic_layernorm", "sac_cql_weight",
+            "sac_cql_samples")
 """Options only --learner sac reads."""
 
 
@@ -449,7 +455,8 @@ RANGES: dict[str, tuple] = {
     "rerun_rollout_every": INT_MIN0, "torch_threads": INT_MIN1, "init_log_std": (-20, 2, True, True),
     "sac_lr": POS, "sac_batch": INT_MIN1, "sac_buffer": INT_MIN1, "sac_utd": POS, "sac_warmup_steps": INT_MIN0,
     "sac_tau": (0, 1, False, True), "sac_alpha": (None, None, True, True), "sac_init_alpha": POS,
-    "sac_target_entropy": (None, None, True, True), "sac_actor_lr": NONNEG,
+    "sac_target_entropy": (None, None, True, True), "sac_actor_lr": NONNEG, "sac_cql_weight": NONNEG,
+    "sac_cql_samples": INT_MIN1,
 }
 
 

@@ -150,6 +150,19 @@ def sac_critic_loss(q: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     return ((q - target.detach()) ** 2).mean(-1).sum()
 
 
+def cql_penalty(q_data: torch.Tensor, q_sampled: torch.Tensor, log_density: torch.Tensor) -> torch.Tensor:
+    """CQL(H)'s critic regulariser (Kumar et al. 2020, Eq. 4 with the importance-sampled log-sum-exp of
+    their SAC code), summed over the twin critics:
+
+    Σ_j E_s[ log Σ_k exp(Q_j(s, a_k) − log μ(a_k)) − Q_j(s, a_data) ],
+
+    ``q_sampled`` [2, n, N] at N actions a_k per state drawn from proposal densities μ (uniform on the box
+    and the current π), ``log_density`` [n, N] their log μ(a_k) (no gradient), ``q_data`` [2, n] at the
+    replayed actions. It pushes Q down where the actor can go and up where the data are, so the actor
+    cannot climb Q's extrapolation off the replayed actions."""
+    return (torch.logsumexp(q_sampled - log_density.detach(), -1) - q_data).mean(-1).sum()
+
+
 def sac_actor_loss(q_pi: torch.Tensor, log_pi: torch.Tensor, alpha: float) -> torch.Tensor:
     """E[α log π(ã|s,c) − min_j Q_j(s, c, ã)], ã = μ(s,c) + σ ε reparameterised (``q_pi`` [2, n])."""
     return (alpha * log_pi - q_pi.min(0).values).mean()

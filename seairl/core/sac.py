@@ -223,7 +223,10 @@ class SAC:
                                                                       proposal.mean_action(sn[sl], cn1h[sl]))
                 y = L.soft_bellman_target(reward[sl], term[sl], self.critic_target(sn[sl], cn1h[sl], a2),
                                           logp2, alpha, gamma, q_proposal=q0)
-            l_q = L.sac_critic_loss(self.critic(s[sl], c1h[sl], a[sl]), y)
+            q_data = self.critic(s[sl], c1h[sl], a[sl])
+            l_q = L.sac_critic_loss(q_data, y)
+            if cfg.sac_cql_weight > 0:
+                l_q = l_q + cfg.sac_cql_weight * self.cql_term(s[sl], c1h[sl], sn[sl], cn1h[sl], q_data)
             self.opt_critic.zero_grad(); l_q.backward(); self.opt_critic.step()
             if not policy_frozen:
                 a_pi, log_pi, mean = pol.sample(s[sl], c1h[sl], generator=gen)     # reparameterised
@@ -241,6 +244,23 @@ class SAC:
         return {"losses/policy": l_pi.detach(), "losses/value": l_q.detach(),
                 "losses/entropy": -log_pi.detach().mean(), "sac/alpha": self.alpha,
                 "sac/q_mean": float(y.mean()), "sac/buffer": len(self.buffer)}
+
+    def cql_term(self, s, c1h, sn, cn1h, q_data) -> torch.Tensor:
+        """:func:`seairl.core.losses.cql_penalty` on a minibatch: N = ``sac_cql_samples`` actions per state
+        from each of uniform on [−1, 1]^A (log μ = −A log 2), π(·|s,c) and π(·|s',c') (log μ = their
+        log π, no gradient into π), all valued at (s, c)."""
+        n, N, A = len(s), self.cfg.sac_cql_samples, self.models.act_dim
+        rep = lambda x: x.repeat_interleave(N, 0)
+        s_r, c_r = rep(s), rep(c1h)
+        with torch.no_grad():
+            a_u = torch.rand(n * N, A, generator=self.generator) * 2 - 1
+            a_s, lp_s, _ = self.policy.sample(s_r, c_r, generator=self.generator)
+            a_n, lp_n, _ = self.policy.sample(rep(sn), rep(cn1h), generator=self.generator)
+        acts = torch.cat([a_u, a_s, a_n])
+        q = self.critic(torch.cat([s_r] * 3), torch.cat([c_r] * 3), acts).reshape(2, 3, n, N)
+        q = q.permute(0, 2, 1, 3).reshape(2, n, 3 * N)
+        logd = torch.cat([torch.full((n, N), -A * math.log(2.0)), lp_s.reshape(n, N), lp_n.reshape(n, N)], -1)
+        return L.cql_penalty(q_data, q, logd)
 
     # ------------------------------------------------------------------ checkpoints
     def state_dict(self) -> dict:
