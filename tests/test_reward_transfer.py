@@ -472,9 +472,9 @@ def test_sac_target_entropy_from_the_start_and_the_anchor(ml5_sessions, monkeypa
     extras = []
     real_update = T.SAC.update
 
-    def spy_update(self, rows, reward, extra_loss=None, policy_frozen=False):
+    def spy_update(self, rows, reward, extra_loss=None, policy_frozen=False, **kw):
         extras.append(extra_loss)
-        return real_update(self, rows, reward, extra_loss=extra_loss, policy_frozen=policy_frozen)
+        return real_update(self, rows, reward, extra_loss=extra_loss, policy_frozen=policy_frozen, **kw)
     monkeypatch.setattr(T.SAC, "update", spy_update)
     out = T.transfer(session, steps=192, init="phase1", seed=0, eval_every=0, progress=False, learner="sac",
                      reward="env", target_entropy="start", anchor=0.5)
@@ -549,10 +549,12 @@ def test_proposal_actor_takes_the_action_the_critics_prefer():
     from seairl.core.networks import GaussianPolicy
     from seairl.training.transfer import ProposalActor
 
-    class Critic(torch.nn.Module):          # Q_j(s, c, a) = −j·‖a − s[:, :2]‖² − ... : prefers actions near s[:, :2]
+    class Critic(torch.nn.Module):
+        """Q_1 prefers actions near s[:, :2], Q_2 actions near −s[:, :2]; at every row the lower of the
+        two is what counts (Q_2 is 0.5 lower overall, so min = Q_2 where the twins are close)."""
         def forward(self, s, c, a):
-            d = ((a - s[:, :2]) ** 2).sum(-1)
-            return torch.stack([-d, -2 * d - 1])
+            d1, d2 = ((a - s[:, :2]) ** 2).sum(-1), ((a + s[:, :2]) ** 2).sum(-1)
+            return torch.stack([-d1, -d2 - 0.5])
 
     g = torch.Generator().manual_seed(0)
     pol, prop = GaussianPolicy(4, 0, 2, (8,), -1.0, squash=True), GaussianPolicy(4, 0, 2, (8,), -1.0, squash=True)
@@ -560,8 +562,10 @@ def test_proposal_actor_takes_the_action_the_critics_prefer():
     actor = ProposalActor(pol, prop, Critic())
     a = actor.mean_action(s, c)
     a_pi, a_0 = pol.mean_action(s, c), prop.mean_action(s, c)
-    near0 = ((a_0 - s[:, :2]) ** 2).sum(-1) < ((a_pi - s[:, :2]) ** 2).sum(-1)
-    assert 0 < int(near0.sum()) < 64
+    crit = Critic()
+    near0 = crit(s, c, a_0).min(0).values > crit(s, c, a_pi).min(0).values
+    by_q1 = crit(s, c, a_0)[0] > crit(s, c, a_pi)[0]
+    assert 0 < int(near0.sum()) < 64 and bool((near0 != by_q1).any())     # the twin minimum decides, not Q_1
     torch.testing.assert_close(a, torch.where(near0[:, None], a_0, a_pi))
     assert actor.take_share() == pytest.approx(float(near0.float().mean())) and actor.take_share() == 0.0
     a, logp, mean = actor.sample(s, c, generator=torch.Generator().manual_seed(1))
@@ -585,12 +589,22 @@ def test_proposal_and_sac_set_reach_the_transfer_run(ml5_sessions, monkeypatch):
         seen.append((kw.get("proposal"), self.cfg.sac_tau))
         return real_update(self, *a, **kw)
     monkeypatch.setattr(T.SAC, "update", spy_update)
+    captured = []
+    real_from = T.Reward.from_checkpoint
+
+    def spy_from(*a, **kw):
+        captured.append(real_from(*a, **kw))
+        return captured[-1]
+    monkeypatch.setattr(T.Reward, "from_checkpoint", staticmethod(spy_from))
     out = T.transfer(session, steps=128, init="scratch", seed=0, eval_every=1, progress=False, learner="sac",
                      reward="env", proposal=True, sac_set=("sac_tau=0.05",))
     name = "oracle-sac-scratch-proposal-tau0.05"
     assert Path(out["out"]).name == name
     models, _, _ = load_models(session)
     assert seen and all(p is not None and tau == 0.05 for p, tau in seen)
+    assert captured and captured[0].models.policy is not seen[0][0]      # the frozen reward's π: the session's,
+    for k, v in models.policy.state_dict().items():                       # not the run's (own module table)
+        torch.testing.assert_close(captured[0].models.policy.state_dict()[k], v)
     prop = seen[0][0]          # the frozen phase-1 policy, not the scratch π
     for k, v in models.policy.state_dict().items():
         torch.testing.assert_close(prop.state_dict()[k], v)
@@ -606,7 +620,10 @@ def test_proposal_and_sac_set_reach_the_transfer_run(ml5_sessions, monkeypatch):
                     (dict(learner="ppo", sac_set=("sac_tau=0.1",)), "--sac-set"),
                     (dict(learner="sac", sac_set=("tau=0.1",)), "--sac-set"),
                     (dict(learner="sac", sac_set=("sac_tau=fast",)), "--sac-set"),
-                    (dict(learner="sac", sac_set=("sac_tau=2",)), "--sac-tau")):
+                    (dict(learner="sac", sac_set=("sac_tau=2",)), "--sac-set 'sac_tau=2'"),
+                    (dict(learner="sac", critic_layernorm=True, sac_set=("sac_critic_layernorm=false",)), "--critic-layernorm"),
+                    (dict(learner="sac", alpha=0.1, sac_set=("sac_alpha=0.2",)), "--alpha"),
+                    (dict(learner="sac", target_entropy="start", sac_set=("sac_alpha=0.2",)), "--target-entropy")):
         with pytest.raises(ConfigError, match=opt):
             T.transfer(session, steps=64, progress=False, name="never", **kw)
     assert not (session / "transfer" / "never").exists()

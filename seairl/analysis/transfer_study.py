@@ -65,6 +65,9 @@ def _expert_actor(scenario: str):
 def load_transfer_policy(run_dir: Path, models) -> GaussianPolicy:
     """The policy a transfer run trained (``policy.pt``), on the session's feature/latent sizes."""
     st = torch.load(Path(run_dir) / "policy.pt", weights_only=True)
+    if "proposal_critic" in st:
+        raise ValueError(f"{run_dir} is a --proposal run: the policy it evaluated is π and the phase-1 policy "
+                         f"chosen between by its critics, not π alone; this study reads plain transfer runs only")
     hidden = tuple(w.shape[0] for k, w in st["policy"].items() if k.startswith("mean_net") and k.endswith("weight"))[:-1]
     pol = GaussianPolicy(models.obs_dim + 1, models.latent_dim, models.act_dim, hidden, 0.0, squash=st["squash"])
     pol.load_state_dict(st["policy"])

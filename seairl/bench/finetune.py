@@ -56,7 +56,13 @@ VARIANT_FIELDS = sorted({k for v in VARIANTS.values() for k in v} | {"bc_anneal_
 """Fields some variant sets: left out of the start's and the row's fingerprint."""
 
 
-ADDED_LATER = {"sac_actor_lr": 0.0, "sac_critic_layernorm": False, "sac_cql_weight": 0.0, "sac_cql_samples": 4}
+def _added_later() -> dict:
+    from seairl.core.config import field_defaults
+    d = field_defaults()
+    return {k: d[k] for k in ("sac_actor_lr", "sac_critic_layernorm", "sac_cql_weight", "sac_cql_samples")}
+
+
+ADDED_LATER = _added_later()
 """TrainConfig fields added after rows were committed, with the default that changes nothing."""
 
 

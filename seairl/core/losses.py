@@ -137,8 +137,8 @@ def soft_bellman_target(reward: torch.Tensor, terminal: torch.Tensor, q_next: to
     ``q_proposal`` [2, n] (IBRL's bootstrap, Hu et al. 2023; the transfer's ``--proposal``): the twin
     target critics at a second actor's action a'_0 (a frozen start policy's deterministic one); the
     bracket is then max(min_j Q'_j(s', c', a') − α log π(a'|s', c'), min_j Q'_j(s', c', a'_0)) — the
-    value of acting with whichever of the two the critics prefer, as the rollouts do (a'_0 has no
-    entropy term: it is not drawn from π)."""
+    value of acting with whichever of the two is worth more (a'_0 has no entropy term: it is not drawn
+    from π; the rollouts compare raw Q, so they count no entropy bonus)."""
     v = q_next.min(0).values - alpha * log_pi_next
     if q_proposal is not None:
         v = torch.maximum(v, q_proposal.min(0).values)

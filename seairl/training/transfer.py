@@ -82,7 +82,7 @@ class TransferOptions:
         field; errors name --sac-set and the pair)."""
         import dataclasses as dc
 
-        from ..core.config import SAC_ONLY, ConfigError, TrainConfig
+        from ..core.config import RANGES, SAC_ONLY, ConfigError, TrainConfig, check_range
         types = {f.name: f.type for f in dc.fields(TrainConfig)}
         out = {}
         for kv in self.sac_set:
@@ -100,6 +100,11 @@ class TransferOptions:
                     out[k] = int(v) if "int" in kind else float(v)
             except ValueError:
                 raise ConfigError(f"--sac-set {kv!r}: {v!r} is not a {kind}") from None
+            if k in RANGES:
+                try:
+                    check_range(k, out[k], *RANGES[k])
+                except ConfigError as e:
+                    raise ConfigError(f"--sac-set {kv!r}: {e}") from None
         return out
 
     def checked(self, learner: str) -> "TransferOptions":
@@ -137,7 +142,13 @@ class TransferOptions:
         if self.sac_set:
             if learner != "sac":
                 raise ConfigError(f"--sac-set sets SAC's config fields; --learner {learner} has none")
-            self.sac_overrides()
+            over = self.sac_overrides()
+            for field, flag, given in (("sac_critic_layernorm", "--critic-layernorm", self.critic_layernorm),
+                                       ("sac_actor_lr", "--actor-lr", self.actor_lr is not None),
+                                       ("sac_alpha", "--alpha", self.alpha is not None),
+                                       ("sac_target_entropy", "--target-entropy", bool(str(self.target_entropy).strip()))):
+                if given and field in over:
+                    raise ConfigError(f"--sac-set {field}=… and {flag} set the same thing: give one of them")
         if self.proposal and learner != "sac":
             raise ConfigError(f"--proposal is SAC's (a second actor chosen by its critics); --learner {learner} has none")
         if self.anchor and learner != "sac":
@@ -207,6 +218,8 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
              target_entropy: str = "", anchor: float = 0.0, alpha: float | None = None,
              anchor_steps: int = 0, critic_layernorm: bool = False, actor_lr: float | None = None,
              start_log_std: float | None = None, proposal: bool = False, sac_set=()) -> dict:
+    if isinstance(sac_set, str):
+        sac_set = (sac_set,)
     """Train a policy with ``learner`` on ``reward`` (``learned``, or ``env`` = the oracle) in the
     transfer scenarios from ``init``; evaluates at the start, every ``eval_every`` iterations with
     ``eval_episodes`` per scenario and at the end with ``final_episodes`` (default: the same), on
@@ -231,7 +244,9 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     this iteration) / H) with H = ``anchor_steps`` (0: the run's ``steps``, so anchor × N·T / steps at
     the last iteration); after H steps the actor's loss is SAC's own.
     ``critic_layernorm`` (SAC): critics with LayerNorm (``sac_critic_layernorm``, RLPD's); a SAC session's
-    phase-1 critics are then not loaded (they have none). ``actor_lr`` (SAC): the actor's own Adam rate
+    phase-1 critics are then not loaded (they have none; its temperature still is). A SAC session's saved
+    optimisers keep this run's rates (``sac_lr``, also under ``--sac-set``), and ``--sac-set sac_init_alpha``
+    restarts its temperature there. ``actor_lr`` (SAC): the actor's own Adam rate
     (``sac_actor_lr``) instead of the session's. ``start_log_std`` L: the start policy's log-std raised to
     at least L in every action dimension (its mean untouched): wider exploration from a near-deterministic start.
     ``proposal`` (SAC): IBRL's second actor — the phase-1 policy, frozen, acts wherever the critics value its
@@ -251,9 +266,10 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     opts = TransferOptions(scenarios, policy_warmup, target_entropy, anchor, anchor_steps, alpha,
                            critic_layernorm, actor_lr, start_log_std, proposal, tuple(sac_set)).checked(learner)
     models, cfg, st = load_models(session_dir, checkpoint)
-    if opts.target_entropy and opts.alpha is None and transfer_config(cfg, learner, init).sac_alpha >= 0:
-        raise ConfigError(f"--target-entropy needs a learned temperature, but session {session_dir} has a fixed "
-                          f"sac_alpha ({cfg.sac_alpha}): drop --target-entropy")
+    run_alpha = dataclasses.replace(transfer_config(cfg, learner, init), **opts.sac_overrides()).sac_alpha
+    if opts.target_entropy and opts.alpha is None and run_alpha >= 0:
+        raise ConfigError(f"--target-entropy needs a learned temperature, but this run's sac_alpha is fixed "
+                          f"({run_alpha}; session {session_dir}, --sac-set): drop --target-entropy")
     if cfg.algo == "bc":
         raise ConfigError(f"session {session_dir} is behaviour cloning (--algo bc): it learned no reward to transfer. "
                          f"Its policy's zero-shot success is a control: `seairl transfer OTHER_SESSION --controls "
@@ -307,9 +323,12 @@ def anchor_term(policy, start, rows: dict, weight: float):
 
 class ProposalActor(torch.nn.Module):
     """``--proposal`` (IBRL, Hu et al. 2023, "Imitation Bootstrapped Reinforcement Learning"): act with
-    whichever of two actions the critics value higher (min of the twins), per row — SAC's π's and a frozen
-    ``proposal`` policy's (the phase-1 policy). Sampling (training rollouts) compares π's sample with the
-    proposal's; the deterministic action (evaluation) compares their means. It stands where the
+    whichever of two actions the critics value higher (min of the twins, raw Q), per row — SAC's π's and a
+    frozen ``proposal`` policy's (the phase-1 policy). Sampling (training rollouts) compares π's sample with
+    a sample of the proposal (its own σ, for exploration); the deterministic action (evaluation) compares
+    their means. The critics' target takes the better of π's *soft* value and the proposal mean's Q
+    (:func:`seairl.core.losses.soft_bellman_target`), so it counts π's entropy bonus where acting does not:
+    our reading of IBRL (a TD3 method, no entropy) for SAC. It stands where the
     rollouts and the evaluation read a squashed policy (``sample``, ``mean_action``); SAC's updates
     train π alone (the bootstrap's side is :meth:`seairl.core.sac.SAC.update`'s ``proposal``).
     :meth:`take_share` is the fraction of the rows that took the proposal's action since it was last called."""
@@ -478,8 +497,19 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
         finally:
             env0.close()
         learner = SAC(policy, models, cfg, gen, buffer_keys=TRANSFER_BUFFER_KEYS)
-        if init == "phase1" and "sac" in st and critics_reusable:   # a SAC session: its critics fitted the same reward
-            learner.load_state_dict({"sac": {**st["sac"], "opt_actor": learner.opt_actor.state_dict()}})
+        if init == "phase1" and "sac" in st:        # a SAC session: its critics fitted the same reward
+            saved = st["sac"]
+            if not critics_reusable:                # other critics (LayerNorm or not): keep the fresh ones
+                saved = {**saved, "critic": learner.critic.state_dict(),
+                         "critic_target": learner.critic_target.state_dict(),
+                         "opt_critic": learner.opt_critic.state_dict()}
+            learner.load_state_dict({"sac": {**saved, "opt_actor": learner.opt_actor.state_dict()}})
+            for opt, lr in ((learner.opt_critic, cfg.sac_lr), (learner.opt_alpha, cfg.sac_lr)):
+                for g in (opt.param_groups if opt is not None else []):
+                    g["lr"] = lr                    # this run's rates, not the saved optimiser's
+            if "sac_init_alpha" in opts.sac_overrides() and learner.learn_alpha:
+                with torch.no_grad():
+                    learner.log_alpha.fill_(math.log(cfg.sac_init_alpha))
         if opts.target_entropy not in ("", "start"):
             learner.target_entropy = float(opts.target_entropy) * models.act_dim
     start = copy.deepcopy(policy).requires_grad_(False) if opts.anchor else None
