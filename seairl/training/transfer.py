@@ -107,6 +107,13 @@ class TransferOptions:
                     raise ConfigError(f"--sac-set {kv!r}: {e}") from None
         return out
 
+    def sac_fields(self) -> dict:
+        """Every SAC config field these options set: --alpha, --actor-lr, --critic-layernorm and --sac-set's."""
+        return {**({"sac_alpha": float(self.alpha)} if self.alpha is not None else {}),
+                **({"sac_actor_lr": float(self.actor_lr)} if self.actor_lr is not None else {}),
+                **({"sac_critic_layernorm": True} if self.critic_layernorm else {}),
+                **self.sac_overrides()}
+
     def checked(self, learner: str) -> "TransferOptions":
         """These options validated for ``learner`` (errors name the option), ``target_entropy`` normalised."""
         from ..core.config import ConfigError, check_range
@@ -218,8 +225,6 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
              target_entropy: str = "", anchor: float = 0.0, alpha: float | None = None,
              anchor_steps: int = 0, critic_layernorm: bool = False, actor_lr: float | None = None,
              start_log_std: float | None = None, proposal: bool = False, sac_set=()) -> dict:
-    if isinstance(sac_set, str):
-        sac_set = (sac_set,)
     """Train a policy with ``learner`` on ``reward`` (``learned``, or ``env`` = the oracle) in the
     transfer scenarios from ``init``; evaluates at the start, every ``eval_every`` iterations with
     ``eval_episodes`` per scenario and at the end with ``final_episodes`` (default: the same), on
@@ -263,10 +268,12 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     from ..core.config import ConfigError, check_range
     check_range("steps", steps, 1)
     check_range("eval_every", eval_every, 0)
+    if isinstance(sac_set, str):
+        sac_set = (sac_set,)
     opts = TransferOptions(scenarios, policy_warmup, target_entropy, anchor, anchor_steps, alpha,
                            critic_layernorm, actor_lr, start_log_std, proposal, tuple(sac_set)).checked(learner)
     models, cfg, st = load_models(session_dir, checkpoint)
-    run_alpha = dataclasses.replace(transfer_config(cfg, learner, init), **opts.sac_overrides()).sac_alpha
+    run_alpha = dataclasses.replace(transfer_config(cfg, learner, init), **opts.sac_fields()).sac_alpha
     if opts.target_entropy and opts.alpha is None and run_alpha >= 0:
         raise ConfigError(f"--target-entropy needs a learned temperature, but this run's sac_alpha is fixed "
                           f"({run_alpha}; session {session_dir}, --sac-set): drop --target-entropy")
@@ -469,15 +476,9 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
     gen = torch.Generator().manual_seed(seed)
     cfg = transfer_config(cfg, learner_name, init)
     session_layernorm = cfg.sac_critic_layernorm
-    if opts.alpha is not None:
-        cfg = dataclasses.replace(cfg, sac_alpha=float(opts.alpha))
-    if opts.actor_lr is not None:
-        cfg = dataclasses.replace(cfg, sac_actor_lr=float(opts.actor_lr))
-    if opts.critic_layernorm:
-        cfg = dataclasses.replace(cfg, sac_critic_layernorm=True)
-    if opts.sac_set:
+    if opts.sac_fields():
         from ..core.config import check_ranges
-        cfg = dataclasses.replace(cfg, **opts.sac_overrides())
+        cfg = dataclasses.replace(cfg, **opts.sac_fields())
         check_ranges(cfg)
     critics_reusable = cfg.sac_critic_layernorm == session_layernorm      # a SAC session's critics fit this net
     policy = start_policy(models, cfg, init, squash=learner_name == "sac")
