@@ -1,3 +1,4 @@
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -359,6 +360,41 @@ def test_transfer_study_on_a_tiny_grid(tiny_study):
     oracle = json.loads((grid / "seairl-ml5-s0" / "transfer" / "oracle-mine" / "run.json").read_text())
     assert (oracle["steps"], oracle["eval_every"], oracle["eval_episodes"], oracle["reward"]) == (128, 1, 1, "env")
     assert "mine" in studies_in(grid) and "--learned-run mine" in out2.with_suffix(".md").read_text()
+
+
+@pytest.mark.xdist_group("tiny_study")
+def test_transfer_study_passes_sac_set_to_every_run(tiny_study, tmp_path):
+    """--sac-set FIELD=VALUE reaches the learned and the oracle run (their run.json and their SAC config),
+    names the study (never the default study's folders) and is in the report's command line; bad pairs,
+    PPO and --learned-run with it are clear errors."""
+    import json
+    import shutil
+    from seairl.bench import transfer as bench
+    grid0, _, _ = tiny_study
+    grid = tmp_path / "grid"
+    for s in ("seairl-ml5-s0", "bc-ml5-s0"):                 # a copy: the other tests count the grid's studies
+        shutil.copytree(grid0 / s, grid / s)
+    out = tmp_path / "res" / "cql"
+    argv = [str(grid), "--learner", "sac", "--algos", "seairl", "--steps", "64", "--seeds", "0", "--eval-every", "1",
+            "--eval-episodes", "1", "--corr-episodes", "1", "--sac-set", "sac_cql_weight=2", "--sac-set", "sac_warmup_steps=16",
+            "--sac-set", "sac_batch=16", "--out", str(out)]   # updates within 64 steps
+    bench.main(argv)
+    name = "study-sac-phase1-64-cqlweight2-warmupsteps16-batch16"
+    for run in (name, "oracle-" + name):
+        info = json.loads((grid / "seairl-ml5-s0" / "transfer" / run / "run.json").read_text())
+        assert info["sac_set"] == {"sac_cql_weight": 2.0, "sac_warmup_steps": 16, "sac_batch": 16}, run
+        assert info["learner"] == "sac", run
+        m = read_table(grid / "seairl-ml5-s0" / "transfer" / run, "metrics")
+        assert (m["sac/cql_penalty"].notna()).any(), run              # the conservative term was trained
+    assert not (grid / "seairl-ml5-s0" / "transfer" / "study-sac-phase1-64").exists()
+    md = out.with_suffix(".md").read_text()
+    assert "--sac-set sac_cql_weight=2 --sac-set sac_warmup_steps=16" in md and name in md
+    for bad, says in ((["--sac-set", "sac_cql_weight=x"], "sac_cql_weight=x"),
+                      (["--sac-set", "no_such=1"], "no_such=1"),
+                      (["--learner", "ppo", "--sac-set", "sac_cql_weight=1"], "--learner ppo"),
+                      (["--sac-set", "sac_cql_weight=1", "--learned-run", "x"], "--learned-run")):
+        with pytest.raises(SystemExit, match=re.escape(says)):
+            bench.main([str(grid), "--learner", "sac", *bad] if "--learner" not in bad else [str(grid), *bad])
 
 
 @pytest.mark.xdist_group("tiny_study")

@@ -248,7 +248,8 @@ def study_markdown(res: dict, level: int = 1) -> list[str]:
          f"Made by `python -m seairl.bench.transfer {res['grid']} "
          + (f"--learned-run {res['learned_run']}` (the learned rewards' runs are the grid's own transfer phase; the "
             f"oracle ran with their settings)" if res.get("learned_run") else
-            f"--learner {res['learner']} --init {res['init']} --steps {res['steps']}` (transfer runs `{res['name']}`)")
+            f"--learner {res['learner']} --init {res['init']} --steps {res['steps']}"
+            + "".join(f" --sac-set {kv}" for kv in res.get("sac_set") or []) + f"` (transfer runs `{res['name']}`)")
          + f" on {res.get('machine', '?')}. One multi-scenario "
          f"policy per run on the five transfer scenarios; success = mean over the five (the transfer evaluation seeds; "
          f"{res.get('eval_episodes', '?')} episodes each at the start and during, {res.get('final_episodes', res.get('eval_episodes', '?'))} "

@@ -31,8 +31,13 @@ from pathlib import Path
 from seairl.analysis.transfer_study import ADVERSARIAL, run_finished
 
 
-def study_name(learner: str, init: str, steps: int) -> str:
-    return f"study-{learner}-{init}-" + (f"{steps // 1000}k" if steps % 1000 == 0 else str(steps))
+def study_name(learner: str, init: str, steps: int, sac_set=()) -> str:
+    """``study-<learner>-<init>-<steps>`` and, per ``--sac-set`` pair, the transfer runs' own tail
+    (:meth:`~seairl.training.transfer.TransferOptions.suffix`: ``-cqlweight5``), so a study with other SAC
+    settings never shares folders with one at the defaults."""
+    from seairl.training.transfer import TransferOptions
+    return (f"study-{learner}-{init}-" + (f"{steps // 1000}k" if steps % 1000 == 0 else str(steps))
+            + TransferOptions(sac_set=tuple(sac_set)).suffix())
 
 
 def run_seed(args, seed: int, log) -> None:
@@ -41,9 +46,10 @@ def run_seed(args, seed: int, log) -> None:
     from seairl.training.transfer import transfer, zero_shot
 
     grid = Path(args.grid)
-    name = args.learned_run or study_name(args.learner, args.init, args.steps)
+    name = args.learned_run or study_name(args.learner, args.init, args.steps, args.sac_set)
     kw = dict(steps=args.steps, init=args.init, seed=seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
-              final_episodes=args.final_episodes or None, learner=args.learner, progress=False)
+              final_episodes=args.final_episodes or None, learner=args.learner, progress=False,
+              sac_set=tuple(args.sac_set))
     for algo in args.algos:
         s = grid / f"{algo}-ml5-s{seed}"
         if not (s / "config.json").is_file():
@@ -79,11 +85,11 @@ def run_seed(args, seed: int, log) -> None:
 
 def summarise(args) -> dict:
     from seairl.analysis.transfer_study import summarise_study
-    return summarise_study(Path(args.grid), args.learned_run or study_name(args.learner, args.init, args.steps),
+    return summarise_study(Path(args.grid), args.learned_run or study_name(args.learner, args.init, args.steps, args.sac_set),
                            args.algos, args.seeds,
                            args.oracle_from, learner=args.learner, init=args.init, steps=args.steps,
                            eval_episodes=args.eval_episodes, final_episodes=args.final_episodes or args.eval_episodes,
-                           learned_run=args.learned_run, machine=f"{platform.machine()}, {os.cpu_count()} cores")
+                           learned_run=args.learned_run, sac_set=list(args.sac_set), machine=f"{platform.machine()}, {os.cpu_count()} cores")
 
 
 def write_md(res: dict, path: Path) -> None:
@@ -111,6 +117,10 @@ def main(argv=None) -> None:
                     help="reuse the finished transfer/<NAME>/ runs of the learned rewards (e.g. the grid's own `phase1`) "
                          "instead of training new ones; the oracle then copies their steps, start, learner and "
                          "evaluation episodes from their run.json (give the same --eval-every)")
+    ap.add_argument("--sac-set", action="append", default=[], metavar="FIELD=VALUE",
+                    help="a SAC config field for every transfer run, learned and oracle (repeatable; e.g. "
+                         "sac_cql_weight=5; as `seairl transfer --sac-set`); the study's name gains the runs' tail "
+                         "(study-sac-phase1-51k-cqlweight5)")
     ap.add_argument("--summarise-only", action="store_true")
     args = ap.parse_args(argv)
     if not Path(args.grid).is_dir():
@@ -118,6 +128,16 @@ def main(argv=None) -> None:
     from seairl.core.config import check_range
     for k in ("steps", "eval_episodes", "corr_episodes"):
         check_range(k, getattr(args, k), 1)
+    if args.sac_set and args.learned_run:
+        raise SystemExit("error: --sac-set and --learned-run: the oracle copies the learned runs' SAC settings "
+                         "from their run.json; give one of them")
+    if args.sac_set:
+        from seairl.core.config import ConfigError
+        from seairl.training.transfer import TransferOptions
+        try:
+            TransferOptions(sac_set=tuple(args.sac_set)).checked(args.learner)
+        except ConfigError as e:
+            raise SystemExit(f"error: {e}") from None
     if args.learned_run:            # the oracle runs with the learned runs' own settings
         runs = sorted(Path(args.grid).glob(f"*-ml5-s*/transfer/{args.learned_run}/run.json"))
         if not runs:
@@ -127,6 +147,7 @@ def main(argv=None) -> None:
         args.steps, args.init, args.learner = r["steps"], r["init"], r["learner"]
         args.eval_episodes, args.final_episodes = r["eval_episodes"], r.get("final_episodes") or r["eval_episodes"]
         args.eval_every = r.get("eval_every", args.eval_every)
+        args.sac_set = [f"{k}={v}" for k, v in (r.get("sac_set") or {}).items()]
     t0 = time.time()
     log = lambda msg: print(f"[{(time.time() - t0) / 60:.1f} min] {msg}", flush=True)
     if not args.summarise_only:

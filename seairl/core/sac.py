@@ -204,7 +204,8 @@ class SAC:
         loss, ``idx`` the minibatch's rows of ``rows`` and ``log_prob`` the current π's log-likelihood
         of their stored actions (as PPO passes it). ``proposal`` (a frozen policy): IBRL's bootstrap,
         the target's bracket the better of π's soft value and the proposal's deterministic action's
-        (:func:`seairl.core.losses.soft_bellman_target`'s ``q_proposal``). Returns the last step's losses."""
+        (:func:`seairl.core.losses.soft_bellman_target`'s ``q_proposal``). Returns the last step's losses
+        (and, with ``sac_cql_weight`` > 0, its unweighted CQL(H) penalty, ``sac/cql_penalty``)."""
         cfg, pol, gen = self.cfg, self.policy, self.generator
         B = cfg.sac_batch
         U = len(reward) // B
@@ -214,6 +215,7 @@ class SAC:
         target_params = list(self.critic_target.parameters())
         l_pi = torch.tensor(0.0)
         log_pi = torch.zeros(1)
+        l_cql = None
         for u in range(U):
             sl = slice(u * B, (u + 1) * B)
             alpha = self.alpha
@@ -226,7 +228,8 @@ class SAC:
             q_data = self.critic(s[sl], c1h[sl], a[sl])
             l_q = L.sac_critic_loss(q_data, y)
             if cfg.sac_cql_weight > 0:
-                l_q = l_q + cfg.sac_cql_weight * self.cql_term(s[sl], c1h[sl], sn[sl], cn1h[sl], q_data)
+                l_cql = self.cql_term(s[sl], c1h[sl], sn[sl], cn1h[sl], q_data)
+                l_q = l_q + cfg.sac_cql_weight * l_cql
             self.opt_critic.zero_grad(); l_q.backward(); self.opt_critic.step()
             if not policy_frozen:
                 a_pi, log_pi, mean = pol.sample(s[sl], c1h[sl], generator=gen)     # reparameterised
@@ -243,7 +246,8 @@ class SAC:
                 torch._foreach_lerp_(target_params, critic_params, tau)
         return {"losses/policy": l_pi.detach(), "losses/value": l_q.detach(),
                 "losses/entropy": -log_pi.detach().mean(), "sac/alpha": self.alpha,
-                "sac/q_mean": float(y.mean()), "sac/buffer": len(self.buffer)}
+                "sac/q_mean": float(y.mean()), "sac/buffer": len(self.buffer),
+                **({"sac/cql_penalty": float(l_cql.detach())} if l_cql is not None else {})}
 
     def cql_term(self, s, c1h, sn, cn1h, q_data) -> torch.Tensor:
         """:func:`seairl.core.losses.cql_penalty` on a minibatch: N = ``sac_cql_samples`` actions per state
