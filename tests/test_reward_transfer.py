@@ -363,9 +363,10 @@ def test_transfer_study_on_a_tiny_grid(tiny_study):
 
 
 @pytest.mark.xdist_group("tiny_study")
-def test_transfer_study_passes_sac_set_to_every_run(tiny_study, tmp_path):
+def test_transfer_study_passes_sac_set_to_every_run(tiny_study, tmp_path, monkeypatch):
     """--sac-set FIELD=VALUE reaches the learned and the oracle run (their run.json and their SAC config),
-    names the study (never the default study's folders) and is in the report's command line; bad pairs,
+    names the study (never the default study's folders) and is in the report's command line; without --out
+    the results go to docs/results/transfer_ml5_<study>.{json,md} (one pair per study); bad pairs,
     PPO and --learned-run with it are clear errors."""
     import json
     import shutil
@@ -389,6 +390,10 @@ def test_transfer_study_passes_sac_set_to_every_run(tiny_study, tmp_path):
     assert not (grid / "seairl-ml5-s0" / "transfer" / "study-sac-phase1-64").exists()
     md = out.with_suffix(".md").read_text()
     assert "--sac-set sac_cql_weight=2 --sac-set sac_warmup_steps=16" in md and name in md
+    monkeypatch.chdir(tmp_path)
+    bench.main([a for a in argv if a not in ("--out", str(out))] + ["--summarise-only"])
+    res = json.loads((tmp_path / "docs" / "results" / f"transfer_ml5_{name}.json").read_text())
+    assert res["name"] == name and (tmp_path / "docs" / "results" / f"transfer_ml5_{name}.md").is_file()
     for bad, says in ((["--sac-set", "sac_cql_weight=x"], "sac_cql_weight=x"),
                       (["--sac-set", "no_such=1"], "no_such=1"),
                       (["--learner", "ppo", "--sac-set", "sac_cql_weight=1"], "--learner ppo"),

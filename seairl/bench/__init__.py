@@ -6,9 +6,13 @@ from pathlib import Path
 
 
 def write_results(res: dict, out: Path, write_md) -> None:
-    """``res`` to ``<out>.json`` and, through ``write_md(res, path)``, ``<out>.md``; prints the latter."""
+    """``res`` to ``<out>.json`` and, through ``write_md(res, path)``, ``<out>.md``; prints the latter.
+    ``out`` may end in .json or .md (either names the pair); any other dot stays in the name
+    (``…-cqlweight0.5`` → ``…-cqlweight0.5.json``)."""
     out = Path(out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.with_suffix(".json").write_text(json.dumps(res, indent=1))
-    write_md(res, out.with_suffix(".md"))
-    print(out.with_suffix(".md").read_text())
+    base = out.with_suffix("") if out.suffix in (".json", ".md") else out
+    base.parent.mkdir(parents=True, exist_ok=True)
+    js, md = Path(f"{base}.json"), Path(f"{base}.md")
+    js.write_text(json.dumps(res, indent=1))
+    write_md(res, md)
+    print(md.read_text())

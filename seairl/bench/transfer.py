@@ -110,7 +110,9 @@ def main(argv=None) -> None:
     ap.add_argument("--eval-every", type=int, default=10, help="iterations between evaluations")
     ap.add_argument("--eval-episodes", type=int, default=10, help="episodes per transfer scenario per evaluation")
     ap.add_argument("--corr-episodes", type=int, default=2, help="episodes per scenario per policy for correlations")
-    ap.add_argument("--out", type=Path, default=Path("docs/results/transfer_ml5"))
+    ap.add_argument("--out", type=Path, default=None,
+                    help="results path without suffix (default: docs/results/transfer_ml5_<study>, one file pair per "
+                         "study, e.g. transfer_ml5_study-sac-scratch-200k)")
     ap.add_argument("--final-episodes", type=int, default=0,
                     help="episodes per transfer scenario of the last evaluation (0 = --eval-episodes)")
     ap.add_argument("--learned-run", default="",
@@ -154,7 +156,8 @@ def main(argv=None) -> None:
         for seed in args.seeds:
             run_seed(args, seed, log)
     from seairl.bench import write_results
-    write_results(summarise(args), args.out, write_md)
+    name = args.learned_run or study_name(args.learner, args.init, args.steps, args.sac_set)
+    write_results(summarise(args), args.out or Path(f"docs/results/transfer_ml5_{name}"), write_md)
 
 
 if __name__ == "__main__":
