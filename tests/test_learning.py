@@ -1,6 +1,6 @@
-"""Two learning tests with thresholds chosen from measured runs (README, "Learning tests").
+"""Learning tests with thresholds chosen from measured runs (README, "Learning tests").
 
-They take a few minutes each on 2 cores and run in CI (marked slow only for selection)."""
+They take one to a few minutes each on 2 cores and run in CI (marked slow only for selection)."""
 import pytest
 
 from seairl.core.config import preset
@@ -91,3 +91,27 @@ def test_finetuning_keeps_its_start_on_two_ml5_scenarios(tmp_path):
     start, later = ev[0], {k: v for k, v in ev.items() if k > 0}
     assert start >= 0.8, f"pretraining gave a weak start ({start:.2f}; {ev})"
     assert later and min(later.values()) >= start - 0.1, f"fine-tuning fell below its start ({ev})"
+
+
+@pytest.mark.slow
+def test_sac_gail_learns_hopper_where_ppo_cannot_at_the_same_steps(tmp_path):
+    """The off-policy learner's point (issue 14): SAC-GAIL from a random start (``init="scratch"``,
+    bc_weight 0, 2x64 networks, SAC's defaults otherwise: UTD 1, batch 256, 2,000 warm-up steps) reaches
+    within 20k environment steps a return PPO-GAIL reaches at no seed in 20k or 40k.
+
+    Measured 2026-12-17 at this code (10 demonstrations, evaluation every 19 iterations of 256 steps, 3
+    episodes; the expert's return is ~3,280), best evaluation after the start:
+    SAC, 20k steps: seed 0: 17 -> 984; seed 1: 220 -> 313; seed 2: 6 -> 1,019 (~1,000: upright for the
+    whole 1,000-step episode, not yet hopping; 75-90 s each, three processes on 2 cores).
+    PPO (its scratch rates, same networks and demonstrations), 20k steps: 244, 313, 232; 40k steps: 397,
+    338, 232 (6-11 s each). Asserted for seed 0: best > 600 — above every PPO seed's best at 20k and at 40k
+    by 1.5x or more; seed 1 of SAC would not pass it (SAC, like PPO, differs much across seeds here)."""
+    demos = tmp_path / "hopper.npz"
+    save_demos(collect_demos("hopper", 10, progress=False), demos)
+    cfg = preset("gail", suite="hopper", learner="sac", seed=0, steps=20_000, demos=str(demos), eval_every=19,
+                 eval_episodes=3, checkpoint_every=39, init="scratch", hidden=(64, 64), bc_weight=0.0,
+                 sessions_dir=str(tmp_path), session="gail-sac-hopper")
+    Trainer(cfg, progress=False).train()
+    ev = read_table(tmp_path / "gail-sac-hopper", "evals").groupby("env_step")["mean_return"].mean()
+    first, best = ev.iloc[0], ev.iloc[1:].max()
+    assert best > 600, f"SAC-GAIL did not learn within 20k steps: {first:.0f} -> best {best:.0f} ({ev.to_dict()})"
