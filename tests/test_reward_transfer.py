@@ -344,6 +344,11 @@ def test_transfer_study_on_a_tiny_grid(tiny_study):
     assert len(swap) == 5 and all(len(p["train"]["c"]) == len(p["train"]["phase"]) > 0 for p in swap)
     md = out.with_suffix(".md").read_text()
     assert "oracle" in md and "swapping pattern" in md and "BC policy, zero-shot" in md
+    # every method's phase-1 policy zero-shot; its own table row where the runs start from scratch
+    assert {a: len(z) for a, z in res["zero_shot_phase1"].items()} == {"gail": 1, "seairl": 1}
+    from seairl.analysis.transfer_study import study_markdown
+    assert "phase-1 policy, zero-shot" not in md
+    assert "| gail's phase-1 policy, zero-shot (no transfer) | 1 |" in "\n".join(study_markdown({**res, "init": "scratch"}))
     from seairl.analysis.transfer_study import studies_in
     assert studies_in(grid) == {"study-ppo-phase1-64": {"algos": ["gail", "seairl"], "seeds": [0], "oracle_from": "seairl"}}
     t0 = (grid / "seairl-ml5-s0" / "transfer" / "study-ppo-phase1-64" / "run.json").stat().st_mtime

@@ -218,6 +218,11 @@ def summarise_study(grid: Path, name: str, algos=ADVERSARIAL, seeds=(0, 1, 2), o
             t = pd.read_parquet(d / "evals.parquet")
             if (t["policy"] == "bc").any():
                 zs["bc"].append(float(t[t["policy"] == "bc"]["success_rate"].mean()))
+        for algo in algos:                     # each method's phase-1 policy, unchanged
+            d = grid / f"{algo}-ml5-s{seed}" / "transfer" / "zero-shot"
+            if run_finished(d):
+                t = pd.read_parquet(d / "evals.parquet")
+                zs["phase1"].setdefault(algo, []).append(float(t[t["policy"] == "phase1"]["success_rate"].mean()))
     corr = {}
     for algo in algos:
         per = []
@@ -233,7 +238,8 @@ def summarise_study(grid: Path, name: str, algos=ADVERSARIAL, seeds=(0, 1, 2), o
         if p.is_file():
             swaps[seed] = json.loads(p.read_text())
     return {"grid": str(grid), "name": name, "seeds": list(seeds), "oracle_from": oracle_from, **info,
-            "rows": rows, "curves": curves, "zero_shot_bc": zs["bc"], "correlation": corr, "latent_swap": swaps}
+            "rows": rows, "curves": curves, "zero_shot_bc": zs["bc"], "zero_shot_phase1": zs["phase1"],
+            "correlation": corr, "latent_swap": swaps}
 
 
 def _pm(x) -> str:
@@ -259,6 +265,10 @@ def study_markdown(res: dict, level: int = 1) -> list[str]:
          "|---|---|---|---|---|"]
     for r in res["rows"]:
         L.append(f"| {r['reward']} | {r['seeds']} | {_pm(r['start'])} | {_pm(r['final'])} | {r['wall_min']:.1f} min |")
+    if res.get("init") == "scratch":         # the start column is a random policy: each phase-1 policy's own row
+        for algo, z in (res.get("zero_shot_phase1") or {}).items():
+            L.append(f"| {algo}'s phase-1 policy, zero-shot (no transfer) | {len(z)} | {np.mean(z):.2f} ± {np.std(z):.2f} "
+                     f"| — | — |")
     if res["zero_shot_bc"]:
         b = res["zero_shot_bc"]
         L.append(f"| BC policy, zero-shot (no transfer) | {len(b)} | {np.mean(b):.2f} ± {np.std(b):.2f} | — | — |")

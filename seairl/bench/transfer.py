@@ -71,13 +71,13 @@ def run_seed(args, seed: int, log) -> None:
         if not c.is_file():
             write_json(c, reward_correlation(s, run=name, episodes=args.corr_episodes))
             log(f"{s.name}: reward correlation")
+        z = s / "transfer" / "zero-shot"           # every method's phase-1 policy; BC's beside the oracle's session
+        if not run_finished(z):
+            bc = grid / f"bc-ml5-s{seed}"
+            zero_shot(s, bc if algo == args.oracle_from and (bc / "config.json").is_file() else None,
+                      episodes=args.final_episodes or args.eval_episodes, overwrite=z.exists())
+            log(f"{s.name}: zero-shot")
         if algo == args.oracle_from:
-            z = s / "transfer" / "zero-shot"
-            if not run_finished(z):
-                bc = grid / f"bc-ml5-s{seed}"
-                zero_shot(s, bc if (bc / "config.json").is_file() else None,
-                          episodes=args.final_episodes or args.eval_episodes, overwrite=z.exists())
-                log(f"{s.name}: zero-shot")
             sw = s / "transfer" / "latent-swap.json"
             if not sw.is_file():
                 write_json(sw, latent_swap(s))
