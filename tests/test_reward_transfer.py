@@ -353,6 +353,18 @@ def test_transfer_study_on_a_tiny_grid(tiny_study):
     assert studies_in(grid) == {"study-ppo-phase1-64": {"algos": ["gail", "seairl"], "seeds": [0], "oracle_from": "seairl"}}
     t0 = (grid / "seairl-ml5-s0" / "transfer" / "study-ppo-phase1-64" / "run.json").stat().st_mtime
     bench.main(argv)                                            # resumable: nothing rerun
+    import contextlib
+    import io
+    buf = io.StringIO()                                         # --dry-run: lists what is left, writes nothing
+    with contextlib.redirect_stdout(buf):
+        bench.main(argv + ["--dry-run"])
+    assert buf.getvalue().startswith("nothing to do")
+    buf = io.StringIO()
+    with contextlib.redirect_stdout(buf):
+        bench.main([a if a != "64" else "128" for a in argv] + ["--dry-run"])
+    assert "seairl-ml5-s0: train transfer/oracle-study-ppo-phase1-128/" in buf.getvalue()
+    assert "gail-ml5-s0: train transfer/study-ppo-phase1-128/" in buf.getvalue()
+    assert not (grid / "gail-ml5-s0" / "transfer" / "study-ppo-phase1-128").exists()
     assert (grid / "seairl-ml5-s0" / "transfer" / "study-ppo-phase1-64" / "run.json").stat().st_mtime == t0
     # --learned-run: the learned rewards' existing runs (e.g. a grid's transfer phase) are reused and the
     # oracle copies their settings

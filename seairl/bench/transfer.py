@@ -83,6 +83,32 @@ def run_seed(args, seed: int, log) -> None:
                 write_json(sw, latent_swap(s))
 
 
+def planned(args) -> list[str]:
+    """What ``main`` would do for ``args`` (``--dry-run``): one line per transfer run to train (an unfinished
+    folder is said so: it would be moved to the trash and rerun), reward correlation and zero-shot evaluation
+    still to make; nothing is written."""
+    grid = Path(args.grid)
+    name = args.learned_run or study_name(args.learner, args.init, args.steps, args.sac_set)
+    todo = []
+    for seed in args.seeds:
+        for algo in args.algos:
+            s = grid / f"{algo}-ml5-s{seed}"
+            if not (s / "config.json").is_file():
+                todo.append(f"{s.name}: missing, would be skipped")
+                continue
+            runs = ([] if args.learned_run else [name]) + ([f"oracle-{name}"] if algo == args.oracle_from else [])
+            for run in runs:
+                d = s / "transfer" / run
+                if not run_finished(d):
+                    todo.append(f"{s.name}: train transfer/{run}/"
+                                + (" (unfinished folder: moved to the trash, rerun)" if d.exists() else ""))
+            if not (s / "transfer" / f"{name}-reward-correlation.json").is_file():
+                todo.append(f"{s.name}: reward correlation")
+            if not run_finished(s / "transfer" / "zero-shot"):
+                todo.append(f"{s.name}: zero-shot evaluation")
+    return todo
+
+
 def summarise(args) -> dict:
     from seairl.analysis.transfer_study import summarise_study
     return summarise_study(Path(args.grid), args.learned_run or study_name(args.learner, args.init, args.steps, args.sac_set),
@@ -123,7 +149,9 @@ def main(argv=None) -> None:
                     help="a SAC config field for every transfer run, learned and oracle (repeatable; e.g. "
                          "sac_cql_weight=5; as `seairl transfer --sac-set`); the study's name gains the runs' tail "
                          "(study-sac-phase1-51k-cqlweight5)")
-    ap.add_argument("--summarise-only", action="store_true")
+    ap.add_argument("--summarise-only", action="store_true", help="train nothing: write the results of what is finished")
+    ap.add_argument("--dry-run", action="store_true",
+                    help="list the runs and evaluations this command would still make (seeds × methods), then stop")
     args = ap.parse_args(argv)
     if not Path(args.grid).is_dir():
         raise SystemExit(f"error: grid folder {args.grid} does not exist")
@@ -150,6 +178,10 @@ def main(argv=None) -> None:
         args.eval_episodes, args.final_episodes = r["eval_episodes"], r.get("final_episodes") or r["eval_episodes"]
         args.eval_every = r.get("eval_every", args.eval_every)
         args.sac_set = [f"{k}={v}" for k, v in (r.get("sac_set") or {}).items()]
+    if args.dry_run:
+        todo = planned(args)
+        print("\n".join(todo) if todo else "nothing to do: every run, correlation and zero-shot evaluation is finished")
+        return
     t0 = time.time()
     log = lambda msg: print(f"[{(time.time() - t0) / 60:.1f} min] {msg}", flush=True)
     if not args.summarise_only:
