@@ -213,16 +213,15 @@ def summarise_study(grid: Path, name: str, algos=ADVERSARIAL, seeds=(0, 1, 2), o
                      "wall_min": float(np.mean(walls)) / 60})
     zs = {"phase1": {}, "bc": []}
     for seed in seeds:
-        d = grid / f"{oracle_from}-ml5-s{seed}" / "transfer" / "zero-shot"
-        if run_finished(d):
-            t = pd.read_parquet(d / "evals.parquet")
-            if (t["policy"] == "bc").any():
-                zs["bc"].append(float(t[t["policy"] == "bc"]["success_rate"].mean()))
-        for algo in algos:                     # each method's phase-1 policy, unchanged
+        for algo in dict.fromkeys([*algos, oracle_from]):   # each method's phase-1 policy; BC's beside the oracle's
             d = grid / f"{algo}-ml5-s{seed}" / "transfer" / "zero-shot"
-            if run_finished(d):
-                t = pd.read_parquet(d / "evals.parquet")
+            if not run_finished(d):
+                continue
+            t = pd.read_parquet(d / "evals.parquet")
+            if algo in algos:
                 zs["phase1"].setdefault(algo, []).append(float(t[t["policy"] == "phase1"]["success_rate"].mean()))
+            if algo == oracle_from and (t["policy"] == "bc").any():
+                zs["bc"].append(float(t[t["policy"] == "bc"]["success_rate"].mean()))
     corr = {}
     for algo in algos:
         per = []

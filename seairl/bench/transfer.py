@@ -40,20 +40,21 @@ def study_name(learner: str, init: str, steps: int, sac_set=()) -> str:
             + TransferOptions(sac_set=tuple(sac_set)).suffix())
 
 
-def run_seed(args, seed: int, log) -> None:
+def run_seed(args, seed: int, log, dry: bool = False) -> None:
+    """Every run and evaluation of ``seed`` still missing, made in order; ``dry`` (``--dry-run``): each is only
+    named through ``log`` (an unfinished folder said so: it would be moved to the trash and rerun), nothing written."""
     from seairl.analysis.transfer_study import latent_swap, reward_correlation
     from seairl.io.sessions import write_json
     from seairl.training.transfer import transfer, zero_shot
 
-    grid = Path(args.grid)
-    name = args.learned_run or study_name(args.learner, args.init, args.steps, args.sac_set)
+    grid, name = Path(args.grid), args.study
     kw = dict(steps=args.steps, init=args.init, seed=seed, eval_every=args.eval_every, eval_episodes=args.eval_episodes,
               final_episodes=args.final_episodes or None, learner=args.learner, progress=False,
               sac_set=tuple(args.sac_set))
     for algo in args.algos:
         s = grid / f"{algo}-ml5-s{seed}"
         if not (s / "config.json").is_file():
-            log(f"{s.name}: missing, skipped")
+            log(f"{s.name}: missing, {'would be ' if dry else ''}skipped")
             continue
         jobs = [(name, "learned")] + ([(f"oracle-{name}", "env")] if algo == args.oracle_from else [])
         for run, reward in jobs:
@@ -63,55 +64,35 @@ def run_seed(args, seed: int, log) -> None:
             if reward == "learned" and args.learned_run:
                 log(f"{s.name}: no finished transfer/{run}/ (--learned-run), skipped")
                 continue
+            if dry:
+                log(f"{s.name}: train transfer/{run}/" + (" (unfinished folder: moved to the trash, rerun)" if d.exists() else ""))
+                continue
             # an interrupted run (no run.json) is rerun: overwrite moves its folder to the sessions folder's .trash/
             out = transfer(s, name=run, reward=reward, overwrite=d.exists(), **kw)
             log(f"{s.name} {run}: {out['initial_success']:.2f} -> {out['final_success']:.2f} "
                 f"({out['wall_time_s'] / 60:.1f} min)")
         c = s / "transfer" / f"{name}-reward-correlation.json"
         if not c.is_file():
-            write_json(c, reward_correlation(s, run=name, episodes=args.corr_episodes))
+            if not dry:
+                write_json(c, reward_correlation(s, run=name, episodes=args.corr_episodes))
             log(f"{s.name}: reward correlation")
         z = s / "transfer" / "zero-shot"           # every method's phase-1 policy; BC's beside the oracle's session
         if not run_finished(z):
             bc = grid / f"bc-ml5-s{seed}"
-            zero_shot(s, bc if algo == args.oracle_from and (bc / "config.json").is_file() else None,
-                      episodes=args.final_episodes or args.eval_episodes, overwrite=z.exists())
-            log(f"{s.name}: zero-shot")
-        if algo == args.oracle_from:
-            sw = s / "transfer" / "latent-swap.json"
-            if not sw.is_file():
+            if not dry:
+                zero_shot(s, bc if algo == args.oracle_from and (bc / "config.json").is_file() else None,
+                          episodes=args.final_episodes or args.eval_episodes, overwrite=z.exists())
+            log(f"{s.name}: zero-shot{' evaluation' if dry else ''}")
+        sw = s / "transfer" / "latent-swap.json"
+        if algo == args.oracle_from and not sw.is_file():
+            if not dry:
                 write_json(sw, latent_swap(s))
-
-
-def planned(args) -> list[str]:
-    """What ``main`` would do for ``args`` (``--dry-run``): one line per transfer run to train (an unfinished
-    folder is said so: it would be moved to the trash and rerun), reward correlation and zero-shot evaluation
-    still to make; nothing is written."""
-    grid = Path(args.grid)
-    name = args.learned_run or study_name(args.learner, args.init, args.steps, args.sac_set)
-    todo = []
-    for seed in args.seeds:
-        for algo in args.algos:
-            s = grid / f"{algo}-ml5-s{seed}"
-            if not (s / "config.json").is_file():
-                todo.append(f"{s.name}: missing, would be skipped")
-                continue
-            runs = ([] if args.learned_run else [name]) + ([f"oracle-{name}"] if algo == args.oracle_from else [])
-            for run in runs:
-                d = s / "transfer" / run
-                if not run_finished(d):
-                    todo.append(f"{s.name}: train transfer/{run}/"
-                                + (" (unfinished folder: moved to the trash, rerun)" if d.exists() else ""))
-            if not (s / "transfer" / f"{name}-reward-correlation.json").is_file():
-                todo.append(f"{s.name}: reward correlation")
-            if not run_finished(s / "transfer" / "zero-shot"):
-                todo.append(f"{s.name}: zero-shot evaluation")
-    return todo
+            log(f"{s.name}: swapping pattern (Fig. 7)")
 
 
 def summarise(args) -> dict:
     from seairl.analysis.transfer_study import summarise_study
-    return summarise_study(Path(args.grid), args.learned_run or study_name(args.learner, args.init, args.steps, args.sac_set),
+    return summarise_study(Path(args.grid), args.study,
                            args.algos, args.seeds,
                            args.oracle_from, learner=args.learner, init=args.init, steps=args.steps,
                            eval_episodes=args.eval_episodes, final_episodes=args.final_episodes or args.eval_episodes,
@@ -178,8 +159,11 @@ def main(argv=None) -> None:
         args.eval_episodes, args.final_episodes = r["eval_episodes"], r.get("final_episodes") or r["eval_episodes"]
         args.eval_every = r.get("eval_every", args.eval_every)
         args.sac_set = [f"{k}={v}" for k, v in (r.get("sac_set") or {}).items()]
+    args.study = args.learned_run or study_name(args.learner, args.init, args.steps, args.sac_set)
     if args.dry_run:
-        todo = planned(args)
+        todo = []
+        for seed in args.seeds:
+            run_seed(args, seed, todo.append, dry=True)
         print("\n".join(todo) if todo else "nothing to do: every run, correlation and zero-shot evaluation is finished")
         return
     t0 = time.time()
@@ -188,9 +172,7 @@ def main(argv=None) -> None:
         for seed in args.seeds:
             run_seed(args, seed, log)
     from seairl.bench import write_results
-    name = args.learned_run or study_name(args.learner, args.init, args.steps, args.sac_set)
-    write_results(summarise(args), args.out or Path(f"docs/results/transfer_ml5_{name}"), write_md)
-
+    write_results(summarise(args), args.out or Path(f"docs/results/transfer_ml5_{args.study}"), write_md)
 
 if __name__ == "__main__":
     main()
