@@ -62,6 +62,12 @@ def test_results_keep_only_rows_at_todays_defaults(tmp_path):
     current, superseded = merge_rows(kept, finished)
     assert sorted((r["variant"], r["seed"], r["end"]) for r in current) == [("base", 0, 0.9), ("entropy", 2, 0.7)]
     assert sorted((r["variant"], r["seed"]) for r in superseded) == [("base", 1), ("replay", 0)]
+    # a superseded row is kept when the same (variant, algo, suite, seed) runs again at today's defaults
+    rerun = [row("base", 1, today, 0.8), row("replay", 0, today, 0.6)]
+    current2, superseded2 = merge_rows(current + superseded, rerun)
+    assert sorted((r["variant"], r["seed"], r["end"]) for r in current2) == [
+        ("base", 0, 0.9), ("base", 1, 0.8), ("entropy", 2, 0.7), ("replay", 0, 0.6)]
+    assert sorted((r["variant"], r["seed"], r["end"]) for r in superseded2) == [("base", 1, 0.1), ("replay", 0, 0.2)]
     # a results file's current rows are not run again (the bench skips them), its superseded ones are
     out = tmp_path / "ablation.json"
     out.write_text(json.dumps({"rows": current + superseded, "superseded": []}))

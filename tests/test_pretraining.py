@@ -204,3 +204,15 @@ def test_the_fit_takes_context_from_training_rows_and_the_measure_from_heldout_r
     assert [r["pretrain/heldout_neg_log_pi"] for r in a["history"]] == [r["pretrain/heldout_neg_log_pi"] for r in b["history"]]
     assert np.isfinite([r["pretrain/heldout_neg_log_pi"] for r in b["history"]]).all()
     assert all(torch.equal(pa[k], pb[k]) for k in pa)
+
+
+def test_start_table_shows_a_suite_whose_run_left_out_an_algorithm():
+    """`bench.pretrain --algos gail` (the Fetch variants) wrote a table header without rows; a missing
+    algorithm now reads "—" and the ratio is start / BC only where both ran."""
+    from seairl.bench.pretrain import table
+
+    row = lambda algo, score, fit: dict(suite="fetch", algo=algo, score=score, fit_s=fit, eval_s=2.0, metric="success")
+    only_gail = table([row("gail", 0.4, 10), row("gail", 0.6, 12)])
+    assert only_gail.splitlines()[2] == "| fetch | success | — | 0.50 ± 0.10 | — | — | — | — / 11 / — | 2 |"
+    full = table([row("bc", 0.8, 5), row("gail", 0.4, 10), row("seairl", 0.6, 20)])
+    assert full.splitlines()[2] == "| fetch | success | 0.80 ± 0.00 | 0.40 ± 0.00 | 0.50 | 0.60 ± 0.00 | 0.75 | 5 / 10 / 20 | 2 |"

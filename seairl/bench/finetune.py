@@ -274,8 +274,11 @@ def current_fingerprint(algo: str, suite: str) -> str:
 
 def merge_rows(kept: list[dict], finished: list[dict]) -> tuple[list[dict], list[dict]]:
     """(current, superseded): ``finished`` rows replace ``kept`` ones of the same (variant, algo,
-    suite, seed); a row whose fingerprint is not today's for its (algo, suite) is superseded."""
-    key = lambda r: (r["variant"], r["algo"], r["suite"], r["seed"])
+    suite, seed) *and* recipe fingerprint; a row whose fingerprint is not today's for its (algo, suite)
+    is superseded. A row of another recipe is never dropped because the same (variant, algo, suite,
+    seed) ran again at today's defaults (it was, before 2026-12-17: 24 committed rows were lost that
+    way and recovered from git)."""
+    key = lambda r: (r["variant"], r["algo"], r["suite"], r["seed"], r.get("fingerprint"))
     by_key = {key(r): r for r in kept}
     by_key.update({key(r): r for r in finished})
     today: dict = {}

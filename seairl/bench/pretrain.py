@@ -71,20 +71,20 @@ def _measure(algo, suite, seed, demos, episodes, scratch, eval_seed, **overrides
 
 
 def table(rows: list[dict]) -> str:
+    """One line per suite; a column whose algorithm was not run (``--algos``) reads "—" (ratios need BC)."""
     lines = ["| suite | metric | BC (final) | GAIL / EAIRL start | ratio | DIGAIL / SEAIRL start | ratio | "
              "fit s (BC / GAIL / SEAIRL) | eval s |", "|---|---|---|---|---|---|---|---|---|"]
     for suite in dict.fromkeys(r["suite"] for r in rows):
         R = {a: [r for r in rows if r["suite"] == suite and r["algo"] == a] for a in ("bc", "gail", "seairl")}
-        if not all(R.values()):
-            continue
-        ms = {a: (np.mean([r["score"] for r in v]), np.std([r["score"] for r in v])) for a, v in R.items()}
-        ft = {a: np.mean([r["fit_s"] for r in v]) for a, v in R.items()}
+        metric = next(v[0]["metric"] for v in R.values() if v)
+        ms = {a: (np.mean([r["score"] for r in v]), np.std([r["score"] for r in v])) for a, v in R.items() if v}
+        ft = {a: f"{np.mean([r['fit_s'] for r in v]):.0f}" if v else "—" for a, v in R.items()}
         ev = np.mean([r["eval_s"] for v in R.values() for r in v])
-        fmt = (lambda m: f"{m[0]:.2f} ± {m[1]:.2f}") if R["bc"][0]["metric"] == "success" else (lambda m: f"{m[0]:.0f} ± {m[1]:.0f}")
-        ratio = lambda a: ms[a][0] / ms["bc"][0] if ms["bc"][0] else float("nan")
-        lines.append(f"| {suite} | {R['bc'][0]['metric']} | {fmt(ms['bc'])} | {fmt(ms['gail'])} | {ratio('gail'):.2f} | "
-                     f"{fmt(ms['seairl'])} | {ratio('seairl'):.2f} | {ft['bc']:.0f} / {ft['gail']:.0f} / "
-                     f"{ft['seairl']:.0f} | {ev:.0f} |")
+        form = (lambda m: f"{m[0]:.2f} ± {m[1]:.2f}") if metric == "success" else (lambda m: f"{m[0]:.0f} ± {m[1]:.0f}")
+        fmt = lambda a: form(ms[a]) if a in ms else "—"
+        ratio = lambda a: (f"{ms[a][0] / ms['bc'][0]:.2f}" if ms["bc"][0] else "nan") if a in ms and "bc" in ms else "—"
+        lines.append(f"| {suite} | {metric} | {fmt('bc')} | {fmt('gail')} | {ratio('gail')} | "
+                     f"{fmt('seairl')} | {ratio('seairl')} | {ft['bc']} / {ft['gail']} / {ft['seairl']} | {ev:.0f} |")
     return "\n".join(lines)
 
 
