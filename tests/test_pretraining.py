@@ -216,3 +216,36 @@ def test_start_table_shows_a_suite_whose_run_left_out_an_algorithm():
     assert only_gail.splitlines()[2] == "| fetch | success | — | 0.50 ± 0.10 | — | — | — | — / 11 / — | 2 |"
     full = table([row("bc", 0.8, 5), row("gail", 0.4, 10), row("seairl", 0.6, 20)])
     assert full.splitlines()[2] == "| fetch | success | 0.80 ± 0.00 | 0.40 ± 0.00 | 0.50 | 0.60 ± 0.00 | 0.75 | 5 / 10 / 20 | 2 |"
+
+
+def test_start_bench_never_mixes_settings_in_one_results_file(tmp_path):
+    """A results file's rows are resumed only by the same settings; rows of other settings are a clear
+    error naming the file, and a write keeps what the file held besides (hand-added keys, commands)."""
+    import argparse
+    import json
+
+    import pytest
+
+    from seairl.bench.pretrain import _resumable_rows, write
+
+    a = argparse.Namespace(suites=["fetch"], seeds=1, episodes=10, algos=["bc", "gail"], eval_seed=5_000_000,
+                           set=["pretrain_lr=0.001"])
+    row = lambda algo, over: dict(algo=algo, suite="fetch", seed=0, score=0.5, fit_s=1.0, eval_s=1.0,
+                                  metric="success", overrides=over, eval_seed=5_000_000, episodes_asked=10)
+    path = tmp_path / "starts.json"
+    assert _resumable_rows(path, a, {"pretrain_lr": 0.001}) == []
+    path.write_text(json.dumps({"meta": {"commands": ["an earlier command"]}, "rows": [row("bc", {}), row("gail", {})],
+                                "rows_by_hand": [1]}))
+    with pytest.raises(SystemExit, match=r"starts\.json: row gail/fetch/seed 0 was measured with overrides \{\}"):
+        _resumable_rows(path, a, {"pretrain_lr": 0.001})
+    rows = _resumable_rows(path, a, {})                         # BC rows never carry overrides
+    assert len(rows) == 2
+    a.set = []
+    write(tmp_path / "starts", rows, a)
+    after = json.loads(path.read_text())
+    assert after["rows_by_hand"] == [1]
+    assert after["meta"]["commands"] == ["an earlier command", after["meta"]["command"]]
+    assert "an earlier command" in (tmp_path / "starts.md").read_text()
+    (tmp_path / "bad.json").write_text("{")
+    with pytest.raises(SystemExit, match=r"bad\.json: not a bench\.pretrain results file"):
+        _resumable_rows(tmp_path / "bad.json", a, {})

@@ -7,7 +7,11 @@ iteration-0 policy of GAIL/EAIRL (BC fit, no c) and DIGAIL/SEAIRL (VAE fit), eac
 the trainer evaluates (deterministic mean action, c = argmax Q fed back; 10 episodes per train
 scenario, the trainer's evaluation seeds). GAIL and EAIRL share their start (same networks, same
 fit, same seed), as do DIGAIL and SEAIRL (tests/test_trainer.py pins that), so one of each pair
-is fitted. Writes docs/results/pretraining.json and .md. One process, one thread.
+is fitted. Writes docs/results/pretraining.json and .md (``--out``). One process, one thread.
+
+Resumable: rows already in the results file are not measured again — only when they were measured
+with the same ``--set``, ``--episodes`` and ``--eval-seed``; a file of other settings is refused (choose
+another ``--out``), and keys or commands the file held besides its rows are kept.
 """
 from __future__ import annotations
 
@@ -136,7 +140,7 @@ def main(argv=None):
             raise SystemExit(f"--set {kv!r}: expected FIELD=VALUE")
         sets[k] = json.loads(v) if v[:1] in "-0123456789[{tn" else v
     out = Path(a.out)
-    done = json.loads(out.with_suffix(".json").read_text())["rows"] if out.with_suffix(".json").exists() else []
+    done = _resumable_rows(out.with_suffix(".json"), a, sets)
     have = {(r["algo"], r["suite"], r["seed"]) for r in done}
     rows = list(done)
     for suite in a.suites:
@@ -146,22 +150,61 @@ def main(argv=None):
                     continue
                 over = {} if algo == "bc" else sets
                 r = measure(algo, suite, seed, f"{a.demos_dir}/{suite}_demos.npz", a.episodes, a.eval_seed, **over)
+                r["episodes_asked"] = a.episodes
                 print(json.dumps({k: v for k, v in r.items() if k != "log_std"}), flush=True)
                 rows.append(r)
                 write(out, rows, a)
     write(out, rows, a)
 
 
+def _resumable_rows(path: Path, a, sets: dict) -> list[dict]:
+    """The rows already in the results file ``path`` (they are not measured again), provided every one
+    was measured with this invocation's settings (config overrides — none for BC —, evaluation
+    position, episodes asked per scenario); otherwise a SystemExit naming the file and the first row
+    that differs, so rows of two settings never share one table under one command line."""
+    if not path.exists():
+        return []
+    try:
+        before = json.loads(path.read_text())
+        rows = before["rows"]
+    except (ValueError, KeyError, TypeError) as e:
+        raise SystemExit(f"{path}: not a bench.pretrain results file ({e}); move it away or choose another --out")
+    meta = before.get("meta") or {}
+    for r in rows:
+        want = ({} if r.get("algo") == "bc" else sets, a.eval_seed, a.episodes)
+        has = (r.get("overrides", {}), r.get("eval_seed"), r.get("episodes_asked", meta.get("episodes_per_scenario")))
+        if has != want:
+            raise SystemExit(
+                f"{path}: row {r.get('algo')}/{r.get('suite')}/seed {r.get('seed')} was measured with overrides "
+                f"{has[0]}, evaluation seed {has[1]}, {has[2]} episodes per scenario; this command asks for "
+                f"{want[0]}, {want[1]}, {want[2]}. Choose another --out (or move the file away) so the two "
+                "settings do not share one table.")
+    return rows
+
+
 def write(out: Path, rows: list[dict], a) -> None:
+    """The JSON and Markdown results (atomically); whatever else the JSON held (hand-added keys, the
+    commands of earlier invocations) is kept."""
+    from seairl.io.sessions import atomic_path
+
     out.parent.mkdir(parents=True, exist_ok=True)
-    meta = {"command": "python -m seairl.bench.pretrain --suites " + " ".join(a.suites) + f" --seeds {a.seeds}"
-            + (f" --episodes {a.episodes}" if a.episodes != 10 else "")
-            + (" --algos " + " ".join(a.algos) if a.algos != ["bc", "gail", "seairl"] else "")
-            + (f" --eval-seed {a.eval_seed}" if a.eval_seed != TUNING_SEED else "")
-            + (" --set " + " ".join(a.set) if a.set else ""), "eval_seed": a.eval_seed,
+    command = ("python -m seairl.bench.pretrain --suites " + " ".join(a.suites) + f" --seeds {a.seeds}"
+               + (f" --episodes {a.episodes}" if a.episodes != 10 else "")
+               + (" --algos " + " ".join(a.algos) if a.algos != ["bc", "gail", "seairl"] else "")
+               + (f" --eval-seed {a.eval_seed}" if a.eval_seed != TUNING_SEED else "")
+               + (" --set " + " ".join(a.set) if a.set else ""))
+    path = out.with_suffix(".json")
+    before = json.loads(path.read_text()) if path.exists() else {}
+    old = before.get("meta") or {}
+    commands = list(old.get("commands", [])) + ([old["command"]] if old.get("command") else [])
+    commands = list(dict.fromkeys(commands + [command]))
+    meta = {**old, "command": command, "eval_seed": a.eval_seed,
             "episodes_per_scenario": a.episodes, "threads": 1, "host": platform.node(),
             "date": time.strftime("%Y-%m-%d"), "shared_starts": SHARED}
-    out.with_suffix(".json").write_text(json.dumps({"meta": meta, "rows": rows}, indent=1))
+    if len(commands) > 1:
+        meta["commands"] = commands
+    with atomic_path(path) as tmp:
+        tmp.write_text(json.dumps({**before, "meta": meta, "rows": rows}, indent=1))
     md = ["# Each preset's start beside behaviour cloning", "",
           f"`{meta['command']}` ({meta['date']}, one thread). Mean ± std over seeds; "
           f"{a.episodes} deterministic evaluation episodes per train scenario (at least {MIN_EPISODES} per suite) from position {a.eval_seed:,} "
@@ -170,7 +213,10 @@ def write(out: Path, rows: list[dict], a) -> None:
           "GAIL and EAIRL share one start (BC fit with early stopping), DIGAIL and SEAIRL another "
           "(the windowed VAE). ratio = start / BC. fit s = pretraining wall time on one core.", "",
           table(rows), "", DIAGNOSIS]
-    out.with_suffix(".md").write_text("\n".join(md))
+    if len(commands) > 1:
+        md.insert(3, "Rows written by: " + "; ".join(f"`{c}`" for c in commands) + ".\n")
+    with atomic_path(out.with_suffix(".md")) as tmp:
+        tmp.write_text("\n".join(md))
 
 
 if __name__ == "__main__":
