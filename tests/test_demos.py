@@ -127,6 +127,56 @@ def test_ensure_demos_makes_only_the_default_file_and_the_trainer_only_reads(ml5
         ensure_demos(preset("gail", suite="gym:InvertedPendulum-v5"), progress=False)
 
 
+def test_demos_never_replace_a_file_and_reused_default_files_hold_what_their_name_says(ml5_demos, tmp_path,
+                                                                                       monkeypatch):
+    """`seairl demos --out X.npz` refuses an existing X (sessions name their demonstrations by path);
+    --overwrite moves the old file to .trash/ first. A default file the project reuses by its name
+    (data/<suite>_demos.npz) that holds other demonstrations — another episode count, subsampled, fewer
+    scenarios — is an error naming it, not silently trained on under the config's 20 per scenario."""
+    from seairl.core.config import preset
+    from seairl.data.demos import check_made_demos, ensure_demos, subsample
+
+    out = tmp_path / "mine.npz"
+    save_demos(ml5_demos, out)
+    before = out.read_bytes()
+    cmd = [sys.executable, "-m", "seairl.cli", "demos", "--suite", "ml5", "--scenario", "door-unlock-v3",
+           "--episodes-per-scenario", "1", "--out", str(out)]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=300)
+    assert r.returncode != 0 and "mine.npz already exists" in r.stderr and "--overwrite" in r.stderr, r.stderr[-800:]
+    assert out.read_bytes() == before
+    r = subprocess.run(cmd + ["--overwrite"], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    trashed = list((tmp_path / ".trash").glob("mine-*.npz"))
+    assert len(trashed) == 1 and trashed[0].read_bytes() == before
+    assert load_demos(out, suite="ml5").num_episodes == 1
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "data").mkdir()
+    default = tmp_path / "data" / "ml5_demos.npz"
+    save_demos(ml5_demos, default)                      # 1 episode per scenario
+    ensure_demos(preset("gail", suite="ml5", demo_episodes_per_scenario=1), progress=False)   # as asked: fine
+    with pytest.raises(DatasetError, match=r"data/ml5_demos.npz: .*holds 1 episodes per scenario \(this run asks for 20\)"):
+        ensure_demos(preset("gail", suite="ml5"), progress=False)
+    save_demos(subsample(ml5_demos, 20, seed=0), default)
+    with pytest.raises(DatasetError, match="subsampled"):
+        ensure_demos(preset("gail", suite="ml5", demo_episodes_per_scenario=1), progress=False)
+    save_demos(load_training_demos_one(ml5_demos), default)
+    with pytest.raises(DatasetError, match="scenarios \\['door-unlock-v3'\\]"):
+        check_made_demos(default, "ml5", 1)
+    # a file under another name is the user's own choice: never checked
+    ensure_demos(preset("gail", suite="ml5", demos=str(out)), progress=False)
+
+
+def load_training_demos_one(demos):
+    """``demos`` restricted to its first scenario, with its metadata saying so (as `--scenario` makes it)."""
+    from seairl.data.demos import Demos
+
+    names = np.array(demos.meta["all_scenarios"])[demos.scenario]
+    keep = names == demos.meta["scenarios"][0]
+    return Demos(**{k: getattr(demos, k)[keep] for k in ARRAY_KEYS},
+                 meta=dict(demos.meta, scenarios=[demos.meta["scenarios"][0]]))
+
+
 def test_subsample_keeps_exact_transitions_and_the_terminal_one(demo_dir, tmp_path):
     """DAC's protocol: every k-th transition of each episode from a random offset < k, each with its
     own real s' and flags, plus every terminal transition (its absorbing information); the CLI

@@ -224,7 +224,7 @@ def main(suites=("fetch", "ml5"), algos=("seairl",), variants=tuple(VARIANTS), s
         out: the results file (.json; a .md table is written beside it).
     """
     from seairl.core.config import BUDGETS
-    from seairl.data.demos import collect_demos, save_demos
+    from seairl.data.demos import check_made_demos, collect_demos, save_demos
 
     from seairl.core.config import ALGOS
     from seairl.envs import SUITES
@@ -237,6 +237,7 @@ def main(suites=("fetch", "ml5"), algos=("seairl",), variants=tuple(VARIANTS), s
         p = Path("data").absolute() / f"{suite}_demos.npz"
         if not p.exists():
             save_demos(collect_demos(suite, BUDGETS["small"].demo_episodes, progress=True), p)
+        check_made_demos(p, suite, BUDGETS["small"].demo_episodes)
         demos[suite] = p
     jobs = [(v, a, s, seed, str(work), str(demos[s])) for s in suites for a in algos for v in variants
             for seed in range(seeds)]

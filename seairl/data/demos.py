@@ -366,6 +366,33 @@ def default_demos_path(suite_name: str) -> Path:
     return Path(f"data/{suite_slug(suite_name)}_demos.npz")
 
 
+def check_made_demos(path: str | Path, suite: str, episodes_per_scenario: int) -> None:
+    """A demonstrations file the project makes and then reuses by its name (``data/<suite>_demos.npz``,
+    the grid's ``data/<suite>_demos_<n>ep.npz``) must hold what its name promises: the suite's expert
+    demonstrations of all its train scenarios, ``episodes_per_scenario`` each, not subsampled — else a
+    run (and its config.json, the grid's report) would say 20 demonstrations where it trained on, e.g.,
+    4 subsampled ones written over that name. A :class:`DatasetError` naming the file, what it holds
+    and what to do; a file without that metadata (imported, SB3-made) is refused the same way."""
+    from seairl.envs import get_suite
+
+    d = load_demos(path, suite=suite)
+    m = d.meta
+    held = m.get("episodes_per_scenario")
+    want_scen = set(get_suite(suite).scenarios)
+    problems = []
+    if held != episodes_per_scenario:
+        problems.append(f"{held} episodes per scenario (this run asks for {episodes_per_scenario})")
+    if m.get("subsample"):
+        problems.append(f"every {m['subsample'].get('every')}th transition only (subsampled)")
+    if set(m.get("scenarios", [])) != want_scen:
+        problems.append(f"scenarios {sorted(m.get('scenarios', []))} (the suite's: {sorted(want_scen)})")
+    if problems:
+        raise DatasetError(
+            f"demonstrations file {path}: the file this run reuses by its name holds " + "; ".join(problems)
+            + ". Move it away (it is made again with the right content) or train on it explicitly under "
+              "another name (`--demos FILE.npz`); `seairl demos --out` writes elsewhere.")
+
+
 def ensure_demos(cfg, progress: bool = True) -> None:
     """Make ``cfg.demos`` if it is the suite's default file (:func:`default_demos_path`) and missing:
     ``cfg.demo_episodes_per_scenario`` episodes per scenario of the built-in expert. What ``seairl train``
@@ -375,7 +402,11 @@ def ensure_demos(cfg, progress: bool = True) -> None:
     from seairl.envs import gym_id
 
     spec = cfg.demos or str(default_demos_path(cfg.suite))
-    if is_minari(spec) or Path(spec).exists() or Path(spec) != default_demos_path(cfg.suite):
+    if is_minari(spec) or Path(spec).absolute() != default_demos_path(cfg.suite).absolute():
+        return
+    if Path(spec).exists():
+        if gym_id(cfg.suite) is None:       # a gym: suite's default file is the user's own (no built-in expert)
+            check_made_demos(spec, cfg.suite, cfg.demo_episodes_per_scenario)
         return
     if gym_id(cfg.suite) is not None:
         raise DatasetError(f"{spec} does not exist and suite {cfg.suite} has no built-in expert to "

@@ -27,7 +27,8 @@ def suites() -> None:
 def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: int = 0, seed: int = 0,
           scenario: tuple[str, ...] = (), keep_failed: bool = False, from_sb3: Path | None = None,
           algo: Literal["auto", "sac", "td3", "ppo"] = "auto", deterministic: bool = True,
-          import_: Annotated[str, tyro.conf.arg(name="import")] = "", subsample: int = 1) -> None:
+          import_: Annotated[str, tyro.conf.arg(name="import")] = "", subsample: int = 1,
+          overwrite: bool = False) -> None:
     """Write expert demonstrations of SUITE to OUT: a .npz (see seairl.data.demos) or a local Minari
     dataset (OUT = minari:<dataset-id>, see seairl.data.minari_io).
 
@@ -55,6 +56,8 @@ def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: 
         subsample: keep every n-th transition of each episode from a random offset (drawn with --seed), and
             always its terminal transition: DAC's few-demonstration protocol, e.g. --episodes 4 --subsample 20
             (seairl.data.demos.subsample; 1 = keep all).
+        overwrite: replace an existing OUT .npz; the old file is moved to .trash/ beside it, never
+            deleted (default: an existing file is refused — sessions name their demonstrations by path).
     """
     from seairl.core.config import ConfigError, check_range
     from seairl.data.demos import DatasetError, collect_demos, is_minari, load_any, save_any
@@ -64,6 +67,9 @@ def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: 
     check_range("seed", seed, 0)
     check_range("subsample", subsample, 1)
     n = episodes or episodes_per_scenario
+    if not is_minari(out) and Path(out).exists() and not overwrite:     # refuse before minutes of rollouts
+        raise DatasetError(f"{out} already exists (sessions that trained on it name it by path): choose another "
+                           f"--out, or pass --overwrite to move the old file to {Path(out).parent / '.trash'}/ first")
     if is_minari(out):                          # refuse before minutes of rollouts
         from seairl.data.minari_io import dataset_path
         if dataset_path(out[len("minari:"):]).exists():
@@ -87,6 +93,9 @@ def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: 
     if subsample > 1:
         from seairl.data.demos import subsample as subsample_demos
         d = subsample_demos(d, subsample, seed=seed)
+    if not is_minari(out) and Path(out).exists():         # --overwrite: the old file goes to the trash, never away
+        from seairl.io.sessions import move_to_trash
+        print(f"moved the old {out} to {move_to_trash(Path(out), Path(out).parent / '.trash')}")
     where = save_any(d, out)
     print(f"wrote {where}: {len(d)} transitions" + (f" (every {subsample}th of {d.meta['subsample']['transitions_before']})"
                                                     if subsample > 1 else "") + f", {d.num_episodes} episodes, "

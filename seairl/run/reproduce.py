@@ -265,13 +265,14 @@ def _progress_of(job: Job) -> float:
 
 def _missing_demos(jobs: list[Job]) -> dict[str, str]:
     """{suite: path} of the demonstration files still to make; an existing file is validated (a
-    broken one is an error naming it, before any session starts)."""
-    from ..data.demos import load_demos
+    broken one, or one that does not hold the budget's demonstrations — another episode count,
+    subsampled, fewer scenarios — is an error naming it, before any session starts)."""
+    from ..data.demos import check_made_demos
 
     need = {}
     for j in jobs:
         if Path(j.demos).exists():
-            load_demos(j.demos, suite=j.suite)
+            check_made_demos(j.demos, j.suite, BUDGETS[j.budget].demo_episodes)
         else:
             need[j.suite] = j.demos
     return need
