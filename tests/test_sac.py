@@ -233,3 +233,34 @@ def test_target_entropy_is_per_action_dimension():
     cfg = preset("gail", suite="hopper", learner="sac")
     m = Models(11, 3, cfg)
     assert SAC(m.policy, m, cfg, torch.Generator()).target_entropy == -3.0      # SAC's −|A|
+
+
+def test_sac_bench_reuses_a_session_only_under_the_options_it_was_made_with(tmp_path):
+    """bench.sac names sessions algo-learner-seed only: a session is reused (skipped when finished,
+    resumed otherwise) and reported only when its recorded options equal this command's."""
+    import argparse
+    import json
+
+    from seairl.bench.sac import check_settings, settings
+
+    args = argparse.Namespace(suite="hopper", demos=str(tmp_path / "d.npz"), steps=150_000, init="scratch", evals=15,
+                              eval_episodes=5, extra="--bc-weight 0", sac_extra="")
+    root = tmp_path / "gail-sac-s0"
+    check_settings(args, root, "sac")                   # nothing there yet: fine
+    root.mkdir()
+    with pytest.raises(SystemExit, match="no gail-sac-s0.bench.json"):
+        check_settings(args, root, "sac")
+    (tmp_path / "gail-sac-s0.bench.json").write_text(json.dumps(settings(args, "sac")))
+    check_settings(args, root, "sac")
+    args.extra = "--bc-weight 1"
+    with pytest.raises(SystemExit, match=r"made with other options: extra '--bc-weight 0' \(now '--bc-weight 1'\)"):
+        check_settings(args, root, "sac")
+    args.extra, args.steps = "--bc-weight 0", 600_000
+    with pytest.raises(SystemExit, match="steps 150000"):
+        check_settings(args, root, "sac")
+    # a PPO session does not depend on the SAC-only options
+    args.steps = 150_000
+    (tmp_path / "gail-ppo-s0").mkdir()
+    (tmp_path / "gail-ppo-s0.bench.json").write_text(json.dumps(settings(args, "ppo")))
+    args.sac_extra = "--sac-utd 2"
+    check_settings(args, tmp_path / "gail-ppo-s0", "ppo")

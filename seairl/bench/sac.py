@@ -2,7 +2,8 @@
 
 Trains ``--algos`` × ``--learners`` × ``--seeds`` sessions of one suite (each a real ``seairl train``
 process, ``--workers`` at a time) into ``--sessions-dir``, resumable (finished sessions are kept,
-crashed ones resumed), then writes ``<out>.json`` and ``<out>.md``: per (algo, learner) the
+crashed ones resumed — only when made by this bench with the same options, recorded beside each
+session as ``<session>.bench.json``; otherwise a clear error), then writes ``<out>.json`` and ``<out>.md``: per (algo, learner) the
 evaluation return / success at each evaluation point (mean ± std over seeds), the final
 checkpoint's, the environment steps at which each seed first reached ``--target`` × the expert's
 mean return (the demonstrations' own), and the wall time. Nothing is picked by the best
@@ -26,10 +27,46 @@ def session_name(algo: str, learner: str, seed: int) -> str:
     return f"{algo}-{learner}-s{seed}"
 
 
+SETTINGS = ("suite", "demos", "steps", "init", "evals", "eval_episodes", "extra", "sac_extra")
+"""The options a session of this bench was made with: the session's name holds only (algo, learner,
+seed), so these are written beside it (``<session>.bench.json``) and checked before it is reused."""
+
+
+def settings(args, learner: str) -> dict:
+    out = {k: getattr(args, k) for k in SETTINGS}
+    out["demos"] = str(Path(args.demos).absolute())
+    if learner != "sac":
+        out.pop("sac_extra")
+    return out
+
+
+def check_settings(args, root: Path, learner: str) -> None:
+    """SystemExit unless the session ``root`` (when it exists) was made by this bench with the same
+    options: a finished session is otherwise reported under options it never ran with, and an
+    unfinished one resumed with its own."""
+    import json
+
+    side = root.with_name(root.name + ".bench.json")
+    if not root.exists():
+        return
+    if not side.exists():
+        raise SystemExit(f"{root}: a session this bench did not make (no {side.name} records its options), so "
+                         "it cannot be reported under this command's options; choose another --sessions-dir")
+    had, want = json.loads(side.read_text()), settings(args, learner)
+    diff = {k: (had.get(k), want[k]) for k in want if had.get(k) != want[k]}
+    if diff:
+        raise SystemExit(f"{root} was made with other options: "
+                         + "; ".join(f"{k} {a!r} (now {b!r})" for k, (a, b) in diff.items())
+                         + ". Choose another --sessions-dir (and --out) for these options.")
+
+
 def run_one(args, algo: str, learner: str, seed: int) -> str:
-    from seairl.io.sessions import session_status
+    import json
+
+    from seairl.io.sessions import atomic_path, session_status
 
     root = Path(args.sessions_dir) / session_name(algo, learner, seed)
+    check_settings(args, root, learner)
     st = session_status(root) if root.exists() else {"state": "missing"}
     if st.get("state") == "finished":
         return f"{root.name}: finished before"
@@ -45,6 +82,8 @@ def run_one(args, algo: str, learner: str, seed: int) -> str:
         cmd += ["--eval-every", str(max(1, iters // args.evals)), "--checkpoint-every", str(max(1, iters // 10))]
         if learner == "sac":
             cmd += args.sac_extra.split()
+        with atomic_path(root.with_name(root.name + ".bench.json")) as tmp:
+            tmp.write_text(json.dumps(settings(args, learner), indent=1))
     log = Path(args.sessions_dir) / f"{root.name}.log"
     log.parent.mkdir(parents=True, exist_ok=True)
     with open(log, "a") as f:
@@ -61,12 +100,14 @@ def summarise(args) -> dict:
     target = args.target * expert.get("mean_return", np.nan)
     out = {"suite": args.suite, "steps": args.steps, "init": args.init, "target_fraction": args.target,
            "expert_return": expert.get("mean_return"), "extra": args.extra, "sac_extra": args.sac_extra,
+           "demos": args.demos, "evals": args.evals, "eval_episodes": args.eval_episodes,
            "machine": f"{platform.machine()}, {os.cpu_count()} cores", "rows": []}
     for algo in args.algos:
         for learner in args.learners:
             curves, finals, hits, walls = [], [], [], []
             for seed in args.seeds:
                 root = Path(args.sessions_dir) / session_name(algo, learner, seed)
+                check_settings(args, root, learner)
                 p = root / "metrics.parquet"
                 if not p.exists():
                     continue
@@ -131,9 +172,12 @@ def main(argv=None) -> None:
     ap.add_argument("--sac-extra", default="", help="options for the SAC sessions")
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--sessions-dir", default="sessions/bench-sac")
-    ap.add_argument("--out", type=Path, default=Path("docs/results/sac_hopper"))
+    ap.add_argument("--out", type=Path, default=None, help="results file stem (default docs/results/sac_<suite>)")
     ap.add_argument("--summarise-only", action="store_true")
     args = ap.parse_args(argv)
+    if args.out is None:
+        from seairl.envs import suite_slug
+        args.out = Path(f"docs/results/sac_{suite_slug(args.suite)}")
     if not Path(args.demos).is_file():
         raise SystemExit(f"error: --demos {args.demos} does not exist (make it with `seairl demos --suite {args.suite}`)")
     if not args.summarise_only:
