@@ -366,6 +366,20 @@ def test_transfer_study_on_a_tiny_grid(tiny_study):
     assert "gail-ml5-s0: train transfer/study-ppo-phase1-128/" in buf.getvalue()
     assert not (grid / "gail-ml5-s0" / "transfer" / "study-ppo-phase1-128").exists()
     assert (grid / "seairl-ml5-s0" / "transfer" / "study-ppo-phase1-64" / "run.json").stat().st_mtime == t0
+    # finished runs are reused, and summarised, only under the options they were made with
+    for change, says in ((("--eval-episodes", "1", "2"), "eval_episodes 1 (this command: 2)"),
+                         (("--eval-every", "1", "3"), "eval_every 1 (this command: 3)"),
+                         (("--corr-episodes", "1", "2"), "--corr-episodes 1 (this command: 2)")):
+        flag, old, new = change
+        i = argv.index(flag)
+        for extra in ([], ["--summarise-only"]):
+            with pytest.raises(SystemExit, match=re.escape(says)):
+                bench.main(argv[:i + 1] + [new] + argv[i + 2:] + extra)
+    assert "10 for the zero-shot policies" not in md and "1 for the zero-shot policies" in md
+    other = grid.with_name("grid-copy")                 # the same study of another grid never overwrites this one's results
+    other.mkdir()
+    with pytest.raises(SystemExit, match="holds this study on another grid"):
+        bench.main([str(other)] + argv[1:] + ["--summarise-only"])
     # --learned-run: the learned rewards' existing runs (e.g. a grid's transfer phase) are reused and the
     # oracle copies their settings
     from seairl.training.transfer import transfer

@@ -211,13 +211,14 @@ def summarise_study(grid: Path, name: str, algos=ADVERSARIAL, seeds=(0, 1, 2), o
         rows.append({"reward": label, "seeds": len(finals), "start": [float(np.mean(starts)), float(np.std(starts))],
                      "final": [float(np.mean(finals)), float(np.std(finals))],
                      "wall_min": float(np.mean(walls)) / 60})
-    zs = {"phase1": {}, "bc": []}
+    zs, zs_episodes = {"phase1": {}, "bc": []}, set()
     for seed in seeds:
         for algo in dict.fromkeys([*algos, oracle_from]):   # each method's phase-1 policy; BC's beside the oracle's
             d = grid / f"{algo}-ml5-s{seed}" / "transfer" / "zero-shot"
             if not run_finished(d):
                 continue
             t = pd.read_parquet(d / "evals.parquet")
+            zs_episodes.add(json.loads((d / "run.json").read_text()).get("episodes"))
             if algo in algos:
                 zs["phase1"].setdefault(algo, []).append(float(t[t["policy"] == "phase1"]["success_rate"].mean()))
             if algo == oracle_from and (t["policy"] == "bc").any():
@@ -238,6 +239,7 @@ def summarise_study(grid: Path, name: str, algos=ADVERSARIAL, seeds=(0, 1, 2), o
             swaps[seed] = json.loads(p.read_text())
     return {"grid": str(grid), "name": name, "seeds": list(seeds), "oracle_from": oracle_from, **info,
             "rows": rows, "curves": curves, "zero_shot_bc": zs["bc"], "zero_shot_phase1": zs["phase1"],
+            "zero_shot_episodes": sorted(e for e in zs_episodes if e is not None),
             "correlation": corr, "latent_swap": swaps}
 
 
@@ -254,11 +256,16 @@ def study_markdown(res: dict, level: int = 1) -> list[str]:
          + (f"--learned-run {res['learned_run']}` (the learned rewards' runs are the grid's own transfer phase; the "
             f"oracle ran with their settings)" if res.get("learned_run") else
             f"--learner {res['learner']} --init {res['init']} --steps {res['steps']}"
+            + (f" --eval-every {res['eval_every']}" if res.get("eval_every", 10) != 10 else "")
+            + (f" --eval-episodes {res['eval_episodes']}" if res.get("eval_episodes", 10) != 10 else "")
+            + (f" --final-episodes {res['final_episodes']}" if res.get("final_episodes", res.get("eval_episodes"))
+               != res.get("eval_episodes") else "")
             + "".join(f" --sac-set {kv}" for kv in res.get("sac_set") or []) + f"` (transfer runs `{res['name']}`)")
          + f" on {res.get('machine', '?')}. One multi-scenario "
          f"policy per run on the five transfer scenarios; success = mean over the five (the transfer evaluation seeds; "
          f"{res.get('eval_episodes', '?')} episodes each at the start and during, {res.get('final_episodes', res.get('eval_episodes', '?'))} "
-         f"at the end and for the zero-shot BC policy); final = the last evaluation (no best-checkpoint picking); "
+         f"at the end, {'/'.join(map(str, res.get('zero_shot_episodes') or [])) or res.get('final_episodes', '?')} "
+         f"for the zero-shot policies); final = the last evaluation (no best-checkpoint picking); "
          f"mean ± std over seeds {res['seeds']}.", "",
          "| reward the new policy learns from | seeds | start (zero-shot) | final | wall time per run |",
          "|---|---|---|---|---|"]

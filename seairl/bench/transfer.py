@@ -14,7 +14,10 @@ For each seed of an ML5 grid folder (``seairl reproduce … --suites ml5``: sess
   (:func:`~seairl.analysis.transfer_study.latent_swap`, Fig. 7).
 
 Every run is resumable (a finished run's ``run.json`` is kept; an unfinished folder is moved to the
-trash and rerun). Writes ``<out>.json`` and ``<out>.md``: success vs environment steps (mean ± std over
+trash and rerun); a finished run, or correlation file, is reused and summarised only under the
+options it was made with (``--eval-every``, ``--eval-episodes``, ``--final-episodes``,
+``--corr-episodes``; the folder name holds the rest), otherwise a clear error; the results file of a
+study on one grid is never overwritten by the same study on another (give ``--out``). Writes ``<out>.json`` and ``<out>.md``: success vs environment steps (mean ± std over
 seeds) for every reward, the final checkpoint's success (no best-checkpoint picking), wall times,
 the correlations and the swapping pattern. Nothing is tuned on the transfer scenarios: the budget is
 an input, and the evaluation seeds are the transfer runs' own.
@@ -40,6 +43,39 @@ def study_name(learner: str, init: str, steps: int, sac_set=()) -> str:
             + TransferOptions(sac_set=tuple(sac_set)).suffix())
 
 
+def wanted_settings(args, seed: int) -> dict:
+    """What every finished run of the study must have been made with (``run.json``'s keys), besides its
+    folder name (which holds learner, init, steps and ``--sac-set``)."""
+    return {"steps": args.steps, "init": args.init, "learner": args.learner, "seed": seed,
+            "eval_every": args.eval_every, "eval_episodes": args.eval_episodes,
+            "final_episodes": args.final_episodes or args.eval_episodes}
+
+
+def check_run(args, seed: int, d: Path) -> None:
+    """SystemExit when the finished run ``d`` was made with other settings than this command's: the study
+    would otherwise report it under this command's line (an unfinished or missing one is not checked)."""
+    if not run_finished(d):
+        return
+    r = json.loads((d / "run.json").read_text())
+    want = wanted_settings(args, seed)
+    had = {k: r.get(k) for k in want}
+    had["final_episodes"] = had["final_episodes"] or had["eval_episodes"]
+    diff = {k: (had[k], v) for k, v in want.items() if had[k] != v}
+    if diff:
+        raise SystemExit(f"error: {d} was made with " + "; ".join(f"{k} {a} (this command: {b})" for k, (a, b) in diff.items())
+                         + ". Give the same options to extend or summarise this study (see its run.json), or "
+                           "move the study's runs away to make it again.")
+
+
+def check_corr(args, corr: Path) -> None:
+    """SystemExit when the correlation file ``corr`` was made with another ``--corr-episodes``."""
+    if corr.is_file():
+        n = json.loads(corr.read_text()).get("episodes_per_scenario")
+        if n != args.corr_episodes:
+            raise SystemExit(f"error: {corr} was made with --corr-episodes {n} (this command: {args.corr_episodes}); "
+                             "give the same value, or move the file away to compute it again.")
+
+
 def run_seed(args, seed: int, log, dry: bool = False) -> None:
     """Every run and evaluation of ``seed`` still missing, made in order; ``dry`` (``--dry-run``): each is only
     named through ``log`` (an unfinished folder said so: it would be moved to the trash and rerun), nothing written."""
@@ -59,6 +95,7 @@ def run_seed(args, seed: int, log, dry: bool = False) -> None:
         jobs = [(name, "learned")] + ([(f"oracle-{name}", "env")] if algo == args.oracle_from else [])
         for run, reward in jobs:
             d = s / "transfer" / run
+            check_run(args, seed, d)
             if run_finished(d):
                 continue
             if reward == "learned" and args.learned_run:
@@ -72,6 +109,7 @@ def run_seed(args, seed: int, log, dry: bool = False) -> None:
             log(f"{s.name} {run}: {out['initial_success']:.2f} -> {out['final_success']:.2f} "
                 f"({out['wall_time_s'] / 60:.1f} min)")
         c = s / "transfer" / f"{name}-reward-correlation.json"
+        check_corr(args, c)
         if not c.is_file():
             if not dry:
                 write_json(c, reward_correlation(s, run=name, episodes=args.corr_episodes))
@@ -92,9 +130,16 @@ def run_seed(args, seed: int, log, dry: bool = False) -> None:
 
 def summarise(args) -> dict:
     from seairl.analysis.transfer_study import summarise_study
+    for seed in args.seeds:
+        for algo in args.algos:
+            t = Path(args.grid) / f"{algo}-ml5-s{seed}" / "transfer"
+            for run in [args.study] + ([f"oracle-{args.study}"] if algo == args.oracle_from else []):
+                check_run(args, seed, t / run)
+            check_corr(args, t / f"{args.study}-reward-correlation.json")
     return summarise_study(Path(args.grid), args.study,
                            args.algos, args.seeds,
                            args.oracle_from, learner=args.learner, init=args.init, steps=args.steps,
+                           eval_every=args.eval_every, corr_episodes=args.corr_episodes,
                            eval_episodes=args.eval_episodes, final_episodes=args.final_episodes or args.eval_episodes,
                            learned_run=args.learned_run, sac_set=list(args.sac_set), machine=f"{platform.machine()}, {os.cpu_count()} cores")
 
@@ -160,6 +205,12 @@ def main(argv=None) -> None:
         args.eval_every = r.get("eval_every", args.eval_every)
         args.sac_set = [f"{k}={v}" for k, v in (r.get("sac_set") or {}).items()]
     args.study = args.learned_run or study_name(args.learner, args.init, args.steps, args.sac_set)
+    out = args.out or Path(f"docs/results/transfer_ml5_{args.study}")
+    if out.with_suffix(".json").is_file():          # one results pair per (grid, study): never another grid's
+        had = json.loads(out.with_suffix(".json").read_text()).get("grid")
+        if had is not None and Path(had).absolute() != Path(args.grid).absolute():
+            raise SystemExit(f"error: {out.with_suffix('.json')} holds this study on another grid ({had}); "
+                             f"give --out for {args.grid}'s results")
     if args.dry_run:
         todo = []
         for seed in args.seeds:
@@ -172,7 +223,7 @@ def main(argv=None) -> None:
         for seed in args.seeds:
             run_seed(args, seed, log)
     from seairl.bench import write_results
-    write_results(summarise(args), args.out or Path(f"docs/results/transfer_ml5_{args.study}"), write_md)
+    write_results(summarise(args), out, write_md)
 
 if __name__ == "__main__":
     main()
