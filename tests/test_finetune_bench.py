@@ -56,7 +56,9 @@ def test_results_keep_only_rows_at_todays_defaults(tmp_path):
     cfg_old.pretrain_window = cfg_old.pretrain_window + 1        # another start: another recipe
     old = fingerprint(cfg_old.resolved(), leave_out=("seed",) + tuple(VARIANT_FIELDS))
     assert old != today
-    row = lambda v, seed, fp, end: dict(variant=v, algo="seairl", suite="ml5", seed=seed, fingerprint=fp, end=end)
+    from seairl.bench.finetune import current_overrides
+    row = lambda v, seed, fp, end: dict(variant=v, algo="seairl", suite="ml5", seed=seed, fingerprint=fp, end=end,
+                                        overrides=current_overrides(v, "seairl", "ml5"))
     kept = [row("base", 0, today, 0.5), row("base", 1, old, 0.1), row("replay", 0, None, 0.2)]
     finished = [row("base", 0, today, 0.9), row("entropy", 2, today, 0.7)]
     current, superseded = merge_rows(kept, finished)
@@ -68,6 +70,10 @@ def test_results_keep_only_rows_at_todays_defaults(tmp_path):
     assert sorted((r["variant"], r["seed"], r["end"]) for r in current2) == [
         ("base", 0, 0.9), ("base", 1, 0.8), ("entropy", 2, 0.7), ("replay", 0, 0.6)]
     assert sorted((r["variant"], r["seed"], r["end"]) for r in superseded2) == [("base", 1, 0.1), ("replay", 0, 0.2)]
+    # a row of an earlier definition of its variant (same fingerprint: the variants' fields are left out of it)
+    changed = dict(row("entropy", 1, today, 0.3), overrides={"bc_weight": 0.0, "lambda_h": 0.5})
+    cur3, sup3 = merge_rows(current + [changed], [])
+    assert changed in sup3 and changed not in cur3
     # a results file's current rows are not run again (the bench skips them), its superseded ones are
     out = tmp_path / "ablation.json"
     out.write_text(json.dumps({"rows": current + superseded, "superseded": []}))

@@ -157,16 +157,23 @@ def _job(args) -> dict:
     os.environ["SEAIRL_RERUN"] = "off"
     import torch
 
+    from seairl.io.sessions import list_checkpoints, read_config, write_json
     from seairl.training.evaluation import evaluate_session, policy_movement
-    from seairl.io.sessions import list_checkpoints
     from seairl.training.trainer import Trainer
 
     name = f"{variant}-{algo}-{suite}-s{seed}"
     root = Path(work) / name
     out_file = root / "ablation.json"
-    if out_file.exists():
-        return json.loads(out_file.read_text())
     cfg, over = job_config(variant, algo, suite, seed, work, demos)
+    if out_file.exists():
+        had = json.loads(out_file.read_text())
+        if is_current(had):
+            return had
+    if root.exists() and (out_file.exists() or (root / "config.json").exists()
+                          and fingerprint(read_config(root)) != fingerprint(cfg.resolved())):
+        # made at other defaults (or another variant definition): kept in the trash, made again at today's
+        from seairl.io.sessions import move_to_trash
+        print(f"{name}: made at other defaults; moved to {move_to_trash(root, Path(work) / '.trash')}", flush=True)
     steps = cfg.steps
     t0 = time.time()
     tr = Trainer.resume(root, progress=False) if (root / "config.json").exists() else Trainer(cfg, progress=False)
@@ -189,7 +196,7 @@ def _job(args) -> dict:
            "peak_in_training": float(per_it.max()), "moved": moved, "wall_s": wall,
            "pretrain_s": float((tr.pretrain_summary or {}).get("seconds", 0.0)), "overrides": over,
            "fingerprint": recipe_fingerprint(tr.cfg)}
-    out_file.write_text(json.dumps(res, indent=2))
+    write_json(out_file, res)
     return res
 
 
@@ -273,20 +280,33 @@ def current_fingerprint(algo: str, suite: str) -> str:
     return recipe_fingerprint(cfg.resolved())
 
 
+def current_overrides(variant: str, algo: str, suite: str) -> dict:
+    """The overrides a row of (variant, algo, suite) has when it ran at today's variant definitions
+    (the fingerprint leaves the variants' own fields out, so a changed VARIANTS entry shows here)."""
+    return json.loads(json.dumps(job_config(variant, algo, suite, 0, "sessions", "demos.npz")[1]))
+
+
+def is_current(r: dict, _cache: dict = {}) -> bool:                 # noqa: B006 (a per-process cache)
+    """Whether the row (or a session's ablation.json) ran at today's defaults and today's variant."""
+    k = (r["variant"], r["algo"], r["suite"])
+    if k not in _cache:
+        _cache[k] = (current_fingerprint(r["algo"], r["suite"]), current_overrides(*k))
+    fp, over = _cache[k]
+    return r.get("fingerprint") == fp and r.get("overrides") == over
+
+
 def merge_rows(kept: list[dict], finished: list[dict]) -> tuple[list[dict], list[dict]]:
     """(current, superseded): ``finished`` rows replace ``kept`` ones of the same (variant, algo,
-    suite, seed) *and* recipe fingerprint; a row whose fingerprint is not today's for its (algo, suite)
-    is superseded. A row of another recipe is never dropped because the same (variant, algo, suite,
+    suite, seed) *and* recipe fingerprint; a row whose fingerprint or variant overrides are not
+    today's (:func:`is_current`) is superseded. A row of another recipe is never dropped because the same (variant, algo, suite,
     seed) ran again at today's defaults (it was, before 2026-12-17: 24 committed rows were lost that
     way and recovered from git)."""
     key = lambda r: (r["variant"], r["algo"], r["suite"], r["seed"], r.get("fingerprint"))
     by_key = {key(r): r for r in kept}
     by_key.update({key(r): r for r in finished})
-    today: dict = {}
     current, superseded = [], []
     for r in by_key.values():
-        fp = today.setdefault((r["algo"], r["suite"]), current_fingerprint(r["algo"], r["suite"]))
-        (current if r.get("fingerprint") == fp else superseded).append(r)
+        (current if is_current(r) else superseded).append(r)
     return current, superseded
 
 
@@ -317,15 +337,18 @@ def write_results(work: Path = Path("sessions/ablation-finetune"), out: Path = P
     meta = {"machine": f"{platform.machine()}, {os.cpu_count()} CPUs", "workers": workers,
             "sessions_wall_s": sum(r["wall_s"] for r in rows), "tuning_seed": TUNING_SEED,
             "date": time.strftime("%Y-%m-%d")}
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"meta": meta, "rows": rows, "superseded": superseded}, indent=2))
+    from seairl.io.sessions import atomic_path
+    with atomic_path(out) as tmp:             # any other key the file held (added by hand) is kept
+        tmp.write_text(json.dumps({**before, "meta": {**(before.get("meta") or {}), **meta}, "rows": rows,
+                                   "superseded": superseded}, indent=2))
     md = (f"# Fine-tuning ablation (issue 12)\n\n`python -m seairl.bench.finetune` on {meta['date']}, {meta['machine']}, "
           f"{workers} sessions at a time (wall = the fine-tuning phase of one session with that load; the pretrained start of "
           f"each seed is fitted once and shared by the variants, its fit time is in the JSON as `pretrain_s`). Steps: the `small` budget's "
           f"per suite. Start/end on tuning positions (seed {TUNING_SEED:,}, 10 episodes per scenario), mean ± std over "
           f"seeds; the final checkpoint, never the best. moved = mean ‖μ_end − μ_start‖ on the demonstrations' states.\n\n"
           + _table(rows) + "\n")
-    out.with_suffix(".md").write_text(md)
+    with atomic_path(out.with_suffix(".md")) as tmp:
+        tmp.write_text(md)
     print(md)
     return rows
 
@@ -395,7 +418,10 @@ def precise(variants: tuple[str, ...] = ("bc",), suites: tuple[str, ...] = ("hop
 
     _refuse_unknown(("--variants", variants, VARIANTS), ("--suites", suites, SUITES))
     out = Path(out)
-    rows = json.loads(out.read_text())["rows"] if out.exists() else []     # resumable: measured rows are kept
+    before = json.loads(out.read_text()) if out.exists() else {}      # resumable: measured rows are kept
+    rows, superseded = [], list(before.get("superseded", []))
+    for o in before.get("rows", []):          # a measurement of a session at other defaults: superseded, kept
+        (rows if o.get("fingerprint") == current_fingerprint(o["algo"], o["suite"]) else superseded).append(o)
     jobs = []
     for suite in suites:
         eps = max(episodes, -(-min_per_suite // len(get_suite(suite).resolve_scenarios(None))))
@@ -407,7 +433,8 @@ def precise(variants: tuple[str, ...] = ("bc",), suites: tuple[str, ...] = ("hop
                 key = (p.parent.name, r["fingerprint"], eps)
                 if any((o["session"], o["fingerprint"], o["episodes_per_scenario"]) == key for o in rows):
                     continue                 # measured already, at these settings
-                rows = [o for o in rows if o["session"] != p.parent.name]    # an older measurement is replaced
+                superseded += [o for o in rows if o["session"] == p.parent.name]   # an older measurement: kept aside
+                rows = [o for o in rows if o["session"] != p.parent.name]
                 jobs.append((str(p.parent), eps))
     if not jobs and not rows:
         raise SystemExit(f"no finished sessions at today's defaults under {work} for {variants} × {suites}")
@@ -417,17 +444,22 @@ def precise(variants: tuple[str, ...] = ("bc",), suites: tuple[str, ...] = ("hop
             print(f"[{i}/{len(jobs)} {time.time() - t0:.0f}s] {r['variant']} {r['suite']} s{r['seed']}: start {r['start']:.3f} "
                   f"end {r['end']:.3f} diff {r['diff']:+.3f} ± {r['diff_se']:.3f} (se, {r['episodes']} episodes)", flush=True)
             rows.append(r)
-            _write_precise(out, rows, episodes, min_per_suite)
-    return _write_precise(out, rows, episodes, min_per_suite)
+            _write_precise(out, rows, superseded, episodes, min_per_suite)
+    return _write_precise(out, rows, superseded, episodes, min_per_suite)
 
 
-def _write_precise(out: Path, rows: list[dict], episodes: int, min_per_suite: int) -> list[dict]:
+def _write_precise(out: Path, rows: list[dict], superseded: list[dict], episodes: int, min_per_suite: int) -> list[dict]:
+    """The JSON (``rows`` and the ``superseded`` measurements, never dropped) and the table of ``rows``,
+    both written atomically."""
     import pandas as pd
 
+    from seairl.io.sessions import atomic_path
+
     rows.sort(key=lambda r: (r["suite"], r["variant"], r["seed"]))
-    out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps({"meta": {"tuning_seed": TUNING_SEED, "date": time.strftime("%Y-%m-%d"),
-                                        "command": "python -m seairl.bench.finetune precise"}, "rows": rows}, indent=2))
+    with atomic_path(out) as tmp:
+        tmp.write_text(json.dumps({"meta": {"tuning_seed": TUNING_SEED, "date": time.strftime("%Y-%m-%d"),
+                                            "command": "python -m seairl.bench.finetune precise"},
+                                   "rows": rows, "superseded": superseded}, indent=2))
     df = pd.DataFrame(rows)
     lines = ["| variant | algo | suite | metric | episodes per seed | start | end | end − start (over seeds) | per seed: end − start ± se |",
              "|---|---|---|---|---:|---:|---:|---:|---|"]
@@ -443,7 +475,8 @@ def _write_precise(out: Path, rows: list[dict], episodes: int, min_per_suite: in
           f"scenario (at least {min_per_suite} per suite) instead of 10: each episode's end − start is paired. "
           "Mean ± std over seeds; se = standard error of one seed's paired difference (evaluation noise only). "
           "The final checkpoint, never the best.\n\n" + "\n".join(lines) + "\n")
-    out.with_suffix(".md").write_text(md)
+    with atomic_path(out.with_suffix(".md")) as tmp:
+        tmp.write_text(md)
     return rows
 
 
