@@ -76,6 +76,7 @@ def test_smoke_grid_resume_retry_and_report(tmp_path, monkeypatch):
     monkeypatch.delenv("SEAIRL_GRID_FAULT")
     again = run_grid("smoke", workers=2, sessions_dir=tmp_path / "sessions", progress=False)
     assert again["runs"][-1]["skipped"] == 25 and again["runs"][-1]["ran"] == 0
+    assert len(again["runs"]) == 3 and all("code_commit" in r for r in again["runs"])
 
     from seairl.analysis.report import write_report
     out = write_report(gdir, tmp_path / "docs" / "report.md", tmp_path / "docs" / "data", tsne_points=300)
@@ -142,3 +143,51 @@ def test_start_end_verdict_uses_the_paired_spread():
     assert start_end_verdict([-0.5, 0.4, 0.0]) == "within"             # mean −0.03 inside its spread
     assert start_end_verdict([0.0, 0.0, 0.0]) == "within"
     assert start_end_verdict([-0.01]) == "**below**"                   # one seed: any change counts
+
+
+def test_exported_results_hold_exactly_the_grid_and_keep_the_old_copy(tmp_path):
+    """`seairl report` exports a grid's results files to docs/results/data/<budget>/: the folder then
+    holds exactly that grid (a session of an earlier export is not left behind to be mixed into a report
+    rebuilt from it), and the earlier folder is moved to .trash/ beside it, not deleted."""
+    import json
+
+    from seairl.analysis.report import export_results
+
+    grid = tmp_path / "grid"
+    for name in ("gail-ml5-s0", "bc-ml5-s0"):
+        (grid / name).mkdir(parents=True)
+        (grid / name / "reproduce.json").write_text("{}")
+        (grid / name / "config.json").write_text(json.dumps({"latent_dim": 0, "seed": 0}))
+    (grid / "grid.json").write_text(json.dumps({"budget": "small", "run": 1}))
+    data = tmp_path / "docs" / "data" / "small"
+    assert export_results(grid, data) == data.resolve()
+    assert sorted(p.name for p in data.iterdir()) == ["bc-ml5-s0", "gail-ml5-s0", "grid.json"]
+    import shutil
+    shutil.rmtree(grid / "bc-ml5-s0")
+    (grid / "grid.json").write_text(json.dumps({"budget": "small", "run": 2}))
+    export_results(grid, data)
+    assert sorted(p.name for p in data.iterdir()) == ["gail-ml5-s0", "grid.json"]
+    assert json.loads((data / "grid.json").read_text())["run"] == 2
+    old = list((data.parent / ".trash").iterdir())
+    assert len(old) == 1 and (old[0] / "bc-ml5-s0" / "config.json").is_file()
+    assert json.loads((old[0] / "grid.json").read_text())["run"] == 1
+    assert not [p for p in data.parent.iterdir() if p.name.startswith(".small.export")]
+
+
+def test_a_grid_made_under_another_budget_table_is_refused(tmp_path, monkeypatch):
+    """`seairl reproduce` into a grid folder whose grid.json records another table for the same budget
+    name is refused before anything runs (its finished sessions would be skipped and reported under
+    today's table), and grid.json is left as it was."""
+    import dataclasses
+
+    from seairl.core.config import BUDGETS, ConfigError
+
+    monkeypatch.chdir(tmp_path)
+    gdir = tmp_path / "sessions" / "reproduce-smoke"
+    gdir.mkdir(parents=True)
+    table = json.loads(json.dumps(dataclasses.asdict(BUDGETS["smoke"])))
+    (gdir / "grid.json").write_text(json.dumps({"budget": "smoke", "budget_table": dict(table, demo_episodes=7)}))
+    before = (gdir / "grid.json").read_text()
+    with pytest.raises(ConfigError, match=r"grid.json: this grid's sessions were made with another table .*demo_episodes"):
+        run_grid("smoke", suites=("ml5",), algos=("bc",), workers=0, sessions_dir=tmp_path / "sessions", progress=False)
+    assert (gdir / "grid.json").read_text() == before

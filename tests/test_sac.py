@@ -226,6 +226,11 @@ def test_sac_session_trains_checkpoints_and_resumes_with_its_buffer(demo_dir, tm
     assert len(tr3.learner.buffer) == 0
     tr3.train()
     assert len(tr3.learner.buffer) == 2 * 2 * 32
+    # every resume stays on record: the steps it rewrote in config.json and a buffer that restarted empty
+    from seairl.io.sessions import read_resumes
+    rs = read_resumes(root)
+    assert [(r["from_iteration"], r["steps_before"], r["steps"], r["fresh_buffer"]) for r in rs] == [
+        (4, 4 * 2 * 32, 6 * 2 * 32, False), (6, 6 * 2 * 32, 8 * 2 * 32, True)]
 
 
 def test_target_entropy_is_per_action_dimension():

@@ -333,13 +333,36 @@ def export_results(grid_dir: Path, data_dir: Path) -> Path:
 
     Of the analysis files only the last of each session is kept, with the expert samples' c, true
     phase, scenario, r and f (the Fig. 5 numbers and NMI / ARI); the state-action features that the
-    t-SNE needs are kept for the sessions the report draws (seed 0 of SEAIRL / DIGAIL)."""
+    t-SNE needs are kept for the sessions the report draws (seed 0 of SEAIRL / DIGAIL).
+
+    The copy is made in a fresh folder beside ``data_dir`` and then put in its place, so the folder
+    holds exactly this grid's files (never sessions or analysis files left from an earlier export, which
+    a report rebuilt from it would mix in); an earlier ``data_dir`` is moved to ``.trash/`` beside it,
+    never deleted."""
     import shutil
 
-    grid_dir, data_dir = Path(grid_dir).resolve(), Path(data_dir).resolve()
-    if grid_dir == data_dir:
-        return data_dir
-    data_dir.mkdir(parents=True, exist_ok=True)
+    grid_dir, final_dir = Path(grid_dir).resolve(), Path(data_dir).resolve()
+    if grid_dir == final_dir:
+        return final_dir
+    data_dir = final_dir.with_name(f".{final_dir.name}.export-{os.getpid()}")
+    if data_dir.exists():
+        shutil.rmtree(data_dir)                 # our own leftover of a crashed export (its name holds our pid)
+    data_dir.mkdir(parents=True)
+    try:
+        _copy_results(grid_dir, data_dir)
+    except BaseException:
+        shutil.rmtree(data_dir, ignore_errors=True)
+        raise
+    if final_dir.exists():
+        S.move_to_trash(final_dir, final_dir.parent / ".trash")
+    os.rename(data_dir, final_dir)
+    return final_dir
+
+
+def _copy_results(grid_dir: Path, data_dir: Path) -> None:
+    """The copy :func:`export_results` makes, into the empty folder ``data_dir``."""
+    import shutil
+
     shutil.copy2(grid_dir / "grid.json", data_dir / "grid.json")
     for src in sorted(p.parent for p in grid_dir.glob("*/reproduce.json")):
         dst = data_dir / src.name
@@ -359,7 +382,6 @@ def export_results(grid_dir: Path, data_dir: Path) -> Path:
             arrays = {f"expert/{k}": v for k, v in data["expert"].items()
                       if k != "features" or keep_features}
             S.SessionWriter(dst).write_npz(f"analysis/it{its[-1]:06d}.npz", arrays)
-    return data_dir
 
 
 # ---------------------------------------------------------------------------- the report
@@ -386,6 +408,9 @@ def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None 
 
     b = grid.get("budget_table", {})
     m = grid.get("machine", {})
+    commits = list(dict.fromkeys(r["code_commit"] for r in grid.get("runs", []) if r.get("code_commit") and r.get("ran", 1)))
+    commit_txt = (f"Code commit `{m.get('code_commit', 'unknown')}`" if len(commits) <= 1 else
+                  "Code commits (the invocations that trained sessions, in order): " + ", ".join(f"`{c}`" for c in commits))
     seeds = df.groupby(["algo", "suite"]).size()
     wall = grid.get("wall_s_total", 0.0)
     learner_txt = ("PPO (the paper's on-policy learner)" if learner == "ppo" else
@@ -393,7 +418,7 @@ def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None 
     md += [f"# Reproduction report — budget `{budget}`, learner {learner.upper()}", "",
            f"Generated {time.strftime('%Y-%m-%d %H:%M')} by `seairl report {grid_dir}` from the grid folder "
            f"written by `seairl reproduce --budget {budget}"
-           f"{'' if learner == 'ppo' else ' --learner ' + learner}`. Code commit `{m.get('code_commit', 'unknown')}`.", "",
+           f"{'' if learner == 'ppo' else ' --learner ' + learner}`. {commit_txt}.", "",
            f"- **Learner of the adversarial methods**: {learner_txt}.",
            f"- **Machine**: {m.get('cpu', '?')}, {m.get('cores', '?')} cores, {m.get('platform', '?')}, "
            f"torch {m.get('torch', '?')}; {grid.get('workers', '?')} Ray workers "

@@ -507,6 +507,30 @@ def load_models(session_dir: str | Path, checkpoint: str | Path | None = None):
     models.eval()
     return models, cfg, st
 
+RESUMES = "resumes.json"
+"""Every resume of a session from a checkpoint, in order: the iteration it went on from, the total
+environment steps before and after (``--resume --steps N`` rewrites config.json's), and whether
+the SAC replay buffer was lost and restarted empty (``--fresh-buffer``)."""
+
+
+def append_resume(root: Path, entry: dict) -> None:
+    """Add one resume to ``<root>/resumes.json`` (atomically; earlier entries kept)."""
+    path = Path(root) / RESUMES
+    entries = read_resumes(root)
+    write_json(path, entries + [dict(entry, time=time.strftime("%Y-%m-%d %H:%M:%S"))])
+
+
+def read_resumes(root: Path) -> list[dict]:
+    """The session's resumes (:data:`RESUMES`); [] for one never resumed."""
+    path = Path(root) / RESUMES
+    if not path.exists():
+        return []
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as e:
+        raise SessionError(f"{path} is not valid JSON ({e})") from e
+
+
 def read_config(root: Path):
     """The session's resolved :class:`TrainConfig` (newer schema versions are refused)."""
     from ..core.config import SCHEMA_VERSION, TrainConfig

@@ -338,13 +338,20 @@ def run_grid(budget: str = "small", suites=SUITE_ORDER, algos=ALL_ALGOS, seeds: 
     grid_dir.mkdir(parents=True, exist_ok=True)
     grid_file = grid_dir / "grid.json"
     grid = json.loads(grid_file.read_text()) if grid_file.exists() else {}
-    grid.update(budget=budget, learner=learner, budget_table=dataclasses.asdict(b), machine=_machine(), workers=workers,
+    table = json.loads(json.dumps(dataclasses.asdict(b)))
+    if grid.get("budget_table") not in (None, table):
+        diff = sorted(k for k in set(table) | set(grid["budget_table"]) if grid["budget_table"].get(k) != table.get(k))
+        raise ConfigError(f"{grid_file}: this grid's sessions were made with another table for budget {budget!r} "
+                          f"(differs in {', '.join(diff)}); its finished sessions would be reported under today's. "
+                          f"Move the grid folder away or give another --sessions-dir.")
+    machine = _machine()
+    grid.update(budget=budget, learner=learner, budget_table=table, machine=machine, workers=workers,
                 ray_address=ray_address or "local")
     grid.setdefault("sessions", {})
     grid.setdefault("runs", [])
     run_start = time.time()
     grid["runs"].append({"started": time.strftime("%Y-%m-%d %H:%M:%S"), "suites": list(suites),
-                         "algos": list(algos), "seeds": seeds})
+                         "algos": list(algos), "seeds": seeds, "code_commit": machine.get("code_commit")})
     todo = [j for j in jobs if read_done(j) is None]
     skipped = len(jobs) - len(todo)
     for j in jobs:

@@ -53,7 +53,8 @@ from ..core.pretraining import initialise
 from .recorder import SessionRecorder
 from ..core.reward import Reward
 from ..core.rollout import Batch, Collector
-from ..io.sessions import ReplayBufferError, list_checkpoints, load_checkpoint, read_config, read_replay
+from ..io.sessions import (ReplayBufferError, append_resume, list_checkpoints, load_checkpoint, read_config,
+                           read_replay)
 
 __all__ = ["Trainer", "TrainingDiverged"]
 
@@ -312,6 +313,7 @@ class Trainer:
         (:class:`~seairl.io.sessions.ReplayBufferError`), unless ``fresh_buffer`` (then it goes on
         with an empty buffer, warming up again)."""
         cfg = read_config(session_dir)
+        steps_before = cfg.steps
         if steps is not None:
             check_range("steps", steps, 0)
             cfg.steps = steps
@@ -325,6 +327,7 @@ class Trainer:
                       f"starting it again from its config")
                 return tr
             tr.load_state(load_checkpoint(ckpts[-1]))
+            fresh_buffer_used = False
             if isinstance(tr.learner, SAC):
                 try:
                     tr.learner.load_buffer_state(read_replay(session_dir, tr.iteration))
@@ -334,8 +337,12 @@ class Trainer:
                                           f"sac_warmup_steps without updates) with "
                                           f"`seairl train --resume {session_dir} --fresh-buffer`") from None
                     print(f"{e}: going on with an empty replay buffer (--fresh-buffer)")
+                    fresh_buffer_used = True
             tr.expert = ExpertTransitions.label(tr.models, tr.demos, cfg.absorbing)
             tr.recorder.resume_rows(tr.iteration)
+            # what a resume changed stays readable beside the config it rewrites (seairl.io.sessions.read_resumes)
+            append_resume(session_dir, {"from_iteration": int(tr.iteration), "steps_before": int(steps_before),
+                                        "steps": int(cfg.steps), "fresh_buffer": bool(fresh_buffer_used)})
         except BaseException:
             tr.recorder.close()
             raise
