@@ -8,11 +8,14 @@ from pathlib import Path
 def write_results(res: dict, out: Path, write_md) -> None:
     """``res`` to ``<out>.json`` and, through ``write_md(res, path)``, ``<out>.md``; prints the latter.
     ``out`` may end in .json or .md (either names the pair); any other dot stays in the name
-    (``…-cqlweight0.5`` → ``…-cqlweight0.5.json``)."""
+    (``…-cqlweight0.5`` → ``…-cqlweight0.5.json``). Both are written atomically."""
     out = Path(out)
     base = out.with_suffix("") if out.suffix in (".json", ".md") else out
     base.parent.mkdir(parents=True, exist_ok=True)
     js, md = Path(f"{base}.json"), Path(f"{base}.md")
-    js.write_text(json.dumps(res, indent=1))
-    write_md(res, md)
+    from seairl.io.sessions import atomic_path
+    with atomic_path(js) as tmp:                  # a crash never leaves half a results file
+        tmp.write_text(json.dumps(res, indent=1))
+    with atomic_path(md) as tmp:
+        write_md(res, tmp)
     print(md.read_text())

@@ -88,13 +88,19 @@ def main() -> None:
     work.mkdir(parents=True, exist_ok=True)
     ckpt, buf, log_path = work / "model.zip", work / "replay.pkl", work / "log.jsonl"
     env = gym.make(env_id)
+    seed_file = work / "seed.json"           # the run in workdir is resumed only by the seed it started with
     if ckpt.exists():
+        had = json.loads(seed_file.read_text())["seed"] if seed_file.exists() else None
+        if had != args.seed:
+            raise SystemExit(f"{work}: holds a run started with --seed {had}, not {args.seed}; resume it with "
+                             f"--seed {had}, or give another --workdir")
         model = SAC.load(ckpt, env=env, device="cpu")
         if buf.exists():
             model.load_replay_buffer(buf)
         print(f"resumed {ckpt} at {model.num_timesteps} steps", flush=True)
     else:
         model = SAC("MlpPolicy", env, seed=args.seed, device="cpu", learning_starts=10_000, verbose=0)
+        seed_file.write_text(json.dumps({"seed": args.seed}))
     # the shipped actor is only replaced by a better one: a fresh run on a new machine starts
     # from the shipped actor's evaluated return, not from -inf
     best = shipped_return(WEIGHTS_DIR / f"{args.suite}_sac_actor.npz")
@@ -121,7 +127,8 @@ def main() -> None:
             meta = {"env_id": env_id, "algo": "SB3 SAC (MlpPolicy defaults, learning_starts=10000)",
                     "seed": args.seed, "steps": model.num_timesteps, "eval_mean_return": mean,
                     "eval_episodes": args.eval_episodes,
-                    "command": f"python -m seairl.experts.train_locomotion --suite {args.suite} --steps {args.steps}"}
+                    "command": f"python -m seairl.experts.train_locomotion --suite {args.suite} --steps {args.steps} "
+                               f"--seed {args.seed}"}
             export_actor(model, WEIGHTS_DIR / f"{args.suite}_sac_actor.npz", meta)
             best_file.write_text(json.dumps(rec))
 

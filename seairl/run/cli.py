@@ -121,10 +121,11 @@ def experts(suite: str, episodes: int = 10, seed: int = 10_000,
     check_range("seed", seed, 0)
 
     res = evaluate_experts(suite, episodes, seed)
+    res["seed"] = seed
     print(json.dumps(res, indent=2))
     if out:
-        out.parent.mkdir(parents=True, exist_ok=True)
-        out.write_text(json.dumps(res, indent=2))
+        from seairl.io.sessions import write_json
+        write_json(out, res)
 
 
 def bench(what: tyro.conf.Positional[Literal["env", "throughput", "workbench"]], out: Path | None = None,
