@@ -340,10 +340,16 @@ def test_transfer_study_on_a_tiny_grid(tiny_study):
     assert corr["expert"]["success"] >= 0.6                  # the scripted experts solve the transfer scenarios
     for k in ("pearson", "spearman"):
         assert -1 <= corr["all"]["step"][k] <= 1
+    # the control on the train scenarios: expert, phase-1 and random rollouts, its own table
+    ctrl = res["correlation_train"]["seairl"][0]
+    assert set(ctrl) == {"expert", "zero_shot", "random", "all"}
+    assert ctrl["expert"]["success"] >= 0.6 and ctrl["random"]["success"] <= ctrl["expert"]["success"]
+    assert ctrl["all"]["episode_success"]["n"] == 3 * 5
     swap = res["latent_swap"]["0"]
     assert len(swap) == 5 and all(len(p["train"]["c"]) == len(p["train"]["phase"]) > 0 for p in swap)
     md = out.with_suffix(".md").read_text()
     assert "oracle" in md and "swapping pattern" in md and "BC policy, zero-shot" in md
+    assert "the same on the **train** scenarios" in md
     # every method's phase-1 policy zero-shot; its own table row where the runs start from scratch
     assert {a: len(z) for a, z in res["zero_shot_phase1"].items()} == {"gail": 1, "seairl": 1}
     from seairl.analysis.transfer_study import study_markdown
@@ -464,6 +470,10 @@ def test_transfer_page_shows_the_study(tiny_study, tmp_path):
     assert tab.set_index("reward").loc["seairl", "final"] == pytest.approx(want["seairl"], abs=1e-3)
     corr = at.dataframe[1].value
     assert set(corr["rollouts"]) == {"expert", "zero_shot", "trained", "all"}
+    ctrl = at.dataframe[2].value                                      # the train-scenario control
+    assert set(ctrl["rollouts"]) == {"expert", "zero_shot", "random", "all"}
+    want = res["correlation_train"]["seairl"][0]["random"]["success"]
+    assert ctrl.set_index(["algo", "rollouts"]).loc[("seairl", "random"), "success"] == pytest.approx(want, abs=1e-3)
     assert len(figs) == 2 and len(figs[1]["data"]) > 0              # the swapping pattern
 
 

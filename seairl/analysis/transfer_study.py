@@ -26,6 +26,8 @@ from ..core.networks import GaussianPolicy
 
 STUDY_SEED = 3_000_000
 ADVERSARIAL = ("gail", "digail", "eairl", "seairl")
+TRAIN_CORRELATION = "reward-correlation-train.json"
+"""A session's train-scenario control of :func:`reward_correlation` (``transfer/``; study-independent)."""
 
 
 def _episode(env, act, seed: int) -> dict:
@@ -82,13 +84,25 @@ def _corr(x, y) -> dict:
     return {"pearson": float(pearsonr(x, y)[0]), "spearman": float(spearmanr(x, y)[0]), "n": int(len(x))}
 
 
-def reward_correlation(session_dir: Path, run: str | None = None, episodes: int = 2, seed: int = STUDY_SEED) -> dict:
+def _random_actor(act_dim: int, seed: int):
+    """Uniform actions in [−1, 1]^A (the behaviour of no quality the train-scenario control pools in)."""
+    rng = np.random.default_rng(seed)
+    return lambda obs, env: rng.uniform(-1.0, 1.0, act_dim).astype(np.float32)
+
+
+def reward_correlation(session_dir: Path, run: str | None = None, episodes: int = 2, seed: int = STUDY_SEED,
+                       scenarios: str = "transfer") -> dict:
     """Correlations of the session's r̂ with the task on transfer-scenario rollouts (module doc):
     ``episodes`` per scenario for each of ``expert``, ``zero_shot`` (the phase-1 policy) and, with
     ``run`` (a folder name under ``transfer/``), ``trained``. Returns per policy the mean r̂, env
     return and success, and ``step`` (r̂ vs env reward, all steps pooled) / ``episode`` (Σ r̂ vs env
     return and vs success, all episodes pooled) correlations, plus the same pooled over all policies
-    (``all``) — the ranking across behaviours of different quality is the question."""
+    (``all``) — the ranking across behaviours of different quality is the question.
+
+    ``scenarios="train"`` is the control: the same on the scenarios the reward was learned on, for the
+    expert, the phase-1 policy and a ``random`` policy (uniform actions; no ``run``) — whether r̂ ranks
+    behaviour like the task where it had demonstrations, so that a failure on the transfer scenarios
+    can be told from a reward that is no task reward at all."""
     from ..core.reward import Reward
     from ..envs import get_suite
     from ..io.sessions import load_models
@@ -97,12 +111,21 @@ def reward_correlation(session_dir: Path, run: str | None = None, episodes: int 
     models, cfg, st = load_models(session_dir)
     suite = get_suite(cfg.suite)
     reward = Reward.from_checkpoint(models, cfg, st)
+    if scenarios not in ("transfer", "train"):
+        raise ValueError(f"scenarios: 'transfer' or 'train', not {scenarios!r}")
+    train = scenarios == "train"
+    if train and run:
+        raise ValueError("run: a transfer run's policy was trained on the transfer scenarios; the train-scenario "
+                         "control pools the expert, the phase-1 policy and a random one")
     actors = {"expert": None, "zero_shot": _policy_actor(models, models.policy)}
     if run:
         actors["trained"] = _policy_actor(models, load_transfer_policy(Path(session_dir) / "transfer" / run, models))
+    if train:
+        actors["random"] = _random_actor(models.act_dim, seed)
     eps: dict[str, list] = {k: [] for k in actors}
-    for k, scn in enumerate(suite.transfer_scenarios):
-        env = LearnedReward(suite.make_env(scn, seed=seed + 1000 * k, transfer=True), reward)
+    names = cfg.scenarios or suite.scenarios if train else suite.transfer_scenarios
+    for k, scn in enumerate(names):
+        env = LearnedReward(suite.make_env(scn, seed=seed + 1000 * k, transfer=not train), reward)
         for name, act in actors.items():
             act = act or _expert_actor(scn)
             for j in range(episodes):
@@ -121,7 +144,7 @@ def reward_correlation(session_dir: Path, run: str | None = None, episodes: int 
     out = {name: summary(es) for name, es in eps.items()}
     out["all"] = summary([e for es in eps.values() for e in es])
     return {"session": str(session_dir), "algo": cfg.algo, "run": run, "episodes_per_scenario": episodes,
-            "policies": out}
+            "scenarios": scenarios, "policies": out}
 
 
 def runs(c) -> list[list[int]]:
@@ -223,15 +246,16 @@ def summarise_study(grid: Path, name: str, algos=ADVERSARIAL, seeds=(0, 1, 2), o
                 zs["phase1"].setdefault(algo, []).append(float(t[t["policy"] == "phase1"]["success_rate"].mean()))
             if algo == oracle_from and (t["policy"] == "bc").any():
                 zs["bc"].append(float(t[t["policy"] == "bc"]["success_rate"].mean()))
-    corr = {}
+    corr, corr_train = {}, {}
     for algo in algos:
-        per = []
-        for seed in seeds:
-            p = grid / f"{algo}-ml5-s{seed}" / "transfer" / f"{name}-reward-correlation.json"
-            if p.is_file():
-                per.append(json.loads(p.read_text())["policies"])
-        if per:
-            corr[algo] = per
+        for out, fname in ((corr, f"{name}-reward-correlation.json"), (corr_train, TRAIN_CORRELATION)):
+            per = []
+            for seed in seeds:
+                p = grid / f"{algo}-ml5-s{seed}" / "transfer" / fname
+                if p.is_file():
+                    per.append(json.loads(p.read_text())["policies"])
+            if per:
+                out[algo] = per
     swaps = {}
     for seed in seeds:
         p = grid / f"{oracle_from}-ml5-s{seed}" / "transfer" / "latent-swap.json"
@@ -240,7 +264,7 @@ def summarise_study(grid: Path, name: str, algos=ADVERSARIAL, seeds=(0, 1, 2), o
     return {"grid": str(grid), "name": name, "seeds": list(seeds), "oracle_from": oracle_from, **info,
             "rows": rows, "curves": curves, "zero_shot_bc": zs["bc"], "zero_shot_phase1": zs["phase1"],
             "zero_shot_episodes": sorted(e for e in zs_episodes if e is not None),
-            "correlation": corr, "latent_swap": swaps}
+            "correlation": corr, "correlation_train": corr_train, "latent_swap": swaps}
 
 
 def _pm(x) -> str:
@@ -303,6 +327,18 @@ def study_markdown(res: dict, level: int = 1) -> list[str]:
                      f"{m(per, 'all', 'episode_env_return', 'spearman')} | {m(per, 'all', 'episode_success', 'spearman')} | "
                      f"{m(per, 'expert', 'mean_r_hat_return')} / {m(per, 'zero_shot', 'mean_r_hat_return')} / "
                      f"{m(per, 'trained', 'mean_r_hat_return')} |")
+    if res.get("correlation_train"):
+        L += ["", "The control: the same on the **train** scenarios, where each reward was learned (the expert, the "
+              "phase-1 policy and a random policy pooled; mean over seeds) — a reward that ranks behaviour there but "
+              "not on the transfer scenarios does not transfer; one that fails here is no task reward at all.", "",
+              "| reward | step Pearson | step Spearman | episode Σr̂ vs return | episode Σr̂ vs success | "
+              "Σr̂: expert / phase-1 / random | success: expert / phase-1 / random |", "|---|---|---|---|---|---|---|"]
+        for algo, per in res["correlation_train"].items():
+            L.append(f"| {algo} | {m(per, 'all', 'step', 'pearson')} | {m(per, 'all', 'step', 'spearman')} | "
+                     f"{m(per, 'all', 'episode_env_return', 'spearman')} | {m(per, 'all', 'episode_success', 'spearman')} | "
+                     f"{m(per, 'expert', 'mean_r_hat_return')} / {m(per, 'zero_shot', 'mean_r_hat_return')} / "
+                     f"{m(per, 'random', 'mean_r_hat_return')} | {m(per, 'expert', 'success')} / "
+                     f"{m(per, 'zero_shot', 'success')} / {m(per, 'random', 'success')} |")
     if res["latent_swap"]:
         seed, pairs = next(iter(res["latent_swap"].items()))
         L += ["", f"{h}# The swapping pattern (Fig. 7), {res['oracle_from']} seed {seed}", "",

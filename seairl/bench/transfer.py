@@ -10,7 +10,8 @@ For each seed of an ML5 grid folder (``seairl reproduce … --suites ml5``: sess
 * **zero-shot**: every session's phase-1 policy (the learned runs' iteration 0) and the BC session's
   policy on the transfer scenarios, ``transfer/zero-shot/``;
 * **reward correlation** (:func:`seairl.analysis.transfer_study.reward_correlation`) of each learned
-  reward on expert / zero-shot / trained rollouts, and the SEAIRL session's swapping pattern
+  reward on expert / zero-shot / trained rollouts, with its control on the train scenarios (expert /
+  phase-1 / random rollouts, ``transfer/reward-correlation-train.json``), and the SEAIRL session's swapping pattern
   (:func:`~seairl.analysis.transfer_study.latent_swap`, Fig. 7).
 
 Every run is resumable (a finished run's ``run.json`` is kept; an unfinished folder is moved to the
@@ -31,7 +32,7 @@ import platform
 import time
 from pathlib import Path
 
-from seairl.analysis.transfer_study import ADVERSARIAL, run_finished
+from seairl.analysis.transfer_study import ADVERSARIAL, TRAIN_CORRELATION, run_finished
 
 
 def study_name(learner: str, init: str, steps: int, sac_set=()) -> str:
@@ -114,6 +115,12 @@ def run_seed(args, seed: int, log, dry: bool = False) -> None:
             if not dry:
                 write_json(c, reward_correlation(s, run=name, episodes=args.corr_episodes))
             log(f"{s.name}: reward correlation")
+        ct = s / "transfer" / TRAIN_CORRELATION     # the control: the same on the train scenarios (study-independent)
+        check_corr(args, ct)
+        if not ct.is_file():
+            if not dry:
+                write_json(ct, reward_correlation(s, episodes=args.corr_episodes, scenarios="train"))
+            log(f"{s.name}: reward correlation on the train scenarios (control)")
         z = s / "transfer" / "zero-shot"           # every method's phase-1 policy; BC's beside the oracle's session
         if not run_finished(z):
             bc = grid / f"bc-ml5-s{seed}"
@@ -136,6 +143,7 @@ def summarise(args) -> dict:
             for run in [args.study] + ([f"oracle-{args.study}"] if algo == args.oracle_from else []):
                 check_run(args, seed, t / run)
             check_corr(args, t / f"{args.study}-reward-correlation.json")
+            check_corr(args, t / TRAIN_CORRELATION)
     return summarise_study(Path(args.grid), args.study,
                            args.algos, args.seeds,
                            args.oracle_from, learner=args.learner, init=args.init, steps=args.steps,

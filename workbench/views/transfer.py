@@ -94,25 +94,42 @@ st.caption("One multi-scenario policy per run, trained only on the frozen reward
            "evaluation (no best-checkpoint picking).")
 
 st.subheader("Does the learned reward rank behaviour like the task does?")
-corr = []
-for r in rows:
-    c = S.transfer_file(Path(r["path"]), f"{name}-reward-correlation.json")
-    if c is None:
-        continue
-    for pol, v in c["policies"].items():
-        corr.append({"algo": r["algo"], "session": r["name"], "rollouts": pol, "success": v["success"],
-                     "Σr̂ per episode": v["mean_r_hat_return"],
-                     "step Pearson": v["step"]["pearson"], "step Spearman": v["step"]["spearman"],
-                     "episode Σr̂ vs return (Spearman)": v["episode_env_return"]["spearman"],
-                     "episode Σr̂ vs success (Spearman)": v["episode_success"]["spearman"]})
-if corr:
+
+
+def correlation_table(file_name: str):
+    """Mean over sessions of each (algo, rollouts) row of the correlation files ``transfer/<file_name>``."""
+    corr = []
+    for r in rows:
+        c = S.transfer_file(Path(r["path"]), file_name)
+        if c is None:
+            continue
+        for pol, v in c["policies"].items():
+            corr.append({"algo": r["algo"], "session": r["name"], "rollouts": pol, "success": v["success"],
+                         "Σr̂ per episode": v["mean_r_hat_return"],
+                         "step Pearson": v["step"]["pearson"], "step Spearman": v["step"]["spearman"],
+                         "episode Σr̂ vs return (Spearman)": v["episode_env_return"]["spearman"],
+                         "episode Σr̂ vs success (Spearman)": v["episode_success"]["spearman"]})
+    if not corr:
+        return None
     df = pd.DataFrame(corr)
     num = [c for c in df.columns if c not in ("algo", "session", "rollouts")]
-    st.dataframe(df.groupby(["algo", "rollouts"])[num].mean().round(3).reset_index(), hide_index=True)
+    return df.groupby(["algo", "rollouts"])[num].mean().round(3).reset_index()
+
+
+tab = correlation_table(f"{name}-reward-correlation.json")
+if tab is not None:
+    st.dataframe(tab, hide_index=True)
     st.caption("r̂ (before ÷σ) vs the environment's reward on transfer-scenario rollouts of the scripted expert, "
                "the phase-1 policy zero-shot and the trained policy; `all` pools them. Mean over sessions.")
 else:
     st.info("No reward correlations for this run yet (`python -m seairl.bench.transfer` writes them).")
+tab = correlation_table("reward-correlation-train.json")
+if tab is not None:
+    st.markdown("**The control, on the train scenarios** (where each reward was learned)")
+    st.dataframe(tab, hide_index=True)
+    st.caption("The same on the train scenarios: the expert, the phase-1 policy and a random policy. A reward that "
+               "ranks behaviour here but not on the transfer scenarios does not transfer; one that fails here "
+               "is no task reward at all.")
 
 st.subheader("The swapping pattern (Fig. 7)")
 swaps = {r["path"]: S.transfer_file(Path(r["path"]), "latent-swap.json") for r in rows}   # each file read once
