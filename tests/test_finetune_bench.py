@@ -71,9 +71,9 @@ def test_results_keep_only_rows_at_todays_defaults(tmp_path):
         ("base", 0, 0.9), ("base", 1, 0.8), ("entropy", 2, 0.7), ("replay", 0, 0.6)]
     assert sorted((r["variant"], r["seed"], r["end"]) for r in superseded2) == [("base", 1, 0.1), ("replay", 0, 0.2)]
     # a row of an earlier definition of its variant (same fingerprint: the variants' fields are left out of it)
-    changed = dict(row("entropy", 1, today, 0.3), overrides={"bc_weight": 0.0, "lambda_h": 0.5})
-    cur3, sup3 = merge_rows(current + [changed], [])
-    assert changed in sup3 and changed not in cur3
+    changed = dict(row("entropy", 2, today, 0.3), overrides={"bc_weight": 0.0, "lambda_h": 0.5})
+    cur3, sup3 = merge_rows([changed], current)            # same (variant, seed, fingerprint) as a current row
+    assert changed in sup3 and changed not in cur3 and row("entropy", 2, today, 0.7) in cur3
     # a results file's current rows are not run again (the bench skips them), its superseded ones are
     out = tmp_path / "ablation.json"
     out.write_text(json.dumps({"rows": current + superseded, "superseded": []}))

@@ -255,6 +255,21 @@ def test_sac_bench_reuses_a_session_only_under_the_options_it_was_made_with(tmp_
     root.mkdir()
     with pytest.raises(SystemExit, match="no gail-sac-s0.bench.json"):
         check_settings(args, root, "sac")
+    # --adopt: a session made before the record existed, checked against its config.json first
+    import dataclasses
+
+    from seairl.core.config import preset
+    from seairl.io.sessions import write_json
+    cfg = preset("gail", suite="hopper", learner="sac", steps=150_000, init="scratch", eval_episodes=5, seed=0)
+    write_json(root / "config.json", dataclasses.asdict(cfg.resolved()))
+    args.adopt, args.steps = True, 600_000
+    with pytest.raises(SystemExit, match=r"--adopt .*steps 150000 \(this command: 600000\)"):
+        check_settings(args, root, "sac")
+    assert not (tmp_path / "gail-sac-s0.bench.json").exists()
+    args.steps = 150_000
+    check_settings(args, root, "sac")
+    assert json.loads((tmp_path / "gail-sac-s0.bench.json").read_text())["adopted"] is True
+    args.adopt = False
     (tmp_path / "gail-sac-s0.bench.json").write_text(json.dumps(settings(args, "sac")))
     check_settings(args, root, "sac")
     args.extra = "--bc-weight 1"

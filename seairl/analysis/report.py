@@ -324,7 +324,7 @@ def export(figs: list[tuple[go.Figure, Path, int, int]]) -> None:
 
 # ---------------------------------------------------------------------------- results files
 _RESULT_FILES = ("reproduce.json", "config.json", "status.json", "metrics.parquet", "evals.parquet",
-                 "subtask_stats.parquet")
+                 "subtask_stats.parquet", "resumes.json")
 
 
 def export_results(grid_dir: Path, data_dir: Path) -> Path:
@@ -409,7 +409,7 @@ def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None 
     b = grid.get("budget_table", {})
     m = grid.get("machine", {})
     commits = list(dict.fromkeys(r["code_commit"] for r in grid.get("runs", []) if r.get("code_commit") and r.get("ran", 1)))
-    commit_txt = (f"Code commit `{m.get('code_commit', 'unknown')}`" if len(commits) <= 1 else
+    commit_txt = (f"Code commit `{commits[0] if commits else m.get('code_commit', 'unknown')}`" if len(commits) <= 1 else
                   "Code commits (the invocations that trained sessions, in order): " + ", ".join(f"`{c}`" for c in commits))
     seeds = df.groupby(["algo", "suite"]).size()
     wall = grid.get("wall_s_total", 0.0)

@@ -284,6 +284,7 @@ def study_markdown(res: dict, level: int = 1) -> list[str]:
             + (f" --eval-episodes {res['eval_episodes']}" if res.get("eval_episodes", 10) != 10 else "")
             + (f" --final-episodes {res['final_episodes']}" if res.get("final_episodes", res.get("eval_episodes"))
                != res.get("eval_episodes") else "")
+            + (f" --corr-episodes {res['corr_episodes']}" if res.get("corr_episodes", 2) != 2 else "")
             + "".join(f" --sac-set {kv}" for kv in res.get("sac_set") or []) + f"` (transfer runs `{res['name']}`)")
          + f" on {res.get('machine', '?')}. One multi-scenario "
          f"policy per run on the five transfer scenarios; success = mean over the five (the transfer evaluation seeds; "

@@ -301,7 +301,8 @@ def merge_rows(kept: list[dict], finished: list[dict]) -> tuple[list[dict], list
     today's (:func:`is_current`) is superseded. A row of another recipe is never dropped because the same (variant, algo, suite,
     seed) ran again at today's defaults (it was, before 2026-12-17: 24 committed rows were lost that
     way and recovered from git)."""
-    key = lambda r: (r["variant"], r["algo"], r["suite"], r["seed"], r.get("fingerprint"))
+    key = lambda r: (r["variant"], r["algo"], r["suite"], r["seed"], r.get("fingerprint"),
+                     json.dumps(r.get("overrides"), sort_keys=True))
     by_key = {key(r): r for r in kept}
     by_key.update({key(r): r for r in finished})
     current, superseded = [], []

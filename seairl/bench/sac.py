@@ -43,21 +43,45 @@ def settings(args, learner: str) -> dict:
 def check_settings(args, root: Path, learner: str) -> None:
     """SystemExit unless the session ``root`` (when it exists) was made by this bench with the same
     options: a finished session is otherwise reported under options it never ran with, and an
-    unfinished one resumed with its own."""
+    unfinished one resumed with its own. ``args.adopt``: a session without the record (made before
+    it existed) gets one, after what its config.json can tell (suite, steps, init, seed, learner,
+    evaluation episodes) is checked against this command."""
     import json
 
     side = root.with_name(root.name + ".bench.json")
     if not root.exists():
         return
     if not side.exists():
-        raise SystemExit(f"{root}: a session this bench did not make (no {side.name} records its options), so "
-                         "it cannot be reported under this command's options; choose another --sessions-dir")
+        if not getattr(args, "adopt", False):
+            raise SystemExit(f"{root}: no {side.name} records the options it was made with, so it cannot be reported "
+                             "under this command's; choose another --sessions-dir, or pass --adopt if it was made "
+                             "with exactly these options (its config.json is checked as far as it can tell)")
+        adopt(args, root, learner, side)
+        return
     had, want = json.loads(side.read_text()), settings(args, learner)
     diff = {k: (had.get(k), want[k]) for k in want if had.get(k) != want[k]}
     if diff:
         raise SystemExit(f"{root} was made with other options: "
                          + "; ".join(f"{k} {a!r} (now {b!r})" for k, (a, b) in diff.items())
                          + ". Choose another --sessions-dir (and --out) for these options.")
+
+
+def adopt(args, root: Path, learner: str, side: Path) -> None:
+    """Write ``side`` for a session made before the record existed, after checking its config.json."""
+    import json
+
+    from seairl.io.sessions import atomic_path, read_config
+
+    cfg = read_config(root)
+    want = {"suite": args.suite, "steps": args.steps, "learner": learner, "eval_episodes": args.eval_episodes,
+            "init": args.init, "seed": int(root.name.rsplit("-s", 1)[1])}
+    diff = {k: (getattr(cfg, k, None), v) for k, v in want.items() if getattr(cfg, k, None) != v}
+    if diff:
+        raise SystemExit(f"--adopt {root}: its config.json says " + "; ".join(f"{k} {a!r} (this command: {b!r})"
+                                                                          for k, (a, b) in diff.items()))
+    with atomic_path(side) as tmp:
+        tmp.write_text(json.dumps({**settings(args, learner), "adopted": True}, indent=1))
+    print(f"{root.name}: adopted under this command's options (--extra/--sac-extra taken on trust)")
 
 
 def run_one(args, algo: str, learner: str, seed: int) -> str:
@@ -174,12 +198,19 @@ def main(argv=None) -> None:
     ap.add_argument("--sessions-dir", default="sessions/bench-sac")
     ap.add_argument("--out", type=Path, default=None, help="results file stem (default docs/results/sac_<suite>)")
     ap.add_argument("--summarise-only", action="store_true")
+    ap.add_argument("--adopt", action="store_true",
+                    help="sessions made before their options were recorded: record this command's options for them "
+                         "(after checking their config.json) instead of refusing them")
     args = ap.parse_args(argv)
     if args.out is None:
         from seairl.envs import suite_slug
         args.out = Path(f"docs/results/sac_{suite_slug(args.suite)}")
     if not Path(args.demos).is_file():
         raise SystemExit(f"error: --demos {args.demos} does not exist (make it with `seairl demos --suite {args.suite}`)")
+    for s in args.seeds:                 # every existing session's options, before anything trains
+        for lr in args.learners:
+            for a in args.algos:
+                check_settings(args, Path(args.sessions_dir) / session_name(a, lr, s), lr)
     if not args.summarise_only:
         jobs = [(a, lr, s) for s in args.seeds for lr in args.learners for a in args.algos]
         jobs.sort(key=lambda j: j[1] != "sac")          # the long ones first

@@ -61,7 +61,8 @@ def check_run(args, seed: int, d: Path) -> None:
     want = wanted_settings(args, seed)
     had = {k: r.get(k) for k in want}
     had["final_episodes"] = had["final_episodes"] or had["eval_episodes"]
-    diff = {k: (had[k], v) for k, v in want.items() if had[k] != v}
+    # a key an older run.json does not record (eval_every before 2026-12-16) cannot be checked: not refused
+    diff = {k: (had[k], v) for k, v in want.items() if had[k] is not None and had[k] != v}
     if diff:
         raise SystemExit(f"error: {d} was made with " + "; ".join(f"{k} {a} (this command: {b})" for k, (a, b) in diff.items())
                          + ". Give the same options to extend or summarise this study (see its run.json), or "
@@ -135,8 +136,9 @@ def run_seed(args, seed: int, log, dry: bool = False) -> None:
             log(f"{s.name}: swapping pattern (Fig. 7)")
 
 
-def summarise(args) -> dict:
-    from seairl.analysis.transfer_study import summarise_study
+def check_all(args) -> None:
+    """:func:`check_run` / :func:`check_corr` on everything of the study already made for ``--seeds``, so a
+    mismatch is found before any run trains (not after hours of another seed's runs)."""
     for seed in args.seeds:
         for algo in args.algos:
             t = Path(args.grid) / f"{algo}-ml5-s{seed}" / "transfer"
@@ -144,6 +146,11 @@ def summarise(args) -> dict:
                 check_run(args, seed, t / run)
             check_corr(args, t / f"{args.study}-reward-correlation.json")
             check_corr(args, t / TRAIN_CORRELATION)
+
+
+def summarise(args) -> dict:
+    from seairl.analysis.transfer_study import summarise_study
+    check_all(args)
     return summarise_study(Path(args.grid), args.study,
                            args.algos, args.seeds,
                            args.oracle_from, learner=args.learner, init=args.init, steps=args.steps,
@@ -213,12 +220,14 @@ def main(argv=None) -> None:
         args.eval_every = r.get("eval_every", args.eval_every)
         args.sac_set = [f"{k}={v}" for k, v in (r.get("sac_set") or {}).items()]
     args.study = args.learned_run or study_name(args.learner, args.init, args.steps, args.sac_set)
-    out = args.out or Path(f"docs/results/transfer_ml5_{args.study}")
-    if out.with_suffix(".json").is_file():          # one results pair per (grid, study): never another grid's
-        had = json.loads(out.with_suffix(".json").read_text()).get("grid")
+    out = Path(args.out) if args.out else Path(f"docs/results/transfer_ml5_{args.study}")
+    base = out.with_suffix("") if out.suffix in (".json", ".md") else out      # as write_results names the pair
+    js = Path(f"{base}.json")
+    if js.is_file():                                 # one results pair per (grid, study): never another grid's
+        had = json.loads(js.read_text()).get("grid")
         if had is not None and Path(had).absolute() != Path(args.grid).absolute():
-            raise SystemExit(f"error: {out.with_suffix('.json')} holds this study on another grid ({had}); "
-                             f"give --out for {args.grid}'s results")
+            raise SystemExit(f"error: {js} holds this study on another grid ({had}); give --out for {args.grid}'s results")
+    check_all(args)                                  # every finished run's options, before anything trains
     if args.dry_run:
         todo = []
         for seed in args.seeds:

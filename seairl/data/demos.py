@@ -389,8 +389,10 @@ def check_made_demos(path: str | Path, suite: str, episodes_per_scenario: int) -
     if problems:
         raise DatasetError(
             f"demonstrations file {path}: the file this run reuses by its name holds " + "; ".join(problems)
-            + ". Move it away (it is made again with the right content) or train on it explicitly under "
-              "another name (`--demos FILE.npz`); `seairl demos --out` writes elsewhere.")
+            + f". To train on other demonstrations, write them under their own name and pass it: `seairl demos --suite "
+              f"{suite} --episodes-per-scenario {episodes_per_scenario} --out data/{Path(path).stem}_{episodes_per_scenario}ep.npz` "
+              f"and `--demos` that file (a file under another name is never checked); to have this default made again "
+              f"with {episodes_per_scenario} per scenario, move {path} away — other runs reuse it under this name.")
 
 
 def ensure_demos(cfg, progress: bool = True) -> None:

@@ -90,11 +90,13 @@ def main() -> None:
     env = gym.make(env_id)
     seed_file = work / "seed.json"           # the run in workdir is resumed only by the seed it started with
     if ckpt.exists():
-        had = json.loads(seed_file.read_text())["seed"] if seed_file.exists() else None
+        model = SAC.load(ckpt, env=env, device="cpu")
+        # a workdir of before seed.json existed: the seed SB3 stored in the model
+        had = json.loads(seed_file.read_text())["seed"] if seed_file.exists() else getattr(model, "seed", None)
         if had != args.seed:
             raise SystemExit(f"{work}: holds a run started with --seed {had}, not {args.seed}; resume it with "
                              f"--seed {had}, or give another --workdir")
-        model = SAC.load(ckpt, env=env, device="cpu")
+        seed_file.write_text(json.dumps({"seed": args.seed}))
         if buf.exists():
             model.load_replay_buffer(buf)
         print(f"resumed {ckpt} at {model.num_timesteps} steps", flush=True)

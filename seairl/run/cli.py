@@ -56,8 +56,8 @@ def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: 
         subsample: keep every n-th transition of each episode from a random offset (drawn with --seed), and
             always its terminal transition: DAC's few-demonstration protocol, e.g. --episodes 4 --subsample 20
             (seairl.data.demos.subsample; 1 = keep all).
-        overwrite: replace an existing OUT .npz; the old file is moved to .trash/ beside it, never
-            deleted (default: an existing file is refused — sessions name their demonstrations by path).
+        overwrite: replace an existing OUT .npz; a copy of the old file is kept in .trash/ beside it
+            (default: an existing file is refused — sessions name their demonstrations by path).
     """
     from seairl.core.config import ConfigError, check_range
     from seairl.data.demos import DatasetError, collect_demos, is_minari, load_any, save_any
@@ -93,9 +93,14 @@ def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: 
     if subsample > 1:
         from seairl.data.demos import subsample as subsample_demos
         d = subsample_demos(d, subsample, seed=seed)
-    if not is_minari(out) and Path(out).exists():         # --overwrite: the old file goes to the trash, never away
-        from seairl.io.sessions import move_to_trash
-        print(f"moved the old {out} to {move_to_trash(Path(out), Path(out).parent / '.trash')}")
+    if not is_minari(out) and Path(out).exists():         # --overwrite: a copy of the old file goes to the trash
+        import shutil
+        import time as _time
+        trash = Path(out).parent / ".trash"
+        trash.mkdir(parents=True, exist_ok=True)
+        dst = trash / f"{Path(out).stem}-{_time.strftime('%Y%m%d-%H%M%S')}{Path(out).suffix}"
+        shutil.copy2(out, dst)                            # then the atomic write replaces it: OUT is never missing
+        print(f"kept the old {out} as {dst}")
     where = save_any(d, out)
     print(f"wrote {where}: {len(d)} transitions" + (f" (every {subsample}th of {d.meta['subsample']['transitions_before']})"
                                                     if subsample > 1 else "") + f", {d.num_episodes} episodes, "

@@ -339,8 +339,10 @@ def run_grid(budget: str = "small", suites=SUITE_ORDER, algos=ALL_ALGOS, seeds: 
     grid_file = grid_dir / "grid.json"
     grid = json.loads(grid_file.read_text()) if grid_file.exists() else {}
     table = json.loads(json.dumps(dataclasses.asdict(b)))
-    if grid.get("budget_table") not in (None, table):
-        diff = sorted(k for k in set(table) | set(grid["budget_table"]) if grid["budget_table"].get(k) != table.get(k))
+    descriptive = {"name", "purpose", "seeds"}       # words and the default seed count: no session changes with them
+    had = grid.get("budget_table")
+    diff = sorted(k for k in (set(table) | set(had or {})) - descriptive if had is not None and had.get(k) != table.get(k))
+    if diff:
         raise ConfigError(f"{grid_file}: this grid's sessions were made with another table for budget {budget!r} "
                           f"(differs in {', '.join(diff)}); its finished sessions would be reported under today's. "
                           f"Move the grid folder away or give another --sessions-dir.")

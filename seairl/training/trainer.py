@@ -325,6 +325,8 @@ class Trainer:
             if not ckpts:
                 print(f"{session_dir} has no checkpoint yet (stopped before its first one): "
                       f"starting it again from its config")
+                append_resume(session_dir, {"from_iteration": 0, "steps_before": int(steps_before),
+                                            "steps": int(cfg.steps), "fresh_buffer": False, "no_checkpoint": True})
                 return tr
             tr.load_state(load_checkpoint(ckpts[-1]))
             fresh_buffer_used = False
