@@ -284,3 +284,31 @@ def test_sac_bench_reuses_a_session_only_under_the_options_it_was_made_with(tmp_
     (tmp_path / "gail-ppo-s0.bench.json").write_text(json.dumps(settings(args, "ppo")))
     args.sac_extra = "--sac-utd 2"
     check_settings(args, tmp_path / "gail-ppo-s0", "ppo")
+
+
+def test_sac_bench_trains_reports_and_has_the_bc_floor(demo_dir, tmp_path):
+    """python -m seairl.bench.sac on a tiny real case: a SAC session and the BC floor (--bc) on the same
+    demonstrations, their start / final rows in the results files; a rerun skips them, and a rerun with
+    other options is refused before anything trains."""
+    import json
+
+    from seairl.bench import sac as bench
+
+    argv = ["--suite", "ml5", "--demos", str(demo_dir / "ml5_demos.npz"), "--algos", "gail", "--learners", "sac",
+            "--bc", "--seeds", "0", "--steps", "512", "--evals", "1", "--eval-episodes", "1",
+            "--extra", "--bc-weight 0 --sac-warmup-steps 64 --pretrain-max-steps 10",
+            "--sessions-dir", str(tmp_path / "s"), "--out", str(tmp_path / "res")]
+    bench.main(argv)
+    res = json.loads((tmp_path / "res.json").read_text())
+    rows = {(r["algo"], r["learner"]): r for r in res["rows"]}
+    assert set(rows) == {("gail", "sac"), ("bc", "bc")}
+    assert rows[("gail", "sac")]["curve"][-1]["env_step"] >= 512 and len(rows[("gail", "sac")]["start"]) == 1
+    assert rows[("bc", "bc")]["final"] == rows[("bc", "bc")]["start"]          # BC: its one evaluation
+    md = (tmp_path / "res.md").read_text()
+    assert "| bc | bc | 1 | — |" in md and "start (iteration 0)" in md
+    t0 = (tmp_path / "s" / "bc-s0" / "metrics.parquet").stat().st_mtime
+    bench.main(argv)                                                       # finished: nothing trains again
+    assert (tmp_path / "s" / "bc-s0" / "metrics.parquet").stat().st_mtime == t0
+    i = argv.index("--extra")
+    with pytest.raises(SystemExit, match="made with other options: extra"):
+        bench.main(argv[:i + 1] + ["--bc-weight 1 --sac-warmup-steps 64 --pretrain-max-steps 10"] + argv[i + 2:])

@@ -24,7 +24,8 @@ import numpy as np
 
 
 def session_name(algo: str, learner: str, seed: int) -> str:
-    return f"{algo}-{learner}-s{seed}"
+    """``<algo>-<learner>-s<seed>``; behaviour cloning (``--bc``, learner ``bc``) is ``bc-s<seed>``."""
+    return f"bc-s{seed}" if learner == "bc" else f"{algo}-{learner}-s{seed}"
 
 
 SETTINGS = ("suite", "demos", "steps", "init", "evals", "eval_episodes", "extra", "sac_extra")
@@ -37,6 +38,8 @@ def settings(args, learner: str) -> dict:
     out["demos"] = str(Path(args.demos).absolute())
     if learner != "sac":
         out.pop("sac_extra")
+    if learner == "bc":                 # no adversarial phase: only what the fit and its evaluation read
+        out = {k: out[k] for k in ("suite", "demos", "eval_episodes")}
     return out
 
 
@@ -73,8 +76,8 @@ def adopt(args, root: Path, learner: str, side: Path) -> None:
     from seairl.io.sessions import atomic_path, read_config
 
     cfg = read_config(root)
-    want = {"suite": args.suite, "steps": args.steps, "learner": learner, "eval_episodes": args.eval_episodes,
-            "init": args.init, "seed": int(root.name.rsplit("-s", 1)[1])}
+    want = {"suite": args.suite, "eval_episodes": args.eval_episodes, "seed": int(root.name.rsplit("-s", 1)[1])}
+    want.update({"algo": "bc"} if learner == "bc" else {"steps": args.steps, "learner": learner, "init": args.init})
     diff = {k: (getattr(cfg, k, None), v) for k, v in want.items() if getattr(cfg, k, None) != v}
     if diff:
         raise SystemExit(f"--adopt {root}: its config.json says " + "; ".join(f"{k} {a!r} (this command: {b!r})"
@@ -97,6 +100,12 @@ def run_one(args, algo: str, learner: str, seed: int) -> str:
     py = [sys.executable, "-m", "seairl.cli", "train"]
     if root.exists() and (root / "config.json").exists():
         cmd = py + ["--resume", str(root)]
+    elif learner == "bc":                # the floor: behaviour cloning on the same demonstrations, no adversarial phase
+        cmd = py + ["--algo", "bc", "--suite", args.suite, "--seed", str(seed), "--steps", "0",
+                    "--sessions-dir", args.sessions_dir, "--session", root.name, "--eval-episodes",
+                    str(args.eval_episodes), "--demos", args.demos]
+        with atomic_path(root.with_name(root.name + ".bench.json")) as tmp:
+            tmp.write_text(json.dumps(settings(args, learner), indent=1))
     else:
         cmd = py + ["--algo", algo, "--suite", args.suite, "--learner", learner, "--seed", str(seed),
                     "--steps", str(args.steps), "--init", args.init, "--sessions-dir", args.sessions_dir,
@@ -126,34 +135,35 @@ def summarise(args) -> dict:
            "expert_return": expert.get("mean_return"), "extra": args.extra, "sac_extra": args.sac_extra,
            "demos": args.demos, "evals": args.evals, "eval_episodes": args.eval_episodes,
            "machine": f"{platform.machine()}, {os.cpu_count()} cores", "rows": []}
-    for algo in args.algos:
-        for learner in args.learners:
-            curves, finals, hits, walls = [], [], [], []
-            for seed in args.seeds:
-                root = Path(args.sessions_dir) / session_name(algo, learner, seed)
-                check_settings(args, root, learner)
-                p = root / "metrics.parquet"
-                if not p.exists():
-                    continue
-                d = pd.read_parquet(p)
-                ev = d.dropna(subset=["eval/mean_return"])[["env_step", "eval/mean_return", "wall_time"]]
-                if ev.empty or int(d["env_step"].max()) < args.steps:
-                    continue                        # unfinished: not reported
-                curves.append(ev)
-                finals.append(float(ev["eval/mean_return"].iloc[-1]))
-                reached = ev[ev["eval/mean_return"] >= target]
-                hits.append(int(reached["env_step"].iloc[0]) if len(reached) else None)
-                walls.append(float(d["wall_time"].max()))
-            if not finals:
+    for algo, learner in [(a, lr) for a in args.algos for lr in args.learners] + ([("bc", "bc")] if args.bc else []):
+        curves, finals, hits, walls, starts = [], [], [], [], []
+        for seed in args.seeds:
+            root = Path(args.sessions_dir) / session_name(algo, learner, seed)
+            check_settings(args, root, learner)
+            p = root / "metrics.parquet"
+            if not p.exists():
                 continue
-            steps = sorted(set.intersection(*[set(c["env_step"]) for c in curves]))
-            curve = [{"env_step": s, "mean": float(np.mean([c.set_index("env_step").loc[s, "eval/mean_return"]
-                                                            for c in curves])),
-                      "std": float(np.std([c.set_index("env_step").loc[s, "eval/mean_return"] for c in curves]))}
-                     for s in steps]
-            out["rows"].append({"algo": algo, "learner": learner, "seeds": len(finals), "final": finals,
-                                "final_mean": float(np.mean(finals)), "final_std": float(np.std(finals)),
-                                "steps_to_target": hits, "wall_s": walls, "curve": curve})
+            d = pd.read_parquet(p)
+            ev = d.dropna(subset=["eval/mean_return"])[["env_step", "eval/mean_return", "wall_time"]]
+            if ev.empty or (learner != "bc" and int(d["env_step"].max()) < args.steps):
+                continue                        # unfinished: not reported
+            starts.append(float(ev["eval/mean_return"].iloc[0]))
+            curves.append(ev)
+            finals.append(float(ev["eval/mean_return"].iloc[-1]))
+            reached = ev[ev["eval/mean_return"] >= target]
+            hits.append(int(reached["env_step"].iloc[0]) if len(reached) else None)
+            walls.append(float(d["wall_time"].max()))
+        if not finals:
+            continue
+        steps = sorted(set.intersection(*[set(c["env_step"]) for c in curves]))
+        curve = [{"env_step": s, "mean": float(np.mean([c.set_index("env_step").loc[s, "eval/mean_return"]
+                                                        for c in curves])),
+                  "std": float(np.std([c.set_index("env_step").loc[s, "eval/mean_return"] for c in curves]))}
+                 for s in steps]
+        out["rows"].append({"algo": algo, "learner": learner, "seeds": len(finals), "final": finals,
+                            "final_mean": float(np.mean(finals)), "final_std": float(np.std(finals)),
+                            "start": starts, "start_mean": float(np.mean(starts)), "start_std": float(np.std(starts)),
+                            "steps_to_target": hits, "wall_s": walls, "curve": curve})
     return out
 
 
@@ -166,11 +176,12 @@ def write_md(res: dict, path: Path) -> None:
              f"(no best-checkpoint picking); mean ± std over seeds.", "",
              f"Options for every session: `{res['extra'] or '(none)'}`"
              + (f"; SAC sessions also `{res['sac_extra']}`." if res['sac_extra'] else "; SAC sessions: its defaults."), "",
-             "| algo | learner | seeds | final return | final / expert | steps to target (per seed) | wall time per session |",
-             "|---|---|---|---|---|---|---|"]
+             "| algo | learner | seeds | start (iteration 0) | final return | final / expert | steps to target (per seed) | wall time per session |",
+             "|---|---|---|---|---|---|---|---|"]
     for r in res["rows"]:
         hits = ", ".join("—" if h is None else f"{h / 1000:.0f}k" for h in r["steps_to_target"])
-        lines.append(f"| {r['algo']} | {r['learner']} | {r['seeds']} | {r['final_mean']:.0f} ± {r['final_std']:.0f} | "
+        start = f"{r['start_mean']:.0f} ± {r['start_std']:.0f}" if r.get("start") and r["learner"] != "bc" else "—"
+        lines.append(f"| {r['algo']} | {r['learner']} | {r['seeds']} | {start} | {r['final_mean']:.0f} ± {r['final_std']:.0f} | "
                      f"{r['final_mean'] / res['expert_return']:.2f} | {hits} | "
                      f"{np.median(r['wall_s']) / 60:.1f} min |")
     lines += ["", "Learning curves (evaluation return, mean ± std over seeds):", ""]
@@ -198,6 +209,8 @@ def main(argv=None) -> None:
     ap.add_argument("--sessions-dir", default="sessions/bench-sac")
     ap.add_argument("--out", type=Path, default=None, help="results file stem (default docs/results/sac_<suite>)")
     ap.add_argument("--summarise-only", action="store_true")
+    ap.add_argument("--bc", action="store_true",
+                    help="also behaviour cloning on the same demonstrations (sessions bc-s<seed>): the floor row")
     ap.add_argument("--adopt", action="store_true",
                     help="sessions made before their options were recorded: record this command's options for them "
                          "(after checking their config.json) instead of refusing them")
@@ -207,12 +220,12 @@ def main(argv=None) -> None:
         args.out = Path(f"docs/results/sac_{suite_slug(args.suite)}")
     if not Path(args.demos).is_file():
         raise SystemExit(f"error: --demos {args.demos} does not exist (make it with `seairl demos --suite {args.suite}`)")
+    pairs = [(a, lr) for lr in args.learners for a in args.algos] + ([("bc", "bc")] if args.bc else [])
     for s in args.seeds:                 # every existing session's options, before anything trains
-        for lr in args.learners:
-            for a in args.algos:
-                check_settings(args, Path(args.sessions_dir) / session_name(a, lr, s), lr)
+        for a, lr in pairs:
+            check_settings(args, Path(args.sessions_dir) / session_name(a, lr, s), lr)
     if not args.summarise_only:
-        jobs = [(a, lr, s) for s in args.seeds for lr in args.learners for a in args.algos]
+        jobs = [(a, lr, s) for s in args.seeds for a, lr in pairs]
         jobs.sort(key=lambda j: j[1] != "sac")          # the long ones first
         t0 = time.time()
         with ThreadPoolExecutor(args.workers) as ex:
