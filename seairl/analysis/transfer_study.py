@@ -216,7 +216,7 @@ def summarise_study(grid: Path, name: str, algos=ADVERSARIAL, seeds=(0, 1, 2), o
     series = [(a, name, a) for a in algos] + [(f"oracle ({oracle_from}'s c and start)", f"oracle-{name}",
                                                     oracle_from)]
     for label, run, algo in series:
-        finals, starts, walls, cur = [], [], [], []
+        finals, starts, walls, cur, per_seed = [], [], [], [], {}
         for seed in seeds:
             d = grid / f"{algo}-ml5-s{seed}" / "transfer" / run
             if not run_finished(d):
@@ -226,13 +226,14 @@ def summarise_study(grid: Path, name: str, algos=ADVERSARIAL, seeds=(0, 1, 2), o
             per = ev.groupby("env_step")["success_rate"].mean()
             cur.append(per)
             finals.append(float(per.iloc[-1])); starts.append(float(per.iloc[0])); walls.append(run_info["wall_time_s"])
+            per_seed[int(seed)] = finals[-1]
         if not finals:
             continue
         steps = sorted(set().union(*[set(c.index) for c in cur]))
         curves[label] = {int(x): [float(np.mean([c[x] for c in cur if x in c.index])),
                                   float(np.std([c[x] for c in cur if x in c.index]))] for x in steps}
         rows.append({"reward": label, "seeds": len(finals), "start": [float(np.mean(starts)), float(np.std(starts))],
-                     "final": [float(np.mean(finals)), float(np.std(finals))],
+                     "final": [float(np.mean(finals)), float(np.std(finals))], "final_per_seed": per_seed,
                      "wall_min": float(np.mean(walls)) / 60})
     zs, zs_episodes = {"phase1": {}, "bc": []}, set()
     for seed in seeds:
@@ -292,17 +293,19 @@ def study_markdown(res: dict, level: int = 1) -> list[str]:
          f"at the end, {'/'.join(map(str, res.get('zero_shot_episodes') or [])) or res.get('final_episodes', '?')} "
          f"for the zero-shot policies); final = the last evaluation (no best-checkpoint picking); "
          f"mean ± std over seeds {res['seeds']}.", "",
-         "| reward the new policy learns from | seeds | start (zero-shot) | final | wall time per run |",
-         "|---|---|---|---|---|"]
+         "| reward the new policy learns from | seeds | start (zero-shot) | final | final per seed | wall time per run |",
+         "|---|---|---|---|---|---|"]
     for r in res["rows"]:
-        L.append(f"| {r['reward']} | {r['seeds']} | {_pm(r['start'])} | {_pm(r['final'])} | {r['wall_min']:.1f} min |")
+        ps = " / ".join(f"s{k}: {v:.2f}" for k, v in (r.get("final_per_seed") or {}).items()) or "—"
+        L.append(f"| {r['reward']} | {r['seeds']} | {_pm(r['start'])} | {_pm(r['final'])} | {ps} | {r['wall_min']:.1f} min |")
     if res.get("init") == "scratch":         # the start column is a random policy: each phase-1 policy's own row
         for algo, z in (res.get("zero_shot_phase1") or {}).items():
             L.append(f"| {algo}'s phase-1 policy, zero-shot (no transfer) | {len(z)} | {np.mean(z):.2f} ± {np.std(z):.2f} "
-                     f"| — | — |")
+                     f"| — | {' / '.join(f'{x:.2f}' for x in z)} | — |")
     if res["zero_shot_bc"]:
         b = res["zero_shot_bc"]
-        L.append(f"| BC policy, zero-shot (no transfer) | {len(b)} | {np.mean(b):.2f} ± {np.std(b):.2f} | — | — |")
+        L.append(f"| BC policy, zero-shot (no transfer) | {len(b)} | {np.mean(b):.2f} ± {np.std(b):.2f} | — | "
+                 f"{' / '.join(f'{x:.2f}' for x in b)} | — |")
     L += ["", "Success vs environment steps (mean ± std over seeds):", ""]
     for label, cur in res["curves"].items():
         L.append(f"- {label}: " + "; ".join(f"{int(k) // 1000}k: {v[0]:.2f} ± {v[1]:.2f}" for k, v in cur.items()))
