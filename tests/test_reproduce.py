@@ -60,6 +60,7 @@ def test_smoke_grid_resume_retry_and_report(tmp_path, monkeypatch):
     retried = json.loads((gdir / "gail-hopper-s0" / "reproduce.json").read_text())
     assert retried["attempts"] == 2
     ml5 = json.loads((gdir / "seairl-ml5-s0" / "reproduce.json").read_text())
+    assert ml5["code_commit"]                        # each session records the code it ran
     assert set(ml5["transfer_per_scenario"]) == {"door-lock-v3", "button-press-v3", "drawer-open-v3",
                                                  "window-open-v3", "faucet-open-v3"}
     assert (gdir / "seairl-ml5-s0" / "transfer" / "phase1" / "evals.parquet").exists()

@@ -215,6 +215,7 @@ def run_job(job: Job) -> dict:
         from ..training.evaluation import policy_movement
         out["moved_from_start"] = policy_movement(root)
     out["wall_s"] = time.time() - t0
+    out["code_commit"] = _machine().get("code_commit")      # per session: a grid's invocations may span commits
     write_json(root / "reproduce.json", out)
     return out
 
