@@ -221,8 +221,8 @@ def main(argv=None) -> None:
         args.sac_set = [f"{k}={v}" for k, v in (r.get("sac_set") or {}).items()]
     args.study = args.learned_run or study_name(args.learner, args.init, args.steps, args.sac_set)
     out = Path(args.out) if args.out else Path(f"docs/results/transfer_ml5_{args.study}")
-    base = out.with_suffix("") if out.suffix in (".json", ".md") else out      # as write_results names the pair
-    js = Path(f"{base}.json")
+    from seairl.bench import results_paths
+    js, _ = results_paths(out)
     if js.is_file():                                 # one results pair per (grid, study): never another grid's
         had = json.loads(js.read_text()).get("grid")
         if had is not None and Path(had).absolute() != Path(args.grid).absolute():
