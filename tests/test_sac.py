@@ -304,11 +304,32 @@ def test_sac_bench_trains_reports_and_has_the_bc_floor(demo_dir, tmp_path):
     assert set(rows) == {("gail", "sac"), ("bc", "bc")}
     assert rows[("gail", "sac")]["curve"][-1]["env_step"] >= 512 and len(rows[("gail", "sac")]["start"]) == 1
     assert rows[("bc", "bc")]["final"] == rows[("bc", "bc")]["start"]          # BC: its one evaluation
+    # ML5 is a success suite: the score is the evaluation success rate, read from the session's metrics
+    import pandas as pd
+    m = pd.read_parquet(tmp_path / "s" / "gail-sac-s0" / "metrics.parquet").dropna(subset=["eval/success_rate"])
+    assert res["metric"] == "success" and rows[("gail", "sac")]["final"] == [m["eval/success_rate"].iloc[-1]]
+    assert res["target"] == 0.9                                    # a success rate, not 0.9 × the expert's return
+    # at equal wall time: the fastest row's median session time, so its own score there is its final one
+    assert res["equal_wall_s"] == rows[("gail", "sac")]["wall_s"][0]
+    assert rows[("gail", "sac")]["at_equal_wall"] == rows[("gail", "sac")]["final"]
+    assert "at_equal_wall" not in rows[("bc", "bc")]
     md = (tmp_path / "res.md").read_text()
-    assert "| bc | bc | 1 | — |" in md and "start (iteration 0)" in md
+    assert "| bc | bc | 1 | — |" in md and "start (iteration 0)" in md and "final success rate" in md
     t0 = (tmp_path / "s" / "bc-s0" / "metrics.parquet").stat().st_mtime
     bench.main(argv)                                                       # finished: nothing trains again
     assert (tmp_path / "s" / "bc-s0" / "metrics.parquet").stat().st_mtime == t0
     i = argv.index("--extra")
     with pytest.raises(SystemExit, match="made with other options: extra"):
         bench.main(argv[:i + 1] + ["--bc-weight 1 --sac-warmup-steps 64 --pretrain-max-steps 10"] + argv[i + 2:])
+
+
+def test_sac_bench_score_at_equal_wall_time_by_hand():
+    """The equal-wall-time column: per seed, the last evaluation made within the budget (inclusive);
+    None where the session's first evaluation came later (a long pretraining)."""
+    from seairl.bench.sac import score_at_wall
+
+    evals = [[[10.0, 0.1], [50.0, 0.4], [90.0, 0.8]],      # seed 0: evaluations at 10 s, 50 s, 90 s
+             [[70.0, 0.3], [120.0, 0.9]]]                  # seed 1: its first evaluation after 60 s
+    assert score_at_wall(evals, 50.0) == [0.4, None]
+    assert score_at_wall(evals, 89.0) == [0.4, 0.3]
+    assert score_at_wall(evals, 1e9) == [0.8, 0.9]

@@ -4,10 +4,12 @@ Trains ``--algos`` × ``--learners`` × ``--seeds`` sessions of one suite (each 
 process, ``--workers`` at a time) into ``--sessions-dir``, resumable (finished sessions are kept,
 crashed ones resumed — only when made by this bench with the same options, recorded beside each
 session as ``<session>.bench.json``; otherwise a clear error), then writes ``<out>.json`` and ``<out>.md``: per (algo, learner) the
-evaluation return / success at each evaluation point (mean ± std over seeds), the final
-checkpoint's, the environment steps at which each seed first reached ``--target`` × the expert's
-mean return (the demonstrations' own), and the wall time. Nothing is picked by the best
-evaluation: the final checkpoint is what the tables report.
+evaluation score at each evaluation point (mean ± std over seeds; the suite's metric: return on
+Hopper/Walker2d, success rate on Fetch/MT10/ML5), the final checkpoint's, the score **at equal wall
+time** (each row's last evaluation within the fastest row's median session time), the environment
+steps at which each seed first reached the target (``--target`` × the expert's mean return — the
+demonstrations' own — on return suites; a success rate of ``--target`` on success suites), and the
+wall time. Nothing is picked by the best evaluation: the final checkpoint is what the tables report.
 """
 from __future__ import annotations
 
@@ -129,10 +131,15 @@ def summarise(args) -> dict:
 
     from seairl.data.demos import expert_level
 
+    from seairl.envs import get_suite
+
     expert = expert_level(args.demos) or {}
-    target = args.target * expert.get("mean_return", np.nan)
-    out = {"suite": args.suite, "steps": args.steps, "init": args.init, "target_fraction": args.target,
-           "expert_return": expert.get("mean_return"), "extra": args.extra, "sac_extra": args.sac_extra,
+    metric = get_suite(args.suite).metric
+    col = "eval/success_rate" if metric == "success" else "eval/mean_return"
+    target = args.target if metric == "success" else args.target * expert.get("mean_return", np.nan)
+    out = {"suite": args.suite, "steps": args.steps, "init": args.init, "metric": metric, "target_fraction": args.target,
+           "target": float(target), "expert_return": expert.get("mean_return"),
+           "expert_success": expert.get("mean_success"), "extra": args.extra, "sac_extra": args.sac_extra,
            "demos": args.demos, "evals": args.evals, "eval_episodes": args.eval_episodes,
            "machine": f"{platform.machine()}, {os.cpu_count()} cores", "rows": []}
     for algo, learner in [(a, lr) for a in args.algos for lr in args.learners] + ([("bc", "bc")] if args.bc else []):
@@ -144,49 +151,79 @@ def summarise(args) -> dict:
             if not p.exists():
                 continue
             d = pd.read_parquet(p)
-            ev = d.dropna(subset=["eval/mean_return"])[["env_step", "eval/mean_return", "wall_time"]]
+            ev = d.dropna(subset=[col])[["env_step", col, "wall_time"]].rename(columns={col: "score"})
             if ev.empty or (learner != "bc" and int(d["env_step"].max()) < args.steps):
                 continue                        # unfinished: not reported
-            starts.append(float(ev["eval/mean_return"].iloc[0]))
+            starts.append(float(ev["score"].iloc[0]))
             curves.append(ev)
-            finals.append(float(ev["eval/mean_return"].iloc[-1]))
-            reached = ev[ev["eval/mean_return"] >= target]
+            finals.append(float(ev["score"].iloc[-1]))
+            reached = ev[ev["score"] >= target]
             hits.append(int(reached["env_step"].iloc[0]) if len(reached) else None)
             walls.append(float(d["wall_time"].max()))
         if not finals:
             continue
         steps = sorted(set.intersection(*[set(c["env_step"]) for c in curves]))
-        curve = [{"env_step": s, "mean": float(np.mean([c.set_index("env_step").loc[s, "eval/mean_return"]
-                                                        for c in curves])),
-                  "std": float(np.std([c.set_index("env_step").loc[s, "eval/mean_return"] for c in curves]))}
-                 for s in steps]
+        at = [[float(c.set_index("env_step").loc[s, "score"]) for c in curves] for s in steps]
+        curve = [{"env_step": s, "mean": float(np.mean(v)), "std": float(np.std(v))} for s, v in zip(steps, at)]
         out["rows"].append({"algo": algo, "learner": learner, "seeds": len(finals), "final": finals,
                             "final_mean": float(np.mean(finals)), "final_std": float(np.std(finals)),
                             "start": starts, "start_mean": float(np.mean(starts)), "start_std": float(np.std(starts)),
-                            "steps_to_target": hits, "wall_s": walls, "curve": curve})
+                            "steps_to_target": hits, "wall_s": walls, "curve": curve,
+                            "_evals": [c[["wall_time", "score"]].to_numpy().tolist() for c in curves]})
+    adversarial = [r for r in out["rows"] if r["learner"] != "bc"]
+    out["equal_wall_s"] = min((float(np.median(r["wall_s"])) for r in adversarial), default=None)
+    for r in out["rows"]:
+        evals = r.pop("_evals")
+        if r["learner"] != "bc" and out["equal_wall_s"] is not None:
+            r["at_equal_wall"] = score_at_wall(evals, out["equal_wall_s"])
+    return out
+
+
+def score_at_wall(evals: list[list[list[float]]], wall_s: float) -> list[float | None]:
+    """Per seed, the score of the last evaluation made within ``wall_s`` seconds of the session's
+    start (``evals``: per seed, [wall_time, score] pairs in order); None where even the first came later."""
+    out = []
+    for ev in evals:
+        within = [score for w, score in ev if w <= wall_s + 1e-9]
+        out.append(within[-1] if within else None)
     return out
 
 
 def write_md(res: dict, path: Path) -> None:
-    t = res["target_fraction"]
+    t, success = res["target_fraction"], res.get("metric") == "success"
+    fmt = (lambda v: f"{v:.2f}") if success else (lambda v: f"{v:.0f}")
+    what = "success rate" if success else "return"
+    level = (f"Expert (the demonstrations' own): success {res['expert_success']:.2f}, return "
+             f"{res['expert_return']:.0f}; target: success ≥ {t:g}." if success and res.get("expert_success") is not None
+             else f"Target: success ≥ {t:g}." if success
+             else f"Expert (the demonstrations' mean return): {res['expert_return']:.0f}; "
+                  f"target {t:g} × expert = {t * res['expert_return']:.0f}.")
+    wall = res.get("equal_wall_s")
     lines = [f"# SAC vs PPO on {res['suite']} ({res['init']} start), {res['steps']:,} environment steps", "",
-             f"Made by `python -m seairl.bench.sac` on {res['machine']} (two sessions at a time, so wall times "
-             f"are under a shared load). Expert (the demonstrations' mean return): {res['expert_return']:.0f}; "
-             f"target {t:g} × expert = {t * res['expert_return']:.0f}. Final = the last checkpoint's evaluation "
-             f"(no best-checkpoint picking); mean ± std over seeds.", "",
+             f"Made by `python -m seairl.bench.sac` on {res['machine']} (sessions run side by side, so wall times "
+             f"are under a shared load). Score: the evaluation {what}. {level} Final = the last checkpoint's "
+             f"evaluation (no best-checkpoint picking); mean ± std over seeds."
+             + (f" At equal wall time = each session's last evaluation within {wall / 60:.1f} min of its start "
+                "(the fastest row's median session time, pretraining included)." if wall else ""), "",
              f"Options for every session: `{res['extra'] or '(none)'}`"
              + (f"; SAC sessions also `{res['sac_extra']}`." if res['sac_extra'] else "; SAC sessions: its defaults."), "",
-             "| algo | learner | seeds | start (iteration 0) | final return | final / expert | steps to target (per seed) | wall time per session |",
-             "|---|---|---|---|---|---|---|---|"]
+             f"| algo | learner | seeds | start (iteration 0) | final {what} | "
+             + ("" if success else "final / expert | ") + "at equal wall time | steps to target (per seed) | "
+             "wall time per session |",
+             "|---|---|---|---|---|" + ("" if success else "---|") + "---|---|---|"]
     for r in res["rows"]:
         hits = ", ".join("—" if h is None else f"{h / 1000:.0f}k" for h in r["steps_to_target"])
-        start = f"{r['start_mean']:.0f} ± {r['start_std']:.0f}" if r.get("start") and r["learner"] != "bc" else "—"
-        lines.append(f"| {r['algo']} | {r['learner']} | {r['seeds']} | {start} | {r['final_mean']:.0f} ± {r['final_std']:.0f} | "
-                     f"{r['final_mean'] / res['expert_return']:.2f} | {hits} | "
-                     f"{np.median(r['wall_s']) / 60:.1f} min |")
-    lines += ["", "Learning curves (evaluation return, mean ± std over seeds):", ""]
+        start = f"{fmt(r['start_mean'])} ± {fmt(r['start_std'])}" if r.get("start") and r["learner"] != "bc" else "—"
+        eq = [v for v in r.get("at_equal_wall") or [] if v is not None]
+        eq = (f"{fmt(np.mean(eq))} ± {fmt(np.std(eq))}" + (f" (n={len(eq)})" if len(eq) < r["seeds"] else "")
+              if eq else "—")
+        lines.append(f"| {r['algo']} | {r['learner']} | {r['seeds']} | {start} | "
+                     f"{fmt(r['final_mean'])} ± {fmt(r['final_std'])} | "
+                     + ("" if success else f"{r['final_mean'] / res['expert_return']:.2f} | ")
+                     + f"{eq} | {hits} | {np.median(r['wall_s']) / 60:.1f} min |")
+    lines += ["", f"Learning curves (evaluation {what}, mean ± std over seeds):", ""]
     for r in res["rows"]:
-        pts = "; ".join(f"{c['env_step'] / 1000:.0f}k: {c['mean']:.0f} ± {c['std']:.0f}" for c in r["curve"])
+        pts = "; ".join(f"{c['env_step'] / 1000:.0f}k: {fmt(c['mean'])} ± {fmt(c['std'])}" for c in r["curve"])
         lines.append(f"- {r['algo']} / {r['learner']}: {pts}")
     path.write_text("\n".join(lines) + "\n")
 
