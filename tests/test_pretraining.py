@@ -249,3 +249,38 @@ def test_start_bench_never_mixes_settings_in_one_results_file(tmp_path):
     (tmp_path / "bad.json").write_text("{")
     with pytest.raises(SystemExit, match=r"bad\.json: not a bench\.pretrain results file"):
         _resumable_rows(tmp_path / "bad.json", a, {})
+
+
+def test_start_bench_resumes_a_row_only_on_its_preset_and_demonstrations(tmp_path, capsys):
+    """A row records its preset's config fingerprint and its demonstrations' digest; resuming it under a
+    changed default or other demonstrations (same path) is a clear error naming the row, and rows
+    measured before the record existed are kept and reported as unchecked. The digest covers the
+    arrays only: the same arrays with another creation time in the metadata share it."""
+    import argparse
+    import json
+
+    import pytest
+
+    from seairl.bench.pretrain import _resumable_rows, recipe, row_stamp
+    from seairl.data.demos import demos_digest
+
+    demos = tmp_path / "fetch_demos.npz"
+    np.savez(demos, meta=json.dumps({"created_unix": 1}), obs=np.zeros((4, 3), np.float32))
+    np.savez(tmp_path / "again.npz", meta=json.dumps({"created_unix": 2}), obs=np.zeros((4, 3), np.float32))
+    assert demos_digest(demos) == demos_digest(tmp_path / "again.npz")
+    a = argparse.Namespace(episodes=10, eval_seed=5_000_000, demos_dir=str(tmp_path))
+    base = dict(algo="gail", suite="fetch", seed=0, score=0.5, overrides={}, eval_seed=5_000_000, episodes_asked=10)
+    stamp = row_stamp("gail", "fetch", 0, str(demos), {})
+    assert stamp == {"recipe": recipe("gail", "fetch", 0, {}), "demos_digest": demos_digest(demos)}
+    assert recipe("gail", "fetch", 0, {"pretrain_lr": 1e-4}) != stamp["recipe"]
+    path = tmp_path / "starts.json"
+    path.write_text(json.dumps({"rows": [{**base, **stamp}, {**base, "seed": 1}]}))
+    assert len(_resumable_rows(path, a, {})) == 2
+    assert "1 of 2 rows were measured before" in capsys.readouterr().out
+    path.write_text(json.dumps({"rows": [{**base, **stamp, "recipe": "0123456789ab"}]}))
+    with pytest.raises(SystemExit, match=r"row gail/fetch/seed 0 was measured on another preset"):
+        _resumable_rows(path, a, {})
+    np.savez(demos, meta=json.dumps({}), obs=np.ones((4, 3), np.float32))     # other demonstrations, same path
+    path.write_text(json.dumps({"rows": [{**base, **stamp}]}))
+    with pytest.raises(SystemExit, match=r"measured on other demonstrations \(.*fetch_demos\.npz"):
+        _resumable_rows(path, a, {})

@@ -10,8 +10,10 @@ fit, same seed), as do DIGAIL and SEAIRL (tests/test_trainer.py pins that), so o
 is fitted. Writes docs/results/pretraining.json and .md (``--out``). One process, one thread.
 
 Resumable: rows already in the results file are not measured again — only when they were measured
-with the same ``--set``, ``--episodes`` and ``--eval-seed``; a file of other settings is refused (choose
-another ``--out``), and keys or commands the file held besides its rows are kept.
+with the same ``--set``, ``--episodes`` and ``--eval-seed``, the same preset (each row records its
+config's fingerprint, ``recipe``) and the same demonstrations (``demos_digest``, of the arrays); a file
+of other settings is refused (choose another ``--out``), and keys or commands the file held besides
+its rows are kept. Rows measured before those records existed are reported as unchecked.
 """
 from __future__ import annotations
 
@@ -52,6 +54,7 @@ def _measure(algo, suite, seed, demos, episodes, scratch, eval_seed, **overrides
     cfg = preset(algo, suite=suite, seed=seed, demos=demos, sessions_dir=scratch,
                  session=f"{algo}-{suite}-s{seed}", **overrides)
     ensure_demos(cfg, progress=False)
+    stamp = row_stamp(algo, suite, seed, demos, overrides)
     tr = Trainer(cfg, progress=False)
     t0 = time.time()
     tr.pretrain()
@@ -63,7 +66,7 @@ def _measure(algo, suite, seed, demos, episodes, scratch, eval_seed, **overrides
     out = {"algo": algo, "suite": suite, "seed": seed, "score": float(np.mean([r[key] for r in res])),
            "fit_s": fit_s, "eval_s": time.time() - t1, "metric": tr.suite.metric,
            "log_std": tr.models.policy.log_std.detach().tolist(), "overrides": overrides, "eval_seed": eval_seed,
-           "episodes": episodes}
+           "episodes": episodes, **stamp, "date": time.strftime("%Y-%m-%d")}
     s = tr.pretrain_summary
     if s is not None:
         out.update({k: s[k] for k in ("steps", "best_step", "stopped", "heldout_neg_log_pi",
@@ -157,6 +160,24 @@ def main(argv=None):
     write(out, rows, a)
 
 
+def recipe(algo: str, suite: str, seed: int, overrides: dict) -> str:
+    """The preset's config fingerprint (:func:`seairl.bench.finetune.fingerprint`: every field but the
+    session's place and demonstrations — a changed default changes it)."""
+    from seairl.bench.finetune import fingerprint
+    from seairl.core.config import preset
+
+    return fingerprint(preset(algo, suite=suite, seed=seed, **overrides))
+
+
+def row_stamp(algo: str, suite: str, seed: int, demos: str, overrides: dict) -> dict:
+    """What a row was measured on besides its command-line settings: :func:`recipe` and the
+    demonstrations' digest (:func:`seairl.data.demos.demos_digest`, of the arrays)."""
+    from seairl.data.demos import demos_digest
+
+    return {"recipe": recipe(algo, suite, seed, overrides),
+            "demos_digest": demos_digest(demos) if Path(demos).is_file() else None}
+
+
 def _resumable_rows(path: Path, a, sets: dict) -> list[dict]:
     """The rows already in the results file ``path`` (they are not measured again), provided every one
     was measured with this invocation's settings (config overrides — none for BC —, evaluation
@@ -179,6 +200,28 @@ def _resumable_rows(path: Path, a, sets: dict) -> list[dict]:
                 f"{has[0]}, evaluation seed {has[1]}, {has[2]} episodes per scenario; this command asks for "
                 f"{want[0]}, {want[1]}, {want[2]}. Choose another --out (or move the file away) so the two "
                 "settings do not share one table.")
+    from seairl.data.demos import demos_digest
+
+    demos_dir, unchecked, digests = getattr(a, "demos_dir", "data"), 0, {}
+    for r in rows:
+        if "recipe" not in r:            # measured before rows recorded their recipe and demonstrations
+            unchecked += 1
+            continue
+        demos = f"{demos_dir}/{r['suite']}_demos.npz"
+        if demos not in digests:
+            digests[demos] = demos_digest(demos) if Path(demos).is_file() else None
+        now = recipe(r["algo"], r["suite"], r["seed"], r.get("overrides", {}))
+        for what, had, has in (("another preset (config fingerprint)", r["recipe"], now),
+                               (f"other demonstrations ({demos}, digest of the arrays)", r.get("demos_digest"),
+                                digests[demos])):
+            if had != has:
+                raise SystemExit(
+                    f"{path}: row {r['algo']}/{r['suite']}/seed {r['seed']} was measured on {what}: "
+                    f"{had} then, {has} now. Its start would be reported beside rows measured on today's; choose "
+                    "another --out (or move the file away) to measure today's.")
+    if unchecked:
+        print(f"{path}: {unchecked} of {len(rows)} rows were measured before rows recorded their preset and "
+              "demonstrations; they are kept unchecked")
     return rows
 
 

@@ -189,6 +189,21 @@ def expert_level(path: str | Path) -> dict | None:
             "episodes": len(ret)}
 
 
+def demos_digest(path: str | Path) -> str:
+    """SHA-1 (12 hex digits) of a demonstrations file's arrays (name, dtype, shape, bytes), not of its
+    metadata: two files made by the same command on two machines (another ``created_unix``) share it,
+    two sets of demonstrations never do. Results that name their demonstrations by path record it."""
+    import hashlib
+
+    h = hashlib.sha1()
+    with np.load(Path(path), allow_pickle=False) as z:
+        for k in sorted(f for f in z.files if f != "meta"):
+            a = np.ascontiguousarray(z[k])
+            h.update(f"{k}|{a.dtype.str}|{a.shape}|".encode())
+            h.update(a.tobytes())
+    return h.hexdigest()[:12]
+
+
 def is_minari(spec) -> bool:
     return isinstance(spec, str) and spec.startswith(MINARI_PREFIX)
 
