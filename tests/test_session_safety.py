@@ -283,3 +283,21 @@ def test_every_numeric_option_is_range_checked_by_name():
     with pytest.raises(ConfigError, match="--steps must be >= 1 for --algo gail"):
         preset("gail", suite="ml5", steps=0)
     preset("bc", suite="ml5")           # bc trains with --steps 0
+
+
+def test_the_trash_never_replaces_what_it_already_holds(tmp_path):
+    """Two copies (or moves) of a file of one name within the same second get two names: the second
+    never replaces the first (``seairl demos --overwrite`` once copied to a name made of the second
+    alone, so two overwrites within a second kept only the later old file)."""
+    from seairl.io.sessions import copy_to_trash, move_to_trash
+
+    f, trash = tmp_path / "demos.npz", tmp_path / ".trash"
+    f.write_text("first")
+    a = copy_to_trash(f, trash)
+    f.write_text("second")
+    b = copy_to_trash(f, trash)
+    f.write_text("third")
+    c = move_to_trash(f, trash)
+    assert len({a, b, c}) == 3 and not f.exists()
+    assert [p.read_text() for p in (a, b, c)] == ["first", "second", "third"]
+    assert all(p.parent == trash and p.suffix == ".npz" and p.name.startswith("demos-") for p in (a, b, c))

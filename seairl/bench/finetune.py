@@ -32,6 +32,7 @@ and drops rows whose fingerprint differs from today's defaults (they are moved t
 """
 from __future__ import annotations
 
+import functools
 import json
 import multiprocessing as mp
 import os
@@ -286,12 +287,15 @@ def current_overrides(variant: str, algo: str, suite: str) -> dict:
     return json.loads(json.dumps(job_config(variant, algo, suite, 0, "sessions", "demos.npz")[1]))
 
 
-def is_current(r: dict, _cache: dict = {}) -> bool:                 # noqa: B006 (a per-process cache)
+@functools.lru_cache(maxsize=None)
+def _current(variant: str, algo: str, suite: str) -> tuple[str, dict]:
+    """Today's (fingerprint, variant overrides) of one (variant, algo, suite); computed once per process."""
+    return current_fingerprint(algo, suite), current_overrides(variant, algo, suite)
+
+
+def is_current(r: dict) -> bool:
     """Whether the row (or a session's ablation.json) ran at today's defaults and today's variant."""
-    k = (r["variant"], r["algo"], r["suite"])
-    if k not in _cache:
-        _cache[k] = (current_fingerprint(r["algo"], r["suite"]), current_overrides(*k))
-    fp, over = _cache[k]
+    fp, over = _current(r["variant"], r["algo"], r["suite"])
     return r.get("fingerprint") == fp and r.get("overrides") == over
 
 

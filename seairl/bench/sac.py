@@ -30,6 +30,12 @@ def session_name(algo: str, learner: str, seed: int) -> str:
     return f"bc-s{seed}" if learner == "bc" else f"{algo}-{learner}-s{seed}"
 
 
+def pairs(args) -> list[tuple[str, str]]:
+    """The (algo, learner) rows of this command, in the tables' order: each algo under each learner,
+    then behaviour cloning's floor (``--bc``, learner ``bc``)."""
+    return [(a, lr) for a in args.algos for lr in args.learners] + ([("bc", "bc")] if args.bc else [])
+
+
 SETTINGS = ("suite", "demos", "steps", "init", "evals", "eval_episodes", "extra", "sac_extra")
 """The options a session of this bench was made with: the session's name holds only (algo, learner,
 seed), so these are written beside it (``<session>.bench.json``) and checked before it is reused."""
@@ -142,7 +148,7 @@ def summarise(args) -> dict:
            "expert_success": expert.get("mean_success"), "extra": args.extra, "sac_extra": args.sac_extra,
            "demos": args.demos, "evals": args.evals, "eval_episodes": args.eval_episodes,
            "machine": f"{platform.machine()}, {os.cpu_count()} cores", "rows": []}
-    for algo, learner in [(a, lr) for a in args.algos for lr in args.learners] + ([("bc", "bc")] if args.bc else []):
+    for algo, learner in pairs(args):
         curves, finals, hits, walls, starts = [], [], [], [], []
         for seed in args.seeds:
             root = Path(args.sessions_dir) / session_name(algo, learner, seed)
@@ -257,12 +263,11 @@ def main(argv=None) -> None:
         args.out = Path(f"docs/results/sac_{suite_slug(args.suite)}")
     if not Path(args.demos).is_file():
         raise SystemExit(f"error: --demos {args.demos} does not exist (make it with `seairl demos --suite {args.suite}`)")
-    pairs = [(a, lr) for lr in args.learners for a in args.algos] + ([("bc", "bc")] if args.bc else [])
     for s in args.seeds:                 # every existing session's options, before anything trains
-        for a, lr in pairs:
+        for a, lr in pairs(args):
             check_settings(args, Path(args.sessions_dir) / session_name(a, lr, s), lr)
     if not args.summarise_only:
-        jobs = [(a, lr, s) for s in args.seeds for a, lr in pairs]
+        jobs = [(a, lr, s) for s in args.seeds for a, lr in pairs(args)]
         jobs.sort(key=lambda j: j[1] != "sac")          # the long ones first
         t0 = time.time()
         with ThreadPoolExecutor(args.workers) as ex:

@@ -167,10 +167,8 @@ def folder_contents(folder: Path) -> list[str]:
     return sorted(p.name for p in folder.iterdir() if p.name != LOCK_NAME)
 
 
-def move_to_trash(path: Path, trash_dir: Path, label: str | None = None) -> Path:
-    """Move ``path`` (a folder or file) to ``trash_dir/<label>-<YYYYmmdd-HHMMSS>[.suffix]`` (never
-    deletes); returns where it went."""
-    path, trash_dir = Path(path), Path(trash_dir)
+def _trash_destination(path: Path, trash_dir: Path, label: str | None) -> Path:
+    """A free name ``trash_dir/<label>-<YYYYmmdd-HHMMSS>[-i][.suffix]`` for ``path`` (never an existing one)."""
     trash_dir.mkdir(parents=True, exist_ok=True)
     stamp = time.strftime("%Y%m%d-%H%M%S")
     suffix = path.suffix if path.is_file() else ""
@@ -178,7 +176,26 @@ def move_to_trash(path: Path, trash_dir: Path, label: str | None = None) -> Path
     dst, i = trash_dir / f"{base}{suffix}", 1
     while dst.exists():
         dst, i = trash_dir / f"{base}-{i}{suffix}", i + 1
+    return dst
+
+
+def move_to_trash(path: Path, trash_dir: Path, label: str | None = None) -> Path:
+    """Move ``path`` (a folder or file) to ``trash_dir/<label>-<YYYYmmdd-HHMMSS>[.suffix]`` (never
+    deletes); returns where it went."""
+    path = Path(path)
+    dst = _trash_destination(path, Path(trash_dir), label)
     os.rename(path, dst)        # same file system: atomic
+    return dst
+
+
+def copy_to_trash(path: Path, trash_dir: Path, label: str | None = None) -> Path:
+    """Copy the file ``path`` to the trash as :func:`move_to_trash` names it, leaving ``path`` in place
+    (for a file about to be replaced atomically, so it is never missing); returns the copy."""
+    import shutil
+
+    path = Path(path)
+    dst = _trash_destination(path, Path(trash_dir), label)
+    shutil.copy2(path, dst)
     return dst
 
 

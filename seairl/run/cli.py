@@ -94,12 +94,8 @@ def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: 
         from seairl.data.demos import subsample as subsample_demos
         d = subsample_demos(d, subsample, seed=seed)
     if not is_minari(out) and Path(out).exists():         # --overwrite: a copy of the old file goes to the trash
-        import shutil
-        import time as _time
-        trash = Path(out).parent / ".trash"
-        trash.mkdir(parents=True, exist_ok=True)
-        dst = trash / f"{Path(out).stem}-{_time.strftime('%Y%m%d-%H%M%S')}{Path(out).suffix}"
-        shutil.copy2(out, dst)                            # then the atomic write replaces it: OUT is never missing
+        from seairl.io.sessions import copy_to_trash
+        dst = copy_to_trash(Path(out), Path(out).parent / ".trash")   # then the atomic write replaces OUT
         print(f"kept the old {out} as {dst}")
     where = save_any(d, out)
     print(f"wrote {where}: {len(d)} transitions" + (f" (every {subsample}th of {d.meta['subsample']['transitions_before']})"
