@@ -63,14 +63,16 @@ for sd, pairs in sorted(res["latent_swap"].items()):
         parts.append(f"{p['transfer']['scenario'].replace('-v3', '')} {n} segment{'s' if n > 1 else ''}"
                      + (f" ({top:.0%} one value)" if n > 1 and top >= 0.9 else ""))
     swap_txt.append(f"seed {sd}: " + ", ".join(parts))
+complete_txt = ("**All 3 seeds complete** for every row." if len(complete) == 3 else
+                f"**{len(complete)} of 3 seeds complete**; the seeds column says how many each row has; the rest is "
+                "resumable with the same command.")
 study = f'''#### The study at the chosen budget: SAC from scratch, 200k steps
 
 [docs/results/transfer_ml5_study-sac-scratch-200k.md](docs/results/transfer_ml5_study-sac-scratch-200k.md) —
 `python -m seairl.bench.transfer sessions/reproduce-small --learner sac --init scratch --steps 200000 --eval-every 40
 --eval-episodes 10` on the 15 ML5 sessions of a `small` grid made for it on 2026-12-17 (`seairl reproduce --budget
 small --suites ml5 --seeds 3`, four invocations, the last at 022cad9 — not the committed grid's sessions; its
-results files: [docs/results/data/small-ml5-study/](docs/results/data/small-ml5-study/)). **{len(complete)} of 3 seeds
-complete**; the seeds column says how many each row has; the rest is resumable with the same command. Evaluated on the reported positions (the transfer
+results files: [docs/results/data/small-ml5-study/](docs/results/data/small-ml5-study/)). {complete_txt} Evaluated on the reported positions (the transfer
 evaluation seeds; 10 episodes per scenario per evaluation, 21 evaluations per run); final = the last evaluation;
 mean ± std over seeds; two runs side by side on the 2 cores (the SEAIRL seed-0 run beside more load):
 

@@ -313,8 +313,11 @@ def test_sac_bench_trains_reports_and_has_the_bc_floor(demo_dir, tmp_path):
     assert res["equal_wall_s"] == rows[("gail", "sac")]["wall_s"][0]
     assert rows[("gail", "sac")]["at_equal_wall"] == rows[("gail", "sac")]["final"]
     assert "at_equal_wall" not in rows[("bc", "bc")]
+    sac_alpha = pd.read_parquet(tmp_path / "s" / "gail-sac-s0" / "metrics.parquet")["sac/alpha"].dropna()
+    assert rows[("gail", "sac")]["last_logged"][0]["sac/alpha"] == sac_alpha.iloc[-1]   # how the run ended
     md = (tmp_path / "res.md").read_text()
     assert "| bc | bc | 1 | — |" in md and "start (iteration 0)" in md and "final success rate" in md
+    assert f"- gail / sac: sac/alpha {sac_alpha.iloc[-1]:.3g}" in md
     t0 = (tmp_path / "s" / "bc-s0" / "metrics.parquet").stat().st_mtime
     bench.main(argv)                                                       # finished: nothing trains again
     assert (tmp_path / "s" / "bc-s0" / "metrics.parquet").stat().st_mtime == t0

@@ -132,6 +132,11 @@ def run_one(args, algo: str, learner: str, seed: int) -> str:
     return f"{root.name}: exit {rc}"
 
 
+DIAGNOSTICS = ("sac/alpha", "sac/q_mean", "losses/entropy", "policy/log_std_mean", "reward/r_hat_mean")
+"""Logged values kept per seed (their last value, ``last_logged``) so a results file shows how a run
+ended (a learned temperature that ran away, critics that diverged) after its sessions are gone."""
+
+
 def summarise(args) -> dict:
     import pandas as pd
 
@@ -149,7 +154,7 @@ def summarise(args) -> dict:
            "demos": args.demos, "evals": args.evals, "eval_episodes": args.eval_episodes,
            "machine": f"{platform.machine()}, {os.cpu_count()} cores", "rows": []}
     for algo, learner in pairs(args):
-        curves, finals, hits, walls, starts = [], [], [], [], []
+        curves, finals, hits, walls, starts, ends = [], [], [], [], [], []
         for seed in args.seeds:
             root = Path(args.sessions_dir) / session_name(algo, learner, seed)
             check_settings(args, root, learner)
@@ -166,6 +171,7 @@ def summarise(args) -> dict:
             reached = ev[ev["score"] >= target]
             hits.append(int(reached["env_step"].iloc[0]) if len(reached) else None)
             walls.append(float(d["wall_time"].max()))
+            ends.append({k: float(d[k].dropna().iloc[-1]) for k in DIAGNOSTICS if k in d and d[k].notna().any()})
         if not finals:
             continue
         steps = sorted(set.intersection(*[set(c["env_step"]) for c in curves]))
@@ -174,7 +180,7 @@ def summarise(args) -> dict:
         out["rows"].append({"algo": algo, "learner": learner, "seeds": len(finals), "final": finals,
                             "final_mean": float(np.mean(finals)), "final_std": float(np.std(finals)),
                             "start": starts, "start_mean": float(np.mean(starts)), "start_std": float(np.std(starts)),
-                            "steps_to_target": hits, "wall_s": walls, "curve": curve,
+                            "steps_to_target": hits, "wall_s": walls, "curve": curve, "last_logged": ends,
                             "_evals": [c[["wall_time", "score"]].to_numpy().tolist() for c in curves]})
     adversarial = [r for r in out["rows"] if r["learner"] != "bc"]
     out["equal_wall_s"] = min((float(np.median(r["wall_s"])) for r in adversarial), default=None)
@@ -227,6 +233,13 @@ def write_md(res: dict, path: Path) -> None:
                      f"{fmt(r['final_mean'])} ± {fmt(r['final_std'])} | "
                      + ("" if success else f"{r['final_mean'] / res['expert_return']:.2f} | ")
                      + f"{eq} | {hits} | {np.median(r['wall_s']) / 60:.1f} min |")
+    ended = [r for r in res["rows"] if any(r.get("last_logged") or [])]
+    if ended:
+        lines += ["", "How the runs ended (the last logged value per seed):", ""]
+        for r in ended:
+            keys = [k for k in DIAGNOSTICS if any(k in e for e in r["last_logged"])]
+            lines.append(f"- {r['algo']} / {r['learner']}: " + "; ".join(
+                f"{k} " + " / ".join(f"{e[k]:.3g}" if k in e else "—" for e in r["last_logged"]) for k in keys))
     lines += ["", f"Learning curves (evaluation {what}, mean ± std over seeds):", ""]
     for r in res["rows"]:
         pts = "; ".join(f"{c['env_step'] / 1000:.0f}k: {fmt(c['mean'])} ± {fmt(c['std'])}" for c in r["curve"])
