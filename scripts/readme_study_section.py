@@ -74,7 +74,7 @@ study = f'''#### The study at the chosen budget: SAC from scratch, 200k steps
 small --suites ml5 --seeds 3`, four invocations, the last at 022cad9 — not the committed grid's sessions; its
 results files: [docs/results/data/small-ml5-study/](docs/results/data/small-ml5-study/)). {complete_txt} Evaluated on the reported positions (the transfer
 evaluation seeds; 10 episodes per scenario per evaluation, 21 evaluations per run); final = the last evaluation;
-mean ± std over seeds; two runs side by side on the 2 cores (the SEAIRL seed-0 run beside more load):
+mean ± std over seeds; two runs side by side on the 2 cores (SEAIRL seed 0 beside more load, SEAIRL and the oracle seed 2 beside two SAC training sessions, so their wall times are inflated):
 
 {chr(10).join(T)}
 
