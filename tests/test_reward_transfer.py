@@ -333,6 +333,14 @@ def test_transfer_study_on_a_tiny_grid(tiny_study):
     res = json.loads(out.with_suffix(".json").read_text())
     labels = [r["reward"] for r in res["rows"]]
     assert labels == ["gail", "seairl", "oracle (seairl's c and start)"]
+    # seairl report's section on the study states the command line the study's own file does (it reads
+    # the options from a run.json and its correlation file; it once printed "? episodes" and no options)
+    from seairl.analysis.transfer_study import study_info, study_markdown, summarise_study
+    run = grid / "seairl-ml5-s0" / "transfer" / res["name"] / "run.json"
+    rep = summarise_study(grid, res["name"], ["gail", "seairl"], [0], "seairl", **study_info(run), machine="m")
+    own, in_report = out.with_suffix(".md").read_text().splitlines()[2], study_markdown(rep)[2]
+    cmd = lambda line: line.split("`")[1].split(" ", 4)[-1]          # the options after the grid's path
+    assert cmd(in_report) == cmd(own) and "--eval-episodes 1" in in_report and "? episodes" not in in_report
     assert all(r["seeds"] == 1 for r in res["rows"]) and len(res["zero_shot_bc"]) == 1
     assert all(len(c) == 2 for c in res["curves"].values())         # iterations 0 and 1 (64 steps)
     corr = res["correlation"]["seairl"][0]

@@ -466,10 +466,10 @@ def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None 
                   + (f" (paper: best is {ALGO_LABEL[paper_best]})" if paper_best else "") + ".")
     md.append("")
 
-    from .transfer_study import studies_in, study_markdown, summarise_study
+    from .transfer_study import studies_in, study_info, study_markdown, summarise_study
     for name, st in studies_in(Path(grid_dir)).items():
-        runs = [json.loads(p.read_text()) for p in Path(grid_dir).glob(f"*-ml5-s*/transfer/{name}/run.json")]
-        info = {k: runs[0].get(k) for k in ("learner", "init", "steps")} if runs else {}
+        runs = sorted(Path(grid_dir).glob(f"*-ml5-s*/transfer/{name}/run.json"))
+        info = study_info(runs[0]) if runs else {}
         res = summarise_study(Path(grid_dir), name, st["algos"], st["seeds"], st["oracle_from"], **info,
                               machine=f"{m.get('cpu', '?')}, {m.get('cores', '?')} cores")
         md += study_markdown(res, level=2) + [""]

@@ -204,6 +204,22 @@ def run_finished(run_dir: Path) -> bool:
     return (Path(run_dir) / "run.json").is_file()
 
 
+def study_info(run_json: Path) -> dict:
+    """What a study's summary states about how it ran, from one of its runs' ``run.json`` and the
+    session's correlation file beside the run (the report has no command line): learner, start,
+    budget, evaluation options, ``--corr-episodes`` and SAC settings as ``bench.transfer`` passes them
+    (``sac_set`` as FIELD=VALUE strings)."""
+    run_json = Path(run_json)
+    run = json.loads(run_json.read_text())
+    info = {k: run[k] for k in ("learner", "init", "steps", "eval_every", "eval_episodes", "final_episodes")
+            if k in run}
+    info["sac_set"] = [f"{k}={json.dumps(v)}" for k, v in (run.get("sac_set") or {}).items()]
+    corr = run_json.parent.parent / f"{run_json.parent.name}-reward-correlation.json"
+    if corr.is_file():
+        info["corr_episodes"] = json.loads(corr.read_text()).get("episodes_per_scenario")
+    return info
+
+
 def summarise_study(grid: Path, name: str, algos=ADVERSARIAL, seeds=(0, 1, 2), oracle_from: str = "seairl",
                     **info) -> dict:
     """The transfer study ``name`` (``transfer/<name>/`` of every ``<algo>-ml5-s<seed>`` session of ``grid``):
