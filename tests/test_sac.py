@@ -318,6 +318,7 @@ def test_sac_bench_trains_reports_and_has_the_bc_floor(demo_dir, tmp_path):
     md = (tmp_path / "res.md").read_text()
     assert "| bc | bc | 1 | — |" in md and "start (iteration 0)" in md and "final success rate" in md
     assert f"- gail / sac: sac/alpha {sac_alpha.iloc[-1]:.3g}" in md
+    assert "Made by `python -m seairl.bench.sac --suite ml5 --demos " in md and "--bc-weight 0 --sac-warmup-steps 64" in md
     t0 = (tmp_path / "s" / "bc-s0" / "metrics.parquet").stat().st_mtime
     bench.main(argv)                                                       # finished: nothing trains again
     assert (tmp_path / "s" / "bc-s0" / "metrics.parquet").stat().st_mtime == t0

@@ -141,7 +141,6 @@ def summarise(args) -> dict:
     import pandas as pd
 
     from seairl.data.demos import expert_level
-
     from seairl.envs import get_suite
 
     expert = expert_level(args.demos) or {}
@@ -152,6 +151,7 @@ def summarise(args) -> dict:
            "target": float(target), "expert_return": expert.get("mean_return"),
            "expert_success": expert.get("mean_success"), "extra": args.extra, "sac_extra": args.sac_extra,
            "demos": args.demos, "evals": args.evals, "eval_episodes": args.eval_episodes,
+           "command": getattr(args, "command", "python -m seairl.bench.sac"),
            "machine": f"{platform.machine()}, {os.cpu_count()} cores", "rows": []}
     for algo, learner in pairs(args):
         curves, finals, hits, walls, starts, ends = [], [], [], [], [], []
@@ -212,7 +212,8 @@ def write_md(res: dict, path: Path) -> None:
                   f"target {t:g} × expert = {t * res['expert_return']:.0f}.")
     wall = res.get("equal_wall_s")
     lines = [f"# SAC vs PPO on {res['suite']} ({res['init']} start), {res['steps']:,} environment steps", "",
-             f"Made by `python -m seairl.bench.sac` on {res['machine']} (sessions run side by side, so wall times "
+             f"Made by `{res.get('command', 'python -m seairl.bench.sac')}` on {res['machine']} "
+             "(sessions run side by side, so wall times "
              f"are under a shared load). Score: the evaluation {what}. {level} Final = the last checkpoint's "
              f"evaluation (no best-checkpoint picking); mean ± std over seeds."
              + (f" At equal wall time = each session's last evaluation within {wall / 60:.1f} min of its start "
@@ -271,6 +272,10 @@ def main(argv=None) -> None:
                     help="sessions made before their options were recorded: record this command's options for them "
                          "(after checking their config.json) instead of refusing them")
     args = ap.parse_args(argv)
+    import shlex
+    # the command that makes (or resumes) these results; --summarise-only only reads them
+    args.command = "python -m seairl.bench.sac " + shlex.join(
+        a for a in (sys.argv[1:] if argv is None else argv) if a != "--summarise-only")
     if args.out is None:
         from seairl.envs import suite_slug
         args.out = Path(f"docs/results/sac_{suite_slug(args.suite)}")
