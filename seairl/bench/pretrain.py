@@ -172,10 +172,14 @@ def recipe(algo: str, suite: str, seed: int, overrides: dict) -> str:
 def row_stamp(algo: str, suite: str, seed: int, demos: str, overrides: dict) -> dict:
     """What a row was measured on besides its command-line settings: :func:`recipe` and the
     demonstrations' digest (:func:`seairl.data.demos.demos_digest`, of the arrays)."""
+    return {"recipe": recipe(algo, suite, seed, overrides), "demos_digest": digest_of(demos)}
+
+
+def digest_of(demos: str) -> str | None:
+    """:func:`seairl.data.demos.demos_digest` of the file, None when it is not there."""
     from seairl.data.demos import demos_digest
 
-    return {"recipe": recipe(algo, suite, seed, overrides),
-            "demos_digest": demos_digest(demos) if Path(demos).is_file() else None}
+    return demos_digest(demos) if Path(demos).is_file() else None
 
 
 def _resumable_rows(path: Path, a, sets: dict) -> list[dict]:
@@ -200,8 +204,6 @@ def _resumable_rows(path: Path, a, sets: dict) -> list[dict]:
                 f"{has[0]}, evaluation seed {has[1]}, {has[2]} episodes per scenario; this command asks for "
                 f"{want[0]}, {want[1]}, {want[2]}. Choose another --out (or move the file away) so the two "
                 "settings do not share one table.")
-    from seairl.data.demos import demos_digest
-
     demos_dir, unchecked, digests = getattr(a, "demos_dir", "data"), 0, {}
     for r in rows:
         if "recipe" not in r:            # measured before rows recorded their recipe and demonstrations
@@ -209,7 +211,7 @@ def _resumable_rows(path: Path, a, sets: dict) -> list[dict]:
             continue
         demos = f"{demos_dir}/{r['suite']}_demos.npz"
         if demos not in digests:
-            digests[demos] = demos_digest(demos) if Path(demos).is_file() else None
+            digests[demos] = digest_of(demos)
         now = recipe(r["algo"], r["suite"], r["seed"], r.get("overrides", {}))
         for what, had, has in (("another preset (config fingerprint)", r["recipe"], now),
                                (f"other demonstrations ({demos}, digest of the arrays)", r.get("demos_digest"),

@@ -153,6 +153,7 @@ def summarise(args) -> dict:
            "demos": args.demos, "evals": args.evals, "eval_episodes": args.eval_episodes,
            "command": getattr(args, "command", "python -m seairl.bench.sac"),
            "machine": f"{platform.machine()}, {os.cpu_count()} cores", "rows": []}
+    evals = []                                  # per row, per seed: its [wall_time, score] evaluations
     for algo, learner in pairs(args):
         curves, finals, hits, walls, starts, ends = [], [], [], [], [], []
         for seed in args.seeds:
@@ -175,19 +176,19 @@ def summarise(args) -> dict:
         if not finals:
             continue
         steps = sorted(set.intersection(*[set(c["env_step"]) for c in curves]))
-        at = [[float(c.set_index("env_step").loc[s, "score"]) for c in curves] for s in steps]
+        by_step = [c.set_index("env_step")["score"] for c in curves]
+        at = [[float(b.loc[s]) for b in by_step] for s in steps]
         curve = [{"env_step": s, "mean": float(np.mean(v)), "std": float(np.std(v))} for s, v in zip(steps, at)]
         out["rows"].append({"algo": algo, "learner": learner, "seeds": len(finals), "final": finals,
                             "final_mean": float(np.mean(finals)), "final_std": float(np.std(finals)),
                             "start": starts, "start_mean": float(np.mean(starts)), "start_std": float(np.std(starts)),
-                            "steps_to_target": hits, "wall_s": walls, "curve": curve, "last_logged": ends,
-                            "_evals": [c[["wall_time", "score"]].to_numpy().tolist() for c in curves]})
+                            "steps_to_target": hits, "wall_s": walls, "curve": curve, "last_logged": ends})
+        evals.append([c[["wall_time", "score"]].to_numpy().tolist() for c in curves])
     adversarial = [r for r in out["rows"] if r["learner"] != "bc"]
     out["equal_wall_s"] = min((float(np.median(r["wall_s"])) for r in adversarial), default=None)
-    for r in out["rows"]:
-        evals = r.pop("_evals")
+    for r, ev in zip(out["rows"], evals):
         if r["learner"] != "bc" and out["equal_wall_s"] is not None:
-            r["at_equal_wall"] = score_at_wall(evals, out["equal_wall_s"])
+            r["at_equal_wall"] = score_at_wall(ev, out["equal_wall_s"])
     return out
 
 
