@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import os
 import platform
+import shlex
 import subprocess
 import sys
 import time
@@ -151,7 +152,7 @@ def summarise(args) -> dict:
            "target": float(target), "expert_return": expert.get("mean_return"),
            "expert_success": expert.get("mean_success"), "extra": args.extra, "sac_extra": args.sac_extra,
            "demos": args.demos, "evals": args.evals, "eval_episodes": args.eval_episodes,
-           "command": getattr(args, "command", "python -m seairl.bench.sac"),
+           "command": args.command,
            "machine": f"{platform.machine()}, {os.cpu_count()} cores", "rows": []}
     evals = []                                  # per row, per seed: its [wall_time, score] evaluations
     for algo, learner in pairs(args):
@@ -213,7 +214,7 @@ def write_md(res: dict, path: Path) -> None:
                   f"target {t:g} × expert = {t * res['expert_return']:.0f}.")
     wall = res.get("equal_wall_s")
     lines = [f"# SAC vs PPO on {res['suite']} ({res['init']} start), {res['steps']:,} environment steps", "",
-             f"Made by `{res.get('command', 'python -m seairl.bench.sac')}` on {res['machine']} "
+             f"Made by `{res['command']}` on {res['machine']} "
              "(sessions run side by side, so wall times "
              f"are under a shared load). Score: the evaluation {what}. {level} Final = the last checkpoint's "
              f"evaluation (no best-checkpoint picking); mean ± std over seeds."
@@ -273,7 +274,6 @@ def main(argv=None) -> None:
                     help="sessions made before their options were recorded: record this command's options for them "
                          "(after checking their config.json) instead of refusing them")
     args = ap.parse_args(argv)
-    import shlex
     # the command that makes (or resumes) these results; --summarise-only only reads them
     args.command = "python -m seairl.bench.sac " + shlex.join(
         a for a in (sys.argv[1:] if argv is None else argv) if a != "--summarise-only")
