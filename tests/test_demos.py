@@ -220,3 +220,54 @@ def test_subsample_keeps_exact_transitions_and_the_terminal_one(demo_dir, tmp_pa
         cfg = tiny_config(algo, "hopper", demo_dir, tmp_path / "s", demos=str(out), session=f"{algo}-few")
         Trainer(cfg, progress=False).train()
         assert (tmp_path / "s" / f"{algo}-few" / "checkpoints").is_dir()
+
+
+def test_drop_falls_leaves_out_the_experts_falls_and_says_so(demo_dir, tmp_path, monkeypatch):
+    """--drop-falls (DAC's few-demonstration protocol on Walker2d, whose expert falls in 3 of 20 episodes):
+    the episodes that end terminated before the time limit go, every other episode's rows stay exactly as
+    they were (renumbered), the file records which went with their returns, and its episodes-per-scenario
+    count is the kept one — so neither it nor a `--episodes N` cut (which used to keep the old count) passes
+    for a default file. On a manipulation suite the option is an error naming it."""
+    from seairl.data.demos import check_made_demos, drop_falls, fell, first_episodes
+    d = load_demos(demo_dir / "hopper_demos.npz")
+    assert d.num_episodes == 2
+    sl0, sl1 = d.episode_slices()
+    d.terminated[sl0.stop - 1], d.truncated[sl0.stop - 1] = True, False        # episode 0: a fall
+    d.terminated[sl1.stop - 1], d.truncated[sl1.stop - 1] = False, True        # episode 1: the time limit
+    assert fell(d) == [0]
+    kept = drop_falls(d)
+    assert kept.num_episodes == 1 and kept.meta["episodes_per_scenario"] == 1
+    assert kept.meta["dropped_falls"] == {"episodes": [0], "of": 2, "returns": [d.meta["episode_return"][0]]}
+    assert kept.meta["episode_return"] == [d.meta["episode_return"][1]]
+    np.testing.assert_array_equal(kept.obs, d.obs[sl1])
+    assert (kept.episode == 0).all()
+    d.truncated[sl0.stop - 1] = True                    # terminated and truncated at once: not a fall
+    assert fell(d) == []
+    d.truncated[sl0.stop - 1] = False
+    d.terminated[sl1.stop - 1], d.truncated[sl1.stop - 1] = True, False
+    with pytest.raises(DatasetError, match="every one of the 2 .* ends in a fall"):
+        drop_falls(d)
+
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "data").mkdir()
+    default = tmp_path / "data" / "hopper_demos.npz"
+    save_demos(first_episodes(load_demos(demo_dir / "hopper_demos.npz"), 1), default)
+    with pytest.raises(DatasetError, match=r"holds 1 episodes per scenario \(this run asks for 2\)"):
+        check_made_demos(default, "hopper", 2)
+    src = tmp_path / "fallen.npz"
+    d.terminated[sl1.stop - 1], d.truncated[sl1.stop - 1] = False, True   # episode 0 falls again
+    save_demos(d, src)
+    out = tmp_path / "data" / "walked.npz"
+    r = subprocess.run([sys.executable, "-m", "seairl.cli", "demos", "--import", str(src), "--drop-falls",
+                        "--episodes", "1", "--out", str(out)], capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0 and "left out 1 of 2 episodes in which the expert fell" in r.stdout, r.stderr[-1500:]
+    walked = load_demos(out)
+    np.testing.assert_array_equal(walked.obs, d.obs[sl1])
+    default.write_bytes(out.read_bytes())
+    with pytest.raises(DatasetError, match="fell left out"):
+        check_made_demos(default, "hopper", 1)
+    r = subprocess.run([sys.executable, "-m", "seairl.cli", "demos", "--suite", "mt10", "--drop-falls",
+                        "--episodes", "1", "--out", str(tmp_path / "mt.npz")], capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode != 0 and "--drop-falls is for locomotion suites" in r.stderr, r.stderr[-1500:]
+    assert not (tmp_path / "mt.npz").exists()

@@ -253,22 +253,57 @@ def subsample(demos: Demos, every: int, seed: int = 0) -> Demos:
     return Demos(**{k: getattr(demos, k)[keep] for k in ARRAY_KEYS}, meta=meta)
 
 
+def select_episodes(demos: Demos, chosen, **meta) -> Demos:
+    """The episodes ``chosen`` (indices into ``demos.episode``) of ``demos``, renumbered 0.. in order, with
+    the per-episode metadata (returns, successes) restricted to them, ``meta["episodes_per_scenario"]``
+    made true again (the kept count, or the per-scenario counts where they differ) and ``meta`` added."""
+    chosen = sorted(int(e) for e in chosen)
+    rows = np.isin(demos.episode, chosen)
+    renum = {e: i for i, e in enumerate(chosen)}
+    arr = {k: getattr(demos, k)[rows] for k in ARRAY_KEYS}
+    arr["episode"] = np.array([renum[int(e)] for e in arr["episode"]], demos.episode.dtype)
+    out = dict(demos.meta)
+    for key in ("episode_return", "episode_success"):
+        if isinstance(out.get(key), list) and len(out[key]) == demos.num_episodes:
+            out[key] = [out[key][e] for e in chosen]
+    per = {int(k): len(np.unique(arr["episode"][arr["scenario"] == k])) for k in np.unique(demos.scenario)}
+    counts = sorted(set(per.values()))
+    out["episodes_per_scenario"] = counts[0] if len(counts) == 1 else [per[k] for k in sorted(per)]
+    out.update(meta)
+    return Demos(**arr, meta=out)
+
+
 def first_episodes(demos: Demos, per_scenario: int) -> Demos:
     """The first ``per_scenario`` episodes of each scenario (episode indices renumbered 0..)."""
     chosen = []
     for k in np.unique(demos.scenario):
-        eps = np.unique(demos.episode[demos.scenario == k])[:per_scenario]
-        chosen += eps.tolist()
-    chosen = sorted(chosen)
-    rows = np.isin(demos.episode, chosen)
-    renum = {e: i for i, e in enumerate(chosen)}
-    arr = {k: getattr(demos, k)[rows] for k in ARRAY_KEYS}
-    arr["episode"] = np.array([renum[e] for e in arr["episode"]], demos.episode.dtype)
-    meta = dict(demos.meta)
-    for key in ("episode_return", "episode_success"):
-        if isinstance(meta.get(key), list) and len(meta[key]) == demos.num_episodes:
-            meta[key] = [meta[key][e] for e in chosen]
-    return Demos(**arr, meta=meta)
+        chosen += np.unique(demos.episode[demos.scenario == k])[:per_scenario].tolist()
+    return select_episodes(demos, chosen)
+
+
+def fell(demos: Demos) -> list[int]:
+    """The episodes that end in a termination before the time limit: on a locomotion suite (metric
+    ``return``: Hopper, Walker2d, gym: ids) the robot fell, the only way its episodes end early."""
+    return [int(demos.episode[sl.start]) for sl in demos.episode_slices()
+            if demos.terminated[sl.stop - 1] and not demos.truncated[sl.stop - 1]]
+
+
+def drop_falls(demos: Demos) -> Demos:
+    """``demos`` without the episodes in which the expert fell (:func:`fell`), as the manipulation suites
+    discard the expert's failed episodes (:func:`collect_demos`); ``meta["dropped_falls"]`` records which
+    episodes went and their returns, so the file says how good its expert really was. A
+    :class:`DatasetError` if every episode fell. Our interpretation for DAC's few-demonstration protocol
+    (issue 14): a demonstration that falls is not a demonstration of walking, and "0.9 of the expert"
+    needs an expert level that one fall in four episodes does not move by a quarter."""
+    gone = set(fell(demos))
+    if len(gone) == demos.num_episodes:
+        raise DatasetError(f"every one of the {demos.num_episodes} demonstration episodes ends in a fall "
+                           "(terminated before the time limit): nothing is left after --drop-falls")
+    rets = demos.meta.get("episode_return")
+    record = {"episodes": sorted(gone), "of": demos.num_episodes,
+              "returns": [float(rets[e]) for e in sorted(gone)] if isinstance(rets, list)
+              and len(rets) == demos.num_episodes else None}
+    return select_episodes(demos, [e for e in range(demos.num_episodes) if e not in gone], dropped_falls=record)
 
 
 def demos_from_episodes(episodes: list[dict], meta: dict) -> Demos:
@@ -296,14 +331,15 @@ DTYPES = {"obs": np.float32, "action": np.float32, "next_obs": np.float32,
 
 def collect_demos(suite_name: str, episodes_per_scenario: int, seed: int = 0,
                   scenarios: tuple[str, ...] | None = None, progress: bool = True,
-                  keep_failed: bool = False) -> Demos:
+                  keep_failed: bool = False, drop_falls: bool = False) -> Demos:
     """Roll out the suite's experts: ``episodes_per_scenario`` episodes of each scenario.
 
     Attempt ``j`` of scenario ``k`` uses environment seed ``seed + 1000 * k + j``;
     the expert acts deterministically. ML5 demonstrations cover its train scenarios only.
     On manipulation suites an episode whose expert never succeeds is discarded and
     the next seed tried (unless ``keep_failed``); ``meta["discarded_episodes"]``
-    counts them per scenario, so the dataset says how good its expert really was.
+    counts them per scenario, so the dataset says how good its expert really was. With ``drop_falls``
+    (locomotion suites) an episode in which the expert falls is discarded the same way (:func:`drop_falls`).
     """
     from tqdm.auto import tqdm
 
@@ -350,7 +386,8 @@ def collect_demos(suite_name: str, episodes_per_scenario: int, seed: int = 0,
                 total += r
                 succ = max(succ, float(info.get("success", 0.0)))
                 obs, done = nxt, term or trunc
-            if suite.metric == "success" and succ < 1.0 and not keep_failed:
+            if (suite.metric == "success" and succ < 1.0 and not keep_failed) or \
+                    (drop_falls and term and not trunc):
                 discarded[name] += 1
                 continue
             rows["episode"] = [episode] * len(rows["episode"])
@@ -370,7 +407,7 @@ def collect_demos(suite_name: str, episodes_per_scenario: int, seed: int = 0,
             "episode_length": suite.episode_length, "append_task_id": suite.append_task_id,
             "phase_names": phase_names, "episode_return": ep_returns,
             "episode_success": ep_success, "discarded_episodes": discarded,
-            "keep_failed": keep_failed, "created_unix": time.time(),
+            "keep_failed": keep_failed, "drop_falls": drop_falls, "created_unix": time.time(),
             "command": " ".join(sys.argv)}
     return Demos(**arrays, meta=meta)
 
@@ -399,6 +436,8 @@ def check_made_demos(path: str | Path, suite: str, episodes_per_scenario: int) -
         problems.append(f"{held} episodes per scenario (this run asks for {episodes_per_scenario})")
     if m.get("subsample"):
         problems.append(f"every {m['subsample'].get('every')}th transition only (subsampled)")
+    if m.get("dropped_falls") or m.get("drop_falls"):
+        problems.append("the expert's episodes that fell left out (--drop-falls)")
     if set(m.get("scenarios", [])) != want_scen:
         problems.append(f"scenarios {sorted(m.get('scenarios', []))} (the suite's: {sorted(want_scen)})")
     if problems:

@@ -28,7 +28,7 @@ def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: 
           scenario: tuple[str, ...] = (), keep_failed: bool = False, from_sb3: Path | None = None,
           algo: Literal["auto", "sac", "td3", "ppo"] = "auto", deterministic: bool = True,
           import_: Annotated[str, tyro.conf.arg(name="import")] = "", subsample: int = 1,
-          overwrite: bool = False) -> None:
+          overwrite: bool = False, drop_falls: bool = False) -> None:
     """Write expert demonstrations of SUITE to OUT: a .npz (see seairl.data.demos) or a local Minari
     dataset (OUT = minari:<dataset-id>, see seairl.data.minari_io).
 
@@ -56,6 +56,9 @@ def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: 
         subsample: keep every n-th transition of each episode from a random offset (drawn with --seed), and
             always its terminal transition: DAC's few-demonstration protocol, e.g. --episodes 4 --subsample 20
             (seairl.data.demos.subsample; 1 = keep all).
+        drop_falls: (locomotion suites) leave out the episodes in which the expert falls (they end early,
+            terminated before the time limit): collecting tries the next seed instead; with --import they are
+            dropped before --episodes picks the first N. Recorded in the file (seairl.data.demos.drop_falls).
         overwrite: replace an existing OUT .npz; a copy of the old file is kept in .trash/ beside it
             (default: an existing file is refused — sessions name their demonstrations by path).
     """
@@ -79,6 +82,8 @@ def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: 
         if from_sb3 is not None:
             raise ConfigError("--import and --from-sb3 are two different sources: give one")
         d = load_any(import_, suite=suite or None)
+        if drop_falls:
+            d = _drop_falls(d)
         if episodes:
             from seairl.data.demos import first_episodes
             d = first_episodes(d, episodes)
@@ -88,8 +93,13 @@ def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: 
         from seairl.data.sb3 import collect_sb3_demos
         d = collect_sb3_demos(suite, from_sb3, n, algo=algo, seed=seed, scenarios=scenario or None,
                               deterministic=deterministic)
+        if drop_falls:
+            d = _drop_falls(d)
     else:
-        d = collect_demos(suite, n, seed=seed, scenarios=scenario or None, keep_failed=keep_failed)
+        if drop_falls:
+            _check_locomotion(suite)
+        d = collect_demos(suite, n, seed=seed, scenarios=scenario or None, keep_failed=keep_failed,
+                          drop_falls=drop_falls)
     if subsample > 1:
         from seairl.data.demos import subsample as subsample_demos
         d = subsample_demos(d, subsample, seed=seed)
@@ -103,6 +113,24 @@ def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: 
           f"mean return {np.mean(d.meta['episode_return']):.1f}, "
           f"success {np.mean(d.meta['episode_success']):.2f}"
           + ("" if d.has_true_phases else " (no ground-truth phases)"))
+
+
+def _drop_falls(d):
+    """``d`` without the episodes in which the expert fell, saying how many went."""
+    from seairl.data.demos import drop_falls
+    _check_locomotion(d.suite)
+    d = drop_falls(d)
+    print(f"left out {len(d.meta['dropped_falls']['episodes'])} of {d.meta['dropped_falls']['of']} episodes "
+          f"in which the expert fell (returns {d.meta['dropped_falls']['returns']})")
+    return d
+
+
+def _check_locomotion(suite: str) -> None:
+    from seairl.core.config import ConfigError
+    from seairl.envs import get_suite
+    if get_suite(suite).metric != "return":
+        raise ConfigError(f"--drop-falls is for locomotion suites (metric: return); {suite} is a manipulation suite, "
+                          f"whose failed expert episodes are discarded by default (--keep-failed keeps them)")
 
 
 def experts(suite: str, episodes: int = 10, seed: int = 10_000,
