@@ -446,7 +446,7 @@ def test_timeline_page_embeds_the_rerun_viewer(sessions_root):
         page.get_by_role("heading", name="Rerun recording").wait_for(timeout=120_000)
         page.wait_for_selector("[data-testid='stApp'][data-test-script-state='notRunning']", timeout=120_000)
         frame = page.locator("iframe[title='st.iframe']").last
-        frame.content_frame.locator("canvas").first.wait_for(timeout=90_000)
+        frame.content_frame.locator("canvas").first.wait_for(timeout=180_000)   # the viewer's wasm under load: > 90 s seen
         src = frame.get_attribute("src")
         assert src.startswith("http://127.0.0.1:")
         page.wait_for_timeout(3000)
@@ -508,7 +508,8 @@ def test_recording_opens_framed_on_the_robot_in_the_rerun_web_viewer(sessions_ro
             deadline, fraction = time.time() + 90, 0.0
             while time.time() < deadline and fraction <= 0.03:      # the viewer takes its time to load
                 page.wait_for_timeout(3000)
-                png = page.screenshot()
+                # the first frame of the meshes under software WebGL: 14-40 s on a slower 2-core machine
+                png = page.screenshot(timeout=180_000)
                 fraction = _sawyer_fraction(png)
             ARTIFACTS.mkdir(exist_ok=True)
             (ARTIFACTS / "rerun-recording-default-blueprint.png").write_bytes(png)
