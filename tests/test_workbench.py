@@ -450,7 +450,7 @@ def test_timeline_page_embeds_the_rerun_viewer(sessions_root):
         src = frame.get_attribute("src")
         assert src.startswith("http://127.0.0.1:")
         page.wait_for_timeout(3000)
-        page.screenshot(path=str(ARTIFACTS / "workbench-timeline-rerun.png"), full_page=True)
+        page.screenshot(path=str(ARTIFACTS / "workbench-timeline-rerun.png"), full_page=True, timeout=180_000)
 
 
 SEPARATOR_RGB = np.array([223, 223, 223])    # the Rerun viewer's (light theme) 1-px line between views
