@@ -505,7 +505,7 @@ def test_recording_opens_framed_on_the_robot_in_the_rerun_web_viewer(sessions_ro
             page.set_viewport_size({"width": 1400, "height": 900})
             page.goto(url)
             page.locator("canvas").first.wait_for(timeout=90_000)
-            deadline, fraction = time.time() + 90, 0.0
+            deadline, fraction = time.time() + 300, 0.0
             while time.time() < deadline and fraction <= 0.03:      # the viewer takes its time to load
                 page.wait_for_timeout(3000)
                 # the first frame of the meshes under software WebGL: 14-40 s on a slower 2-core machine
