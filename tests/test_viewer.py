@@ -126,6 +126,7 @@ def test_viewer_page_draws_in_headless_chromium(suite_sessions):
                 "--disable-background-networking", "--disable-component-update", "--disable-sync",
                 "--use-angle=swiftshader", "--enable-unsafe-swiftshader"])
             page = browser.new_page(viewport={"width": 1000, "height": 700})
+            page.set_default_timeout(120_000)          # a loaded machine: not Playwright's 30 s
             page.goto(f"http://127.0.0.1:{v.view.port}")
             page.wait_for_selector("canvas", timeout=60_000)
             page.wait_for_timeout(8000)

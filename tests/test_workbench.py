@@ -303,6 +303,7 @@ def test_every_page_in_headless_chromium(sessions_root, tmp_path):
                 "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
                 "--disable-background-networking", "--disable-component-update", "--disable-sync"])
             page = browser.new_page(viewport={"width": 1400, "height": 1000})
+            page.set_default_timeout(120_000)          # a loaded machine: not Playwright's 30 s
             for name in PAGES:
                 url = f"http://127.0.0.1:{port}/" + ("" if name == "sessions" else name)
                 page.goto(url)
@@ -387,7 +388,11 @@ def _browser_on(root):
                 "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-sync",
                 "--disable-background-networking", "--disable-component-update",
                 "--use-angle=swiftshader", "--enable-unsafe-swiftshader"])
-            yield browser.new_page(viewport={"width": 1600, "height": 1400}), port
+            page = browser.new_page(viewport={"width": 1600, "height": 1400})
+            # every step without its own timeout: 120 s, not Playwright's 30 s (a fresh-clone run beside two
+            # training sessions timed out reading an iframe's src and focusing viser's slider after their canvases drew)
+            page.set_default_timeout(120_000)
+            yield page, port
             browser.close()
     finally:
         os.killpg(proc.pid, 15)
