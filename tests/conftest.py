@@ -32,6 +32,17 @@ def tiny_config(algo, suite, demo_dir, sessions_dir, **kw):
     return preset(algo, **base)
 
 
+def chromium_page(playwright, width: int, height: int, webgl: bool = True):
+    """A page in headless Chromium (seairl.bench.workbench's launcher; software WebGL unless ``webgl`` is
+    False) whose every step without its own timeout waits 120 s, not Playwright's 30 s: a fresh-clone run
+    beside two training sessions timed out reading an iframe's src and focusing viser's slider after their
+    canvases had drawn. Closing the page's ``.context.browser`` ends it."""
+    from seairl.bench.workbench import launch_chromium
+    page = launch_chromium(playwright, webgl=webgl).new_page(viewport={"width": width, "height": height})
+    page.set_default_timeout(120_000)
+    return page
+
+
 def pytest_collection_modifyitems(config, items):
     """The slow tests first (a stable sort: otherwise collection order), so that pytest-xdist's
     `--dist load` hands them out round-robin at the start and no worker is left with one of

@@ -7,7 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import tiny_config
+from conftest import chromium_page, tiny_config
 from seairl.envs import SUITES
 from seairl.palette import latent_rgb
 from seairl.training.trainer import Trainer
@@ -121,17 +121,12 @@ def test_viewer_page_draws_in_headless_chromium(suite_sessions):
     shot = ARTIFACTS / "viewer-ml5.png"
     try:
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=[
-                "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                "--disable-background-networking", "--disable-component-update", "--disable-sync",
-                "--use-angle=swiftshader", "--enable-unsafe-swiftshader"])
-            page = browser.new_page(viewport={"width": 1000, "height": 700})
-            page.set_default_timeout(120_000)          # a loaded machine: not Playwright's 30 s
+            page = chromium_page(p, 1000, 700)
             page.goto(f"http://127.0.0.1:{v.view.port}")
             page.wait_for_selector("canvas", timeout=60_000)
             page.wait_for_timeout(8000)
             page.screenshot(path=str(shot))
-            browser.close()
+            page.context.browser.close()
     finally:
         v.stop()
     img = np.asarray(Image.open(shot).convert("RGB")).astype(float)

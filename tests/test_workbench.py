@@ -13,7 +13,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import tiny_config
+from conftest import chromium_page, tiny_config
 from seairl.training.trainer import Trainer
 
 PAGES = ["sessions", "success", "reward", "clusters", "timeline", "compare"]
@@ -298,12 +298,7 @@ def test_every_page_in_headless_chromium(sessions_root, tmp_path):
             except OSError:
                 time.sleep(0.5)
         with sync_playwright() as p:
-            # playwright gives every launch a fresh temporary profile (its own --user-data-dir)
-            browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=[
-                "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                "--disable-background-networking", "--disable-component-update", "--disable-sync"])
-            page = browser.new_page(viewport={"width": 1400, "height": 1000})
-            page.set_default_timeout(120_000)          # a loaded machine: not Playwright's 30 s
+            page = chromium_page(p, 1400, 1000, webgl=False)    # a fresh temporary profile
             for name in PAGES:
                 url = f"http://127.0.0.1:{port}/" + ("" if name == "sessions" else name)
                 page.goto(url)
@@ -311,7 +306,7 @@ def test_every_page_in_headless_chromium(sessions_root, tmp_path):
                 page.wait_for_timeout(1500)
                 assert page.locator('[data-testid="stException"]').count() == 0, name
                 page.screenshot(path=str(ARTIFACTS / f"workbench-{name}.png"), full_page=True)
-            browser.close()
+            page.context.browser.close()
     finally:
         proc.terminate()
         try:
@@ -384,16 +379,9 @@ def _browser_on(root):
     proc = start_server(root, port)
     try:
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=CHROMIUM, headless=True, args=[
-                "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-sync",
-                "--disable-background-networking", "--disable-component-update",
-                "--use-angle=swiftshader", "--enable-unsafe-swiftshader"])
-            page = browser.new_page(viewport={"width": 1600, "height": 1400})
-            # every step without its own timeout: 120 s, not Playwright's 30 s (a fresh-clone run beside two
-            # training sessions timed out reading an iframe's src and focusing viser's slider after their canvases drew)
-            page.set_default_timeout(120_000)
+            page = chromium_page(p, 1600, 1400)
             yield page, port
-            browser.close()
+            page.context.browser.close()
     finally:
         os.killpg(proc.pid, 15)
         proc.wait(20)
@@ -440,6 +428,18 @@ def test_compare_page_embeds_both_rollouts_stepped_by_one_slider(sessions_root):
     assert not out.stdout.strip(), f"the compare viewer still runs: {out.stdout}"
 
 
+def _rerun_canvas_drawn(frame) -> None:
+    """Waits until the Rerun web viewer in ``frame`` (a page or an iframe's content) shows its canvas: its
+    wasm downloaded, compiled and started. Under load this took > 90 s (CI's machine, 92dbda6: the canvas still
+    hidden at 90 s), so 240 s; a timeout reports what the viewer's page says (loading, or an error)."""
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+    try:
+        frame.locator("canvas").first.wait_for(timeout=240_000)
+    except PlaywrightTimeout:
+        text = frame.locator("body").inner_text(timeout=10_000)[:500]
+        raise AssertionError(f"the Rerun viewer drew no canvas in 240 s; its page says: {text!r}") from None
+
+
 @pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="Debian chromium is not installed")
 def test_timeline_page_embeds_the_rerun_viewer(sessions_root):
     """Latent timeline: the session's Rerun recording served on demand and embedded in the page
@@ -451,7 +451,7 @@ def test_timeline_page_embeds_the_rerun_viewer(sessions_root):
         page.get_by_role("heading", name="Rerun recording").wait_for(timeout=120_000)
         page.wait_for_selector("[data-testid='stApp'][data-test-script-state='notRunning']", timeout=120_000)
         frame = page.locator("iframe[title='st.iframe']").last
-        frame.content_frame.locator("canvas").first.wait_for(timeout=180_000)   # the viewer's wasm under load: > 90 s seen
+        _rerun_canvas_drawn(frame.content_frame)
         src = frame.get_attribute("src")
         assert src.startswith("http://127.0.0.1:")
         page.wait_for_timeout(3000)
@@ -509,7 +509,7 @@ def test_recording_opens_framed_on_the_robot_in_the_rerun_web_viewer(sessions_ro
         with _browser_on(sessions_root) as (page, _):
             page.set_viewport_size({"width": 1400, "height": 900})
             page.goto(url)
-            page.locator("canvas").first.wait_for(timeout=90_000)
+            _rerun_canvas_drawn(page)
             deadline, fraction = time.time() + 300, 0.0
             while time.time() < deadline and fraction <= 0.03:      # the viewer takes its time to load
                 page.wait_for_timeout(3000)

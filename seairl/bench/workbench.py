@@ -54,6 +54,19 @@ def _chromium() -> str:
     return path
 
 
+CHROMIUM_ARGS = ("--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run", "--disable-sync",
+                 "--disable-background-networking", "--disable-component-update")
+SOFTWARE_WEBGL_ARGS = ("--use-angle=swiftshader", "--enable-unsafe-swiftshader")   # the 3-D viewers, no GPU
+
+
+def launch_chromium(playwright, webgl: bool = False):
+    """Debian's headless Chromium, offline and quiet (no sync, updates or background fetches); with
+    ``webgl`` software WebGL (SwiftShader) for the Rerun and viser viewers. Playwright gives every
+    launch a fresh temporary profile."""
+    return playwright.chromium.launch(executable_path=_chromium(), headless=True,
+                                      args=[*CHROMIUM_ARGS, *(SOFTWARE_WEBGL_ARGS if webgl else ())])
+
+
 def start_server(folder: Path, port: int) -> subprocess.Popen:
     """``streamlit run workbench/app.py`` on 127.0.0.1:``port`` for ``folder``, returned once it listens
     (its own process group: stop it with ``os.killpg``)."""
@@ -137,9 +150,7 @@ def measure_folder(folder: Path, repeats: int, pages=tuple(PAGES)) -> dict:
     out = {}
     try:
         with sync_playwright() as p:
-            browser = p.chromium.launch(executable_path=_chromium(), headless=True, args=[
-                "--no-sandbox", "--disable-gpu", "--disable-quic", "--no-first-run",
-                "--disable-background-networking", "--disable-component-update", "--disable-sync"])
+            browser = launch_chromium(p)
             for name in pages:
                 url = f"http://127.0.0.1:{port}/" + ("" if name == "sessions" else name)
                 loads, drawn = [], []
