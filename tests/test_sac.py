@@ -141,6 +141,45 @@ def test_replay_buffer_ring_and_state_round_trip():
     assert sorted(other.data["a"][:, 0].tolist()) == [3, 4, 5, 6, 7]
 
 
+def test_replay_buffer_samples_its_newest_rows_across_the_ring():
+    buf = ReplayBuffer(10, {"s": torch.float32, "a": torch.float32})
+    v = torch.arange(13, dtype=torch.float32)[:, None]
+    buf.add({"s": v, "a": v})                            # 13 rows into 10: the ring wraps
+    g = torch.Generator().manual_seed(0)
+    newest = buf.sample(4000, g, newest=4)["a"][:, 0]
+    assert set(newest.tolist()) == {9.0, 10.0, 11.0, 12.0}       # the last four added, all of them drawn
+    assert set(buf.sample(4000, g)["a"][:, 0].tolist()) == set(range(3, 13))
+    assert set(buf.sample(4000, g, newest=50)["a"][:, 0].tolist()) == set(range(3, 13))   # > size: all
+    with pytest.raises(ConfigError, match="--sac-disc-window"):
+        preset("eairl", suite="hopper", learner="sac", sac_disc_window=-1)
+    with pytest.raises(ConfigError, match=r"--sac-disc-window is an option of --learner sac"):
+        preset("eairl", suite="hopper", sac_disc_window=1000)
+
+
+def test_the_discriminator_reads_the_newest_window_and_sac_the_whole_buffer(demo_dir, tmp_path):
+    """``sac_disc_window``: D's (and Ω/Φ's) replayed policy rows come from the newest n transitions,
+    SAC's minibatches from the whole buffer."""
+    from seairl.training.trainer import Trainer
+
+    cfg = tiny_config("eairl", "hopper", demo_dir, tmp_path, learner="sac", steps=4 * 2 * 32, sac_warmup_steps=64,
+                      sac_batch=32, disc_batch=32, sac_utd=0.25, sac_disc_window=48)
+    tr = Trainer(cfg, progress=False)
+    buf, calls = tr.learner.buffer, []
+    plain = buf.sample
+
+    def sample(n, generator, newest=0):
+        rows = plain(n, generator, newest)
+        window = buf.data["s"][(buf.pos - 1 - torch.arange(48)) % buf.capacity]
+        inside = (rows["s"][:, None] == window[None]).all(-1).any(-1)       # each drawn row among the newest 48
+        calls.append((newest, len(buf), bool(inside.all())))
+        return rows
+    buf.sample = sample
+    tr.train()
+    assert len(calls) >= 4 and [c[0] for c in calls] == [48, 0] * (len(calls) // 2)    # per iteration: D, then SAC
+    assert all(inside for newest, _, inside in calls if newest)
+    assert not all(inside for newest, size, inside in calls if not newest and size > 48)   # SAC: the whole buffer
+
+
 def test_the_other_learners_options_are_refused_naming_both():
     with pytest.raises(ConfigError, match=r"--ppo-epochs is an option of --learner ppo.*--learner sac"):
         preset("gail", suite="hopper", learner="sac", ppo_epochs=3)

@@ -198,6 +198,13 @@ class TrainConfig:
     Q pushed down on uniform and π-sampled actions, up on the replayed ones."""
     sac_cql_samples: int = 4
     """--learner sac: actions per state of each kind (uniform, π at s, π at s') in the CQL term."""
+    sac_disc_window: int = 0
+    """--learner sac: the discriminator and Ω/Φ draw their policy rows from the newest n transitions of
+    the replay buffer only (0 = the whole buffer: DAC's and off-policy AIRL's uniform replay). The AIRL
+    logit f − log π (Eq. 10) takes log π of the *current* π: on the actions of long-past policies it falls
+    to −20…−150 (EAIRL, Walker2d, 100k steps: median −17 over the whole buffer, +1.7 over its newest 5,000),
+    so z ≫ 0 and D calls those rows expert whatever r_ξ does (its loss on them 27 nats, 2.5 on the newest
+    5,000). A window keeps D to actions the current π could have taken. GAIL's logit has no log π."""
     sac_critic_layernorm: bool = False
     """--learner sac: LayerNorm after every hidden layer of the twin critics (before the ReLU), as in
     RLPD (Ball et al. 2023): bounds Q off the replayed actions (off = the plain MLP of SAC/DAC)."""
@@ -378,7 +385,7 @@ PPO_ONLY = ("lr", "ppo_epochs", "minibatch_size", "clip", "value_coef", "max_gra
 """Options only --learner ppo reads (SAC replays from its buffer: no disc_replay)."""
 SAC_ONLY = ("sac_lr", "sac_batch", "sac_buffer", "sac_utd", "sac_warmup_steps", "sac_tau", "sac_alpha",
             "sac_init_alpha", "sac_target_entropy", "sac_actor_lr", "sac_critic_layernorm", "sac_cql_weight",
-            "sac_cql_samples")
+            "sac_cql_samples", "sac_disc_window")
 """Options only --learner sac reads."""
 
 
@@ -456,7 +463,7 @@ RANGES: dict[str, tuple] = {
     "sac_lr": POS, "sac_batch": INT_MIN1, "sac_buffer": INT_MIN1, "sac_utd": POS, "sac_warmup_steps": INT_MIN0,
     "sac_tau": (0, 1, False, True), "sac_alpha": (None, None, True, True), "sac_init_alpha": POS,
     "sac_target_entropy": (None, None, True, True), "sac_actor_lr": NONNEG, "sac_cql_weight": NONNEG,
-    "sac_cql_samples": INT_MIN1,
+    "sac_cql_samples": INT_MIN1, "sac_disc_window": INT_MIN0,
 }
 
 

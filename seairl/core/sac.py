@@ -104,8 +104,13 @@ class ReplayBuffer:
         self.pos = int((self.pos + n) % self.capacity)
         self.size = min(self.capacity, self.size + n)
 
-    def sample(self, n: int, generator: torch.Generator) -> dict:
-        idx = torch.randint(self.size, (n,), generator=generator)
+    def sample(self, n: int, generator: torch.Generator, newest: int = 0) -> dict:
+        """``n`` rows drawn uniformly (with replacement) from the whole buffer, or with ``newest`` > 0
+        from its ``newest`` most recently added rows only (all of them while it holds fewer)."""
+        if newest > 0 and newest < self.size:
+            idx = (self.pos - 1 - torch.randint(newest, (n,), generator=generator)) % self.capacity
+        else:
+            idx = torch.randint(self.size, (n,), generator=generator)
         return {k: v[idx] for k, v in self.data.items()}
 
     def state_dict(self) -> dict:
@@ -178,12 +183,12 @@ class SAC:
         """Enough transitions for updates (``sac_warmup_steps``; the policy collects meanwhile)."""
         return len(self.buffer) >= max(self.cfg.sac_warmup_steps, 1)
 
-    def sample(self, n: int, log_pi: bool = True) -> dict:
+    def sample(self, n: int, log_pi: bool = True, newest: int = 0) -> dict:
         """``n`` replayed transitions as flat rows (with one-hot ``c1h``/``cn1h``, ``n`` and, with
         ``log_pi``, the *current* π's ``logp`` of their actions: what the AIRL logit and l_I need,
-        Eqs. 9-10)."""
+        Eqs. 9-10); ``newest`` > 0: from the buffer's newest ``newest`` transitions only."""
         m = self.models
-        rows = self.buffer.sample(n, self.generator)
+        rows = self.buffer.sample(n, self.generator, newest)
         rows["c1h"], rows["cn1h"] = m.one_hot(rows["c"]), m.one_hot(rows["c_next"])
         rows["n"] = n
         if log_pi:

@@ -173,9 +173,10 @@ class Trainer:
     def update_off_policy(self, b: Batch) -> dict:
         """Steps 2-4 for ``--learner sac`` (DAC): rollout ``b`` joins the replay buffer; once it holds
         ``sac_warmup_steps`` transitions, Ω and Φ, then r_ξ, learn on ``disc_updates`` minibatches of
-        replayed transitions vs the expert (log π of the current π in the AIRL logit, Eq. 10), the
-        running σ moves with r̂ of the new rollout, and SAC takes ``sac_utd`` gradient steps per new
-        transition on replayed minibatches whose reward is recomputed with the updated networks
+        replayed transitions (the newest ``sac_disc_window`` only, if set) vs the expert (log π of the
+        current π in the AIRL logit, Eq. 10), the running σ moves with r̂ of the new rollout, and SAC
+        takes ``sac_utd`` gradient steps per new transition on replayed minibatches (the whole buffer)
+        whose reward is recomputed with the updated networks
         (:meth:`seairl.core.reward.Reward.policy_reward`, the one reward function)."""
         cfg, m, it, sac = self.cfg, self.models, self.iteration, self.learner
         f = b.rows(m)
@@ -183,7 +184,8 @@ class Trainer:
         stats: dict = {"sac/buffer": len(sac.buffer)}
         if not sac.ready:
             return stats
-        D = sac.sample(cfg.disc_updates * cfg.disc_batch, log_pi=self.empowerment is not None)
+        D = sac.sample(cfg.disc_updates * cfg.disc_batch, log_pi=self.empowerment is not None,
+                       newest=cfg.sac_disc_window)
         if self.empowerment is not None:
             stats.update(self.empowerment.update(D, it))
         stats.update(self.discriminator.update(D, self.expert, it))

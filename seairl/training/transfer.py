@@ -88,8 +88,9 @@ class TransferOptions:
         for kv in self.sac_set:
             k, sep, v = str(kv).partition("=")
             k = k.strip().replace("-", "_")
-            if not sep or k not in SAC_ONLY:
-                raise ConfigError(f"--sac-set {kv!r}: expected FIELD=VALUE with FIELD one of {', '.join(SAC_ONLY)}")
+            fields = [f for f in SAC_ONLY if f != "sac_disc_window"]      # the transfer phase has no discriminator
+            if not sep or k not in fields:
+                raise ConfigError(f"--sac-set {kv!r}: expected FIELD=VALUE with FIELD one of {', '.join(fields)}")
             kind = str(types[k])
             try:
                 if "bool" in kind:

@@ -1,0 +1,85 @@
+"""The AIRL logit z = f − log π (Eq. 10) on a finished SAC session's replayed policy rows, the way its
+discriminator saw them (log π of the *current*, i.e. final, π), over the buffer's newest rows, all of
+it and its oldest rows; for GAIL sessions z = r_ξ (no log π). Reads a copy of the session's last
+checkpoint and replay buffer in a temporary folder: the session itself is never opened for writing.
+
+    .venv/bin/python scripts/airl_logit_on_replay.py sessions/bench-sac-walker-4x20/eairl-sac-s0 [...]
+        [--window 5000]
+
+The numbers behind ``sac_disc_window``'s docstring (seairl/core/config.py) came from this script.
+"""
+import argparse
+import shutil
+import sys
+import tempfile
+from pathlib import Path
+
+import torch
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+
+from seairl.core.adversarial import transitions  # noqa: E402
+from seairl.io.sessions import list_checkpoints  # noqa: E402
+from seairl.training.trainer import Trainer  # noqa: E402
+
+QUANTILES = (0.01, 0.1, 0.5, 0.9, 0.99)
+
+
+def copy_last_checkpoint(session: Path, into: Path) -> Path:
+    ckpts = list_checkpoints(session)
+    if not ckpts:
+        raise SystemExit(f"error: {session} has no checkpoint")
+    dst = into / session.name
+    (dst / "checkpoints").mkdir(parents=True)
+    shutil.copy2(ckpts[-1], dst / "checkpoints" / ckpts[-1].name)
+    if not (session / "replay").is_dir():
+        raise SystemExit(f"error: {session} has no replay/ folder (not a --learner sac session?)")
+    shutil.copytree(session / "replay", dst / "replay")
+    for name in ("config.json", "status.json", "metrics.parquet", "evals.parquet", "subtask_stats.parquet"):
+        if (session / name).exists():
+            shutil.copy2(session / name, dst / name)
+    return dst
+
+
+def logit_stats(tr: Trainer, idx: torch.Tensor) -> dict:
+    m, buf = tr.models, tr.learner.buffer
+    rows = {k: v[idx] for k, v in buf.data.items()}
+    rows["c1h"], rows["cn1h"] = m.one_hot(rows["c"]), m.one_hot(rows["c_next"])
+    rows["n"] = len(idx)
+    with torch.no_grad():
+        rows["logp"] = m.policy.log_prob(rows["a"], rows["s"], rows["c1h"])
+        b = transitions(rows, log_pi=True)
+        z = tr.reward.logit(b)
+    q = torch.tensor(QUANTILES)
+    return {"log_pi": torch.quantile(rows["logp"], q).tolist(), "z": torch.quantile(z, q).tolist(),
+            "bce_policy": float(torch.nn.functional.softplus(z).mean()), "D_mean": float(torch.sigmoid(z).mean())}
+
+
+def main(argv=None) -> None:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("sessions", nargs="+", type=Path)
+    ap.add_argument("--window", type=int, default=5000, help="the newest rows (and the oldest) compared")
+    args = ap.parse_args(argv)
+    torch.manual_seed(0)
+    fmt = lambda xs: " ".join(f"{x:7.1f}" for x in xs)  # noqa: E731
+    print(f"quantiles {QUANTILES}; BCE = the discriminator's loss on policy rows (label 0)")
+    for session in args.sessions:
+        with tempfile.TemporaryDirectory() as tmp:
+            tr = Trainer.resume(copy_last_checkpoint(session, Path(tmp)), progress=False)
+            try:
+                n = len(tr.learner.buffer)
+                w = min(args.window, n)
+                pos, cap = tr.learner.buffer.pos, tr.learner.buffer.capacity
+                parts = {f"newest {w}": (pos - 1 - torch.arange(w)) % cap,
+                         "whole buffer": torch.randint(n, (20_000,)),
+                         f"oldest {w}": (pos - n + torch.arange(w)) % cap}
+                for name, idx in parts.items():
+                    st = logit_stats(tr, idx)
+                    print(f"{session.name:22s} {name:13s} log pi {fmt(st['log_pi'])} | z {fmt(st['z'])} | "
+                          f"BCE {st['bce_policy']:6.2f}  mean D {st['D_mean']:.2f}")
+            finally:
+                tr.recorder.close()
+
+
+if __name__ == "__main__":
+    main()
