@@ -441,6 +441,7 @@ def test_transfer_study_passes_sac_set_to_every_run(tiny_study, tmp_path, monkey
     assert res["name"] == name and (tmp_path / "docs" / "results" / f"transfer_ml5_{name}.md").is_file()
     for bad, says in ((["--sac-set", "sac_cql_weight=x"], "sac_cql_weight=x"),
                       (["--sac-set", "no_such=1"], "no_such=1"),
+                      (["--sac-set", "sac_disc_window=100"], "trains no discriminator"),
                       (["--learner", "ppo", "--sac-set", "sac_cql_weight=1"], "--learner ppo"),
                       (["--sac-set", "sac_cql_weight=1", "--learned-run", "x"], "--learned-run")):
         with pytest.raises(SystemExit, match=re.escape(says)):

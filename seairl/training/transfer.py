@@ -88,7 +88,9 @@ class TransferOptions:
         for kv in self.sac_set:
             k, sep, v = str(kv).partition("=")
             k = k.strip().replace("-", "_")
-            fields = [f for f in SAC_ONLY if f != "sac_disc_window"]      # the transfer phase has no discriminator
+            fields = [f for f in SAC_ONLY if f != "sac_disc_window"]
+            if k == "sac_disc_window":
+                raise ConfigError(f"--sac-set {kv!r}: the transfer phase trains no discriminator (its reward is frozen)")
             if not sep or k not in fields:
                 raise ConfigError(f"--sac-set {kv!r}: expected FIELD=VALUE with FIELD one of {', '.join(fields)}")
             kind = str(types[k])
