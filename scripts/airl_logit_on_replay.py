@@ -42,12 +42,8 @@ def copy_last_checkpoint(session: Path, into: Path) -> Path:
 
 
 def logit_stats(tr: Trainer, idx: torch.Tensor) -> dict:
-    m, buf = tr.models, tr.learner.buffer
-    rows = {k: v[idx] for k, v in buf.data.items()}
-    rows["c1h"], rows["cn1h"] = m.one_hot(rows["c"]), m.one_hot(rows["c_next"])
-    rows["n"] = len(idx)
+    rows = tr.learner.as_rows({k: v[idx] for k, v in tr.learner.buffer.data.items()})
     with torch.no_grad():
-        rows["logp"] = m.policy.log_prob(rows["a"], rows["s"], rows["c1h"])
         b = transitions(rows, log_pi=True)
         z = tr.reward.logit(b)
     q = torch.tensor(QUANTILES)
@@ -67,12 +63,11 @@ def main(argv=None) -> None:
         with tempfile.TemporaryDirectory() as tmp:
             tr = Trainer.resume(copy_last_checkpoint(session, Path(tmp)), progress=False)
             try:
-                n = len(tr.learner.buffer)
-                w = min(args.window, n)
-                pos, cap = tr.learner.buffer.pos, tr.learner.buffer.capacity
-                parts = {f"newest {w}": (pos - 1 - torch.arange(w)) % cap,
-                         "whole buffer": torch.randint(n, (20_000,)),
-                         f"oldest {w}": (pos - n + torch.arange(w)) % cap}
+                buf = tr.learner.buffer
+                n, w = len(buf), min(args.window, len(buf))
+                order = buf.newest(n)                      # newest first
+                parts = {f"newest {w}": order[:w], "whole buffer": order[torch.randint(n, (20_000,))],
+                         f"oldest {w}": order[n - w:]}
                 for name, idx in parts.items():
                     st = logit_stats(tr, idx)
                     print(f"{session.name:22s} {name:13s} log pi {fmt(st['log_pi'])} | z {fmt(st['z'])} | "

@@ -108,10 +108,14 @@ class ReplayBuffer:
         """``n`` rows drawn uniformly (with replacement) from the whole buffer, or with ``newest`` > 0
         from its ``newest`` most recently added rows only (all of them while it holds fewer)."""
         if newest > 0 and newest < self.size:
-            idx = (self.pos - 1 - torch.randint(newest, (n,), generator=generator)) % self.capacity
+            idx = self.newest(newest)[torch.randint(newest, (n,), generator=generator)]
         else:
             idx = torch.randint(self.size, (n,), generator=generator)
         return {k: v[idx] for k, v in self.data.items()}
+
+    def newest(self, k: int) -> torch.Tensor:
+        """Positions of the ``k`` most recently added rows (at most ``size``), newest first."""
+        return (self.pos - 1 - torch.arange(min(k, self.size))) % self.capacity
 
     def state_dict(self) -> dict:
         """The filled rows in insertion order (oldest first), so a resumed run writes on after them."""
@@ -187,10 +191,13 @@ class SAC:
         """``n`` replayed transitions as flat rows (with one-hot ``c1h``/``cn1h``, ``n`` and, with
         ``log_pi``, the *current* π's ``logp`` of their actions: what the AIRL logit and l_I need,
         Eqs. 9-10); ``newest`` > 0: from the buffer's newest ``newest`` transitions only."""
+        return self.as_rows(self.buffer.sample(n, self.generator, newest), log_pi)
+
+    def as_rows(self, rows: dict, log_pi: bool = True) -> dict:
+        """Buffer rows as :meth:`sample` returns them (one-hot c, ``n``, the current π's ``logp``)."""
         m = self.models
-        rows = self.buffer.sample(n, self.generator, newest)
         rows["c1h"], rows["cn1h"] = m.one_hot(rows["c"]), m.one_hot(rows["c_next"])
-        rows["n"] = n
+        rows["n"] = len(rows["s"])
         if log_pi:
             with torch.no_grad():
                 rows["logp"] = self.policy.log_prob(rows["a"], rows["s"], rows["c1h"])

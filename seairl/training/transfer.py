@@ -84,11 +84,10 @@ class TransferOptions:
 
         from ..core.config import RANGES, SAC_ONLY, ConfigError, TrainConfig, check_range
         types = {f.name: f.type for f in dc.fields(TrainConfig)}
-        out = {}
+        out, fields = {}, [f for f in SAC_ONLY if f != "sac_disc_window"]     # no discriminator here
         for kv in self.sac_set:
             k, sep, v = str(kv).partition("=")
             k = k.strip().replace("-", "_")
-            fields = [f for f in SAC_ONLY if f != "sac_disc_window"]
             if k == "sac_disc_window":
                 raise ConfigError(f"--sac-set {kv!r}: the transfer phase trains no discriminator (its reward is frozen)")
             if not sep or k not in fields:
