@@ -133,7 +133,8 @@ def run_one(args, algo: str, learner: str, seed: int) -> str:
     return f"{root.name}: exit {rc}"
 
 
-DIAGNOSTICS = ("sac/alpha", "sac/q_mean", "losses/entropy", "policy/log_std_mean", "reward/r_hat_mean")
+DIAGNOSTICS = ("sac/alpha", "sac/q_mean", "losses/entropy", "policy/log_std_mean", "reward/r_hat_mean",
+               "reward/absorbing_r_hat")
 """Logged values kept per seed (their last value, ``last_logged``) so a results file shows how a run
 ended (a learned temperature that ran away, critics that diverged) after its sessions are gone."""
 

@@ -215,6 +215,7 @@ class Discriminator:
                                                               terminal=expert.terminal[all_ei])))
         weight = torch.cat([torch.ones(B), w_abs]) if nA else None
         G = min(B, EB)          # gradient-penalty pairs per update: policy rows 0..G, expert rows 0..G
+        gp_abs = bool(nA) and cfg.grad_penalty_absorbing    # (+ the absorbing rows B..B+nA)
         fs = s.shape[-1]
         reward_of_rows = lambda x: reward.base(x[:, :fs], x[:, fs:fs + act_dim], x[:, fs + act_dim:])  # noqa: E731
         stats = {}
@@ -228,16 +229,24 @@ class Discriminator:
             if cfg.logit_l2 > 0:
                 loss_d = loss_d + cfg.logit_l2 * (z_E.pow(2).mean() + z_pi.pow(2).mean())
             if cfg.grad_penalty > 0:    # on r_ξ's input (the airl offset is a constant here)
-                x = {k: R[k][u] for k in ("s", "a", "c")}
-                x_pi = torch.cat([x["s"][:G], x["a"][:G], x["c"][:G]], -1)
-                x_E = torch.cat([x["s"][B + nA:B + nA + G], x["a"][B + nA:B + nA + G], x["c"][B + nA:B + nA + G]], -1)
-                gp = L.gradient_penalty(reward_of_rows, x_E, x_pi, torch.rand(G, 1, generator=gen))
+                x = torch.cat([R[k][u] for k in ("s", "a", "c")], -1)
+                x_pi, x_E, gp_w = x[:G], x[B + nA:B + nA + G], None
+                if gp_abs:        # + the absorbing self-loops, each paired with an expert row, weighted as in the BCE
+                    x_pi = torch.cat([x_pi, x[B:B + nA]])
+                    x_E = torch.cat([x_E, x[B + nA + torch.arange(nA) % EB]])
+                    gp_w = torch.cat([torch.ones(G), w_abs])
+                gp = L.gradient_penalty(reward_of_rows, x_E, x_pi, torch.rand(len(x_pi), 1, generator=gen),
+                                        weight=gp_w)
                 loss_d = loss_d + cfg.grad_penalty * gp
                 stats["losses/grad_penalty"] = finite("grad_penalty", gp, iteration)
             self.opt.zero_grad(); loss_d.backward(); self.opt.step()
         if cfg.disc_replay > 1:
             self.replay = ([{k: f[k] for k in self.REPLAY_KEYS}] + self.replay)[: cfg.disc_replay - 1]
         with torch.no_grad():
+            if cfg.absorbing:     # r̂ per step at s_a (mean over the sub-tasks): the tail a termination earns
+                K = m.latent_dim
+                r_abs = reward.absorbing_value(torch.eye(K) if K else torch.zeros(1, 0)) * (1.0 - reward.gamma)
+                stats["reward/absorbing_r_hat"] = float(r_abs.mean())
             return {"losses/discriminator": losses[-1], "losses/discriminator_first": losses[0], **stats,
                     "reward/D_expert": float(torch.sigmoid(z_E).mean()),
                     "reward/D_policy": float(torch.sigmoid(z_pi).mean())}

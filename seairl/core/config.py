@@ -219,6 +219,14 @@ class TrainConfig:
     grad_penalty: float = 0.0
     """Weight of the WGAN-GP gradient penalty on the discriminator (E[(‖∇ r_ξ‖ − 1)²] at random
     interpolates of expert and policy (s, a, c) rows; DAC uses 10). 0 = off."""
+    grad_penalty_absorbing: bool = False
+    """With ``grad_penalty`` and an absorbing state: the penalty's policy side also takes the absorbing
+    self-loops s_a → s_a that the BCE sees, weighted as there (DAC's padding), so the logit at s_a is held
+    Lipschitz to the expert's too. Off = the penalty on ordinary policy rows only (every number committed
+    before 2026-12-18). Without it nothing bounds the logit at s_a, which D only ever sees as policy: GAIL's
+    −log(1 − D) stops at 0 there, but the AIRL presets' f is the logit itself, and at the end of their SAC
+    sessions r̂(s_a) was −32…−92 per step, V(s_a) = r̂(s_a)/(1 − γ) = −3,200…−9,200 (Hopper and Walker2d
+    few-demonstration runs, EAIRL and SEAIRL; living steps −3…+10)."""
     logit_l2: float = 0.0
     """Weight of an L2 penalty on the discriminator's logits (mean z² over expert and policy rows);
     what `grad_penalty` meant before 2026-12-15. 0 = off."""
@@ -554,6 +562,10 @@ def validate(cfg: TrainConfig) -> None:
     if cfg.learner == "ppo" and cfg.minibatch_size > cfg.num_envs * cfg.rollout_steps:
         raise ConfigError(f"--minibatch-size {cfg.minibatch_size} exceeds the rollout batch "
                           f"--num-envs x --rollout-steps = {cfg.num_envs * cfg.rollout_steps}")
+    if cfg.grad_penalty_absorbing and not (cfg.grad_penalty > 0 and cfg.absorbing):
+        raise ConfigError(f"--grad-penalty-absorbing extends the gradient penalty to the absorbing state's rows: it "
+                          f"needs --grad-penalty > 0 (got {cfg.grad_penalty:g}) and --absorbing (got "
+                          f"{'--absorbing' if cfg.absorbing else '--no-absorbing'})")
     if cfg.algo not in PRESETS:         # (a config.json is not checked against the Literal types)
         raise ConfigError(f"unknown algo {cfg.algo!r}; valid: {', '.join(ALL_ALGOS)}")
     for k, v in PRESETS[cfg.algo].items():

@@ -50,17 +50,20 @@ def discriminator_loss(expert_logit: torch.Tensor, policy_logit: torch.Tensor,
 
 
 def gradient_penalty(fn, x_expert: torch.Tensor, x_policy: torch.Tensor, alpha: torch.Tensor,
-                     target: float = 1.0) -> torch.Tensor:
+                     target: float = 1.0, weight: torch.Tensor | None = None) -> torch.Tensor:
     """WGAN-GP's penalty (Gulrajani et al. 2017; DAC, Kostrikov et al. 2019, weight 10):
 
     E[(‖∇_x̂ fn(x̂)‖₂ − target)²] at x̂ = α x_E + (1 − α) x_π, α ~ U(0, 1) per row,
 
     which keeps the discriminator's logit Lipschitz along the lines between expert and policy
     samples (Orsini et al. 2021: a Lipschitz discriminator matters for adversarial imitation).
-    ``fn`` maps rows [n, d] to logits [n]; the graph is kept so the penalty trains fn."""
+    ``fn`` maps rows [n, d] to logits [n]; the graph is kept so the penalty trains fn. ``weight``
+    [n] makes the expectation a weighted mean over the pairs (the policy side's weights, as in
+    :func:`discriminator_loss`)."""
     x = (alpha * x_expert + (1 - alpha) * x_policy).detach().requires_grad_(True)
     (g,) = torch.autograd.grad(fn(x).sum(), x, create_graph=True)
-    return ((g.norm(dim=-1) - target) ** 2).mean()
+    pen = (g.norm(dim=-1) - target) ** 2
+    return pen.mean() if weight is None else (weight / weight.sum() * pen).sum()
 
 
 def gail_reward(logit: torch.Tensor, form: str = "neg_log_one_minus_d") -> torch.Tensor:
