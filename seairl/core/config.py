@@ -224,9 +224,10 @@ class TrainConfig:
     self-loops s_a → s_a that the BCE sees, weighted as there (DAC's padding), so the logit at s_a is held
     Lipschitz to the expert's too. Off = the penalty on ordinary policy rows only (every number committed
     before 2026-12-18). Without it nothing bounds the logit at s_a, which D only ever sees as policy: GAIL's
-    −log(1 − D) stops at 0 there, but the AIRL presets' f is the logit itself, and at the end of their SAC
-    sessions r̂(s_a) was −32…−92 per step, V(s_a) = r̂(s_a)/(1 − γ) = −3,200…−9,200 (Hopper and Walker2d
-    few-demonstration runs, EAIRL and SEAIRL; living steps −3…+10)."""
+    reward −log(1 − D) stops at 0 there, but the AIRL presets' reward f = z + log π falls with the logit z
+    without bound: at the end of their SAC sessions r̂(s_a) was −32…−92 per step, V(s_a) = r̂(s_a)/(1 − γ)
+    = −3,200…−9,200 (Hopper and Walker2d few-demonstration runs, EAIRL and SEAIRL; living steps −3…+10 on
+    average)."""
     logit_l2: float = 0.0
     """Weight of an L2 penalty on the discriminator's logits (mean z² over expert and policy rows);
     what `grad_penalty` meant before 2026-12-15. 0 = off."""
