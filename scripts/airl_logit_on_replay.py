@@ -1,6 +1,8 @@
 """The AIRL logit z = f − log π (Eq. 10) on a finished SAC session's replayed policy rows, the way its
 discriminator saw them (log π of the *current*, i.e. final, π), over the buffer's newest rows, all of
-it and its oldest rows; for GAIL sessions z = r_ξ (no log π). Reads a copy of the session's last
+it and its oldest rows; for GAIL sessions z = r_ξ (no log π). Then what a termination earns: r̂ per
+step at the absorbing state s_a and its value V(s_a) = r̂(s_a)/(1 − γ), beside r̂ on the newest rows that
+did not terminate (``grad_penalty_absorbing``'s docstring). Reads a copy of the session's last
 checkpoint and replay buffer in a temporary folder: the session itself is never opened for writing.
 
     .venv/bin/python scripts/airl_logit_on_replay.py sessions/bench-sac-walker-4x20/eairl-sac-s0 [...]
@@ -51,6 +53,17 @@ def logit_stats(tr: Trainer, idx: torch.Tensor) -> dict:
             "bce_policy": float(torch.nn.functional.softplus(z).mean()), "D_mean": float(torch.sigmoid(z).mean())}
 
 
+def absorbing_stats(tr: Trainer, idx: torch.Tensor) -> dict:
+    """r̂ (unscaled) on the rows ``idx`` that did not terminate, and at s_a (mean over the sub-tasks)."""
+    rows = tr.learner.as_rows({k: v[idx] for k, v in tr.learner.buffer.data.items()})
+    b = transitions(rows)
+    r, term = tr.reward.r_hat(b), b.terminal.bool()
+    K = tr.models.latent_dim
+    value = float(tr.reward.absorbing_value(torch.eye(K) if K else torch.zeros(1, 0)).mean())
+    return {"living": float(r[~term].mean()), "terminal": int(term.sum()), "value": value,
+            "absorbing": value * (1.0 - tr.reward.gamma)}
+
+
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("sessions", nargs="+", type=Path)
@@ -72,6 +85,10 @@ def main(argv=None) -> None:
                     st = logit_stats(tr, idx)
                     print(f"{session.name:22s} {name:13s} log pi {fmt(st['log_pi'])} | z {fmt(st['z'])} | "
                           f"BCE {st['bce_policy']:6.2f}  mean D {st['D_mean']:.2f}")
+                ab = absorbing_stats(tr, order[:w])
+                print(f"{session.name:22s} r_hat per step: living {ab['living']:.2f} (newest {w}, "
+                      f"{ab['terminal']} terminal), absorbing s_a {ab['absorbing']:.2f}; V(s_a) {ab['value']:.0f}; "
+                      f"sigma {tr.reward.sigma:.2f}")
             finally:
                 tr.recorder.close()
 
