@@ -38,7 +38,7 @@ REFERENCE = Path(__file__).parent / "data" / "equivalence.json"
 RTOL, ATOL = 1e-5, 1e-6
 CASES = [("gail", "hopper"), ("digail", "hopper"), ("eairl", "hopper"), ("seairl", "hopper"),
          ("seairl", "ml5")]
-SKIP_KEYS = ("wall_time", "time/", "reward/env_mean")   # reward/env_mean: a diagnostic added after the reference
+SKIP_KEYS = ("wall_time", "time/", "reward/env_mean", "reward/absorbing_r_hat")   # diagnostics added after the reference
 ML5_SCENARIOS = ("door-unlock-v3",)
 
 
