@@ -55,13 +55,11 @@ def logit_stats(tr: Trainer, idx: torch.Tensor) -> dict:
 
 def absorbing_stats(tr: Trainer, idx: torch.Tensor) -> dict:
     """r̂ (unscaled) on the rows ``idx`` that did not terminate, and at s_a (mean over the sub-tasks)."""
-    rows = tr.learner.as_rows({k: v[idx] for k, v in tr.learner.buffer.data.items()})
-    b = transitions(rows)
+    b = transitions(tr.learner.as_rows({k: v[idx] for k, v in tr.learner.buffer.data.items()}, log_pi=False))
     r, term = tr.reward.r_hat(b), b.terminal.bool()
-    K = tr.models.latent_dim
-    value = float(tr.reward.absorbing_value(torch.eye(K) if K else torch.zeros(1, 0)).mean())
-    return {"living": float(r[~term].mean()), "terminal": int(term.sum()), "value": value,
-            "absorbing": value * (1.0 - tr.reward.gamma)}
+    absorbing = tr.reward.absorbing_r_hat()
+    return {"living": float(r[~term].mean()), "terminal": int(term.sum()), "absorbing": absorbing,
+            "value": absorbing / (1.0 - tr.reward.gamma)}
 
 
 def main(argv=None) -> None:

@@ -243,10 +243,8 @@ class Discriminator:
         if cfg.disc_replay > 1:
             self.replay = ([{k: f[k] for k in self.REPLAY_KEYS}] + self.replay)[: cfg.disc_replay - 1]
         with torch.no_grad():
-            if cfg.absorbing:     # r̂ per step at s_a (mean over the sub-tasks): the tail a termination earns
-                K = m.latent_dim
-                r_abs = reward.absorbing_value(torch.eye(K) if K else torch.zeros(1, 0)) * (1.0 - reward.gamma)
-                stats["reward/absorbing_r_hat"] = float(r_abs.mean())
+            if cfg.absorbing:     # r̂ per step at s_a: the tail a termination earns
+                stats["reward/absorbing_r_hat"] = reward.absorbing_r_hat()
             return {"losses/discriminator": losses[-1], "losses/discriminator_first": losses[0], **stats,
                     "reward/D_expert": float(torch.sigmoid(z_E).mean()),
                     "reward/D_policy": float(torch.sigmoid(z_pi).mean())}

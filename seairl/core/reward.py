@@ -133,6 +133,12 @@ class Reward:
         r = self.r_hat(Transitions(s_abs, torch.zeros(n, m.act_dim), c1h, s_abs, c1h))
         return r / (1.0 - self.gamma)
 
+    @torch.no_grad()
+    def absorbing_r_hat(self) -> float:
+        """r̂ per step at s_a, mean over the sub-tasks (what each step of a termination's tail earns, unscaled)."""
+        K = self.models.latent_dim
+        return float(self.absorbing_value(torch.eye(K) if K else torch.zeros(1, 0)).mean()) * (1.0 - self.gamma)
+
     def update_scale(self, r_hat: torch.Tensor) -> None:
         """Move the running σ with a rollout's r̂ (:func:`seairl.core.losses.running_scale`; only with
         ``normalize_rewards``)."""
