@@ -111,3 +111,18 @@ def test_posterior_width_is_its_own_field():
     assert widths(m.posterior.net) == [8, 3] and widths(m.policy.mean_net) == [32, 32, 2]
     with pytest.raises(ConfigError, match="--posterior-hidden"):
         preset("seairl", suite="ml5", posterior_hidden=(0,))
+
+
+def test_tanh_is_tanh_with_exact_first_and_second_derivatives():
+    """The networks' Tanh (2·sigmoid(2x) − 1, faster than torch's CPU tanh) is tanh: values within
+    2·10⁻⁷ in float32 over ±20 (saturating to exactly ±1), the gradient 1 − tanh², and the second
+    derivative the gradient penalty's double backward needs (gradgradcheck in float64)."""
+    from seairl.core.networks import Tanh, mlp
+    x = torch.linspace(-20, 20, 40001)
+    assert (Tanh()(x) - torch.tanh(x)).abs().max() <= 2e-7
+    assert Tanh()(torch.tensor([-1e4, 1e4])).tolist() == [-1.0, 1.0]
+    xg = torch.linspace(-6, 6, 101, dtype=torch.float64, requires_grad=True)
+    g, = torch.autograd.grad(Tanh()(xg).sum(), xg)
+    assert torch.allclose(g, 1 - torch.tanh(xg.detach()) ** 2, atol=1e-12)
+    assert torch.autograd.gradgradcheck(Tanh(), (xg[::10].detach().clone().requires_grad_(True),))
+    assert isinstance(mlp(3, (4,), 1)[1], torch.nn.Tanh)      # NumpyActor and old state dicts read it

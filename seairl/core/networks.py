@@ -16,7 +16,18 @@ from torch.distributions import Normal
 LOG_2PI = math.log(2 * math.pi)
 
 
-def mlp(inp: int, hidden: tuple[int, ...], out: int, act=nn.Tanh) -> nn.Sequential:
+class Tanh(nn.Tanh):
+    """tanh as 2·sigmoid(2x) − 1: the same function (|difference| ≤ 2·10⁻⁷ in float32), plain autograd ops
+    (so the gradient penalty's double backward is exact). torch's own CPU tanh calls MKL VML's
+    high-accuracy vsTanh, measured on this project's 2-core AMD machine at 11 % of an EAIRL + SAC Hopper training process
+    (py-spy --native) and 4× slower than sigmoid on [256, 256] (forward + backward: 1.6×). A subclass of
+    ``nn.Tanh``: no parameters, the same state dicts, and :class:`seairl.core.actor.NumpyActor` reads it."""
+
+    def forward(self, x: torch.Tensor) -> torch.Tensor:
+        return torch.sigmoid(x * 2.0) * 2.0 - 1.0
+
+
+def mlp(inp: int, hidden: tuple[int, ...], out: int, act=Tanh) -> nn.Sequential:
     layers, d = [], inp
     for h in hidden:
         layers += [nn.Linear(d, h), act()]
