@@ -348,6 +348,9 @@ def test_sac_bench_trains_reports_and_has_the_bc_floor(demo_dir, tmp_path):
     m = pd.read_parquet(tmp_path / "s" / "gail-sac-s0" / "metrics.parquet").dropna(subset=["eval/success_rate"])
     assert res["metric"] == "success" and rows[("gail", "sac")]["final"] == [m["eval/success_rate"].iloc[-1]]
     assert res["target"] == 0.9                                    # a success rate, not 0.9 × the expert's return
+    from seairl.data.demos import demos_digest
+    assert res["demos_digest"] == demos_digest(demo_dir / "ml5_demos.npz")      # which demonstrations, checkably
+    assert res["demos_digest"] in (tmp_path / "res.md").read_text()
     # at equal wall time: the fastest row's median session time, so its own score there is its final one
     assert res["equal_wall_s"] == rows[("gail", "sac")]["wall_s"][0]
     assert rows[("gail", "sac")]["at_equal_wall"] == rows[("gail", "sac")]["final"]

@@ -142,7 +142,7 @@ ended (a learned temperature that ran away, critics that diverged) after its ses
 def summarise(args) -> dict:
     import pandas as pd
 
-    from seairl.data.demos import expert_level
+    from seairl.data.demos import demos_digest, expert_level
     from seairl.envs import get_suite
 
     expert = expert_level(args.demos) or {}
@@ -152,8 +152,8 @@ def summarise(args) -> dict:
     out = {"suite": args.suite, "steps": args.steps, "init": args.init, "metric": metric, "target_fraction": args.target,
            "target": float(target), "expert_return": expert.get("mean_return"),
            "expert_success": expert.get("mean_success"), "extra": args.extra, "sac_extra": args.sac_extra,
-           "demos": args.demos, "evals": args.evals, "eval_episodes": args.eval_episodes,
-           "command": args.command,
+           "demos": args.demos, "demos_digest": demos_digest(args.demos) if Path(args.demos).is_file() else None,
+           "evals": args.evals, "eval_episodes": args.eval_episodes, "command": args.command,
            "machine": f"{platform.machine()}, {os.cpu_count()} cores", "rows": []}
     evals = []                                  # per row, per seed: its [wall_time, score] evaluations
     for algo, learner in pairs(args):
@@ -219,6 +219,9 @@ def write_md(res: dict, path: Path) -> None:
              "(sessions run side by side, so wall times "
              f"are under a shared load). Score: the evaluation {what}. {level} Final = the last checkpoint's "
              f"evaluation (no best-checkpoint picking); mean ± std over seeds."
+             + (f" Demonstrations: `{res['demos']}`, digest of the arrays {res['demos_digest']} (the same command on "
+                "another machine can make other demonstrations: compare digests before comparing results)."
+                if res.get("demos_digest") else "")
              + (f" At equal wall time = each session's last evaluation within {wall / 60:.1f} min of its start "
                 "(the fastest row's median session time, pretraining included)." if wall else ""), "",
              f"Options for every session: `{res['extra'] or '(none)'}`"
