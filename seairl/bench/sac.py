@@ -142,8 +142,10 @@ ended (a learned temperature that ran away, critics that diverged) after its ses
 def summarise(args) -> dict:
     import pandas as pd
 
-    from seairl.data.demos import demos_digest, expert_level
+    from seairl.data.demos import expert_level
     from seairl.envs import get_suite
+
+    from .pretrain import digest_of
 
     expert = expert_level(args.demos) or {}
     metric = get_suite(args.suite).metric
@@ -152,7 +154,7 @@ def summarise(args) -> dict:
     out = {"suite": args.suite, "steps": args.steps, "init": args.init, "metric": metric, "target_fraction": args.target,
            "target": float(target), "expert_return": expert.get("mean_return"),
            "expert_success": expert.get("mean_success"), "extra": args.extra, "sac_extra": args.sac_extra,
-           "demos": args.demos, "demos_digest": demos_digest(args.demos) if Path(args.demos).is_file() else None,
+           "demos": args.demos, "demos_digest": digest_of(args.demos),
            "evals": args.evals, "eval_episodes": args.eval_episodes, "command": args.command,
            "machine": f"{platform.machine()}, {os.cpu_count()} cores", "rows": []}
     evals = []                                  # per row, per seed: its [wall_time, score] evaluations
