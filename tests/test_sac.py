@@ -128,7 +128,7 @@ def test_replay_buffer_ring_and_state_round_trip():
         v = torch.arange(lo, hi, dtype=torch.float32)
         return {"s": v[:, None].repeat(1, 2), "a": v[:, None], "c": torch.zeros(n, dtype=torch.long),
                 "s_next": v[:, None].repeat(1, 2), "c_next": torch.zeros(n, dtype=torch.long),
-                "terminal": torch.zeros(n), "log_q": torch.zeros(n), "steps_left": v, "env_reward": v}
+                "terminal": torch.zeros(n), "log_q": torch.zeros(n), "steps_left": v, "env_reward": v, "logp": -v}
     buf.add(rows(0, 3))
     buf.add(rows(3, 7))              # 7 rows into 5: 0 and 1 overwritten
     assert len(buf) == 5
@@ -178,6 +178,55 @@ def test_the_discriminator_reads_the_newest_window_and_sac_the_whole_buffer(demo
     assert len(calls) >= 4 and [c[0] for c in calls] == [48, 0] * (len(calls) // 2)    # per iteration: D, then SAC
     assert all(inside for newest, _, inside in calls if newest)
     assert not all(inside for newest, size, inside in calls if not newest and size > 48)   # SAC: the whole buffer
+
+
+def test_the_discriminator_takes_the_collecting_policys_log_pi_with_sac_disc_log_pi_behaviour(demo_dir, tmp_path):
+    """``sac_disc_log_pi``: the buffer keeps each action's log π at collection; with ``behaviour`` the
+    AIRL logit's policy rows read it (``current``, the default: the current π's), while Ω/Φ's l_I and
+    SAC's reward rows are unchanged. A buffer written without it loads as NaN, which ``behaviour``
+    refuses on resume unless --fresh-buffer. Options refused where they mean nothing."""
+    from seairl.training.trainer import Trainer
+
+    for mode in ("current", "behaviour"):
+        cfg = tiny_config("eairl", "hopper", demo_dir, tmp_path, learner="sac", steps=3 * 2 * 32, sac_warmup_steps=64,
+                          sac_batch=32, disc_batch=32, sac_utd=0.25, sac_disc_log_pi=mode, session=f"eairl-{mode}")
+        tr = Trainer(cfg, progress=False)
+        buf, plain_update, calls = tr.learner.buffer, tr.discriminator.update, []
+
+        def update(f, expert, iteration, updates=None, tr=tr, plain=plain_update, calls=calls):
+            with torch.no_grad():
+                current = tr.models.policy.log_prob(f["a"], f["s"], f["c1h"])
+            calls.append((f["logp"].clone(), f["logp_behaviour"].clone(), current))
+            return plain(f, expert, iteration, updates)
+        tr.discriminator.update = update
+        tr.train()
+        stored = buf.data["logp"][: buf.size]
+        assert buf.has_all("logp") and stored.abs().sum() > 0
+        assert len(calls) == 3            # every iteration: the buffer holds the warm-up's 64 from the first
+        for i, (logp, behaviour, current) in enumerate(calls):
+            # the behaviour rows are the buffer's own: each drawn value is one stored at collection
+            assert (behaviour[:, None] == stored[None]).any(-1).all()
+            assert torch.allclose(logp, behaviour if mode == "behaviour" else current)
+            assert (i == 0) == torch.allclose(behaviour, current)      # π moves after the first update
+    # a buffer file from before the field: NaN there, and resuming `behaviour` on it is refused
+    root = tmp_path / "eairl-behaviour"
+    path = sorted((root / "replay").glob("buffer-*.pt"))[-1]
+    st = torch.load(path, weights_only=True)
+    del st["rows"]["logp"]
+    torch.save(st, path)
+    old = ReplayBuffer(10_000)
+    old.load_state_dict(st)
+    assert len(old) == 3 * 2 * 32 and not old.has_all("logp") and old.has_all("s")
+    with pytest.raises(ReplayBufferError, match="without the log π.*--sac-disc-log-pi behaviour.*--fresh-buffer"):
+        Trainer.resume(root, progress=False, steps=4 * 2 * 32)
+    assert len(Trainer.resume(root, progress=False, steps=4 * 2 * 32, fresh_buffer=True).learner.buffer) == 0
+    Trainer.resume(tmp_path / "eairl-current", progress=False, steps=4 * 2 * 32)      # `current` needs none
+    with pytest.raises(ConfigError, match=r"--sac-disc-log-pi behaviour.*--algo gail.*no log π"):
+        preset("gail", suite="hopper", learner="sac", sac_disc_log_pi="behaviour")
+    with pytest.raises(ConfigError, match=r"--sac-disc-log-pi is an option of --learner sac"):
+        preset("eairl", suite="hopper", sac_disc_log_pi="behaviour")
+    with pytest.raises(ConfigError, match=r"--sac-disc-log-pi 'newest' is unknown"):
+        preset("eairl", suite="hopper", learner="sac", sac_disc_log_pi="newest")
 
 
 def test_the_other_learners_options_are_refused_naming_both():

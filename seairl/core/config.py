@@ -205,6 +205,14 @@ class TrainConfig:
     to −20…−150 (EAIRL, Walker2d, 100k steps: median −17 over the whole buffer, +1.7 over its newest 5,000),
     so z ≫ 0 and D calls those rows expert whatever r_ξ does (its loss on them 27 nats, 2.5 on the newest
     5,000). A window keeps D to actions the current π could have taken. GAIL's logit has no log π."""
+    sac_disc_log_pi: Literal["current", "behaviour"] = "current"
+    """--learner sac, AIRL presets: whose log π the discriminator's logit z = f − log π (Eq. 10) takes on
+    replayed policy rows. ``current`` (off-policy AIRL's choice): the current π's, which on actions of
+    past policies is far below what the current π gives its own (Hopper, EAIRL 4×20, 100k steps: mean
+    −11.6, 10 % below −29, against +1.2 on the expert's actions), so z ≫ 0 there and D calls the
+    policy's rows expert (mean D 0.71 on the buffer, 0.14 on the expert). ``behaviour``: the log π each
+    row was collected with (stored in the buffer), as on-policy AIRL reads its rollout's; the expert's
+    rows keep the current π's. r̂ = f is unchanged, so is Ω/Φ's l_I (the current π's)."""
     sac_critic_layernorm: bool = False
     """--learner sac: LayerNorm after every hidden layer of the twin critics (before the ReLU), as in
     RLPD (Ball et al. 2023): bounds Q off the replayed actions (off = the plain MLP of SAC/DAC)."""
@@ -394,8 +402,10 @@ PPO_ONLY = ("lr", "ppo_epochs", "minibatch_size", "clip", "value_coef", "max_gra
 """Options only --learner ppo reads (SAC replays from its buffer: no disc_replay)."""
 SAC_ONLY = ("sac_lr", "sac_batch", "sac_buffer", "sac_utd", "sac_warmup_steps", "sac_tau", "sac_alpha",
             "sac_init_alpha", "sac_target_entropy", "sac_actor_lr", "sac_critic_layernorm", "sac_cql_weight",
-            "sac_cql_samples", "sac_disc_window")
+            "sac_cql_samples", "sac_disc_window", "sac_disc_log_pi")
 """Options only --learner sac reads."""
+SAC_DISCRIMINATOR = ("sac_disc_window", "sac_disc_log_pi")
+"""The SAC options of the discriminator's replay (a transfer run, whose reward is frozen, has none)."""
 
 
 def preset_defaults(algo: str, init: str = "pretrained", learner: str = "ppo") -> dict:
@@ -563,6 +573,11 @@ def validate(cfg: TrainConfig) -> None:
     if cfg.learner == "ppo" and cfg.minibatch_size > cfg.num_envs * cfg.rollout_steps:
         raise ConfigError(f"--minibatch-size {cfg.minibatch_size} exceeds the rollout batch "
                           f"--num-envs x --rollout-steps = {cfg.num_envs * cfg.rollout_steps}")
+    if cfg.sac_disc_log_pi not in ("current", "behaviour"):
+        raise ConfigError(f"--sac-disc-log-pi {cfg.sac_disc_log_pi!r} is unknown; valid: current, behaviour")
+    if cfg.sac_disc_log_pi != "current" and cfg.reward_form != "airl":
+        raise ConfigError(f"--sac-disc-log-pi {cfg.sac_disc_log_pi} chooses the log π of the AIRL logit f − log π; "
+                          f"--algo {cfg.algo}'s discriminator (--reward-form {cfg.reward_form}) has no log π")
     if cfg.grad_penalty_absorbing and not (cfg.grad_penalty > 0 and cfg.absorbing):
         raise ConfigError(f"--grad-penalty-absorbing extends the gradient penalty to the absorbing state's rows: it "
                           f"needs --grad-penalty > 0 (got {cfg.grad_penalty:g}) and --absorbing (got "

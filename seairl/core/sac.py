@@ -42,11 +42,13 @@ from .config import ConfigError
 
 BUFFER_KEYS = {"s": torch.float32, "a": torch.float32, "c": torch.long, "s_next": torch.float32,
                "c_next": torch.long, "terminal": torch.float32, "log_q": torch.float32,
-               "steps_left": torch.float32, "env_reward": torch.float32}
+               "steps_left": torch.float32, "env_reward": torch.float32, "logp": torch.float32}
 """What one replayed transition holds: features s and s' (the absorbing state's where it terminated),
 the action as drawn, c and c' (indices), the terminal flag, log Q(c|·) at collection (λ_q log Q of
-r̂; Q is frozen), the steps left in the episode (the discriminator's absorbing weight) and the
-environment's own reward (for the oracle control only; no learned reward reads it)."""
+r̂; Q is frozen), the steps left in the episode (the discriminator's absorbing weight), the
+environment's own reward (for the oracle control only; no learned reward reads it) and the log π the
+action was drawn with (``sac_disc_log_pi`` behaviour; a buffer written before it was kept holds NaN
+there). Sampled rows call the last one ``logp_behaviour`` (:meth:`SAC.as_rows`)."""
 
 
 class TwinCritic(nn.Module):
@@ -126,10 +128,25 @@ class ReplayBuffer:
         return {"capacity": self.capacity, "rows": {k: v[order].clone() for k, v in self.data.items()}}
 
     def load_state_dict(self, st: dict) -> None:
-        self.__init__(int(st["capacity"]), self.keys)
+        """Rows of :meth:`state_dict`; a float key the file lacks (written by an earlier version, e.g.
+        ``logp``) is filled with NaN, so a reader that needs it can tell (:meth:`has_all`)."""
+        self.capacity = int(st["capacity"])
+        self.clear()
         rows = st["rows"]
         if rows and len(rows["s"]):
-            self.add(rows)
+            n = len(rows["s"])
+            missing = [k for k in self.keys if k not in rows]
+            if any(not self.keys[k].is_floating_point for k in missing):
+                raise KeyError(f"the replay buffer lacks {missing}")
+            self.add({**rows, **{k: torch.full((n,), math.nan) for k in missing}})
+
+    def clear(self) -> None:
+        """Empty (capacity and keys kept)."""
+        self.__init__(self.capacity, self.keys)
+
+    def has_all(self, key: str) -> bool:
+        """Whether every filled row holds ``key`` (not NaN: see :meth:`load_state_dict`)."""
+        return self.size == 0 or not bool(torch.isnan(self.data[key][: self.size]).any())
 
 
 class SAC:
@@ -194,10 +211,13 @@ class SAC:
         return self.as_rows(self.buffer.sample(n, self.generator, newest), log_pi)
 
     def as_rows(self, rows: dict, log_pi: bool = True) -> dict:
-        """Buffer rows as :meth:`sample` returns them (one-hot c, ``n``, the current π's ``logp``)."""
+        """Buffer rows as :meth:`sample` returns them (one-hot c, ``n``, the current π's ``logp``, the
+        collecting π's ``logp_behaviour``)."""
         m = self.models
         rows["c1h"], rows["cn1h"] = m.one_hot(rows["c"]), m.one_hot(rows["c_next"])
         rows["n"] = len(rows["s"])
+        if "logp" in rows:            # "logp" is always the current π's; the stored one is the behaviour's
+            rows["logp_behaviour"] = rows.pop("logp")
         if log_pi:
             with torch.no_grad():
                 rows["logp"] = self.policy.log_prob(rows["a"], rows["s"], rows["c1h"])

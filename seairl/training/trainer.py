@@ -54,7 +54,7 @@ from .recorder import SessionRecorder
 from ..core.reward import Reward
 from ..core.rollout import Batch, Collector
 from ..io.sessions import (ReplayBufferError, append_resume, list_checkpoints, load_checkpoint, read_config,
-                           read_replay)
+                           read_replay, replay_path)
 
 __all__ = ["Trainer", "TrainingDiverged"]
 
@@ -174,7 +174,7 @@ class Trainer:
         """Steps 2-4 for ``--learner sac`` (DAC): rollout ``b`` joins the replay buffer; once it holds
         ``sac_warmup_steps`` transitions, Ω and Φ, then r_ξ, learn on ``disc_updates`` minibatches of
         replayed transitions (the newest ``sac_disc_window`` only, if set) vs the expert (log π of the
-        current π in the AIRL logit, Eq. 10), the running σ moves with r̂ of the new rollout, and SAC
+        current π in the AIRL logit, Eq. 10, or on policy rows the collecting π's: ``sac_disc_log_pi``), the running σ moves with r̂ of the new rollout, and SAC
         takes ``sac_utd`` gradient steps per new transition on replayed minibatches (the whole buffer)
         whose reward is recomputed with the updated networks
         (:meth:`seairl.core.reward.Reward.policy_reward`, the one reward function)."""
@@ -188,6 +188,8 @@ class Trainer:
                        newest=cfg.sac_disc_window)
         if self.empowerment is not None:
             stats.update(self.empowerment.update(D, it))
+        if cfg.sac_disc_log_pi == "behaviour":      # D's logit on policy rows: the collecting π's log π
+            D = {**D, "logp": D["logp_behaviour"]}
         stats.update(self.discriminator.update(D, self.expert, it))
         with torch.no_grad():
             fresh = transitions(f)
@@ -335,12 +337,17 @@ class Trainer:
             if isinstance(tr.learner, SAC):
                 try:
                     tr.learner.load_buffer_state(read_replay(session_dir, tr.iteration))
+                    if cfg.sac_disc_log_pi == "behaviour" and not tr.learner.buffer.has_all("logp"):
+                        raise ReplayBufferError(f"the replay buffer {replay_path(session_dir, tr.iteration)} was "
+                                                f"written without the log π of its actions, which "
+                                                f"--sac-disc-log-pi behaviour reads")
                 except ReplayBufferError as e:
                     if not fresh_buffer:
                         raise ReplayBufferError(f"{e}; resume with an empty buffer (it refills, the first "
                                           f"sac_warmup_steps without updates) with "
                                           f"`seairl train --resume {session_dir} --fresh-buffer`") from None
                     print(f"{e}: going on with an empty replay buffer (--fresh-buffer)")
+                    tr.learner.buffer.clear()
                     fresh_buffer_used = True
             tr.expert = ExpertTransitions.label(tr.models, tr.demos, cfg.absorbing)
             tr.recorder.resume_rows(tr.iteration)

@@ -82,13 +82,13 @@ class TransferOptions:
         field; errors name --sac-set and the pair)."""
         import dataclasses as dc
 
-        from ..core.config import RANGES, SAC_ONLY, ConfigError, TrainConfig, check_range
+        from ..core.config import RANGES, SAC_DISCRIMINATOR, SAC_ONLY, ConfigError, TrainConfig, check_range
         types = {f.name: f.type for f in dc.fields(TrainConfig)}
-        out, fields = {}, [f for f in SAC_ONLY if f != "sac_disc_window"]     # no discriminator here
+        out, fields = {}, [f for f in SAC_ONLY if f not in SAC_DISCRIMINATOR]     # no discriminator here
         for kv in self.sac_set:
             k, sep, v = str(kv).partition("=")
             k = k.strip().replace("-", "_")
-            if k == "sac_disc_window":
+            if k in SAC_DISCRIMINATOR:
                 raise ConfigError(f"--sac-set {kv!r}: the transfer phase trains no discriminator (its reward is frozen)")
             if not sep or k not in fields:
                 raise ConfigError(f"--sac-set {kv!r}: expected FIELD=VALUE with FIELD one of {', '.join(fields)}")
