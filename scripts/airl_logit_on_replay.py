@@ -1,16 +1,26 @@
 """The AIRL logit z = f − log π (Eq. 10) on a finished SAC session's replayed policy rows, the way its
 discriminator saw them (log π of the *current*, i.e. final, π), over the buffer's newest rows, all of
-it and its oldest rows; for GAIL sessions z = r_ξ (no log π). Then what a termination earns: r̂ per
-step at the absorbing state s_a and its value V(s_a) = r̂(s_a)/(1 − γ), beside r̂ on the newest rows that
-did not terminate (``grad_penalty_absorbing``'s docstring). Reads a copy of the session's last
-checkpoint and replay buffer in a temporary folder: the session itself is never opened for writing.
+it and its oldest rows, and on the expert's rows; for GAIL sessions z = r_ξ (no log π). Then what a
+termination earns: r̂ per step at the absorbing state s_a and its value V(s_a) = r̂(s_a)/(1 − γ), beside
+r̂ on the newest rows that did not terminate (``grad_penalty_absorbing``'s docstring). Reads a copy of
+the session's last checkpoint and replay buffer in a temporary folder: the session itself is never
+opened for writing.
+
+``--refit-gp W [W ...]``: then, for each gradient-penalty weight W, r_ξ alone is trained on from the
+checkpoint's weights for ``--refit-iters`` of the session's discriminator updates (its ``disc_updates``
+minibatches of replayed rows vs the expert, as in training; π, Φ and the buffer frozen, the same seed
+for every W), and the same readings are printed: whether the discriminator *can* tell the expert from
+the policy under that penalty.
 
     .venv/bin/python scripts/airl_logit_on_replay.py sessions/bench-sac-walker-4x20/eairl-sac-s0 [...]
-        [--window 5000]
+        [--window 5000] [--refit-gp 10 1 0.1 0 --refit-iters 60]
 
-The numbers behind ``sac_disc_window``'s docstring (seairl/core/config.py) came from this script.
+The numbers behind ``sac_disc_window``'s and ``grad_penalty``'s docstrings (seairl/core/config.py) came
+from this script.
 """
 import argparse
+import copy
+import dataclasses
 import shutil
 import sys
 import tempfile
@@ -20,7 +30,8 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
-from seairl.core.adversarial import transitions  # noqa: E402
+from seairl.core.adversarial import Discriminator, transitions  # noqa: E402
+from seairl.core.reward import Transitions  # noqa: E402
 from seairl.io.sessions import list_checkpoints  # noqa: E402
 from seairl.training.trainer import Trainer  # noqa: E402
 
@@ -53,6 +64,51 @@ def logit_stats(tr: Trainer, idx: torch.Tensor) -> dict:
             "bce_policy": float(torch.nn.functional.softplus(z).mean()), "D_mean": float(torch.sigmoid(z).mean())}
 
 
+def expert_stats(tr: Trainer) -> dict:
+    """z on the expert's rows (label 1: BCE = softplus(−z)) and the share of (expert, newest policy)
+    pairs whose r_ξ ranks the expert's higher, over ``newest`` policy rows."""
+    m, E = tr.models, tr.expert
+    with torch.no_grad():
+        b = Transitions(E.s, E.a, m.one_hot(E.c), E.s_next, m.one_hot(E.c_next), terminal=E.terminal)
+        z, r_xi = tr.reward.logit(b), tr.reward.base(b.s, b.a, b.c1h)
+    return {"z": torch.quantile(z, torch.tensor(QUANTILES)).tolist(), "D_mean": float(torch.sigmoid(z).mean()),
+            "bce": float(torch.nn.functional.softplus(-z).mean()), "r_xi": float(r_xi.mean())}
+
+
+def ranking(tr: Trainer, idx: torch.Tensor) -> float:
+    """P(r_ξ(expert row) > r_ξ(policy row)) over all pairs of the expert's rows and the rows ``idx``."""
+    m, E = tr.models, tr.expert
+    rows = tr.learner.as_rows({k: v[idx] for k, v in tr.learner.buffer.data.items()}, log_pi=False)
+    with torch.no_grad():
+        r_E = tr.reward.base(E.s, E.a, m.one_hot(E.c))
+        r_pi = tr.reward.base(rows["s"], rows["a"], rows["c1h"])
+    return float((r_E[:, None] > r_pi[None]).float().mean())
+
+
+def report(tr: Trainer, name: str, parts: dict, fmt) -> None:
+    for part, idx in parts.items():
+        st = logit_stats(tr, idx)
+        print(f"{name:22s} {part:13s} log pi {fmt(st['log_pi'])} | z {fmt(st['z'])} | "
+              f"BCE {st['bce_policy']:6.2f}  mean D {st['D_mean']:.2f}")
+    ex, newest = expert_stats(tr), next(iter(parts.values()))
+    print(f"{name:22s} {'expert':13s} {'':47s}| z {fmt(ex['z'])} | BCE {ex['bce']:6.2f}  mean D {ex['D_mean']:.2f}"
+          f"  (r_xi: expert {ex['r_xi']:.2f}; ranked above a newest row {ranking(tr, newest[:4000]):.2f})")
+
+
+def refit(tr: Trainer, weight: float, iters: int) -> float:
+    """Train r_ξ alone on for ``iters`` discriminator updates with gradient-penalty ``weight`` (in place);
+    returns the last update's BCE."""
+    cfg = dataclasses.replace(tr.cfg, grad_penalty=weight,
+                              grad_penalty_absorbing=tr.cfg.grad_penalty_absorbing and weight > 0)
+    disc, sac = Discriminator(tr.reward, cfg, torch.Generator().manual_seed(1)), tr.learner
+    for i in range(iters):
+        rows = sac.sample(cfg.disc_updates * cfg.disc_batch, log_pi=True, newest=cfg.sac_disc_window)
+        if cfg.sac_disc_log_pi == "behaviour":
+            rows = {**rows, "logp": rows["logp_behaviour"]}
+        st = disc.update(rows, tr.expert, i)
+    return st["losses/discriminator"]
+
+
 def absorbing_stats(tr: Trainer, idx: torch.Tensor) -> dict:
     """r̂ (unscaled) on the rows ``idx`` that did not terminate, and at s_a (mean over the sub-tasks)."""
     b = transitions(tr.learner.as_rows({k: v[idx] for k, v in tr.learner.buffer.data.items()}, log_pi=False))
@@ -66,7 +122,13 @@ def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("sessions", nargs="+", type=Path)
     ap.add_argument("--window", type=int, default=5000, help="the newest rows (and the oldest) compared")
+    ap.add_argument("--refit-gp", type=float, nargs="+", default=[], metavar="W",
+                    help="refit r_ξ alone under each gradient-penalty weight W and read it again")
+    ap.add_argument("--refit-iters", type=int, default=60, help="discriminator updates per --refit-gp weight")
     args = ap.parse_args(argv)
+    if any(w < 0 for w in args.refit_gp) or args.refit_iters < 1:
+        ap.error(f"--refit-gp weights must be >= 0 (got {args.refit_gp}) and --refit-iters >= 1 "
+                 f"(got {args.refit_iters})")
     torch.manual_seed(0)
     fmt = lambda xs: " ".join(f"{x:7.1f}" for x in xs)  # noqa: E731
     print(f"quantiles {QUANTILES}; BCE = the discriminator's loss on policy rows (label 0)")
@@ -79,14 +141,19 @@ def main(argv=None) -> None:
                 order = buf.newest(n)                      # newest first
                 parts = {f"newest {w}": order[:w], "whole buffer": order[torch.randint(n, (20_000,))],
                          f"oldest {w}": order[n - w:]}
-                for name, idx in parts.items():
-                    st = logit_stats(tr, idx)
-                    print(f"{session.name:22s} {name:13s} log pi {fmt(st['log_pi'])} | z {fmt(st['z'])} | "
-                          f"BCE {st['bce_policy']:6.2f}  mean D {st['D_mean']:.2f}")
+                report(tr, session.name, parts, fmt)
                 ab = absorbing_stats(tr, order[:w])
                 print(f"{session.name:22s} r_hat per step: living {ab['living']:.2f} (newest {w}, "
                       f"{ab['terminal']} terminal), absorbing s_a {ab['absorbing']:.2f}; V(s_a) {ab['value']:.0f}; "
                       f"sigma {tr.reward.sigma:.2f}")
+                trained = copy.deepcopy(tr.models.reward.state_dict())
+                for weight in args.refit_gp:
+                    tr.models.reward.load_state_dict(trained)
+                    torch.manual_seed(0)
+                    loss = refit(tr, weight, args.refit_iters)
+                    print(f"-- r_xi refitted {args.refit_iters} updates with gradient penalty {weight:g} "
+                          f"(trained with {tr.cfg.grad_penalty:g}): last BCE {loss:.2f}")
+                    report(tr, session.name, parts, fmt)
             finally:
                 tr.recorder.close()
 
