@@ -366,6 +366,49 @@ def test_reward_scale_absorbing_bootstrap_and_gae_by_hand(demo_dir, tmp_path, mo
     np.testing.assert_allclose(seen["ret"].numpy(), np.array([a0, a1, a2]) + 0.5, rtol=1e-5)
 
 
+def test_absorbing_floor_bounds_the_tail_by_the_running_floor_of_living_rewards(demo_dir, tmp_path, monkeypatch):
+    """``absorbing_floor``: floor = the 1 % quantile of the first rollout's r̂, then 0.9 floor + 0.1 q;
+    the tail's r̂(s_a) is min(r̂_ξ(s_a), floor) (a lower learned value is kept); the floor is in the
+    checkpoint, restored on resume and by a frozen reward; without the option nothing changes; it
+    needs the absorbing state."""
+    from seairl.core import losses as L
+    from seairl.core.reward import Reward
+    r1, r2 = torch.arange(100.0), torch.arange(100.0) + 50
+    q1, q2 = float(torch.quantile(r1, 0.01)), float(torch.quantile(r2, 0.01))
+    assert L.running_floor(None, r1) == pytest.approx(q1) and q1 == pytest.approx(0.99)
+    assert L.running_floor(q1, r2) == pytest.approx(0.9 * q1 + 0.1 * q2)
+    cfg = tiny_config("eairl", "hopper", demo_dir, tmp_path, absorbing_floor=True, steps=2 * 2 * 32)
+    tr = Trainer(cfg, progress=False)
+    seen = []
+    plain = tr.reward.update_scale
+
+    def spy(r_hat):
+        before = tr.reward.floor
+        plain(r_hat)
+        seen.append((before, float(torch.quantile(r_hat, 0.01)), tr.reward.floor))
+    monkeypatch.setattr(tr.reward, "update_scale", spy)
+    tr.train()
+    assert len(seen) == 2 and seen[0][0] is None and seen[0][2] == pytest.approx(seen[0][1])
+    assert seen[1][2] == pytest.approx(0.9 * seen[1][0] + 0.1 * seen[1][1])
+    c = torch.ones(1, 0)
+    gamma = cfg.gamma
+    s_abs = tr.models.absorbing_features(1)
+    learned = float(tr.reward.r_hat(Transitions(s_abs, torch.zeros(1, 3), c, s_abs, c)))       # r̂_ξ(s_a)
+    for floor in (learned - 1.0, learned + 1.0):     # a floor below the learned value bounds it; above, no change
+        tr.reward.floor = floor
+        assert float(tr.reward.absorbing_value(c)) * (1 - gamma) == pytest.approx(min(learned, floor), abs=1e-5)
+        assert tr.reward.absorbing_r_hat() == pytest.approx(min(learned, floor), abs=1e-5)
+    tr.reward.floor = seen[-1][2]
+    st = tr.state_dict()
+    assert st["absorbing_floor"] == pytest.approx(seen[-1][2])
+    assert Reward.from_checkpoint(tr.models, cfg, st).floor == pytest.approx(seen[-1][2])
+    assert Trainer.resume(tmp_path / cfg.session, progress=False).reward.floor == pytest.approx(seen[-1][2])
+    off = Reward(tr.models, preset("eairl", suite="hopper"), floor=learned - 1.0)      # the option off: unbounded
+    assert float(off.absorbing_value(c)) * (1 - gamma) == pytest.approx(learned, abs=1e-5)
+    with pytest.raises(ConfigError, match="--absorbing-floor.*needs --absorbing"):
+        preset("eairl", suite="hopper", absorbing_floor=True, absorbing=False)
+
+
 def test_f_uses_the_target_potential_on_s_next_and_the_online_one_on_s(demo_dir, tmp_path):
     """f = r(s,a,c) + γ Φ'(s',c') − Φ(s,c) with the *target* Φ' on s' (EAIRL's code uses the online Φ
     on both sides — DESIGN.md §2): with Φ' ≠ Φ, f must match the target on s' and the online on s."""

@@ -236,6 +236,15 @@ class TrainConfig:
     without bound: at the end of their SAC sessions r̂(s_a) was −32…−92 per step, V(s_a) = r̂(s_a)/(1 − γ)
     = −3,200…−9,200 (Hopper and Walker2d few-demonstration runs, EAIRL and SEAIRL; living steps −3…+10 on
     average)."""
+    absorbing_floor: bool = False
+    """With an absorbing state: r̂(s_a), what each step after a termination earns, is at most the running
+    floor of the living steps' r̂ — min(r̂_ξ(s_a), floor), floor ← 0.9 floor + 0.1 × the 1 % quantile of
+    each new rollout's r̂ (unscaled, like σ kept in the checkpoint) —, so that ending an episode never
+    earns more than living on at the worst step the current policy takes. GAIL's reward −log(1 − D) ≥ 0
+    has this by construction (r̂(s_a) → 0); the AIRL presets' signed f has not: with SAC, Hopper,
+    20 demonstrations, from scratch, r̂(s_a) was above the living mean in whole stretches (e.g. −9.4
+    against −14.1 per step) and the deterministic policy then fell at once (evaluation return 2–13). A
+    documented deviation from DAC (which learns r̂(s_a) by the discriminator alone); off = DAC's."""
     logit_l2: float = 0.0
     """Weight of an L2 penalty on the discriminator's logits (mean z² over expert and policy rows);
     what `grad_penalty` meant before 2026-12-15. 0 = off."""
@@ -578,6 +587,9 @@ def validate(cfg: TrainConfig) -> None:
     if cfg.sac_disc_log_pi != "current" and cfg.reward_form != "airl":
         raise ConfigError(f"--sac-disc-log-pi {cfg.sac_disc_log_pi} chooses the log π of the AIRL logit f − log π; "
                           f"--algo {cfg.algo}'s discriminator (--reward-form {cfg.reward_form}) has no log π")
+    if cfg.absorbing_floor and not cfg.absorbing:
+        raise ConfigError("--absorbing-floor bounds the reward of the absorbing state: it needs --absorbing "
+                          "(got --no-absorbing)")
     if cfg.grad_penalty_absorbing and not (cfg.grad_penalty > 0 and cfg.absorbing):
         raise ConfigError(f"--grad-penalty-absorbing extends the gradient penalty to the absorbing state's rows: it "
                           f"needs --grad-penalty > 0 (got {cfg.grad_penalty:g}) and --absorbing (got "

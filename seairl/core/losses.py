@@ -109,6 +109,13 @@ def running_scale(prev: float, r_hat: torch.Tensor) -> float:
     return 0.9 * prev + 0.1 * std if prev else std
 
 
+def running_floor(prev: float | None, r_hat: torch.Tensor, q: float = 0.01) -> float:
+    """The running floor of ``absorbing_floor``: the ``q`` quantile of a rollout's r̂ at the first
+    (``prev`` None), then floor ← 0.9 floor + 0.1 quantile (as :func:`running_scale` moves σ)."""
+    low = float(torch.quantile(r_hat.float().flatten(), q))
+    return low if prev is None else 0.9 * prev + 0.1 * low
+
+
 def learner_reward(r_hat: torch.Tensor, terminal: torch.Tensor | None, absorbing_value: torch.Tensor | None,
                    gamma: float, scale: float = 1.0) -> torch.Tensor:
     """What the learner optimises per transition, from r̂ (Eq. 13):

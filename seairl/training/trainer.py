@@ -135,8 +135,7 @@ class Trainer:
             r_hat = self.reward.r_hat(rollout, f.get("phi"))
             stats["reward/r_hat_mean"] = float(r_hat.mean())
             r_learn = self.reward.policy_reward(rollout, r_hat=r_hat, update_scale=True).view(b.T, b.N)
-            if cfg.normalize_rewards:
-                stats["reward/scale"] = self.reward.scale
+            stats.update(self.reward_stats())
             # the absorbing tail is in r_learn, so a terminal step's bootstrap is cut like a real end's
             batch = LearnerBatch(f["s"], f["c1h"], f["a"], f["logp"], r_learn, b.value, b.terminal, b.end,
                                  s_next=f["s_next"], cn1h=f["cn1h"])
@@ -195,9 +194,8 @@ class Trainer:
             fresh = transitions(f)
             r_hat = self.reward.r_hat(fresh)
             stats["reward/r_hat_mean"] = float(r_hat.mean())
-            self.reward.update_scale(r_hat)          # σ moves with the new rollout
-            if cfg.normalize_rewards:
-                stats["reward/scale"] = self.reward.scale
+            self.reward.update_scale(r_hat)          # σ (and the absorbing floor) move with the new rollout
+            stats.update(self.reward_stats())
             R = sac.sample(sac.updates_per_iteration(f["n"]) * cfg.sac_batch, log_pi=False)
             replayed = transitions(R)
             r_learn = self.reward.policy_reward(replayed)
@@ -214,6 +212,13 @@ class Trainer:
                       "policy/log_std_mean": float(m.policy.log_std.detach().mean()), **out})
         stats.update(self.latent_fractions(f))
         return stats
+
+    def reward_stats(self) -> dict:
+        """The running σ (``normalize_rewards``) and absorbing floor (``absorbing_floor``) for the metrics."""
+        out = {"reward/scale": self.reward.scale} if self.cfg.normalize_rewards else {}
+        if self.reward.use_floor:
+            out["reward/absorbing_floor"] = self.reward.floor
+        return out
 
     def bc_weight_now(self) -> float:
         """The behaviour-cloning weight at this iteration (:func:`seairl.core.adversarial.bc_weight`)."""
@@ -284,7 +289,7 @@ class Trainer:
                 "iteration": self.iteration, "env_steps": self.env_steps, "wall_time": self.wall_time,
                 "torch_rng": torch.get_rng_state(), "gen_rng": self.gen.get_state(),
                 "np_rng": self.rng.bit_generator.state, "gumbel_temperature": float(self.cfg.vae_temp_end),
-                "reward_scale": self.reward.scale, "schema_version": 1}
+                "reward_scale": self.reward.scale, "absorbing_floor": self.reward.floor, "schema_version": 1}
 
     def save(self) -> Path:
         """The checkpoint (and, for SAC, first the replay buffer of the same iteration beside it)."""
@@ -306,6 +311,7 @@ class Trainer:
         self.gen.set_state(st["gen_rng"])
         self.rng.bit_generator.state = st["np_rng"]
         self.reward.scale = float(st.get("reward_scale", 0.0))
+        self.reward.floor = st.get("absorbing_floor")
 
     @classmethod
     def resume(cls, session_dir: Path, progress: bool = True, steps: int | None = None,
