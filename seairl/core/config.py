@@ -226,7 +226,12 @@ class TrainConfig:
     """Policy and expert samples per discriminator update (each)."""
     grad_penalty: float = 0.0
     """Weight of the WGAN-GP gradient penalty on the discriminator (E[(‖∇ r_ξ‖ − 1)²] at random
-    interpolates of expert and policy (s, a, c) rows; DAC uses 10). 0 = off."""
+    interpolates of expert and policy (s, a, c) rows; DAC uses 10). 0 = off. For the AIRL presets the
+    penalty holds r_ξ, not the logit z = f − log π, to slope ~1, and the log π differences it would have
+    to match are several nats: refitting r_ξ of six EAIRL + SAC Hopper sessions (4 × 20 demonstrations)
+    under weight 10 left D ≈ 0.1 on the expert's rows with ``grad_penalty_absorbing`` (0.64–0.80
+    without); 0.1 gave 0.59–0.66 (0.77–0.87); 0 separated perfectly with unbounded logits
+    (``scripts/airl_logit_on_replay.py --refit-gp``; README)."""
     grad_penalty_absorbing: bool = False
     """With ``grad_penalty`` and an absorbing state: the penalty's policy side also takes the absorbing
     self-loops s_a → s_a that the BCE sees, weighted as there (DAC's padding), so the logit at s_a is held

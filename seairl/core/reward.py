@@ -58,7 +58,7 @@ class Reward:
         self.absorbing = cfg.absorbing
         self.normalize = cfg.normalize_rewards
         self.scale = float(scale)
-        self.use_floor = bool(getattr(cfg, "absorbing_floor", False)) and self.absorbing
+        self.use_floor = bool(cfg.absorbing_floor) and self.absorbing
         self.floor = None if floor is None else float(floor)
 
     @classmethod

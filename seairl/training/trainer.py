@@ -173,9 +173,10 @@ class Trainer:
         """Steps 2-4 for ``--learner sac`` (DAC): rollout ``b`` joins the replay buffer; once it holds
         ``sac_warmup_steps`` transitions, Ω and Φ, then r_ξ, learn on ``disc_updates`` minibatches of
         replayed transitions (the newest ``sac_disc_window`` only, if set) vs the expert (log π of the
-        current π in the AIRL logit, Eq. 10, or on policy rows the collecting π's: ``sac_disc_log_pi``), the running σ moves with r̂ of the new rollout, and SAC
-        takes ``sac_utd`` gradient steps per new transition on replayed minibatches (the whole buffer)
-        whose reward is recomputed with the updated networks
+        current π in the AIRL logit, Eq. 10, or on policy rows the collecting π's: ``sac_disc_log_pi``),
+        the running σ (and absorbing floor) move with r̂ of the new rollout, and SAC takes ``sac_utd``
+        gradient steps per new transition on replayed minibatches (the whole buffer) whose reward is
+        recomputed with the updated networks
         (:meth:`seairl.core.reward.Reward.policy_reward`, the one reward function)."""
         cfg, m, it, sac = self.cfg, self.models, self.iteration, self.learner
         f = b.rows(m)
