@@ -64,25 +64,18 @@ def logit_stats(tr: Trainer, idx: torch.Tensor) -> dict:
             "bce_policy": float(torch.nn.functional.softplus(z).mean()), "D_mean": float(torch.sigmoid(z).mean())}
 
 
-def expert_stats(tr: Trainer) -> dict:
-    """z on the expert's rows (label 1: BCE = softplus(−z)) and the share of (expert, newest policy)
-    pairs whose r_ξ ranks the expert's higher, over ``newest`` policy rows."""
-    m, E = tr.models, tr.expert
-    with torch.no_grad():
-        b = Transitions(E.s, E.a, m.one_hot(E.c), E.s_next, m.one_hot(E.c_next), terminal=E.terminal)
-        z, r_xi = tr.reward.logit(b), tr.reward.base(b.s, b.a, b.c1h)
-    return {"z": torch.quantile(z, torch.tensor(QUANTILES)).tolist(), "D_mean": float(torch.sigmoid(z).mean()),
-            "bce": float(torch.nn.functional.softplus(-z).mean()), "r_xi": float(r_xi.mean())}
-
-
-def ranking(tr: Trainer, idx: torch.Tensor) -> float:
-    """P(r_ξ(expert row) > r_ξ(policy row)) over all pairs of the expert's rows and the rows ``idx``."""
+def expert_stats(tr: Trainer, idx: torch.Tensor) -> dict:
+    """z on the expert's rows (label 1: BCE = softplus(−z)), and the share of pairs of an expert row and a
+    policy row ``idx`` whose r_ξ ranks the expert's higher."""
     m, E = tr.models, tr.expert
     rows = tr.learner.as_rows({k: v[idx] for k, v in tr.learner.buffer.data.items()}, log_pi=False)
     with torch.no_grad():
-        r_E = tr.reward.base(E.s, E.a, m.one_hot(E.c))
+        b = Transitions(E.s, E.a, m.one_hot(E.c), E.s_next, m.one_hot(E.c_next), terminal=E.terminal)
+        z, r_xi = tr.reward.logit(b), tr.reward.base(b.s, b.a, b.c1h)
         r_pi = tr.reward.base(rows["s"], rows["a"], rows["c1h"])
-    return float((r_E[:, None] > r_pi[None]).float().mean())
+    return {"z": torch.quantile(z, torch.tensor(QUANTILES)).tolist(), "D_mean": float(torch.sigmoid(z).mean()),
+            "bce": float(torch.nn.functional.softplus(-z).mean()), "r_xi": float(r_xi.mean()),
+            "ranked": float((r_xi[:, None] > r_pi[None]).float().mean())}
 
 
 def report(tr: Trainer, name: str, parts: dict, fmt) -> None:
@@ -90,9 +83,9 @@ def report(tr: Trainer, name: str, parts: dict, fmt) -> None:
         st = logit_stats(tr, idx)
         print(f"{name:22s} {part:13s} log pi {fmt(st['log_pi'])} | z {fmt(st['z'])} | "
               f"BCE {st['bce_policy']:6.2f}  mean D {st['D_mean']:.2f}")
-    ex, newest = expert_stats(tr), next(iter(parts.values()))
+    ex = expert_stats(tr, next(iter(parts.values()))[:4000])
     print(f"{name:22s} {'expert':13s} {'':47s}| z {fmt(ex['z'])} | BCE {ex['bce']:6.2f}  mean D {ex['D_mean']:.2f}"
-          f"  (r_xi: expert {ex['r_xi']:.2f}; ranked above a newest row {ranking(tr, newest[:4000]):.2f})")
+          f"  (r_xi: expert {ex['r_xi']:.2f}; ranked above a newest row {ex['ranked']:.2f})")
 
 
 def refit(tr: Trainer, weight: float, iters: int) -> float:
@@ -103,9 +96,7 @@ def refit(tr: Trainer, weight: float, iters: int) -> float:
     disc, sac = Discriminator(tr.reward, cfg, torch.Generator().manual_seed(1)), tr.learner
     for i in range(iters):
         rows = sac.sample(cfg.disc_updates * cfg.disc_batch, log_pi=True, newest=cfg.sac_disc_window)
-        if cfg.sac_disc_log_pi == "behaviour":
-            rows = {**rows, "logp": rows["logp_behaviour"]}
-        st = disc.update(rows, tr.expert, i)
+        st = disc.update(sac.discriminator_rows(rows), tr.expert, i)
     return st["losses/discriminator"]
 
 

@@ -65,7 +65,15 @@ class Reward:
     def from_checkpoint(cls, models, cfg, state: dict) -> "Reward":
         """The frozen reward of a checkpoint, with its σ (old checkpoints without one: σ = 1) and its
         absorbing floor (None without one)."""
-        return cls(models, cfg, float(state.get("reward_scale") or 0.0), state.get("absorbing_floor"))
+        reward = cls(models, cfg)
+        reward.load_state(state)
+        return reward
+
+    def load_state(self, state: dict) -> None:
+        """σ and the absorbing floor from a checkpoint's state (``reward_scale``, ``absorbing_floor``)."""
+        self.scale = float(state.get("reward_scale") or 0.0)
+        floor = state.get("absorbing_floor")
+        self.floor = None if floor is None else float(floor)
 
     @property
     def sigma(self) -> float:

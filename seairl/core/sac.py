@@ -223,6 +223,11 @@ class SAC:
                 rows["logp"] = self.policy.log_prob(rows["a"], rows["s"], rows["c1h"])
         return rows
 
+    def discriminator_rows(self, rows: dict) -> dict:
+        """``rows`` (of :meth:`sample`) as the discriminator reads them: with ``sac_disc_log_pi``
+        behaviour, ``logp`` is the collecting π's (``logp_behaviour``); otherwise the rows unchanged."""
+        return {**rows, "logp": rows["logp_behaviour"]} if self.cfg.sac_disc_log_pi == "behaviour" else rows
+
     # ------------------------------------------------------------------ updates
     def updates_per_iteration(self, new_steps: int) -> int:
         """Gradient steps after a rollout of ``new_steps`` transitions: ``sac_utd`` × new_steps."""

@@ -188,9 +188,7 @@ class Trainer:
                        newest=cfg.sac_disc_window)
         if self.empowerment is not None:
             stats.update(self.empowerment.update(D, it))
-        if cfg.sac_disc_log_pi == "behaviour":      # D's logit on policy rows: the collecting π's log π
-            D = {**D, "logp": D["logp_behaviour"]}
-        stats.update(self.discriminator.update(D, self.expert, it))
+        stats.update(self.discriminator.update(sac.discriminator_rows(D), self.expert, it))
         with torch.no_grad():
             fresh = transitions(f)
             r_hat = self.reward.r_hat(fresh)
@@ -311,8 +309,7 @@ class Trainer:
         torch.set_rng_state(st["torch_rng"])
         self.gen.set_state(st["gen_rng"])
         self.rng.bit_generator.state = st["np_rng"]
-        self.reward.scale = float(st.get("reward_scale", 0.0))
-        self.reward.floor = st.get("absorbing_floor")
+        self.reward.load_state(st)
 
     @classmethod
     def resume(cls, session_dir: Path, progress: bool = True, steps: int | None = None,
