@@ -212,7 +212,9 @@ class TrainConfig:
     −11.6, 10 % below −29, against +1.2 on the expert's actions), so z ≫ 0 there and D calls the
     policy's rows expert (mean D 0.71 on the buffer, 0.14 on the expert). ``behaviour``: the log π each
     row was collected with (stored in the buffer), as on-policy AIRL reads its rollout's; the expert's
-    rows keep the current π's. r̂ = f is unchanged, so is Ω/Φ's l_I (the current π's)."""
+    rows keep the current π's. r̂ = f is unchanged, so is Ω/Φ's l_I (the current π's). Measured (EAIRL,
+    Hopper, 20 demonstrations, from scratch, 150k steps, with ``grad_penalty_absorbing``, 3 seeds): 817 ± 427
+    against 416 ± 447 with ``current`` — the spreads overlap, 0.9 of the expert in no seed (README)."""
     sac_critic_layernorm: bool = False
     """--learner sac: LayerNorm after every hidden layer of the twin critics (before the ReLU), as in
     RLPD (Ball et al. 2023): bounds Q off the replayed actions (off = the plain MLP of SAC/DAC)."""
@@ -249,7 +251,9 @@ class TrainConfig:
     has this by construction (r̂(s_a) → 0); the AIRL presets' signed f has not: with SAC, Hopper,
     20 demonstrations, from scratch, r̂(s_a) was above the living mean in whole stretches (e.g. −9.4
     against −14.1 per step) and the deterministic policy then fell at once (evaluation return 2–13). A
-    documented deviation from DAC (which learns r̂(s_a) by the discriminator alone); off = DAC's."""
+    documented deviation from DAC (which learns r̂(s_a) by the discriminator alone); off = DAC's. Measured
+    (same protocol, with ``grad_penalty_absorbing``, 3 seeds): "falling pays" in 0–2 % of the iterations
+    instead of 2–35 %, return 677 ± 475 against 416 ± 447 — the collapses stay (README)."""
     logit_l2: float = 0.0
     """Weight of an L2 penalty on the discriminator's logits (mean z² over expert and policy rows);
     what `grad_penalty` meant before 2026-12-15. 0 = off."""
