@@ -321,14 +321,20 @@ def test_bench_workbench_times_pages_in_headless_chromium(sessions_root, tmp_pat
     from seairl.bench.workbench import main
     out = tmp_path / "workbench_load.json"
     long = tmp_path / "long"
-    res = main(out, [sessions_root], repeats=1, pages=("sessions", "timeline"), long_steps=20 * 2048, scratch=long)
+    res = main(out, [sessions_root], repeats=1, pages=("sessions",), long_steps=20 * 2048, scratch=long,
+               floor=("floor-page",))
     saved = json.loads(out.read_text())["folders"]
+    floor = json.loads(out.read_text())["floor"]["pages"]
+    assert set(floor) == {"floor-page"} and floor["floor-page"]["drawn"] == "1 charts", floor
+    for r in floor.values():
+        assert all(0 < t < 120 for t in r["loads_s"] + r["warm_s"] + r["navigate_s"]), r
     assert set(saved) == {str(sessions_root), str(long)} and res["folders"][str(sessions_root)]["sessions"] == 2
     for folder in saved.values():
         for name, r in folder["pages"].items():
-            assert set(folder["pages"]) == {"sessions", "timeline"}
+            assert set(folder["pages"]) == {"sessions"}
             assert len(r["loads_s"]) == 1 and all(0 < t < 120 for t in r["loads_s"]), (name, r)
             assert len(r["navigate_s"]) == 1 and all(0 < t < 120 for t in r["navigate_s"]), (name, r)
+            assert len(r["warm_s"]) == 1 and all(0 < t < 120 for t in r["warm_s"]), (name, r)
             assert r["drawn"].endswith("charts"), (name, r)          # the charts were drawn, not an error
     # the long session reads as a finished run of that length, written by the real writer
     from seairl.io.sessions import list_analysis, read_table, session_status
@@ -338,7 +344,8 @@ def test_bench_workbench_times_pages_in_headless_chromium(sessions_root, tmp_pat
     assert list(read_table(root, "metrics")["iteration"]) == list(range(20))
     assert list_analysis(root) == [0, 10, 19]
     md = out.with_suffix(".md").read_text()
-    assert "| Sessions & learning curves |" in md and "| Latent timeline |" in md and "sidebar click" in md
+    assert "| Sessions & learning curves |" in md and "sidebar click" in md
+    assert "new tab: median" in md and "| Floor: chart page (st.title + sidebar" in md
 
 
 GRID = Path(__file__).resolve().parent.parent / "docs" / "results" / "data" / "small-recipe0"

@@ -4,11 +4,15 @@
 
 For every sessions folder: one ``streamlit run workbench/app.py`` server (127.0.0.1, a free
 port, stopped at the end) and one headless Chromium (Debian's ``chromium``, driven by
-playwright; nothing is downloaded). Each page is opened ``repeats`` times in a fresh browser tab;
-a load is timed from ``goto`` until Streamlit reports the script finished (the app's
+playwright; nothing is downloaded). Each page is opened ``repeats`` times three ways: in a fresh
+browser profile (an empty cache: a first visit), in a new tab of one browser that has the app's
+JavaScript cached (a user opening another tab), and by a click in the sidebar of an open tab. A
+load is timed from ``goto`` (or the click) until Streamlit reports the script finished (the app's
 ``data-test-script-state``) with the page's content drawn (its plotly charts, its tables, or a
 message where the page has nothing to draw). A folder holding one session of 1M environment
-steps is timed too (:func:`long_session`). The first load of a page pays for what is then cached (the server's ``st.cache_data``
+steps is timed too (:func:`long_session`), and first of all the framework's floor: a Streamlit app
+with the element kinds of our pages and no data read (:data:`FLOOR_APP`), timed the same way.
+The first load of a page pays for what is then cached (the server's ``st.cache_data``
 and the t-SNE cache in the session), so the JSON keeps every load and the table shows the first
 one beside the median. The workbench is run as a subprocess, never imported (the core does not
 import the workbench).
@@ -67,13 +71,13 @@ def launch_chromium(playwright, webgl: bool = False):
                                       args=[*CHROMIUM_ARGS, *(SOFTWARE_WEBGL_ARGS if webgl else ())])
 
 
-def start_server(folder: Path, port: int) -> subprocess.Popen:
-    """``streamlit run workbench/app.py`` on 127.0.0.1:``port`` for ``folder``, returned once it listens
-    (its own process group: stop it with ``os.killpg``)."""
-    app = REPO / "workbench" / "app.py"
+def start_server(folder: Path | None, port: int, app: Path | None = None) -> subprocess.Popen:
+    """``streamlit run workbench/app.py`` (or ``app``) on 127.0.0.1:``port`` for ``folder``, returned once
+    it listens (its own process group: stop it with ``os.killpg``)."""
+    app = app or REPO / "workbench" / "app.py"
     if not app.exists():
         raise SystemExit(f"error: {app} not found (run the benchmark from a checkout of the repository)")
-    env = {**os.environ, "SEAIRL_SESSIONS_DIR": str(folder.absolute())}
+    env = {**os.environ, **({"SEAIRL_SESSIONS_DIR": str(folder.absolute())} if folder is not None else {})}
     proc = subprocess.Popen([sys.executable, "-m", "streamlit", "run", str(app), "--server.headless", "true",
                              "--server.address", "127.0.0.1", "--server.port", str(port),
                              "--browser.gatherUsageStats", "false"], env=env, cwd=REPO,
@@ -89,6 +93,49 @@ def start_server(folder: Path, port: int) -> subprocess.Popen:
             time.sleep(0.3)
     proc.kill()
     raise SystemExit("error: the workbench server did not listen within 60 s")
+
+
+# The framework's floor: a Streamlit app with the element kinds of the workbench's pages and no data
+# read at all, timed the same way. What it takes is what Streamlit and plotly's JavaScript cost on this
+# machine, which no page of ours can go below.
+FLOOR_APP = '''"""Streamlit's floor for the workbench's pages (seairl.bench.workbench): no data is read."""
+import pandas as pd
+import plotly.graph_objects as go
+import streamlit as st
+
+st.set_page_config(page_title="floor", layout="wide")
+
+
+def text():
+    st.title("Floor: a title and a table")
+    st.markdown("| a | b |\\n|---|---|\\n| 1 | 2 |")
+
+
+def chart():
+    st.title("Floor: a title and one chart")
+    st.plotly_chart(go.Figure(go.Scatter(x=[0, 1, 2], y=[0, 1, 0])), width="stretch")
+
+
+def page():
+    st.title("Floor: a chart page")
+    st.sidebar.text_input("Sessions folder", value="sessions")
+    st.selectbox("Session", ["a", "b"])
+    st.plotly_chart(go.Figure(go.Scatter(x=[0, 1, 2], y=[0, 1, 0])), width="stretch")
+    st.dataframe(pd.DataFrame({"a": [1, 2], "b": [3, 4]}), hide_index=True)
+
+
+st.navigation([st.Page(text, title="Floor: text", url_path="floor-text", default=True),
+               st.Page(chart, title="Floor: one chart", url_path="floor-chart"),
+               st.Page(page, title="Floor: chart page", url_path="floor-page")]).run()
+'''
+# page -> (its title in the sidebar navigation, its st.title); the first is the app's default page
+FLOOR_PAGES = {"floor-text": ("Floor: text", "Floor: a title and a table"),
+               "floor-chart": ("Floor: one chart", "Floor: a title and one chart"),
+               "floor-page": ("Floor: chart page", "Floor: a chart page")}
+FLOOR_WHAT = {"floor-text": "st.title + a Markdown table",
+              "floor-chart": "st.title + one st.plotly_chart (3 points)",
+              "floor-page": "st.title + sidebar text input + select box + one st.plotly_chart + one st.dataframe "
+                            "(the element kinds of a chart page)"}
 
 
 IDLE = "[data-testid='stApp'][data-test-script-state='notRunning']"
@@ -132,48 +179,73 @@ def time_load(page, url: str, timeout_s: float = 180.0) -> tuple[float, str]:
     return _wait_drawn(page, t0, timeout_s)
 
 
-def time_navigation(page, name: str, timeout_s: float = 180.0) -> tuple[float, str]:
+def time_navigation(page, nav: str, title: str, timeout_s: float = 180.0) -> tuple[float, str]:
     """What a user meets clicking a page in the sidebar of an open workbench (the JavaScript, plotly
-    included, already loaded): seconds from the click until that page is drawn and idle."""
-    nav, title = PAGES[name]
+    included, already loaded): seconds from the click on ``nav`` until the page titled ``title`` is
+    drawn and idle."""
     link = page.locator("[data-testid='stSidebarNav'] a", has_text=nav).first
     t0 = time.perf_counter()
     link.click()
     return _wait_drawn(page, t0, timeout_s, title)
 
 
-def measure_folder(folder: Path, repeats: int, pages=tuple(PAGES)) -> dict:
+VIEWPORT = {"width": 1400, "height": 1000}
+
+
+def measure_folder(folder: Path | None, repeats: int, pages=tuple(PAGES), app: Path | None = None,
+                   titles: dict | None = None) -> dict:
+    """Every page of ``pages`` timed three ways against one server: ``loads_s``, each load in a
+    fresh browser profile (an empty cache: a first visit); ``navigate_s``, a click in the sidebar of
+    an open tab; ``warm_s``, each load in a new tab of the browser profile that the clicks ran in
+    (its cache holds the app's JavaScript: a user opening another tab)."""
     from playwright.sync_api import sync_playwright
 
+    titles = titles or PAGES
     port = free_port()
-    proc = start_server(folder, port)
+    proc = start_server(folder, port, app)
+    url = lambda name: f"http://127.0.0.1:{port}/" + ("" if name == next(iter(titles)) else name)  # noqa: E731
     out = {}
     try:
         with sync_playwright() as p:
             browser = launch_chromium(p)
             for name in pages:
-                url = f"http://127.0.0.1:{port}/" + ("" if name == "sessions" else name)
                 loads, drawn = [], []
                 for _ in range(repeats):
-                    tab = browser.new_page(viewport={"width": 1400, "height": 1000})
-                    dt, what = time_load(tab, url)
+                    tab = browser.new_page(viewport=VIEWPORT)          # its own context: an empty cache
+                    dt, what = time_load(tab, url(name))
                     tab.close()
                     loads.append(round(dt, 3)); drawn.append(what)
                 out[name] = {"loads_s": loads, "first_s": loads[0], "median_s": statistics.median(loads),
                              "drawn": drawn[-1]}
-            # in one open tab: each page reached by a click in the sidebar, from the page before it
-            tab = browser.new_page(viewport={"width": 1400, "height": 1000})
-            time_load(tab, f"http://127.0.0.1:{port}/")
+            # one profile for the rest, so its cache is shared: in one open tab, each page reached by a
+            # click in the sidebar from the page before it (this fills the cache with every page's code) ...
+            ctx = browser.new_context(viewport=VIEWPORT)
+            tab = ctx.new_page()
+            time_load(tab, url(pages[0]))
+            current = pages[0]
             for _ in range(repeats):
-                for name in [*pages[1:], pages[0]] if len(pages) > 1 else pages:
-                    dt, _what = time_navigation(tab, name)
+                for name in [*pages[1:], pages[0]]:
+                    if name == current:         # one page measured: leave it for another first, untimed
+                        time_navigation(tab, *next(t for k, t in titles.items() if k != name))
+                    dt, _what = time_navigation(tab, *titles[name])
                     out[name].setdefault("navigate_s", []).append(round(dt, 3))
+                    current = name
             tab.close()
+            # ... then each page loaded in a new tab of that browser
+            for name in pages:
+                for _ in range(repeats):
+                    tab = ctx.new_page()
+                    dt, _what = time_load(tab, url(name))
+                    tab.close()
+                    out[name].setdefault("warm_s", []).append(round(dt, 3))
+            ctx.close()
             for name in pages:
                 r = out[name]
+                r["warm_median_s"] = statistics.median(r["warm_s"])
                 r["navigate_median_s"] = statistics.median(r["navigate_s"])
-                print(f"  {name:9s} fresh tab: first {r['first_s']:6.2f} s, median {r['median_s']:6.2f} s; "
-                      f"from the sidebar: median {r['navigate_median_s']:6.2f} s  ({r['drawn']})", flush=True)
+                print(f"  {name:11s} empty cache: first {r['first_s']:5.2f} s, median {r['median_s']:5.2f} s; "
+                      f"new tab: median {r['warm_median_s']:5.2f} s; from the sidebar: median "
+                      f"{r['navigate_median_s']:5.2f} s  ({r['drawn']})", flush=True)
             browser.close()
     finally:
         os.killpg(proc.pid, 15)
@@ -182,6 +254,15 @@ def measure_folder(folder: Path, repeats: int, pages=tuple(PAGES)) -> dict:
         except subprocess.TimeoutExpired:
             os.killpg(proc.pid, 9)
     return out
+
+
+def measure_floor(repeats: int, pages=tuple(FLOOR_PAGES)) -> dict:
+    """The pages of :data:`FLOOR_APP` timed as :func:`measure_folder` times ours."""
+    import tempfile
+    with tempfile.TemporaryDirectory() as tmp:
+        app = Path(tmp) / "floor.py"
+        app.write_text(FLOOR_APP)
+        return measure_folder(None, repeats, tuple(pages), app=app, titles=FLOOR_PAGES)
 
 
 def long_session(folder: Path, env_steps: int = 1_000_000, eval_every: int = 10) -> Path:
@@ -247,13 +328,30 @@ def long_session(folder: Path, env_steps: int = 1_000_000, eval_every: int = 10)
     return root
 
 
+def _table(pages: dict, titles: dict, limit_s: float, what: dict | None = None) -> list[str]:
+    ok = lambda v: "yes" if v < limit_s else "**no**"      # noqa: E731
+    lines = ["| page | empty cache: first (s) | empty cache: median (s) | new tab: median (s) "
+             f"| sidebar click: median (s) | drawn | < {limit_s:g} s (empty cache / new tab / click) |",
+             "|---|---:|---:|---:|---:|---|---|"]
+    for name, r in pages.items():
+        label = titles[name][0] + (f" ({what[name]})" if what else "")
+        lines.append(f"| {label} | {r['first_s']:.2f} | {r['median_s']:.2f} | {r['warm_median_s']:.2f} "
+                     f"| {r['navigate_median_s']:.2f} | {r['drawn']} "
+                     f"| {ok(r['median_s'])} / {ok(r['warm_median_s'])} / {ok(r['navigate_median_s'])} |")
+    return lines + [""]
+
+
 def main(out: Path, folders, repeats: int = 3, limit_s: float = 2.0, pages=tuple(PAGES),
-         long_steps: int = 1_000_000, scratch: Path = Path("sessions/bench-workbench")) -> dict:
+         long_steps: int = 1_000_000, scratch: Path = Path("sessions/bench-workbench"), floor=tuple(FLOOR_PAGES)) -> dict:
     """Time every page on each of ``folders`` and, with ``long_steps`` > 0, on a folder holding
-    one session of that many environment steps (:func:`long_session`, made in ``scratch``)."""
+    one session of that many environment steps (:func:`long_session`, made in ``scratch``); first
+    the framework's floor, the pages ``floor`` of :data:`FLOOR_APP` (``()``: skip it)."""
     from seairl.io.sessions import list_sessions
 
-    folders = list(folders)
+    folders = list(map(Path, folders))
+    for folder in folders:
+        if not folder.is_dir():
+            raise SystemExit(f"error: --folders: {folder} is not a folder")
     if long_steps > 0:
         print(f"making a {long_steps:,}-step session in {scratch} (a tiny real run, extended) ...", flush=True)
         long_session(Path(scratch), long_steps)
@@ -263,33 +361,35 @@ def main(out: Path, folders, repeats: int = 3, limit_s: float = 2.0, pages=tuple
            "date": time.strftime("%Y-%m-%d"), "machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
                                                         "python": platform.python_version()},
            "repeats": repeats, "limit_s": limit_s, "folders": {}}
-    for folder in map(Path, folders):
-        if not folder.is_dir():
-            raise SystemExit(f"error: --folders: {folder} is not a folder")
+    if floor:
+        print("the framework's floor (Streamlit + plotly, no data)", flush=True)
+        res["floor"] = {"what": {k: FLOOR_WHAT[k] for k in floor}, "pages": measure_floor(repeats, floor)}
+    for folder in folders:
         n = len(list_sessions(folder))
         print(f"{folder} ({n} sessions)", flush=True)
         res["folders"][str(folder)] = {"sessions": n, "pages": measure_folder(folder, repeats, pages)}
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(res, indent=2))
     lines = ["# Workbench page load (issue 17)", "",
-             f"`seairl bench workbench` on {res['date']}, {res['machine']['platform']}, {res['machine']['cpus']} CPUs: "
-             f"each page opened {repeats} times in a fresh headless-Chromium tab against one Streamlit server; "
-             "seconds from navigation until the page's charts (or its message) are drawn and the script is idle; "
-             "and, in one open tab, from a click on the page in the sidebar (the JavaScript already loaded: what "
-             "a user moving between pages meets). "
-             "The first load pays for the caches (Streamlit's, and the t-SNE cache in the session) that the "
-             f"later ones hit. Goal: median < {limit_s:g} s. The {long_steps:,}-step session is a tiny real run "
-             "whose metrics, evaluations, analysis / rollout files and checkpoint were written again, by the real "
-             "writer, as a run of that length leaves them (seairl.bench.workbench.long_session).", ""]
+             f"`seairl bench workbench` on {res['date']}, {res['machine']['platform']}, {res['machine']['cpus']} CPUs, "
+             "one Streamlit server per folder, headless Chromium; seconds from navigation until the page's charts "
+             "(or its message) are drawn and the script is idle. Each page is opened three ways, "
+             f"{repeats} times each: in a fresh browser profile (**empty cache**: a first visit, every JavaScript "
+             "chunk fetched and compiled), in a **new tab** of one browser that has loaded the workbench once (its "
+             "cache holds the JavaScript: a user opening another tab), and by a **sidebar click** in an open tab "
+             "(what a user moving between pages meets). The first load pays for the caches (Streamlit's, and the "
+             f"t-SNE cache in the session) that the later ones hit. Goal: median < {limit_s:g} s. The "
+             f"{long_steps:,}-step session is a tiny real run whose metrics, evaluations, analysis / rollout files "
+             "and checkpoint were written again, by the real writer, as a run of that length leaves them "
+             "(seairl.bench.workbench.long_session).", ""]
+    if floor:
+        lines += ["## The framework's floor (no data read)", "",
+                  "A three-page Streamlit app (seairl.bench.workbench.FLOOR_APP) with the element kinds of our pages "
+                  "and nothing else, timed the same way: what Streamlit's and plotly's JavaScript cost on this "
+                  "machine, below which no page of ours can go.", "",
+                  *_table(res["floor"]["pages"], FLOOR_PAGES, limit_s, FLOOR_WHAT)]
     for folder, f in res["folders"].items():
-        lines += [f"## `{folder}` ({f['sessions']} sessions)", "",
-                  "| page | fresh tab: first load (s) | fresh tab: median (s) | sidebar click: median (s) | drawn "
-                  f"| < {limit_s:g} s (fresh tab / click) |", "|---|---:|---:|---:|---|---|"]
-        for name, r in f["pages"].items():
-            ok = lambda v: "yes" if v < limit_s else "**no**"      # noqa: E731
-            lines.append(f"| {PAGES[name][0]} | {r['first_s']:.2f} | {r['median_s']:.2f} | {r['navigate_median_s']:.2f} "
-                         f"| {r['drawn']} | {ok(r['median_s'])} / {ok(r['navigate_median_s'])} |")
-        lines.append("")
+        lines += [f"## `{folder}` ({f['sessions']} sessions)", "", *_table(f["pages"], PAGES, limit_s)]
     out.with_suffix(".md").write_text("\n".join(lines))
     print(f"wrote {out} and {out.with_suffix('.md')}")
     return res

@@ -167,7 +167,9 @@ def bench(what: tyro.conf.Positional[Literal["env", "throughput", "workbench"]],
             ``throughput``: env steps/s of full training iterations for each algorithm on hopper
             and mt10, beside the raw step rate with the same environments; ``workbench``: how long
             each workbench page takes to draw in headless Chromium (first load and median of
-            ``repeats``) on each of ``folders``.
+            ``repeats``; with an empty browser cache, in a new tab of a browser that has it cached,
+            and by a sidebar click) on each of ``folders``, beside the framework's floor (a
+            Streamlit app with the same element kinds and no data).
         out: results file (JSON; a Markdown table is written beside it). Default:
             docs/results/<what>.json (env_throughput, training_throughput, workbench_load).
         seconds: (env) measuring time per configuration and repeat.
