@@ -185,7 +185,10 @@ class TrainConfig:
     """--learner sac: Polyak rate of the target critics, Q' ← (1 − τ) Q' + τ Q."""
     sac_alpha: float = -1.0
     """--learner sac: the entropy temperature α; < 0 learns it (from sac_init_alpha) towards the
-    target entropy sac_target_entropy × |A|."""
+    target entropy sac_target_entropy × |A|. α = 1 with ``normalize_rewards`` off is Eq. 12's own
+    weight (min E[−f + log π], f in its own units); measured for EAIRL from scratch on Hopper (20
+    demonstrations, 150k steps, with ``grad_penalty_absorbing``, 3 seeds): 1,995 ± 1,132 (0.61 of the
+    expert; 398 / 2,701 / 2,887) against 0.05–0.25 for the learned temperature's four arms (README)."""
     sac_init_alpha: float = 0.1
     """--learner sac: the learned temperature's starting value."""
     sac_target_entropy: float = -1.0
