@@ -31,7 +31,6 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from seairl.core.adversarial import Discriminator, transitions  # noqa: E402
-from seairl.core.reward import Transitions  # noqa: E402
 from seairl.io.sessions import list_checkpoints  # noqa: E402
 from seairl.training.trainer import Trainer  # noqa: E402
 
@@ -70,7 +69,7 @@ def expert_stats(tr: Trainer, idx: torch.Tensor) -> dict:
     m, E = tr.models, tr.expert
     rows = tr.learner.as_rows({k: v[idx] for k, v in tr.learner.buffer.data.items()}, log_pi=False)
     with torch.no_grad():
-        b = Transitions(E.s, E.a, m.one_hot(E.c), E.s_next, m.one_hot(E.c_next), terminal=E.terminal)
+        b = E.as_transitions(m)
         z, r_xi = tr.reward.logit(b), tr.reward.base(b.s, b.a, b.c1h)
         r_pi = tr.reward.base(rows["s"], rows["a"], rows["c1h"])
     return {"z": torch.quantile(z, torch.tensor(QUANTILES)).tolist(), "D_mean": float(torch.sigmoid(z).mean()),

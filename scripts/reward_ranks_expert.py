@@ -25,7 +25,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from seairl.core.adversarial import ExpertTransitions  # noqa: E402
-from seairl.core.reward import Reward, Transitions  # noqa: E402
+from seairl.core.reward import Reward  # noqa: E402
 from seairl.data.demos import load_demos  # noqa: E402
 from seairl.envs import get_suite  # noqa: E402
 from seairl.io.sessions import SessionError, load_models  # noqa: E402
@@ -39,7 +39,7 @@ def readings(session: Path, episodes: int) -> dict:
     reward = Reward.from_checkpoint(m, cfg, st)
     ex = ExpertTransitions.label(m, load_demos(cfg.demos), cfg.absorbing)
     with torch.no_grad():
-        f_exp = reward.f(Transitions(ex.s, ex.a, m.one_hot(ex.c), ex.s_next, m.one_hot(ex.c_next), ex.terminal))
+        f_exp = reward.f(ex.as_transitions(m))
     suite = get_suite(cfg.suite)
     own, ret, length, x = [], [], [], []
     for k in range(episodes):

@@ -78,6 +78,11 @@ class ExpertTransitions:
     def __len__(self) -> int:
         return len(self.a)
 
+    def as_transitions(self, models) -> Transitions:
+        """These rows as the reward reads them (one-hot c and c', the terminal flags)."""
+        return Transitions(self.s, self.a, models.one_hot(self.c), self.s_next, models.one_hot(self.c_next),
+                           terminal=self.terminal)
+
     def bc_term(self, models, weight: float, generator: torch.Generator):
         """w · −log π(a_E|s_E,c_E) on expert rows drawn per policy minibatch, for the policy loss
         (``bc_weight``: a documented deviation from the paper); None when w = 0."""
