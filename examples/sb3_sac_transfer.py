@@ -26,6 +26,7 @@ class Record:
 def main(argv=None) -> dict:
     import gymnasium as gym
     from stable_baselines3 import SAC
+    from stable_baselines3.common.logger import Logger
 
     import seairl
     from seairl.envs import get_suite
@@ -56,6 +57,7 @@ def main(argv=None) -> dict:
     env = Log(learned)
     model = SAC("MlpPolicy", env, learning_starts=min(args.learning_starts, args.steps), verbose=0, seed=args.seed,
                 device="cpu", buffer_size=max(args.steps, 1_000))
+    model.set_logger(Logger(folder=None, output_formats=[]))   # else SB3 makes an empty $TMPDIR/SB3-<date> folder
     model.learn(args.steps)
     n = model.replay_buffer.pos if not model.replay_buffer.full else model.replay_buffer.buffer_size
     in_buffer = model.replay_buffer.rewards[:n, 0]

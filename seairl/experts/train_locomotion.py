@@ -82,6 +82,7 @@ def main() -> None:
     torch.set_num_threads(1)
     import gymnasium as gym
     from stable_baselines3 import SAC
+    from stable_baselines3.common.logger import Logger
 
     env_id = ENV_IDS[args.suite]
     work = args.workdir / args.suite
@@ -110,6 +111,7 @@ def main() -> None:
     if best_file.exists():
         best = max(best, json.loads(best_file.read_text())["mean_return"])
     print(f"the exported actor is replaced only above a mean return of {best:.0f}", flush=True)
+    model.set_logger(Logger(folder=None, output_formats=[]))   # else SB3 makes an empty $TMPDIR/SB3-<date> folder
     t0 = time.time()
     while model.num_timesteps < args.steps:
         chunk = min(args.checkpoint_every, args.steps - model.num_timesteps)
