@@ -377,16 +377,16 @@ def test_grid_page_shows_the_reports_tables_and_opens_a_session_elsewhere():
 
 
 @contextmanager
-def _browser_on(root):
+def _browser_on(root, width: int = 1600, height: int = 1400):
     """A workbench server on ``root`` (seairl.bench.workbench's starter) and a headless-Chromium page
-    with software WebGL (the 3-D viewers); both stopped on exit."""
+    with software WebGL (the 3-D viewers) of ``width`` × ``height``; both stopped on exit."""
     from playwright.sync_api import sync_playwright
     from seairl.bench.workbench import free_port, start_server
     port = free_port()
     proc = start_server(root, port)
     try:
         with sync_playwright() as p:
-            page = chromium_page(p, 1600, 1400)
+            page = chromium_page(p, width, height)
             yield page, port
             page.context.browser.close()
     finally:
@@ -405,8 +405,11 @@ def _nonblank(png: bytes) -> np.ndarray:
 @pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="Debian chromium is not installed")
 def test_compare_page_embeds_both_rollouts_stepped_by_one_slider(sessions_root):
     """Compare: the two checkpoints' 3-D rollouts side by side in the page (two viser iframes of one
-    `seairl view --compare` process); A's frame slider moves both; leaving the page stops it."""
-    with _browser_on(sessions_root) as (page, port):
+    `seairl view --compare` process); A's frame slider moves both; leaving the page stops it.
+    A 1000 × 800 page (viser's panels then sit under its canvas): software WebGL draws every frame of
+    both canvases on the CPU, and at 1600 × 1400 the four canvas screenshots took 40 of the test's 160 s
+    beside three training runs (1000 × 800: 9 of 72 s)."""
+    with _browser_on(sessions_root, 1000, 800) as (page, port):
         page.goto(f"http://127.0.0.1:{port}/compare")
         page.get_by_role("button", name="Show both rollouts in 3-D").click(timeout=120_000)
         # a fresh tab opened at a page's URL runs the app (its navigation), not the page's script alone
