@@ -126,6 +126,22 @@ class _EnvFn:
         return self.suite.make_env(self.scenarios, seed=self.seed)
 
 
+class SeededOnce(gym.Wrapper):
+    """A wrapper whose first ``reset()`` without a seed uses the ``seed`` it was built with; later
+    unseeded resets continue the environment's own random stream (gymnasium's convention)."""
+
+    def __init__(self, env: gym.Env, seed: int):
+        super().__init__(env)
+        self._seed, self._seeded = seed, False
+
+    def _reset_inner(self, seed=None, options=None):
+        """The wrapped env's ``reset`` with the build seed on the first unseeded call: (obs, info)."""
+        if seed is None and not self._seeded:
+            seed = self._seed
+        self._seeded = True
+        return self.env.reset(seed=seed, options=options)
+
+
 class NoEarlyTermination(gym.Wrapper):
     """Fixed horizon: ``terminated`` is never reported; the time limit still truncates."""
 

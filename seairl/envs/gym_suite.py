@@ -20,7 +20,7 @@ import functools
 import gymnasium as gym
 import numpy as np
 
-from .base import Suite, UnknownNameError
+from .base import SeededOnce, Suite, UnknownNameError
 
 PREFIX = "gym:"
 LIST_HINT = 'list the registered ids with `python -c "import gymnasium; gymnasium.pprint_registry()"`'
@@ -89,7 +89,7 @@ def gym_id(suite_name: str) -> str | None:
     return suite_name[len(PREFIX):] if suite_name.startswith(PREFIX) else None
 
 
-class GymEnv(gym.Wrapper):
+class GymEnv(SeededOnce):
     """Float32 observations, ``info['scenario'] = 0``, the suite's time limit.
 
     With ``early_termination=False`` the task is asked not to terminate where it has MuJoCo's
@@ -107,19 +107,14 @@ class GymEnv(gym.Wrapper):
             except TypeError:
                 env = None
         env = env or gym.make(env_id, **kw)
-        super().__init__(env)
+        super().__init__(env, seed)
         self._goal = _is_goal_dict(env.observation_space)
         dim = sum(env.observation_space[k].shape[0] for k in GOAL_KEYS) if self._goal else \
             env.observation_space.shape[0]
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (dim,), np.float32)
-        self._seed = seed
-        self._seeded = False
 
     def reset(self, *, seed=None, options=None):
-        if seed is None and not self._seeded:
-            seed = self._seed
-        self._seeded = True
-        obs, info = self.env.reset(seed=seed, options=options)
+        obs, info = self._reset_inner(seed, options)
         return self._obs(obs), self._info(info)
 
     def step(self, action):
