@@ -11,7 +11,15 @@ if "SB3_LOGDIR" not in os.environ:
     os.environ["SB3_LOGDIR"] = tempfile.mkdtemp(prefix="seairl-tests-sb3-")
     atexit.register(shutil.rmtree, os.environ["SB3_LOGDIR"], True)
 
+import shutil
+from pathlib import Path
+
 import pytest
+
+CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
+#: skips a browser test, saying how to get the browser, where Debian's Chromium is not installed
+needs_chromium = pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="Debian chromium is not installed "
+                                    "(apt-get install -y chromium chromium-driver; scripts/test.sh does it)")
 
 
 @pytest.fixture(scope="session")

@@ -7,7 +7,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import chromium_page, tiny_config
+from conftest import chromium_page, needs_chromium, tiny_config
+from seairl.bench.workbench import free_port
 from seairl.envs import SUITES
 from seairl.palette import latent_rgb
 from seairl.training.trainer import Trainer
@@ -84,7 +85,7 @@ def test_errors_leave_no_server(suite_sessions, tmp_path):
     import socket
 
     import seairl.analysis.viewer as V
-    ports = [_free_port_pair()]
+    ports = [free_port()]
 
     def broken(*a, **kw):
         raise RuntimeError("simulated rollout failure")
@@ -101,18 +102,7 @@ def test_errors_leave_no_server(suite_sessions, tmp_path):
         s.bind(("127.0.0.1", ports[0]))           # the first server's port is free again
 
 
-def _free_port_pair() -> int:
-    import socket
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-
-
-@pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="Debian chromium is not installed "
-                    "(apt-get install -y chromium chromium-driver; scripts/test.sh does it)")
+@needs_chromium
 def test_viewer_page_draws_in_headless_chromium(suite_sessions):
     from PIL import Image
     from playwright.sync_api import sync_playwright

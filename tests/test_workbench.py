@@ -13,7 +13,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import chromium_page, tiny_config
+from conftest import chromium_page, needs_chromium, tiny_config
+from seairl.bench.workbench import free_port
 from seairl.training.trainer import Trainer
 
 PAGES = ["sessions", "success", "reward", "clusters", "timeline", "compare"]
@@ -269,17 +270,7 @@ def test_empty_corrupt_and_running(sessions_root, tmp_path):
         assert any("broken" in w.value for w in at.warning)
 
 
-def free_port():
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-CHROMIUM = shutil.which("chromium") or "/usr/bin/chromium"
-
-
-@pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="Debian chromium is not installed "
-                    "(apt-get install -y chromium chromium-driver; scripts/test.sh does it)")
+@needs_chromium
 def test_every_page_in_headless_chromium(sessions_root, tmp_path):
     from playwright.sync_api import sync_playwright
     port = free_port()
@@ -315,7 +306,7 @@ def test_every_page_in_headless_chromium(sessions_root, tmp_path):
             proc.kill()
 
 
-@pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="Debian chromium is not installed")
+@needs_chromium
 def test_bench_workbench_times_pages_in_headless_chromium(sessions_root, tmp_path):
     """`seairl bench workbench` (seairl.bench.workbench): real server, real browser, results files."""
     from seairl.bench.workbench import main
@@ -381,7 +372,7 @@ def _browser_on(root, width: int = 1600, height: int = 1400):
     """A workbench server on ``root`` (seairl.bench.workbench's starter) and a headless-Chromium page
     with software WebGL (the 3-D viewers) of ``width`` × ``height``; both stopped on exit."""
     from playwright.sync_api import sync_playwright
-    from seairl.bench.workbench import free_port, start_server
+    from seairl.bench.workbench import start_server
     port = free_port()
     proc = start_server(root, port)
     try:
@@ -402,7 +393,7 @@ def _nonblank(png: bytes) -> np.ndarray:
     return img
 
 
-@pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="Debian chromium is not installed")
+@needs_chromium
 def test_compare_page_embeds_both_rollouts_stepped_by_one_slider(sessions_root):
     """Compare: the two checkpoints' 3-D rollouts side by side in the page (two viser iframes of one
     `seairl view --compare` process); A's frame slider moves both; leaving the page stops it.
@@ -450,7 +441,7 @@ def _rerun_canvas_drawn(frame) -> None:
         raise AssertionError(f"the Rerun viewer drew no canvas in 240 s; its page says: {text!r}") from None
 
 
-@pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="Debian chromium is not installed")
+@needs_chromium
 def test_timeline_page_embeds_the_rerun_viewer(sessions_root):
     """Latent timeline: the session's Rerun recording served on demand and embedded in the page
     (the web viewer's iframe loads and draws its canvas)."""
@@ -495,7 +486,7 @@ def _sawyer_fraction(png: bytes) -> float:
     return float(((v[..., 0] - v[..., 1] > 40) & (v[..., 0] - v[..., 2] > 40)).mean())
 
 
-@pytest.mark.skipif(not Path(CHROMIUM).exists(), reason="Debian chromium is not installed")
+@needs_chromium
 def test_recording_opens_framed_on_the_robot_in_the_rerun_web_viewer(sessions_root):
     """The session's recording.rrd, served as the workbench serves it (``rerun --serve-web``), opens in the
     web viewer with its default blueprint: the first scenario's 3-D view (door-unlock-v3, Meta-World's
@@ -504,7 +495,6 @@ def test_recording_opens_framed_on_the_robot_in_the_rerun_web_viewer(sessions_ro
     on the floor) 0.16%. Required: 3%."""
     import re
     rerun = str(Path(sys.executable).with_name("rerun"))
-    from seairl.bench.workbench import free_port
     proc = subprocess.Popen([rerun, "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(free_port()),
                              "--port", str(free_port()), str(sessions_root / "wb-seairl" / "recording.rrd")],
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
