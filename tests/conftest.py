@@ -1,4 +1,8 @@
+import atexit
 import os
+import shutil
+import tempfile
+from pathlib import Path
 
 # our Rerun recorder is off in tests unless a test turns it on (speed); the tests of the
 # recording itself set SEAIRL_RERUN=on
@@ -6,13 +10,9 @@ os.environ.setdefault("SEAIRL_RERUN", "off")
 os.environ.setdefault("OMP_NUM_THREADS", "1")
 # Stable-Baselines3's learn() makes an (empty) log folder $TMPDIR/SB3-<date> for every model unless
 # SB3_LOGDIR names one: the tests' SB3 runs log to stdout only, so one folder of the run's own, removed at exit
-import atexit, shutil, tempfile   # noqa: E401
 if "SB3_LOGDIR" not in os.environ:
     os.environ["SB3_LOGDIR"] = tempfile.mkdtemp(prefix="seairl-tests-sb3-")
     atexit.register(shutil.rmtree, os.environ["SB3_LOGDIR"], True)
-
-import shutil
-from pathlib import Path
 
 import pytest
 
