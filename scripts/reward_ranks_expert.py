@@ -26,7 +26,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 
 from seairl.core.adversarial import ExpertTransitions  # noqa: E402
 from seairl.core.reward import Reward  # noqa: E402
-from seairl.data.demos import load_demos  # noqa: E402
+from seairl.data.demos import load_training_demos  # noqa: E402
 from seairl.envs import get_suite  # noqa: E402
 from seairl.io.sessions import SessionError, load_models  # noqa: E402
 from seairl.training.evaluation import run_episodes  # noqa: E402
@@ -37,13 +37,14 @@ def readings(session: Path, episodes: int) -> dict:
     if cfg.reward_form != "airl":
         raise SystemExit(f"error: {session}: reward_form is {cfg.reward_form!r}; this reads AIRL-form sessions")
     reward = Reward.from_checkpoint(m, cfg, st)
-    ex = ExpertTransitions.label(m, load_demos(cfg.demos), cfg.absorbing)
+    suite = get_suite(cfg.suite)
+    scenarios = suite.resolve_scenarios(cfg.scenarios or None)        # as the trainer reads them
+    ex = ExpertTransitions.label(m, load_training_demos(cfg.demos, cfg.suite, scenarios), cfg.absorbing)
     with torch.no_grad():
         f_exp = reward.f(ex.as_transitions(m))
-    suite = get_suite(cfg.suite)
     own, ret, length, x = [], [], [], []
     for k in range(episodes):
-        env = suite.make_env(list(cfg.scenarios)[0] if cfg.scenarios else suite.scenarios[0], seed=1000 + k)
+        env = suite.make_env(scenarios[0], seed=1000 + k)
         out, tr = run_episodes(m, [env], [1_000_000], record=True)
         own.append(np.asarray(tr[0]["f"], dtype=np.float64))
         ret.append(out[0]["return"]); length.append(out[0]["length"])
