@@ -191,8 +191,8 @@ class TrainConfig:
     expert; 398 / 2,701 / 2,887) against 0.05–0.25 for the learned temperature's four arms; on Hopper's
     4 × 20 protocol (100k steps, pretrained start) EAIRL 0.93 and SEAIRL 0.92 of the expert, every seed past
     0.9 (SEAIRL's learned temperature from the same starts: 0.55); on Walker2d's 4 × 20 protocol EAIRL 0.71
-    against the learned temperature's 0.83 from the same starts. Not a default: on ML5's train scenarios SEAIRL's solved start still falls
-    (1.00 → 0.32 at 60k steps; PPO keeps 1.00), see README."""
+    against the learned temperature's 0.83 from the same starts. Not a default: worse on Walker2d, and on
+    ML5's train scenarios SEAIRL's solved start still falls (1.00 → 0.32 at 60k steps; PPO keeps 1.00), see README."""
     sac_init_alpha: float = 0.1
     """--learner sac: the learned temperature's starting value."""
     sac_target_entropy: float = -1.0
