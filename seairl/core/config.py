@@ -188,7 +188,8 @@ class TrainConfig:
     target entropy sac_target_entropy × |A|. α = 1 with ``normalize_rewards`` off is Eq. 12's own
     weight (min E[−f + log π], f in its own units); measured for EAIRL from scratch on Hopper (20
     demonstrations, 150k steps, with ``grad_penalty_absorbing``, 3 seeds): 1,995 ± 1,132 (0.61 of the
-    expert; 398 / 2,701 / 2,887) against 0.05–0.25 for the learned temperature's four arms; on Hopper's
+    expert; 398 / 2,701 / 2,887) against 0.05–0.25 for the learned temperature's four arms and 0.20 for
+    α = 0.2 (f drifts to −30 … −88 per step as with the learned one); on Hopper's
     4 × 20 protocol (100k steps, pretrained start) EAIRL 0.93 and SEAIRL 0.92 of the expert, every seed past
     0.9 (SEAIRL's learned temperature from the same starts: 0.55); on Walker2d's 4 × 20 protocol EAIRL 0.71
     against the learned temperature's 0.83 from the same starts. Not a default: worse on Walker2d, and on
