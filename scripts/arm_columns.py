@@ -6,13 +6,17 @@ For the sessions of one ``python -m seairl.bench.sac`` run (one sub-folder per s
 session's ``evals.parquet`` and ``metrics.parquet`` (through the one reading API,
 :func:`seairl.io.sessions.read_table`) and prints:
 
-* the final return per seed (the last evaluation: the final checkpoint's), mean ± std, / expert;
+* the final return per seed (the last evaluation: the final checkpoint's), mean ± std over seeds (the
+  population std, as ``seairl.bench.sac`` reports it), / expert;
 * the mean of every evaluation after the start (env_step > 0: the in-training ones and the final),
   averaged over the seeds;
 * the share of those evaluations (all seeds pooled) at 950–1,100 (on Hopper: upright for the
   1,000-step horizon without going anywhere), below 100 (falling at once) and above 2,000;
 * per seed, the share of logged iterations in which "a fall paid": the rollout's mean r̂ per step
   (``reward/r_hat_mean``) below r̂ at the absorbing state (``reward/absorbing_r_hat``).
+
+``--until N`` reads only what was logged up to env step N (a run cut short, compared with a finished
+one at equal steps: then "final" is the last evaluation at or before N, not a final checkpoint).
 """
 from __future__ import annotations
 
@@ -26,23 +30,25 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
 from seairl.io.sessions import read_table  # noqa: E402
 
 
-def arm_columns(folder: Path, expert: float) -> dict:
+def arm_columns(folder: Path, expert: float, until: int | None = None) -> dict:
     dirs = sorted(p for p in folder.iterdir() if (p / "evals.parquet").exists())
     if not dirs:
         raise SystemExit(f"{folder}: no session with an evals.parquet in it")
     finals, evals, paid = {}, [], {}
     for d in dirs:
         ev = read_table(d, "evals").groupby("env_step", as_index=False)["mean_return"].mean().sort_values("env_step")
+        m = read_table(d, "metrics")
+        if until is not None:
+            ev, m = ev[ev["env_step"] <= until], m[m["env_step"] <= until]
         finals[d.name] = float(ev["mean_return"].iloc[-1])
         evals.append(ev.loc[ev["env_step"] > 0, "mean_return"].to_numpy())
-        m = read_table(d, "metrics")
         if {"reward/r_hat_mean", "reward/absorbing_r_hat"} <= set(m.columns):
             both = m[["reward/r_hat_mean", "reward/absorbing_r_hat"]].dropna()
             paid[d.name] = float((both["reward/r_hat_mean"] < both["reward/absorbing_r_hat"]).mean()) if len(both) else float("nan")
     pooled = np.concatenate(evals)
     f = np.array(list(finals.values()))
     return {"sessions": [d.name for d in dirs], "final": finals, "final_mean": float(f.mean()),
-            "final_std": float(f.std(ddof=1)) if len(f) > 1 else 0.0, "final_over_expert": float(f.mean() / expert),
+            "final_std": float(f.std()), "final_over_expert": float(f.mean() / expert),
             "mean_of_evaluations_after_start": float(np.mean([e.mean() for e in evals])),
             "evaluations": int(len(pooled)),
             "share_950_1100": float(((pooled >= 950) & (pooled <= 1100)).mean()),
@@ -55,12 +61,14 @@ def main(argv=None) -> None:
     ap.add_argument("folder", type=Path, help="the bench run's --sessions-dir (one session per seed in it)")
     ap.add_argument("--expert", type=float, default=3277.0,
                     help="the expert's return the final is divided by (default: Hopper's 20 demonstrations, 3,277)")
+    ap.add_argument("--until", type=int, default=None, metavar="N",
+                    help="only what was logged up to env step N (a run cut short, at equal steps with a finished one)")
     a = ap.parse_args(argv)
     if not a.folder.is_dir():
         ap.error(f"{a.folder}: not a folder")
-    r = arm_columns(a.folder, a.expert)
+    r = arm_columns(a.folder, a.expert, a.until)
     per_seed = " / ".join(f"{v:,.0f}" for v in r["final"].values())
-    print(f"final {r['final_mean']:,.0f} ± {r['final_std']:,.0f} ({r['final_over_expert']:.2f} of {a.expert:,.0f}); per seed {per_seed}")
+    print(("" if a.until is None else f"up to env step {a.until:,}: ") + f"final {r['final_mean']:,.0f} ± {r['final_std']:,.0f} ({r['final_over_expert']:.2f} of {a.expert:,.0f}); per seed {per_seed}")
     print(f"mean of the {r['evaluations'] // len(r['sessions'])} evaluations after the start (per seed, then over seeds): "
           f"{r['mean_of_evaluations_after_start']:,.0f}")
     print(f"evaluations at 950-1,100 / below 100 / above 2,000: {100 * r['share_950_1100']:.0f} % / "

@@ -21,7 +21,8 @@ def _session(folder: Path, returns: list[float], r_hat: list[float], absorbing: 
     write_table(folder / "evals.parquet", [{"iteration": i, "env_step": 10_000 * i, "scenario": "hopper",
                                             "episodes": 5, "mean_return": r, "std_return": 0.0, "success_rate": 0.0}
                                            for i, r in enumerate(returns)])
-    write_table(folder / "metrics.parquet", [{"iteration": i, "reward/r_hat_mean": a, "reward/absorbing_r_hat": b}
+    write_table(folder / "metrics.parquet", [{"iteration": i, "env_step": 10_000 * i, "reward/r_hat_mean": a,
+                                              "reward/absorbing_r_hat": b}
                                              for i, (a, b) in enumerate(zip(r_hat, absorbing))])
 
 
@@ -32,7 +33,7 @@ def test_columns_hand_computed(tmp_path):
     r = _script().arm_columns(tmp_path, expert=3000.0)
     assert r["final"] == {"eairl-sac-s0": 2500.0, "eairl-sac-s1": 3000.0}
     assert r["final_mean"] == pytest.approx(2750.0)
-    assert r["final_std"] == pytest.approx(353.553, abs=1e-3)          # ddof 1
+    assert r["final_std"] == pytest.approx(250.0)          # the population std, as seairl.bench.sac reports it
     assert r["final_over_expert"] == pytest.approx(2750 / 3000)
     # the start (env_step 0) is left out: seed 0 (1000 + 40 + 2500) / 3, seed 1 3000, then their mean
     assert r["mean_of_evaluations_after_start"] == pytest.approx(((1000 + 40 + 2500) / 3 + 3000) / 2)
@@ -41,6 +42,11 @@ def test_columns_hand_computed(tmp_path):
     assert r["share_below_100"] == pytest.approx(1 / 6)
     assert r["share_above_2000"] == pytest.approx(4 / 6)
     assert r["fall_paid_share"] == {"eairl-sac-s0": 0.25, "eairl-sac-s1": 0.0}   # −2 < −1 once in four
+
+    # cut at 20k steps: seed 0 ends at 40 (a fall), seed 1 at 3,000; two evaluations after the start each
+    cut = _script().arm_columns(tmp_path, expert=3000.0, until=20_000)
+    assert cut["final"] == {"eairl-sac-s0": 40.0, "eairl-sac-s1": 3000.0} and cut["evaluations"] == 4
+    assert cut["fall_paid_share"] == {"eairl-sac-s0": 1 / 3, "eairl-sac-s1": 0.0}
 
 
 def test_a_folder_without_sessions_is_a_clear_error(tmp_path):
