@@ -1,13 +1,14 @@
 """The derived columns of the README's "EAIRL from scratch with SAC" table, from one arm's sessions.
 
-    .venv/bin/python scripts/arm_columns.py sessions/bench-sac-eairl-scratch-<arm> [--expert 3277]
+    .venv/bin/python scripts/arm_columns.py sessions/bench-sac-eairl-scratch-<arm> [--expert R]
 
 For the sessions of one ``python -m seairl.bench.sac`` run (one sub-folder per seed), reads each
 session's ``evals.parquet`` and ``metrics.parquet`` (through the one reading API,
 :func:`seairl.io.sessions.read_table`) and prints:
 
 * the final return per seed (the last evaluation: the final checkpoint's), mean ± std over seeds (the
-  population std, as ``seairl.bench.sac`` reports it), / expert;
+  population std, as ``seairl.bench.sac`` reports it), / the expert's return (``--expert``, by default
+  :func:`seairl.data.demos.expert_level` of the first session's demonstrations file, as the bench reads it);
 * the mean of every evaluation after the start (env_step > 0: the in-training ones and the final),
   averaged over the seeds;
 * the share of those evaluations (all seeds pooled) at 950–1,100 (on Hopper: upright for the
@@ -27,7 +28,8 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from seairl.io.sessions import read_table  # noqa: E402
+from seairl.data.demos import expert_level  # noqa: E402
+from seairl.io.sessions import read_config, read_table  # noqa: E402
 
 
 def arm_columns(folder: Path, expert: float, until: int | None = None) -> dict:
@@ -59,13 +61,20 @@ def arm_columns(folder: Path, expert: float, until: int | None = None) -> dict:
 def main(argv=None) -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("folder", type=Path, help="the bench run's --sessions-dir (one session per seed in it)")
-    ap.add_argument("--expert", type=float, default=3277.0,
-                    help="the expert's return the final is divided by (default: Hopper's 20 demonstrations, 3,277)")
+    ap.add_argument("--expert", type=float, default=None,
+                    help="the expert's return the final is divided by (default: the mean return recorded in the "
+                         "first session's demonstrations file)")
     ap.add_argument("--until", type=int, default=None, metavar="N",
                     help="only what was logged up to env step N (a run cut short, at equal steps with a finished one)")
     a = ap.parse_args(argv)
     if not a.folder.is_dir():
         ap.error(f"{a.folder}: not a folder")
+    if a.expert is None:
+        first = next((p for p in sorted(a.folder.iterdir()) if (p / "config.json").exists()), None)
+        level = expert_level(read_config(first).demos) if first else None
+        if not level:
+            ap.error(f"{a.folder}: no session whose demonstrations file records the expert's return; give --expert")
+        a.expert = float(level["mean_return"])
     r = arm_columns(a.folder, a.expert, a.until)
     per_seed = " / ".join(f"{v:,.0f}" for v in r["final"].values())
     print(("" if a.until is None else f"up to env step {a.until:,}: ") + f"final {r['final_mean']:,.0f} ± {r['final_std']:,.0f} ({r['final_over_expert']:.2f} of {a.expert:,.0f}); per seed {per_seed}")
