@@ -1,4 +1,6 @@
+import dataclasses
 import json
+import re
 
 import numpy as np
 import pytest
@@ -98,6 +100,22 @@ def test_no_early_termination_option(demo_dir):
         assert not term
 
 
+def test_every_literal_field_of_a_config_json_is_checked():
+    """A config.json is not checked by argparse: each ``Literal`` field with a value outside its type is an error
+    naming the option and its values (read from the type hints, so a new field is covered without a new check)."""
+    from seairl.core.config import TrainConfig, literal_choices
+
+    choices = literal_choices()
+    assert {"algo", "learner", "latent", "reward_form", "absorbing_weight", "sac_disc_log_pi", "init"} <= set(choices)
+    assert choices["learner"] == ("ppo", "sac")
+    for k, valid in choices.items():
+        d = dataclasses.asdict(preset("seairl"))
+        d[k] = "no-such-value"
+        with pytest.raises(ConfigError, match=rf"--{k.replace('_', '-')} 'no-such-value' is unknown; valid: "
+                                              rf"{re.escape(', '.join(valid))}$"):
+            TrainConfig.from_dict(d).resolved()
+
+
 def test_config_rejects_conflicts():
     with pytest.raises(ConfigError, match="--latent-dim 3 needs --latent policy or reward"):
         preset("gail", latent_dim=3)
@@ -110,9 +128,9 @@ def test_config_rejects_conflicts():
     with pytest.raises(ConfigError, match="unknown algo"):
         preset("bc2")
     from seairl.core.config import TrainConfig
-    with pytest.raises(ConfigError, match="unknown algo 'bc2'"):       # a hand-edited config.json
-        TrainConfig.from_dict({"algo": "bc2"}).resolved()
-    with pytest.raises(ConfigError, match="--algo seairl sets --latent reward, but it is sometimes"):
+    with pytest.raises(ConfigError, match="--algo 'bc2' is unknown; valid: gail, digail, eairl, seairl, bc"):
+        TrainConfig.from_dict({"algo": "bc2"}).resolved()                # a hand-edited config.json
+    with pytest.raises(ConfigError, match="--latent 'sometimes' is unknown; valid: none, policy, reward"):
         TrainConfig.from_dict({"algo": "seairl", "latent": "sometimes"}).resolved()
     with pytest.raises(ConfigError, match="cheetah"):
         preset("gail", suite="cheetah")

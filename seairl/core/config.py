@@ -559,6 +559,25 @@ def check_ranges(cfg: "TrainConfig") -> None:
                           f"phase needs environment steps (only --algo bc trains with --steps 0)")
 
 
+def literal_choices() -> dict[str, tuple]:
+    """Every :class:`TrainConfig` field typed ``Literal[...]`` and its allowed values, read from the type hints (so a
+    new ``Literal`` field is checked by :func:`check_choices` without another hand-written test)."""
+    import typing
+
+    hints = typing.get_type_hints(TrainConfig)
+    return {f.name: typing.get_args(hints[f.name]) for f in dataclasses.fields(TrainConfig)
+            if typing.get_origin(hints[f.name]) is Literal}
+
+
+def check_choices(cfg: "TrainConfig") -> None:
+    """Every ``Literal`` field of ``cfg`` one of its values: argparse checks the command line's choices, but a
+    ``config.json`` (a resumed or hand-edited session, ``--config``) is not checked against the types."""
+    for k, valid in literal_choices().items():
+        v = getattr(cfg, k)
+        if v not in valid:
+            raise ConfigError(f"--{k.replace('_', '-')} {v!r} is unknown; valid: {', '.join(map(str, valid))}")
+
+
 def check_session_name(name: str, option: str = "--session") -> None:
     """A session (or result) name is one file name: no path separators, not hidden (``.trash``,
     ``.lock`` are ours)."""
@@ -595,6 +614,7 @@ def validate(cfg: TrainConfig) -> None:
     if cfg.schema_version > SCHEMA_VERSION:
         raise ConfigError(f"config schema_version {cfg.schema_version} is newer than this "
                           f"seairl ({SCHEMA_VERSION}); upgrade seairl")
+    check_choices(cfg)                  # every Literal field (algo, learner, latent, ...) one of its values
     check_ranges(cfg)
     check_session_name(cfg.session)
     if cfg.latent != "none" and cfg.latent_dim < 2:
@@ -606,19 +626,13 @@ def validate(cfg: TrainConfig) -> None:
     if cfg.algo == "bc" and (cfg.steps != 0 or cfg.bc_iters < 1):
         raise ConfigError(f"--algo bc has no adversarial phase: it needs --steps 0 (got {cfg.steps}) "
                           f"and --bc-iters >= 1 (got {cfg.bc_iters})")
-    if cfg.learner not in ("ppo", "sac"):
-        raise ConfigError(f"--learner {cfg.learner!r} is unknown; valid: ppo, sac")
     check_learner_options(cfg)
     if cfg.learner == "ppo" and cfg.minibatch_size > cfg.num_envs * cfg.rollout_steps:
         raise ConfigError(f"--minibatch-size {cfg.minibatch_size} exceeds the rollout batch "
                           f"--num-envs x --rollout-steps = {cfg.num_envs * cfg.rollout_steps}")
-    if cfg.sac_disc_log_pi not in ("current", "behaviour"):
-        raise ConfigError(f"--sac-disc-log-pi {cfg.sac_disc_log_pi!r} is unknown; valid: current, behaviour")
     if cfg.sac_disc_log_pi != "current" and cfg.reward_form != "airl":
         raise ConfigError(f"--sac-disc-log-pi {cfg.sac_disc_log_pi} chooses the log π of the AIRL logit f − log π; "
                           f"--algo {cfg.algo}'s discriminator (--reward-form {cfg.reward_form}) has no log π")
-    if cfg.absorbing_weight not in ("horizon", "once"):
-        raise ConfigError(f"--absorbing-weight {cfg.absorbing_weight!r} is unknown; valid: horizon, once")
     if cfg.absorbing_weight != "horizon" and not cfg.absorbing:
         raise ConfigError(f"--absorbing-weight {cfg.absorbing_weight} weighs the absorbing state's rows: it needs "
                           "--absorbing (got --no-absorbing)")
@@ -629,8 +643,6 @@ def validate(cfg: TrainConfig) -> None:
         raise ConfigError(f"--grad-penalty-absorbing extends the gradient penalty to the absorbing state's rows: it "
                           f"needs --grad-penalty > 0 (got {cfg.grad_penalty:g}) and --absorbing (got "
                           f"{'--absorbing' if cfg.absorbing else '--no-absorbing'})")
-    if cfg.algo not in PRESETS:         # (a config.json is not checked against the Literal types)
-        raise ConfigError(f"unknown algo {cfg.algo!r}; valid: {', '.join(ALL_ALGOS)}")
     for k, v in PRESETS[cfg.algo].items():
         if k == "latent_dim" and cfg.latent != "none" and getattr(cfg, k) >= 2:
             continue
