@@ -17,6 +17,7 @@ session's ``evals.parquet`` and ``metrics.parquet`` (through the one reading API
 * per seed, the share of logged iterations in which "a fall paid": the rollout's mean r̂ per step
   (``reward/r_hat_mean``) below r̂ at the absorbing state (``reward/absorbing_r_hat``).
 
+``--learner sac`` (or ``ppo``) reads only that learner's sessions (a run with ``--learners sac ppo`` holds both).
 ``--until N`` reads only what was logged up to env step N (a run cut short, compared with a finished
 one at equal steps: then "final" is the last evaluation at or before N, not a final checkpoint).
 """
@@ -33,10 +34,12 @@ from seairl.data.demos import expert_level  # noqa: E402
 from seairl.io.sessions import read_config, read_table  # noqa: E402
 
 
-def arm_columns(folder: Path, expert: float, until: int | None = None) -> dict:
-    dirs = sorted(p for p in folder.iterdir() if (p / "evals.parquet").exists())
+def arm_columns(folder: Path, expert: float, until: int | None = None, learner: str | None = None) -> dict:
+    dirs = sorted(p for p in folder.iterdir() if (p / "evals.parquet").exists()
+                  and (learner is None or read_config(p).learner == learner))
     if not dirs:
-        raise SystemExit(f"{folder}: no session with an evals.parquet in it")
+        raise SystemExit(f"{folder}: no session with an evals.parquet in it"
+                         + ("" if learner is None else f" whose learner is {learner}"))
     finals, evals, paid = {}, [], {}
     for d in dirs:
         ev = read_table(d, "evals").groupby("env_step", as_index=False)["mean_return"].mean().sort_values("env_step")
@@ -67,6 +70,8 @@ def main(argv=None) -> None:
                          "first session's demonstrations file)")
     ap.add_argument("--until", type=int, default=None, metavar="N",
                     help="only what was logged up to env step N (a run cut short, at equal steps with a finished one)")
+    ap.add_argument("--learner", choices=["sac", "ppo"], default=None,
+                    help="only the sessions of this learner (a bench run with --learners sac ppo holds both)")
     a = ap.parse_args(argv)
     if not a.folder.is_dir():
         ap.error(f"{a.folder}: not a folder")
@@ -76,7 +81,7 @@ def main(argv=None) -> None:
         if not level:
             ap.error(f"{a.folder}: no session whose demonstrations file records the expert's return; give --expert")
         a.expert = float(level["mean_return"])
-    r = arm_columns(a.folder, a.expert, a.until)
+    r = arm_columns(a.folder, a.expert, a.until, a.learner)
     per_seed = " / ".join(f"{v:,.0f}" for v in r["final"].values())
     print(("" if a.until is None else f"up to env step {a.until:,}: ") + f"final {r['final_mean']:,.0f} ± {r['final_std']:,.0f} ({r['final_over_expert']:.2f} of {a.expert:,.0f}); per seed {per_seed}")
     print(f"mean of the {r['evaluations'] // len(r['sessions'])} evaluations after the start (per seed, then over seeds): "
