@@ -571,7 +571,7 @@ def literal_choices() -> dict[str, tuple]:
 
 def check_choices(cfg: "TrainConfig") -> None:
     """Every ``Literal`` field of ``cfg`` one of its values: argparse checks the command line's choices, but a
-    ``config.json`` (a resumed or hand-edited session, ``--config``) is not checked against the types."""
+    ``config.json`` (a resumed or hand-edited session) is not checked against the types."""
     for k, valid in literal_choices().items():
         v = getattr(cfg, k)
         if v not in valid:
