@@ -35,8 +35,13 @@ from seairl.io.sessions import read_config, read_table  # noqa: E402
 
 
 def arm_columns(folder: Path, expert: float, until: int | None = None, learner: str | None = None) -> dict:
-    dirs = sorted(p for p in folder.iterdir() if (p / "evals.parquet").exists()
-                  and (learner is None or read_config(p).learner == learner))
+    dirs = sorted(p for p in folder.iterdir() if (p / "evals.parquet").exists())
+    if learner is not None:
+        unknown = [p.name for p in dirs if not (p / "config.json").exists()]
+        if unknown:
+            raise SystemExit(f"{folder}: {', '.join(unknown)} {'has' if len(unknown) == 1 else 'have'} no config.json, "
+                             f"so {'its' if len(unknown) == 1 else 'their'} learner is unknown: drop --learner")
+        dirs = [p for p in dirs if read_config(p).learner == learner]
     if not dirs:
         raise SystemExit(f"{folder}: no session with an evals.parquet in it"
                          + ("" if learner is None else f" whose learner is {learner}"))

@@ -52,3 +52,18 @@ def test_columns_hand_computed(tmp_path):
 def test_a_folder_without_sessions_is_a_clear_error(tmp_path):
     with pytest.raises(SystemExit, match="no session with an evals.parquet"):
         _script().arm_columns(tmp_path, expert=3000.0)
+
+
+def test_learner_keeps_only_that_learners_sessions(tmp_path):
+    from seairl.core.config import preset
+
+    for name, learner, returns in (("eairl-sac-s3", "sac", [20, 3000]), ("eairl-ppo-s3", "ppo", [20, 300])):
+        _session(tmp_path / name, returns, [-1, -1], [-2, -2])
+        (tmp_path / name / "config.json").write_text(preset("eairl", suite="hopper", learner=learner).to_json())
+    mod = _script()
+    assert mod.arm_columns(tmp_path, expert=3000.0, learner="sac")["final"] == {"eairl-sac-s3": 3000.0}
+    assert mod.arm_columns(tmp_path, expert=3000.0, learner="ppo")["final"] == {"eairl-ppo-s3": 300.0}
+    assert len(mod.arm_columns(tmp_path, expert=3000.0)["final"]) == 2
+    (tmp_path / "eairl-ppo-s3" / "config.json").unlink()
+    with pytest.raises(SystemExit, match="eairl-ppo-s3 has no config.json, so its learner is unknown"):
+        mod.arm_columns(tmp_path, expert=3000.0, learner="sac")
