@@ -17,7 +17,9 @@ means K = 0 (``latent_dim`` 0): "no c" is the same code path as "c" with a laten
 from __future__ import annotations
 
 import dataclasses
+import functools
 import json
+from collections.abc import Mapping
 from dataclasses import dataclass
 from typing import Literal
 
@@ -559,14 +561,17 @@ def check_ranges(cfg: "TrainConfig") -> None:
                           f"phase needs environment steps (only --algo bc trains with --steps 0)")
 
 
-def literal_choices() -> dict[str, tuple]:
+@functools.cache
+def literal_choices() -> Mapping[str, tuple]:
     """Every :class:`TrainConfig` field typed ``Literal[...]`` and its allowed values, read from the type hints (so a
-    new ``Literal`` field is checked by :func:`check_choices` without another hand-written test)."""
+    new ``Literal`` field is checked by :func:`check_choices` without another hand-written test). Read once per
+    process (``get_type_hints`` evaluates every annotation string), so the mapping is read-only."""
+    import types
     import typing
 
     hints = typing.get_type_hints(TrainConfig)
-    return {f.name: typing.get_args(hints[f.name]) for f in dataclasses.fields(TrainConfig)
-            if typing.get_origin(hints[f.name]) is Literal}
+    return types.MappingProxyType({f.name: typing.get_args(hints[f.name]) for f in dataclasses.fields(TrainConfig)
+            if typing.get_origin(hints[f.name]) is Literal})
 
 
 def check_choices(cfg: "TrainConfig") -> None:
