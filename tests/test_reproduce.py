@@ -64,6 +64,17 @@ def test_smoke_grid_resume_retry_and_report(tmp_path, monkeypatch):
     assert set(ml5["transfer_per_scenario"]) == {"door-lock-v3", "button-press-v3", "drawer-open-v3",
                                                  "window-open-v3", "faucet-open-v3"}
     assert (gdir / "seairl-ml5-s0" / "transfer" / "phase1" / "evals.parquet").exists()
+    # the start (iteration 0) evaluated on the final evaluation's positions: end − start paired per episode
+    for name, key, score in (("seairl-ml5-s0", "success", "mean_success_rate"), ("gail-hopper-s0", "return", "mean_return")):
+        rj = json.loads((gdir / name / "reproduce.json").read_text())
+        st = json.loads((gdir / name / "eval" / "start.json").read_text())
+        fi = json.loads((gdir / name / "eval" / "final.json").read_text())
+        assert st["checkpoint"] == "ckpt-000000.pt" and st["seed"] == fi["seed"] and st["episodes"] == fi["episodes"]
+        assert [e["scenario"] for e in st["per_episode"]] == [e["scenario"] for e in fi["per_episode"]]
+        assert len(fi["per_episode"]) == fi["episodes"] * len(fi["scenarios"]) == rj["paired_episodes"]
+        assert rj["start_score"] == pytest.approx(st[score]) and rj["end_score"] == pytest.approx(fi[score])
+        diff = np.mean([b[key] - a[key] for a, b in zip(st["per_episode"], fi["per_episode"])])
+        assert rj["end_minus_start"] == pytest.approx(diff)
 
     # the rest of the grid in this process: the 4 finished sessions are skipped, a failure is retried
     monkeypatch.setenv("SEAIRL_GRID_FAULT", "eairl-walker-s0")
@@ -91,6 +102,11 @@ def test_smoke_grid_resume_retry_and_report(tmp_path, monkeypatch):
         for suite in ("hopper", "walker", "fetch", "mt10", "ml5"):
             assert re.search(rf"^\| {algo} \| {suite} \| ", spe, re.M), (algo, suite)
     assert "| BC |" not in spe                       # BC has no adversarial phase: it is the reference
+    paired = text.split("## Start and end on the final evaluation's protocol (paired)")[1].split("\n## ")[0]
+    for algo in ("GAIL", "DIGAIL", "EAIRL", "SEAIRL"):
+        for suite in ("hopper", "walker", "fetch", "mt10", "ml5"):
+            assert re.search(rf"^\| {algo} \| {suite} \| \d+ \| .* \| s0: [+-]", paired, re.M), (algo, suite)
+    assert "| BC |" not in paired
     per_session = text.split("## Per session")[1]
     assert re.search(r"^\| seairl-fetch-s0 \| success \| [\d.]+ \| [\d.]+ \| [\d.]+ \| [\d.]+ \|\s*\| \d\.\d{3} \|",
                      per_session, re.M), per_session[:600]
@@ -135,6 +151,16 @@ def test_failed_session_is_retried_once_and_reported(tmp_path, monkeypatch):
     with pytest.raises(SystemExit, match="bc-hopper-s0"):
         main(["reproduce", "--budget", "smoke", "--suites", "hopper", "--algos", "bc",
               "--sessions-dir", str(tmp_path / "sessions")])
+
+
+def test_final_evaluation_has_at_least_the_budgets_episodes_per_suite():
+    """The small budget's final (and paired start) evaluation: 10 episodes per scenario, at least 50 per suite —
+    a one-scenario suite (Hopper, Walker2d, Fetch) gets 50, MT10's ten scenarios 10 each."""
+    from seairl.run.reproduce import final_episodes
+
+    small = BUDGETS["small"]
+    assert [final_episodes(small, s) for s in ("hopper", "walker", "fetch", "mt10")] == [50, 50, 50, 10]
+    assert final_episodes(BUDGETS["smoke"], "hopper") == 1 and final_episodes(BUDGETS["full"], "fetch") == 100
 
 
 def test_start_end_verdict_uses_the_paired_spread():

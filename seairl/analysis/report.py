@@ -222,6 +222,34 @@ def start_end_table(df: pd.DataFrame, algos) -> str:
     return "\n".join(lines)
 
 
+def paired_start_end_table(df: pd.DataFrame, algos) -> str | None:
+    """Start and end of the adversarial phase on the final evaluation's protocol (``reproduce.json``'s
+    ``start_score`` / ``end_score``: the first and the last checkpoint on the same positions, ``final_episodes`` per
+    scenario, so end − start is paired per episode), mean ± std over seeds, each seed's paired difference ± its
+    standard error, BC's final score beside, and the issue-12 verdict on these differences. None when no session
+    has them (grids from before 2026-12-21)."""
+    if "start_score" not in df.columns or df["start_score"].isna().all():
+        return None
+    lines = ["| algorithm | suite | episodes per seed | start | end | end − start | per seed: end − start ± se "
+             "| end / BC | end vs start (1 std) |", "|---|---|---:|---|---|---|---|---:|---|"]
+    for s in SUITE_ORDER:
+        bc = df[(df.algo == "bc") & (df.suite == s)]
+        bc_final = float(bc["mean_return" if s in ("hopper", "walker") else "success_rate"].mean()) if len(bc) else np.nan
+        for a in algos:
+            g = df[(df.algo == a) & (df.suite == s)].dropna(subset=["start_score"]).sort_values("seed")
+            if a == "bc" or not len(g):
+                continue
+            fmt = ".0f" if g["metric"].iloc[0] == "return" else ".3f"
+            d = g["end_minus_start"]
+            per = ", ".join(f"s{int(r.seed)}: {r.end_minus_start:+{fmt}} ± {r.end_minus_start_se:{fmt}}"
+                            for r in g.itertuples())
+            ratio = f"{g['end_score'].mean() / bc_final:.2f}" if bc_final and np.isfinite(bc_final) else "—"
+            eps = "/".join(sorted({str(int(x)) for x in g["paired_episodes"]}))
+            lines.append(f"| {ALGO_LABEL[a]} | {s} | {eps} | {_cell(g['start_score'], fmt)} | "
+                         f"{_cell(g['end_score'], fmt)} | {_cell(d, fmt)} | {per} | {ratio} | {start_end_verdict(d)} |")
+    return "\n".join(lines)
+
+
 # ---------------------------------------------------------------------------- figures
 def _curves(df: pd.DataFrame, suite: str, algo: str) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """Mean and std over seeds of the evaluation metric against env steps (ML5: the transfer run)."""
@@ -431,8 +459,10 @@ def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None 
            "- **Budget** (env steps of the adversarial phase): "
            + ", ".join(f"{s} {v:,}" for s, v in b.get("steps", {}).items())
            + f"; ML5 transfer {b.get('transfer_steps', 0):,} PPO steps; {b.get('demo_episodes', '?')} "
-           f"demonstrations per scenario; final evaluation {b.get('final_episodes', '?')} episodes per scenario "
-           f"(the paper: 100); BC has no adversarial phase.", ""]
+           f"demonstrations per scenario; final evaluation {b.get('final_episodes', '?')} episodes per scenario"
+           + (f", at least {b['min_final_episodes']} per suite (one-scenario suites: {b['min_final_episodes']})"
+              if b.get("min_final_episodes") else "")
+           + " (the paper: 100); BC has no adversarial phase.", ""]
     fails = grid.get("failures", [])
     if fails:
         md += ["**Failed sessions** (after one retry): " + "; ".join(f"`{f['session']}`: {f['error']}"
@@ -482,6 +512,16 @@ def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None 
            "of the deterministic action on the demonstrations' states (how far fine-tuning moved the "
            "policy; — for sessions that predate it). end vs start: **below** / **above** when the mean of "
            "end − start is beyond one seed std of those paired differences, else within.", "", start_end_table(df, algos), ""]
+    paired = paired_start_end_table(df, algos)
+    if paired is not None:
+        md += ["## Start and end on the final evaluation's protocol (paired)", "",
+               "The first checkpoint (iteration 0, the pretrained policy) and the last, each evaluated on the final "
+               "evaluation's positions and episodes (`eval/start.json`, `eval/final.json` of each session: the "
+               "same seeds, so end − start is a per-episode paired difference; se = its standard error within "
+               "one seed, evaluation noise only). end / BC = the end over BC's final evaluation on the same suite. "
+               "end vs start: **below** / **above** when the mean over seeds of end − start is beyond one seed "
+               "std of it, else within — the check of issue 12, on more episodes than the in-training "
+               "evaluations above.", "", paired, ""]
     md += ["## Fig. 3 — learning curves", ""]
     add_fig(fig3_learning_curves(df, algos), "fig3_learning_curves", 1900, 380, "Fig. 3")
     f4 = fig4_success_per_scenario(df, algos)

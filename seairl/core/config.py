@@ -682,6 +682,11 @@ class Budget:
     """In-training evaluations per session (learning-curve points besides iteration 0 and the end)."""
     min_curve_episodes: int = 10
     """At least this many in-training evaluation episodes per suite (spread over its scenarios)."""
+    min_final_episodes: int = 0
+    """At least this many episodes per suite (spread over its train scenarios) in the final evaluation and in the
+    start's evaluation beside it (the first checkpoint on the same positions, so end − start is paired per
+    episode). 0 = ``final_episodes`` per scenario. Fetch and the locomotion suites have one scenario: 10 episodes
+    of a Walker2d that falls now and then swing its mean return by ±700 between consecutive evaluations."""
     overrides: dict = dataclasses.field(default_factory=dict)
     """TrainConfig overrides of this budget: ``"all"`` every session; ``"ppo"`` / ``"sac"`` the sessions of that
     learner (``"ppo"`` also BC's, whose config keeps PPO's fields); ``"bc"`` only BC."""
@@ -707,6 +712,7 @@ BUDGETS: dict[str, Budget] = {
     "small": Budget(
         "small", steps={"hopper": 120_000, "walker": 120_000, "fetch": 40_000, "mt10": 150_000, "ml5": 60_000},
         transfer_steps=40_000, seeds=2, demo_episodes=20, eval_episodes=3, final_episodes=10, evals=5,
+        min_final_episodes=50,
         purpose="what 2 CPU cores can run in about 2 hours; far below the paper's scale"),
     # The paper does not state its budgets; these are ours, at the scale at which adversarial
     # imitation reaches expert level on these suites in the literature (DIGAIL/EAIRL papers: 1-5 M).

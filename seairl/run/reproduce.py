@@ -85,6 +85,41 @@ class Job:
         return _FIXED_S + steps / rate + transfer / _TRAIN_RATE[self.suite]
 
 
+def final_episodes(budget: Budget, suite: str) -> int:
+    """Episodes per train scenario of the final evaluation and of the start's beside it: the budget's
+    ``final_episodes``, but at least ``budget.min_final_episodes`` per suite (spread over its scenarios)."""
+    from ..envs import get_suite
+    n = len(get_suite(suite).scenarios)
+    return max(budget.final_episodes, -(-budget.min_final_episodes // n))
+
+
+def paired_start(root: Path, final: dict, episodes: int, seed: int) -> dict:
+    """The first checkpoint (the adversarial phase's start: the pretrained policy) evaluated on the final
+    evaluation's positions (``eval/start.json``), and end − start paired per episode: the mean and its standard
+    error over the suite's episodes (evaluation noise of this one seed). Metric: return on the locomotion
+    suites, success elsewhere (the report's)."""
+    import numpy as np
+
+    from ..io.sessions import checkpoint_name, list_checkpoints
+    from ..training.evaluation import evaluate_session
+
+    first = list_checkpoints(root)[0].name
+    if first != checkpoint_name(0):
+        raise RuntimeError(f"{root}: its first checkpoint is {first}, not the start {checkpoint_name(0)}")
+    start = evaluate_session(root, checkpoint=first, episodes=episodes, seed=seed, name="start", overwrite=True)
+    key = "return" if final["metric"] == "return" else "success"
+    a = [(e["scenario"], e[key]) for e in start["per_episode"]]
+    b = [(e["scenario"], e[key]) for e in final["per_episode"]]
+    if [x for x, _ in a] != [x for x, _ in b]:
+        raise RuntimeError(f"{root}: the start's and the final evaluation's episodes do not pair")
+    d = np.array([y for _, y in b]) - np.array([x for _, x in a])
+    score = (lambda ev: ev["mean_return"]) if key == "return" else (lambda ev: ev["mean_success_rate"])
+    return {"start_checkpoint": first, "start_score": float(score(start)), "end_score": float(score(final)),
+            "end_minus_start": float(d.mean()),
+            "end_minus_start_se": float(d.std(ddof=1) / np.sqrt(len(d))) if len(d) > 1 else float("nan"),
+            "paired_episodes": int(len(d))}
+
+
 def curve_episodes(budget: Budget, suite: str) -> int:
     """Episodes per scenario of the in-training evaluations: the budget's, but at least
     ``budget.min_curve_episodes`` per suite (Fetch and the locomotion suites have one scenario:
@@ -180,10 +215,11 @@ def run_job(job: Job) -> dict:
         tr = Trainer(cfg, progress=False)
     tr.train()
     # a retried session may hold the results of its failed attempt: replaced (moved to .trash/)
-    final = evaluate_session(root, episodes=b.final_episodes, seed=3_000_000, name="final", overwrite=True)
+    n_final = final_episodes(b, job.suite)
+    final = evaluate_session(root, episodes=n_final, seed=3_000_000, name="final", overwrite=True)
     out = {"algo": job.algo, "suite": job.suite, "seed": job.seed, "budget": job.budget, "session": job.name,
            "learner": job.learner,
-           "steps": cfg.steps, "final_episodes": b.final_episodes, "metric": final["metric"],
+           "steps": cfg.steps, "final_episodes": n_final, "metric": final["metric"],
            "mean_return": final["mean_return"], "std_return": final["std_return"],
            "success_rate": final["mean_success_rate"],
            "per_scenario": {k: v["success_rate"] for k, v in final["scenarios"].items()},
@@ -214,6 +250,7 @@ def run_job(job: Job) -> dict:
     if job.algo != "bc":        # how far the adversarial phase moved the policy from its start (issue 12)
         from ..training.evaluation import policy_movement
         out["moved_from_start"] = policy_movement(root)
+        out.update(paired_start(root, final, n_final, seed=3_000_000))
     out["wall_s"] = time.time() - t0
     out["code_commit"] = _machine().get("code_commit")      # per session: a grid's invocations may span commits
     write_json(root / "reproduce.json", out)

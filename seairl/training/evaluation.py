@@ -170,7 +170,11 @@ def evaluate_session(session, checkpoint: str | None = None, episodes: int = 10,
            "episodes": episodes, "seed": seed, "metric": suite.metric, "transfer": transfer, "scenarios": per,
            "mean_success_rate": float(np.mean([v["success_rate"] for v in per.values()])),
            "mean_return": float(np.mean([r["return"] for r in res])),
-           "std_return": float(np.std([r["return"] for r in res]))}
+           "std_return": float(np.std([r["return"] for r in res])),
+           # every episode in (scenario, j) order — seed ``seed + 1000 k + j`` — so two evaluations of one session
+           # on the same positions pair episode by episode (the grid's start and final)
+           "per_episode": [{"scenario": r["scenario"], "return": float(r["return"]), "success": float(r["success"])}
+                           for r in res]}
     if dst.exists():        # overwrite: the old result goes to the trash, never deleted
         move_to_trash(dst, session_trash(session), f"{session.name}-eval-{name}")
     write_json(dst, out)
