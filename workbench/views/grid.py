@@ -5,7 +5,8 @@ from pathlib import Path
 
 import streamlit as st
 
-from seairl.analysis.report import ReportError, read_grid, start_end_table, start_peak_end, table_i, table_ii
+from seairl.analysis.report import (ReportError, paired_start_end_table, read_grid, start_end_table, start_peak_end,
+                                   table_i, table_ii)
 from seairl.core.config import ALL_ALGOS
 from workbench.common import sessions_dir
 
@@ -51,6 +52,13 @@ st.caption("Mean ± std over seeds (n = seeds) of each session's final evaluatio
 
 st.subheader("Start, peak and end of the adversarial phase")
 st.markdown(start_end_table(df, algos))
+st.caption("From the in-training evaluations (the same positions each time).")
+paired = paired_start_end_table(df, algos)
+if paired is not None:
+    st.subheader("Start and end on the final evaluation's protocol (paired)")
+    st.markdown(paired)
+    st.caption("The first and the last checkpoint on the final evaluation's positions and episodes: end − start "
+               "is paired per episode (se within one seed). The same table as `seairl report`.")
 
 st.subheader("Sessions")
 spe = start_peak_end(df)
