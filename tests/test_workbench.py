@@ -2,6 +2,7 @@
 import base64
 from contextlib import contextmanager
 import json
+import re
 import os
 import shutil
 import socket
@@ -365,6 +366,27 @@ def test_grid_page_shows_the_reports_tables_and_opens_a_session_elsewhere():
     at.run()
     assert not at.exception, [e.value for e in at.exception]
     assert at.selectbox(key="reward_session").value == "seairl-mt10-s1"
+
+
+PAIRED_GRID = GRID.parent / "small-paired"
+
+
+def test_grid_page_shows_the_paired_start_end_table_of_a_grid_that_has_it():
+    """The committed grid with the paired start/end evaluation (2026-12-21): the Grid page shows the report's
+    paired table; a grid from before it (no start_score) has no such table, and no error."""
+    from seairl.analysis.report import paired_start_end_table, read_grid
+    from seairl.core.config import ALL_ALGOS
+    _, df = read_grid(PAIRED_GRID)
+    algos = [a for a in ALL_ALGOS if a in set(df.algo)]
+    want = paired_start_end_table(df, algos)
+    assert want is not None and re.search(r"^\| SEAIRL \| walker \| 50 \| ", want, re.M)
+    at = run_page("grid", PAIRED_GRID)
+    assert not at.exception, [e.value for e in at.exception]
+    assert want in [m.value for m in at.markdown]
+    _, old = read_grid(GRID)
+    assert paired_start_end_table(old, algos) is None
+    at = run_page("grid", GRID)
+    assert not at.exception and not any(h.value.startswith("Start and end on the final") for h in at.subheader)
 
 
 @contextmanager
