@@ -383,6 +383,7 @@ def test_grid_page_shows_the_paired_start_end_table_of_a_grid_that_has_it():
     at = run_page("grid", PAIRED_GRID)
     assert not at.exception, [e.value for e in at.exception]
     assert want in [m.value for m in at.markdown]
+    assert any("at least 50 per suite" in c.value for c in at.caption)
     _, old = read_grid(GRID)
     assert paired_start_end_table(old, algos) is None
     at = run_page("grid", GRID)

@@ -40,7 +40,9 @@ b = grid.get("budget_table", {})
 st.caption(f"budget `{grid.get('budget', '?')}`: {len(df)} finished sessions, "
            f"code `{grid.get('machine', {}).get('code_commit', '?')[:10]}`; steps "
            + ", ".join(f"{s} {v:,}" for s, v in b.get("steps", {}).items())
-           + f"; final evaluation {b.get('final_episodes', '?')} episodes per scenario (the paper: 100).")
+           + f"; final evaluation {b.get('final_episodes', '?')} episodes per scenario"
+           + (f", at least {b['min_final_episodes']} per suite" if b.get("min_final_episodes") else "")
+           + " (the paper: 100).")
 
 st.subheader("Table I — average return")
 st.markdown(table_i(df, algos))
