@@ -88,9 +88,7 @@ class Job:
 def final_episodes(budget: Budget, suite: str) -> int:
     """Episodes per train scenario of the final evaluation and of the start's beside it: the budget's
     ``final_episodes``, but at least ``budget.min_final_episodes`` per suite (spread over its scenarios)."""
-    from ..envs import get_suite
-    n = len(get_suite(suite).scenarios)
-    return max(budget.final_episodes, -(-budget.min_final_episodes // n))
+    return _per_scenario(suite, budget.final_episodes, budget.min_final_episodes)
 
 
 def paired_start(root: Path, final: dict, episodes: int, seed: int) -> dict:
@@ -124,9 +122,13 @@ def curve_episodes(budget: Budget, suite: str) -> int:
     """Episodes per scenario of the in-training evaluations: the budget's, but at least
     ``budget.min_curve_episodes`` per suite (Fetch and the locomotion suites have one scenario:
     3 episodes of it make the start/peak/end of the report ±0.3 of success)."""
+    return _per_scenario(suite, budget.eval_episodes, budget.min_curve_episodes)
+
+
+def _per_scenario(suite: str, per_scenario: int, per_suite: int) -> int:
+    """Episodes per scenario: ``per_scenario``, but at least ``per_suite`` spread over the suite's scenarios."""
     from ..envs import get_suite
-    n = len(get_suite(suite).scenarios)
-    return max(budget.eval_episodes, -(-budget.min_curve_episodes // n))
+    return max(per_scenario, -(-per_suite // len(get_suite(suite).scenarios)))
 
 
 def demos_path(grid_dir: Path, budget: Budget, suite: str) -> Path:
