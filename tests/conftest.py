@@ -37,7 +37,7 @@ def tiny_config(algo, suite, demo_dir, sessions_dir, **kw):
     from seairl.core.config import preset
 
     base = dict(suite=suite, seed=0, steps=2 * 2 * 32, num_envs=2, rollout_steps=32, minibatch_size=32,
-                ppo_epochs=2, disc_updates=2, inverse_model_updates=2, pretrain_max_steps=3, eval_episodes=1,
+                ppo_epochs=2, disc_updates=2, inverse_model_updates=2, pretrain_max_steps=3, bc_iters=20, eval_episodes=1,
                 eval_every=1, checkpoint_every=1, demos=str(demo_dir / f"{suite}_demos.npz"),
                 sessions_dir=str(sessions_dir), session=f"{algo}-{suite}".replace(":", "-"))
     if kw.get("learner") == "sac":        # PPO's options are refused with SAC

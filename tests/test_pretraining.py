@@ -1,4 +1,7 @@
 """The pretraining step shared by every preset (seairl/core/pretraining.py, issue 12)."""
+import copy
+import json
+
 import numpy as np
 import pytest
 import torch
@@ -92,7 +95,7 @@ def _fresh_policy_state(cfg, tr):
 def test_init_pretrained_starts_from_the_fit_and_scratch_keeps_the_random_init(algo, demo_dir, tmp_path):
     fits = {}
     for init in ("pretrained", "scratch"):
-        cfg = tiny_config(algo, "ml5", demo_dir, tmp_path, init=init, pretrain_max_steps=60,
+        cfg = tiny_config(algo, "ml5", demo_dir, tmp_path, init=init, pretrain_max_steps=60, bc_iters=60,
                           pretrain_eval_every=20, vae_temp_steps=20, session=f"{algo}-{init}")
         tr = Trainer(cfg, progress=False)
         fresh = _fresh_policy_state(cfg, tr)
@@ -284,3 +287,58 @@ def test_start_bench_resumes_a_row_only_on_its_preset_and_demonstrations(tmp_pat
     path.write_text(json.dumps({"rows": [{**base, **stamp}]}))
     with pytest.raises(SystemExit, match=r"measured on other demonstrations \(.*fetch_demos\.npz"):
         _resumable_rows(path, a, {})
+
+
+def test_bc_row_start_is_the_bc_rows_fit_on_the_training_episodes_with_the_heldout_std():
+    """``bc_start`` bc_row (GAIL / EAIRL's start): exactly :func:`behaviour_cloning` — the BC row's loop — on the
+    rows of :func:`split_episodes`' training episodes, from its own generator seeded with the session's seed;
+    then the log-std is the maximum-likelihood value of the held-out episodes' residuals (never fitted)."""
+    from seairl.core.networks import GaussianPolicy
+    from seairl.core.pretraining import bc_row_start, behaviour_cloning, split_episodes
+    torch.manual_seed(0)
+    lens = [6, 9, 7, 8, 5, 9, 6, 7]
+    feats = torch.randn(sum(lens), 5)
+    acts = torch.tanh(torch.randn(sum(lens), 2))
+    ends = np.cumsum([0] + lens)
+    slices = [slice(int(a), int(b)) for a, b in zip(ends[:-1], ends[1:])]
+    scen = np.array([0, 0, 0, 0, 1, 1, 1, 1])
+    start = GaussianPolicy(5, 0, 2, (16, 16), -0.5)
+    pol, ref = copy.deepcopy(start), copy.deepcopy(start)
+    s = bc_row_start(pol, feats, acts, slices, scen, iters=40, heldout=0.25, seed=3, progress=False)
+    tr, va = split_episodes(scen, 0.25, 3)
+    assert len(va) == 2 and s["heldout_episodes"] == 2 and s["train_episodes"] == 6
+    assert s["steps"] == 40 and s["stopped"] == "fixed"
+    rows = torch.as_tensor(np.concatenate([np.arange(slices[e].start, slices[e].stop) for e in tr]))
+    behaviour_cloning(ref, feats[rows], acts[rows], 40, torch.Generator().manual_seed(3), progress=False)
+    for k, v in ref.mean_net.state_dict().items():
+        assert torch.equal(v, pol.mean_net.state_dict()[k]), k
+    va_rows = torch.as_tensor(np.concatenate([np.arange(slices[e].start, slices[e].stop) for e in va]))
+    with torch.no_grad():
+        resid = acts[va_rows] - pol.mean_net(torch.cat([feats[va_rows], torch.zeros(len(va_rows), 0)], -1))
+    assert torch.allclose(pol.log_std.detach(), 0.5 * resid.pow(2).mean(0).log(), atol=1e-5)
+    assert s["log_std"] == pol.log_std.detach().tolist()
+    assert not torch.allclose(pol.log_std.detach(), ref.log_std.detach())   # not the std BC fitted on training rows
+
+
+def test_bc_start_default_for_new_sessions_and_early_stopped_for_older_configs(demo_dir, tmp_path):
+    """New GAIL / EAIRL sessions start from the BC row's recipe; a config.json written before the field
+    existed is read as the early-stopped fit it ran; bc_row with no BC steps is refused with the options named."""
+    from seairl.core.config import ConfigError, preset, validate
+    cfg = tiny_config("gail", "ml5", demo_dir, tmp_path)
+    assert cfg.bc_start == "bc_row" and TrainConfig().bc_start == "bc_row" and TrainConfig().bc_iters == 5000
+    old = json.loads(cfg.to_json())
+    del old["bc_start"]
+    assert TrainConfig.from_dict(old).bc_start == "early_stopped"
+    with pytest.raises(ConfigError, match="--bc-iters >= 1"):
+        validate(preset("eairl", suite="ml5", bc_iters=0))
+    validate(preset("eairl", suite="ml5", bc_iters=0, init="scratch"))
+    validate(preset("seairl", suite="ml5", bc_iters=0))          # the VAE does not use it
+
+
+def test_gail_start_with_bc_row_fits_bc_iters_steps(demo_dir, tmp_path):
+    cfg = tiny_config("gail", "ml5", demo_dir, tmp_path, bc_iters=30, session="gail-bcrow")
+    tr = Trainer(cfg, progress=False)
+    tr.pretrain()
+    s = tr.pretrain_summary
+    assert s["stopped"] == "fixed" and s["steps"] == 30 and s["heldout_episodes"] >= 1
+    assert np.isfinite(tr.bc_loss)

@@ -3,7 +3,7 @@
     python -m seairl.bench.pretrain --suites mt10 ml5 fetch hopper --seeds 3
 
 Per suite and seed: the BC row (``--algo bc``: 2x256, bc_iters = 5,000 fixed steps) and the
-iteration-0 policy of GAIL/EAIRL (BC fit, no c) and DIGAIL/SEAIRL (VAE fit), each evaluated as
+iteration-0 policy of GAIL/EAIRL (BC fit, no c: ``bc_start``) and DIGAIL/SEAIRL (VAE fit), each evaluated as
 the trainer evaluates (deterministic mean action, c = argmax Q fed back; 10 episodes per train
 scenario, the trainer's evaluation seeds). GAIL and EAIRL share their start (same networks, same
 fit, same seed), as do DIGAIL and SEAIRL (tests/test_trainer.py pins that), so one of each pair
@@ -136,12 +136,10 @@ def main(argv=None):
                     help="config overrides for the GAIL/SEAIRL fits (e.g. vae_beta=0); BC is never changed")
     a = ap.parse_args(argv)
     torch.set_num_threads(1)
-    sets = {}
     for kv in a.set:
-        k, sep, v = kv.partition("=")
-        if not sep:
+        if "=" not in kv:
             raise SystemExit(f"--set {kv!r}: expected FIELD=VALUE")
-        sets[k] = json.loads(v) if v[:1] in "-0123456789[{tn" else v
+    sets = sets_of(a)
     out = Path(a.out)
     done = _resumable_rows(out.with_suffix(".json"), a, sets)
     have = {(r["algo"], r["suite"], r["seed"]) for r in done}
@@ -158,6 +156,24 @@ def main(argv=None):
                 rows.append(r)
                 write(out, rows, a)
     write(out, rows, a)
+
+
+def sets_of(a) -> dict:
+    """The ``--set`` overrides of parsed arguments ``a``, as :func:`main` reads them."""
+    out = {}
+    for kv in a.set:
+        k, _, v = kv.partition("=")
+        out[k] = json.loads(v) if v[:1] in "-0123456789[{tn" else v
+    return out
+
+
+def _gail_fit(sets: dict) -> str:
+    """How GAIL / EAIRL's start is fitted under overrides ``sets`` (``bc_start``)."""
+    from seairl.core.config import TrainConfig
+
+    if sets.get("bc_start", TrainConfig.bc_start) == "bc_row":
+        return "the BC row's recipe on the training episodes, the log-std from the held-out ones"
+    return "BC fit with the VAE's windows and early stopping"
 
 
 def recipe(algo: str, suite: str, seed: int, overrides: dict) -> str:
@@ -255,8 +271,8 @@ def write(out: Path, rows: list[dict], a) -> None:
           f"{a.episodes} deterministic evaluation episodes per train scenario (at least {MIN_EPISODES} per suite) from position {a.eval_seed:,} "
           "(the tuning positions; the curves' evaluations start at 1,000,000), evaluated as the trainer's "
           "iteration-0 evaluation: mean action, c = argmax Q fed back. BC = `--algo bc` (5,000 fixed steps). "
-          "GAIL and EAIRL share one start (BC fit with early stopping), DIGAIL and SEAIRL another "
-          "(the windowed VAE). ratio = start / BC. fit s = pretraining wall time on one core.", "",
+          f"GAIL and EAIRL share one start ({_gail_fit(sets_of(a))}), DIGAIL and SEAIRL another "
+          "(the windowed VAE, stopped on held-out likelihood). ratio = start / BC. fit s = pretraining wall time on one core.", "",
           table(rows), "", DIAGNOSIS]
     if len(commands) > 1:
         md.insert(3, "Rows written by: " + "; ".join(f"`{c}`" for c in commands) + ".\n")

@@ -36,7 +36,7 @@ def make_trainer(algo: str, suite_name: str, demos: str, num_envs: int, mode: st
     from seairl.training.trainer import Trainer
 
     extra = dict(sac_warmup_steps=1) if learner == "sac" else {}     # SAC: every timed iteration updates
-    cfg = preset(algo, suite=suite_name, demos=demos, pretrain_max_steps=5, num_envs=num_envs, env_mode=mode,
+    cfg = preset(algo, suite=suite_name, demos=demos, pretrain_max_steps=5, bc_iters=5, num_envs=num_envs, env_mode=mode,
                  sessions_dir="/tmp/seairl-bench", session=f"{algo}-{suite_name}", learner=learner, **extra)
     tr = Trainer(cfg, progress=False)
     tr.pretrain()

@@ -340,8 +340,17 @@ class TrainConfig:
     """Pretraining steps of the temperature anneal; early stopping counts only after it."""
     posterior_sample: bool = True
     """Sample c_t ~ Q during training rollouts (argmax at evaluation)."""
-    bc_iters: int = 0
-    """--algo bc only: its fixed number of behaviour-cloning steps (batch 256, lr 1e-3)."""
+    bc_start: Literal["bc_row", "early_stopped"] = "bc_row"
+    """How π's pretrained start is fitted where there is no posterior (GAIL, EAIRL; ``init`` pretrained).
+    bc_row: the BC row's own recipe (``bc_iters`` fixed steps of 256 rows, lr 1e-3) on the training
+    episodes, then the log-std from the held-out residuals (as the VAE's); early_stopped: the windowed fit
+    the VAE uses, stopped on held-out likelihood (the default before 2026-12-22, and what sessions written
+    before this field ran). Measured on Fetch's start, 10 seeds × 200 episodes on tuning positions:
+    early_stopped 0.43 ± 0.09 against BC's 0.54 ± 0.08 (below BC in 9 of 10 seeds; README "Each preset's
+    start beside BC"). With a posterior the VAE always stops on held-out likelihood."""
+    bc_iters: int = 5000
+    """Fixed number of behaviour-cloning steps (batch 256, lr 1e-3): --algo bc's fit, and the start of
+    GAIL / EAIRL with ``bc_start`` bc_row."""
 
     # --- evaluation / bookkeeping ---
     eval_every: int = 10
@@ -389,6 +398,8 @@ class TrainConfig:
             # from a BC fit where there was none and bc_iters > 0, else at random (bc_init was ignored)
             fitted = bool(d["bc_init"]) if K > 0 else int(d.get("bc_iters", 0)) > 0
             d["init"] = "pretrained" if fitted or d.get("algo") == "bc" else "scratch"
+        if "bc_start" not in d:       # written before the field: the windowed fit, stopped on held-out likelihood
+            d["bc_start"] = "early_stopped"
         d = {k: v for k, v in d.items() if k not in LEGACY_FIELDS}
         unknown = set(d) - names
         if unknown:
@@ -631,6 +642,10 @@ def validate(cfg: TrainConfig) -> None:
     if cfg.algo == "bc" and (cfg.steps != 0 or cfg.bc_iters < 1):
         raise ConfigError(f"--algo bc has no adversarial phase: it needs --steps 0 (got {cfg.steps}) "
                           f"and --bc-iters >= 1 (got {cfg.bc_iters})")
+    if cfg.algo != "bc" and cfg.latent == "none" and cfg.init == "pretrained" and cfg.bc_start == "bc_row" \
+            and cfg.bc_iters < 1:
+        raise ConfigError(f"--bc-start bc_row fits --algo {cfg.algo}'s start with --bc-iters behaviour-cloning steps: "
+                          f"it needs --bc-iters >= 1 (got {cfg.bc_iters}), or --bc-start early_stopped, or --init scratch")
     check_learner_options(cfg)
     if cfg.learner == "ppo" and cfg.minibatch_size > cfg.num_envs * cfg.rollout_steps:
         raise ConfigError(f"--minibatch-size {cfg.minibatch_size} exceeds the rollout batch "
@@ -701,10 +716,9 @@ BUDGETS: dict[str, Budget] = {
     "smoke": Budget(
         "smoke", steps={"hopper": 256, "walker": 256, "fetch": 256, "mt10": 256, "ml5": 256},
         transfer_steps=256, seeds=1, demo_episodes=2, eval_episodes=1, final_episodes=1, evals=0, min_curve_episodes=1,
-        overrides={"all": dict(num_envs=2, pretrain_max_steps=10, disc_updates=2),
+        overrides={"all": dict(num_envs=2, pretrain_max_steps=10, bc_iters=20, disc_updates=2),
                    "ppo": dict(rollout_steps=128, minibatch_size=128, ppo_epochs=1),
-                   "sac": dict(rollout_steps=32, sac_warmup_steps=64, sac_batch=64, disc_batch=64, sac_utd=0.25),
-                   "bc": dict(bc_iters=20)},
+                   "sac": dict(rollout_steps=32, sac_warmup_steps=64, sac_batch=64, disc_batch=64, sac_utd=0.25)},
         purpose="wiring check (a test runs it); numbers mean nothing"),
     # Sized for under 2 hours of 2 cores for the whole grid (5 algorithms x 5 suites x 2 seeds):
     # measured 2026-12-13, 46 of its 50 sessions in 91.5 min; a 3rd seed (--seeds 3) added its 23

@@ -1,9 +1,12 @@
-"""One pretraining step for every preset (Alg. 1 line 2), stopped on held-out likelihood.
+"""One pretraining step for every preset (Alg. 1 line 2).
 
-With a posterior (DIGAIL, SEAIRL) this is the VAE of Alg. 1: encoder Q_ψ(c_t|s_t,a_{t-1},c_{t-1})
-run along expert trajectories with c_{t-1} fed back, decoder π_θ(a|s,c), loss
-−log π(a_t|s_t,c_t) + β KL(Q ‖ uniform). Without one (GAIL, EAIRL: K = 0, c has width 0) the
-same code is behaviour cloning, −log π(a_t|s_t). Same networks, same optimiser, same stopping rule.
+With a posterior (DIGAIL, SEAIRL) this is the VAE of Alg. 1, stopped on held-out likelihood: encoder
+Q_ψ(c_t|s_t,a_{t-1},c_{t-1}) run along expert trajectories with c_{t-1} fed back, decoder π_θ(a|s,c), loss
+−log π(a_t|s_t,c_t) + β KL(Q ‖ uniform). Without one (GAIL, EAIRL) it is behaviour cloning, −log π(a_t|s_t):
+by default the BC row's own recipe on the training episodes (:func:`bc_row_start`, ``bc_start`` bc_row), or
+(``bc_start`` early_stopped, the default until 2026-12-22) the same windowed, early-stopped code as the VAE
+with c of width 0 — which on Fetch (20 episodes of 50 steps; two held out) started at 0.80 × BC over 10
+seeds, below BC in 9 of them.
 
 How it differs from the whole-episode VAE used before issue 12 (``seairl.core.posterior.pretrain_vae`` at
 commit 502a09d):
@@ -224,37 +227,79 @@ def pretrain_policy(policy, posterior, feats: torch.Tensor, actions: torch.Tenso
         policy.load_state_dict(best_state[0])
         if K:
             posterior.load_state_dict(best_state[1])
-    # the initial log-std: ML value of the held-out residuals (a - μ(s, c)), per dimension
+    return {"steps": steps, "best_step": best_step, "stopped": stopped, "seconds": time.time() - t0,
+            "heldout_neg_log_pi": heldout_log_std(policy, posterior, Sv, Av, Mv, prev_action),
+            "train_episodes": int(len(tr_eps)), "heldout_episodes": int(len(va_eps)),
+            "log_std": policy.log_std.detach().tolist(), "history": history}
+
+
+def heldout_log_std(policy, posterior, Sv, Av, Mv, prev_action: str = "policy") -> float:
+    """Set π's log-std to the maximum-likelihood value of the held-out residuals a − μ(s, c) per action
+    dimension (c inferred as at evaluation) and return the held-out per-step −log π with it."""
     lp, mu, _, _, _ = closed_pass(posterior, policy, Sv, Av, Mv, prev_action)
     sq = (((policy.pre_squash(Av) - mu) ** 2) * Mv[..., None]).sum((0, 1)) / Mv.sum().clamp_min(1)
     with torch.no_grad():
         policy.log_std.copy_((0.5 * sq.clamp_min(1e-8).log()).clamp(-5, 2))
     lp, _, _, _, _ = closed_pass(posterior, policy, Sv, Av, Mv, prev_action)
-    return {"steps": steps, "best_step": best_step, "stopped": stopped, "seconds": time.time() - t0,
-            "heldout_neg_log_pi": _nll(lp, Mv), "train_episodes": int(len(tr_eps)),
-            "heldout_episodes": int(len(va_eps)), "log_std": policy.log_std.detach().tolist(),
-            "history": history}
+    return _nll(lp, Mv)
+
+
+def behaviour_cloning(policy, feats: torch.Tensor, actions: torch.Tensor, iters: int, generator: torch.Generator,
+                      progress: bool = True, lr: float = 1e-3, batch: int = 256) -> float:
+    """The BC row's fit (``--algo bc``): ``iters`` Adam steps of −log π(a|s) on ``batch`` rows drawn uniformly
+    from (``feats``, ``actions``), no c (width 0), no early stopping. Returns the last batch's −log π."""
+    opt = torch.optim.Adam(policy.parameters(), lr=lr, fused=True)
+    c = torch.zeros(len(actions), 0)
+    loss = torch.tensor(float("nan"))
+    for _ in tqdm(range(iters), desc="behaviour cloning", unit="it", disable=not progress):
+        idx = torch.randint(len(actions), (batch,), generator=generator)
+        loss = -policy.log_prob(actions[idx], feats[idx], c[idx]).mean()
+        opt.zero_grad(); loss.backward(); opt.step()
+    return float(loss.detach())
+
+
+def bc_row_start(policy, feats: torch.Tensor, actions: torch.Tensor, slices: list[slice], episode_scenario: np.ndarray,
+                 *, iters: int, heldout: float, seed: int, progress: bool = True) -> dict:
+    """GAIL's / EAIRL's start with ``bc_start`` bc_row: :func:`behaviour_cloning` (the BC row's recipe) on the
+    training episodes of :func:`split_episodes`, then the log-std from the held-out residuals
+    (:func:`heldout_log_std`, as the VAE's). Returns a summary in :func:`pretrain_policy`'s layout
+    (stopped = "fixed": no early stopping; history empty). Its own generator, seeded with ``seed`` (as
+    :func:`pretrain_policy`'s): presets that share networks share this start whatever else they draw."""
+    t0 = time.time()
+    tr_eps, va_eps = split_episodes(np.asarray(episode_scenario), heldout, seed)
+    if len(va_eps) == 0:            # nothing to hold out: the std from the training episodes' residuals
+        va_eps = tr_eps
+    rows = torch.as_tensor(np.concatenate([np.arange(slices[e].start, slices[e].stop) for e in tr_eps]))
+    train_nll = behaviour_cloning(policy, feats[rows], actions[rows], iters, torch.Generator().manual_seed(seed),
+                                  progress)
+    S, A, M = pad_episodes(feats, actions, slices)
+    nll = heldout_log_std(policy, None, S[va_eps], A[va_eps], M[va_eps])
+    return {"steps": int(iters), "best_step": int(iters), "stopped": "fixed", "seconds": time.time() - t0,
+            "heldout_neg_log_pi": nll, "train_neg_log_pi_last_batch": train_nll,
+            "train_episodes": int(len(tr_eps)), "heldout_episodes": int(len(va_eps)),
+            "log_std": policy.log_std.detach().tolist(), "history": []}
 
 
 def initialise(models, demos, cfg, generator: torch.Generator, progress: bool = True) -> tuple[float | None, dict | None]:
-    """Alg. 1 line 2 for a session's ``models`` on its ``demos``, the same step for every preset:
-    :func:`pretrain_policy` (the VAE with a posterior, behaviour cloning without), then π keeps the
-    fit (``init`` pretrained) or is put back to its random init (``init`` scratch; Q stays
-    pretrained); the posterior is frozen from here on. ``--algo bc`` keeps its fixed-length fit
-    (``bc_iters`` steps, batch 256, lr 1e-3), the reference row. Returns (−log π of the fit —
+    """Alg. 1 line 2 for a session's ``models`` on its ``demos``: with a posterior :func:`pretrain_policy`
+    (the VAE), without one (GAIL, EAIRL) :func:`bc_row_start` (``bc_start`` bc_row: the BC row's fit on the
+    training episodes, log-std from the held-out ones) or :func:`pretrain_policy` with K = 0
+    (``bc_start`` early_stopped); then π keeps the fit (``init`` pretrained) or is put back to its random
+    init (``init`` scratch, where GAIL / EAIRL fit nothing; Q stays pretrained); the posterior is frozen from
+    here on. ``--algo bc`` keeps its fixed-length fit on every episode (:func:`behaviour_cloning`,
+    ``bc_iters`` steps, batch 256, lr 1e-3), the reference row. Returns (−log π of the fit —
     held-out for :func:`pretrain_policy`, the last batch's for bc; None without a fit, the fit's summary)."""
     m, d = models, demos
     feats = m.norm.features(torch.as_tensor(d.obs))
     acts = torch.as_tensor(d.action)
     neg_log_pi, summary = None, None
     if cfg.algo == "bc":       # behaviour cloning: maximum likelihood on the expert's (s, a)
-        opt = torch.optim.Adam(m.policy.parameters(), lr=1e-3, fused=True)
-        c = m.one_hot(torch.zeros(len(acts), dtype=torch.long))
-        for _ in tqdm(range(cfg.bc_iters), desc="behaviour cloning", unit="it", disable=not progress):
-            idx = torch.randint(len(acts), (256,), generator=generator)
-            loss = -m.policy.log_prob(acts[idx], feats[idx], c[idx]).mean()
-            opt.zero_grad(); loss.backward(); opt.step()
-        neg_log_pi = float(loss.detach())
+        neg_log_pi = behaviour_cloning(m.policy, feats, acts, cfg.bc_iters, generator, progress)
+    elif m.posterior is None and cfg.init == "pretrained" and cfg.bc_start == "bc_row":
+        slices = d.episode_slices()
+        summary = bc_row_start(m.policy, feats, acts, slices, np.array([d.scenario[sl.start] for sl in slices]),
+                               iters=cfg.bc_iters, heldout=cfg.pretrain_heldout, seed=cfg.seed, progress=progress)
+        neg_log_pi = summary["heldout_neg_log_pi"]
     elif m.posterior is not None or cfg.init == "pretrained":
         init_state = {k: v.clone() for k, v in m.policy.state_dict().items()}
         slices = d.episode_slices()
