@@ -289,10 +289,11 @@ def test_start_bench_resumes_a_row_only_on_its_preset_and_demonstrations(tmp_pat
         _resumable_rows(path, a, {})
 
 
-def test_bc_row_start_is_the_bc_rows_fit_on_the_training_episodes_with_the_heldout_std():
-    """``bc_start`` bc_row (GAIL / EAIRL's start): exactly :func:`behaviour_cloning` — the BC row's loop — on the
-    rows of :func:`split_episodes`' training episodes, from its own generator seeded with the session's seed;
-    then the log-std is the maximum-likelihood value of the held-out episodes' residuals (never fitted)."""
+def test_bc_row_start_is_the_bc_rows_fit_on_every_episode_with_a_heldout_fits_std():
+    """``bc_start`` bc_row (GAIL / EAIRL's start): the mean is exactly :func:`behaviour_cloning` — the BC row's
+    loop — on every episode, from its own generator seeded with the session's seed; the log-std is the
+    maximum-likelihood value of the held-out episodes' residuals of a second fit, from the same initial weights,
+    on :func:`split_episodes`' training episodes only (the held-out rows never fitted there)."""
     from seairl.core.networks import GaussianPolicy
     from seairl.core.pretraining import bc_row_start, behaviour_cloning, split_episodes
     torch.manual_seed(0)
@@ -303,21 +304,22 @@ def test_bc_row_start_is_the_bc_rows_fit_on_the_training_episodes_with_the_heldo
     slices = [slice(int(a), int(b)) for a, b in zip(ends[:-1], ends[1:])]
     scen = np.array([0, 0, 0, 0, 1, 1, 1, 1])
     start = GaussianPolicy(5, 0, 2, (16, 16), -0.5)
-    pol, ref = copy.deepcopy(start), copy.deepcopy(start)
+    pol, full, part = copy.deepcopy(start), copy.deepcopy(start), copy.deepcopy(start)
     s = bc_row_start(pol, feats, acts, slices, scen, iters=40, heldout=0.25, seed=3, progress=False)
     tr, va = split_episodes(scen, 0.25, 3)
     assert len(va) == 2 and s["heldout_episodes"] == 2 and s["train_episodes"] == 6
     assert s["steps"] == 40 and s["stopped"] == "fixed"
-    rows = torch.as_tensor(np.concatenate([np.arange(slices[e].start, slices[e].stop) for e in tr]))
-    behaviour_cloning(ref, feats[rows], acts[rows], 40, torch.Generator().manual_seed(3), progress=False)
-    for k, v in ref.mean_net.state_dict().items():
+    behaviour_cloning(full, feats, acts, 40, torch.Generator().manual_seed(3), progress=False)
+    for k, v in full.mean_net.state_dict().items():
         assert torch.equal(v, pol.mean_net.state_dict()[k]), k
+    rows = torch.as_tensor(np.concatenate([np.arange(slices[e].start, slices[e].stop) for e in tr]))
+    behaviour_cloning(part, feats[rows], acts[rows], 40, torch.Generator().manual_seed(3), progress=False)
     va_rows = torch.as_tensor(np.concatenate([np.arange(slices[e].start, slices[e].stop) for e in va]))
     with torch.no_grad():
-        resid = acts[va_rows] - pol.mean_net(torch.cat([feats[va_rows], torch.zeros(len(va_rows), 0)], -1))
+        resid = acts[va_rows] - part.mean_net(torch.cat([feats[va_rows], torch.zeros(len(va_rows), 0)], -1))
     assert torch.allclose(pol.log_std.detach(), 0.5 * resid.pow(2).mean(0).log(), atol=1e-5)
     assert s["log_std"] == pol.log_std.detach().tolist()
-    assert not torch.allclose(pol.log_std.detach(), ref.log_std.detach())   # not the std BC fitted on training rows
+    assert not torch.allclose(pol.log_std.detach(), full.log_std.detach())   # not the std BC fits on its own rows
 
 
 def test_bc_start_default_for_new_sessions_and_early_stopped_for_older_configs(demo_dir, tmp_path):
@@ -342,3 +344,20 @@ def test_gail_start_with_bc_row_fits_bc_iters_steps(demo_dir, tmp_path):
     s = tr.pretrain_summary
     assert s["stopped"] == "fixed" and s["steps"] == 30 and s["heldout_episodes"] >= 1
     assert np.isfinite(tr.bc_loss)
+
+
+@pytest.mark.parametrize("algo", ["gail", "eairl"])
+def test_gail_and_eairl_start_from_the_bc_rows_own_policy(algo, demo_dir, tmp_path):
+    """With ``bc_start`` bc_row the start's mean action is the BC row's policy of the same seed, to the bit
+    (same initial weights, same rows drawn, same loop): "start / BC" is 1 by construction, whatever the suite.
+    Only the log-std differs (BC's is fitted on its own rows; the start's comes from a held-out fit)."""
+    pols = {}
+    for a in ("bc", algo):
+        cfg = tiny_config(a, "ml5", demo_dir, tmp_path, bc_iters=30, session=f"same-{a}",
+                          **(dict(steps=0) if a == "bc" else {}))
+        tr = Trainer(cfg, progress=False)
+        tr.pretrain()
+        pols[a] = tr.models.policy
+    for k, v in pols["bc"].mean_net.state_dict().items():
+        assert torch.equal(v, pols[algo].mean_net.state_dict()[k]), k
+    assert not torch.allclose(pols["bc"].log_std, pols[algo].log_std)

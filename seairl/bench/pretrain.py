@@ -172,7 +172,7 @@ def _gail_fit(sets: dict) -> str:
     from seairl.core.config import TrainConfig
 
     if sets.get("bc_start", TrainConfig.bc_start) == "bc_row":
-        return "the BC row's recipe on the training episodes, the log-std from the held-out ones"
+        return "the BC row's recipe on every episode, the log-std from a held-out fit"
     return "BC fit with the VAE's windows and early stopping"
 
 

@@ -342,8 +342,9 @@ class TrainConfig:
     """Sample c_t ~ Q during training rollouts (argmax at evaluation)."""
     bc_start: Literal["bc_row", "early_stopped"] = "bc_row"
     """How π's pretrained start is fitted where there is no posterior (GAIL, EAIRL; ``init`` pretrained).
-    bc_row: the BC row's own recipe (``bc_iters`` fixed steps of 256 rows, lr 1e-3) on the training
-    episodes, then the log-std from the held-out residuals (as the VAE's); early_stopped: the windowed fit
+    bc_row: the BC row's own recipe (``bc_iters`` fixed steps of 256 rows, lr 1e-3) on every demonstration;
+    the log-std from the held-out residuals of a second such fit on the training episodes (the VAE's start
+    takes its log-std from held-out residuals too); early_stopped: the windowed fit
     the VAE uses, stopped on held-out likelihood (the default before 2026-12-22, and what sessions written
     before this field ran). Measured on Fetch's start, 10 seeds × 200 episodes on tuning positions:
     early_stopped 0.43 ± 0.09 against BC's 0.54 ± 0.08 (below BC in 9 of 10 seeds; README "Each preset's

@@ -3,7 +3,8 @@
 With a posterior (DIGAIL, SEAIRL) this is the VAE of Alg. 1, stopped on held-out likelihood: encoder
 Q_ψ(c_t|s_t,a_{t-1},c_{t-1}) run along expert trajectories with c_{t-1} fed back, decoder π_θ(a|s,c), loss
 −log π(a_t|s_t,c_t) + β KL(Q ‖ uniform). Without one (GAIL, EAIRL) it is behaviour cloning, −log π(a_t|s_t):
-by default the BC row's own recipe on the training episodes (:func:`bc_row_start`, ``bc_start`` bc_row), or
+by default the BC row's own recipe on every episode, the log-std from a second fit's held-out residuals
+(:func:`bc_row_start`, ``bc_start`` bc_row), or
 (``bc_start`` early_stopped, the default until 2026-12-22) the same windowed, early-stopped code as the VAE
 with c of width 0 — which on Fetch (20 episodes of 50 steps; two held out) started at 0.80 × BC over 10
 seeds, below BC in 9 of them.
@@ -260,20 +261,32 @@ def behaviour_cloning(policy, feats: torch.Tensor, actions: torch.Tensor, iters:
 
 def bc_row_start(policy, feats: torch.Tensor, actions: torch.Tensor, slices: list[slice], episode_scenario: np.ndarray,
                  *, iters: int, heldout: float, seed: int, progress: bool = True) -> dict:
-    """GAIL's / EAIRL's start with ``bc_start`` bc_row: :func:`behaviour_cloning` (the BC row's recipe) on the
-    training episodes of :func:`split_episodes`, then the log-std from the held-out residuals
-    (:func:`heldout_log_std`, as the VAE's). Returns a summary in :func:`pretrain_policy`'s layout
-    (stopped = "fixed": no early stopping; history empty). Its own generator, seeded with ``seed`` (as
-    :func:`pretrain_policy`'s): presets that share networks share this start whatever else they draw."""
+    """GAIL's / EAIRL's start with ``bc_start`` bc_row: the mean is :func:`behaviour_cloning` (the BC row's
+    recipe) on **every** demonstration; the log-std is that of a second fit of the same recipe from the same
+    initial weights on :func:`split_episodes`' training episodes only, set to the maximum-likelihood value of
+    its residuals on the held-out episodes (:func:`heldout_log_std`) — the error the recipe makes on episodes it
+    did not see, as the VAE's start gets it. (Fitting the mean on the training episodes alone cost Fetch's
+    start 0.95 → 0.88 × BC over 10 seeds: two of its 20 episodes held out.) Both fits draw from their own
+    generator seeded with ``seed`` (as :func:`pretrain_policy`): presets that share networks share this start.
+    Returns a summary in :func:`pretrain_policy`'s layout (stopped = "fixed": no early stopping; history empty;
+    heldout_neg_log_pi of the held-out fit)."""
     t0 = time.time()
     tr_eps, va_eps = split_episodes(np.asarray(episode_scenario), heldout, seed)
-    if len(va_eps) == 0:            # nothing to hold out: the std from the training episodes' residuals
-        va_eps = tr_eps
-    rows = torch.as_tensor(np.concatenate([np.arange(slices[e].start, slices[e].stop) for e in tr_eps]))
-    train_nll = behaviour_cloning(policy, feats[rows], actions[rows], iters, torch.Generator().manual_seed(seed),
-                                  progress)
-    S, A, M = pad_episodes(feats, actions, slices)
-    nll = heldout_log_std(policy, None, S[va_eps], A[va_eps], M[va_eps])
+    init = copy.deepcopy(policy.state_dict())
+    if len(va_eps):
+        rows = torch.as_tensor(np.concatenate([np.arange(slices[e].start, slices[e].stop) for e in tr_eps]))
+        behaviour_cloning(policy, feats[rows], actions[rows], iters, torch.Generator().manual_seed(seed), progress)
+        S, A, M = pad_episodes(feats, actions, slices)
+        nll = heldout_log_std(policy, None, S[va_eps], A[va_eps], M[va_eps])
+        log_std = policy.log_std.detach().clone()
+        policy.load_state_dict(init)
+    train_nll = behaviour_cloning(policy, feats, actions, iters, torch.Generator().manual_seed(seed), progress)
+    if len(va_eps):
+        with torch.no_grad():
+            policy.log_std.copy_(log_std)
+    else:                           # nothing to hold out: the std from the demonstrations' own residuals
+        S, A, M = pad_episodes(feats, actions, slices)
+        nll = heldout_log_std(policy, None, S, A, M)
     return {"steps": int(iters), "best_step": int(iters), "stopped": "fixed", "seconds": time.time() - t0,
             "heldout_neg_log_pi": nll, "train_neg_log_pi_last_batch": train_nll,
             "train_episodes": int(len(tr_eps)), "heldout_episodes": int(len(va_eps)),
@@ -282,8 +295,8 @@ def bc_row_start(policy, feats: torch.Tensor, actions: torch.Tensor, slices: lis
 
 def initialise(models, demos, cfg, generator: torch.Generator, progress: bool = True) -> tuple[float | None, dict | None]:
     """Alg. 1 line 2 for a session's ``models`` on its ``demos``: with a posterior :func:`pretrain_policy`
-    (the VAE), without one (GAIL, EAIRL) :func:`bc_row_start` (``bc_start`` bc_row: the BC row's fit on the
-    training episodes, log-std from the held-out ones) or :func:`pretrain_policy` with K = 0
+    (the VAE), without one (GAIL, EAIRL) :func:`bc_row_start` (``bc_start`` bc_row: the BC row's fit on every
+    episode, log-std from a held-out fit) or :func:`pretrain_policy` with K = 0
     (``bc_start`` early_stopped); then π keeps the fit (``init`` pretrained) or is put back to its random
     init (``init`` scratch, where GAIL / EAIRL fit nothing; Q stays pretrained); the posterior is frozen from
     here on. ``--algo bc`` keeps its fixed-length fit on every episode (:func:`behaviour_cloning`,
