@@ -218,3 +218,21 @@ def test_a_grid_made_under_another_budget_table_is_refused(tmp_path, monkeypatch
     with pytest.raises(ConfigError, match=r"grid.json: this grid's sessions were made with another table .*demo_episodes"):
         run_grid("smoke", suites=("ml5",), algos=("bc",), workers=0, sessions_dir=tmp_path / "sessions", progress=False)
     assert (gdir / "grid.json").read_text() == before
+
+
+def test_paired_table_prints_start_and_end_over_bc():
+    """The paired table's start / BC and end / BC: each preset's mean over seeds divided by BC's final mean on
+    the same suite (issue 12's "every start >= 0.9 x BC", on the final evaluation's episodes)."""
+    import pandas as pd
+
+    from seairl.analysis.report import paired_start_end_table
+    rows = [dict(algo="bc", suite="fetch", seed=k, metric="success", success_rate=v, mean_return=-40.0)
+            for k, v in enumerate((0.4, 0.5, 0.6))]
+    rows += [dict(algo="gail", suite="fetch", seed=k, metric="success", success_rate=e, mean_return=-40.0,
+                  start_score=s, end_score=e, end_minus_start=e - s, end_minus_start_se=0.05, paired_episodes=50)
+             for k, (s, e) in enumerate(((0.40, 0.50), (0.45, 0.45), (0.50, 0.55)))]
+    table = paired_start_end_table(pd.DataFrame(rows), ["gail", "bc"])
+    head, _, row = table.splitlines()
+    assert "| start / BC | end / BC |" in head
+    cells = [c.strip() for c in row.split("|")]
+    assert cells[1:3] == ["GAIL", "fetch"] and cells[9:11] == ["0.90", "1.00"], cells

@@ -231,8 +231,8 @@ def paired_start_end_table(df: pd.DataFrame, algos) -> str | None:
     if "start_score" not in df.columns or df["start_score"].isna().all():
         return None
     lines = ["| algorithm | suite | episodes per seed | start | end | end − start | per seed: end − start ± se "
-             "| seeds above / below by > 2 se | end / BC | end vs start (1 std) |",
-             "|---|---|---:|---|---|---|---|---|---:|---|"]
+             "| seeds above / below by > 2 se | start / BC | end / BC | end vs start (1 std) |",
+             "|---|---|---:|---|---|---|---|---|---:|---:|---|"]
     for s in SUITE_ORDER:
         bc = df[(df.algo == "bc") & (df.suite == s)]
         bc_final = float(bc["mean_return" if s in ("hopper", "walker") else "success_rate"].mean()) if len(bc) else np.nan
@@ -244,13 +244,15 @@ def paired_start_end_table(df: pd.DataFrame, algos) -> str | None:
             d = g["end_minus_start"]
             per = ", ".join(f"s{int(r.seed)}: {r.end_minus_start:+{fmt}} ± {r.end_minus_start_se:{fmt}}"
                             for r in g.itertuples())
-            ratio = f"{g['end_score'].mean() / bc_final:.2f}" if bc_final and np.isfinite(bc_final) else "—"
+            ok = bool(bc_final) and np.isfinite(bc_final)
+            start_ratio = f"{g['start_score'].mean() / bc_final:.2f}" if ok else "—"
+            ratio = f"{g['end_score'].mean() / bc_final:.2f}" if ok else "—"
             eps = "/".join(sorted({str(int(x)) for x in g["paired_episodes"]}))
             up = int((g["end_minus_start"] > 2 * g["end_minus_start_se"]).sum())
             down = int((g["end_minus_start"] < -2 * g["end_minus_start_se"]).sum())
             lines.append(f"| {ALGO_LABEL[a]} | {s} | {eps} | {_cell(g['start_score'], fmt)} | "
                          f"{_cell(g['end_score'], fmt)} | {_cell(d, fmt)} | {per} | {up} / {down} of {len(g)} | "
-                         f"{ratio} | {start_end_verdict(d)} |")
+                         f"{start_ratio} | {ratio} | {start_end_verdict(d)} |")
     return "\n".join(lines)
 
 
@@ -523,7 +525,9 @@ def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None 
                "evaluation's positions and episodes (`eval/start.json`, `eval/final.json` of each session: the "
                "same seeds, so end − start is a per-episode paired difference; se = its standard error within "
                "one seed, evaluation noise only); seeds above / below by > 2 se = seeds whose own change is beyond "
-               "twice its evaluation noise. end / BC = the end over BC's final evaluation on the same suite. "
+               "twice its evaluation noise. start / BC, end / BC = the start's and the end's mean over BC's final "
+               "evaluation on the same suite and positions (start / BC: the issue-12 check \"every start ≥ 0.9 × BC\" "
+               "on these episodes). "
                "end vs start: **below** / **above** when the mean over seeds of end − start is beyond one seed "
                "std of it, else within — the check of issue 12, on more episodes than the in-training "
                "evaluations above.", "", paired, ""]
