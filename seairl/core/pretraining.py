@@ -265,8 +265,8 @@ def bc_row_start(policy, feats: torch.Tensor, actions: torch.Tensor, slices: lis
     recipe) on **every** demonstration; the log-std is that of a second fit of the same recipe from the same
     initial weights on :func:`split_episodes`' training episodes only, set to the maximum-likelihood value of
     its residuals on the held-out episodes (:func:`heldout_log_std`) — the error the recipe makes on episodes it
-    did not see, as the VAE's start gets it. (Fitting the mean on the training episodes alone cost Fetch's
-    start 0.95 → 0.88 × BC over 10 seeds: two of its 20 episodes held out.) Both fits draw from their own
+    did not see, as the VAE's start gets it. (Fitting the mean on the training episodes alone started Fetch
+    at 0.88 × BC over 10 seeds: two of its 20 episodes held out.) Both fits draw from their own
     generator seeded with ``seed`` (as :func:`pretrain_policy`): presets that share networks share this start.
     Returns a summary in :func:`pretrain_policy`'s layout (stopped = "fixed": no early stopping; history empty;
     heldout_neg_log_pi of the held-out fit)."""
