@@ -16,7 +16,7 @@ from seairl.run.cli import main
 from seairl.data.demos import ARRAY_KEYS, NO_GROUND_TRUTH, load_any, load_demos
 
 TINY = ["--steps", "128", "--num-envs", "2", "--rollout-steps", "32", "--minibatch-size", "32", "--ppo-epochs", "2",
-        "--disc-updates", "2", "--inverse-model-updates", "2", "--pretrain-max-steps", "3", "--eval-episodes", "1",
+        "--disc-updates", "2", "--inverse-model-updates", "2", "--pretrain-max-steps", "3", "--bc-iters", "3", "--eval-episodes", "1",
         "--eval-every", "1", "--checkpoint-every", "1"]
 MT10_SCN = ["--scenario", "reach-v3", "push-v3"]
 # columns that measure time, not learning

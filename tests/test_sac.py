@@ -384,7 +384,7 @@ def test_sac_bench_trains_reports_and_has_the_bc_floor(demo_dir, tmp_path):
 
     argv = ["--suite", "ml5", "--demos", str(demo_dir / "ml5_demos.npz"), "--algos", "gail", "--learners", "sac",
             "--bc", "--seeds", "0", "--steps", "512", "--evals", "1", "--eval-episodes", "1",
-            "--extra", "--bc-weight 0 --sac-warmup-steps 64 --pretrain-max-steps 10",
+            "--extra", "--bc-weight 0 --sac-warmup-steps 64 --pretrain-max-steps 10 --bc-iters 10",
             "--sessions-dir", str(tmp_path / "s"), "--out", str(tmp_path / "res")]
     bench.main(argv)
     res = json.loads((tmp_path / "res.json").read_text())
@@ -415,7 +415,7 @@ def test_sac_bench_trains_reports_and_has_the_bc_floor(demo_dir, tmp_path):
     assert (tmp_path / "s" / "bc-s0" / "metrics.parquet").stat().st_mtime == t0
     i = argv.index("--extra")
     with pytest.raises(SystemExit, match="made with other options: extra"):
-        bench.main(argv[:i + 1] + ["--bc-weight 1 --sac-warmup-steps 64 --pretrain-max-steps 10"] + argv[i + 2:])
+        bench.main(argv[:i + 1] + ["--bc-weight 1 --sac-warmup-steps 64 --pretrain-max-steps 10 --bc-iters 10"] + argv[i + 2:])
 
 
 def test_sac_bench_score_at_equal_wall_time_by_hand():

@@ -27,7 +27,7 @@ from seairl.io.sessions import is_locked, list_checkpoints, read_table, session_
 
 TINY = ["--num-envs", "2", "--rollout-steps", "32", "--minibatch-size", "32", "--ppo-epochs", "1",
         "--disc-updates", "2", "--eval-episodes", "1", "--checkpoint-every", "1",
-        "--pretrain-max-steps", "3"]        # the BC fit is not what these tests are about (~20 s a start)
+        "--pretrain-max-steps", "3", "--bc-iters", "3"]   # the fits are not what these tests are about (~20 s a start)
 
 
 def seairl(*args, env=None, **kw) -> subprocess.CompletedProcess:
