@@ -244,15 +244,13 @@ def paired_start_end_table(df: pd.DataFrame, algos) -> str | None:
             d = g["end_minus_start"]
             per = ", ".join(f"s{int(r.seed)}: {r.end_minus_start:+{fmt}} ± {r.end_minus_start_se:{fmt}}"
                             for r in g.itertuples())
-            ok = bool(bc_final) and np.isfinite(bc_final)
-            start_ratio = f"{g['start_score'].mean() / bc_final:.2f}" if ok else "—"
-            ratio = f"{g['end_score'].mean() / bc_final:.2f}" if ok else "—"
+            over_bc = lambda col: f"{g[col].mean() / bc_final:.2f}" if bc_final and np.isfinite(bc_final) else "—"
             eps = "/".join(sorted({str(int(x)) for x in g["paired_episodes"]}))
             up = int((g["end_minus_start"] > 2 * g["end_minus_start_se"]).sum())
             down = int((g["end_minus_start"] < -2 * g["end_minus_start_se"]).sum())
             lines.append(f"| {ALGO_LABEL[a]} | {s} | {eps} | {_cell(g['start_score'], fmt)} | "
                          f"{_cell(g['end_score'], fmt)} | {_cell(d, fmt)} | {per} | {up} / {down} of {len(g)} | "
-                         f"{start_ratio} | {ratio} | {start_end_verdict(d)} |")
+                         f"{over_bc('start_score')} | {over_bc('end_score')} | {start_end_verdict(d)} |")
     return "\n".join(lines)
 
 

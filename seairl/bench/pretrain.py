@@ -136,9 +136,6 @@ def main(argv=None):
                     help="config overrides for the GAIL/SEAIRL fits (e.g. vae_beta=0); BC is never changed")
     a = ap.parse_args(argv)
     torch.set_num_threads(1)
-    for kv in a.set:
-        if "=" not in kv:
-            raise SystemExit(f"--set {kv!r}: expected FIELD=VALUE")
     sets = sets_of(a)
     out = Path(a.out)
     done = _resumable_rows(out.with_suffix(".json"), a, sets)
@@ -159,10 +156,12 @@ def main(argv=None):
 
 
 def sets_of(a) -> dict:
-    """The ``--set`` overrides of parsed arguments ``a``, as :func:`main` reads them."""
+    """The ``--set`` overrides of parsed arguments ``a`` (a FIELD=VALUE without "=" exits with its name)."""
     out = {}
     for kv in a.set:
-        k, _, v = kv.partition("=")
+        k, sep, v = kv.partition("=")
+        if not sep:
+            raise SystemExit(f"--set {kv!r}: expected FIELD=VALUE")
         out[k] = json.loads(v) if v[:1] in "-0123456789[{tn" else v
     return out
 

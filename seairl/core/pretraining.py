@@ -272,20 +272,17 @@ def bc_row_start(policy, feats: torch.Tensor, actions: torch.Tensor, slices: lis
     heldout_neg_log_pi of the held-out fit)."""
     t0 = time.time()
     tr_eps, va_eps = split_episodes(np.asarray(episode_scenario), heldout, seed)
-    init = copy.deepcopy(policy.state_dict())
-    if len(va_eps):
-        rows = torch.as_tensor(np.concatenate([np.arange(slices[e].start, slices[e].stop) for e in tr_eps]))
-        behaviour_cloning(policy, feats[rows], actions[rows], iters, torch.Generator().manual_seed(seed), progress)
-        S, A, M = pad_episodes(feats, actions, slices)
-        nll = heldout_log_std(policy, None, S[va_eps], A[va_eps], M[va_eps])
-        log_std = policy.log_std.detach().clone()
-        policy.load_state_dict(init)
+    S, A, M = pad_episodes(feats, actions, slices)
+    if len(va_eps):             # the held-out fit, from the same initial weights: only its log-std is kept
+        part = copy.deepcopy(policy)
+        keep = M[tr_eps] > 0                      # the training episodes' rows, in order
+        behaviour_cloning(part, S[tr_eps][keep], A[tr_eps][keep], iters, torch.Generator().manual_seed(seed), progress)
+        nll = heldout_log_std(part, None, S[va_eps], A[va_eps], M[va_eps])
     train_nll = behaviour_cloning(policy, feats, actions, iters, torch.Generator().manual_seed(seed), progress)
     if len(va_eps):
         with torch.no_grad():
-            policy.log_std.copy_(log_std)
-    else:                           # nothing to hold out: the std from the demonstrations' own residuals
-        S, A, M = pad_episodes(feats, actions, slices)
+            policy.log_std.copy_(part.log_std)
+    else:                       # nothing to hold out: the std from the demonstrations' own residuals
         nll = heldout_log_std(policy, None, S, A, M)
     return {"steps": int(iters), "best_step": int(iters), "stopped": "fixed", "seconds": time.time() - t0,
             "heldout_neg_log_pi": nll, "train_neg_log_pi_last_batch": train_nll,
