@@ -724,8 +724,11 @@ BUDGETS: dict[str, Budget] = {
     # Sized for under 2 hours of 2 cores for the whole grid (5 algorithms x 5 suites x 2 seeds):
     # measured 2026-12-13, 46 of its 50 sessions in 91.5 min; a 3rd seed (--seeds 3) added its 23
     # sessions in 29 min on 2026-12-15 (a faster day of the same host type: ~45 min at the 12-13 speed).
+    # Fetch 160k (was 40k, 20 PPO iterations, until 2026-12-22): at 40k every adversarial preset ended within a
+    # few hundredths of its start; at 160k, measured on the *tuning* positions (docs/results/fetch_seairl_160k.md,
+    # fetch_gail_160k.md), SEAIRL went 0.48 -> 0.66 and GAIL 0.54 -> 0.74 (3 seeds). About +45 min of grid time.
     "small": Budget(
-        "small", steps={"hopper": 120_000, "walker": 120_000, "fetch": 40_000, "mt10": 150_000, "ml5": 60_000},
+        "small", steps={"hopper": 120_000, "walker": 120_000, "fetch": 160_000, "mt10": 150_000, "ml5": 60_000},
         transfer_steps=40_000, seeds=2, demo_episodes=20, eval_episodes=3, final_episodes=10, evals=5,
         min_final_episodes=50,
         purpose="what 2 CPU cores can run in about 2 hours; far below the paper's scale"),
