@@ -726,12 +726,13 @@ BUDGETS: dict[str, Budget] = {
     # sessions in 29 min on 2026-12-15 (a faster day of the same host type: ~45 min at the 12-13 speed).
     # Fetch 160k (was 40k, 20 PPO iterations, until 2026-12-22): at 40k every adversarial preset ended within a
     # few hundredths of its start; at 160k, measured on the *tuning* positions (docs/results/fetch_seairl_160k.md,
-    # fetch_gail_160k.md), SEAIRL went 0.48 -> 0.66 and GAIL 0.54 -> 0.74 (3 seeds). About +45 min of grid time.
+    # fetch_gail_160k.md), SEAIRL went 0.48 -> 0.66 and GAIL 0.54 -> 0.74 (3 seeds). The 12 adversarial Fetch sessions
+    # at 160k: 36.9 min on 2 Ray workers (2026-12-22), the whole 3-seed grid's sessions 313 CPU-min (~2.6 h on 2 cores; 2 seeds ~1.8 h).
     "small": Budget(
         "small", steps={"hopper": 120_000, "walker": 120_000, "fetch": 160_000, "mt10": 150_000, "ml5": 60_000},
         transfer_steps=40_000, seeds=2, demo_episodes=20, eval_episodes=3, final_episodes=10, evals=5,
         min_final_episodes=50,
-        purpose="what 2 CPU cores can run in about 2 hours; far below the paper's scale"),
+        purpose="what 2 CPU cores can run in about 2 hours (2 seeds; --seeds 3: ~2.6 h); far below the paper's scale"),
     # The paper does not state its budgets; these are ours, at the scale at which adversarial
     # imitation reaches expert level on these suites in the literature (DIGAIL/EAIRL papers: 1-5 M).
     "full": Budget(
