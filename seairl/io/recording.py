@@ -115,7 +115,6 @@ def default_blueprint(workspaces: dict, active: str | None = None, frames: tuple
 class Recorder:
     def __init__(self, path: Path, session: str, latent_dim: int):
         import rerun as rr
-        import rerun.blueprint as rrb
 
         self.rr = rr
         self.path = Path(path)
