@@ -308,6 +308,25 @@ def test_every_page_in_headless_chromium(sessions_root, tmp_path):
 
 
 @needs_chromium
+def test_chart_floor_times_chart_libraries_in_headless_chromium(tmp_path):
+    """python -m seairl.bench.chart_floor: a real Streamlit server and browser; each kind's element is drawn
+    (a wait on it times out otherwise), both ways of loading are timed, the table compares with plotly's row."""
+    from seairl.bench.chart_floor import main
+    out = tmp_path / "chart_floor.json"
+    main(out, repeats=1, kinds=("plotly", "vega"))
+    pages = json.loads(out.read_text())["pages"]
+    assert set(pages) == {"plotly", "vega"}
+    for r in pages.values():
+        assert len(r["empty_cache_s"]) == 1 and len(r["new_tab_s"]) == 1, r
+        assert all(0 < t < 120 for t in r["empty_cache_s"] + r["new_tab_s"]), r
+    md = out.with_suffix(".md").read_text()
+    assert "| one st.plotly_chart, 3 points (what the workbench uses) |" in md and "| 1.00 |" in md
+    assert "| one st.line_chart (Vega-Lite), 3 points |" in md
+    with pytest.raises(SystemExit, match="--kinds: 'bokeh' is unknown"):
+        main(out, repeats=1, kinds=("bokeh",))
+
+
+@needs_chromium
 def test_bench_workbench_times_pages_in_headless_chromium(sessions_root, tmp_path):
     """`seairl bench workbench` (seairl.bench.workbench): real server, real browser, results files."""
     from seairl.bench.workbench import main
