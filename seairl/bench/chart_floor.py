@@ -24,6 +24,7 @@ import json
 import os
 import platform
 import statistics
+import subprocess
 import tempfile
 import time
 from pathlib import Path
@@ -145,7 +146,10 @@ def measure(repeats: int = 5, kinds=tuple(KINDS)) -> dict:
                 browser.close()
         finally:
             os.killpg(proc.pid, 15)
-            proc.wait(10)
+            try:
+                proc.wait(10)
+            except subprocess.TimeoutExpired:
+                os.killpg(proc.pid, 9)
     for k, r in out.items():
         r["empty_cache_median_s"] = statistics.median(r["empty_cache_s"])
         r["new_tab_median_s"] = statistics.median(r["new_tab_s"])
