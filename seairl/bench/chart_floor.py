@@ -24,12 +24,11 @@ import json
 import os
 import platform
 import statistics
-import subprocess
 import tempfile
 import time
 from pathlib import Path
 
-from .workbench import IDLE, VIEWPORT, free_port, launch_chromium, start_server
+from .workbench import IDLE, VIEWPORT, free_port, launch_chromium, start_server, stop_server
 
 APP = '''"""seairl.bench.chart_floor: one chart per page, no data read."""
 import numpy as np
@@ -145,11 +144,7 @@ def measure(repeats: int = 5, kinds=tuple(KINDS)) -> dict:
                 ctx.close()
                 browser.close()
         finally:
-            os.killpg(proc.pid, 15)
-            try:
-                proc.wait(10)
-            except subprocess.TimeoutExpired:
-                os.killpg(proc.pid, 9)
+            stop_server(proc)
     for k, r in out.items():
         r["empty_cache_median_s"] = statistics.median(r["empty_cache_s"])
         r["new_tab_median_s"] = statistics.median(r["new_tab_s"])

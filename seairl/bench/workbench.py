@@ -73,7 +73,7 @@ def launch_chromium(playwright, webgl: bool = False):
 
 def start_server(folder: Path | None, port: int, app: Path | None = None) -> subprocess.Popen:
     """``streamlit run workbench/app.py`` (or ``app``) on 127.0.0.1:``port`` for ``folder``, returned once
-    it listens (its own process group: stop it with ``os.killpg``)."""
+    it listens (its own process group: stop it with :func:`stop_server`)."""
     app = app or REPO / "workbench" / "app.py"
     if not app.exists():
         raise SystemExit(f"error: {app} not found (run the benchmark from a checkout of the repository)")
@@ -93,6 +93,15 @@ def start_server(folder: Path | None, port: int, app: Path | None = None) -> sub
             time.sleep(0.3)
     proc.kill()
     raise SystemExit("error: the workbench server did not listen within 60 s")
+
+
+def stop_server(proc: subprocess.Popen) -> None:
+    """Stop a server of :func:`start_server` (its process group): SIGTERM, SIGKILL after 10 s."""
+    os.killpg(proc.pid, 15)
+    try:
+        proc.wait(10)
+    except subprocess.TimeoutExpired:
+        os.killpg(proc.pid, 9)
 
 
 # The framework's floor: a Streamlit app with the element kinds of the workbench's pages and no data
@@ -248,11 +257,7 @@ def measure_folder(folder: Path | None, repeats: int, pages=tuple(PAGES), app: P
                       f"{r['navigate_median_s']:5.2f} s  ({r['drawn']})", flush=True)
             browser.close()
     finally:
-        os.killpg(proc.pid, 15)
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            os.killpg(proc.pid, 9)
+        stop_server(proc)
     return out
 
 
