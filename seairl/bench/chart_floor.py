@@ -21,14 +21,12 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import statistics
 import tempfile
 import time
 from pathlib import Path
 
-from .workbench import IDLE, VIEWPORT, free_port, launch_chromium, start_server, stop_server
+from .workbench import IDLE, VIEWPORT, free_port, launch_chromium, machine, start_server, stop_server
 
 APP = '''"""seairl.bench.chart_floor: one chart per page, no data read."""
 import numpy as np
@@ -126,21 +124,21 @@ def measure(repeats: int = 5, kinds=tuple(KINDS)) -> dict:
         try:
             with sync_playwright() as p:
                 browser = launch_chromium(p)
-                for _ in range(repeats):
-                    for k in kinds:
-                        tab = browser.new_page(viewport=VIEWPORT)         # its own context: an empty cache
-                        out[k]["empty_cache_s"].append(round(_load(tab, url(k), KINDS[k][1]), 3))
-                        tab.close()
+
+                def rounds(key: str, new_tab) -> None:
+                    for _ in range(repeats):
+                        for k in kinds:
+                            tab = new_tab()
+                            out[k][key].append(round(_load(tab, url(k), KINDS[k][1]), 3))
+                            tab.close()
+
+                rounds("empty_cache_s", lambda: browser.new_page(viewport=VIEWPORT))   # its own context each
                 ctx = browser.new_context(viewport=VIEWPORT)
                 tab = ctx.new_page()
                 for k in kinds:                                           # fill the profile's cache, untimed
                     _load(tab, url(k), KINDS[k][1])
                 tab.close()
-                for _ in range(repeats):
-                    for k in kinds:
-                        tab = ctx.new_page()
-                        out[k]["new_tab_s"].append(round(_load(tab, url(k), KINDS[k][1]), 3))
-                        tab.close()
+                rounds("new_tab_s", ctx.new_page)
                 ctx.close()
                 browser.close()
         finally:
@@ -158,7 +156,7 @@ def main(out: Path, repeats: int = 5, kinds=tuple(KINDS), limit_s: float = 2.0) 
     res = {"what": "one chart per Streamlit page by chart library, headless Chromium (seconds; goto -> "
                    "script idle and the element visible)",
            "date": time.strftime("%Y-%m-%d"),
-           "machine": {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version()},
+           "machine": machine(),
            "repeats": repeats, "limit_s": limit_s, "kinds": {k: KINDS[k][0] for k in kinds}, "pages": pages}
     ref = res["pages"].get("plotly")
     out.parent.mkdir(parents=True, exist_ok=True)

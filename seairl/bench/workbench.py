@@ -95,6 +95,11 @@ def start_server(folder: Path | None, port: int, app: Path | None = None) -> sub
     raise SystemExit("error: the workbench server did not listen within 60 s")
 
 
+def machine() -> dict:
+    """What a browser benchmark's results file says about the machine it ran on."""
+    return {"platform": platform.platform(), "cpus": os.cpu_count(), "python": platform.python_version()}
+
+
 def stop_server(proc: subprocess.Popen) -> None:
     """Stop a server of :func:`start_server` (its process group): SIGTERM, SIGKILL after 10 s."""
     os.killpg(proc.pid, 15)
@@ -363,8 +368,7 @@ def main(out: Path, folders, repeats: int = 3, limit_s: float = 2.0, pages=tuple
         folders.append(Path(scratch))
 
     res = {"what": "workbench page load in headless Chromium (seconds; goto -> drawn and idle)",
-           "date": time.strftime("%Y-%m-%d"), "machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
-                                                        "python": platform.python_version()},
+           "date": time.strftime("%Y-%m-%d"), "machine": machine(),
            "repeats": repeats, "limit_s": limit_s, "folders": {}}
     if floor:
         print("the framework's floor (Streamlit + plotly, no data)", flush=True)
