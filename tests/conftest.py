@@ -36,7 +36,10 @@ def demo_dir(tmp_path_factory):
 def tiny_config(algo, suite, demo_dir, sessions_dir, **kw):
     from seairl.core.config import preset
 
+    # Meta-World in 50-step episodes (--episode-length; 0 = the suite's own, 200): its evaluations were most of a
+    # tiny session's time. Hopper / Walker2d keep theirs (the absorbing-state tests need a random policy to fall).
     base = dict(suite=suite, seed=0, steps=2 * 2 * 32, num_envs=2, rollout_steps=32, minibatch_size=32,
+                episode_length=50 if suite in ("mt10", "ml5") else 0,
                 ppo_epochs=2, disc_updates=2, inverse_model_updates=2, pretrain_max_steps=3, bc_iters=20, eval_episodes=1,
                 eval_every=1, checkpoint_every=1, demos=str(demo_dir / f"{suite}_demos.npz"),
                 sessions_dir=str(sessions_dir), session=f"{algo}-{suite}".replace(":", "-"))

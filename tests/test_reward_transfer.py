@@ -314,7 +314,9 @@ def tiny_study(demo_dir, tmp_path_factory):
     grid = tmp / "grid"
     for algo in ("gail", "seairl", "bc"):
         extra = dict(steps=0, bc_iters=20) if algo == "bc" else {}
-        Trainer(tiny_config(algo, "ml5", demo_dir, grid, session=f"{algo}-ml5-s0", **extra), progress=False).train()
+        # ML5's own 200-step episodes: the scripted experts' control must have the time to succeed
+        Trainer(tiny_config(algo, "ml5", demo_dir, grid, session=f"{algo}-ml5-s0", episode_length=0, **extra),
+                progress=False).train()
     out = tmp / "res" / "transfer"
     argv = [str(grid), "--algos", "gail", "seairl", "--steps", "64", "--seeds", "0", "--eval-every", "1",
             "--eval-episodes", "1", "--corr-episodes", "1", "--out", str(out)]

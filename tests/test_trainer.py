@@ -501,3 +501,40 @@ def test_absorbing_weight_in_the_bce_and_the_gradient_penalty_by_hand(weighting,
         preset("eairl", suite="hopper", absorbing_weight="once", absorbing=False)
     with pytest.raises(ConfigError, match="--absorbing-weight 'padded' is unknown"):
         preset("eairl", suite="hopper", absorbing_weight="padded")
+
+
+def test_episode_length_is_every_environment_of_the_session(demo_dir, tmp_path):
+    """--episode-length: the training envs, the evaluations' episodes, the recorded rollouts, the viewer's and
+    the learned reward's environments all truncate at the session's horizon (ML5: 200 by default)."""
+    from seairl.envs import get_suite, session_suite
+    from seairl.io.sessions import list_rollouts, load_rollouts
+    from seairl.training.evaluation import evaluate_policy
+    from seairl.training.learned_reward import LearnedReward
+
+    assert session_suite(preset("gail", suite="ml5")).episode_length == get_suite("ml5").episode_length == 200
+    cfg = tiny_config("seairl", "ml5", demo_dir, tmp_path, episode_length=30)
+    tr = Trainer(cfg, progress=False)
+    tr.train()
+    assert tr.suite.episode_length == 30
+    envs = tr.collector.envs or tr.collector.start(0)
+    envs.reset(seed=0)
+    steps = 0
+    while True:           # Meta-World never terminates: the first truncation is the horizon
+        *_, term, trunc, _ = envs.step(np.stack([envs.single_action_space.sample()] * envs.num_envs))
+        steps += 1
+        if (term | trunc).any():
+            break
+    assert steps == 30
+    res, _ = evaluate_policy(tr.models, tr.suite, tr.scenarios[:2], 1)
+    assert [r["length"] for r in res] == [30, 30]
+    root = tmp_path / cfg.session
+    assert {k: len(v["c"]) for k, v in load_rollouts(root, list_rollouts(root)[-1]).items()} == \
+        {s: 30 for s in tr.scenarios}
+    env = LearnedReward.from_session(root).env
+    env.reset(seed=0)
+    n = 0
+    while not any(env.step(env.action_space.sample())[2:4]):
+        n += 1
+    assert n + 1 == 30
+    with pytest.raises(ConfigError, match="--episode-length must be"):
+        tiny_config("gail", "ml5", demo_dir, tmp_path, episode_length=-1)

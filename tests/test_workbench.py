@@ -206,7 +206,7 @@ def test_timeline_page(sessions_root):
     at = run_page("timeline", sessions_root)
     fig = figures(at)[0]
     cs = [t for t in fig["data"] if t["name"].startswith("c=")]
-    assert cs and sum(len(decode(t["x"])) for t in cs) == 200      # one point per frame of the rollout
+    assert cs and sum(len(decode(t["x"])) for t in cs) == 50       # one point per frame of the rollout (tiny_config's horizon)
 
 
 def _get(url):

@@ -104,12 +104,12 @@ def reward_correlation(session_dir: Path, run: str | None = None, episodes: int 
     behaviour like the task where it had demonstrations, so that a failure on the transfer scenarios
     can be told from a reward that is no task reward at all."""
     from ..core.reward import Reward
-    from ..envs import get_suite
+    from ..envs import session_suite
     from ..io.sessions import load_models
     from ..training.learned_reward import LearnedReward
 
     models, cfg, st = load_models(session_dir)
-    suite = get_suite(cfg.suite)
+    suite = session_suite(cfg)
     reward = Reward.from_checkpoint(models, cfg, st)
     if scenarios not in ("transfer", "train"):
         raise ValueError(f"scenarios: 'transfer' or 'train', not {scenarios!r}")
@@ -163,7 +163,7 @@ def latent_swap(session_dir: Path, seed: int = STUDY_SEED) -> list[dict]:
     """Fig. 7: per (train, transfer) pair of the suite, one expert episode of each with the
     posterior's c (argmax) and the expert's true phase at every step (run-length encoded in
     ``c_runs`` / ``phase_runs``; the full sequences in ``c`` / ``phase``)."""
-    from ..envs import get_suite
+    from ..envs import session_suite
     from ..envs.metaworld_suites import ML5_PAIRS
     from ..experts.metaworld_expert import MetaWorldExpert
     from ..core.reward import Reward
@@ -176,7 +176,7 @@ def latent_swap(session_dir: Path, seed: int = STUDY_SEED) -> list[dict]:
     models, cfg, st = load_models(session_dir)
     if not models.latent_dim:
         raise ValueError(f"session {session_dir} ({cfg.algo}) has no posterior: no c to show")
-    suite = get_suite("ml5")
+    suite = session_suite(cfg)
     reward = Reward.from_checkpoint(models, cfg, st)
     out = []
     for k, pair in enumerate(ML5_PAIRS):

@@ -79,7 +79,7 @@ def trail_segments(r: Rollout) -> tuple[np.ndarray, np.ndarray]:
 def load(session: str | Path, checkpoint: str | None = None):
     from ..io.sessions import load_models
     from ..io.sessions import SessionError, list_checkpoints
-    from ..envs import get_suite
+    from ..envs import session_suite
 
     session = Path(session)
     if not list_checkpoints(session):
@@ -88,7 +88,7 @@ def load(session: str | Path, checkpoint: str | None = None):
         models, cfg, _ = load_models(session, checkpoint)
     except SessionError as e:
         raise ViewerError(str(e)) from e
-    suite = get_suite(cfg.suite)
+    suite = session_suite(cfg)
     from ..io.mujoco_scene import has_mujoco
     env = suite.make_env(suite.resolve_scenarios(cfg.scenarios or None)[0])
     try:

@@ -366,7 +366,7 @@ def _precise_job(args) -> dict:
     import torch
 
     from seairl.core import configure_torch
-    from seairl.envs import get_suite
+    from seairl.envs import session_suite
     from seairl.io.sessions import list_checkpoints, load_models
     from seairl.training.evaluation import evaluate_policy
 
@@ -377,7 +377,7 @@ def _precise_job(args) -> dict:
     scores = {}
     for which, c in (("start", ck[0]), ("end", ck[-1])):
         models, cfg, _ = load_models(root, c.name)
-        suite = get_suite(cfg.suite)
+        suite = session_suite(cfg)
         scen = suite.resolve_scenarios(cfg.scenarios or None)
         key = "success" if suite.metric == "success" else "return"
         res = []

@@ -83,6 +83,11 @@ class TrainConfig:
     task, e.g. gym:HalfCheetah-v5; bring its demonstrations with --demos)."""
     scenarios: tuple[str, ...] = ()
     """Restrict training to these scenarios (default: all train scenarios of the suite)."""
+    episode_length: int = 0
+    """Episode horizon in environment steps; 0 = the suite's own (hopper / walker 1,000, fetch 50, mt10 / ml5 200,
+    gym:<EnvId> its TimeLimit; `seairl suites`). Every environment of the session uses it: training, the
+    evaluations, ML5's transfer phase, the viewers (:func:`seairl.envs.session_suite`). The paper does not state
+    Meta-World's; its own default is 500. Demonstrations are used as they were collected."""
     demos: str = ""
     """Demonstrations: a .npz from `seairl demos`, or minari:<dataset-id> (a local Minari dataset whose spaces
     match the suite); default: data/<suite>_demos.npz, made with the built-in expert if missing."""
@@ -519,7 +524,7 @@ def preset(algo: str, **overrides) -> TrainConfig:
 INT_MIN0, INT_MIN1, POS, NONNEG = (0, None, True, True), (1, None, True, True), (0, None, False, True), \
     (0, None, True, True)
 RANGES: dict[str, tuple] = {
-    "demo_episodes_per_scenario": INT_MIN1, "seed": INT_MIN0, "steps": INT_MIN0, "latent_dim": INT_MIN0,
+    "demo_episodes_per_scenario": INT_MIN1, "episode_length": INT_MIN0, "seed": INT_MIN0, "steps": INT_MIN0, "latent_dim": INT_MIN0,
     "num_envs": INT_MIN1, "rollout_steps": INT_MIN1, "gamma": (0, 1, False, False), "gae_lambda": (0, 1, True, True),
     "lr": POS, "aux_lr": POS, "ppo_epochs": INT_MIN1, "minibatch_size": INT_MIN1, "clip": POS, "value_coef": NONNEG,
     "max_grad_norm": POS, "lambda_h": NONNEG, "lambda_I": NONNEG, "lambda_q": NONNEG,
@@ -713,11 +718,12 @@ class Budget:
 SUITE_ORDER = ("hopper", "walker", "fetch", "mt10", "ml5")
 
 BUDGETS: dict[str, Budget] = {
-    # One tiny iteration of everything: checks that the grid, Ray, resume and the report work.
+    # One tiny iteration of everything: checks that the grid, Ray, resume and the report work. 50-step episodes
+    # (every suite): evaluating Meta-World's 200-step ones was most of its time (MT10: 10 scenarios x 4 evaluations).
     "smoke": Budget(
         "smoke", steps={"hopper": 256, "walker": 256, "fetch": 256, "mt10": 256, "ml5": 256},
         transfer_steps=256, seeds=1, demo_episodes=2, eval_episodes=1, final_episodes=1, evals=0, min_curve_episodes=1,
-        overrides={"all": dict(num_envs=2, pretrain_max_steps=10, bc_iters=20, disc_updates=2),
+        overrides={"all": dict(num_envs=2, pretrain_max_steps=10, bc_iters=20, disc_updates=2, episode_length=50),
                    "ppo": dict(rollout_steps=128, minibatch_size=128, ppo_epochs=1),
                    "sac": dict(rollout_steps=32, sac_warmup_steps=64, sac_batch=64, disc_batch=64, sac_utd=0.25)},
         purpose="wiring check (a test runs it); numbers mean nothing"),

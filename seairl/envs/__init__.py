@@ -40,9 +40,17 @@ def get_suite(name: str, **options) -> Suite:
     return suite.with_options(**options) if options else suite
 
 
+def session_suite(cfg) -> Suite:
+    """The suite of a session's :class:`~seairl.core.config.TrainConfig`, at its ``episode_length`` (0 = the
+    suite's own): the one place a session's environments come from — training, evaluation, transfer, viewers."""
+    suite = get_suite(cfg.suite)
+    n = getattr(cfg, "episode_length", 0)
+    return suite.with_options(episode_length=int(n)) if n else suite
+
+
 def suite_slug(name: str) -> str:
     """``name`` as one file-name part: ``gym:HalfCheetah-v5`` -> ``gym-HalfCheetah-v5``."""
     return name.replace(":", "-").replace("/", "-")
 
 
-__all__ = ["SUITES", "suite_slug", "gym_id", "Suite", "UnknownNameError", "TaskIdObservation", "MetaWorldEnv", "get_suite"]
+__all__ = ["SUITES", "session_suite", "suite_slug", "gym_id", "Suite", "UnknownNameError", "TaskIdObservation", "MetaWorldEnv", "get_suite"]

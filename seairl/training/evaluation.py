@@ -142,7 +142,7 @@ def evaluate_session(session, checkpoint: str | None = None, episodes: int = 10,
     ``overwrite``, which moves it to the sessions folder's ``.trash/``."""
     from pathlib import Path
 
-    from ..envs import get_suite
+    from ..envs import session_suite
     from ..io.sessions import SessionExists, checkpoint_name, load_models, move_to_trash, session_trash, write_json
 
     session = Path(session)
@@ -157,7 +157,7 @@ def evaluate_session(session, checkpoint: str | None = None, episodes: int = 10,
         raise SessionExists(f"{dst} exists (an earlier evaluation); nothing was changed. Choose another "
                             f"--name, or --overwrite to move the old result to {session_trash(session)}/")
     models = models or m
-    suite = get_suite(cfg.suite)
+    suite = session_suite(cfg)
     scen = suite.transfer_scenarios if transfer else suite.resolve_scenarios(cfg.scenarios or None)
     res, _ = evaluate_policy(models, suite, scen, episodes, seed)
     per = {}

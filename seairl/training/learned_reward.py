@@ -50,8 +50,8 @@ class LearnedReward(gym.Wrapper):
         """Build from ``sessions/<name>``; ``env`` defaults to the session's suite and scenarios."""
         models, cfg, st = load_models(session_dir, checkpoint)
         if env is None:
-            from ..envs import get_suite
-            env = get_suite(cfg.suite).make_env(cfg.scenarios or None)
+            from ..envs import session_suite
+            env = session_suite(cfg).make_env(cfg.scenarios or None)
         return cls(env, Reward.from_checkpoint(models, cfg, st), **kw)
 
     def _feat(self, obs, absorbing=False):

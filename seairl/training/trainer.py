@@ -45,7 +45,7 @@ from ..core.adversarial import (Discriminator, Empowerment, ExpertTransitions, T
 from ..core import configure_torch
 from ..core.config import TrainConfig, check_range
 from ..data.demos import load_training_demos
-from ..envs import get_suite
+from ..envs import session_suite
 from ..core.models import Models
 from ..core.ppo import PPO, LearnerBatch
 from ..core.sac import SAC
@@ -77,7 +77,7 @@ class Trainer:
         torch.manual_seed(cfg.seed)
         self.rng = np.random.default_rng(cfg.seed)
         self.gen = torch.Generator().manual_seed(cfg.seed)
-        self.suite = get_suite(cfg.suite)
+        self.suite = session_suite(cfg)
         self.scenarios = self.suite.resolve_scenarios(cfg.scenarios or None)
         self.demos = load_training_demos(cfg.demos, cfg.suite, self.scenarios)
         self.obs_dim, self.act_dim = self.demos.obs.shape[1], self.demos.action.shape[1]

@@ -45,7 +45,7 @@ from tqdm.auto import tqdm
 
 from ..core import configure_torch
 from ..core.config import transfer_config
-from ..envs import get_suite
+from ..envs import session_suite
 from .evaluation import evaluate_policy
 from ..core.networks import GaussianPolicy, StateLatentNet
 from ..core.ppo import PPO, LearnerBatch
@@ -286,7 +286,7 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     # PPO sees Reward.policy_reward, r̂ / σ as in phase 1 (σ: the session's running reward scale at the
     # checkpoint), so the phase-1 value net it may start from is on the scale of the returns it now fits
     learned = Reward.from_checkpoint(models, cfg, st)
-    suite = get_suite(cfg.suite)
+    suite = session_suite(cfg)
     if not suite.transfer_scenarios:
         raise ValueError(f"session {session_dir} is on suite {cfg.suite!r}, which has no transfer "
                          f"scenarios (only ml5 has)")
@@ -630,7 +630,7 @@ def zero_shot(session_dir: Path, bc_session: Path | None = None, episodes: int =
     ``run.json``; claimed like a transfer run."""
     session_dir = Path(session_dir)
     models, cfg, _ = load_models(session_dir, checkpoint)
-    suite = get_suite(cfg.suite)
+    suite = session_suite(cfg)
     if not suite.transfer_scenarios:
         raise ValueError(f"session {session_dir} is on suite {cfg.suite!r}, which has no transfer scenarios")
     policies = {"phase1": models}
