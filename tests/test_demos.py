@@ -271,3 +271,23 @@ def test_drop_falls_leaves_out_the_experts_falls_and_says_so(demo_dir, tmp_path,
                        timeout=300)
     assert r.returncode != 0 and "--drop-falls is for locomotion suites" in r.stderr, r.stderr[-1500:]
     assert not (tmp_path / "mt.npz").exists()
+
+
+def test_episode_length_truncates_the_experts_episodes(ml5_demos, tmp_path):
+    """`seairl demos --episode-length N`: every episode of the built-in expert ends at N steps (Meta-World never
+    terminates), and the file says so; with --import / --from-sb3 it is refused, naming both options."""
+    out = tmp_path / "short.npz"
+    r = subprocess.run([sys.executable, "-m", "seairl.cli", "demos", "--suite", "ml5", "--scenario", "door-unlock-v3",
+                        "--episodes", "2", "--episode-length", "40", "--keep-failed", "--out", str(out)],
+                       capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    d = load_demos(out, suite="ml5")
+    assert d.meta["episode_length"] == 40 and d.num_episodes == 2
+    assert [s.stop - s.start for s in d.episode_slices()] == [40, 40]
+    assert ml5_demos.meta["episode_length"] == 200            # 0: the suite's own
+    save_demos(ml5_demos, tmp_path / "full.npz")
+    r = subprocess.run([sys.executable, "-m", "seairl.cli", "demos", "--import", str(tmp_path / "full.npz"),
+                        "--episode-length", "40", "--out", str(tmp_path / "x.npz")], capture_output=True, text=True)
+    assert r.returncode == 2 and "--episode-length" in r.stderr and "--import" in r.stderr, r.stderr[-1000:]
+    with pytest.raises(ValueError, match="--episode-length must be >= 0"):
+        collect_demos("ml5", 1, episode_length=-3, progress=False)

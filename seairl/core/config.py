@@ -87,7 +87,8 @@ class TrainConfig:
     """Episode horizon in environment steps; 0 = the suite's own (hopper / walker 1,000, fetch 50, mt10 / ml5 200,
     gym:<EnvId> its TimeLimit; `seairl suites`). Every environment of the session uses it: training, the
     evaluations, ML5's transfer phase, the viewers (:func:`seairl.envs.session_suite`). The paper does not state
-    Meta-World's; its own default is 500. Demonstrations are used as they were collected."""
+    Meta-World's; its own default is 500. Demonstrations are used as they were collected (`seairl demos
+    --episode-length N` collects the built-in expert's at N)."""
     demos: str = ""
     """Demonstrations: a .npz from `seairl demos`, or minari:<dataset-id> (a local Minari dataset whose spaces
     match the suite); default: data/<suite>_demos.npz, made with the built-in expert if missing."""

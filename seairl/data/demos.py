@@ -331,8 +331,9 @@ DTYPES = {"obs": np.float32, "action": np.float32, "next_obs": np.float32,
 
 def collect_demos(suite_name: str, episodes_per_scenario: int, seed: int = 0,
                   scenarios: tuple[str, ...] | None = None, progress: bool = True,
-                  keep_failed: bool = False, drop_falls: bool = False) -> Demos:
-    """Roll out the suite's experts: ``episodes_per_scenario`` episodes of each scenario.
+                  keep_failed: bool = False, drop_falls: bool = False, episode_length: int = 0) -> Demos:
+    """Roll out the suite's experts: ``episodes_per_scenario`` episodes of each scenario, each truncated at
+    ``episode_length`` steps (0 = the suite's own horizon; recorded in ``meta["episode_length"]``).
 
     Attempt ``j`` of scenario ``k`` uses environment seed ``seed + 1000 * k + j``;
     the expert acts deterministically. ML5 demonstrations cover its train scenarios only.
@@ -353,7 +354,9 @@ def collect_demos(suite_name: str, episodes_per_scenario: int, seed: int = 0,
                            f"or bring a Minari dataset (`--demos minari:<dataset-id>`)")
     if episodes_per_scenario < 1:
         raise ValueError(f"--episodes-per-scenario must be >= 1, got {episodes_per_scenario}")
-    suite = get_suite(suite_name)
+    if episode_length < 0:
+        raise ValueError(f"--episode-length must be >= 0 (0 = the suite's own), got {episode_length}")
+    suite = get_suite(suite_name, **({"episode_length": episode_length} if episode_length else {}))
     names = suite.resolve_scenarios(scenarios)
     cols: dict[str, list] = {k: [] for k in ARRAY_KEYS}
     ep_returns, ep_success, phase_names, discarded = [], [], {}, {}
@@ -368,7 +371,9 @@ def collect_demos(suite_name: str, episodes_per_scenario: int, seed: int = 0,
         kept, attempt = 0, 0
         while kept < episodes_per_scenario:
             if attempt >= 999:
-                raise RuntimeError(f"expert of {name} failed {discarded[name]} of {attempt} episodes")
+                short = f" in {suite.episode_length}-step episodes (--episode-length; --keep-failed keeps them)" \
+                    if episode_length else ""
+                raise RuntimeError(f"expert of {name} failed {discarded[name]} of {attempt} episodes{short}")
             obs, info = env.reset(seed=seed + 1000 * k + attempt)
             attempt += 1
             rows: dict[str, list] = {key: [] for key in ARRAY_KEYS}

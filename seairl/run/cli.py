@@ -28,7 +28,7 @@ def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: 
           scenario: tuple[str, ...] = (), keep_failed: bool = False, from_sb3: Path | None = None,
           algo: Literal["auto", "sac", "td3", "ppo"] = "auto", deterministic: bool = True,
           import_: Annotated[str, tyro.conf.arg(name="import")] = "", subsample: int = 1,
-          overwrite: bool = False, drop_falls: bool = False) -> None:
+          overwrite: bool = False, drop_falls: bool = False, episode_length: int = 0) -> None:
     """Write expert demonstrations of SUITE to OUT: a .npz (see seairl.data.demos) or a local Minari
     dataset (OUT = minari:<dataset-id>, see seairl.data.minari_io).
 
@@ -59,6 +59,8 @@ def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: 
         drop_falls: (locomotion suites) leave out the episodes in which the expert falls (they end early,
             terminated before the time limit): collecting tries the next seed instead; with --import they are
             dropped before --episodes picks the first N. Recorded in the file (seairl.data.demos.drop_falls).
+        episode_length: (built-in expert) truncate every episode at this many steps; 0 = the suite's own horizon
+            (`seairl suites`). For sessions trained with the same `seairl train --episode-length`.
         overwrite: replace an existing OUT .npz; a copy of the old file is kept in .trash/ beside it
             (default: an existing file is refused — sessions name their demonstrations by path).
     """
@@ -69,6 +71,11 @@ def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: 
     check_range("episodes", episodes, 0)
     check_range("seed", seed, 0)
     check_range("subsample", subsample, 1)
+    check_range("episode_length", episode_length, 0)
+    if episode_length and (import_ or from_sb3 is not None):
+        raise ConfigError(f"--episode-length truncates the built-in expert's episodes; it cannot be used with "
+                          f"{'--import' if import_ else '--from-sb3'} (their episodes are as recorded / as the "
+                          f"suite's TimeLimit ends them)")
     n = episodes or episodes_per_scenario
     if not is_minari(out) and Path(out).exists() and not overwrite:     # refuse before minutes of rollouts
         raise DatasetError(f"{out} already exists (sessions that trained on it name it by path): choose another "
@@ -99,7 +106,7 @@ def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: 
         if drop_falls:
             _check_locomotion(suite)
         d = collect_demos(suite, n, seed=seed, scenarios=scenario or None, keep_failed=keep_failed,
-                          drop_falls=drop_falls)
+                          drop_falls=drop_falls, episode_length=episode_length)
     if subsample > 1:
         from seairl.data.demos import subsample as subsample_demos
         d = subsample_demos(d, subsample, seed=seed)
