@@ -356,7 +356,7 @@ def collect_demos(suite_name: str, episodes_per_scenario: int, seed: int = 0,
         raise ValueError(f"--episodes-per-scenario must be >= 1, got {episodes_per_scenario}")
     if episode_length < 0:
         raise ValueError(f"--episode-length must be >= 0 (0 = the suite's own), got {episode_length}")
-    suite = get_suite(suite_name, **({"episode_length": episode_length} if episode_length else {}))
+    suite = get_suite(suite_name, episode_length=episode_length)
     names = suite.resolve_scenarios(scenarios)
     cols: dict[str, list] = {k: [] for k in ARRAY_KEYS}
     ep_returns, ep_success, phase_names, discarded = [], [], {}, {}

@@ -29,7 +29,10 @@ SUITES: dict[str, Suite] = {
 
 def get_suite(name: str, **options) -> Suite:
     """The suite called ``name`` (one of :data:`SUITES` or ``gym:<EnvId>``); keyword options
-    (e.g. ``append_task_id=True``) override its defaults."""
+    (e.g. ``append_task_id=True``) override its defaults; ``episode_length=0`` keeps the suite's own horizon
+    (what ``--episode-length 0`` means to `seairl train` and `seairl demos`)."""
+    if options.get("episode_length") == 0:
+        del options["episode_length"]
     if isinstance(name, str) and name.startswith(GYM_PREFIX):
         suite = gym_suite(name[len(GYM_PREFIX):])
     elif name not in SUITES:
@@ -43,9 +46,7 @@ def get_suite(name: str, **options) -> Suite:
 def session_suite(cfg) -> Suite:
     """The suite of a session's :class:`~seairl.core.config.TrainConfig`, at its ``episode_length`` (0 = the
     suite's own): the one place a session's environments come from — training, evaluation, transfer, viewers."""
-    suite = get_suite(cfg.suite)
-    n = getattr(cfg, "episode_length", 0)
-    return suite.with_options(episode_length=int(n)) if n else suite
+    return get_suite(cfg.suite, episode_length=cfg.episode_length)
 
 
 def suite_slug(name: str) -> str:
