@@ -24,6 +24,12 @@ if ! .venv/bin/seairl sessions | grep -q finished; then
     fi
   done
 fi
+# the Reward page's behaviour ladder (seairl reward-check; under a minute each), once per quickstart session
+for algo in seairl gail; do
+  if [ -f sessions/quickstart-$algo/config.json ] && [ ! -d sessions/quickstart-$algo/reward_check ]; then
+    .venv/bin/seairl reward-check sessions/quickstart-$algo
+  fi
+done
 .venv/bin/seairl sessions
 echo
 echo "SEAIRL workbench: http://127.0.0.1:${PORT}   (Ctrl-C stops it)"

@@ -32,6 +32,8 @@ def sessions_root(demo_dir, tmp_path_factory):
             Trainer(cfg, progress=False).train()
         finally:
             os.environ["SEAIRL_RERUN"] = "off"
+    from seairl.analysis.reward_check import reward_check
+    reward_check(root / "wb-seairl", episodes=1)       # the Reward page's ladder (wb-gail has none: its hint)
     return root
 
 
@@ -98,10 +100,21 @@ def test_success_page_compares_the_papers_ml5_number_with_transfer_success(sessi
 
 def test_reward_page(sessions_root):
     at = run_page("reward", sessions_root)
+    assert at.selectbox(key="reward_session").value == "wb-seairl"
     figs = figures(at)
-    assert len(figs) == 2
+    assert len(figs) == 3
     names = {t["name"] for t in figs[1]["data"]}
     assert any(n.startswith("expert c=") for n in names) and any(n.startswith("policy c=") for n in names)
+    # the reward check's ladder: one line per reward, every rung, the environment's return ranked perfectly
+    ladder = figs[2]["data"]
+    assert {t["name"].split("  (")[0] for t in ladder} == {"environment's return (truth)", "Σ r (unshaped)",
+                                                           "Σ f (shaped)", "Σ r̂ (Eq. 13)", "Σ what the learner sees"}
+    assert all(list(t["x"])[0] == "random" and list(t["x"])[-1] == "expert" for t in ladder)
+    (tab,) = [d.value for d in at.dataframe][1:]
+    assert tab.set_index("reward").loc["env", "ρ(Σ, return)"] == pytest.approx(1.0)
+    at.selectbox(key="reward_session").set_value("wb-gail").run()
+    assert not at.exception and len(figures(at)) == 2
+    assert any("seairl reward-check" in i.value for i in at.info)
 
 
 def test_clusters_page(sessions_root):
@@ -295,6 +308,9 @@ def test_every_page_in_headless_chromium(sessions_root, tmp_path):
                 url = f"http://127.0.0.1:{port}/" + ("" if name == "sessions" else name)
                 page.goto(url)
                 page.wait_for_selector(".js-plotly-plot", timeout=120_000)
+                if name == "reward":        # the reward check's ladder is the third chart
+                    page.wait_for_function("document.querySelectorAll('.js-plotly-plot').length >= 3", timeout=120_000)
+                    assert page.get_by_text("Behaviour ladder").count() >= 1
                 page.wait_for_timeout(1500)
                 assert page.locator('[data-testid="stException"]').count() == 0, name
                 page.screenshot(path=str(ARTIFACTS / f"workbench-{name}.png"), full_page=True)

@@ -221,3 +221,33 @@ def phase_agreement(c: np.ndarray, phase: np.ndarray, scenario: np.ndarray) -> d
             "ari_phase": float(adjusted_rand_score(phase, c)),
             "nmi_scenario_phase": float(normalized_mutual_info_score(joint, c)),
             "nmi_scenario": nmi_scenario}
+
+
+LADDER_STYLE = {"env": dict(color="#222222", dash="solid", width=3), "r": dict(color="#1f77b4", dash="dot", width=2),
+                "f": dict(color="#2ca02c", dash="dash", width=2), "r_hat": dict(color="#d62728", dash="dashdot", width=2),
+                "learner": dict(color="#9467bd", dash="solid", width=2)}
+LADDER_LABEL = {"env": "environment's return (truth)", "r": "Σ r (unshaped)", "f": "Σ f (shaped)",
+                "r_hat": "Σ r̂ (Eq. 13)", "learner": "Σ what the learner sees"}
+
+
+def ladder_figure(check: dict) -> go.Figure:
+    """The reward check's ladder (:mod:`seairl.analysis.reward_check`): per rung (worst behaviour first),
+    the mean over scenarios of each reward's Σ per episode, standardised per scenario (z-score over that
+    scenario's ladder episodes) so rewards of different scales share one axis; the environment's
+    return is the line every learned reward should follow. Hover: the mean raw Σ."""
+    df = pd.DataFrame(check["episodes"])
+    names = [k[4:] for k in df.columns if k.startswith("sum_")]
+    fig = go.Figure()
+    for name in names:
+        col = "env_return" if name == "env" else f"sum_{name}"
+        z = df.groupby("scenario")[col].transform(lambda x: (x - x.mean()) / x.std(ddof=0) if x.std(ddof=0) > 0 else 0 * x)
+        per = df.assign(z=z).groupby("rung", sort=False).agg(z=("z", "mean"), raw=(col, "mean")).reindex(check["rungs"])
+        rho = check["summary"].get(name, {}).get("spearman_return")
+        label = LADDER_LABEL.get(name, name) + ("" if name == "env" or rho is None else f"  (ρ = {rho:+.2f})")
+        fig.add_trace(go.Scatter(x=list(per.index), y=per["z"], mode="lines+markers", name=label,
+                                 line=LADDER_STYLE.get(name, {}), customdata=per["raw"],
+                                 hovertemplate="%{x}: mean Σ %{customdata:.3g} (z %{y:.2f})<extra></extra>"))
+    fig.update_layout(title="Behaviour ladder: Σ reward per episode (z-score per scenario)", height=420,
+                      xaxis_title="behaviour (random, the expert with less and less noise, BC, the session's policy, the expert)", yaxis_title="Σ reward, standardised",
+                      legend=dict(orientation="h", y=-0.3))
+    return fig

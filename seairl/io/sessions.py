@@ -723,6 +723,24 @@ def transfer_runs(root: Path) -> dict[str, dict]:
     return out
 
 
+def list_reward_checks(root: Path) -> list[str]:
+    """Names of the session's reward checks (``seairl reward-check``: ``reward_check/<checkpoint>.json``), oldest
+    checkpoint first."""
+    d = Path(root) / "reward_check"
+    return sorted(p.stem for p in d.glob("*.json")) if d.is_dir() else []
+
+
+def load_reward_check(root: Path, name: str) -> dict:
+    """One reward check (:func:`seairl.analysis.reward_check.reward_check`'s result) by name."""
+    p = Path(root) / "reward_check" / f"{name}.json"
+    try:
+        return json.loads(p.read_text())
+    except FileNotFoundError:
+        raise SessionError(f"{p} does not exist") from None
+    except (OSError, ValueError) as e:
+        raise SessionError(f"{p} is corrupt ({type(e).__name__}: {e})") from e
+
+
 def transfer_file(root: Path, name: str):
     """A JSON result beside the transfer runs (``transfer/<name>``: a reward correlation, the latent
     swap), or None if there is none."""

@@ -414,6 +414,39 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
     print(json.dumps(out if controls else out[reward], indent=2))
 
 
+def reward_check_(session: tyro.conf.Positional[Path], checkpoint: str = "", episodes: int = 2,
+                  seed: int = 3_000_000, bc_session: str = "", overwrite: bool = False) -> None:
+    """Does the learned reward rank behaviour like the task, on the session's own train scenarios?
+
+    Runs a ladder of behaviours of known order — uniform random, the built-in expert with Gaussian action
+    noise σ = 1.0 / 0.6 / 0.3 / 0.1, a BC session beside this one (if any), the session's policy, the
+    expert — on the same start positions, and sets each episode's Σ r, Σ f, Σ r̂ and Σ of what the learner
+    sees beside its true return and success. Prints per reward: Spearman ρ(Σ reward, return) over the
+    ladder (1 = ranks exactly like the task), the random policy's Σ as a fraction of the expert's, and an
+    EPIC-style distance to the environment's reward (0 = the same up to potential shaping and scale,
+    0.71 = uncorrelated). Writes ``<session>/reward_check/<checkpoint>.json`` (the Reward page plots it);
+    an existing result is never replaced unless ``--overwrite`` (the old one moves to .trash/).
+    Needs no lock: works on a running session.
+
+    Args:
+        session: the session folder.
+        checkpoint: checkpoint file name (default: the latest).
+        episodes: episodes per rung and scenario (>= 1).
+        seed: base seed of the start positions (rungs share them).
+        bc_session: the BC rung's session (default: a BC session beside this one with its suite and seed).
+        overwrite: replace an existing result for this checkpoint (the old one goes to .trash/).
+    """
+    from seairl.analysis.reward_check import reward_check
+
+    out = reward_check(session, checkpoint or None, episodes, seed, bc_session or None, overwrite, progress=True)
+    print(f"wrote {Path(session) / 'reward_check' / (out['checkpoint'] + '.json')}")
+    print(f"{'reward':<8} {'ρ(Σ, return)':>13} {'ρ(Σ, success)':>14} {'random/expert':>14} {'EPIC':>6}")
+    fmt = lambda v, f: "—" if v is None else format(v, f)
+    for name, v in out["summary"].items():
+        print(f"{name:<8} {fmt(v['spearman_return'], '+.2f'):>13} {fmt(v['spearman_success'], '+.2f'):>14} "
+              f"{fmt(v['random_fraction'], '.2f'):>14} {fmt(v['epic'], '.2f'):>6}")
+
+
 def view(session: tyro.conf.Positional[Path], checkpoint: str = "", scenario: str = "", compare: str = "",
          seed: int = 1_000_000, port: int = 0, export: Path | None = None) -> None:
     """Play a checkpoint's rollout in the suite's real MuJoCo scene (viser, headless server on 127.0.0.1).
@@ -523,7 +556,7 @@ def report(grid: tyro.conf.Positional[Path], out: Path | None = None, data_dir: 
 
 
 COMMANDS = {"suites": suites, "demos": demos, "experts": experts, "eval": eval_,
-            "transfer": transfer_, "sessions": sessions, "view": view, "bench": bench,
+            "transfer": transfer_, "reward-check": reward_check_, "sessions": sessions, "view": view, "bench": bench,
             "reproduce": reproduce, "report": report}
 
 

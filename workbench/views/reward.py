@@ -1,9 +1,10 @@
 """Reward normalization per sub-task (paper Fig. 5): unshaped r vs shaped f, per c."""
 from pathlib import Path
 
+import pandas as pd
 import streamlit as st
 
-from seairl.analysis.figures import reward_figure, stats_table
+from seairl.analysis.figures import ladder_figure, reward_figure, stats_table
 from workbench.common import S, session_and_iteration
 
 r, it, _ = session_and_iteration("Reward normalization per sub-task", "analysis", "reward")
@@ -25,3 +26,24 @@ if len(exp) > 1:
     spread_f = exp["f mean"].max() - exp["f mean"].min()
     st.metric("Spread of per-c means on expert data: r → f", f"{spread_f:.3f}", delta=f"{spread_f - spread_r:+.3f} vs r",
               delta_color="inverse")
+
+st.subheader("Does the reward rank behaviour like the task? (reward check)")
+checks = S.list_reward_checks(Path(r["path"]))
+if not checks:
+    st.info("No reward check for this session yet. Run `seairl reward-check " + r["path"] + "` (about a minute on "
+            "Meta-World): a ladder of behaviours from a random policy to the expert, each episode's Σ of every "
+            "reward the learner could be given beside its true return, Spearman ρ and an EPIC-style distance.")
+else:
+    name = st.selectbox("Checked checkpoint", checks, index=len(checks) - 1, key="reward_check")
+    chk = S.load_reward_check(Path(r["path"]), name)
+    st.caption("Rungs run on the session's train scenarios from the same start positions: uniform random, the "
+               "built-in expert with Gaussian action noise σ, BC (if a BC session is beside this one), the session's "
+               "policy, the expert. ρ: Spearman of Σ reward with the environment's return over the ladder's episodes "
+               "(1 = the task's order). EPIC: distance to the environment's reward after removing potential "
+               "shaping (0 = same up to shaping and scale, 0.71 = uncorrelated). random/expert: the random "
+               "policy's Σ over the expert's (— where the expert's Σ ≤ 0).")
+    st.plotly_chart(ladder_figure(chk), width="stretch")
+    summ = pd.DataFrame([{"reward": k, "ρ(Σ, return)": v["spearman_return"], "ρ(Σ, success)": v["spearman_success"],
+                          "random / expert": v["random_fraction"], "EPIC": v["epic"]}
+                         for k, v in chk["summary"].items()])
+    st.dataframe(summ.style.format(precision=2, na_rep="—"), hide_index=True)

@@ -1,0 +1,131 @@
+"""The reward check (``seairl reward-check``): known answers on a real ladder, the command, what it writes."""
+import json
+
+import numpy as np
+import pytest
+import torch
+
+from conftest import tiny_config
+
+
+@pytest.fixture(scope="module")
+def session(demo_dir, tmp_path_factory):
+    from seairl.training.trainer import Trainer
+    root = tmp_path_factory.mktemp("rc_sessions")
+    cfg = tiny_config("seairl", "ml5", demo_dir, root, session="rc-seairl", steps=2 * 64)
+    Trainer(cfg, progress=False).train()
+    return root / "rc-seairl"
+
+
+@pytest.fixture(scope="module")
+def ladder(session):
+    """One episode per rung on two of the session's train scenarios (50-step episodes)."""
+    from seairl.analysis.reward_check import collect_ladder
+    from seairl.envs import session_suite
+    from seairl.io.sessions import load_models
+    models, cfg, _ = load_models(session)
+    suite = session_suite(cfg)
+    return models, cfg, collect_ladder(models, suite, suite.scenarios[:2], episodes=1)
+
+
+def test_the_environments_own_reward_ranks_the_ladder_perfectly_and_shaping_does_not_count(ladder):
+    from seairl.analysis.reward_check import NOISE_LEVELS, check, env_reward, epic_distance
+    models, cfg, eps = ladder
+    assert [e.rung for e in eps[:7]] == ["random"] + [f"expert+noise {s:g}" for s in NOISE_LEVELS] + ["policy", "expert"]
+    torch.manual_seed(0)
+    F = models.norm.features(torch.zeros(1, models.obs_dim)).shape[1] + models.latent_dim
+    phi_net = torch.nn.Sequential(torch.nn.Linear(F, 32), torch.nn.Tanh(), torch.nn.Linear(32, 1))
+
+    def phi(s, c1h):
+        return 500.0 * phi_net(torch.cat([s, c1h], 1))[:, 0]
+
+    g = cfg.gamma
+    env = env_reward()
+    rewards = {"env": env,
+               "affine": lambda b, e: 3.0 * e + 5.0,          # a positive scale and an offset
+               "shaped": lambda b, e: e + g * phi(b.s_next, b.cn1h) - phi(b.s, b.c1h),
+               "constant": lambda b, e: torch.full_like(e, 2.0),
+               "negated": lambda b, e: -e}
+    res = check(eps, rewards, g, epic=tuple(rewards))
+    for scn, per in res["scenarios"].items():
+        for name in ("env", "affine"):
+            assert per[name]["spearman_return"] == pytest.approx(1.0), (scn, name)
+            assert per[name]["epic"] == pytest.approx(0.0, abs=1e-6), (scn, name)
+        assert per["shaped"]["epic"] == pytest.approx(0.0, abs=1e-4), scn      # canonicalisation removes Φ exactly
+        assert per["negated"]["spearman_return"] == pytest.approx(-1.0) and per["negated"]["epic"] == pytest.approx(1.0)
+        assert per["constant"]["spearman_return"] is None and per["constant"]["epic"] is None   # no ranking
+        assert per["constant"]["random_fraction"] == pytest.approx(1.0)
+        # the shaping was large enough to matter: without canonicalisation it is far from the environment's reward
+        e = torch.cat([ep.env_reward for ep in eps if ep.scenario == scn])
+        with torch.no_grad():
+            raw = torch.cat([rewards["shaped"](ep.b, ep.env_reward) for ep in eps if ep.scenario == scn])
+        assert np.sqrt((1 - np.corrcoef(raw.numpy(), e.numpy())[0, 1]) / 2) > 0.2
+    assert res["summary"]["env"]["spearman_return"] == pytest.approx(1.0)
+    assert epic_distance(lambda b, e: torch.zeros_like(e), eps, g) is None
+
+
+def test_reward_check_command_writes_once_refuses_a_second_and_overwrites_into_the_trash(session, ladder, capsys):
+    from seairl.io.sessions import list_reward_checks, load_reward_check
+    from seairl.run.cli import main
+    main(["reward-check", str(session), "--episodes", "1"])
+    (name,) = list_reward_checks(session)
+    out = load_reward_check(session, name)
+    assert out["rungs"][0] == "random" and out["rungs"][-1] == "expert" and "bc" not in out["rungs"]
+    assert set(out["summary"]) == {"r", "f", "r_hat", "learner", "env"}
+    assert out["summary"]["env"]["spearman_return"] == pytest.approx(1.0)
+    assert out["summary"]["r"]["epic"] is not None and 0.0 <= out["summary"]["r"]["epic"] <= 1.0
+    n_eps = len(out["episodes"])
+    assert n_eps == 7 * len(out["scenarios"])
+    text = capsys.readouterr().out
+    assert "ρ(Σ, return)" in text and "learner" in text
+    path = session / "reward_check" / f"{name}.json"
+    before = path.read_bytes()
+    with pytest.raises(SystemExit) as e:
+        main(["reward-check", str(session), "--episodes", "1"])
+    assert e.value.code == 2 and "--overwrite" in capsys.readouterr().err and path.read_bytes() == before
+    main(["reward-check", str(session), "--episodes", "1", "--overwrite"])
+    trashed = list((session.parent / ".trash").rglob("*.json"))
+    assert any(p.read_bytes() == before for p in trashed)
+
+
+def test_the_learners_sum_is_what_learned_reward_serves(session, ladder):
+    """Σ ``learner`` of the expert's rung is the return a library sees through :class:`seairl.LearnedReward`."""
+    from seairl.analysis.reward_check import check, learned_rewards
+    from seairl.core.reward import Reward
+    from seairl.envs import session_suite
+    from seairl.experts import get_expert
+    from seairl.io.sessions import load_models
+    from seairl.training.learned_reward import LearnedReward
+    models, cfg, st = load_models(session)
+    _, _, eps = ladder
+    ep = next(e for e in eps if e.rung == "expert")
+    res = check([ep], learned_rewards(Reward.from_checkpoint(models, cfg, st)), cfg.gamma, epic=())
+    env = LearnedReward.from_session(session, env=session_suite(cfg).make_env(ep.scenario, seed=ep.seed))
+    expert = get_expert(cfg.suite, ep.scenario)
+    obs, _ = env.reset(seed=ep.seed)
+    total, done = 0.0, False
+    while not done:
+        obs, r, term, trunc, info = env.step(expert.act(obs[:models.obs_dim], env)[0])
+        total += r
+        done = term or trunc
+    assert total == pytest.approx(res["episodes"][0]["sum_learner"], rel=1e-4, abs=1e-3)
+
+
+def test_a_bc_session_beside_is_a_rung_and_is_refused_as_the_checked_one(demo_dir, tmp_path, session):
+    import shutil
+    from seairl.analysis.reward_check import reward_check
+    from seairl.io.sessions import SessionError
+    from seairl.training.trainer import Trainer
+    cfg = tiny_config("bc", "ml5", demo_dir, tmp_path, session="rc-bc", steps=0)
+    Trainer(cfg, progress=False).train()
+    with pytest.raises(SessionError, match="BC session"):
+        reward_check(tmp_path / "rc-bc")
+    assert not (tmp_path / "rc-bc" / "reward_check").exists()
+    shutil.copytree(session, tmp_path / "rc-seairl", ignore=shutil.ignore_patterns("reward_check"))
+    out = reward_check(tmp_path / "rc-seairl", episodes=1)
+    assert out["bc_session"] == str(tmp_path / "rc-bc")
+    assert out["rungs"][-3:] == ["bc", "policy", "expert"]
+    with pytest.raises((SessionError, FileNotFoundError), match="ckpt-999999"):
+        reward_check(session, checkpoint="ckpt-999999.pt")
+    with pytest.raises(Exception, match="--episodes"):
+        reward_check(session, episodes=0)
