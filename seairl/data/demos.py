@@ -210,11 +210,121 @@ def is_minari(spec) -> bool:
 
 def load_any(spec: str | Path, suite: str | None = None) -> Demos:
     """A ``.npz`` path (:func:`load_demos`) or ``minari:<dataset-id>`` (a local Minari dataset,
-    :func:`seairl.data.minari_io.load_minari`), validated against ``suite``."""
+    :func:`seairl.data.minari_io.load_minari`), checked against ``suite`` (:func:`check_demos`) if given."""
     if is_minari(str(spec)):
         from .minari_io import load_minari
-        return load_minari(str(spec)[len(MINARI_PREFIX):], suite=suite)
-    return load_demos(spec, suite=suite)
+        d = load_minari(str(spec)[len(MINARI_PREFIX):], suite=suite)
+    else:
+        d = load_demos(spec, suite=suite)
+    if suite is not None:
+        check_demos(d, suite, str(spec))
+    return d
+
+
+_SPACES: dict[str, tuple] = {}
+
+
+def suite_spaces(suite_name: str):
+    """(observation space, action space) of ``suite_name``'s environments (one env built once per process)."""
+    if suite_name not in _SPACES:
+        from ..envs import get_suite
+        suite = get_suite(suite_name)
+        env = suite.make_env(suite.scenarios[0])
+        try:
+            _SPACES[suite_name] = (env.observation_space, env.action_space)
+        finally:
+            env.close()
+    return _SPACES[suite_name]
+
+
+ACTION_BOX_TOLERANCE = 1e-5
+"""How far (absolute) an action may lie outside the action box before a dataset is refused (float rounding)."""
+
+
+def _first(mask: np.ndarray) -> int:
+    return int(np.flatnonzero(mask)[0])
+
+
+def check_demos(d: Demos, suite_name: str, source: str) -> None:
+    """Refuse (:class:`DatasetError` naming ``source``, the field and the first bad row) demonstrations that
+    do not fit ``suite_name``'s task — before any work starts:
+
+    * at least one transition; ``obs`` / ``next_obs`` / ``action`` 2-D floating-point arrays of the suite's
+      observation and action sizes, every value finite (``reward`` / ``success`` too);
+    * every action inside the suite's action box (± :data:`ACTION_BOX_TOLERANCE`);
+    * episode bookkeeping: ``episode`` ids 0, 1, … in order (each episode's rows contiguous), every
+      episode ending exactly once (``terminated`` or ``truncated`` on its last row and on no other),
+      never both flags on one row;
+    * ``scenario`` ids known to the suite (names in ``meta["all_scenarios"]`` that the suite has), one
+      scenario per episode."""
+    def fail(what):
+        return DatasetError(f"demonstrations {source}: {what}")
+
+    n = len(d.obs)
+    if n == 0:
+        raise fail("hold no transitions (an empty dataset)")
+    obs_space, act_space = suite_spaces(suite_name)
+    for key, space in (("obs", obs_space), ("next_obs", obs_space), ("action", act_space)):
+        v = getattr(d, key)
+        if not np.issubdtype(v.dtype, np.floating):
+            raise fail(f"field {key!r} has dtype {v.dtype}; floating-point values are expected")
+        want = space.shape[0]
+        if v.ndim != 2 or v.shape[1] != want:
+            raise fail(f"field {key!r} has shape {v.shape}; suite {suite_name}'s "
+                       f"{'actions' if key == 'action' else 'observations'} have {want} dimensions, "
+                       f"so ({n}, {want}) is expected")
+    for key in ("obs", "next_obs", "action", "reward", "success"):
+        v = np.asarray(getattr(d, key), np.float64)
+        bad = ~np.isfinite(v.reshape(n, -1)).all(1)
+        if bad.any():
+            i = _first(bad)
+            raise fail(f"field {key!r} holds a non-finite value (NaN or inf) at row {i} (episode {int(d.episode[i])})")
+    low, high = act_space.low, act_space.high
+    out = ((d.action < low - ACTION_BOX_TOLERANCE) | (d.action > high + ACTION_BOX_TOLERANCE)).any(1)
+    if out.any():
+        i = _first(out)
+        raise fail(f"field 'action' at row {i} (episode {int(d.episode[i])}) is {np.round(d.action[i], 4).tolist()}, "
+                   f"outside suite {suite_name}'s action box [{float(low.min()):g}, {float(high.max()):g}]; "
+                   f"clip the actions to the box before training on them")
+    for key in ("terminated", "truncated"):
+        v = getattr(d, key)
+        if v.dtype != np.bool_ and not (np.issubdtype(v.dtype, np.integer) and np.isin(v, (0, 1)).all()):
+            raise fail(f"field {key!r} has dtype {v.dtype} (values {np.unique(v)[:4].tolist()}); booleans are expected")
+    for key in ("episode", "scenario"):
+        if not np.issubdtype(getattr(d, key).dtype, np.integer):
+            raise fail(f"field {key!r} has dtype {getattr(d, key).dtype}; integers are expected")
+    ep = d.episode.astype(np.int64)
+    step = np.diff(ep)
+    if ep[0] != 0 or (step < 0).any() or (step > 1).any():
+        i = 0 if ep[0] != 0 else _first((step < 0) | (step > 1)) + 1
+        raise fail(f"field 'episode' is not 0, 1, 2, … in order: row {i} has episode {int(ep[i])} after "
+                   f"{'the start' if i == 0 else int(ep[i - 1])} (episodes shuffled or interleaved?)")
+    term, trunc = d.terminated.astype(bool), d.truncated.astype(bool)
+    if (term & trunc).any():
+        i = _first(term & trunc)
+        raise fail(f"row {i} (episode {int(ep[i])}) is both terminated and truncated")
+    last = np.append(step > 0, True)          # the last row of each episode
+    ends = term | trunc
+    if (ends & ~last).any():
+        i = _first(ends & ~last)
+        raise fail(f"episode {int(ep[i])} ends (terminated/truncated) at row {i}, before its last row {i + int(np.flatnonzero(last[i:])[0])}")
+    if (last & ~ends).any():
+        i = _first(last & ~ends)
+        raise fail(f"episode {int(ep[i])}'s last row {i} is neither terminated nor truncated (an episode cut short?)")
+    names = list(d.meta.get("all_scenarios") or [])
+    from ..envs import get_suite
+    known = get_suite(suite_name).all_scenarios
+    unknown = [x for x in names if x not in known]
+    if unknown:
+        raise fail(f"meta names scenarios {unknown} that suite {suite_name} does not have (it has {list(known)})")
+    sc = d.scenario.astype(np.int64)
+    bad = (sc < 0) | (sc >= len(names))
+    if bad.any():
+        i = _first(bad)
+        raise fail(f"field 'scenario' is {int(sc[i])} at row {i}; meta lists {len(names)} scenarios (0 … {len(names) - 1})")
+    if (np.diff(sc)[~last[:-1]] != 0).any():
+        i = _first(np.append(np.diff(sc) != 0, False) & ~last)
+        raise fail(f"episode {int(ep[i])} changes scenario at row {i + 1}")
 
 
 def save_any(demos: Demos, spec: str | Path) -> str:

@@ -559,6 +559,8 @@ def read_config(root: Path):
         d = json.loads(path.read_text())
     except json.JSONDecodeError as e:
         raise SessionError(f"{path} is not valid JSON ({e})") from e
+    if not isinstance(d, dict):
+        raise SessionError(f"{path} holds a JSON {type(d).__name__}, not the object of a session's settings")
     v = d.get("schema_version")
     if not isinstance(v, int) or v > SCHEMA_VERSION:
         raise SessionError(f"{path} has schema_version {v!r}; this seairl reads up to "

@@ -207,7 +207,7 @@ def bench(what: tyro.conf.Positional[Literal["env", "throughput", "workbench"]],
 
 TRAIN_HELP = ("Train GAIL / DIGAIL / EAIRL / SEAIRL / BC (one trainer, four presets + BC) into "
               "SESSIONS_DIR/SESSION/. A folder that already holds a session is never written into: "
-              "continue it with `seairl train --resume SESSIONS_DIR/SESSION [--steps N]`, choose another "
+              "continue it with `seairl train --resume SESSIONS_DIR/SESSION [--steps N] [--from-checkpoint N]`, choose another "
               "--session, or add --overwrite to move the old session to SESSIONS_DIR/.trash/<name>-<date>/ "
               "(nothing is deleted). A running session holds a lock; a second writer is refused.")
 
@@ -232,11 +232,21 @@ def train_cli(argv: list[str]) -> None:
     if "--resume" in argv:
         i = argv.index("--resume")
         if i + 1 >= len(argv) or argv[i + 1].startswith("--"):
-            raise SystemExit("error: --resume needs a session folder, e.g. --resume sessions/my-run")
+            raise ConfigError("--resume needs a session folder, e.g. --resume sessions/my-run")
         session = Path(argv[i + 1])
         rest = argv[:i] + argv[i + 2:]
         fresh_buffer = "--fresh-buffer" in rest
         rest = [a for a in rest if a != "--fresh-buffer"]
+        from_checkpoint = None
+        if "--from-checkpoint" in rest:
+            j = rest.index("--from-checkpoint")
+            try:
+                from_checkpoint = int(rest[j + 1])
+            except (IndexError, ValueError):
+                raise ConfigError(f"--from-checkpoint needs an iteration number, e.g. 40 for ckpt-000040.pt (got "
+                                  f"{rest[j + 1] if j + 1 < len(rest) else 'nothing'!r})")
+            check_range("from_checkpoint", from_checkpoint, 0)
+            rest = rest[:j] + rest[j + 2:]
         steps = None
         if "--steps" in rest:
             j = rest.index("--steps")
@@ -247,13 +257,13 @@ def train_cli(argv: list[str]) -> None:
             check_range("steps", steps, 0)
             rest = rest[:j] + rest[j + 2:]
         if rest:
-            raise ConfigError(f"with --resume only --steps and --fresh-buffer may be given (got {' '.join(rest)}); the rest "
+            raise ConfigError(f"with --resume only --steps, --fresh-buffer and --from-checkpoint may be given (got {' '.join(rest)}); the rest "
                               f"comes from {session / 'config.json'}")
         from seairl.data.demos import ensure_demos
         from seairl.io.sessions import read_config
         from seairl.training.trainer import Trainer
         ensure_demos(read_config(session))      # a deleted default file is made again, as for a new session
-        tr = Trainer.resume(session, steps=steps, fresh_buffer=fresh_buffer)
+        tr = Trainer.resume(session, steps=steps, fresh_buffer=fresh_buffer, from_checkpoint=from_checkpoint)
         print(json.dumps(tr.train(), indent=1, default=float))
         return
     overwrite = "--overwrite" in argv
@@ -262,9 +272,9 @@ def train_cli(argv: list[str]) -> None:
     algo, init = _option(argv, "--algo", "seairl"), _option(argv, "--init", "pretrained")
     learner = _option(argv, "--learner", "ppo")
     if algo not in PRESETS:
-        raise SystemExit(f"error: --algo {algo!r} is unknown; valid: {', '.join(PRESETS)}")
+        raise ConfigError(f"--algo {algo!r} is unknown; valid: {', '.join(PRESETS)}")
     if learner not in ("ppo", "sac"):
-        raise SystemExit(f"error: --learner {learner!r} is unknown; valid: ppo, sac")
+        raise ConfigError(f"--learner {learner!r} is unknown; valid: ppo, sac")
     # PPO's rates follow --init; SAC has its own defaults
     base = TrainConfig(algo=algo, **PRESETS[algo], **preset_defaults(algo, init, learner))
     cfg = tyro.cli(TrainConfig, default=base, args=argv, prog="seairl train [--overwrite]",
@@ -376,7 +386,7 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
         sac_set: SAC: FIELD=VALUE pairs for this run's SAC config fields (e.g. sac_tau=0.05 sac_utd=2; the
             fields of `seairl train --help` that start with --sac-).
     """
-    from seairl.core.config import check_range
+    from seairl.core.config import ConfigError, check_range
     from seairl.io.sessions import read_config
     from seairl.training.transfer import find_bc_session, transfer, zero_shot
 
@@ -386,17 +396,17 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
     check_range("seed", seed, 0)
     check_range("policy_warmup", policy_warmup, 0)
     if controls and scenarios == "train":
-        raise SystemExit("error: --controls measures the transfer scenarios; drop --scenarios train "
+        raise ConfigError("--controls measures the transfer scenarios; drop --scenarios train "
                          "(run the oracle on the train scenarios with --reward env --scenarios train)")
     cfg = read_config(session)
     if cfg.suite != suite:
-        raise SystemExit(f"error: session {session} was trained on {cfg.suite!r}, not --suite {suite!r}")
+        raise ConfigError(f"session {session} was trained on {cfg.suite!r}, not --suite {suite!r}")
     if controls and (name or reward != "learned"):
-        raise SystemExit("error: --controls names its runs itself (the learned reward, the oracle, zero-shot): "
+        raise ConfigError("--controls names its runs itself (the learned reward, the oracle, zero-shot): "
                          "drop --name / --reward")
     bc_session = Path(bc) if bc else (find_bc_session(session) if controls else None)
     if bc and not (bc_session / "config.json").is_file():
-        raise SystemExit(f"error: --bc {bc} is not a session folder (no config.json)")
+        raise ConfigError(f"--bc {bc} is not a session folder (no config.json)")
     check_range("eval_seed", eval_seed, 0)
     kw = dict(steps=steps, init=init, seed=seed, eval_every=eval_every, eval_episodes=eval_episodes or None,
               learner=learner, overwrite=overwrite, eval_seed=eval_seed, policy_warmup=policy_warmup,

@@ -313,13 +313,18 @@ class Trainer:
 
     @classmethod
     def resume(cls, session_dir: Path, progress: bool = True, steps: int | None = None,
-               fresh_buffer: bool = False) -> "Trainer":
+               fresh_buffer: bool = False, from_checkpoint: int | None = None) -> "Trainer":
         """Continue ``session_dir`` from its last checkpoint, holding its lock from here on (``SessionBusy``
         if another process writes it); one killed before its first checkpoint starts again from its
         config. ``steps`` replaces the total environment steps. A SAC session reloads the replay
         buffer written with that checkpoint; if it is missing or unreadable it says so
         (:class:`~seairl.io.sessions.ReplayBufferError`), unless ``fresh_buffer`` (then it goes on
-        with an empty buffer, warming up again)."""
+        with an empty buffer, warming up again).
+
+        A newest checkpoint that does not load is an error naming it and the newest one that does;
+        ``from_checkpoint`` (an iteration) resumes from that one instead: every checkpoint after it
+        (the unreadable one included) is moved to the sessions folder's ``.trash/``, never deleted,
+        and the rows continue from its iteration. Nothing is moved before the chosen one has loaded."""
         cfg = read_config(session_dir)
         steps_before = cfg.steps
         if steps is not None:
@@ -336,7 +341,7 @@ class Trainer:
                 append_resume(session_dir, {"from_iteration": 0, "steps_before": int(steps_before),
                                             "steps": int(cfg.steps), "fresh_buffer": False, "no_checkpoint": True})
                 return tr
-            tr.load_state(load_checkpoint(ckpts[-1]))
+            tr.load_state(_resume_state(Path(session_dir), ckpts, from_checkpoint))
             fresh_buffer_used = False
             if isinstance(tr.learner, SAC):
                 try:
@@ -363,3 +368,39 @@ class Trainer:
             raise
         tr._resumed = True
         return tr
+
+
+def _resume_state(root: Path, ckpts: list[Path], from_checkpoint: int | None) -> dict:
+    """The state a resume starts from (:meth:`Trainer.resume`): the newest checkpoint, or with
+    ``from_checkpoint`` the one of that iteration, the checkpoints after it moved to ``.trash/``."""
+    from ..io.sessions import CKPT_RE, SessionError, checkpoint_name, move_to_trash, session_trash
+
+    def iteration(p):
+        return int(CKPT_RE.search(p.name).group(1))
+
+    if from_checkpoint is None:
+        try:
+            return load_checkpoint(ckpts[-1])
+        except SessionError as e:
+            good = None
+            for p in reversed(ckpts[:-1]):
+                try:
+                    load_checkpoint(p)
+                    good = p
+                    break
+                except SessionError:
+                    continue
+            how = (f"the newest one that loads is {good.name}: resume from it with `seairl train --resume {root} "
+                   f"--from-checkpoint {iteration(good)}` (the checkpoints after it move to "
+                   f"{session_trash(root)}/, nothing is deleted)") if good else "no older checkpoint loads either"
+            raise SessionError(f"{e}; {how}") from None
+    chosen = [p for p in ckpts if iteration(p) == from_checkpoint]
+    if not chosen:
+        raise SessionError(f"--from-checkpoint {from_checkpoint}: {root / 'checkpoints' / checkpoint_name(from_checkpoint)} "
+                           f"does not exist (checkpoints: {', '.join(str(iteration(p)) for p in ckpts)})")
+    st = load_checkpoint(chosen[0])            # refused here, before anything moves, if it does not load either
+    for p in ckpts:
+        if iteration(p) > from_checkpoint:
+            dst = move_to_trash(p, session_trash(root), f"{root.name}-{p.stem}")
+            print(f"--from-checkpoint {from_checkpoint}: moved {p.name} to {dst}")
+    return st
