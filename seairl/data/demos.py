@@ -253,8 +253,8 @@ def check_demos(d: Demos, suite_name: str, source: str) -> None:
       observation and action sizes, every value finite (``reward`` / ``success`` too);
     * every action inside the suite's action box (± :data:`ACTION_BOX_TOLERANCE`);
     * episode bookkeeping: ``episode`` ids 0, 1, … in order (each episode's rows contiguous), every
-      episode ending exactly once (``terminated`` or ``truncated`` on its last row and on no other),
-      never both flags on one row;
+      episode ending exactly once (``terminated`` or ``truncated`` on its last row and on no other; a
+      :func:`subsample`-d file's time-limited episodes may end on no kept row), never both flags on one row;
     * ``scenario`` ids known to the suite (names in ``meta["all_scenarios"]`` that the suite has), one
       scenario per episode."""
     def fail(what):
@@ -308,7 +308,8 @@ def check_demos(d: Demos, suite_name: str, source: str) -> None:
     if (ends & ~last).any():
         i = _first(ends & ~last)
         raise fail(f"episode {int(ep[i])} ends (terminated/truncated) at row {i}, before its last row {i + int(np.flatnonzero(last[i:])[0])}")
-    if (last & ~ends).any():
+    if (last & ~ends).any() and not d.meta.get("subsample"):      # a subsampled episode cut by the time limit
+        # keeps only its sampled rows (:func:`subsample`), so its last kept row need not be the one that ended it
         i = _first(last & ~ends)
         raise fail(f"episode {int(ep[i])}'s last row {i} is neither terminated nor truncated (an episode cut short?)")
     names = list(d.meta.get("all_scenarios") or [])
