@@ -1,4 +1,4 @@
-"""The derived columns of the README's EAIRL + SAC arm tables ("EAIRL from scratch with SAC", "What that 0.93
+"""The derived columns of the findings log's EAIRL + SAC arm tables (docs/findings.md) ("EAIRL from scratch with SAC", "What that 0.93
 comes from"), from one arm's sessions.
 
     .venv/bin/python scripts/arm_columns.py sessions/bench-sac-eairl-scratch-<arm> [--expert R]

@@ -15,7 +15,7 @@ MANIPULATION = sorted({("mt10", s) for s in get_suite("mt10").scenarios}
 EPISODES = 10
 # Meta-World's own scripted peg-insert-side policy fails on some positions: measured here
 # 0.78 (seeds 7000-7059) and 0.675 (seeds 5000-5039), so it gets more episodes and a floor
-# of 0.55 (README "Experts"); every other expert is held to 0.9 over 10 episodes.
+# of 0.55 (docs/guide.md, "Experts"); every other expert is held to 0.9 over 10 episodes.
 SUCCESS_FLOOR = {"peg-insert-side-v3": 0.55}
 EPISODES_FOR = {"peg-insert-side-v3": 30}
 
@@ -49,7 +49,7 @@ def test_phases_follow_the_expert_branches(suite_name, scenario):
     assert switches <= 10
 
 
-# From what the shipped experts measured (README, "Experts"): hopper 3,273 ± 4 -> floor 2,600
+# From what the shipped experts measured (docs/guide.md, "Experts"): hopper 3,273 ± 4 -> floor 2,600
 # (0.8x); walker 3,283 ± 670 over 10 episodes, one of the three test episodes falls (1,846) so
 # the 3-episode mean here is 2,931 -> floor 2,300.
 LOCOMOTION_FLOORS = {"hopper": 2600.0, "walker": 2300.0}

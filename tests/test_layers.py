@@ -1,4 +1,4 @@
-"""The package's layers (README, "Layout"): each subpackage of ``seairl`` imports only the ones
+"""The package's layers (docs/design.md, "Layers"): each subpackage of ``seairl`` imports only the ones
 below it, and nothing in ``seairl`` imports the workbench. Read from the source (every import
 statement, including the lazy ones inside functions), so a new upward import fails here."""
 from __future__ import annotations
@@ -41,7 +41,7 @@ def test_every_layer_imports_only_the_layers_below_it():
         if parts[-1] == "__init__" and len(parts) == 2:
             continue                       # seairl/__init__.py: the lazy top-level API may name any layer
         me = layer_of(parts)
-        assert me in LAYERS, f"{path}: subpackage {me!r} is not in the README's layer list; add it to LAYERS"
+        assert me in LAYERS, f"{path}: subpackage {me!r} is not in docs/design.md's layer list; add it to LAYERS"
         for name in imported_modules(path):
             p = name.split(".")
             if p[0] == "workbench":

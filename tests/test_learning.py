@@ -1,4 +1,4 @@
-"""Learning tests with thresholds chosen from measured runs (README, "Learning tests").
+"""Learning tests with thresholds chosen from measured runs (docs/findings.md, "Learning tests").
 
 They take one to a few minutes each on 2 cores and run in CI (marked slow only for selection)."""
 import pytest

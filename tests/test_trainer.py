@@ -278,7 +278,7 @@ def test_with_empowerment_the_discriminator_does_not_train_the_potential(algo, d
 
 
 def test_only_seairl_reward_sees_c_digail_discriminator_is_d_of_s_a(demo_dir, tmp_path):
-    """DESIGN.md §3 / the DIGAIL paper: DIGAIL's D is D(s,a); only SEAIRL's r(s,a,c) takes c.
+    """docs/method.md / the DIGAIL paper: DIGAIL's D is D(s,a); only SEAIRL's r(s,a,c) takes c.
     (Before schema 2 every preset with a latent fed c to the reward; such configs still load so.)"""
     import dataclasses
 
@@ -429,7 +429,7 @@ def test_absorbing_floor_bounds_the_tail_by_the_running_floor_of_living_rewards(
 
 def test_f_uses_the_target_potential_on_s_next_and_the_online_one_on_s(demo_dir, tmp_path):
     """f = r(s,a,c) + γ Φ'(s',c') − Φ(s,c) with the *target* Φ' on s' (EAIRL's code uses the online Φ
-    on both sides — DESIGN.md §2): with Φ' ≠ Φ, f must match the target on s' and the online on s."""
+    on both sides — docs/method.md): with Φ' ≠ Φ, f must match the target on s' and the online on s."""
     tr = Trainer(tiny_config("seairl", "ml5", demo_dir, tmp_path), progress=False)
     m = tr.models
     with torch.no_grad():

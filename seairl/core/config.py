@@ -1,4 +1,4 @@
-"""One flat training config; the four algorithms are presets of it (DESIGN.md §3).
+"""One flat training config; the four algorithms are presets of it (docs/method.md).
 
 An algorithm is two switches (:class:`Algorithm`): the reward form, and where the sub-task latent
 c enters.

@@ -237,7 +237,7 @@ def vae_loss(decoder_log_prob: torch.Tensor, posterior_logits: torch.Tensor, bet
     """Posterior pretraining (Alg. 1 line 2): −log π(a|s,c) + β KL(Q(c|s,a_prev,c_prev) ‖ uniform).
 
     The paper writes the prior as N(0, I); for a categorical c the matching prior is the
-    uniform categorical (DESIGN.md §2). ``mask`` averages over valid (unpadded) steps.
+    uniform categorical (docs/method.md). ``mask`` averages over valid (unpadded) steps.
     """
     per_step = -decoder_log_prob + beta * kl_to_uniform(posterior_logits)
     if mask is None:

@@ -1,4 +1,4 @@
-"""The five networks of the paper's Fig. 2, plus PPO's value net (DESIGN.md §2).
+"""The five networks of the paper's Fig. 2, plus PPO's value net (docs/method.md).
 
 Every network takes the sub-task latent ``c`` as a one-hot of width K; with
 K = 0 (GAIL, EAIRL) that is an empty tensor, so "no c" is the same code path.

@@ -21,7 +21,7 @@ SUITES: dict[str, Suite] = {
     "walker": Suite("walker", ("walker",), "return", 1000, LocomotionEnv),
     "fetch": Suite("fetch", ("pick-and-place",), "success", 50, FetchEnv),
     # Meta-World's own horizon is 500; every scripted expert finishes well inside
-    # 200 steps (measured, see README), and a shorter horizon keeps training cheap.
+    # 200 steps (measured, see docs/guide.md), and a shorter horizon keeps training cheap.
     "mt10": Suite("mt10", MT10, "success", 200, MetaWorldEnv),
     "ml5": Suite("ml5", ML5_TRAIN, "success", 200, MetaWorldEnv, transfer_scenarios=ML5_TRANSFER),
 }

@@ -1,4 +1,4 @@
-"""Meta-World MT10 and our ML5 (DESIGN.md §4); metric: success.
+"""Meta-World MT10 and our ML5 (docs/guide.md (suites)); metric: success.
 
 Each scenario is a Meta-World v3 task with the goal observable (39-d observation)
 and object/goal positions drawn afresh at every reset from the task's own
@@ -14,7 +14,7 @@ MT10 = ("reach-v3", "push-v3", "pick-place-v3", "door-open-v3", "drawer-open-v3"
         "drawer-close-v3", "button-press-topdown-v3", "peg-insert-side-v3",
         "window-open-v3", "window-close-v3")
 
-# ML5 is our reading of the paper's Fig. 7b / Fig. 8 (see README): five train
+# ML5 is our reading of the paper's Fig. 7b / Fig. 8 (see docs/guide.md): five train
 # scenarios, each paired with a transfer scenario that recombines its sub-tasks.
 ML5_PAIRS = (("door-unlock-v3", "door-lock-v3"),
              ("button-press-topdown-v3", "button-press-v3"),

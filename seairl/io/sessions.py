@@ -1,4 +1,4 @@
-"""Sessions: the one thing the training core writes and the workbench reads (DESIGN.md §5).
+"""Sessions: the one thing the training core writes and the workbench reads (docs/design.md).
 
 Layout of ``sessions/<name>/``::
 

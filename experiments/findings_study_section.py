@@ -1,9 +1,9 @@
-"""Regenerate the README's "The study at the chosen budget" part (issue 15) from the study's results file.
+"""Regenerate the findings log's "The study at the chosen budget" part (issue 15) from the study's results file.
 
-    python scripts/readme_study_section.py     # after python -m seairl.bench.transfer ... --summarise-only
+    python experiments/findings_study_section.py     # after python -m seairl.bench.transfer ... --summarise-only
 
-Reads docs/results/transfer_ml5_study-sac-scratch-200k.json and rewrites the README between the headings
-"#### The study at the chosen budget" and "#### How the budget was chosen": the table (per-seed finals, the
+Reads docs/results/transfer_ml5_study-sac-scratch-200k.json and rewrites docs/findings.md between the headings
+"### The study at the chosen budget" and "### How the budget was chosen": the table (per-seed finals, the
 zero-shot and BC rows) and the numbers of the reading below it. The reading's claims are written for the
 results as they stand (no learned reward transfers); check them by eye when new seeds change the picture.
 """
@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 
 ROOT = Path(__file__).resolve().parent.parent
-R = ROOT / "README.md"
+R = ROOT / "docs" / "findings.md"
 s = open(R).read()
 res = json.load(open(ROOT / "docs/results/transfer_ml5_study-sac-scratch-200k.json"))
 rows = {r["reward"]: r for r in res["rows"]}
@@ -66,13 +66,13 @@ for sd, pairs in sorted(res["latent_swap"].items()):
 complete_txt = ("**All 3 seeds complete** for every row." if len(complete) == 3 else
                 f"**{len(complete)} of 3 seeds complete**; the seeds column says how many each row has; the rest is "
                 "resumable with the same command.")
-study = f'''#### The study at the chosen budget: SAC from scratch, 200k steps
+study = f'''### The study at the chosen budget: SAC from scratch, 200k steps
 
-[docs/results/transfer_ml5_study-sac-scratch-200k.md](docs/results/transfer_ml5_study-sac-scratch-200k.md) —
+[docs/results/transfer_ml5_study-sac-scratch-200k.md](results/transfer_ml5_study-sac-scratch-200k.md) —
 `python -m seairl.bench.transfer sessions/reproduce-small --learner sac --init scratch --steps 200000 --eval-every 40
 --eval-episodes 10` on the 15 ML5 sessions of a `small` grid made for it on 2026-12-17 (`seairl reproduce --budget
 small --suites ml5 --seeds 3`, four invocations, the last at 022cad9 — not the committed grid's sessions; its
-results files: [docs/results/data/small-ml5-study/](docs/results/data/small-ml5-study/)). {complete_txt} Evaluated on the reported positions (the transfer
+results files: [docs/results/data/small-ml5-study/](results/data/small-ml5-study/)). {complete_txt} Evaluated on the reported positions (the transfer
 evaluation seeds; 10 episodes per scenario per evaluation, 21 evaluations per run); final = the last evaluation;
 mean ± std over seeds; two runs side by side on the 2 cores (SEAIRL seed 0 beside more load, SEAIRL and the oracle seed 2 beside two SAC training sessions, so their wall times are inflated):
 
@@ -89,7 +89,7 @@ Read plainly:
   transfer scenarios (Pearson, expert / zero-shot / trained rollouts pooled: {', '.join(f"{UP[a]} {v:+.2f}" for a, v in step_tr.items())}),
   and the trained policy collects more learned reward than the scripted expert does on the same scenarios {more_txt}
   (SEAIRL seed 0: its policy earns more r̂ per step than the oracle's, 4.99 vs 4.34, at a seventh of the oracle's
-  environment reward, 0.88 vs 6.38; [docs/results/transfer_budget_search.md](docs/results/transfer_budget_search.md)).
+  environment reward, 0.88 vs 6.38; [docs/results/transfer_budget_search.md](results/transfer_budget_search.md)).
 - **Where they were learned, the rewards rank behaviour only weakly** (the control on the train scenarios: expert,
   phase-1 and a uniform-random policy pooled): per-step Pearson {', '.join(f"{UP[a]} {v:+.2f}" for a, v in step_trn.items())},
   but the random policy still earns {min(rnd.values()):.0%}–{max(rnd.values()):.0%} of the expert's Σ r̂ per episode
@@ -100,7 +100,7 @@ Read plainly:
   Where c keeps one value through an episode whose expert passes through several phases, the sub-task structure
   the paper's Fig. 7 shows is not recovered.
 '''
-i = s.index("#### The study at the chosen budget")
-j = s.index("#### How the budget was chosen")
+i = s.index("### The study at the chosen budget")
+j = s.index("### How the budget was chosen")
 open(R, "w").write(s[:i] + study + "\n" + s[j:])
-print(f"README: the study section regenerated ({len(complete)} of 3 seeds complete)")
+print(f"docs/findings.md: the study section regenerated ({len(complete)} of 3 seeds complete)")

@@ -1,0 +1,77 @@
+"""Summarise `seairl reward-check` results of a folder of sessions into a results table (mean ± std over seeds).
+
+    python experiments/reward_check_summary.py WORKDIR OUT_STEM      # -> OUT_STEM.json, OUT_STEM.md
+"""
+from __future__ import annotations
+
+import json
+import platform
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+from seairl.io.sessions import list_reward_checks, load_reward_check, read_config
+
+REWARDS = ("r", "f", "r_hat", "learner", "env")
+KEYS = ("spearman_return", "spearman_success", "random_fraction", "epic")
+
+
+def pm(xs, fmt="+.2f"):
+    xs = [x for x in xs if x is not None]
+    if not xs:
+        return "—"
+    return f"{np.mean(xs):{fmt}} ± {np.std(xs):.2f}" if len(xs) > 1 else f"{xs[0]:{fmt}}"
+
+
+def main(work: Path, out: Path) -> None:
+    secs = {}
+    f = work / "check_seconds.txt"
+    if f.exists():
+        for line in f.read_text().splitlines():
+            name, s = line.split()
+            secs[name] = float(s)
+    rows = []
+    for sess in sorted((work / "sessions").iterdir()):
+        checks = list_reward_checks(sess) if sess.is_dir() else []
+        if not checks:
+            continue
+        chk = load_reward_check(sess, checks[-1])
+        cfg = read_config(sess)
+        rows.append({"session": sess.name, "algo": cfg.algo, "seed": cfg.seed, "steps": cfg.steps,
+                     "checkpoint": chk["checkpoint"], "check_seconds": secs.get(sess.name),
+                     "summary": chk["summary"],
+                     "rung_means": {r: {"env_return": float(np.mean([e["env_return"] for e in chk["episodes"] if e["rung"] == r])),
+                                        "sum_learner": float(np.mean([e["sum_learner"] for e in chk["episodes"] if e["rung"] == r]))}
+                                    for r in chk["rungs"]}})
+    res = {"date": time.strftime("%Y-%m-%d"), "machine": f"{platform.machine()}, {platform.processor() or 'cpu'}, 2 cores",
+           "protocol": "quickstart recipe (ML5 door-unlock + button-press-topdown, 10 demos each, 40k steps); "
+                       "seairl reward-check on the final checkpoint, 2 episodes per rung, train scenarios",
+           "sessions": rows}
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.with_suffix(".json").write_text(json.dumps(res, indent=1))
+    lines = [f"# Reward check: ML5 quickstart sessions ({res['date']})", "",
+             res["protocol"] + f". Machine: {res['machine']}. Final checkpoints, mean ± std over seeds "
+             "(n per row). ρ: Spearman of Σ reward with the environment's return over the ladder's episodes "
+             "(mean over the two scenarios); random/expert: the random policy's Σ over the expert's (— where the "
+             "expert's Σ ≤ 0); EPIC: 0 = the environment's reward up to shaping and scale, 0.71 = uncorrelated. "
+             "`learner` is what the learner is given (r̂/σ + absorbing tail); `env` is the environment's reward "
+             "itself (the reference row).", "",
+             "| algo | n | reward | ρ(Σ, return) | ρ(Σ, success) | random / expert | EPIC | check wall time (s) |",
+             "|---|---:|---|---:|---:|---:|---:|---:|"]
+    for algo in ("seairl", "eairl", "gail"):
+        rs = [r for r in rows if r["algo"] == algo]
+        if not rs:
+            continue
+        for name in REWARDS:
+            cells = [pm([r["summary"][name][k] for r in rs], ".2f" if k in ("random_fraction", "epic") else "+.2f")
+                     for k in KEYS]
+            wall = pm([r["check_seconds"] for r in rs], ".0f") if name == "r" else ""
+            lines.append(f"| {algo} | {len(rs)} | {name} | " + " | ".join(cells) + f" | {wall} |")
+    out.with_suffix(".md").write_text("\n".join(lines) + "\n")
+    print("\n".join(lines))
+
+
+if __name__ == "__main__":
+    main(Path(sys.argv[1]), Path(sys.argv[2]))
