@@ -113,6 +113,9 @@ class TrainConfig:
     (DIGAIL; its discriminator is D(s,a)). reward: also r(s,a,c), Φ and Ω (SEAIRL, Eq. 10). Set by the preset."""
     latent_dim: int = 3
     """K, the number of sub-task values c can take (>= 2 with a latent); 0 with --latent none."""
+    reward_inputs: Literal["state-action", "state"] = "state-action"
+    """What the reward r_ξ reads: state-action r_ξ(s,a[,c]) (the paper's), or state r_ξ(s[,c]) — AIRL's state-only
+    reward (Fu et al. 2018, Thm 5.2), which can only be disentangled from the dynamics when it does not see a."""
     gail_reward: Literal["neg_log_one_minus_d", "log_d", "logit"] = "neg_log_one_minus_d"
     """GAIL policy reward: -log(1 - D), log D, or logit = log D - log(1 - D) (DAC's; expert is labelled 1);
     --reward-form gail only."""

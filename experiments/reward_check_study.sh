@@ -1,0 +1,33 @@
+#!/usr/bin/env bash
+# The reward check over seeds for one recipe (issue 50): the quickstart recipe (ML5, door-unlock and
+# button-press-topdown, 10 demonstrations each, 40k steps) plus EXTRA options, for ALGOS, seeds 0-2; each
+# session then checked with `seairl reward-check` (2 episodes per rung, train scenarios only). Resumable: finished
+# sessions and checks are kept. Writes OUT.json / OUT.md (experiments/reward_check_summary.py).
+#   ALGOS="seairl eairl gail" EXTRA="" bash experiments/reward_check_study.sh WORKDIR OUT
+#   e.g. EXTRA="--reward-inputs state" bash experiments/reward_check_study.sh runs/rc_state docs/results/reward_check_ml5_state
+set -euo pipefail
+cd "$(dirname "$0")/.."
+W=$1; OUT=$2
+ALGOS=${ALGOS:-seairl eairl gail}
+EXTRA=${EXTRA:-}
+S="door-unlock-v3 button-press-topdown-v3"
+mkdir -p "$W"
+echo "$EXTRA" > "$W/extra_options.txt"
+[ -f "$W/demos.npz" ] || .venv/bin/seairl demos --suite ml5 --scenario $S --episodes-per-scenario 10 --out "$W/demos.npz"
+for seed in 0 1 2; do
+  for algo in $ALGOS; do
+    name=$algo-s$seed
+    if [ ! -f "$W/sessions/$name/config.json" ]; then
+      .venv/bin/seairl train --algo $algo --suite ml5 --scenarios $S --steps 40000 --eval-every 5 --eval-episodes 5 \
+          --seed $seed --demos "$W/demos.npz" --sessions-dir "$W/sessions" --session $name $EXTRA > "$W/$name.log" 2>&1
+    elif ! grep -q finished "$W/sessions/$name/status.json" 2>/dev/null; then
+      .venv/bin/seairl train --resume "$W/sessions/$name" >> "$W/$name.log" 2>&1
+    fi
+    if [ ! -d "$W/sessions/$name/reward_check" ]; then
+      start=$(date +%s.%N)
+      .venv/bin/seairl reward-check "$W/sessions/$name" >> "$W/$name.log" 2>&1
+      echo "$name $(echo "$(date +%s.%N) - $start" | bc)" >> "$W/check_seconds.txt"
+    fi
+  done
+done
+.venv/bin/python experiments/reward_check_summary.py "$W" "$OUT"
