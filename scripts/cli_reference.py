@@ -16,14 +16,15 @@ WIDTH = "100"
 
 
 def help_text(command: str) -> str:
-    """``seairl COMMAND --help`` as printed at a 100-column terminal, without colour."""
+    """``seairl COMMAND --help`` (``train``: ``--help-all``, every option) as printed at a 100-column terminal,
+    without colour."""
     os.environ["COLUMNS"], os.environ["NO_COLOR"], os.environ["TERM"] = WIDTH, "1", "dumb"
     from seairl.run.cli import main
     buf, argv0 = io.StringIO(), sys.argv[0]
     sys.argv[0] = "seairl"                   # the program name tyro prints
     try:
         with contextlib.redirect_stdout(buf), contextlib.suppress(SystemExit):
-            main([command, "--help"])
+            main([command, "--help-all" if command == "train" else "--help"])
     finally:
         sys.argv[0] = argv0
     text = re.sub(r"\x1b\[[0-9;]*m", "", buf.getvalue())

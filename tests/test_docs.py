@@ -64,3 +64,17 @@ def test_the_command_reference_is_what_help_prints():
     want = cli_reference.render()
     have = (ROOT / "docs" / "cli.md").read_text()
     assert have == want, "docs/cli.md is out of date: run `.venv/bin/python scripts/cli_reference.py`"
+
+
+def test_train_help_shows_the_common_options_and_help_all_shows_every_one(capsys):
+    import dataclasses
+    from seairl.core.config import TrainConfig
+    from seairl.run.cli import COMMON_TRAIN_OPTIONS, main
+    main(["train", "--help"])
+    short = capsys.readouterr().out
+    shown = [line.split()[0] for line in short.splitlines() if line.startswith("  --")]
+    assert 10 <= len(shown) <= 20 and "--algo" in shown and "--help-all" in short
+    names = {f.name for f in dataclasses.fields(TrainConfig)}
+    assert set(COMMON_TRAIN_OPTIONS) <= names
+    text = (ROOT / "docs" / "cli.md").read_text()           # --help-all, generated
+    assert all("--" + n.replace("_", "-") in text for n in names)

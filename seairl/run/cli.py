@@ -223,6 +223,50 @@ def _option(argv: list[str], flag: str, default: str) -> str:
     return value
 
 
+COMMON_TRAIN_OPTIONS = ("algo", "suite", "scenarios", "steps", "seed", "session", "sessions_dir", "demos", "learner",
+                        "init", "bc_weight", "latent_dim", "lambda_q", "reward_inputs", "episode_length",
+                        "eval_every", "eval_episodes")
+"""The options ``seairl train --help`` shows (``--help-all``: every one)."""
+
+
+def field_docs(cls) -> dict[str, str]:
+    """Each dataclass field's docstring (the string literal under it), read from the source."""
+    import ast
+    import inspect
+    import textwrap
+    body = ast.parse(textwrap.dedent(inspect.getsource(cls))).body[0].body
+    out = {}
+    for a, b in zip(body, body[1:]):
+        if isinstance(a, ast.AnnAssign) and isinstance(b, ast.Expr) and isinstance(b.value, ast.Constant):
+            out[a.target.id] = " ".join(str(b.value.value).split())
+    return out
+
+
+def short_train_help(base) -> str:
+    """``seairl train --help``: the common options (:data:`COMMON_TRAIN_OPTIONS`) with their defaults."""
+    import dataclasses
+    import textwrap
+    import typing
+
+    from seairl.core.config import TrainConfig
+    docs, hints = field_docs(TrainConfig), typing.get_type_hints(TrainConfig)
+    n_all = len(dataclasses.fields(TrainConfig))
+    lines = ["usage: seairl train [--overwrite] [OPTIONS]    |    seairl train --resume SESSION [--steps N] "
+             "[--fresh-buffer] [--from-checkpoint N]", "", textwrap.fill(TRAIN_HELP, 100), "",
+             f"The {len(COMMON_TRAIN_OPTIONS)} options set most often ({n_all} in all: `seairl train --help-all`):", ""]
+    for name in COMMON_TRAIN_OPTIONS:
+        flag = "--" + name.replace("_", "-")
+        if typing.get_origin(hints[name]) is typing.Literal:
+            flag += " {" + ",".join(map(str, typing.get_args(hints[name]))) + "}"
+        default = getattr(base, name)
+        doc = docs.get(name, "")
+        doc = doc if len(doc) <= 300 else doc[:297].rsplit(" ", 1)[0] + " …"
+        lines.append(f"  {flag}")
+        lines += textwrap.wrap(f"{doc} (default: {default!r})", 96, initial_indent="      ", subsequent_indent="      ")
+    lines += ["", "  --overwrite", "      move an existing session of that name to SESSIONS_DIR/.trash/ first"]
+    return "\n".join(lines) + "\n"
+
+
 def train_cli(argv: list[str]) -> None:
     """``seairl train --algo {gail,digail,eairl,seairl,bc} --suite S --seed N --steps N --session NAME
     [--overwrite]`` or ``seairl train --resume SESSION [--steps N]``."""
@@ -277,6 +321,11 @@ def train_cli(argv: list[str]) -> None:
         raise ConfigError(f"--learner {learner!r} is unknown; valid: ppo, sac")
     # PPO's rates follow --init; SAC has its own defaults
     base = TrainConfig(algo=algo, **PRESETS[algo], **preset_defaults(algo, init, learner))
+    if "--help-all" in argv:                     # tyro's own help: every option
+        argv = [a if a != "--help-all" else "--help" for a in argv]
+    elif "--help" in argv or "-h" in argv:
+        print(short_train_help(base), end="")
+        return
     cfg = tyro.cli(TrainConfig, default=base, args=argv, prog="seairl train [--overwrite]",
                    description=TRAIN_HELP)
     # an option of the other learner is refused even at its default value
