@@ -341,7 +341,7 @@ def test_every_config_field_is_documented_in_train_help():
                 docs[n.target.id] = nxt.value.value
     missing = [f.name for f in dataclasses.fields(config.TrainConfig) if f.name not in docs]
     assert not missing, f"TrainConfig fields without a docstring: {missing}"
-    out = subprocess.run([sys.executable, "-m", "seairl.cli", "train", "--help"], capture_output=True, text=True,
+    out = subprocess.run([sys.executable, "-m", "seairl.cli", "train", "--help-all"], capture_output=True, text=True,
                          env={**__import__("os").environ, "COLUMNS": "200"}).stdout
     flat = " ".join(out.replace("│", " ").split())
     for name in ("aux_lr", "pretrain_patience", "grad_penalty", "vae_temp_start"):
@@ -461,7 +461,7 @@ def test_ppo_rates_follow_init_for_every_preset():
     assert preset("gail", lr=5e-4).lr == 5e-4 and preset("seairl", init="scratch", ppo_epochs=3).ppo_epochs == 3
     env = {**__import__("os").environ, "COLUMNS": "200"}
     for init, want in (("pretrained", "(default: 4)"), ("scratch", "(default: 10)")):
-        out = subprocess.run([sys.executable, "-m", "seairl.cli", "train", "--algo", "eairl", "--init", init, "--help"],
+        out = subprocess.run([sys.executable, "-m", "seairl.cli", "train", "--algo", "eairl", "--init", init, "--help-all"],
                              capture_output=True, text=True, env=env).stdout
         line = next(ln for ln in out.splitlines() if "--ppo-epochs" in ln)
         assert want in line, (init, line)
