@@ -34,6 +34,8 @@ def sessions_root(demo_dir, tmp_path_factory):
             os.environ["SEAIRL_RERUN"] = "off"
     from seairl.analysis.reward_check import reward_check
     reward_check(root / "wb-seairl", episodes=1)       # the Reward page's ladder (wb-gail has none: its hint)
+    from seairl.analysis.posterior_check import posterior_check
+    posterior_check(root / "wb-seairl")                # the Clusters page's floors, the Timeline's phase strip
     return root
 
 
@@ -125,6 +127,10 @@ def test_clusters_page(sessions_root):
     assert any(t["name"].startswith("phase ") for t in figs[2]["data"])
     labels = [m.label for m in at.metric]
     assert "NMI(c, phase)" in labels and "ARI(c, phase)" in labels
+    # the posterior check: c beside the k-means floors, and its segments
+    assert "c − best floor (NMI)" in labels and "switches per 100 steps" in labels
+    tab = [d.value for d in at.dataframe][-1]
+    assert tab["labels"].iloc[0] == "posterior c" and tab["labels"].str.startswith("kmeans(").sum() >= 2
 
 
 def test_tsne_is_computed_once_per_analysis_file_and_cached_in_the_session(sessions_root, tmp_path):
@@ -220,6 +226,9 @@ def test_timeline_page(sessions_root):
     fig = figures(at)[0]
     cs = [t for t in fig["data"] if t["name"].startswith("c=")]
     assert cs and sum(len(decode(t["x"])) for t in cs) == 50       # one point per frame of the rollout (tiny_config's horizon)
+    strip = figures(at)[1]                                           # the expert's c above its true phases
+    rows = {t["y"][0] if isinstance(t["y"], list) else decode(t["y"])[0] for t in strip["data"]}
+    assert rows == {"c (posterior)", "true phase"} and "expert's first demonstration" in strip["layout"]["title"]["text"]
 
 
 def _get(url):

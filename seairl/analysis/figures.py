@@ -251,3 +251,28 @@ def ladder_figure(check: dict) -> go.Figure:
                       xaxis_title="behaviour (random, the expert with less and less noise, BC, the session's policy, the expert)", yaxis_title="Σ reward, standardised",
                       legend=dict(orientation="h", y=-0.3))
     return fig
+
+
+PHASE_GREYS = ("#d9d9d9", "#969696", "#525252", "#252525", "#bdbdbd", "#737373")
+
+
+def phase_strip_figure(strip: dict, title: str) -> go.Figure:
+    """One expert episode (:mod:`seairl.analysis.posterior_check`'s ``strips``): the posterior's c per step
+    (latent colours) above the expert's true phase (greys), so segments and chattering can be read side by side."""
+    c, ph = np.asarray(strip["c"]), np.asarray(strip["true_phase"])
+    t = np.arange(len(c))
+    names = strip.get("phase_names") or []
+    fig = go.Figure()
+    for k in sorted(set(c.tolist())):
+        sel = c == k
+        fig.add_trace(go.Scatter(x=t[sel], y=["c (posterior)"] * int(sel.sum()), mode="markers", name=latent_label(k),
+                                 marker=dict(symbol="square", size=9, color=latent_hex(k)), legendgroup="c"))
+    for p in sorted(set(ph.tolist())):
+        sel = ph == p
+        label = names[p] if 0 <= p < len(names) else ("unknown" if p < 0 else f"phase {p}")
+        fig.add_trace(go.Scatter(x=t[sel], y=["true phase"] * int(sel.sum()), mode="markers", name=label,
+                                 marker=dict(symbol="square", size=9, color=PHASE_GREYS[p % len(PHASE_GREYS)]),
+                                 legendgroup="phase"))
+    fig.update_layout(title=title, height=230, xaxis_title="step", yaxis=dict(categoryorder="array",
+                      categoryarray=["true phase", "c (posterior)"]), margin=dict(t=50, b=40))
+    return fig

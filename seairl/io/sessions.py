@@ -725,16 +725,34 @@ def transfer_runs(root: Path) -> dict[str, dict]:
     return out
 
 
-def list_reward_checks(root: Path) -> list[str]:
-    """Names of the session's reward checks (``seairl reward-check``: ``reward_check/<checkpoint>.json``), oldest
-    checkpoint first."""
-    d = Path(root) / "reward_check"
+CHECKS = ("reward_check", "posterior_check")
+"""The check results a session may hold: ``seairl reward-check`` / ``seairl posterior-check``, one JSON per checkpoint."""
+
+
+def list_checks(root: Path, kind: str = "reward_check") -> list[str]:
+    """Names of the session's checks of ``kind`` (:data:`CHECKS`: ``<kind>/<checkpoint>.json``), oldest checkpoint first."""
+    if kind not in CHECKS:
+        raise ValueError(f"kind: one of {CHECKS}, not {kind!r}")
+    d = Path(root) / kind
     return sorted(p.stem for p in d.glob("*.json")) if d.is_dir() else []
+
+
+def list_reward_checks(root: Path) -> list[str]:
+    """:func:`list_checks` of the reward checks."""
+    return list_checks(root, "reward_check")
 
 
 def load_reward_check(root: Path, name: str) -> dict:
     """One reward check (:func:`seairl.analysis.reward_check.reward_check`'s result) by name."""
-    p = Path(root) / "reward_check" / f"{name}.json"
+    return load_check(root, name, "reward_check")
+
+
+def load_check(root: Path, name: str, kind: str) -> dict:
+    """One check of ``kind`` (:data:`CHECKS`) by name: :func:`seairl.analysis.reward_check.reward_check`'s or
+    :func:`seairl.analysis.posterior_check.posterior_check`'s result."""
+    if kind not in CHECKS:
+        raise ValueError(f"kind: one of {CHECKS}, not {kind!r}")
+    p = Path(root) / kind / f"{name}.json"
     try:
         return json.loads(p.read_text())
     except FileNotFoundError:

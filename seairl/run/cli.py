@@ -506,6 +506,41 @@ def reward_check_(session: tyro.conf.Positional[Path], checkpoint: str = "", epi
               f"{fmt(v['random_fraction'], '.2f'):>14} {fmt(v['epic'], '.2f'):>6}")
 
 
+def posterior_check_(session: tyro.conf.Positional[Path], checkpoint: str = "", seed: int = 0,
+                     overwrite: bool = False) -> None:
+    """Does the sub-task posterior find the experts' sub-tasks, better than a plain clustering?
+
+    Runs the session's frozen posterior Q along its own demonstrations and sets c beside the experts' true
+    phases: NMI / ARI, the same scores of k-means floors (on the actions and on standardised (s, a), with K =
+    latent_dim and K = the number of phases), and segments per episode (c's runs vs the phases', switches per
+    100 steps, each c value's share of the steps; < 2 % is dead). Writes
+    ``<session>/posterior_check/<checkpoint>.json`` (the Sub-task clusters and Latent timeline pages show it);
+    an existing result is never replaced unless ``--overwrite`` (the old one moves to .trash/).
+
+    Args:
+        session: the session folder (a preset with a posterior: digail or seairl).
+        checkpoint: checkpoint file name (default: the latest; the posterior is frozen after pretraining).
+        seed: the k-means floors' seed.
+        overwrite: replace an existing result for this checkpoint (the old one goes to .trash/).
+    """
+    from seairl.analysis.posterior_check import posterior_check
+
+    out = posterior_check(session, checkpoint or None, overwrite, seed)
+    print(f"wrote {Path(session) / 'posterior_check' / (out['checkpoint'] + '.json')}")
+    seg = out["segments"]
+    if out["has_ground_truth"]:
+        print(f"NMI(c, phase) {out['posterior']['nmi']:.3f}   best floor {out['best_floor_nmi']:.3f}   "
+              f"(c − floor {out['nmi_above_best_floor']:+.3f})")
+        for k, v in out["floors"].items():
+            print(f"  floor {k:<16} NMI {v['nmi']:.3f}  ARI {v['ari']:.3f}")
+        print(f"segments per episode: c {seg['c_segments_per_episode']:.1f}, true phases "
+              f"{seg['phase_segments_per_episode']:.1f} (over-segmentation {seg['over_segmentation']:.2f})")
+    else:
+        print("no ground truth in this dataset: agreement and floors are not computed")
+    print(f"switches per 100 steps {seg['switches_per_100_steps']:.1f}; share of each c "
+          + " / ".join(f"{x:.3f}" for x in seg["c_share"]) + f" ({seg['dead_values']} below 2 %)")
+
+
 def view(session: tyro.conf.Positional[Path], checkpoint: str = "", scenario: str = "", compare: str = "",
          seed: int = 1_000_000, port: int = 0, export: Path | None = None) -> None:
     """Play a checkpoint's rollout in the suite's real MuJoCo scene (viser, headless server on 127.0.0.1).
@@ -615,7 +650,7 @@ def report(grid: tyro.conf.Positional[Path], out: Path | None = None, data_dir: 
 
 
 COMMANDS = {"suites": suites, "demos": demos, "experts": experts, "eval": eval_,
-            "transfer": transfer_, "reward-check": reward_check_, "sessions": sessions, "view": view, "bench": bench,
+            "transfer": transfer_, "reward-check": reward_check_, "posterior-check": posterior_check_, "sessions": sessions, "view": view, "bench": bench,
             "reproduce": reproduce, "report": report}
 
 

@@ -46,3 +46,32 @@ else:
     st.info(f"NMI / ARI of c against the true phases: **{NO_GROUND_TRUTH}** (its expert's phases are not "
             f"known: true_phase = -1, e.g. a Stable-Baselines3 expert or another tool's Minari dataset).")
     st.metric("NMI(c, scenario)", f"{agree['nmi_scenario']:.3f}")
+
+st.subheader("Does c beat a plain clustering? (posterior check)")
+checks = S.list_checks(Path(r["path"]), "posterior_check")
+if not checks:
+    st.info("No posterior check for this session yet. Run `seairl posterior-check " + r["path"] + "` (seconds): "
+            "c along the session's own demonstrations against the true phases, beside k-means floors on the same "
+            "rows, and c's segments per episode.")
+else:
+    import pandas as pd  # noqa: E402
+    chk = S.load_check(Path(r["path"]), checks[-1], "posterior_check")
+    seg = chk["segments"]
+    if chk["has_ground_truth"]:
+        rows = [{"labels": "posterior c", **chk["posterior"]}] + [{"labels": k, **v} for k, v in chk["floors"].items()]
+        st.dataframe(pd.DataFrame(rows).rename(columns={"nmi": "NMI(·, phase)", "ari": "ARI(·, phase)",
+                                                        "nmi_scenario_phase": "NMI(·, scenario×phase)"})
+                     .style.format(precision=3), hide_index=True)
+        a, b, c_, d = st.columns(4)
+        a.metric("c − best floor (NMI)", f"{chk['nmi_above_best_floor']:+.3f}")
+        b.metric("segments / episode: c vs phases", f"{seg['c_segments_per_episode']:.1f} vs "
+                                                     f"{seg['phase_segments_per_episode']:.1f}")
+        c_.metric("switches per 100 steps", f"{seg['switches_per_100_steps']:.1f}")
+        d.metric("dead c values (< 2 % of steps)", f"{seg['dead_values']} of {chk['latent_dim']}")
+    else:
+        st.info(f"Agreement and floors: **{NO_GROUND_TRUTH}**.")
+        st.metric("switches per 100 steps", f"{seg['switches_per_100_steps']:.1f}")
+    st.caption(f"On {chk['rows']} rows of {chk['episodes']} demonstration episodes (`{chk['demos']}`), checkpoint "
+               f"{chk['checkpoint']}. Floors: k-means on the actions and on standardised (s, a), knowing nothing "
+               "about time or sub-tasks; a posterior below them finds less structure than they do. Share of each c: "
+               + " / ".join(f"c={i}: {x:.1%}" for i, x in enumerate(seg["c_share"])) + ".")

@@ -3,7 +3,7 @@ from pathlib import Path
 
 import streamlit as st
 
-from seairl.analysis.figures import timeline_figure
+from seairl.analysis.figures import phase_strip_figure, timeline_figure
 from workbench.common import S, session_and_iteration
 
 
@@ -15,6 +15,14 @@ roll = rolls[scenario]
 st.plotly_chart(timeline_figure(roll, f"{r['name']} @ iteration {it}: {scenario} "
                                       f"(success {'yes' if roll['success'].max() > 0 else 'no'})"),
                 width="stretch")
+
+checks = S.list_checks(Path(r["path"]), "posterior_check")
+strip = S.load_check(Path(r["path"]), checks[-1], "posterior_check")["strips"].get(scenario) if checks else None
+if strip and any(p >= 0 for p in strip["true_phase"]):
+    st.plotly_chart(phase_strip_figure(strip, f"The expert's first demonstration of {scenario}: c and the true phase"),
+                    width="stretch")
+elif not checks:
+    st.caption(f"`seairl posterior-check {r['path']}` adds the expert's true phases as a strip under c here.")
 
 st.subheader("Open this rollout elsewhere")
 import sys  # noqa: E402

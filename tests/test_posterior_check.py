@@ -1,0 +1,60 @@
+"""The posterior check (``seairl posterior-check``): known answers on labels whose structure is known, the command."""
+import numpy as np
+import pytest
+
+from conftest import tiny_config
+
+
+def _episodes(n_ep=4, T=60, seed=0):
+    """Episodes of three phases (20 steps each); actions cluster by phase, states drift."""
+    rng = np.random.default_rng(seed)
+    phase = np.tile(np.repeat([0, 1, 2], T // 3), n_ep)
+    episode = np.repeat(np.arange(n_ep), T)
+    centres = np.array([[1.0, 0, 0, 0], [0, 1.0, 0, 0], [0, 0, 1.0, 0]])
+    action = centres[phase] + 0.05 * rng.normal(size=(len(phase), 4))
+    obs = rng.normal(size=(len(phase), 6))
+    return phase, episode, obs, action, np.zeros(len(phase), int)
+
+
+def test_labels_equal_to_the_phases_score_one_and_chattering_labels_are_caught():
+    from seairl.analysis.posterior_check import check, runs_per_episode
+    phase, episode, obs, action, scenario = _episodes()
+    assert runs_per_episode(phase, episode).tolist() == [3, 3, 3, 3]
+    exact = check(phase, phase, scenario, episode, obs, action, K=3)
+    assert exact["posterior"]["nmi"] == pytest.approx(1.0) and exact["segments"]["over_segmentation"] == pytest.approx(1.0)
+    assert exact["segments"]["switches_per_100_steps"] == pytest.approx(100 * 2 / 59)
+    assert exact["segments"]["dead_values"] == 0 and exact["best_floor_nmi"] == pytest.approx(1.0)   # k-means on a finds them
+    assert exact["floors"].keys() >= {"kmeans(a) K=3", "kmeans(s,a) K=3"}
+    chatter = np.arange(len(phase)) % 2                             # switches every step, one value never used
+    bad = check(chatter, phase, scenario, episode, obs, action, K=3)
+    assert bad["segments"]["switches_per_100_steps"] == pytest.approx(100.0)
+    assert bad["segments"]["over_segmentation"] == pytest.approx(20.0)
+    assert bad["segments"]["dead_values"] == 1 and bad["posterior"]["nmi"] < 0.05
+    assert bad["nmi_above_best_floor"] < -0.9
+    unknown = check(phase, np.full(len(phase), -1), scenario, episode, obs, action, K=3)
+    assert unknown["has_ground_truth"] is False and "posterior" not in unknown
+    assert unknown["segments"]["over_segmentation"] is None
+
+
+def test_posterior_check_command_writes_once_and_refuses_a_session_without_a_posterior(demo_dir, tmp_path, capsys):
+    from seairl.io.sessions import list_checks, load_check
+    from seairl.run.cli import main
+    from seairl.training.trainer import Trainer
+    for algo in ("seairl", "gail"):
+        Trainer(tiny_config(algo, "ml5", demo_dir, tmp_path, session=f"pc-{algo}", steps=64), progress=False).train()
+    main(["posterior-check", str(tmp_path / "pc-seairl")])
+    out = capsys.readouterr().out
+    assert "NMI(c, phase)" in out and "best floor" in out and "switches per 100 steps" in out
+    (name,) = list_checks(tmp_path / "pc-seairl", "posterior_check")
+    chk = load_check(tmp_path / "pc-seairl", name, "posterior_check")
+    assert chk["has_ground_truth"] and 0.0 <= chk["posterior"]["nmi"] <= 1.0 and chk["latent_dim"] == 3
+    from seairl.envs import get_suite
+    assert chk["strips"] and set(chk["strips"]) <= set(get_suite("ml5").scenarios)     # one episode per scenario
+    assert abs(sum(chk["segments"]["c_share"]) - 1) < 1e-9
+    with pytest.raises(SystemExit) as e:
+        main(["posterior-check", str(tmp_path / "pc-seairl")])
+    assert e.value.code == 2 and "--overwrite" in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        main(["posterior-check", str(tmp_path / "pc-gail")])
+    assert e.value.code == 2 and "no sub-task posterior" in capsys.readouterr().err
+    assert not (tmp_path / "pc-gail" / "posterior_check").exists()
