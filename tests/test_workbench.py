@@ -589,3 +589,38 @@ def test_recording_opens_framed_on_the_robot_in_the_rerun_web_viewer(sessions_ro
     finally:
         os.killpg(proc.pid, 15)
         proc.wait(20)
+
+
+@needs_chromium
+def test_a_viewer_whose_browser_disconnects_stops_within_the_idle_limit(sessions_root, monkeypatch):
+    """The viser viewer the Latent timeline page starts, with the watchdog the page starts beside it
+    (:func:`workbench.common.start_watchdog`): kept while a browser shows it, gone within the idle limit once the
+    browser is closed."""
+    from playwright.sync_api import sync_playwright
+    from workbench.common import start_watchdog
+    idle = 8
+    monkeypatch.setenv("SEAIRL_VIEWER_IDLE_S", str(idle))
+    proc = subprocess.Popen([sys.executable, "-m", "seairl.cli", "view", str(sessions_root / "wb-seairl"),
+                             "--scenario", "door-unlock-v3"], stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                            text=True, start_new_session=True)
+    try:
+        url, t0 = None, time.time()
+        while url is None and time.time() - t0 < 180:
+            m = re.search(r"viser viewer: (http://\S+)", proc.stdout.readline())
+            url = m.group(1) if m else None
+        assert url, "the viewer printed no URL"
+        watchdog = start_watchdog(proc, [url])
+        with sync_playwright() as p:
+            page = chromium_page(p, 1000, 800)
+            page.goto(url)
+            page.wait_for_selector("canvas", timeout=120_000)
+            time.sleep(idle + 6)                                 # past the limit, a browser connected all along
+            assert proc.poll() is None, "the viewer stopped while a browser showed it"
+            page.context.browser.close()
+        t0 = time.time()
+        proc.wait(idle + 20)
+        assert time.time() - t0 <= idle + 20
+        watchdog.wait(10)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, 9)

@@ -171,8 +171,26 @@ def launch_background(key: str, cmd: list[str], ready_text: str, timeout: float 
         st.error("could not start: " + " ".join(cmd) + "\n\n" + "".join(lines[-10:]))
         return None
     url = urls[0] if count == 1 else urls
-    ss[key] = {"cmd": cmd, "proc": proc, "url": url, "cleanup": proc.cleanup}
+    ss[key] = {"cmd": cmd, "proc": proc, "url": url, "cleanup": proc.cleanup,
+               "watchdog": start_watchdog(proc, urls, proc.cleanup)}
     return url
+
+
+def start_watchdog(proc, urls, cleanup=()):
+    """:mod:`workbench.watchdog` for ``proc``'s group, watching every port in ``urls`` (a browser showing the viewer
+    holds a connection to one of them): the viewer stops on its own once no browser has been connected for
+    ``SEAIRL_VIEWER_IDLE_S`` seconds (3 minutes), even if the workbench itself is gone."""
+    import re
+    import subprocess
+    import sys
+    ports = sorted({int(p) for p in re.findall(r"127\.0\.0\.1:(\d+)", " ".join(urls))})
+    args = [sys.executable, "-m", "workbench.watchdog", "--pgid", str(proc.pid)]
+    for p in ports:
+        args += ["--port", str(p)]
+    for f in cleanup:
+        args += ["--cleanup", str(f)]
+    return subprocess.Popen(args, cwd=Path(__file__).resolve().parent.parent, start_new_session=True,
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
 
 
 def leave_page(keep: tuple[str, ...] = ()) -> None:
