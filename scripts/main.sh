@@ -33,5 +33,8 @@ done
 .venv/bin/seairl sessions
 echo
 echo "SEAIRL workbench: http://127.0.0.1:${PORT}   (Ctrl-C stops it)"
+echo "Committed results (the full small grid, the ML5 transfer study, every paper figure's data) are under"
+echo "docs/results/data/: pick one in the sidebar's 'Sessions folder', e.g."
+echo "  http://127.0.0.1:${PORT}/?folder=docs/results/data/small-fetch160k"
 exec .venv/bin/streamlit run workbench/app.py --server.headless true --server.address 127.0.0.1 \
     --server.port "$PORT" --browser.gatherUsageStats false

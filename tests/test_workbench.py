@@ -624,3 +624,35 @@ def test_a_viewer_whose_browser_disconnects_stops_within_the_idle_limit(sessions
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, 9)
+
+
+def test_the_sidebar_picks_a_committed_results_folder_and_every_page_reads_it(sessions_root):
+    """The sidebar's folder picker lists the user's sessions folder and every committed results folder
+    (docs/results/data/<grid>/); choosing one changes what every page reads, and the URL keeps it."""
+    from streamlit.testing.v1 import AppTest
+    from workbench.common import RESULTS_DATA
+    os.environ["SEAIRL_SESSIONS_DIR"] = str(sessions_root)
+    results = RESULTS_DATA / "small-fetch160k"
+    ours = {p.name for p in sessions_root.iterdir() if (p / "config.json").is_file()}
+    theirs = {p.name for p in results.iterdir() if (p / "config.json").is_file()}
+    at = AppTest.from_file(str(Path(__file__).resolve().parent.parent / "workbench" / "app.py"), default_timeout=180)
+    at.run()
+    pick = at.sidebar.selectbox(key="folder_pick")
+    label = next(o for o in pick.options if o.startswith("small-fetch160k — committed results"))
+    assert pick.value.endswith("(your sessions)") and f"{len(theirs)} sessions" in label
+    pick.set_value(label).run()
+    assert not at.exception, [e.value for e in at.exception]
+    assert at.query_params["folder"] in ([str(results)], [os.path.relpath(results)], str(results), os.path.relpath(results))
+    for page, key in (("reward", "reward_session"), ("clusters", "clusters_session"), ("timeline", "timeline_session"),
+                      ("compare", "cmp_session_A")):
+        at.switch_page(f"views/{page}.py").run()
+        assert not at.exception, (page, [e.value for e in at.exception])
+        sel = [s for s in at.selectbox if s.key == key]
+        if sel:                                   # the page found sessions it can show in the results folder
+            assert set(sel[0].options) <= theirs and not set(sel[0].options) & ours, page
+        else:                                     # trimmed copies: the page says so instead
+            assert at.info, page
+    at.switch_page("views/sessions.py").run()
+    assert not at.exception
+    shown = " ".join(str(d.value.to_string()) for d in at.dataframe) + " ".join(m.value for m in at.markdown)
+    assert any(n in shown for n in theirs) and not any(n in shown for n in ours), "the Sessions page still reads sessions/"

@@ -12,12 +12,61 @@ from seairl.palette import latent_hex, latent_label
 from seairl.io import sessions as S
 
 
-def sessions_dir() -> Path:
+RESULTS_DATA = Path(__file__).resolve().parent.parent / "docs" / "results" / "data"
+OTHER = "another folder …"
+
+
+def _shown(path: Path) -> str:
+    """``path`` relative to the working folder where it lies under it (as a user would type it), else absolute."""
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
+
+
+def results_folders() -> dict[str, str]:
+    """``{label: folder}`` of the committed results copies (``seairl report``'s docs/results/data/<grid>/)."""
+    import json
+    out = {}
+    for d in sorted(RESULTS_DATA.iterdir()) if RESULTS_DATA.is_dir() else []:
+        try:
+            g = json.loads((d / "grid.json").read_text())
+        except (OSError, ValueError):
+            continue
+        date = (g.get("copied_from") or {}).get("date")
+        n = sum(1 for x in d.iterdir() if (x / "config.json").is_file())
+        out[f"{d.name} — committed results ({g.get('budget', '?')} grid, {n} sessions"
+            f"{', ' + date if date else ''})"] = _shown(d)
+    return out
+
+
+def _picked() -> None:
     ss = st.session_state
+    if ss.folder_pick != OTHER:
+        ss.sessions_dir_value = ss.folder_choices[ss.folder_pick]
+
+
+def sessions_dir() -> Path:
+    """The folder every page reads: picked in the sidebar among ``sessions/`` (or ``$SEAIRL_SESSIONS_DIR``), each
+    committed results folder, or any other; kept across pages and in the URL (``?folder=…``)."""
+    ss = st.session_state
+    own = os.environ.get("SEAIRL_SESSIONS_DIR", "sessions")
     if "sessions_dir_value" not in ss:          # kept outside widget state: survives page switches
-        ss.sessions_dir_value = os.environ.get("SEAIRL_SESSIONS_DIR", "sessions")
-    value = st.sidebar.text_input("Sessions folder", value=ss.sessions_dir_value).strip()
-    ss.sessions_dir_value = value or ss.sessions_dir_value
+        ss.sessions_dir_value = st.query_params.get("folder") or own
+    choices = {f"{own} (your sessions)": own, **results_folders()}
+    if ss.sessions_dir_value not in choices.values():
+        choices[ss.sessions_dir_value] = ss.sessions_dir_value
+    ss.folder_choices = choices
+    labels = list(choices) + [OTHER]
+    current = next(k for k, v in choices.items() if v == ss.sessions_dir_value)
+    if ss.get("folder_pick") not in (current, OTHER):  # set elsewhere (the Grid page) or a folder typed in
+        ss.pop("folder_pick", None)
+    label = st.sidebar.selectbox("Sessions folder", labels, index=labels.index(current), key="folder_pick",
+                                 on_change=_picked)
+    if label == OTHER:
+        value = st.sidebar.text_input("Folder", value=ss.sessions_dir_value, key="folder_other").strip()
+        ss.sessions_dir_value = value or ss.sessions_dir_value
+    st.query_params["folder"] = ss.sessions_dir_value
     return Path(ss.sessions_dir_value)
 
 

@@ -132,7 +132,7 @@ def chart():
 
 def page():
     st.title("Floor: a chart page")
-    st.sidebar.text_input("Sessions folder", value="sessions")
+    st.sidebar.selectbox("Sessions folder", ["sessions (your sessions)", "a results folder"])
     st.selectbox("Session", ["a", "b"])
     st.plotly_chart(go.Figure(go.Scatter(x=[0, 1, 2], y=[0, 1, 0])), width="stretch")
     st.dataframe(pd.DataFrame({"a": [1, 2], "b": [3, 4]}), hide_index=True)
