@@ -60,3 +60,17 @@ def test_the_checker_sees_relative_and_lazy_imports():
     assert "seairl.core.losses" in names               # `from . import losses as L`
     names = imported_modules(ROOT / "training" / "evaluation.py")
     assert "seairl.io.sessions.load_models" in names   # a lazy `from ..io.sessions import load_models`
+
+
+def test_the_data_readers_share_the_format_module_and_do_not_import_each_other():
+    """demos.py (.npz) reaches minari_io.py only lazily, and minari_io.py / sb3.py import the format from
+    dataset.py, never demos.py: no import circle between the readers."""
+    import ast
+    from pathlib import Path
+    data = Path(__file__).resolve().parent.parent / "seairl" / "data"
+    for name in ("minari_io.py", "sb3.py", "dataset.py"):
+        tree = ast.parse((data / name).read_text())
+        mods = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.level == 1}
+        assert "demos" not in mods, name
+    tree = ast.parse((data / "dataset.py").read_text())
+    assert not [n for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.level >= 1]

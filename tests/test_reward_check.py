@@ -1,5 +1,4 @@
 """The reward check (``seairl reward-check``): known answers on a real ladder, the command, what it writes."""
-import json
 
 import numpy as np
 import pytest

@@ -48,7 +48,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .demos import UNKNOWN_PHASE, DatasetError, Demos, demos_from_episodes
+from .dataset import UNKNOWN_PHASE, DatasetError, Demos, demos_from_episodes
 
 META_KEY = "seairl_meta"
 

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .demos import ARRAY_KEYS, UNKNOWN_PHASE, DatasetError, Demos, demos_from_episodes
+from .dataset import ARRAY_KEYS, UNKNOWN_PHASE, DatasetError, Demos, demos_from_episodes
 
 ALGOS = ("sac", "td3", "ppo")
 
