@@ -1,0 +1,77 @@
+"""The one writer of a session folder (the trainer's): config, status, tables, analysis files, checkpoints."""
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+import numpy as np
+
+from .checkpoints import CKPT_RE, checkpoint_name, list_checkpoints, replay_path
+from .folders import atomic_path, write_json, write_table
+
+
+class SessionWriter:
+    """Writes one session folder; used by the trainer only. Make it with :func:`claim_folder`
+    first (the writer assumes the folder is this process's)."""
+
+    def __init__(self, root: Path):
+        self.root = Path(root)      # sub-folders are made by the first file written into them
+
+    def write_config(self, cfg_dict: dict) -> None:
+        write_json(self.root / "config.json", cfg_dict)
+
+    def set_status(self, state: str, **extra) -> None:
+        write_json(self.root / "status.json", {"state": state, "pid": os.getpid(),
+                                               "heartbeat": time.time(), **extra})
+
+    def write_metrics(self, rows: list[dict]) -> None:
+        write_table(self.root / "metrics.parquet", rows)
+
+    def write_evals(self, rows: list[dict]) -> None:
+        write_table(self.root / "evals.parquet", rows)
+
+    def write_subtask_stats(self, rows: list[dict]) -> None:
+        write_table(self.root / "subtask_stats.parquet", rows)
+
+    def write_npz(self, relpath: str, arrays: dict[str, np.ndarray]) -> None:
+        """Write ``arrays`` to ``<session>/<relpath>`` atomically (rollouts/, analysis/)."""
+        with atomic_path(self.root / relpath) as tmp:
+            with open(tmp, "wb") as f:
+                np.savez(f, **arrays)
+
+    def save_checkpoint(self, iteration: int, state: dict, keep: int = 3) -> Path:
+        """Write ``checkpoints/ckpt-<iteration>.pt`` atomically; keep the newest ``keep`` and
+        every iteration that is a multiple of 50 (older ones are pruned)."""
+        import torch
+
+        path = self.root / "checkpoints" / checkpoint_name(iteration)
+        with atomic_path(path) as tmp:
+            torch.save(state, tmp)
+        ckpts = list_checkpoints(self.root)
+        for old in ckpts[:-keep]:
+            if int(CKPT_RE.search(old.name).group(1)) % 50 != 0:
+                old.unlink(missing_ok=True)
+        return path
+
+
+    def replay_path(self, iteration: int) -> Path:
+        return replay_path(self.root, iteration)
+
+    def save_replay(self, iteration: int, state: dict) -> Path:
+        """Write an off-policy learner's replay buffer as of ``iteration`` atomically (before that
+        iteration's checkpoint; :meth:`prune_replay` after it)."""
+        import torch
+
+        path = self.replay_path(iteration)
+        with atomic_path(path) as tmp:
+            torch.save(state, tmp)
+        return path
+
+    def prune_replay(self, keep_iteration: int) -> None:
+        """Remove every replay buffer but ``keep_iteration``'s (call after its checkpoint is written:
+        the newest checkpoint always has its buffer)."""
+        keep = self.replay_path(keep_iteration)
+        for p in (self.root / "replay").glob("buffer-*.pt"):
+            if p != keep:
+                p.unlink(missing_ok=True)
