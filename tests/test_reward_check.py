@@ -151,3 +151,35 @@ def test_a_state_only_reward_ignores_the_action_and_trains(demo_dir, tmp_path):
         torch.testing.assert_close(r.f(Transitions(s, a1, c, s, c)), r.f(Transitions(s, a2, c, s, c)))
     out = reward_check(tmp_path / "so-seairl", episodes=1)
     assert out["summary"]["r"]["spearman_return"] is not None
+
+
+def test_random_negatives_are_a_uniform_policys_rows_every_discriminator_update_sees(demo_dir, tmp_path):
+    """``disc_random_negatives``: a uniform-random policy's rows (c from the frozen posterior), collected once after
+    pretraining, kept in the checkpoint, and part of the policy rows of every discriminator update."""
+    from seairl.core.adversarial import Discriminator
+    from seairl.training.trainer import Trainer
+    cfg = tiny_config("seairl", "ml5", demo_dir, tmp_path, session="neg", steps=64, disc_random_negatives=100,
+                      scenarios=("door-unlock-v3",))
+    tr = Trainer(cfg, progress=False)
+    tr.pretrain()
+    neg = tr.discriminator.negatives
+    assert set(neg) == set(Discriminator.REPLAY_KEYS) and len(neg["a"]) >= 100
+    a = neg["a"].numpy()
+    assert a.min() < -0.9 and a.max() > 0.9 and abs(a.mean()) < 0.1                  # uniform over [-1, 1]^A
+    assert neg["c1h"].sum(-1).eq(1).all()                                           # c from the posterior
+    seen = []
+    orig = torch.cat
+    def spy(ts, *args, **kw):
+        seen.append(sum(len(t) for t in ts) if isinstance(ts, (list, tuple)) else 0)
+        return orig(ts, *args, **kw)
+    b = tr.collect()
+    torch.cat = spy
+    try:
+        tr.discriminator.update(b.rows(tr.models), tr.expert, 1, updates=1)
+    finally:
+        torch.cat = orig
+    assert b.T * b.N + len(neg["a"]) in seen                                        # this rollout's rows + the negatives
+    st = tr.discriminator.state_dict()
+    d2 = Discriminator(tr.reward, tr.cfg, torch.Generator())
+    d2.load_state_dict(st)
+    torch.testing.assert_close(d2.negatives["a"], neg["a"])

@@ -156,7 +156,8 @@ class Empowerment:
 
 class Discriminator:
     """Trains r_ξ (only: Φ is trained by l_I) through the composed reward's logit (:class:`Reward`).
-    Checkpoint state: ``{"opt_disc", "disc_replay"}`` (the earlier rollouts it replays)."""
+    Checkpoint state: ``{"opt_disc", "disc_replay", "disc_negatives"}`` (the earlier rollouts it replays, the
+    random policy's rows it adds)."""
 
     REPLAY_KEYS = ("s", "a", "c1h", "s_next", "cn1h", "terminal", "steps_left")
 
@@ -164,6 +165,7 @@ class Discriminator:
         self.reward, self.models, self.cfg, self.generator = reward, reward.models, cfg, generator
         self.opt = torch.optim.Adam(self.models.reward.parameters(), lr=cfg.disc_lr, fused=True)
         self.replay: list[dict] = []       # the last disc_replay − 1 rollouts, newest first
+        self.negatives: dict | None = None  # a uniform-random policy's rows (disc_random_negatives), every update
 
     def update(self, f: dict, expert: ExpertTransitions, iteration: int, updates: int | None = None) -> dict:
         """``updates`` (default ``disc_updates``) steps of the BCE with expert = 1 and policy = 0 (Eqs. 10-11),
@@ -176,7 +178,7 @@ class Discriminator:
         reward = self.reward
         airl = reward.shaped
         n = f["n"]
-        old = self.replay[: cfg.disc_replay - 1]
+        old = self.replay[: cfg.disc_replay - 1] + ([self.negatives] if self.negatives is not None else [])
         # the policy rows D sees: this rollout's, then the replayed ones (newest first)
         P = f if not old else {k: torch.cat([f[k]] + [o[k] for o in old]) for k in self.REPLAY_KEYS}
         s, a, c1h, terminal = (P[k] for k in ("s", "a", "c1h", "terminal"))
@@ -256,8 +258,9 @@ class Discriminator:
                     "reward/D_policy": float(torch.sigmoid(z_pi).mean())}
 
     def state_dict(self) -> dict:
-        return {"opt_disc": self.opt.state_dict(), "disc_replay": self.replay}
+        return {"opt_disc": self.opt.state_dict(), "disc_replay": self.replay, "disc_negatives": self.negatives}
 
     def load_state_dict(self, st: dict) -> None:
         self.opt.load_state_dict(st["opt_disc"])
         self.replay = list(st.get("disc_replay", []))
+        self.negatives = st.get("disc_negatives")

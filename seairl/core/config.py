@@ -289,6 +289,10 @@ class TrainConfig:
     logit_l2: float = 0.0
     """Weight of an L2 penalty on the discriminator's logits (mean z² over expert and policy rows);
     what `grad_penalty` meant before 2026-12-15. 0 = off."""
+    disc_random_negatives: int = 0
+    """Transitions of a uniform-random policy, collected once before the adversarial phase (c from the frozen
+    posterior), added to the policy rows of every discriminator update: D also learns that behaviour far from the
+    expert is not the expert's. 0 = off (Alg. 1). --learner ppo only."""
     disc_replay: int = 1
     """Rollouts the discriminator draws its policy samples from: the latest and the n − 1 before it
     (their log π and Φ terms recomputed with the current networks). 1 = the latest only (Alg. 1)."""
@@ -463,7 +467,7 @@ SAC_DEFAULTS = dict(rollout_steps=32, grad_penalty=10.0, disc_updates=32, disc_b
                     checkpoint_every=40)
 
 PPO_ONLY = ("lr", "ppo_epochs", "minibatch_size", "clip", "value_coef", "max_grad_norm", "gae_lambda",
-            "normalize_advantages", "disc_replay")
+            "normalize_advantages", "disc_replay", "disc_random_negatives")
 """Options only --learner ppo reads (SAC replays from its buffer: no disc_replay)."""
 SAC_ONLY = ("sac_lr", "sac_batch", "sac_buffer", "sac_utd", "sac_warmup_steps", "sac_tau", "sac_alpha",
             "sac_init_alpha", "sac_target_entropy", "sac_actor_lr", "sac_critic_layernorm", "sac_cql_weight",
@@ -536,7 +540,7 @@ RANGES: dict[str, tuple] = {
     "lr": POS, "aux_lr": POS, "ppo_epochs": INT_MIN1, "minibatch_size": INT_MIN1, "clip": POS, "value_coef": NONNEG,
     "max_grad_norm": POS, "lambda_h": NONNEG, "lambda_I": NONNEG, "lambda_q": NONNEG,
     "disc_warmup_iters": INT_MIN0, "disc_lr": POS, "disc_updates": INT_MIN1, "disc_batch": INT_MIN1,
-    "grad_penalty": NONNEG, "logit_l2": NONNEG, "disc_replay": INT_MIN1, "bc_weight": NONNEG,
+    "grad_penalty": NONNEG, "logit_l2": NONNEG, "disc_replay": INT_MIN1, "disc_random_negatives": INT_MIN0, "bc_weight": NONNEG,
     "bc_anneal_iters": (-1, None, True, True), "target_sync_every": INT_MIN1, "inverse_model_updates": INT_MIN1,
     "pretrain_lr": POS, "pretrain_window": INT_MIN1, "pretrain_batch_windows": INT_MIN1,
     "pretrain_max_steps": INT_MIN1, "pretrain_min_steps": INT_MIN0, "pretrain_eval_every": INT_MIN1, "pretrain_patience": INT_MIN1,

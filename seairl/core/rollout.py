@@ -192,10 +192,12 @@ class Collector:
     """The trainer's environments and rollouts: ``cfg.num_envs`` environments of ``scenarios``
     (made at the first :meth:`collect`, or :meth:`start`), stepped with the numpy fast path of a
     :class:`RolloutStepper` (c_t ~ Q sampled if ``cfg.posterior_sample``, a_t ~ π). ``episode_log``
-    holds every finished episode's return, length and success."""
+    holds every finished episode's return, length and success. ``uniform_actions``: the same rows of a
+    uniform-random policy (the discriminator's extra negatives, ``disc_random_negatives``)."""
 
-    def __init__(self, models, suite, scenarios, cfg, rng: np.random.Generator):
+    def __init__(self, models, suite, scenarios, cfg, rng: np.random.Generator, uniform_actions: bool = False):
         self.models, self.suite, self.scenarios, self.cfg, self.rng = models, suite, scenarios, cfg, rng
+        self.uniform_actions = uniform_actions      # act uniformly in the action box instead of with π (c still ~ Q)
         self.envs = None
         self.episode_log: list[dict] = []
 
@@ -229,6 +231,9 @@ class Collector:
         stepper.refresh()               # numpy snapshot of normaliser, Q, π, V with the current weights
         for t in range(T):
             st = stepper.act(self._obs)                       # c_t ~ Q, a_t ~ π
+            if self.uniform_actions:                          # a uniform-random policy's rows (logp: π's, unused)
+                space = envs.single_action_space
+                st.a = self.rng.uniform(space.low, space.high, st.a.shape).astype(np.float32)
             SCN.append(self._scn)
             e = step_envs(envs, st.a)
             done = e.done

@@ -112,6 +112,15 @@ class Trainer:
         self.bc_loss, self.pretrain_summary = initialise(self.models, self.demos, self.cfg, self.gen, self.progress)
         self.models.sync_target()
         self.expert = ExpertTransitions.label(self.models, self.demos, self.cfg.absorbing)
+        if self.cfg.disc_random_negatives > 0:      # D's extra negatives: a uniform-random policy's rows, once
+            rand = Collector(self.models, self.suite, self.scenarios, self.cfg,
+                             np.random.default_rng(self.cfg.seed + 15_485_863), uniform_actions=True)
+            try:
+                T = -(-self.cfg.disc_random_negatives // self.cfg.num_envs)
+                rows = rand.collect(T, 0, 0).rows(self.models)
+            finally:
+                rand.close()
+            self.discriminator.negatives = {k: rows[k] for k in Discriminator.REPLAY_KEYS}
 
     def collect(self) -> Batch:
         """One rollout (step 1) with the current networks."""
