@@ -114,6 +114,11 @@ def test_smoke_grid_resume_retry_and_report(tmp_path, monkeypatch):
     for algo in ("DIGAIL", "SEAIRL"):
         for suite in ("hopper", "walker", "fetch", "mt10", "ml5"):
             assert re.search(rf"^\| {algo} \| {suite} \| \d", agree, re.M), (algo, suite)
+    floors = text.split("## The posterior against plain clusterings, and its segments")[1].split("\n## ")[0]
+    for algo in ("DIGAIL", "SEAIRL"):
+        for suite in ("hopper", "walker", "fetch", "mt10", "ml5"):
+            assert re.search(rf"^\| {algo} \| {suite} \| 1 \| [\d.]+ \(n=1\) \| [\d.]+ \(n=1\) \| [+-]", floors, re.M), \
+                (algo, suite, floors)
     figs = re.findall(r"!\[[^]]*\]\((figures/[^)]+\.png)\)", text)
     names = {Path(f).stem for f in figs}
     assert {"fig3_learning_curves", "fig4_success_per_scenario", "fig5_mt10_r", "fig5_mt10_f",

@@ -147,6 +147,47 @@ def agreement_table(df: pd.DataFrame) -> tuple[str, pd.DataFrame]:
     return "\n".join(lines), ag
 
 
+def posterior_floor_table(df: pd.DataFrame) -> str:
+    """The posterior check (:mod:`seairl.analysis.posterior_check`) of every DIGAIL / SEAIRL session, read from its
+    ``posterior_check/`` result or computed from its demonstrations (nothing is written into the session): c's NMI
+    with the true phase beside the best k-means floor on the same rows, and c's segments."""
+    from ..data.demos import DatasetError
+    from . import posterior_check as PC
+    rows, missing = [], []
+    for _, r in df[df.algo.isin(["digail", "seairl"])].iterrows():
+        path = Path(r["path"])
+        names = S.list_checks(path, "posterior_check")
+        try:
+            if names:
+                chk = S.load_check(path, names[-1], "posterior_check")
+            else:
+                models, cfg, _ = S.load_models(path)
+                d, c = PC.expert_latents(models, cfg)
+                chk = PC.check(c, d.true_phase, d.scenario, d.episode, d.obs, d.action, models.latent_dim)
+        except (DatasetError, S.SessionError, FileNotFoundError) as e:
+            missing.append(f"{r['session']} ({type(e).__name__})")
+            continue
+        if chk["has_ground_truth"]:
+            seg = chk["segments"]
+            rows.append({"algo": r["algo"], "suite": r["suite"], "nmi": chk["posterior"]["nmi"],
+                         "floor": chk["best_floor_nmi"], "above": chk["nmi_above_best_floor"],
+                         "overseg": seg["over_segmentation"], "switches": seg["switches_per_100_steps"],
+                         "dead": seg["dead_values"]})
+    if not rows:
+        return "No session with a posterior and demonstrations with true phases" + (
+            f" (demonstrations not readable here: {', '.join(missing)})" if missing else "") + "."
+    t = pd.DataFrame(rows)
+    lines = ["| algorithm | suite | n | NMI(c, phase) | best k-means floor | c − floor | over-segmentation | "
+             "switches / 100 steps | dead c values |", "|---|---|---:|---|---|---|---|---|---|"]
+    for (a, s_), sub in t.groupby(["algo", "suite"], sort=False):
+        lines.append(f"| {ALGO_LABEL[a]} | {s_} | {len(sub)} | " + " | ".join(
+            _cell(sub[k], f) for k, f in (("nmi", ".3f"), ("floor", ".3f"), ("above", "+.3f"), ("overseg", ".2f"),
+                                          ("switches", ".1f"), ("dead", ".1f"))) + " |")
+    if missing:
+        lines += ["", f"Left out (demonstrations not readable here): {', '.join(missing)}."]
+    return "\n".join(lines)
+
+
 def reward_spread_table(df: pd.DataFrame) -> str:
     """Fig. 5 in numbers: spread (max − min) of the per-c mean reward on expert data, r vs f."""
     lines = ["| algorithm | suite | spread of per-c mean r | spread of per-c mean f | sessions |", "|---|---|---|---|---|"]
@@ -572,6 +613,11 @@ def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None 
            "On expert samples of the final analysis file; phase = index of the scripted expert's branch "
            "(Meta-World, Fetch) or foot contact (Hopper, Walker). 1 = perfect agreement, 0 = chance.", "",
            ag_md, ""]
+    md += ["## The posterior against plain clusterings, and its segments", "",
+           "`seairl posterior-check` on each session's own demonstrations: NMI(c, phase) of the frozen posterior "
+           "beside the best k-means floor (on the actions or on standardised (s, a), K = latent_dim or the number of "
+           "phases) on the same rows; over-segmentation = c's runs per episode over the true phases'; dead = c values "
+           "under 2 % of the steps.", "", posterior_floor_table(df), ""]
     md += ["## Per session", "", "start / peak / end: in-training evaluations (see above); final: the "
            "final evaluation of the tables.", "",
            "| session | metric | start | peak | end | final | transfer | moved | wall s | attempts |",
