@@ -10,16 +10,9 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
+from _common import pm
 
 from seairl.io.sessions import list_checks, load_check, read_config, read_table
-
-
-def pm(xs, fmt=".2f"):
-    xs = [x for x in xs if x is not None]
-    if not xs:
-        return "—"
-    return f"{np.mean(xs):{fmt}} ± {np.std(xs):.2f}" if len(xs) > 1 else f"{xs[0]:{fmt}}"
 
 
 def main(work: Path, out: Path) -> None:
