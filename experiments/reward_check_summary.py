@@ -39,14 +39,19 @@ def main(work: Path, out: Path) -> None:
                      "rung_means": {r: {"env_return": float(np.mean([e["env_return"] for e in chk["episodes"] if e["rung"] == r])),
                                         "sum_learner": float(np.mean([e["sum_learner"] for e in chk["episodes"] if e["rung"] == r]))}
                                     for r in chk["rungs"]}})
-    res = {"date": time.strftime("%Y-%m-%d"), "machine": f"{platform.machine()}, {platform.processor() or 'cpu'}, 2 cores",
+    extra = (work / "extra_options.txt").read_text().strip() if (work / "extra_options.txt").exists() else ""
+    res = {"date": time.strftime("%Y-%m-%d"), "options": extra,
+           "command": f"EXTRA={extra!r} bash experiments/reward_check_study.sh {work} {out}",
+           "machine": f"{platform.machine()}, 2 cores shared with another study running at the same time (wall "
+                      f"times are under that load)",
            "protocol": "quickstart recipe (ML5 door-unlock + button-press-topdown, 10 demos each, 40k steps); "
                        "seairl reward-check on the final checkpoint, 2 episodes per rung, train scenarios",
            "sessions": rows}
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps(res, indent=1))
-    lines = [f"# Reward check: ML5 quickstart sessions ({res['date']})", "",
-             res["protocol"] + f". Machine: {res['machine']}. Final checkpoints, mean ± std over seeds "
+    lines = [f"# Reward check: ML5 quickstart sessions{' with ' + extra if extra else ''} ({res['date']})", "",
+             res["protocol"] + (f", plus `{extra}`" if extra else "") + f". Made with `{res['command']}`. "
+             f"Machine: {res['machine']}. Final checkpoints, mean ± std over seeds "
              "(n per row). ρ: Spearman of Σ reward with the environment's return over the ladder's episodes "
              "(mean over the two scenarios); random/expert: the random policy's Σ over the expert's (— where the "
              "expert's Σ ≤ 0); EPIC: 0 = the environment's reward up to shaping and scale, 0.71 = uncorrelated. "
