@@ -13,10 +13,28 @@ from pathlib import Path
 import numpy as np
 from _common import pm
 
-from seairl.io.sessions import list_reward_checks, load_reward_check, read_config
+from seairl.io.sessions import list_reward_checks, load_reward_check, read_config, read_table
 
 REWARDS = ("r", "f", "r_hat", "learner", "env")
 KEYS = ("spearman_return", "spearman_success", "random_fraction", "epic")
+
+
+def without_random(chk: dict) -> dict:
+    """Spearman ρ(Σ reward, return) per reward over the ladder without its random rung (mean over scenarios): how
+    well the reward orders the expert-like behaviours alone (a reward trained on random negatives could rank the
+    random rung last and nothing else)."""
+    from scipy.stats import spearmanr
+    eps = [e for e in chk["episodes"] if e["rung"] != "random"]
+    out = {}
+    for name in REWARDS:
+        vals = []
+        for scn in dict.fromkeys(e["scenario"] for e in eps):
+            es = [e for e in eps if e["scenario"] == scn]
+            x, y = [e[f"sum_{name}"] for e in es], [e["env_return"] for e in es]
+            if len(es) >= 3 and np.ptp(x) > 0 and np.ptp(y) > 0:
+                vals.append(float(spearmanr(x, y)[0]))
+        out[name] = float(np.mean(vals)) if vals else None
+    return out
 
 
 def main(work: Path, out: Path) -> None:
@@ -33,9 +51,13 @@ def main(work: Path, out: Path) -> None:
             continue
         chk = load_reward_check(sess, checks[-1])
         cfg = read_config(sess)
+        ev = read_table(sess, "evals")
+        final = float(ev[ev["iteration"] == ev["iteration"].max()]["success_rate"].mean()) if ev is not None else None
+        start = float(ev[ev["iteration"] == 0]["success_rate"].mean()) if ev is not None else None
         rows.append({"session": sess.name, "algo": cfg.algo, "seed": cfg.seed, "steps": cfg.steps,
                      "checkpoint": chk["checkpoint"], "check_seconds": secs.get(sess.name),
-                     "summary": chk["summary"],
+                     "summary": chk["summary"], "start_success": start, "final_success": final,
+                     "spearman_without_random": without_random(chk),
                      "rung_means": {r: {"env_return": float(np.mean([e["env_return"] for e in chk["episodes"] if e["rung"] == r])),
                                         "sum_learner": float(np.mean([e["sum_learner"] for e in chk["episodes"] if e["rung"] == r]))}
                                     for r in chk["rungs"]}})
@@ -57,8 +79,9 @@ def main(work: Path, out: Path) -> None:
              "expert's Σ ≤ 0); EPIC: 0 = the environment's reward up to shaping and scale, 0.71 = uncorrelated. "
              "`learner` is what the learner is given (r̂/σ + absorbing tail); `env` is the environment's reward "
              "itself (the reference row).", "",
-             "| algo | n | reward | ρ(Σ, return) | ρ(Σ, success) | random / expert | EPIC | check wall time (s) |",
-             "|---|---:|---|---:|---:|---:|---:|---:|"]
+             "| algo | n | reward | ρ(Σ, return) | ρ without the random rung | ρ(Σ, success) | random / expert | EPIC | "
+             "policy success start → end | check wall time (s) |",
+             "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
     for algo in ("seairl", "eairl", "gail"):
         rs = [r for r in rows if r["algo"] == algo]
         if not rs:
@@ -66,8 +89,10 @@ def main(work: Path, out: Path) -> None:
         for name in REWARDS:
             cells = [pm([r["summary"][name][k] for r in rs], ".2f" if k in ("random_fraction", "epic") else "+.2f")
                      for k in KEYS]
+            cells.insert(1, pm([r["spearman_without_random"][name] for r in rs], "+.2f"))
             wall = pm([r["check_seconds"] for r in rs], ".0f") if name == "r" else ""
-            lines.append(f"| {algo} | {len(rs)} | {name} | " + " | ".join(cells) + f" | {wall} |")
+            succ = (pm([r["start_success"] for r in rs]) + " → " + pm([r["final_success"] for r in rs])) if name == "r" else ""
+            lines.append(f"| {algo} | {len(rs)} | {name} | " + " | ".join(cells) + f" | {succ} | {wall} |")
     out.with_suffix(".md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

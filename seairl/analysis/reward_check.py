@@ -39,8 +39,9 @@ Two measurements on the session's own **train** scenarios, neither of which trai
   Drawing (A, S') jointly rather than independently keeps the key property: C(R + γΦ(s') − Φ(s)) = C(R)
   + const for any coverage distribution.
 
-Nothing here chooses anything; the ladder's start positions are seeds 3,000,000 + 1000 k + j (k the
-scenario, j the episode), apart from training and in-training evaluation, the same for every rung.
+Nothing here chooses anything; the ladder's start positions are seeds 5,000,000 + 1000 k + j (k the
+scenario, j the episode: the tuning positions, apart from training, the curves and the final evaluation), the
+same for every rung.
 """
 from __future__ import annotations
 
@@ -53,7 +54,9 @@ import torch
 
 from ..core.reward import Reward, Transitions
 
-CHECK_SEED = 3_000_000
+CHECK_SEED = 5_000_000
+"""The ladder's first start position: the project's tuning positions (5,000,000 + …), on which levers are chosen —
+never the final evaluation's (3,000,000 + …) nor the in-training curves' (1,000,000 + …)."""
 NOISE_LEVELS = (1.0, 0.6, 0.3, 0.1)
 LEARNED = ("r", "f", "r_hat", "learner")
 """The learned rewards a session's check sums (module doc); ``env`` is the truth beside them."""

@@ -474,7 +474,7 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
 
 
 def reward_check_(session: tyro.conf.Positional[Path], checkpoint: str = "", episodes: int = 2,
-                  seed: int = 3_000_000, bc_session: str = "", overwrite: bool = False) -> None:
+                  seed: int = 5_000_000, bc_session: str = "", overwrite: bool = False) -> None:
     """Does the learned reward rank behaviour like the task, on the session's own train scenarios?
 
     Runs a ladder of behaviours of known order — uniform random, the built-in expert with Gaussian action
@@ -491,7 +491,7 @@ def reward_check_(session: tyro.conf.Positional[Path], checkpoint: str = "", epi
         session: the session folder.
         checkpoint: checkpoint file name (default: the latest).
         episodes: episodes per rung and scenario (>= 1).
-        seed: base seed of the start positions (rungs share them).
+        seed: base seed of the start positions (rungs share them; default: the tuning positions).
         bc_session: the BC rung's session (default: a BC session beside this one with its suite and seed).
         overwrite: replace an existing result for this checkpoint (the old one goes to .trash/).
     """
