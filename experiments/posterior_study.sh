@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # The sub-task posterior's levers (issue 52), pretraining only (the posterior is frozen after it, Alg. 1): SEAIRL
-# with --steps 0 on ML5's five train scenarios and MT10 (20 demonstrations per scenario), seeds 0-2, one arm per
+# with --steps 1 (one rollout; Q is frozen after pretraining) on ML5's five train scenarios and MT10 (20 demonstrations per scenario), seeds 0-2, one arm per
 # line of ARMS ("name|options"); each session then checked with `seairl posterior-check`. Resumable. Writes
 # docs/results/posterior_levers.{json,md} (experiments/posterior_summary.py).
 #   bash experiments/posterior_study.sh [WORKDIR]       (default runs/posterior)
@@ -21,7 +21,7 @@ for seed in 0 1 2; do
       name=$arm-$suite-s$seed
       if [ ! -f "$W/sessions/$name/status.json" ] || ! grep -q finished "$W/sessions/$name/status.json"; then
         rm -rf "$W/sessions/$name"        # a pretraining-only run has nothing to resume: start it again
-        .venv/bin/seairl train --algo seairl --suite $suite --steps 0 --seed $seed --demos "$W/${suite}_demos.npz" \
+        .venv/bin/seairl train --algo seairl --suite $suite --steps 1 --seed $seed --demos "$W/${suite}_demos.npz" \
             --sessions-dir "$W/sessions" --session $name $opts > "$W/$name.log" 2>&1
         echo "$opts" > "$W/sessions/$name/arm_options.txt"
       fi

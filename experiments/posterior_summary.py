@@ -35,7 +35,7 @@ def main(work: Path, out: Path) -> None:
                      "start_success": float(ev[ev["iteration"] == 0]["success_rate"].mean()) if ev is not None else None,
                      "pretrain_seconds": float(met["wall_time"].iloc[0]) if met is not None else None})
     res = {"date": time.strftime("%Y-%m-%d"), "machine": f"{platform.machine()}, 2 cores (shared with other runs)",
-           "protocol": "SEAIRL pretraining only (--steps 0), 20 demonstrations per scenario, seeds 0-2; "
+           "protocol": "SEAIRL pretraining only (--steps 1: one adversarial iteration; Q is frozen after pretraining), 20 demonstrations per scenario, seeds 0-2; "
                        "seairl posterior-check on the session's own demonstrations", "rows": rows}
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps(res, indent=1))

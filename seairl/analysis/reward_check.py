@@ -174,8 +174,9 @@ def _posterior_transitions(models, ep: dict) -> Transitions:
 def ladder_actors(suite, models, scenario: str, seed: int, bc_models=None) -> dict:
     """``{rung: actor}`` in ladder order (worst first by construction, not by measurement)."""
     from ..experts import get_expert
-    space = suite.make_env(scenario, seed=seed).action_space
-    low, high = space.low, space.high
+    env = suite.make_env(scenario)
+    low, high = env.action_space.low, env.action_space.high
+    env.close()
     out = {"random": _Random(low, high, seed)}
     for k, sigma in enumerate(NOISE_LEVELS):
         out[f"expert+noise {sigma:g}"] = _NoisyExpert(get_expert(suite.name, scenario), sigma, low, high, seed + 17 * (k + 1))
@@ -197,7 +198,8 @@ def collect_ladder(models, suite, scenarios, episodes: int = 2, seed: int = CHEC
         bar = tqdm(total=len(todo), desc="reward check: ladder", unit="scenario")
     for k, scn in todo:
         base = seed + 1000 * k
-        env = suite.make_env(scn, seed=base)
+        env = suite.make_env(scn, seed=k)     # the positions come from reset(seed=base + j); Meta-World's own
+        # construction seed is ×1000 inside the suite and must stay below 2**32
         for rung, actor in ladder_actors(suite, models, scn, base, bc_models).items():
             for j in range(episodes):
                 ep = _play(env, actor, base + j)
