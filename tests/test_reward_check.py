@@ -130,27 +130,15 @@ def test_a_bc_session_beside_is_a_rung_and_is_refused_as_the_checked_one(demo_di
         reward_check(session, episodes=0)
 
 
-def test_a_state_only_reward_ignores_the_action_and_trains(demo_dir, tmp_path):
-    """``--reward-inputs state`` (AIRL's state-only r(s[,c])): the reward is the same for any action, for the
-    AIRL and the GAIL form, and a session trains with it (its reward check runs)."""
-    from seairl.analysis.reward_check import reward_check
-    from seairl.core.reward import Reward, Transitions
-    from seairl.io.sessions import load_models
-    from seairl.training.trainer import Trainer
-    for algo in ("seairl", "gail"):
-        cfg = tiny_config(algo, "ml5", demo_dir, tmp_path, session=f"so-{algo}", steps=64, reward_inputs="state",
-                          scenarios=("door-unlock-v3",))
-        Trainer(cfg, progress=False).train()
-        models, cfg, st = load_models(tmp_path / f"so-{algo}")
-        n, K = 5, models.latent_dim
-        s = torch.randn(n, models.obs_dim + 1)
-        c = torch.eye(max(K, 1))[torch.zeros(n, dtype=torch.long)][:, :K]
-        r = Reward.from_checkpoint(models, cfg, st)
-        a1, a2 = torch.rand(n, models.act_dim) * 2 - 1, torch.rand(n, models.act_dim) * 2 - 1
-        torch.testing.assert_close(r.base(s, a1, c), r.base(s, a2, c))
-        torch.testing.assert_close(r.f(Transitions(s, a1, c, s, c)), r.f(Transitions(s, a2, c, s, c)))
-    out = reward_check(tmp_path / "so-seairl", episodes=1)
-    assert out["summary"]["r"]["spearman_return"] is not None
+def test_the_removed_state_only_option_is_refused_by_name_in_an_old_config(demo_dir, tmp_path):
+    """``reward_inputs`` (a state-only r(s[,c])) was measured on the reward check and lost (docs/findings.md): a
+    config.json with its default still reads, one that set it is refused naming it."""
+    import dataclasses
+    from seairl.core.config import ConfigError, TrainConfig
+    d = dataclasses.asdict(tiny_config("seairl", "ml5", demo_dir, tmp_path))
+    assert TrainConfig.from_dict({**d, "reward_inputs": "state-action"}).algo == "seairl"
+    with pytest.raises(ConfigError, match="removed options .*reward_inputs"):
+        TrainConfig.from_dict({**d, "reward_inputs": "state"})
 
 
 def test_random_negatives_are_a_uniform_policys_rows_every_discriminator_update_sees(demo_dir, tmp_path):

@@ -113,9 +113,6 @@ class TrainConfig:
     (DIGAIL; its discriminator is D(s,a)). reward: also r(s,a,c), Φ and Ω (SEAIRL, Eq. 10). Set by the preset."""
     latent_dim: int = 3
     """K, the number of sub-task values c can take (>= 2 with a latent); 0 with --latent none."""
-    reward_inputs: Literal["state-action", "state"] = "state-action"
-    """What the reward r_ξ reads: state-action r_ξ(s,a[,c]) (the paper's), or state r_ξ(s[,c]) — AIRL's state-only
-    reward (Fu et al. 2018, Thm 5.2), which can only be disentangled from the dynamics when it does not see a."""
     gail_reward: Literal["neg_log_one_minus_d", "log_d", "logit"] = "neg_log_one_minus_d"
     """GAIL policy reward: -log(1 - D), log D, or logit = log D - log(1 - D) (DAC's; expert is labelled 1);
     --reward-form gail only."""
@@ -417,7 +414,11 @@ class TrainConfig:
             d["init"] = "pretrained" if fitted or d.get("algo") == "bc" else "scratch"
         if "bc_start" not in d:       # written before the field: the windowed fit, stopped on held-out likelihood
             d["bc_start"] = "early_stopped"
-        d = {k: v for k, v in d.items() if k not in LEGACY_FIELDS}
+        removed = {k: d[k] for k, default in REMOVED_FIELDS.items() if k in d and d[k] != default}
+        if removed:
+            raise ConfigError(f"config sets removed options {removed}: they were measured, lost and removed "
+                              f"(docs/findings.md, 'Removed options'); this seairl cannot rebuild that session")
+        d = {k: v for k, v in d.items() if k not in LEGACY_FIELDS and k not in REMOVED_FIELDS}
         unknown = set(d) - names
         if unknown:
             raise ConfigError(f"unknown config fields {sorted(unknown)}")
@@ -432,6 +433,9 @@ class TrainConfig:
         return Algorithm(self.reward_form, self.latent)
 
 
+REMOVED_FIELDS = {"reward_inputs": "state-action"}
+"""Options that were measured, lost and removed (docs/findings.md, "Removed options"), with the value that means
+"off": a config.json that has it is read as before; one that set it to anything else is refused by name."""
 LEGACY_FIELDS = ("bc_init", "vae_iters", "vae_lr", "use_posterior", "use_empowerment", "reward_latent")
 """Fields of older config.json files that no longer exist; mapped, then dropped, when read.
 bc_init, vae_iters, vae_lr: before issue 12 (the whole-episode VAE, 2x64 nets; bc_init → init).

@@ -29,8 +29,7 @@ class Models(nn.Module):
         self.value = StateLatentNet(feat, K, h)
         self.posterior = Posterior(feat, act_dim, K, tuple(getattr(cfg, "posterior_hidden", ())) or h) if K > 0 else None
         # c enters the reward only where the preset says so (SEAIRL's r(s,a,c); DIGAIL's D is D(s,a))
-        self.reward = RewardNet(feat, K if cfg.spec.reward_sees_c else 0, act_dim, hr,
-                                state_only=cfg.reward_inputs == "state")
+        self.reward = RewardNet(feat, K if cfg.spec.reward_sees_c else 0, act_dim, hr)
         self.potential = StateLatentNet(feat, K, hr)
         self.potential_target = copy.deepcopy(self.potential).requires_grad_(False)
         self.inverse = InverseModel(feat, K, act_dim, hr)

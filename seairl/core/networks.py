@@ -162,15 +162,13 @@ class RewardNet(nn.Module):
     is D(s,a) as in the DIGAIL paper). For the GAIL forms its output is the discriminator logit.
     ``forward`` always takes c and ignores it when the net has no latent input."""
 
-    def __init__(self, feat_dim: int, latent_dim: int, act_dim: int, hidden, state_only: bool = False):
+    def __init__(self, feat_dim: int, latent_dim: int, act_dim: int, hidden):
         super().__init__()
         self.latent_dim = latent_dim
-        self.state_only = state_only          # r_ξ(s[,c]): ``a`` is ignored (``reward_inputs="state"``)
-        self.net = mlp(feat_dim + (0 if state_only else act_dim) + latent_dim, hidden, 1)
+        self.net = mlp(feat_dim + act_dim + latent_dim, hidden, 1)
 
     def forward(self, s, a, c):
-        x = [s, c[..., :self.latent_dim]] if self.state_only else [s, a, c[..., :self.latent_dim]]
-        return self.net(torch.cat(x, -1)).squeeze(-1)
+        return self.net(torch.cat([s, a, c[..., :self.latent_dim]], -1)).squeeze(-1)
 
 
 class InverseModel(nn.Module):
