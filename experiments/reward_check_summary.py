@@ -54,9 +54,11 @@ def main(work: Path, out: Path) -> None:
         ev = read_table(sess, "evals")
         final = float(ev[ev["iteration"] == ev["iteration"].max()]["success_rate"].mean()) if ev is not None else None
         start = float(ev[ev["iteration"] == 0]["success_rate"].mean()) if ev is not None else None
+        met = read_table(sess, "metrics")
+        train_s = float(met["wall_time"].iloc[-1]) if met is not None else None
         rows.append({"session": sess.name, "algo": cfg.algo, "seed": cfg.seed, "steps": cfg.steps,
                      "checkpoint": chk["checkpoint"], "check_seconds": secs.get(sess.name),
-                     "summary": chk["summary"], "start_success": start, "final_success": final,
+                     "summary": chk["summary"], "start_success": start, "final_success": final, "train_seconds": train_s,
                      "spearman_without_random": without_random(chk),
                      "rung_means": {r: {"env_return": float(np.mean([e["env_return"] for e in chk["episodes"] if e["rung"] == r])),
                                         "sum_learner": float(np.mean([e["sum_learner"] for e in chk["episodes"] if e["rung"] == r]))}
@@ -80,8 +82,8 @@ def main(work: Path, out: Path) -> None:
              "`learner` is what the learner is given (r̂/σ + absorbing tail); `env` is the environment's reward "
              "itself (the reference row).", "",
              "| algo | n | reward | ρ(Σ, return) | ρ without the random rung | ρ(Σ, success) | random / expert | EPIC | "
-             "policy success start → end | check wall time (s) |",
-             "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
+             "policy success start → end | session wall time (s) | check wall time (s) |",
+             "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for algo in ("seairl", "eairl", "gail"):
         rs = [r for r in rows if r["algo"] == algo]
         if not rs:
@@ -92,7 +94,8 @@ def main(work: Path, out: Path) -> None:
             cells.insert(1, pm([r["spearman_without_random"][name] for r in rs], "+.2f"))
             wall = pm([r["check_seconds"] for r in rs], ".0f") if name == "r" else ""
             succ = (pm([r["start_success"] for r in rs]) + " → " + pm([r["final_success"] for r in rs])) if name == "r" else ""
-            lines.append(f"| {algo} | {len(rs)} | {name} | " + " | ".join(cells) + f" | {succ} | {wall} |")
+            train = pm([r["train_seconds"] for r in rs], ".0f") if name == "r" else ""
+            lines.append(f"| {algo} | {len(rs)} | {name} | " + " | ".join(cells) + f" | {succ} | {train} | {wall} |")
     out.with_suffix(".md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
