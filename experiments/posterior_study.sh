@@ -7,8 +7,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 W=${1:-runs/posterior}
-ARMS=${ARMS:-"base|
-sticky|--vae-beta 0.1 --vae-stickiness 0.95"}
+# the 2026-12-23 study also ran "sticky|--vae-beta 0.1 --vae-stickiness 0.95" and "weak|--vae-beta 0.01
+# --vae-stickiness 0.9" (ML5 only): the option lost and was removed (docs/findings.md); add new arms here
+ARMS=${ARMS:-"base|"}
 SUITES=${SUITES:-ml5 mt10}
 mkdir -p "$W"
 for suite in $SUITES; do

@@ -60,22 +60,11 @@ def test_posterior_check_command_writes_once_and_refuses_a_session_without_a_pos
     assert not (tmp_path / "pc-gail" / "posterior_check").exists()
 
 
-def test_the_sticky_prior_is_a_distribution_and_its_kl_punishes_switching():
-    import math
-    import torch
-    from seairl.core.losses import kl_to_prior, kl_to_uniform, sticky_log_prior
-    c_prev = torch.tensor([[0.0, 1.0, 0.0], [0.0, 0.0, 0.0]])     # c_{t−1} = 1; an episode's first step
-    lp = sticky_log_prior(c_prev, 0.9)
-    torch.testing.assert_close(lp.exp().sum(-1), torch.ones(2))
-    torch.testing.assert_close(lp[0], torch.log(torch.tensor([0.05, 0.9, 0.05])))
-    torch.testing.assert_close(lp[1], torch.full((3,), -math.log(3)))
-    stay, switch = torch.tensor([[-10.0, 10.0, -10.0]]), torch.tensor([[10.0, -10.0, -10.0]])
-    assert kl_to_prior(stay, lp[:1]) < kl_to_prior(switch, lp[:1])              # switching costs, staying does not
-    torch.testing.assert_close(kl_to_prior(stay, lp[1:]), kl_to_uniform(stay))   # first step: the uniform prior's KL
-
-
-def test_vae_stickiness_needs_a_kl_weight(demo_dir, tmp_path):
-    from seairl.core.config import ConfigError
-    with pytest.raises(ConfigError, match="--vae-stickiness 0.9 .* needs --vae-beta > 0"):
-        tiny_config("seairl", "ml5", demo_dir, tmp_path, vae_stickiness=0.9).resolved()
-    tiny_config("seairl", "ml5", demo_dir, tmp_path, vae_stickiness=0.9, vae_beta=0.1).resolved()
+def test_the_removed_sticky_prior_option_is_refused_by_name_in_an_old_config(demo_dir, tmp_path):
+    """``vae_stickiness`` was measured on the posterior check and lost (docs/findings.md, "Removed options")."""
+    import dataclasses
+    from seairl.core.config import ConfigError, TrainConfig
+    d = dataclasses.asdict(tiny_config("seairl", "ml5", demo_dir, tmp_path))
+    assert TrainConfig.from_dict({**d, "vae_stickiness": 0.0}).algo == "seairl"
+    with pytest.raises(ConfigError, match="removed options .*vae_stickiness"):
+        TrainConfig.from_dict({**d, "vae_stickiness": 0.95})

@@ -99,7 +99,7 @@ def test_the_learners_sum_is_what_learned_reward_serves(session, ladder):
     _, _, eps = ladder
     ep = next(e for e in eps if e.rung == "expert")
     res = check([ep], learned_rewards(Reward.from_checkpoint(models, cfg, st)), cfg.gamma, epic=())
-    env = LearnedReward.from_session(session, env=session_suite(cfg).make_env(ep.scenario, seed=ep.seed))
+    env = LearnedReward.from_session(session, env=session_suite(cfg).make_env(ep.scenario))   # positions: reset(seed)
     expert = get_expert(cfg.suite, ep.scenario)
     obs, _ = env.reset(seed=ep.seed)
     total, done = 0.0, False

@@ -342,9 +342,6 @@ class TrainConfig:
     (Fetch: c changed at 28-65% of held-out steps) and the decoder's closed-loop start weak. Start on
     tuning positions, 3 seeds (docs/results/pretraining.md), β 0.01 → 0: Fetch 0.29 → 0.52 (BC 0.60),
     Walker2d 2,289 → 2,779 (BC 2,490), MT10 0.72 → 0.69 (BC 0.72), ML5 train 1.00 → 1.00."""
-    vae_stickiness: float = 0.0
-    """ρ of a sticky prior p(c_t | c_{t−1}) (c stays with probability ρ) in the VAE's KL term instead of the
-    uniform one, weighted by vae_beta (which must be > 0); 0 = the uniform prior."""
     vae_temp_start: float = 2.0
     """Gumbel-softmax temperature at the start of pretraining (annealed to vae_temp_end)."""
     vae_temp_end: float = 0.5
@@ -433,7 +430,7 @@ class TrainConfig:
         return Algorithm(self.reward_form, self.latent)
 
 
-REMOVED_FIELDS = {"reward_inputs": "state-action"}
+REMOVED_FIELDS = {"reward_inputs": "state-action", "vae_stickiness": 0.0}
 """Options that were measured, lost and removed (docs/findings.md, "Removed options"), with the value that means
 "off": a config.json that has it is read as before; one that set it to anything else is refused by name."""
 LEGACY_FIELDS = ("bc_init", "vae_iters", "vae_lr", "use_posterior", "use_empowerment", "reward_latent")
@@ -549,7 +546,7 @@ RANGES: dict[str, tuple] = {
     "pretrain_lr": POS, "pretrain_window": INT_MIN1, "pretrain_batch_windows": INT_MIN1,
     "pretrain_max_steps": INT_MIN1, "pretrain_min_steps": INT_MIN0, "pretrain_eval_every": INT_MIN1, "pretrain_patience": INT_MIN1,
     "pretrain_heldout": (0, 1, True, False), "vae_temp_steps": INT_MIN0,
-    "vae_beta": NONNEG, "vae_stickiness": (0, 1, True, False), "vae_temp_start": POS, "vae_temp_end": POS,
+    "vae_beta": NONNEG, "vae_temp_start": POS, "vae_temp_end": POS,
     "bc_iters": INT_MIN0, "eval_every": INT_MIN0, "eval_episodes": INT_MIN1, "checkpoint_every": INT_MIN1,
     "rerun_rollout_every": INT_MIN0, "torch_threads": INT_MIN1, "init_log_std": (-20, 2, True, True),
     "sac_lr": POS, "sac_batch": INT_MIN1, "sac_buffer": INT_MIN1, "sac_utd": POS, "sac_warmup_steps": INT_MIN0,
@@ -657,9 +654,6 @@ def validate(cfg: TrainConfig) -> None:
     if cfg.latent != "none" and cfg.latent_dim < 2:
         raise ConfigError(f"--latent {cfg.latent} needs --latent-dim >= 2 (got {cfg.latent_dim}): "
                           f"a posterior over fewer than two sub-tasks infers nothing")
-    if cfg.vae_stickiness > 0 and (cfg.vae_beta <= 0 or cfg.latent_dim < 2):
-        raise ConfigError(f"--vae-stickiness {cfg.vae_stickiness} weighs the VAE's KL to a sticky prior: it needs "
-                          f"--vae-beta > 0 (got {cfg.vae_beta}) and a posterior (--latent-dim >= 2, got {cfg.latent_dim})")
     if cfg.latent == "none" and cfg.latent_dim > 0:
         raise ConfigError(f"--latent-dim {cfg.latent_dim} needs --latent policy or reward: without the "
                           f"posterior Q nothing chooses c (algo {cfg.algo})")

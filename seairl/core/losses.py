@@ -232,32 +232,14 @@ def kl_to_uniform(logits: torch.Tensor) -> torch.Tensor:
     return (logq.exp() * logq).sum(-1) + math.log(logits.shape[-1])
 
 
-def sticky_log_prior(c_prev: torch.Tensor, stickiness: float) -> torch.Tensor:
-    """log p(c_t | c_{t−1}) of a sticky Markov prior: c stays with probability ρ = ``stickiness`` and moves to each
-    other value with (1 − ρ)/(K − 1); uniform where c_{t−1} is unknown (an all-zero row: an episode's first step).
-    ``c_prev`` is one-hot [..., K]; returns [..., K]."""
-    K = c_prev.shape[-1]
-    stay, move = math.log(stickiness), math.log((1.0 - stickiness) / (K - 1))
-    known = c_prev.sum(-1, keepdim=True)
-    return known * (c_prev * stay + (1 - c_prev) * move) + (1 - known) * -math.log(K)
-
-
-def kl_to_prior(logits: torch.Tensor, log_prior: torch.Tensor) -> torch.Tensor:
-    """KL(Q ‖ p) = Σ_c Q(c) (log Q(c) − log p(c)), per row."""
-    logq = torch.log_softmax(logits, -1)
-    return (logq.exp() * (logq - log_prior)).sum(-1)
-
-
 def vae_loss(decoder_log_prob: torch.Tensor, posterior_logits: torch.Tensor, beta: float,
-             mask: torch.Tensor | None = None, log_prior: torch.Tensor | None = None) -> torch.Tensor:
-    """Posterior pretraining (Alg. 1 line 2): −log π(a|s,c) + β KL(Q(c|s,a_prev,c_prev) ‖ p).
+             mask: torch.Tensor | None = None) -> torch.Tensor:
+    """Posterior pretraining (Alg. 1 line 2): −log π(a|s,c) + β KL(Q(c|s,a_prev,c_prev) ‖ uniform).
 
-    p is the uniform categorical by default — the paper writes the prior as N(0, I); for a categorical c the
-    matching prior is the uniform categorical (docs/method.md) — or ``log_prior`` [..., K] per row, e.g. the sticky
-    p(c_t | c_{t−1}) of :func:`sticky_log_prior`. ``mask`` averages over valid (unpadded) steps.
+    The paper writes the prior as N(0, I); for a categorical c the matching prior is the
+    uniform categorical (docs/method.md). ``mask`` averages over valid (unpadded) steps.
     """
-    kl = kl_to_uniform(posterior_logits) if log_prior is None else kl_to_prior(posterior_logits, log_prior)
-    per_step = -decoder_log_prob + beta * kl
+    per_step = -decoder_log_prob + beta * kl_to_uniform(posterior_logits)
     if mask is None:
         return per_step.mean()
     return (per_step * mask).sum() / mask.sum().clamp_min(1.0)

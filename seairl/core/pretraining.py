@@ -50,7 +50,7 @@ import torch
 import torch.nn.functional as F
 from tqdm.auto import tqdm
 
-from .losses import sticky_log_prior, vae_loss
+from .losses import vae_loss
 from .networks import gumbel_softmax
 from .posterior import pad_episodes
 
@@ -122,10 +122,8 @@ def pretrain_policy(policy, posterior, feats: torch.Tensor, actions: torch.Tenso
                     batch_windows: int = 128, max_steps: int = 10_000, min_steps: int = 0, eval_every: int = 100,
                     patience: int = 8, heldout: float = 0.1, beta: float = 0.01,
                     temp_start: float = 2.0, temp_end: float = 0.5, temp_steps: int = 1000,
-                    prev_action: str = "policy", stickiness: float = 0.0, seed: int = 0, progress: bool = True,
-                    log=None) -> dict:
-    """Fit π (and Q, when given) to the demonstrations; see the module docstring. ``stickiness`` ρ > 0 replaces
-    the KL's uniform prior by the sticky p(c_t | c_{t−1}) (:func:`seairl.core.losses.sticky_log_prior`).
+                    prev_action: str = "policy", seed: int = 0, progress: bool = True, log=None) -> dict:
+    """Fit π (and Q, when given) to the demonstrations; see the module docstring.
 
     Returns a summary: steps, best_step, stopped ("patience" / "max_steps"), seconds,
     heldout_neg_log_pi (best, with log-std of the fit), train/held-out episode counts,
@@ -187,19 +185,16 @@ def pretrain_policy(policy, posterior, feats: torch.Tensor, actions: torch.Tenso
         else:
             temp = temperature(step)
             c_prev, a_prev = ctx_c[e, t_start], ctx_a[e, t_start]
-            logps, logits_all, priors = [], [], []
+            logps, logits_all = [], []
             for j in range(W):
                 logits = posterior(s[:, j], a_prev, c_prev)
-                if stickiness > 0:
-                    priors.append(sticky_log_prior(c_prev.detach(), stickiness))
                 c = _st_gumbel(logits, temp, g)
                 mu = policy.mean_net(torch.cat([s[:, j], c], -1))
                 logps.append(policy.log_prob_of_mean(a[:, j], mu))
                 logits_all.append(logits)
                 a_prev = a[:, j] if prev_action == "expert" else policy.to_action(mu).detach()
                 c_prev = c
-            loss = vae_loss(torch.stack(logps, 1), torch.stack(logits_all, 1), beta, m,
-                            torch.stack(priors, 1) if priors else None)
+            loss = vae_loss(torch.stack(logps, 1), torch.stack(logits_all, 1), beta, m)
         opt.zero_grad()
         loss.backward()
         torch.nn.utils.clip_grad_norm_(params, 5.0)
@@ -324,7 +319,7 @@ def initialise(models, demos, cfg, generator: torch.Generator, progress: bool = 
             max_steps=cfg.pretrain_max_steps, min_steps=cfg.pretrain_min_steps, eval_every=cfg.pretrain_eval_every,
             patience=cfg.pretrain_patience, heldout=cfg.pretrain_heldout, beta=cfg.vae_beta,
             temp_start=cfg.vae_temp_start, temp_end=cfg.vae_temp_end, temp_steps=cfg.vae_temp_steps,
-            prev_action=cfg.vae_prev_action, stickiness=cfg.vae_stickiness, seed=cfg.seed, progress=progress)
+            prev_action=cfg.vae_prev_action, seed=cfg.seed, progress=progress)
         neg_log_pi = summary["heldout_neg_log_pi"]
         if cfg.init == "scratch":          # Alg. 1: Q pretrained, π initialised afresh
             m.policy.load_state_dict(init_state)
