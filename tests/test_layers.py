@@ -74,3 +74,21 @@ def test_the_data_readers_share_the_format_module_and_do_not_import_each_other()
         assert "demos" not in mods, name
     tree = ast.parse((data / "dataset.py").read_text())
     assert not [n for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.level >= 1]
+
+
+def test_no_workbench_module_shadows_an_installed_package():
+    """`streamlit run workbench/app.py` puts workbench/ first on sys.path: a module there named like an installed
+    package (workbench/watchdog.py once hid Streamlit's file watcher `watchdog`, and no page ever ran) breaks it."""
+    import importlib.util
+    import sys
+    from pathlib import Path
+    wb = Path(__file__).resolve().parent.parent / "workbench"
+    names = {p.stem for p in wb.glob("*.py")} | {p.name for p in wb.iterdir() if (p / "__init__.py").exists()}
+    saved = sys.path[:]
+    try:
+        sys.path[:] = [p for p in sys.path if Path(p or ".").resolve() != wb]
+        clash = [n for n in sorted(names - {"__init__"}) if n not in sys.modules.get("workbench", sys).__dict__
+                 and importlib.util.find_spec(n) is not None and "workbench" not in str(importlib.util.find_spec(n).origin)]
+    finally:
+        sys.path[:] = saved
+    assert not clash, f"workbench/ modules named like installed packages: {clash}"

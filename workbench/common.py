@@ -226,14 +226,14 @@ def launch_background(key: str, cmd: list[str], ready_text: str, timeout: float 
 
 
 def start_watchdog(proc, urls, cleanup=()):
-    """:mod:`workbench.watchdog` for ``proc``'s group, watching every port in ``urls`` (a browser showing the viewer
+    """:mod:`workbench.idle_stop` for ``proc``'s group, watching every port in ``urls`` (a browser showing the viewer
     holds a connection to one of them): the viewer stops on its own once no browser has been connected for
     ``SEAIRL_VIEWER_IDLE_S`` seconds (3 minutes), even if the workbench itself is gone."""
     import re
     import subprocess
     import sys
     ports = sorted({int(p) for p in re.findall(r"127\.0\.0\.1:(\d+)", " ".join(urls))})
-    args = [sys.executable, "-m", "workbench.watchdog", "--pgid", str(proc.pid)]
+    args = [sys.executable, "-m", "workbench.idle_stop", "--pgid", str(proc.pid)]
     for p in ports:
         args += ["--port", str(p)]
     for f in cleanup:

@@ -1,4 +1,4 @@
-"""workbench.watchdog: a viewer with no browser connected stops on its own; one with a browser keeps running."""
+"""workbench.idle_stop: a viewer with no browser connected stops on its own; one with a browser keeps running."""
 import os
 import signal
 import socket
@@ -44,7 +44,7 @@ def test_a_server_stops_once_no_client_is_connected_for_the_idle_limit(tmp_path)
     try:
         _wait_listening(port)
         client = socket.create_connection(("127.0.0.1", port))      # a browser holding its connection open
-        watchdog = subprocess.Popen([sys.executable, "-m", "workbench.watchdog", "--pgid", str(server.pid),
+        watchdog = subprocess.Popen([sys.executable, "-m", "workbench.idle_stop", "--pgid", str(server.pid),
                                      "--port", str(port), "--idle", "3", "--cleanup", str(junk)], cwd=ROOT)
         time.sleep(6)                                               # twice the idle limit, connected all along
         assert server.poll() is None and watchdog.poll() is None
@@ -63,7 +63,7 @@ def test_the_watchdog_exits_when_its_viewer_is_stopped_by_the_workbench(tmp_path
     server = subprocess.Popen([sys.executable, "-m", "http.server", str(port), "--bind", "127.0.0.1"], cwd=tmp_path,
                               start_new_session=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     _wait_listening(port)
-    watchdog = subprocess.Popen([sys.executable, "-m", "workbench.watchdog", "--pgid", str(server.pid),
+    watchdog = subprocess.Popen([sys.executable, "-m", "workbench.idle_stop", "--pgid", str(server.pid),
                                  "--port", str(port), "--idle", "600"], cwd=ROOT)
     time.sleep(1)
     os.killpg(server.pid, signal.SIGTERM)

@@ -1,4 +1,4 @@
-"""Stop a viewer nobody is looking at: ``python -m workbench.watchdog --pgid G --port P [--port P2] --idle S``.
+"""Stop a viewer nobody is looking at: ``python -m workbench.idle_stop --pgid G --port P [--port P2] --idle S``.
 
 The workbench starts one next to every viewer it launches (viser, the Rerun web viewer). Every few seconds it
 counts the established TCP connections to the viewer's ports (a browser that shows viser holds its websocket; one
