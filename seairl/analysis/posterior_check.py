@@ -82,18 +82,12 @@ def floors(obs: np.ndarray, action: np.ndarray, phase: np.ndarray, scenario: np.
 
 def expert_latents(models, cfg):
     """(the session's demonstrations restricted to its scenarios, c [N] along their episodes)."""
-    import torch
-
-    from ..core.posterior import infer_latents
+    from ..core.adversarial import ExpertTransitions
     from ..data.demos import load_training_demos
     from ..envs import session_suite
     scenarios = session_suite(cfg).resolve_scenarios(cfg.scenarios or None)
     d = load_training_demos(cfg.demos, cfg.suite, scenarios)
-    if models.posterior is None:
-        return d, np.zeros(len(d), np.int64)
-    s = models.norm.features(torch.as_tensor(d.obs))
-    c, _, _ = infer_latents(models.posterior, s, torch.as_tensor(d.action), d.episode_slices())
-    return d, c.numpy()
+    return d, ExpertTransitions.label(models, d, cfg.absorbing).c.numpy()     # the trainer's own pseudo-labels
 
 
 def check(c, phase, scenario, episode, obs, action, K: int, seed: int = 0) -> dict:

@@ -267,10 +267,25 @@ def short_train_help(base) -> str:
     return "\n".join(lines) + "\n"
 
 
+def _pop_int(rest: list[str], flag: str, what: str) -> tuple[int | None, list[str]]:
+    """``flag N`` taken out of ``rest`` (None where absent), ``N`` range-checked >= 0; a missing or non-integer
+    value is a :class:`ConfigError` saying it needs ``what``."""
+    from seairl.core.config import ConfigError, check_range
+    if flag not in rest:
+        return None, rest
+    j = rest.index(flag)
+    try:
+        value = int(rest[j + 1])
+    except (IndexError, ValueError):
+        raise ConfigError(f"{flag} needs {what} (got {rest[j + 1] if j + 1 < len(rest) else 'nothing'!r})")
+    check_range(flag[2:].replace("-", "_"), value, 0)
+    return value, rest[:j] + rest[j + 2:]
+
+
 def train_cli(argv: list[str]) -> None:
     """``seairl train --algo {gail,digail,eairl,seairl,bc} --suite S --seed N --steps N --session NAME
     [--overwrite]`` or ``seairl train --resume SESSION [--steps N]``."""
-    from seairl.core.config import (PRESETS, ConfigError, TrainConfig, check_learner_options, check_range,
+    from seairl.core.config import (PRESETS, ConfigError, TrainConfig, check_learner_options,
                                     preset_defaults)
 
     if "--resume" in argv:
@@ -281,25 +296,8 @@ def train_cli(argv: list[str]) -> None:
         rest = argv[:i] + argv[i + 2:]
         fresh_buffer = "--fresh-buffer" in rest
         rest = [a for a in rest if a != "--fresh-buffer"]
-        from_checkpoint = None
-        if "--from-checkpoint" in rest:
-            j = rest.index("--from-checkpoint")
-            try:
-                from_checkpoint = int(rest[j + 1])
-            except (IndexError, ValueError):
-                raise ConfigError(f"--from-checkpoint needs an iteration number, e.g. 40 for ckpt-000040.pt (got "
-                                  f"{rest[j + 1] if j + 1 < len(rest) else 'nothing'!r})")
-            check_range("from_checkpoint", from_checkpoint, 0)
-            rest = rest[:j] + rest[j + 2:]
-        steps = None
-        if "--steps" in rest:
-            j = rest.index("--steps")
-            try:
-                steps = int(rest[j + 1])
-            except (IndexError, ValueError):
-                raise ConfigError(f"--steps needs a whole number (got {rest[j + 1] if j + 1 < len(rest) else 'nothing'!r})")
-            check_range("steps", steps, 0)
-            rest = rest[:j] + rest[j + 2:]
+        from_checkpoint, rest = _pop_int(rest, "--from-checkpoint", "an iteration number, e.g. 40 for ckpt-000040.pt")
+        steps, rest = _pop_int(rest, "--steps", "a whole number")
         if rest:
             raise ConfigError(f"with --resume only --steps, --fresh-buffer and --from-checkpoint may be given (got {' '.join(rest)}); the rest "
                               f"comes from {session / 'config.json'}")
