@@ -22,6 +22,9 @@ hashed): ``equivalence-<canary>.json`` where one was recorded for this platform,
 whose numbers are trusted (one that passed on another platform), with the configs of the original::
 
     PYTHONPATH=<checkout of that commit> python tests/test_equivalence.py --record-platform
+
+A case added later is recorded into this platform's reference, the others kept, with
+``python -m tests.test_equivalence --record-new-cases`` (before the change it is to pin).
 """
 from __future__ import annotations
 
@@ -37,7 +40,9 @@ import numpy as np
 REFERENCE = Path(__file__).parent / "data" / "equivalence.json"
 RTOL, ATOL = 1e-5, 1e-6
 CASES = [("gail", "hopper"), ("digail", "hopper"), ("eairl", "hopper"), ("seairl", "hopper"),
-         ("seairl", "ml5")]
+         ("seairl", "ml5"), ("seairl", "hopper", "sac"), ("seairl", "ml5", "sac")]
+"""(algo, suite[, learner]); a case's key is ``algo-suite[-learner]``. The SAC cases (added 2026-12-23 for issue 51,
+before the learner interface was unified) run four iterations of 2 envs × 32 steps, updating from the second."""
 SKIP_KEYS = ("wall_time", "time/", "reward/env_mean", "reward/absorbing_r_hat")   # diagnostics added after the reference
 ML5_SCENARIOS = ("door-unlock-v3",)
 
@@ -70,8 +75,14 @@ def reference_path() -> Path:
     return own if own.exists() else REFERENCE
 
 
-def _config(algo, suite, demos, sessions):
+def _config(algo, suite, demos, sessions, learner="ppo"):
     from seairl.core.config import preset
+    if learner == "sac":
+        return preset(algo, suite=suite, seed=0, learner="sac", steps=4 * 2 * 32, num_envs=2, rollout_steps=32,
+                      sac_warmup_steps=64, sac_batch=32, sac_utd=0.5, disc_batch=32, disc_updates=2,
+                      inverse_model_updates=2, pretrain_max_steps=4, pretrain_eval_every=2, eval_episodes=1,
+                      eval_every=2, checkpoint_every=2, torch_threads=1, demos=str(demos), sessions_dir=str(sessions),
+                      session=f"{algo}-{suite}-sac", scenarios=ML5_SCENARIOS if suite == "ml5" else ())
     return preset(algo, suite=suite, seed=0, steps=2 * 2 * 128, num_envs=2, rollout_steps=128,
                   minibatch_size=64, ppo_epochs=2, disc_updates=2, inverse_model_updates=2,
                   pretrain_max_steps=4, pretrain_eval_every=2, eval_episodes=1, eval_every=1,
@@ -96,7 +107,7 @@ def _demos(suite, tmp):
     return path
 
 
-def run_case(algo, suite, tmp, cfg_dict=None) -> dict:
+def run_case(algo, suite, tmp, cfg_dict=None, learner="ppo") -> dict:
     """One case's numbers: metrics rows, evaluation rows, the final reward scale and (ML5 SEAIRL)
     a transfer run's metrics and one LearnedReward step."""
     import torch
@@ -108,7 +119,7 @@ def run_case(algo, suite, tmp, cfg_dict=None) -> dict:
     torch.set_num_threads(1)
     demos, sessions = _demos(suite, tmp), Path(tmp) / "sessions"
     if cfg_dict is None:
-        cfg = _config(algo, suite, demos, sessions)
+        cfg = _config(algo, suite, demos, sessions, learner)
     else:
         cfg = TrainConfig.from_dict({**cfg_dict, "demos": str(demos), "sessions_dir": str(sessions)})
     tr = Trainer(cfg, progress=False)
@@ -122,8 +133,13 @@ def run_case(algo, suite, tmp, cfg_dict=None) -> dict:
         from seairl.envs import get_suite
         from seairl.training.learned_reward import LearnedReward
         from seairl.training.transfer import transfer
-        transfer(root, steps=256, init="phase1", seed=0, eval_every=0, eval_episodes=1, progress=False)
-        out["transfer"] = _clean(read_table(root / "transfer" / "phase1", "metrics").to_dict("records"))
+        if tr.cfg.learner == "sac":     # SAC in the transfer phase, from the SAC session's critics
+            transfer(root, steps=256, init="phase1", seed=0, eval_every=0, eval_episodes=1, progress=False,
+                     learner="sac", sac_set=("sac_warmup_steps=64", "sac_batch=32", "sac_utd=0.5"), name="sac-phase1")
+            out["transfer"] = _clean(read_table(root / "transfer" / "sac-phase1", "metrics").to_dict("records"))
+        else:
+            transfer(root, steps=256, init="phase1", seed=0, eval_every=0, eval_episodes=1, progress=False)
+            out["transfer"] = _clean(read_table(root / "transfer" / "phase1", "metrics").to_dict("records"))
         env = LearnedReward.from_session(root, env=get_suite("ml5").make_env(transfer=True, seed=0))
         env.reset(seed=0)
         rs = []
@@ -153,8 +169,12 @@ def _compare(got, want, where=""):
         assert got == want, (where, got, want)
 
 
+def _key(case) -> str:
+    return "-".join(case)
+
+
 def _cases():
-    return [f"{a}-{s}" for a, s in CASES]
+    return [_key(c) for c in CASES]
 
 
 def test_every_preset_matches_the_recorded_reference(tmp_path):
@@ -164,13 +184,19 @@ def test_every_preset_matches_the_recorded_reference(tmp_path):
     path = reference_path()
     print(f"equivalence reference: {path.name} (platform canary {platform_canary()})")
     ref = json.loads(path.read_text())
-    assert sorted(ref) == sorted(_cases())
-    for algo, suite in CASES:
-        want = ref[f"{algo}-{suite}"]
-        got = run_case(algo, suite, tmp_path, cfg_dict=want["config"])
+    assert set(ref) <= set(_cases()), sorted(set(ref) - set(_cases()))
+    missing = sorted(set(_cases()) - set(ref))
+    # the original machine's reference predates the SAC cases; every platform reference recorded since has all
+    assert not missing or path == REFERENCE, f"{path.name} lacks cases {missing}"
+    for case in CASES:
+        if _key(case) in missing:
+            print(f"{_key(case)}: not in {path.name} (recorded before the case existed)")
+            continue
+        want = ref[_key(case)]
+        got = run_case(*case[:2], tmp_path, cfg_dict=want["config"])
         got = json.loads(json.dumps(got))           # the same float/None round trip as the reference
         _compare({k: v for k, v in got.items() if k != "config"},
-                 {k: v for k, v in want.items() if k != "config"}, f"{algo}-{suite}")
+                 {k: v for k, v in want.items() if k != "config"}, _key(case))
 
 
 def record() -> None:
@@ -179,8 +205,8 @@ def record() -> None:
     os.environ["SEAIRL_RERUN"] = "off"
     ref = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for algo, suite in CASES:
-            ref[f"{algo}-{suite}"] = run_case(algo, suite, tmp)
+        for case in CASES:
+            ref[_key(case)] = run_case(*case[:2], tmp, learner=case[2] if len(case) > 2 else "ppo")
     REFERENCE.parent.mkdir(parents=True, exist_ok=True)
     REFERENCE.write_text(json.dumps(ref, indent=1, sort_keys=True) + "\n")
     print(f"wrote {REFERENCE}")
@@ -195,15 +221,35 @@ def record_platform() -> None:
     original = json.loads(REFERENCE.read_text())
     ref = {}
     with tempfile.TemporaryDirectory() as tmp:
-        for algo, suite in CASES:
-            ref[f"{algo}-{suite}"] = run_case(algo, suite, tmp, cfg_dict=original[f"{algo}-{suite}"]["config"])
+        for case in CASES:
+            ref[_key(case)] = run_case(*case[:2], tmp, cfg_dict=original.get(_key(case), {}).get("config"),
+                                       learner=case[2] if len(case) > 2 else "ppo")
     out = REFERENCE.with_name(f"equivalence-{platform_canary()}.json")
     out.write_text(json.dumps(ref, indent=1, sort_keys=True) + "\n")
     print(f"wrote {out}")
 
 
+def record_new_cases() -> None:
+    """Add the cases this platform's reference lacks (recorded with the current code), keeping the others."""
+    import tempfile
+    import torch
+    os.environ["SEAIRL_RERUN"] = "off"
+    torch.set_num_threads(1)
+    path = reference_path()
+    ref = json.loads(path.read_text())
+    with tempfile.TemporaryDirectory() as tmp:
+        for case in CASES:
+            if _key(case) not in ref:
+                ref[_key(case)] = run_case(*case[:2], tmp, learner=case[2] if len(case) > 2 else "ppo")
+                print(f"recorded {_key(case)}")
+    path.write_text(json.dumps(ref, indent=1, sort_keys=True) + "\n")
+    print(f"wrote {path}")
+
+
 if __name__ == "__main__":
-    if "--record-platform" in sys.argv:
+    if "--record-new-cases" in sys.argv:
+        record_new_cases()
+    elif "--record-platform" in sys.argv:
         record_platform()
     elif "--record" in sys.argv:
         record()
