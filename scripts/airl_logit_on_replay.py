@@ -95,7 +95,7 @@ def refit(tr: Trainer, weight: float, iters: int) -> float:
     disc, sac = Discriminator(tr.reward, cfg, torch.Generator().manual_seed(1)), tr.learner
     for i in range(iters):
         rows = sac.sample(cfg.disc_updates * cfg.disc_batch, log_pi=True, newest=cfg.sac_disc_window)
-        st = disc.update(sac.discriminator_rows(rows), tr.expert, i)
+        st = disc.update(sac.discriminator_view(rows), tr.expert, i)
     return st["losses/discriminator"]
 
 

@@ -1,18 +1,18 @@
-"""The learner as a part: PPO behind a small interface, shared by the adversarial trainer and the
-transfer phase.
+"""The on-policy learner of the paper (Alg. 1): PPO behind the learner interface
+(:class:`seairl.core.learners.Learner`, shared with :class:`seairl.core.sac.SAC`).
 
 A learner turns what the reward says about collected transitions into policy updates; it knows
-nothing of the discriminator, the potential or the posterior. The trainer's loop is
+nothing of the discriminator, the potential or the posterior. The trainer's loop, for every learner:
 
-    batch = collect(learner.rollout_steps)            # c ~ Q, a ~ π (seairl.core.rollout)
-    ... update Ω, Φ, r_ξ ...
-    r = reward.policy_reward(...)                     # seairl.core.reward: r̂ / σ + absorbing tail
-    stats = learner.update(LearnerBatch(..., reward=r, ...), extra_loss)
-    checkpoint["..."] = learner.state_dict()          # load_state_dict on resume
+    learner.observe(rows)                             # the rollout's flat rows (seairl.core.rollout)
+    D = learner.reward_rows(rows, log_pi)             # PPO: the rollout itself
+    ... update Ω, Φ, r_ξ on D ...
+    P = learner.policy_rows(rows)                     # PPO: the rollout itself
+    r = reward.policy_reward(P)                       # seairl.core.reward: r̂ / σ + absorbing tail
+    stats = learner.update(P, r, extra_loss)
 
-:class:`PPO` is the on-policy learner of the paper (Alg. 1): GAE(λ) on the rollout, then clipped-
-surrogate epochs with the value loss and the entropy bonus λ_h H(π). A second learner (an off-policy
-one with a replay buffer) implements the same four members.
+:class:`PPO`: GAE(λ) on the rollout, then clipped-surrogate epochs with the value loss and the
+entropy bonus λ_h H(π).
 """
 from __future__ import annotations
 
@@ -48,16 +48,72 @@ class LearnerBatch:
 class PPO:
     """PPO on π_θ(a|s,c) and V(s,c) with one Adam over both (``cfg.lr``); ``generator`` shuffles the
     minibatches. Checkpoint state: ``{"opt_policy": Adam state}`` (the key older checkpoints hold)."""
+    squash = False          # π is the unsquashed Gaussian
+    keeps_replay = False    # nothing beside the checkpoint
+    ready = True            # updates after every rollout
 
     def __init__(self, policy, value, cfg, generator: torch.Generator, lr: float | None = None):
         self.policy, self.value, self.cfg, self.generator = policy, value, cfg, generator
         self.opt = torch.optim.Adam(list(policy.parameters()) + list(value.parameters()),
                                     lr=cfg.lr if lr is None else lr, fused=True)
 
+    @classmethod
+    def build(cls, cfg, models, policy, generator: torch.Generator, *, value=None, **_) -> "PPO":
+        """The factory's constructor (:func:`seairl.core.learners.make_learner`): V is ``value`` or the session's."""
+        return cls(policy, models.value if value is None else value, cfg, generator)
+
     @property
     def rollout_steps(self) -> int:
         """Environment steps per env collected before each update (on-policy: one rollout)."""
         return self.cfg.rollout_steps
+
+    # ------------------------------------------------------------------ the learner interface
+    def observe(self, rows: dict) -> None:
+        """On-policy: nothing is kept beyond the rollout being learned from."""
+
+    def stats(self) -> dict:
+        return {}
+
+    def reward_rows(self, rows: dict, log_pi: bool = True) -> dict:
+        """The rows the reward nets learn from: the rollout itself (its ``logp`` is the collecting π's, the current one)."""
+        return rows
+
+    def discriminator_view(self, rows: dict) -> dict:
+        """The reward rows as the discriminator reads them: unchanged."""
+        return rows
+
+    def policy_rows(self, rows: dict) -> dict:
+        """The rows the policy learns from: the rollout itself (whatever the reward updates left in it, e.g. ``phi``)."""
+        return rows
+
+    def replay_state(self, iteration: int) -> None:
+        return None
+
+    def load_replay_state(self, st: dict) -> None:
+        raise ValueError("PPO keeps no replay buffer")
+
+    def update(self, rows, reward: torch.Tensor | None = None,
+               extra_loss: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = None,
+               policy_frozen: bool = False) -> dict:
+        """GAE, then ``cfg.ppo_epochs`` epochs of :func:`ppo_update` on a rollout: flat time-major
+        ``rows`` (``s``, ``c1h``, ``a``, ``logp``, ``value``, ``terminal``, ``end`` and ``s_next``/``cn1h``
+        or ``v_next``; :meth:`seairl.core.rollout.Batch.rows`) with ``reward`` their r_learn, or a
+        :class:`LearnerBatch`. ``extra_loss(idx, log_prob)`` is added to each minibatch's loss (e.g.
+        λ_I l_I). ``policy_frozen``: fit V only (the discriminator's warm-up). Returns the last
+        minibatch's losses (tensors)."""
+        b = rows if isinstance(rows, LearnerBatch) else self.batch(rows, reward)
+        return self._update(b, extra_loss, policy_frozen)
+
+    def batch(self, rows: dict, reward: torch.Tensor) -> LearnerBatch:
+        """Flat rows of ``T = rollout_steps`` steps of N environments (time-major) as a :class:`LearnerBatch`."""
+        T = self.rollout_steps
+        n = len(rows["s"])
+        if n % T:
+            raise ValueError(f"PPO learns from whole rollouts of {T} steps per environment; got {n} rows")
+        tn = lambda x: None if x is None else x.reshape(T, n // T)
+        return LearnerBatch(rows["s"], rows["c1h"], rows["a"], rows["logp"], tn(reward), tn(rows["value"]),
+                            tn(rows["terminal"]), tn(rows["end"]), s_next=rows.get("s_next"), cn1h=rows.get("cn1h"),
+                            v_next=tn(rows.get("v_next")))
 
     def advantages(self, b: LearnerBatch) -> tuple[torch.Tensor, torch.Tensor]:
         """GAE(γ, λ) over the [T, N] rollout (:func:`seairl.core.losses.gae`); returns flat (A, returns)."""
@@ -68,11 +124,7 @@ class PPO:
         n = b.s.shape[0]
         return adv.reshape(n), ret.reshape(n)
 
-    def update(self, b: LearnerBatch, extra_loss: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = None,
-               policy_frozen: bool = False) -> dict:
-        """GAE, then ``cfg.ppo_epochs`` epochs of :func:`ppo_update` (``extra_loss(idx, log_prob)`` is
-        added to each minibatch's loss, e.g. λ_I l_I). ``policy_frozen``: fit V only (the
-        discriminator's warm-up). Returns the last minibatch's losses (tensors)."""
+    def _update(self, b: LearnerBatch, extra_loss, policy_frozen: bool) -> dict:
         adv, ret = self.advantages(b)
         if policy_frozen:
             for _ in range(self.cfg.ppo_epochs):

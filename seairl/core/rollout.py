@@ -180,9 +180,10 @@ class Batch:
 
     def rows(self, models) -> dict:
         """Flat rows ``[T·N, ·]`` of the rollout, with one-hot ``c1h``/``cn1h`` and ``n``: what the
-        discriminator, Ω/Φ and the learner's reward read (:mod:`seairl.core.adversarial`)."""
-        f = {k: self.flat(getattr(self, k)) for k in ("s", "a", "c", "s_next", "c_next", "terminal", "log_q",
-                                                      "logp", "steps_left", "scenario", "env_reward")}
+        discriminator, Ω/Φ, the learner's reward (:mod:`seairl.core.adversarial`) and the learner
+        (:meth:`seairl.core.learners.Learner.observe`) read."""
+        f = {k: self.flat(getattr(self, k)) for k in ("s", "a", "c", "s_next", "c_next", "terminal", "end", "log_q",
+                                                      "logp", "value", "steps_left", "scenario", "env_reward")}
         f["c1h"], f["cn1h"] = models.one_hot(f["c"]), models.one_hot(f["c_next"])
         f["n"] = self.T * self.N
         return f

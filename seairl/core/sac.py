@@ -1,10 +1,10 @@
 """The off-policy learner: soft actor-critic (Haarnoja et al. 2018) on a replay buffer, DAC-style
 (Kostrikov et al. 2019), for every preset (``--learner sac``).
 
-The same four members as :class:`seairl.core.ppo.PPO` (``rollout_steps``, ``update``,
-``state_dict``, ``load_state_dict``), plus the replay buffer the trainer fills (:meth:`SAC.observe`)
-and samples for the reward's own updates (:meth:`SAC.sample`: the discriminator, Ω and Φ learn on
-replayed policy transitions vs the expert's, as in DAC). Per gradient step on a minibatch of the
+The learner interface of :class:`seairl.core.ppo.PPO` (:class:`seairl.core.learners.Learner`): rollouts join
+the replay buffer (:meth:`SAC.observe`); the reward's own updates learn on replayed policy transitions vs the
+expert's, as in DAC (:meth:`SAC.reward_rows`), and the policy on other replayed minibatches
+(:meth:`SAC.policy_rows`). Per gradient step on a minibatch of the
 buffer (rewards recomputed by the caller with the *current* r_ξ, Φ, Φ':
 :meth:`seairl.core.reward.Reward.policy_reward`, absorbing tail included):
 
@@ -155,6 +155,8 @@ class SAC:
     ``cfg.sac_actor_lr or cfg.sac_lr`` for the actor; ``generator`` draws minibatches and noise.
     Checkpoint state: ``{"sac": {critic, critic_target, log_alpha, optimisers}}``; the buffer is
     written beside the checkpoint (:meth:`buffer_state`)."""
+    squash = True           # π is tanh-squashed (a ∈ [−1, 1])
+    keeps_replay = True     # the buffer is written beside every checkpoint
 
     def __init__(self, policy, models, cfg, generator: torch.Generator, buffer_keys: dict | None = None):
         """``buffer_keys``: what a replayed transition holds (name → dtype; default :data:`BUFFER_KEYS`,
@@ -175,6 +177,15 @@ class SAC:
         self.buffer = ReplayBuffer(cfg.sac_buffer, buffer_keys)
         if not policy.squash:
             raise ValueError("SAC needs the squashed policy (Models of a --learner sac config)")
+
+    @classmethod
+    def build(cls, cfg, models, policy, generator: torch.Generator, *, action_box=None, buffer_keys=None,
+              **_) -> "SAC":
+        """The factory's constructor (:func:`seairl.core.learners.make_learner`); ``action_box()`` gives the
+        environment's (low, high), refused unless [−1, 1]."""
+        if action_box is not None:
+            cls.check_action_box(*action_box())
+        return cls(policy, models, cfg, generator, buffer_keys=buffer_keys)
 
     @staticmethod
     def check_action_box(low, high) -> None:
@@ -223,7 +234,26 @@ class SAC:
                 rows["logp"] = self.policy.log_prob(rows["a"], rows["s"], rows["c1h"])
         return rows
 
-    def discriminator_rows(self, rows: dict) -> dict:
+    def stats(self) -> dict:
+        return {"sac/buffer": len(self.buffer)}
+
+    def reward_rows(self, rows: dict, log_pi: bool = True) -> dict:
+        """The rows the reward nets learn from: ``disc_updates × disc_batch`` replayed transitions (the
+        newest ``sac_disc_window`` only, if set), with the current π's ``logp`` if ``log_pi``; ``rows``
+        (the new rollout) are in the buffer already."""
+        return self.sample(self.cfg.disc_updates * self.cfg.disc_batch, log_pi=log_pi, newest=self.cfg.sac_disc_window)
+
+    def policy_rows(self, rows: dict) -> dict:
+        """The rows the policy learns from: ``sac_utd × len(rows)`` minibatches of ``sac_batch`` replayed transitions."""
+        return self.sample(self.updates_per_iteration(len(rows["s"])) * self.cfg.sac_batch, log_pi=False)
+
+    def replay_state(self, iteration: int) -> dict:
+        return self.buffer_state(iteration)
+
+    def load_replay_state(self, st: dict) -> None:
+        self.load_buffer_state(st)
+
+    def discriminator_view(self, rows: dict) -> dict:
         """``rows`` (of :meth:`sample`) as the discriminator reads them: with ``sac_disc_log_pi``
         behaviour, ``logp`` is the collecting π's (``logp_behaviour``); otherwise the rows unchanged."""
         return {**rows, "logp": rows["logp_behaviour"]} if self.cfg.sac_disc_log_pi == "behaviour" else rows

@@ -9,15 +9,16 @@ Per iteration of :meth:`Trainer.train` (Alg. 1), each step a part that fits on a
    (:class:`seairl.core.adversarial.Discriminator`);
 4. compute the learner's reward with the *updated* reward net
    (:meth:`seairl.core.reward.Reward.policy_reward`: r̂ of Eq. 13, ÷ the running scale σ, plus the
-   absorbing tail) and run the learner (:class:`seairl.core.ppo.PPO`) on it with entropy bonus
-   λ_h H(π), the −λ_I l_I term and the optional behaviour-cloning term;
+   absorbing tail) and run the learner on it with entropy bonus λ_h H(π), the −λ_I l_I term and the
+   optional behaviour-cloning term;
 5. every ``target_sync_every`` iterations copy Φ into Φ';
 
-With ``--learner sac`` steps 2-4 are :meth:`Trainer.update_off_policy` (DAC-style): the rollout (8 envs ×
-32 steps) joins SAC's replay buffer, Ω, Φ and r_ξ learn on replayed transitions, and SAC takes one
-gradient step per new transition on replayed minibatches whose reward the same
-:meth:`~seairl.core.reward.Reward.policy_reward` recomputes with the updated networks
-(:class:`seairl.core.sac.SAC`; its buffer is checkpointed beside the checkpoint).
+Steps 2-4 are :meth:`Trainer.update`, one path for every learner (:class:`seairl.core.learners.Learner`):
+the learner says which rows the reward nets and π learn from. PPO (the paper's): the rollout itself.
+``--learner sac`` (DAC-style): the rollout (8 envs × 32 steps) joins SAC's replay buffer, Ω, Φ and r_ξ
+learn on replayed transitions, and SAC takes one gradient step per new transition on replayed
+minibatches whose reward :meth:`~seairl.core.reward.Reward.policy_reward` recomputes with the updated
+networks (:class:`seairl.core.sac.SAC`; its buffer is checkpointed beside the checkpoint).
 
 Then log the row, evaluate every ``eval_every`` iterations and checkpoint
 (:class:`seairl.training.recorder.SessionRecorder`). Before the first iteration: Alg. 1 line 2
@@ -47,8 +48,7 @@ from ..core.config import TrainConfig, check_range
 from ..data.demos import load_training_demos
 from ..envs import session_suite
 from ..core.models import Models
-from ..core.ppo import PPO, LearnerBatch
-from ..core.sac import SAC
+from ..core.learners import make_learner
 from ..core.pretraining import initialise
 from .recorder import SessionRecorder
 from ..core.reward import Reward
@@ -84,21 +84,22 @@ class Trainer:
         self.models = m = Models(self.obs_dim, self.act_dim, cfg)
         m.norm.fit(torch.as_tensor(self.demos.obs))
         self.reward = Reward(m, cfg)          # r_ξ (shaped by Φ/Φ' for airl), D's logit, r̂ and what PPO sees
-        if cfg.learner == "sac":    # π (squashed), twin critics, temperature, the replay buffer
-            env = self.suite.make_env(self.scenarios[:1])       # its action box, checked before any work
-            try:
-                SAC.check_action_box(env.action_space.low, env.action_space.high)
-            finally:
-                env.close()
-            self.learner = SAC(m.policy, m, cfg, self.gen)
-        else:                       # π, V and their optimiser
-            self.learner = PPO(m.policy, m.value, cfg, self.gen)
+        # π's learner (--learner: PPO with V, or SAC with its critics and replay buffer; seairl.core.learners)
+        self.learner = make_learner(cfg.learner, cfg, m, self.gen, action_box=self._action_box)
         self.discriminator = Discriminator(self.reward, cfg, self.gen)
         self.empowerment = Empowerment(m, cfg, self.gen) if cfg.spec.empowerment else None
         self.collector = Collector(m, self.suite, self.scenarios, cfg, self.rng)
         self.expert: ExpertTransitions | None = None            # labelled by pretrain() (or resume)
         self.bc_loss, self.pretrain_summary = None, None
         self.iteration, self.env_steps, self.wall_time = 0, 0, 0.0
+
+    def _action_box(self) -> tuple:
+        """The environments' action box (low, high), from one environment made and closed."""
+        env = self.suite.make_env(self.scenarios[:1])
+        try:
+            return env.action_space.low, env.action_space.high
+        finally:
+            env.close()
 
     @property
     def metrics(self) -> list[dict]:
@@ -129,33 +130,44 @@ class Trainer:
         return b
 
     def update(self, b: Batch) -> dict:
-        """Steps 2-4 on rollout ``b``: Ω and Φ, r_ξ, then the learner on the policy reward
-        (:meth:`update_off_policy` for ``--learner sac``)."""
-        if self.cfg.learner == "sac":
-            return self.update_off_policy(b)
-        cfg, m, it = self.cfg, self.models, self.iteration
+        """Steps 2-4 on rollout ``b``, for every learner (:class:`seairl.core.learners.Learner`): ``b`` is
+        observed; once the learner is ready, Ω and Φ, then r_ξ, learn on its reward rows (PPO: the
+        rollout; SAC: ``disc_updates`` minibatches of replayed transitions, log π of the current π in the
+        AIRL logit, Eq. 10), the running σ moves with r̂ of the new rollout, and the learner updates on its
+        policy rows (PPO: the rollout; SAC: ``sac_utd`` replayed minibatches per new transition) with
+        r_learn from the updated networks (:meth:`seairl.core.reward.Reward.policy_reward`, the one
+        reward function), the −λ_I l_I term and the optional BC term."""
+        cfg, m, it, learner = self.cfg, self.models, self.iteration, self.learner
         f = b.rows(m)
-        stats: dict = {}
+        learner.observe(f)
+        stats: dict = learner.stats()
+        if not learner.ready:
+            return stats
+        D = learner.reward_rows(f, log_pi=self.empowerment is not None)
         if self.empowerment is not None:
-            stats.update(self.empowerment.update(f, it))
-        stats.update(self.discriminator.update(f, self.expert, it))
-        with torch.no_grad():     # the learner's reward (r̂ / σ + the absorbing tail) with the updated r_ξ
-            rollout = transitions(f)
-            r_hat = self.reward.r_hat(rollout, f.get("phi"))
+            stats.update(self.empowerment.update(D, it))
+        stats.update(self.discriminator.update(learner.discriminator_view(D), self.expert, it))
+        with torch.no_grad():
+            r_hat = self.reward.r_hat(transitions(f), f.get("phi"))       # of the new rollout, updated r_ξ
             stats["reward/r_hat_mean"] = float(r_hat.mean())
-            r_learn = self.reward.policy_reward(rollout, r_hat=r_hat, update_scale=True).view(b.T, b.N)
+            self.reward.update_scale(r_hat)             # σ moves with the new rollout
             stats.update(self.reward_stats())
-            # the absorbing tail is in r_learn, so a terminal step's bootstrap is cut like a real end's
-            batch = LearnerBatch(f["s"], f["c1h"], f["a"], f["logp"], r_learn, b.value, b.terminal, b.end,
-                                 s_next=f["s_next"], cn1h=f["cn1h"])
+            P = learner.policy_rows(f)
+            # the learner's reward (r̂ / σ + the absorbing tail, so a terminal step's bootstrap is cut
+            # like a real end's) with the updated nets; the rollout's own r̂ where P is the rollout
+            r_learn = self.reward.policy_reward(transitions(P), P.get("phi"), r_hat=r_hat if P is f else None)
             stats["reward/log_q_mean"] = float(b.log_q.mean())
-        extra = self.policy_terms(f, self.empowerment is not None, stats)
-        # let the reward catch up first (disc_warmup_iters): π frozen, V fitted
-        ppo = self.learner.update(batch, extra, policy_frozen=it < cfg.disc_warmup_iters)
-        stats.update({"losses/policy": finite("policy", ppo["losses/policy"], it),
-                      "losses/value": finite("value", ppo["losses/value"], it),
-                      "losses/entropy": float(ppo["losses/entropy"].detach()),
-                      "policy/log_std_mean": float(m.policy.log_std.detach().mean())})
+            l_I = self.empowerment is not None and cfg.lambda_I > 0
+            if l_I and "log_omega" not in P:        # replayed rows: Ω's and Φ's terms once, nets fixed from here
+                P["log_omega"] = m.inverse.log_prob(P["a"], P["s"], P["c1h"], P["s_next"])
+                P["phi"] = self.reward.potential_terms(transitions(P))
+        extra = self.policy_terms(P, l_I, stats)
+        # let the reward catch up first (disc_warmup_iters): π frozen, V / the critics fitted
+        out = learner.update(P, r_learn, extra, policy_frozen=it < cfg.disc_warmup_iters)
+        stats.update({"losses/policy": finite("policy", out.pop("losses/policy"), it),
+                      "losses/value": finite("value", out.pop("losses/value"), it),
+                      "losses/entropy": float(out.pop("losses/entropy").detach()),
+                      "policy/log_std_mean": float(m.policy.log_std.detach().mean()), **out})
         stats.update(self.latent_fractions(f))
         return stats
 
@@ -177,49 +189,6 @@ class Trainer:
             return {}
         frac = torch.bincount(f["c"], minlength=K).float() / f["n"]
         return {f"posterior/c{k}_fraction": float(frac[k]) for k in range(K)}
-
-    def update_off_policy(self, b: Batch) -> dict:
-        """Steps 2-4 for ``--learner sac`` (DAC): rollout ``b`` joins the replay buffer; once it holds
-        ``sac_warmup_steps`` transitions, Ω and Φ, then r_ξ, learn on ``disc_updates`` minibatches of
-        replayed transitions (the newest ``sac_disc_window`` only, if set) vs the expert (log π of the
-        current π in the AIRL logit, Eq. 10, or on policy rows the collecting π's: ``sac_disc_log_pi``),
-        the running σ (and absorbing floor) move with r̂ of the new rollout, and SAC takes ``sac_utd``
-        gradient steps per new transition on replayed minibatches (the whole buffer) whose reward is
-        recomputed with the updated networks
-        (:meth:`seairl.core.reward.Reward.policy_reward`, the one reward function)."""
-        cfg, m, it, sac = self.cfg, self.models, self.iteration, self.learner
-        f = b.rows(m)
-        sac.observe(f)
-        stats: dict = {"sac/buffer": len(sac.buffer)}
-        if not sac.ready:
-            return stats
-        D = sac.sample(cfg.disc_updates * cfg.disc_batch, log_pi=self.empowerment is not None,
-                       newest=cfg.sac_disc_window)
-        if self.empowerment is not None:
-            stats.update(self.empowerment.update(D, it))
-        stats.update(self.discriminator.update(sac.discriminator_rows(D), self.expert, it))
-        with torch.no_grad():
-            fresh = transitions(f)
-            r_hat = self.reward.r_hat(fresh)
-            stats["reward/r_hat_mean"] = float(r_hat.mean())
-            self.reward.update_scale(r_hat)          # σ (and the absorbing floor) move with the new rollout
-            stats.update(self.reward_stats())
-            R = sac.sample(sac.updates_per_iteration(f["n"]) * cfg.sac_batch, log_pi=False)
-            replayed = transitions(R)
-            r_learn = self.reward.policy_reward(replayed)
-            stats["reward/log_q_mean"] = float(b.log_q.mean())
-            l_I_term = self.empowerment is not None and cfg.lambda_I > 0
-            if l_I_term:         # Ω and Φ are fixed during SAC's steps: their terms once for all rows
-                R["log_omega"] = m.inverse.log_prob(R["a"], R["s"], R["c1h"], R["s_next"])
-                R["phi"] = self.reward.potential_terms(replayed)
-        extra = self.policy_terms(R, l_I_term, stats)
-        out = sac.update(R, r_learn, extra, policy_frozen=it < cfg.disc_warmup_iters)
-        stats.update({"losses/policy": finite("policy", out.pop("losses/policy"), it),
-                      "losses/value": finite("critic", out.pop("losses/value"), it),
-                      "losses/entropy": float(out.pop("losses/entropy")),
-                      "policy/log_std_mean": float(m.policy.log_std.detach().mean()), **out})
-        stats.update(self.latent_fractions(f))
-        return stats
 
     def reward_stats(self) -> dict:
         """The running σ (``normalize_rewards``) and absorbing floor (``absorbing_floor``) for the metrics."""
@@ -300,11 +269,11 @@ class Trainer:
                 "reward_scale": self.reward.scale, "absorbing_floor": self.reward.floor, "schema_version": 1}
 
     def save(self) -> Path:
-        """The checkpoint (and, for SAC, first the replay buffer of the same iteration beside it)."""
-        if isinstance(self.learner, SAC):
-            self.recorder.writer.save_replay(self.iteration, self.learner.buffer_state(self.iteration))
+        """The checkpoint (and first, for a learner that keeps one, the replay buffer of the same iteration beside it)."""
+        if self.learner.keeps_replay:
+            self.recorder.writer.save_replay(self.iteration, self.learner.replay_state(self.iteration))
         path = self.recorder.save_checkpoint(self.iteration, self.state_dict())
-        if isinstance(self.learner, SAC):
+        if self.learner.keeps_replay:
             self.recorder.writer.prune_replay(self.iteration)
         return path
 
@@ -352,9 +321,9 @@ class Trainer:
                 return tr
             tr.load_state(_resume_state(Path(session_dir), ckpts, from_checkpoint))
             fresh_buffer_used = False
-            if isinstance(tr.learner, SAC):
+            if tr.learner.keeps_replay:
                 try:
-                    tr.learner.load_buffer_state(read_replay(session_dir, tr.iteration))
+                    tr.learner.load_replay_state(read_replay(session_dir, tr.iteration))
                     if cfg.sac_disc_log_pi == "behaviour" and not tr.learner.buffer.has_all("logp"):
                         raise ReplayBufferError(f"the replay buffer {replay_path(session_dir, tr.iteration)} was "
                                                 f"written without the log π of its actions, which "
