@@ -3,12 +3,12 @@ comes from"), from one arm's sessions.
 
     .venv/bin/python scripts/arm_columns.py sessions/bench-sac-eairl-scratch-<arm> [--expert R]
 
-For the sessions of one ``python -m seairl.bench.sac`` run (one sub-folder per seed), reads each
+For the sessions of one ``python experiments/sac_vs_ppo.py`` run (one sub-folder per seed), reads each
 session's ``evals.parquet`` and ``metrics.parquet`` (through the one reading API,
 :func:`seairl.io.sessions.read_table`) and prints:
 
 * the final return per seed (the last evaluation: the final checkpoint's), mean ± std over seeds (the
-  population std, as ``seairl.bench.sac`` reports it), / the expert's return (``--expert``, by default
+  population std, as ``experiments/sac_vs_ppo.py`` reports it), / the expert's return (``--expert``, by default
   :func:`seairl.data.demos.expert_level` of the first session's demonstrations file, as the bench reads it);
 * the mean of every evaluation after the start (env_step > 0: the in-training ones and the final),
   averaged over the seeds;

@@ -77,3 +77,18 @@ def _restore_main_module():
     yield
     if main is not None and sys.modules.get("__main__") is not main:
         sys.modules["__main__"] = main
+
+
+def load_experiment(name: str):
+    """A study script of ``experiments/`` (not a package: each runs as ``python experiments/<name>.py``) as a module."""
+    import importlib.util
+    import sys
+    path = Path(__file__).resolve().parent.parent / "experiments" / f"{name}.py"
+    sys.path.insert(0, str(path.parent))            # its own siblings (_common) import as the script would
+    try:
+        spec = importlib.util.spec_from_file_location(f"experiments_{name}", path)
+        mod = importlib.util.module_from_spec(spec)
+        spec.loader.exec_module(mod)
+    finally:
+        sys.path.remove(str(path.parent))
+    return mod

@@ -33,7 +33,7 @@ def test_columns_hand_computed(tmp_path):
     r = _script().arm_columns(tmp_path, expert=3000.0)
     assert r["final"] == {"eairl-sac-s0": 2500.0, "eairl-sac-s1": 3000.0}
     assert r["final_mean"] == pytest.approx(2750.0)
-    assert r["final_std"] == pytest.approx(250.0)          # the population std, as seairl.bench.sac reports it
+    assert r["final_std"] == pytest.approx(250.0)          # the population std, as experiments/sac_vs_ppo.py reports it
     assert r["final_over_expert"] == pytest.approx(2750 / 3000)
     # the start (env_step 0) is left out: seed 0 (1000 + 40 + 2500) / 3, seed 1 3000, then their mean
     assert r["mean_of_evaluations_after_start"] == pytest.approx(((1000 + 40 + 2500) / 3 + 3000) / 2)

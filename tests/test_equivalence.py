@@ -43,7 +43,8 @@ CASES = [("gail", "hopper"), ("digail", "hopper"), ("eairl", "hopper"), ("seairl
          ("seairl", "ml5"), ("seairl", "hopper", "sac"), ("seairl", "ml5", "sac")]
 """(algo, suite[, learner]); a case's key is ``algo-suite[-learner]``. The SAC cases (added 2026-12-23 for issue 51,
 before the learner interface was unified) run four iterations of 2 envs × 32 steps, updating from the second."""
-SKIP_KEYS = ("wall_time", "time/", "reward/env_mean", "reward/absorbing_r_hat")   # diagnostics added after the reference
+SKIP_KEYS = ("wall_time", "time/", "reward/env_mean", "reward/absorbing_r_hat",   # diagnostics added after the reference
+             "sac/target_entropy")      # a transfer run's constant, logged while --target-entropy existed (removed 2026-12-23)
 ML5_SCENARIOS = ("door-unlock-v3",)
 
 
@@ -156,6 +157,7 @@ def run_case(algo, suite, tmp, cfg_dict=None, learner="ppo") -> dict:
 
 def _compare(got, want, where=""):
     if isinstance(want, dict):
+        want = {k: v for k, v in want.items() if not any(k.startswith(p) for p in SKIP_KEYS)}
         assert set(got) == set(want), (where, sorted(set(got) ^ set(want)))
         for k in want:
             _compare(got[k], want[k], f"{where}/{k}")

@@ -84,7 +84,7 @@ def test_results_keep_only_rows_at_todays_defaults(tmp_path):
 def test_a_field_added_at_its_neutral_value_keeps_the_fingerprint():
     """posterior_hidden (added after rows were committed) changes a row's fingerprint only where it
     changes the networks: empty or equal to ``hidden`` (or no posterior) is the recipe of before; so do
-    the later SAC fields (sac_actor_lr, sac_critic_layernorm) at their defaults."""
+    the later SAC fields (sac_cql_weight, sac_cql_samples) at their defaults."""
     import dataclasses
 
     from seairl.bench.finetune import ADDED_LATER, fingerprint, job_config
@@ -102,7 +102,6 @@ def test_a_field_added_at_its_neutral_value_keeps_the_fingerprint():
     assert fingerprint(cfg) == before
     assert fingerprint(dataclasses.replace(cfg, posterior_hidden=tuple(cfg.hidden))) == before
     assert fingerprint(dataclasses.replace(cfg, posterior_hidden=(64, 64))) != before
-    assert fingerprint(dataclasses.replace(cfg, sac_critic_layernorm=True)) != before
-    assert fingerprint(dataclasses.replace(cfg, sac_actor_lr=1e-4)) != before
+    assert fingerprint(dataclasses.replace(cfg, sac_cql_weight=1.0)) != before
     gail, _ = job_config("base", "gail", "ml5", 0, "s", "d.npz")
     assert fingerprint(dataclasses.replace(gail, posterior_hidden=(64, 64))) == fingerprint(gail)

@@ -92,3 +92,59 @@ def test_no_workbench_module_shadows_an_installed_package():
     finally:
         sys.path[:] = saved
     assert not clash, f"workbench/ modules named like installed packages: {clash}"
+
+
+LEARNER_MODULES = {"core/learners.py", "core/ppo.py", "core/sac.py"}     # the factory and the learners themselves
+
+
+def learner_branches(source: str) -> list[str]:
+    """Where ``source`` asks which learner it holds: ``isinstance(…, PPO/SAC)``, a comparison of something
+    named ``*learner*`` with a learner's name (``learner == "sac"``, ``cfg.learner in ("ppo",)``), or an import of
+    the learner classes themselves (they are built by :func:`seairl.core.learners.make_learner`)."""
+    from seairl.core.learners import LEARNERS
+    names, classes = set(LEARNERS), {c.__name__ for c in LEARNERS.values()}
+    found = []
+
+    def mentions_learner(node) -> bool:
+        return any(isinstance(n, ast.Name) and "learner" in n.id.lower() or
+                   isinstance(n, ast.Attribute) and "learner" in n.attr.lower() for n in ast.walk(node))
+
+    def learner_names(node) -> bool:
+        return any(isinstance(n, ast.Constant) and n.value in names for n in ast.walk(node))
+
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "isinstance" \
+                and len(node.args) == 2 and any(isinstance(n, ast.Name) and n.id in classes for n in ast.walk(node.args[1])):
+            found.append(f"line {node.lineno}: isinstance(…, {ast.unparse(node.args[1])})")
+        elif isinstance(node, ast.Compare) and any(isinstance(op, (ast.Eq, ast.NotEq, ast.In, ast.NotIn)) for op in node.ops):
+            sides = [node.left, *node.comparators]
+            if any(mentions_learner(s) for s in sides) and any(learner_names(s) for s in sides):
+                found.append(f"line {node.lineno}: {ast.unparse(node)}")
+        elif isinstance(node, ast.ImportFrom) and (node.level or (node.module or "").startswith("seairl")) \
+                and any(a.name in classes for a in node.names):       # ours (not stable_baselines3's SAC)
+            found.append(f"line {node.lineno}: imports {', '.join(a.name for a in node.names if a.name in classes)}")
+    return found
+
+
+def test_no_module_asks_which_learner_it_holds():
+    """Issue 51: every caller goes through the learner interface (seairl/core/learners.py); no module of the
+    package outside the factory and the learners branches on the learner's name or class."""
+    bad = {}
+    for path in sorted(ROOT.rglob("*.py")):
+        rel = path.relative_to(ROOT).as_posix()
+        if rel not in LEARNER_MODULES and (hits := learner_branches(path.read_text())):
+            bad[rel] = hits
+    assert not bad, bad
+
+
+def test_the_learner_branch_checker_sees_each_kind():
+    src = '''
+from ..core.sac import SAC
+if isinstance(tr.learner, SAC): pass
+if cfg.learner == "sac": pass
+rate = 90 if self.learner != "ppo" else 1
+ok = learner in ("ppo", "sac")
+fine = cfg.learner_name_of_something_else == "gail"
+'''
+    hits = learner_branches(src)
+    assert sorted(h.split(":")[0] for h in hits) == ["line 2", "line 3", "line 4", "line 5", "line 6"], hits

@@ -119,7 +119,8 @@ def test_sac_transfer_learns_from_the_frozen_reward(ml5_sessions, monkeypatch):
         seen.append(r.clone())
         return real(r, *a, **kw)
     monkeypatch.setattr(L, "soft_bellman_target", spy)
-    monkeypatch.setattr(T.SAC, "ready", property(lambda self: len(self.buffer) >= 64))
+    from seairl.core.sac import SAC
+    monkeypatch.setattr(SAC, "ready", property(lambda self: len(self.buffer) >= 64))
     stored = []
     from seairl.core.sac import ReplayBuffer
     real_add = ReplayBuffer.add
@@ -443,7 +444,7 @@ def test_transfer_study_passes_sac_set_to_every_run(tiny_study, tmp_path, monkey
     assert res["name"] == name and (tmp_path / "docs" / "results" / f"transfer_ml5_{name}.md").is_file()
     for bad, says in ((["--sac-set", "sac_cql_weight=x"], "sac_cql_weight=x"),
                       (["--sac-set", "no_such=1"], "no_such=1"),
-                      (["--sac-set", "sac_disc_window=100"], "trains no discriminator"),
+                      (["--sac-set", "sac_disc_window=100"], "sac_disc_window=100"),
                       (["--learner", "ppo", "--sac-set", "sac_cql_weight=1"], "--learner ppo"),
                       (["--sac-set", "sac_cql_weight=1", "--learned-run", "x"], "--learned-run")):
         with pytest.raises(SystemExit, match=re.escape(says)):
@@ -488,19 +489,18 @@ def test_transfer_page_shows_the_study(tiny_study, tmp_path):
     assert len(figs) == 2 and len(figs[1]["data"]) > 0              # the swapping pattern
 
 
-def test_policy_warmup_and_the_train_scenario_harness(ml5_sessions, monkeypatch):
-    """--policy-warmup N: for the first N environment steps only SAC's critics learn (π keeps its
-    start, the temperature too; the critic loss is reported); after it π moves. --scenarios train:
-    the same run's rollouts and evaluations are on the session's train scenarios, not the transfer
-    ones, and its folder says so."""
+def test_the_train_scenario_harness(ml5_sessions, monkeypatch):
+    """--scenarios train: the same run's rollouts and evaluations are on the session's train scenarios,
+    not the transfer ones, and its folder says so; SAC's critics learn and π moves from its start."""
     import json
 
     import seairl.training.transfer as T
     from seairl.core.config import transfer_config
+    from seairl.core.sac import SAC
     session = ml5_sessions["seairl"]
     models, cfg, _ = load_models(session)
     start = T.start_policy(models, transfer_config(cfg, "sac", "phase1"), "phase1", squash=True).state_dict()
-    monkeypatch.setattr(T.SAC, "ready", property(lambda self: len(self.buffer) >= 64))
+    monkeypatch.setattr(SAC, "ready", property(lambda self: len(self.buffer) >= 64))
     from seairl.envs.base import Suite
     made = []
     real_vec = Suite.make_vec
@@ -510,178 +510,39 @@ def test_policy_warmup_and_the_train_scenario_harness(ml5_sessions, monkeypatch)
         return real_vec(self, n, scenarios, seed=seed, transfer=transfer, **kw)
     monkeypatch.setattr(Suite, "make_vec", spy_vec)
     train = set(get_suite("ml5").resolve_scenarios(cfg.scenarios or None))
-    for warmup, moved, alpha in ((128, False, None), (64, True, 0.05)):      # --alpha: a fixed temperature
-        out = T.transfer(session, steps=128, init="phase1", seed=0, eval_every=1, progress=False, learner="sac",
-                         reward="env", scenarios="train", policy_warmup=warmup, alpha=alpha)
-        name = f"oracle-sac-phase1-warmup{warmup}{'-alpha0.05' if alpha else ''}-train"
-        assert Path(out["out"]).name == name
-        run = json.loads((session / "transfer" / name / "run.json").read_text())
-        assert run["scenarios"] == "train" and run["policy_warmup"] == warmup
-        ev = read_table(session / "transfer" / name, "evals")
-        assert set(ev["scenario"]) == train and not train & set(get_suite("ml5").transfer_scenarios)
-        assert made[-1] == train                                           # the training rollouts' scenarios
-        m = read_table(session / "transfer" / name, "metrics")
-        assert (m.loc[m.iteration >= 1, "losses/value"] > 0).all()          # the critics learned throughout
-        if alpha:
-            np.testing.assert_allclose(m.loc[m.iteration >= 1, "sac/alpha"], alpha, rtol=1e-6)
-        else:       # the warm-up freezes the learned temperature with π: α stays at its start
-            np.testing.assert_allclose(m.loc[m.iteration >= 1, "sac/alpha"], cfg.sac_init_alpha, rtol=1e-6)
-        pol = torch.load(session / "transfer" / name / "policy.pt", weights_only=True)["policy"]
-        same = all(torch.equal(pol[k], start[k]) for k in start)
-        assert same != moved, (warmup, same)
-
-
-def test_sac_target_entropy_from_the_start_and_the_anchor(ml5_sessions, monkeypatch):
-    """--target-entropy start: the temperature's target is −mean log π of the start policy's actions in
-    the first rollout; --anchor W: the actor's extra loss is W × max(|Q̄|, 1) × E‖a_π − a_start‖² (0 at the
-    start), its weight annealed towards 0 over the run; bad values are refused naming the option."""
-    import copy
-
-    import seairl.training.transfer as T
-    from seairl.core.config import ConfigError, transfer_config
-    session = ml5_sessions["seairl"]
-    models, cfg, _ = load_models(session)
-    pol = T.start_policy(models, transfer_config(cfg, "sac", "phase1"), "phase1", squash=True)
-    start = copy.deepcopy(pol)
-    s = torch.randn(6, models.obs_dim + 1); c1h = models.one_hot(torch.tensor([0, 1, 0, 1, 0, 1]))
-    rows = {"s": s, "c1h": c1h}
-    idx = torch.arange(6)
-    assert float(T.anchor_term(pol, start, rows, 3.0)(idx, None).detach()) == 0.0
-    with torch.no_grad():
-        for p in pol.mean_net.parameters():
-            p.add_(0.1)
-    want = 3.0 * ((pol.mean_action(s, c1h) - start.mean_action(s, c1h)) ** 2).sum(-1).mean()
-    torch.testing.assert_close(T.anchor_term(pol, start, rows, 3.0)(idx, None), want)
-
-    first = []
-    real_collect = T.TransferRollout.collect
-
-    def spy(self, *a, **kw):
-        B = real_collect(self, *a, **kw)
-        first.append(B["logp"].clone())
-        return B
-    monkeypatch.setattr(T.TransferRollout, "collect", spy)
-    monkeypatch.setattr(T.SAC, "ready", property(lambda self: len(self.buffer) >= 64))
-    extras = []
-    real_update = T.SAC.update
-
-    def spy_update(self, rows, reward, extra_loss=None, policy_frozen=False, **kw):
-        extras.append(extra_loss)
-        return real_update(self, rows, reward, extra_loss=extra_loss, policy_frozen=policy_frozen, **kw)
-    monkeypatch.setattr(T.SAC, "update", spy_update)
-    out = T.transfer(session, steps=192, init="phase1", seed=0, eval_every=0, progress=False, learner="sac",
-                     reward="env", target_entropy="start", anchor=0.5)
-    assert len(extras) == 3 and all(callable(e) for e in extras)       # the anchor reaches every actor update
-    m = read_table(Path(out["out"]), "metrics")
-    assert Path(out["out"]).name == "oracle-sac-phase1-entstart-anchor0.5"
-    assert m["sac/target_entropy"].dropna().nunique() == 1
-    assert float(m["sac/target_entropy"].dropna().iloc[0]) == pytest.approx(float(-first[0].mean()), rel=1e-5)
-    upd = m.dropna(subset=["transfer/anchor_weight"])        # 3 iterations of 64 steps, an update after each
-    w, q = upd["transfer/anchor_weight"].to_numpy(), upd["sac/q_mean"].to_numpy()
-    want = [0.5 * (1 - 64 * i / 192) * max(abs(q[i - 1]) if i else 1.0, 1.0) for i in range(3)]
-    np.testing.assert_allclose(w, want, rtol=1e-6)
-    extras.clear()          # --anchor-steps H: the weight reaches 0 after H steps and the term is dropped
-    out = T.transfer(session, steps=192, init="phase1", seed=0, eval_every=0, progress=False, learner="sac",
-                     reward="env", anchor=0.5, anchor_steps=128)
-    assert Path(out["out"]).name == "oracle-sac-phase1-anchor0.5-for128"
-    assert [callable(e) for e in extras] == [True, True, False]
-    w = read_table(Path(out["out"]), "metrics")["transfer/anchor_weight"].dropna().to_numpy()
-    assert w[0] == pytest.approx(0.5) and w[2] == 0.0
-    for kw, opt in ((dict(learner="sac", target_entropy="lots"), "--target-entropy"),
-                    (dict(learner="sac", anchor_steps=64), "--anchor-steps"), (dict(learner="ppo", anchor=1.0), "--anchor"),
-                    (dict(learner="ppo", target_entropy="start"), "--target-entropy"), (dict(learner="sac", anchor=-1.0), "--anchor"),
-                    (dict(learner="ppo", alpha=0.1), "--alpha"), (dict(learner="sac", alpha=0.1, target_entropy="start"), "--alpha"),
-                    (dict(learner="sac", alpha=-0.1), "--alpha")):
-        with pytest.raises(ConfigError, match=opt):
-            T.transfer(session, steps=64, progress=False, name="never", **kw)
-    assert not (session / "transfer" / "never").exists()
-
-
-def test_sac_critic_layernorm_actor_lr_and_a_wider_start(ml5_sessions, monkeypatch):
-    """--critic-layernorm / --actor-lr reach the transfer run's SAC (its critics have LayerNorm, its actor
-    its own Adam rate), --start-log-std L raises the start's log-std to at least L in every dimension
-    and leaves the mean net as it was; all three are in the folder name and run.json, refused with PPO."""
-    import json
-
-    import seairl.training.transfer as T
-    from seairl.core.config import ConfigError, transfer_config
-    session = ml5_sessions["seairl"]
-    models, cfg, _ = load_models(session)
-    start = T.start_policy(models, transfer_config(cfg, "sac", "phase1"), "phase1", squash=True).state_dict()
-    monkeypatch.setattr(T.SAC, "ready", property(lambda self: len(self.buffer) >= 64))
-    seen = []
-    real_update = T.SAC.update
-
-    def spy_update(self, *a, **kw):
-        seen.append((self.critic.layernorm, self.opt_actor.param_groups[0]["lr"], self.opt_critic.param_groups[0]["lr"]))
-        return real_update(self, *a, **kw)
-    monkeypatch.setattr(T.SAC, "update", spy_update)
-    L = float(start["log_std"].min()) + 0.5          # above some dimensions' log-std, below others'
-    assert (start["log_std"] > L).any() and (start["log_std"] < L).any()
-    out = T.transfer(session, steps=128, init="phase1", seed=0, eval_every=0, progress=False, learner="sac",
-                     reward="env", policy_warmup=128, critic_layernorm=True, actor_lr=1e-5, start_log_std=L)
-    name = f"oracle-sac-phase1-warmup128-ln-actorlr1e-05-logstd{L:g}"
+    out = T.transfer(session, steps=128, init="phase1", seed=0, eval_every=1, progress=False, learner="sac",
+                     reward="env", scenarios="train")
+    name = "oracle-sac-phase1-train"
     assert Path(out["out"]).name == name
-    assert seen and all(s == (True, 1e-5, cfg.sac_lr) for s in seen)
-    pol = torch.load(session / "transfer" / name / "policy.pt", weights_only=True)["policy"]
-    torch.testing.assert_close(pol["log_std"], start["log_std"].clamp(min=L))
-    assert all(torch.equal(pol[k], start[k]) for k in start if k != "log_std")
     run = json.loads((session / "transfer" / name / "run.json").read_text())
-    assert run["critic_layernorm"] is True and run["actor_lr"] == 1e-5 and run["start_log_std"] == L
-    for kw, opt in ((dict(learner="ppo", critic_layernorm=True), "--critic-layernorm"),
-                    (dict(learner="ppo", actor_lr=1e-4), "--actor-lr"), (dict(learner="sac", actor_lr=0.0), "--actor-lr"),
-                    (dict(learner="sac", start_log_std=3.0), "--start-log-std")):
-        with pytest.raises(ConfigError, match=opt):
-            T.transfer(session, steps=64, progress=False, name="never", **kw)
-    assert not (session / "transfer" / "never").exists()
+    assert run["scenarios"] == "train"
+    ev = read_table(session / "transfer" / name, "evals")
+    assert set(ev["scenario"]) == train and not train & set(get_suite("ml5").transfer_scenarios)
+    assert made[-1] == train                                           # the training rollouts' scenarios
+    m = read_table(session / "transfer" / name, "metrics")
+    assert (m.loc[m.iteration >= 2, "losses/value"] > 0).all()          # the critics learned once the buffer was ready
+    pol = torch.load(session / "transfer" / name / "policy.pt", weights_only=True)["policy"]
+    assert not all(torch.equal(pol[k], start[k]) for k in start)       # π moved
 
 
-def test_proposal_actor_takes_the_action_the_critics_prefer():
-    """--proposal (IBRL): per row, the action of π or of the frozen proposal with the higher min-of-twins
-    Q; the deterministic action compares the two means; take_share counts the proposal's rows."""
-    from seairl.core.networks import GaussianPolicy
-    from seairl.training.transfer import ProposalActor
-
-    class Critic(torch.nn.Module):
-        """Q_1 prefers actions near s[:, :2], Q_2 actions near −s[:, :2]; at every row the lower of the
-        two is what counts (Q_2 is 0.5 lower overall, so min = Q_2 where the twins are close)."""
-        def forward(self, s, c, a):
-            d1, d2 = ((a - s[:, :2]) ** 2).sum(-1), ((a + s[:, :2]) ** 2).sum(-1)
-            return torch.stack([-d1, -d2 - 0.5])
-
-    g = torch.Generator().manual_seed(0)
-    pol, prop = GaussianPolicy(4, 0, 2, (8,), -1.0, squash=True), GaussianPolicy(4, 0, 2, (8,), -1.0, squash=True)
-    s, c = torch.rand(64, 4, generator=g) * 1.6 - 0.8, torch.zeros(64, 0)
-    actor = ProposalActor(pol, prop, Critic())
-    a = actor.mean_action(s, c)
-    a_pi, a_0 = pol.mean_action(s, c), prop.mean_action(s, c)
-    crit = Critic()
-    near0 = crit(s, c, a_0).min(0).values > crit(s, c, a_pi).min(0).values
-    by_q1 = crit(s, c, a_0)[0] > crit(s, c, a_pi)[0]
-    assert 0 < int(near0.sum()) < 64 and bool((near0 != by_q1).any())     # the twin minimum decides, not Q_1
-    torch.testing.assert_close(a, torch.where(near0[:, None], a_0, a_pi))
-    assert actor.take_share() == pytest.approx(float(near0.float().mean())) and actor.take_share() == 0.0
-    a, logp, mean = actor.sample(s, c, generator=torch.Generator().manual_seed(1))
-    assert a.shape == (64, 2) and a.abs().max() < 1 and 0 < actor.take_share() < 1
-
-
-def test_proposal_and_sac_set_reach_the_transfer_run(ml5_sessions, monkeypatch):
-    """--proposal: the rollouts and the evaluation act through ProposalActor, SAC.update bootstraps from
-    the frozen phase-1 policy, the share is logged and policy.pt holds the critics; --sac-set FIELD=VALUE
-    sets SAC's config fields for the run (in the folder name and run.json); bad pairs are refused."""
+def test_sac_set_reaches_the_transfer_run(ml5_sessions, monkeypatch):
+    """--sac-set FIELD=VALUE sets SAC's config fields for the run (in the folder name and run.json); the
+    frozen reward's π stays the session's (the run's π has its own module table); bad pairs are refused
+    naming --sac-set before any folder is made."""
     import json
 
     import seairl.training.transfer as T
     from seairl.core.config import ConfigError
+    from seairl.core.sac import SAC
     session = ml5_sessions["seairl"]
-    monkeypatch.setattr(T.SAC, "ready", property(lambda self: len(self.buffer) >= 64))
+    monkeypatch.setattr(SAC, "ready", property(lambda self: len(self.buffer) >= 64))
     seen = []
-    real_update = T.SAC.update
+    real_update = SAC.update
 
     def spy_update(self, *a, **kw):
-        seen.append((kw.get("proposal"), self.cfg.sac_tau))
+        seen.append(self.cfg.sac_tau)
         return real_update(self, *a, **kw)
-    monkeypatch.setattr(T.SAC, "update", spy_update)
+    monkeypatch.setattr(SAC, "update", spy_update)
     captured = []
     real_from = T.Reward.from_checkpoint
 
@@ -690,33 +551,20 @@ def test_proposal_and_sac_set_reach_the_transfer_run(ml5_sessions, monkeypatch):
         return captured[-1]
     monkeypatch.setattr(T.Reward, "from_checkpoint", staticmethod(spy_from))
     out = T.transfer(session, steps=128, init="scratch", seed=0, eval_every=1, progress=False, learner="sac",
-                     reward="env", proposal=True, sac_set=("sac_tau=0.05",))
-    name = "oracle-sac-scratch-proposal-tau0.05"
+                     reward="env", sac_set=("sac_tau=0.05",))
+    name = "oracle-sac-scratch-tau0.05"
     assert Path(out["out"]).name == name
     models, _, _ = load_models(session)
-    assert seen and all(p is not None and tau == 0.05 for p, tau in seen)
-    assert captured and captured[0].models.policy is not seen[0][0]      # the frozen reward's π: the session's,
-    for k, v in models.policy.state_dict().items():                       # not the run's (own module table)
+    assert seen and all(tau == 0.05 for tau in seen)
+    for k, v in models.policy.state_dict().items():                       # the frozen reward's π: the session's
         torch.testing.assert_close(captured[0].models.policy.state_dict()[k], v)
-    prop = seen[0][0]          # the frozen phase-1 policy, not the scratch π
-    for k, v in models.policy.state_dict().items():
-        torch.testing.assert_close(prop.state_dict()[k], v)
-    assert not any(p.requires_grad for p in prop.parameters())
-    m = read_table(session / "transfer" / name, "metrics")
-    share = m["transfer/proposal_share"].dropna()
-    assert len(share) == 2 and share.between(0, 1).all()
-    saved = torch.load(session / "transfer" / name / "policy.pt", weights_only=True)
-    assert "proposal_critic" in saved
     run = json.loads((session / "transfer" / name / "run.json").read_text())
-    assert run["proposal"] is True and run["sac_set"] == {"sac_tau": 0.05}
-    for kw, opt in ((dict(learner="ppo", proposal=True), "--proposal"),
-                    (dict(learner="ppo", sac_set=("sac_tau=0.1",)), "--sac-set"),
+    assert run["sac_set"] == {"sac_tau": 0.05}
+    for kw, opt in ((dict(learner="ppo", sac_set=("sac_tau=0.1",)), "--sac-set"),
                     (dict(learner="sac", sac_set=("tau=0.1",)), "--sac-set"),
                     (dict(learner="sac", sac_set=("sac_tau=fast",)), "--sac-set"),
                     (dict(learner="sac", sac_set=("sac_tau=2",)), "--sac-set 'sac_tau=2'"),
-                    (dict(learner="sac", critic_layernorm=True, sac_set=("sac_critic_layernorm=false",)), "--critic-layernorm"),
-                    (dict(learner="sac", alpha=0.1, sac_set=("sac_alpha=0.2",)), "--alpha"),
-                    (dict(learner="sac", target_entropy="start", sac_set=("sac_alpha=0.2",)), "--target-entropy")):
+                    (dict(learner="sac", sac_set=("disc_lr=0.1",)), "--sac-set")):
         with pytest.raises(ConfigError, match=opt):
             T.transfer(session, steps=64, progress=False, name="never", **kw)
     assert not (session / "transfer" / "never").exists()

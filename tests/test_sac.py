@@ -23,10 +23,6 @@ def test_soft_bellman_target_by_hand():
     logp = torch.tensor([-1.0, 0.5, 2.0])
     y = L.soft_bellman_target(r, terminal, q_next, logp, alpha=0.2, gamma=0.9)
     assert torch.allclose(y, torch.tensor([1 + 0.9 * (3 + 0.2), 2.0, 0.5 + 0.9 * (1 - 0.4)]))
-    # IBRL's bootstrap: the better of π's soft value and the proposal's (twin-min, no entropy term)
-    q_prop = torch.tensor([[2.0, 9.0, 1.5], [6.0, 9.0, 0.9]])     # min = 2, 9, 0.9
-    y = L.soft_bellman_target(r, terminal, q_next, logp, alpha=0.2, gamma=0.9, q_proposal=q_prop)
-    assert torch.allclose(y, torch.tensor([1 + 0.9 * 3.2, 2.0, 0.5 + 0.9 * 0.9]))
 
 
 def test_cql_penalty_by_hand_and_on_a_minibatch():
@@ -81,43 +77,8 @@ def test_twin_critic_is_two_independent_mlps():
     assert not torch.allclose(out[0], out[1])
 
 
-def test_twin_critic_layernorm_is_rlpds():
-    """sac_critic_layernorm: Linear → LayerNorm (per critic gain and bias) → ReLU in every hidden
-    layer, so Q does not change when a hidden layer's weights and bias are scaled (plain ReLU nets' Q
-    scales with them)."""
-    c = TwinCritic(5, (8, 8), layernorm=True)
-    with torch.no_grad():
-        for g, b in zip(c.ln_gains, c.ln_biases):
-            g.uniform_(0.5, 1.5); b.uniform_(-0.2, 0.2)
-    s, a = torch.randn(4, 3), torch.randn(4, 2)
-    out = c(s, torch.zeros(4, 0), a)
-    x = torch.cat([s, a], -1)
-    for j in range(2):
-        h = x
-        for i in range(2):
-            z = h @ c.weights[i][j] + c.biases[i][j]
-            z = (z - z.mean(-1, keepdim=True)) / torch.sqrt(z.var(-1, unbiased=False, keepdim=True) + 1e-5)
-            h = torch.relu(z * c.ln_gains[i][j] + c.ln_biases[i][j])
-        torch.testing.assert_close(out[j], (h @ c.weights[2][j] + c.biases[2][j]).squeeze(-1))
-    plain = TwinCritic(5, (8, 8))
-    for net in (c, plain):
-        before = net(s, torch.zeros(4, 0), a)
-        with torch.no_grad():
-            net.weights[0].mul_(7.0); net.biases[0].mul_(7.0)
-        after = net(s, torch.zeros(4, 0), a)
-        assert torch.allclose(before, after, atol=1e-4) == (net is c)
-    assert "ln_gains.0" not in dict(plain.named_parameters())          # checkpoints of plain critics unchanged
 
 
-def test_actor_learning_rate_and_critic_layernorm_reach_sac():
-    from seairl.core.models import Models
-    cfg = preset("gail", suite="hopper", learner="sac", sac_actor_lr=1e-5, sac_critic_layernorm=True)
-    models = Models(11, 3, cfg)
-    sac = SAC(models.policy, models, cfg, torch.Generator().manual_seed(0))
-    assert sac.opt_actor.param_groups[0]["lr"] == 1e-5 and sac.opt_critic.param_groups[0]["lr"] == cfg.sac_lr
-    assert sac.critic.layernorm
-    with pytest.raises(ConfigError, match="--sac-actor-lr"):
-        preset("gail", learner="sac", sac_actor_lr=-1.0)
 
 
 def test_replay_buffer_ring_and_state_round_trip():
@@ -141,92 +102,10 @@ def test_replay_buffer_ring_and_state_round_trip():
     assert sorted(other.data["a"][:, 0].tolist()) == [3, 4, 5, 6, 7]
 
 
-def test_replay_buffer_samples_its_newest_rows_across_the_ring():
-    buf = ReplayBuffer(10, {"s": torch.float32, "a": torch.float32})
-    v = torch.arange(13, dtype=torch.float32)[:, None]
-    buf.add({"s": v, "a": v})                            # 13 rows into 10: the ring wraps
-    g = torch.Generator().manual_seed(0)
-    newest = buf.sample(4000, g, newest=4)["a"][:, 0]
-    assert set(newest.tolist()) == {9.0, 10.0, 11.0, 12.0}       # the last four added, all of them drawn
-    assert set(buf.sample(4000, g)["a"][:, 0].tolist()) == set(range(3, 13))
-    assert set(buf.sample(4000, g, newest=50)["a"][:, 0].tolist()) == set(range(3, 13))   # > size: all
-    with pytest.raises(ConfigError, match="--sac-disc-window"):
-        preset("eairl", suite="hopper", learner="sac", sac_disc_window=-1)
-    with pytest.raises(ConfigError, match=r"--sac-disc-window is an option of --learner sac"):
-        preset("eairl", suite="hopper", sac_disc_window=1000)
 
 
-def test_the_discriminator_reads_the_newest_window_and_sac_the_whole_buffer(demo_dir, tmp_path):
-    """``sac_disc_window``: D's (and Ω/Φ's) replayed policy rows come from the newest n transitions,
-    SAC's minibatches from the whole buffer."""
-    from seairl.training.trainer import Trainer
-
-    cfg = tiny_config("eairl", "hopper", demo_dir, tmp_path, learner="sac", steps=4 * 2 * 32, sac_warmup_steps=64,
-                      sac_batch=32, disc_batch=32, sac_utd=0.25, sac_disc_window=48)
-    tr = Trainer(cfg, progress=False)
-    buf, calls = tr.learner.buffer, []
-    plain = buf.sample
-
-    def sample(n, generator, newest=0):
-        rows = plain(n, generator, newest)
-        window = buf.data["s"][(buf.pos - 1 - torch.arange(48)) % buf.capacity]
-        inside = (rows["s"][:, None] == window[None]).all(-1).any(-1)       # each drawn row among the newest 48
-        calls.append((newest, len(buf), bool(inside.all())))
-        return rows
-    buf.sample = sample
-    tr.train()
-    assert len(calls) >= 4 and [c[0] for c in calls] == [48, 0] * (len(calls) // 2)    # per iteration: D, then SAC
-    assert all(inside for newest, _, inside in calls if newest)
-    assert not all(inside for newest, size, inside in calls if not newest and size > 48)   # SAC: the whole buffer
 
 
-def test_the_discriminator_takes_the_collecting_policys_log_pi_with_sac_disc_log_pi_behaviour(demo_dir, tmp_path):
-    """``sac_disc_log_pi``: the buffer keeps each action's log π at collection; with ``behaviour`` the
-    AIRL logit's policy rows read it (``current``, the default: the current π's), while Ω/Φ's l_I and
-    SAC's reward rows are unchanged. A buffer written without it loads as NaN, which ``behaviour``
-    refuses on resume unless --fresh-buffer. Options refused where they mean nothing."""
-    from seairl.training.trainer import Trainer
-
-    for mode in ("current", "behaviour"):
-        cfg = tiny_config("eairl", "hopper", demo_dir, tmp_path, learner="sac", steps=3 * 2 * 32, sac_warmup_steps=64,
-                          sac_batch=32, disc_batch=32, sac_utd=0.25, sac_disc_log_pi=mode, session=f"eairl-{mode}")
-        tr = Trainer(cfg, progress=False)
-        buf, plain_update, calls = tr.learner.buffer, tr.discriminator.update, []
-
-        def update(f, expert, iteration, updates=None, tr=tr, plain=plain_update, calls=calls):
-            with torch.no_grad():
-                current = tr.models.policy.log_prob(f["a"], f["s"], f["c1h"])
-            calls.append((f["logp"].clone(), f["logp_behaviour"].clone(), current))
-            return plain(f, expert, iteration, updates)
-        tr.discriminator.update = update
-        tr.train()
-        stored = buf.data["logp"][: buf.size]
-        assert buf.has_all("logp") and stored.abs().sum() > 0
-        assert len(calls) == 3            # every iteration: the buffer holds the warm-up's 64 from the first
-        for i, (logp, behaviour, current) in enumerate(calls):
-            # the behaviour rows are the buffer's own: each drawn value is one stored at collection
-            assert (behaviour[:, None] == stored[None]).any(-1).all()
-            assert torch.allclose(logp, behaviour if mode == "behaviour" else current)
-            assert (i == 0) == torch.allclose(behaviour, current)      # π moves after the first update
-    # a buffer file from before the field: NaN there, and resuming `behaviour` on it is refused
-    root = tmp_path / "eairl-behaviour"
-    path = sorted((root / "replay").glob("buffer-*.pt"))[-1]
-    st = torch.load(path, weights_only=True)
-    del st["rows"]["logp"]
-    torch.save(st, path)
-    old = ReplayBuffer(10_000)
-    old.load_state_dict(st)
-    assert len(old) == 3 * 2 * 32 and not old.has_all("logp") and old.has_all("s")
-    with pytest.raises(ReplayBufferError, match="without the log π.*--sac-disc-log-pi behaviour.*--fresh-buffer"):
-        Trainer.resume(root, progress=False, steps=4 * 2 * 32)
-    assert len(Trainer.resume(root, progress=False, steps=4 * 2 * 32, fresh_buffer=True).learner.buffer) == 0
-    Trainer.resume(tmp_path / "eairl-current", progress=False, steps=4 * 2 * 32)      # `current` needs none
-    with pytest.raises(ConfigError, match=r"--sac-disc-log-pi behaviour.*--algo gail.*no log π"):
-        preset("gail", suite="hopper", learner="sac", sac_disc_log_pi="behaviour")
-    with pytest.raises(ConfigError, match=r"--sac-disc-log-pi is an option of --learner sac"):
-        preset("eairl", suite="hopper", sac_disc_log_pi="behaviour")
-    with pytest.raises(ConfigError, match=r"--sac-disc-log-pi 'newest' is unknown"):
-        preset("eairl", suite="hopper", learner="sac", sac_disc_log_pi="newest")
 
 
 def test_the_other_learners_options_are_refused_naming_both():
@@ -329,12 +208,13 @@ def test_target_entropy_is_per_action_dimension():
 
 
 def test_sac_bench_reuses_a_session_only_under_the_options_it_was_made_with(tmp_path):
-    """bench.sac names sessions algo-learner-seed only: a session is reused (skipped when finished,
+    """experiments/sac_vs_ppo.py names sessions algo-learner-seed only: a session is reused (skipped when finished,
     resumed otherwise) and reported only when its recorded options equal this command's."""
     import argparse
     import json
 
-    from seairl.bench.sac import check_settings, settings
+    from conftest import load_experiment
+    check_settings, settings = (getattr(load_experiment("sac_vs_ppo"), k) for k in ("check_settings", "settings"))
 
     args = argparse.Namespace(suite="hopper", demos=str(tmp_path / "d.npz"), steps=150_000, init="scratch", evals=15,
                               eval_episodes=5, extra="--bc-weight 0", sac_extra="")
@@ -375,12 +255,13 @@ def test_sac_bench_reuses_a_session_only_under_the_options_it_was_made_with(tmp_
 
 
 def test_sac_bench_trains_reports_and_has_the_bc_floor(demo_dir, tmp_path):
-    """python -m seairl.bench.sac on a tiny real case: a SAC session and the BC floor (--bc) on the same
+    """experiments/sac_vs_ppo.py on a tiny real case: a SAC session and the BC floor (--bc) on the same
     demonstrations, their start / final rows in the results files; a rerun skips them, and a rerun with
     other options is refused before anything trains."""
     import json
 
-    from seairl.bench import sac as bench
+    from conftest import load_experiment
+    bench = load_experiment("sac_vs_ppo")
 
     argv = ["--suite", "ml5", "--demos", str(demo_dir / "ml5_demos.npz"), "--algos", "gail", "--learners", "sac",
             "--bc", "--seeds", "0", "--steps", "512", "--evals", "1", "--eval-episodes", "1",
@@ -409,7 +290,7 @@ def test_sac_bench_trains_reports_and_has_the_bc_floor(demo_dir, tmp_path):
     md = (tmp_path / "res.md").read_text()
     assert "| bc | bc | 1 | — |" in md and "start (iteration 0)" in md and "final success rate" in md
     assert f"- gail / sac: sac/alpha {sac_alpha.iloc[-1]:.3g}" in md
-    assert "Made by `python -m seairl.bench.sac --suite ml5 --demos " in md and "--bc-weight 0 --sac-warmup-steps 64" in md
+    assert "Made by `python experiments/sac_vs_ppo.py --suite ml5 --demos " in md and "--bc-weight 0 --sac-warmup-steps 64" in md
     t0 = (tmp_path / "s" / "bc-s0" / "metrics.parquet").stat().st_mtime
     bench.main(argv)                                                       # finished: nothing trains again
     assert (tmp_path / "s" / "bc-s0" / "metrics.parquet").stat().st_mtime == t0
@@ -421,7 +302,8 @@ def test_sac_bench_trains_reports_and_has_the_bc_floor(demo_dir, tmp_path):
 def test_sac_bench_score_at_equal_wall_time_by_hand():
     """The equal-wall-time column: per seed, the last evaluation made within the budget (inclusive);
     None where the session's first evaluation came later (a long pretraining)."""
-    from seairl.bench.sac import score_at_wall
+    from conftest import load_experiment
+    score_at_wall = load_experiment("sac_vs_ppo").score_at_wall
 
     evals = [[[10.0, 0.1], [50.0, 0.4], [90.0, 0.8]],      # seed 0: evaluations at 10 s, 50 s, 90 s
              [[70.0, 0.3], [120.0, 0.9]]]                  # seed 1: its first evaluation after 60 s

@@ -106,7 +106,7 @@ def test_every_literal_field_of_a_config_json_is_checked():
     from seairl.core.config import TrainConfig, literal_choices
 
     choices = literal_choices()
-    assert {"algo", "learner", "latent", "reward_form", "absorbing_weight", "sac_disc_log_pi", "init"} <= set(choices)
+    assert {"algo", "learner", "latent", "reward_form", "absorbing_weight", "bc_start", "init"} <= set(choices)
     assert choices["learner"] == ("ppo", "sac")
     for k, valid in choices.items():
         d = dataclasses.asdict(preset("seairl"))
@@ -200,18 +200,6 @@ def test_update_before_pretrain_names_the_step(demo_dir, tmp_path):
     assert len(tr.expert) == len(tr.demos) and "losses/discriminator" in tr.update(b)
 
 
-def test_disc_warmup_keeps_the_policy_fixed(demo_dir, tmp_path):
-    cfg = tiny_config("seairl", "ml5", demo_dir, tmp_path, disc_warmup_iters=1, steps=64)
-    tr = Trainer(cfg, progress=False)
-    tr.pretrain()
-    before = {k: v.clone() for k, v in tr.models.policy.state_dict().items()}
-    reward_before = {k: v.clone() for k, v in tr.models.reward.state_dict().items()}
-    tr.update(tr.collect())
-    assert all(torch.equal(v, tr.models.policy.state_dict()[k]) for k, v in before.items())
-    assert not all(torch.equal(v, tr.models.reward.state_dict()[k]) for k, v in reward_before.items())
-    tr.iteration = 1
-    tr.update(tr.collect())
-    assert not all(torch.equal(v, tr.models.policy.state_dict()[k]) for k, v in before.items())
 
 
 def test_behaviour_cloning_preset(demo_dir, tmp_path):
@@ -384,47 +372,6 @@ def test_reward_scale_absorbing_bootstrap_and_gae_by_hand(demo_dir, tmp_path, mo
     np.testing.assert_allclose(seen["ret"].numpy(), np.array([a0, a1, a2]) + 0.5, rtol=1e-5)
 
 
-def test_absorbing_floor_bounds_the_tail_by_the_running_floor_of_living_rewards(demo_dir, tmp_path, monkeypatch):
-    """``absorbing_floor``: floor = the 1 % quantile of the first rollout's r̂, then 0.9 floor + 0.1 q;
-    the tail's r̂(s_a) is min(r̂_ξ(s_a), floor) (a lower learned value is kept); the floor is in the
-    checkpoint, restored on resume and by a frozen reward; without the option nothing changes; it
-    needs the absorbing state."""
-    from seairl.core import losses as L
-    from seairl.core.reward import Reward
-    r1, r2 = torch.arange(100.0), torch.arange(100.0) + 50
-    q1, q2 = float(torch.quantile(r1, 0.01)), float(torch.quantile(r2, 0.01))
-    assert L.running_floor(None, r1) == pytest.approx(q1) and q1 == pytest.approx(0.99)
-    assert L.running_floor(q1, r2) == pytest.approx(0.9 * q1 + 0.1 * q2)
-    cfg = tiny_config("eairl", "hopper", demo_dir, tmp_path, absorbing_floor=True, steps=2 * 2 * 32)
-    tr = Trainer(cfg, progress=False)
-    seen = []
-    plain = tr.reward.update_scale
-
-    def spy(r_hat):
-        before = tr.reward.floor
-        plain(r_hat)
-        seen.append((before, float(torch.quantile(r_hat, 0.01)), tr.reward.floor))
-    monkeypatch.setattr(tr.reward, "update_scale", spy)
-    tr.train()
-    assert len(seen) == 2 and seen[0][0] is None and seen[0][2] == pytest.approx(seen[0][1])
-    assert seen[1][2] == pytest.approx(0.9 * seen[1][0] + 0.1 * seen[1][1])
-    c = torch.ones(1, 0)
-    gamma = cfg.gamma
-    s_abs = tr.models.absorbing_features(1)
-    learned = float(tr.reward.r_hat(Transitions(s_abs, torch.zeros(1, 3), c, s_abs, c)))       # r̂_ξ(s_a)
-    for floor in (learned - 1.0, learned + 1.0):     # a floor below the learned value bounds it; above, no change
-        tr.reward.floor = floor
-        assert float(tr.reward.absorbing_value(c)) * (1 - gamma) == pytest.approx(min(learned, floor), abs=1e-5)
-        assert tr.reward.absorbing_r_hat() == pytest.approx(min(learned, floor), abs=1e-5)
-    tr.reward.floor = seen[-1][2]
-    st = tr.state_dict()
-    assert st["absorbing_floor"] == pytest.approx(seen[-1][2])
-    assert Reward.from_checkpoint(tr.models, cfg, st).floor == pytest.approx(seen[-1][2])
-    assert Trainer.resume(tmp_path / cfg.session, progress=False).reward.floor == pytest.approx(seen[-1][2])
-    off = Reward(tr.models, preset("eairl", suite="hopper"), floor=learned - 1.0)      # the option off: unbounded
-    assert float(off.absorbing_value(c)) * (1 - gamma) == pytest.approx(learned, abs=1e-5)
-    with pytest.raises(ConfigError, match="--absorbing-floor.*needs --absorbing"):
-        preset("eairl", suite="hopper", absorbing_floor=True, absorbing=False)
 
 
 def test_f_uses_the_target_potential_on_s_next_and_the_online_one_on_s(demo_dir, tmp_path):
@@ -538,3 +485,25 @@ def test_episode_length_is_every_environment_of_the_session(demo_dir, tmp_path):
     assert n + 1 == 30
     with pytest.raises(ConfigError, match="--episode-length must be"):
         tiny_config("gail", "ml5", demo_dir, tmp_path, episode_length=-1)
+
+
+def test_config_json_files_written_before_options_were_removed_still_load():
+    """tests/data/configs-2026-12-23.json: a PPO and a SAC config.json as the code of that morning wrote them
+    (every field, the since-removed ones at their defaults). They load, build the same config the presets give
+    today, and a config that had set a removed option is refused by name (docs/findings.md, "Removed options")."""
+    import json
+    from pathlib import Path
+
+    from seairl.core.config import REMOVED_FIELDS, ConfigError, TrainConfig
+
+    saved = json.loads((Path(__file__).parent / "data" / "configs-2026-12-23.json").read_text())["configs"]
+    for name, d in saved.items():
+        assert set(REMOVED_FIELDS) - {"reward_inputs", "vae_stickiness"} <= set(d), name   # the file holds them
+        cfg = TrainConfig.from_dict(d)
+        algo, learner = name.split("-")
+        want = preset(algo, suite=d["suite"], learner=learner, session=d["session"], sessions_dir=d["sessions_dir"],
+                      demos=d["demos"])
+        assert dataclasses.asdict(cfg) == dataclasses.asdict(want), name
+    d = dict(saved["eairl-sac"], sac_disc_window=5000)
+    with pytest.raises(ConfigError, match="sac_disc_window"):
+        TrainConfig.from_dict(d)

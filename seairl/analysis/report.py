@@ -21,6 +21,7 @@ import plotly.graph_objects as go
 from plotly.subplots import make_subplots
 
 from ..core.config import ALL_ALGOS, SUITE_ORDER
+from ..core.learners import learner_class, learner_suffix
 from ..data.demos import NO_GROUND_TRUTH
 from .figures import algo_bars, algo_curve, cluster_figures, phase_agreement, reward_figure, tsne_embedding
 from ..palette import ALGO_COLOR, ALGO_LABEL
@@ -465,7 +466,7 @@ def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None 
     grid, df = read_grid(Path(grid_dir))
     budget = grid.get("budget", "unknown")
     learner = grid.get("learner", "ppo")
-    tag = budget if learner == "ppo" else f"{budget}-{learner}"
+    tag = budget + learner_suffix(learner)
     out = Path(out) if out else Path("docs/results") / tag / "report.md"
     data_dir = Path(data_dir) if data_dir else Path("docs/results/data") / tag
     fig_dir = out.parent / "figures"
@@ -486,12 +487,11 @@ def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None 
                   "Code commits (the invocations that trained sessions, in order): " + ", ".join(f"`{c}`" for c in commits))
     seeds = df.groupby(["algo", "suite"]).size()
     wall = grid.get("wall_s_total", 0.0)
-    learner_txt = ("PPO (the paper's on-policy learner)" if learner == "ppo" else
-                   "SAC (off-policy, `--learner sac`; ML5's transfer phase runs PPO)")
+    learner_txt = learner_class(learner).title
     md += [f"# Reproduction report — budget `{budget}`, learner {learner.upper()}", "",
            f"Generated {time.strftime('%Y-%m-%d %H:%M')} by `seairl report {grid_dir}` from the grid folder "
            f"written by `seairl reproduce --budget {budget}"
-           f"{'' if learner == 'ppo' else ' --learner ' + learner}`. {commit_txt}.", "",
+           f"{learner_suffix(learner).replace('-', ' --learner ')}`. {commit_txt}.", "",
            f"- **Learner of the adversarial methods**: {learner_txt}.",
            f"- **Machine**: {m.get('cpu', '?')}, {m.get('cores', '?')} cores, {m.get('platform', '?')}, "
            f"torch {m.get('torch', '?')}; {grid.get('workers', '?')} Ray workers "

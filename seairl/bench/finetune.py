@@ -45,7 +45,6 @@ TUNING_SEED = 5_000_000
 OFF = dict(bc_weight=0.0)        # every ingredient off (the BC term is on by default since this ablation)
 VARIANTS: dict[str, dict] = {
     "base": dict(OFF),
-    "value-warmup": dict(OFF, disc_warmup_iters=3),
     "grad-penalty": dict(OFF, grad_penalty=10.0),
     "replay": dict(OFF, disc_replay=3),
     "entropy": dict(OFF, lambda_h=1e-3),
@@ -60,7 +59,7 @@ VARIANT_FIELDS = sorted({k for v in VARIANTS.values() for k in v} | {"bc_anneal_
 def _added_later() -> dict:
     from seairl.core.config import field_defaults
     d = field_defaults()
-    return {k: d[k] for k in ("sac_actor_lr", "sac_critic_layernorm", "sac_cql_weight", "sac_cql_samples")}
+    return {k: d[k] for k in ("sac_cql_weight", "sac_cql_samples")}
 
 
 ADDED_LATER = _added_later()
@@ -223,7 +222,7 @@ def main(suites=("fetch", "ml5"), algos=("seairl",), variants=tuple(VARIANTS), s
     Args:
         suites: suites to run (hopper, walker, fetch, mt10, ml5; ML5 uses its train scenarios only).
         algos: presets to ablate (gail, digail, eairl, seairl).
-        variants: which of base (every ingredient off), value-warmup, grad-penalty, replay, entropy and
+        variants: which of base (every ingredient off), grad-penalty, replay, entropy and
             bc (the annealed BC term, today's default) to run.
         seeds: seeds 0..n-1 per (variant, algorithm, suite).
         workers: sessions run at once, one torch thread each (2 on this 2-core machine).

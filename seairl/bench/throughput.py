@@ -32,10 +32,11 @@ def raw_rate(suite, num_envs: int, mode: str, steps: int) -> float:
 
 
 def make_trainer(algo: str, suite_name: str, demos: str, num_envs: int, mode: str, learner: str = "ppo"):
-    from seairl.core.config import preset
+    from seairl.core.config import LEARNER_FIELDS, preset
     from seairl.training.trainer import Trainer
 
-    extra = dict(sac_warmup_steps=1) if learner == "sac" else {}     # SAC: every timed iteration updates
+    # a learner that warms up before its first update (SAC) updates in every timed iteration
+    extra = {"sac_warmup_steps": 1} if "sac_warmup_steps" in LEARNER_FIELDS[learner] else {}
     cfg = preset(algo, suite=suite_name, demos=demos, pretrain_max_steps=5, bc_iters=5, num_envs=num_envs, env_mode=mode,
                  sessions_dir="/tmp/seairl-bench", session=f"{algo}-{suite_name}", learner=learner, **extra)
     tr = Trainer(cfg, progress=False)

@@ -168,8 +168,6 @@ class TrainConfig:
     """Standardise advantages per PPO minibatch."""
     normalize_rewards: bool = True
     """Divide r̂ by a running estimate of its standard deviation before PPO (scale only)."""
-    disc_warmup_iters: int = 0
-    """Iterations at the start in which only the reward/Φ/Ω (and V) learn and π stays fixed."""
     absorbing: bool = True
     """Model early termination with an absorbing state (DAC-style) instead of ending the return."""
 
@@ -207,33 +205,11 @@ class TrainConfig:
     sac_target_entropy: float = -1.0
     """--learner sac: the learned temperature's target entropy per action dimension (−1: H̄ = −|A|,
     SAC's default)."""
-    sac_actor_lr: float = 0.0
-    """--learner sac: Adam learning rate of the actor π alone (0 = sac_lr)."""
     sac_cql_weight: float = 0.0
     """--learner sac: weight of CQL(H)'s conservative critic term (Kumar et al. 2020; 0 = off, plain SAC):
     Q pushed down on uniform and π-sampled actions, up on the replayed ones."""
     sac_cql_samples: int = 4
     """--learner sac: actions per state of each kind (uniform, π at s, π at s') in the CQL term."""
-    sac_disc_window: int = 0
-    """--learner sac: the discriminator and Ω/Φ draw their policy rows from the newest n transitions of
-    the replay buffer only (0 = the whole buffer: DAC's and off-policy AIRL's uniform replay). The AIRL
-    logit f − log π (Eq. 10) takes log π of the *current* π: on the actions of long-past policies it falls
-    to −20…−150 (EAIRL, Walker2d, 100k steps: median −17 over the whole buffer, +1.7 over its newest 5,000),
-    so z ≫ 0 and D calls those rows expert whatever r_ξ does (its loss on them 27 nats, 2.5 on the newest
-    5,000). A window keeps D to actions the current π could have taken. GAIL's logit has no log π."""
-    sac_disc_log_pi: Literal["current", "behaviour"] = "current"
-    """--learner sac, AIRL presets: whose log π the discriminator's logit z = f − log π (Eq. 10) takes on
-    replayed policy rows. ``current`` (off-policy AIRL's choice): the current π's, which on actions of
-    past policies is far below what the current π gives its own (Hopper, EAIRL 4×20, 100k steps: mean
-    −11.6, 10 % below −29, against +1.2 on the expert's actions), so z ≫ 0 there and D calls the
-    policy's rows expert (mean D 0.71 on the buffer, 0.14 on the expert). ``behaviour``: the log π each
-    row was collected with (stored in the buffer), as on-policy AIRL reads its rollout's; the expert's
-    rows keep the current π's. r̂ = f is unchanged, so is Ω/Φ's l_I (the current π's). Measured (EAIRL,
-    Hopper, 20 demonstrations, from scratch, 150k steps, with ``grad_penalty_absorbing``, 3 seeds): 817 ± 427
-    against 416 ± 447 with ``current`` — the spreads overlap, 0.9 of the expert in no seed (README)."""
-    sac_critic_layernorm: bool = False
-    """--learner sac: LayerNorm after every hidden layer of the twin critics (before the ReLU), as in
-    RLPD (Ball et al. 2023): bounds Q off the replayed actions (off = the plain MLP of SAC/DAC)."""
 
     # --- discriminator / reward ---
     disc_lr: float = 1e-3
@@ -272,17 +248,6 @@ class TrainConfig:
     expert, every seed past 0.9) against 1,995 ± 1,132 (0.61) with ``horizon``, D's weighted loss 0.4–2.6 where
     ``horizon``'s reached 7 (α = 1, subsampled rows) and 22 (4 × 20, BC term on). Not the default: not yet
     confirmed on other seeds, and unmeasured elsewhere (README)."""
-    absorbing_floor: bool = False
-    """With an absorbing state: r̂(s_a), what each step after a termination earns, is at most the running
-    floor of the living steps' r̂ — min(r̂_ξ(s_a), floor), floor ← 0.9 floor + 0.1 × the 1 % quantile of
-    each new rollout's r̂ (unscaled, like σ kept in the checkpoint) —, so that ending an episode never
-    earns more than living on at the worst step the current policy takes. GAIL's reward −log(1 − D) ≥ 0
-    has this by construction (r̂(s_a) → 0); the AIRL presets' signed f has not: with SAC, Hopper,
-    20 demonstrations, from scratch, r̂(s_a) was above the living mean in whole stretches (e.g. −9.4
-    against −14.1 per step) and the deterministic policy then fell at once (evaluation return 2–13). A
-    documented deviation from DAC (which learns r̂(s_a) by the discriminator alone); off = DAC's. Measured
-    (same protocol, with ``grad_penalty_absorbing``, 3 seeds): "falling pays" in 0–2 % of the iterations
-    instead of 2–35 %, return 677 ± 475 against 416 ± 447 — the collapses stay (README)."""
     logit_l2: float = 0.0
     """Weight of an L2 penalty on the discriminator's logits (mean z² over expert and policy rows);
     what `grad_penalty` meant before 2026-12-15. 0 = off."""
@@ -430,7 +395,9 @@ class TrainConfig:
         return Algorithm(self.reward_form, self.latent)
 
 
-REMOVED_FIELDS = {"reward_inputs": "state-action", "vae_stickiness": 0.0}
+REMOVED_FIELDS = {"reward_inputs": "state-action", "vae_stickiness": 0.0, "disc_warmup_iters": 0,
+                  "sac_actor_lr": 0.0, "sac_disc_window": 0, "sac_disc_log_pi": "current",
+                  "sac_critic_layernorm": False, "absorbing_floor": False}
 """Options that were measured, lost and removed (docs/findings.md, "Removed options"), with the value that means
 "off": a config.json that has it is read as before; one that set it to anything else is refused by name."""
 LEGACY_FIELDS = ("bc_init", "vae_iters", "vae_lr", "use_posterior", "use_empowerment", "reward_latent")
@@ -471,22 +438,34 @@ PPO_ONLY = ("lr", "ppo_epochs", "minibatch_size", "clip", "value_coef", "max_gra
             "normalize_advantages", "disc_replay", "disc_random_negatives")
 """Options only --learner ppo reads (SAC replays from its buffer: no disc_replay)."""
 SAC_ONLY = ("sac_lr", "sac_batch", "sac_buffer", "sac_utd", "sac_warmup_steps", "sac_tau", "sac_alpha",
-            "sac_init_alpha", "sac_target_entropy", "sac_actor_lr", "sac_critic_layernorm", "sac_cql_weight",
-            "sac_cql_samples", "sac_disc_window", "sac_disc_log_pi")
+            "sac_init_alpha", "sac_target_entropy", "sac_cql_weight", "sac_cql_samples")
 """Options only --learner sac reads."""
-SAC_DISCRIMINATOR = ("sac_disc_window", "sac_disc_log_pi")
-"""The SAC options of the discriminator's replay (a transfer run, whose reward is frozen, has none)."""
+LEARNER_FIELDS: dict[str, tuple[str, ...]] = {"ppo": PPO_ONLY, "sac": SAC_ONLY}
+"""``--learner`` name → the options only it reads (the classes: :data:`seairl.core.learners.LEARNERS`)."""
+LEARNER_DEFAULTS: dict[str, dict[str, dict]] = {
+    "ppo": {"pretrained": FINETUNE_RATES, "scratch": SCRATCH_RATES},
+    "sac": {"pretrained": SAC_DEFAULTS, "scratch": SAC_DEFAULTS}}
+"""The learner's defaults under the user's overrides, per ``--init``: PPO's rates depend on where π starts."""
+TRANSFER_SWITCH: dict[str, dict[str, dict]] = {
+    "ppo": {"phase1": dict(rollout_steps=TrainConfig.rollout_steps, **FINETUNE_RATES),
+            "scratch": dict(rollout_steps=TrainConfig.rollout_steps, **SCRATCH_RATES)},
+    "sac": {"phase1": dict(rollout_steps=SAC_DEFAULTS["rollout_steps"]),
+            "scratch": dict(rollout_steps=SAC_DEFAULTS["rollout_steps"])}}
+"""What a transfer run with another learner than its session's takes of that learner's own defaults, per start."""
 
 
 def preset_defaults(algo: str, init: str = "pretrained", learner: str = "ppo") -> dict:
     """The defaults ``preset``/``seairl train`` apply under the user's overrides: the algorithm's
-    own (:data:`PRESET_DEFAULTS`) and the learner's: PPO's rates for ``init`` (:data:`FINETUNE_RATES`
-    for a pretrained start, :data:`SCRATCH_RATES` for a random one), or :data:`SAC_DEFAULTS`."""
-    if learner == "sac":
-        rates = SAC_DEFAULTS
-    else:
-        rates = SCRATCH_RATES if init == "scratch" else FINETUNE_RATES
-    return {**rates, **PRESET_DEFAULTS[algo]}
+    own (:data:`PRESET_DEFAULTS`) and the learner's for ``init`` (:data:`LEARNER_DEFAULTS`: PPO's
+    :data:`FINETUNE_RATES` for a pretrained start, :data:`SCRATCH_RATES` for a random one; :data:`SAC_DEFAULTS`)."""
+    return {**LEARNER_DEFAULTS[check_learner(learner)][init], **PRESET_DEFAULTS[algo]}
+
+
+def check_learner(learner: str) -> str:
+    """``learner`` if it names one (:data:`LEARNER_FIELDS`), else a ConfigError naming --learner."""
+    if learner not in LEARNER_FIELDS:
+        raise ConfigError(f"--learner must be one of {', '.join(LEARNER_FIELDS)}, got {learner!r}")
+    return learner
 
 
 def field_defaults() -> dict:
@@ -494,32 +473,16 @@ def field_defaults() -> dict:
     return {f.name: f.default for f in dataclasses.fields(TrainConfig)}
 
 
-def transfer_ppo_config(cfg: TrainConfig, init: str) -> TrainConfig:
-    """The config a transfer run's PPO reads: the session's own, or for a ``--learner sac`` session
-    PPO's rollout length and rates (:data:`FINETUNE_RATES` from the phase-1 policy, :data:`SCRATCH_RATES`
-    from scratch)."""
-    if cfg.learner == "ppo":
-        return cfg
-    rates = FINETUNE_RATES if init == "phase1" else SCRATCH_RATES
-    default = field_defaults()
-    return dataclasses.replace(cfg, learner="ppo", rollout_steps=default["rollout_steps"], **rates,
-                               **{k: default[k] for k in SAC_ONLY})
-
-
 def transfer_config(cfg: TrainConfig, learner: str, init: str) -> TrainConfig:
     """The config a transfer run with ``learner`` reads (``seairl transfer --learner``): the session's
-    own where the learners agree; PPO's (:func:`transfer_ppo_config`) for a SAC session; for a PPO
-    session SAC's defaults (:data:`SAC_DEFAULTS`' rollout length, the ``sac_*`` fields' defaults,
-    which a PPO session still holds)."""
-    if learner == "ppo":
-        return transfer_ppo_config(cfg, init)
-    if learner != "sac":
-        raise ConfigError(f"--learner must be 'ppo' or 'sac', got {learner!r}")
-    if cfg.learner == "sac":
+    own where the learners agree; otherwise the session's with ``learner``'s rollout length and rates for
+    the start ``init`` (:data:`TRANSFER_SWITCH`: PPO's :data:`FINETUNE_RATES` from the phase-1 policy,
+    :data:`SCRATCH_RATES` from scratch) and the session learner's own fields back at their defaults."""
+    if check_learner(learner) == cfg.learner:
         return cfg
-    default = field_defaults()
-    return dataclasses.replace(cfg, learner="sac", rollout_steps=SAC_DEFAULTS["rollout_steps"],
-                               **{k: default[k] for k in PPO_ONLY})
+    default, own = field_defaults(), set(LEARNER_FIELDS[learner])
+    return dataclasses.replace(cfg, learner=learner, **TRANSFER_SWITCH[learner][init],
+                               **{k: default[k] for k in LEARNER_FIELDS[cfg.learner] if k not in own})
 
 
 def preset(algo: str, **overrides) -> TrainConfig:
@@ -540,7 +503,7 @@ RANGES: dict[str, tuple] = {
     "num_envs": INT_MIN1, "rollout_steps": INT_MIN1, "gamma": (0, 1, False, False), "gae_lambda": (0, 1, True, True),
     "lr": POS, "aux_lr": POS, "ppo_epochs": INT_MIN1, "minibatch_size": INT_MIN1, "clip": POS, "value_coef": NONNEG,
     "max_grad_norm": POS, "lambda_h": NONNEG, "lambda_I": NONNEG, "lambda_q": NONNEG,
-    "disc_warmup_iters": INT_MIN0, "disc_lr": POS, "disc_updates": INT_MIN1, "disc_batch": INT_MIN1,
+    "disc_lr": POS, "disc_updates": INT_MIN1, "disc_batch": INT_MIN1,
     "grad_penalty": NONNEG, "logit_l2": NONNEG, "disc_replay": INT_MIN1, "disc_random_negatives": INT_MIN0, "bc_weight": NONNEG,
     "bc_anneal_iters": (-1, None, True, True), "target_sync_every": INT_MIN1, "inverse_model_updates": INT_MIN1,
     "pretrain_lr": POS, "pretrain_window": INT_MIN1, "pretrain_batch_windows": INT_MIN1,
@@ -551,8 +514,8 @@ RANGES: dict[str, tuple] = {
     "rerun_rollout_every": INT_MIN0, "torch_threads": INT_MIN1, "init_log_std": (-20, 2, True, True),
     "sac_lr": POS, "sac_batch": INT_MIN1, "sac_buffer": INT_MIN1, "sac_utd": POS, "sac_warmup_steps": INT_MIN0,
     "sac_tau": (0, 1, False, True), "sac_alpha": (None, None, True, True), "sac_init_alpha": POS,
-    "sac_target_entropy": (None, None, True, True), "sac_actor_lr": NONNEG, "sac_cql_weight": NONNEG,
-    "sac_cql_samples": INT_MIN1, "sac_disc_window": INT_MIN0,
+    "sac_target_entropy": (None, None, True, True), "sac_cql_weight": NONNEG,
+    "sac_cql_samples": INT_MIN1,
 }
 
 
@@ -623,15 +586,14 @@ def check_session_name(name: str, option: str = "--session") -> None:
 
 
 def check_learner_options(cfg: TrainConfig, given: tuple[str, ...] | None = None) -> None:
-    """Refuse an option of the other learner: one that differs from its default (or, with ``given``,
+    """Refuse an option of another learner: one that differs from its default (or, with ``given``,
     one the user gave), naming the option and both learners."""
-    defaults = field_defaults()
-    other = PPO_ONLY if cfg.learner == "sac" else SAC_ONLY
-    owner = "ppo" if cfg.learner == "sac" else "sac"
-    for k in other:
-        if (k in given) if given is not None else getattr(cfg, k) != defaults[k]:
-            raise ConfigError(f"--{k.replace('_', '-')} is an option of --learner {owner}, but this session's "
-                              f"learner is --learner {cfg.learner}: drop it, or use --learner {owner}")
+    defaults, own = field_defaults(), set(LEARNER_FIELDS[check_learner(cfg.learner)])
+    for owner, fields in LEARNER_FIELDS.items():
+        for k in fields:
+            if k not in own and ((k in given) if given is not None else getattr(cfg, k) != defaults[k]):
+                raise ConfigError(f"--{k.replace('_', '-')} is an option of --learner {owner}, but this session's "
+                                  f"learner is --learner {cfg.learner}: drop it, or use --learner {owner}")
 
 
 def validate(cfg: TrainConfig) -> None:
@@ -665,18 +627,12 @@ def validate(cfg: TrainConfig) -> None:
         raise ConfigError(f"--bc-start bc_row fits --algo {cfg.algo}'s start with --bc-iters behaviour-cloning steps: "
                           f"it needs --bc-iters >= 1 (got {cfg.bc_iters}), or --bc-start early_stopped, or --init scratch")
     check_learner_options(cfg)
-    if cfg.learner == "ppo" and cfg.minibatch_size > cfg.num_envs * cfg.rollout_steps:
+    if "minibatch_size" in LEARNER_FIELDS[cfg.learner] and cfg.minibatch_size > cfg.num_envs * cfg.rollout_steps:
         raise ConfigError(f"--minibatch-size {cfg.minibatch_size} exceeds the rollout batch "
                           f"--num-envs x --rollout-steps = {cfg.num_envs * cfg.rollout_steps}")
-    if cfg.sac_disc_log_pi != "current" and cfg.reward_form != "airl":
-        raise ConfigError(f"--sac-disc-log-pi {cfg.sac_disc_log_pi} chooses the log π of the AIRL logit f − log π; "
-                          f"--algo {cfg.algo}'s discriminator (--reward-form {cfg.reward_form}) has no log π")
     if cfg.absorbing_weight != "horizon" and not cfg.absorbing:
         raise ConfigError(f"--absorbing-weight {cfg.absorbing_weight} weighs the absorbing state's rows: it needs "
                           "--absorbing (got --no-absorbing)")
-    if cfg.absorbing_floor and not cfg.absorbing:
-        raise ConfigError("--absorbing-floor bounds the reward of the absorbing state: it needs --absorbing "
-                          "(got --no-absorbing)")
     if cfg.grad_penalty_absorbing and not (cfg.grad_penalty > 0 and cfg.absorbing):
         raise ConfigError(f"--grad-penalty-absorbing extends the gradient penalty to the absorbing state's rows: it "
                           f"needs --grad-penalty > 0 (got {cfg.grad_penalty:g}) and --absorbing (got "

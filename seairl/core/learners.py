@@ -30,8 +30,9 @@ class Learner(Protocol):
         if learner.ready:
             D = learner.reward_rows(rows, log_pi)  # Ω, Φ, r_ξ learn on these
             P = learner.policy_rows(rows)          # r_learn = Reward.policy_reward(P)
-            out = learner.update(P, r_learn, extra_loss, policy_frozen)
+            out = learner.update(P, r_learn, extra_loss)
     """
+    title: ClassVar[str]            # how a report names it
     squash: ClassVar[bool]          # π is tanh-squashed (acts in [−1, 1])
     keeps_replay: ClassVar[bool]    # :meth:`replay_state` is written beside every checkpoint
     policy: torch.nn.Module
@@ -40,18 +41,21 @@ class Learner(Protocol):
     def rollout_steps(self) -> int: ...          # steps per environment collected before each update round
     @property
     def ready(self) -> bool: ...                 # enough experience to update
+    @property
+    def state_value(self) -> torch.nn.Module | None: ...   # V(s, c) the rollout evaluates (PPO), or None
+    def load_start(self, st: dict, **kw) -> None: ...     # what a transfer run keeps of a session checkpoint
     def observe(self, rows: dict) -> None: ...
     def stats(self) -> dict: ...                 # the learner's own metrics of the moment (e.g. the buffer size)
     def reward_rows(self, rows: dict, log_pi: bool = True) -> dict: ...
-    def discriminator_view(self, rows: dict) -> dict: ...   # reward rows as r_ξ's update reads them
     def policy_rows(self, rows: dict) -> dict: ...
     def update(self, rows: dict, reward: torch.Tensor,
-               extra_loss: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = None,
-               policy_frozen: bool = False) -> dict: ...   # losses/policy, losses/value, losses/entropy (+ its own)
+               extra_loss: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = None
+               ) -> dict: ...                   # losses/policy, losses/value, losses/entropy (+ its own)
     def state_dict(self) -> dict: ...
     def load_state_dict(self, st: dict) -> None: ...
     def replay_state(self, iteration: int) -> dict | None: ...
     def load_replay_state(self, st: dict) -> None: ...
+    def clear_replay(self) -> None: ...             # an empty buffer (a resume with --fresh-buffer)
 
 
 def learner_class(name: str) -> type:

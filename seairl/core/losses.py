@@ -109,13 +109,6 @@ def running_scale(prev: float, r_hat: torch.Tensor) -> float:
     return 0.9 * prev + 0.1 * std if prev else std
 
 
-def running_floor(prev: float | None, r_hat: torch.Tensor, q: float = 0.01) -> float:
-    """The running floor of ``absorbing_floor``: the ``q`` quantile of a rollout's r̂ at the first
-    (``prev`` None), then floor ← 0.9 floor + 0.1 quantile (as :func:`running_scale` moves σ)."""
-    low = float(torch.quantile(r_hat.float().flatten(), q))
-    return low if prev is None else 0.9 * prev + 0.1 * low
-
-
 def learner_reward(r_hat: torch.Tensor, terminal: torch.Tensor | None, absorbing_value: torch.Tensor | None,
                    gamma: float, scale: float = 1.0) -> torch.Tensor:
     """What the learner optimises per transition, from r̂ (Eq. 13):
@@ -134,24 +127,15 @@ def learner_reward(r_hat: torch.Tensor, terminal: torch.Tensor | None, absorbing
 
 
 def soft_bellman_target(reward: torch.Tensor, terminal: torch.Tensor, q_next: torch.Tensor,
-                        log_pi_next: torch.Tensor, alpha: float, gamma: float,
-                        q_proposal: torch.Tensor | None = None) -> torch.Tensor:
+                        log_pi_next: torch.Tensor, alpha: float, gamma: float) -> torch.Tensor:
     """SAC's critic target (Haarnoja et al. 2018, clipped double-Q of TD3):
 
     y = r_learn + γ (1 − terminal) [min_j Q'_j(s', c', a') − α log π(a'|s', c')],   a' ~ π(·|s', c'),
 
     ``q_next`` [2, n] the twin target critics at (s', c', a'). ``terminal`` cuts the bootstrap: with an
     absorbing state the return after a termination is already in r_learn (the tail γ V(s_a),
-    :func:`learner_reward`); a truncation is not terminal and bootstraps from the real s'.
-
-    ``q_proposal`` [2, n] (IBRL's bootstrap, Hu et al. 2023; the transfer's ``--proposal``): the twin
-    target critics at a second actor's action a'_0 (a frozen start policy's deterministic one); the
-    bracket is then max(min_j Q'_j(s', c', a') − α log π(a'|s', c'), min_j Q'_j(s', c', a'_0)) — the
-    value of acting with whichever of the two is worth more (a'_0 has no entropy term: it is not drawn
-    from π; the rollouts compare raw Q, so they count no entropy bonus)."""
+    :func:`learner_reward`); a truncation is not terminal and bootstraps from the real s'."""
     v = q_next.min(0).values - alpha * log_pi_next
-    if q_proposal is not None:
-        v = torch.maximum(v, q_proposal.min(0).values)
     return reward + gamma * (1.0 - terminal) * v
 
 

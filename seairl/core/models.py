@@ -23,9 +23,10 @@ class Models(nn.Module):
         self.norm = ObsNormalizer(obs_dim)
         # π, V and Q first: presets that share them (GAIL/EAIRL, DIGAIL/SEAIRL) draw the same initial
         # weights from the same seed whatever their reward/potential nets look like
-        # SAC's π is squashed (a = tanh(u)); PPO's, the paper's, is not
+        # squashed (a = tanh(u)) where the learner says so (SAC's); PPO's, the paper's, is not
+        from .learners import DEFAULT_LEARNER, learner_class
         self.policy = GaussianPolicy(feat, K, act_dim, h, cfg.init_log_std,
-                                     squash=getattr(cfg, "learner", "ppo") == "sac")
+                                     squash=learner_class(getattr(cfg, "learner", DEFAULT_LEARNER)).squash)
         self.value = StateLatentNet(feat, K, h)
         self.posterior = Posterior(feat, act_dim, K, tuple(getattr(cfg, "posterior_hidden", ())) or h) if K > 0 else None
         # c enters the reward only where the preset says so (SEAIRL's r(s,a,c); DIGAIL's D is D(s,a))

@@ -48,6 +48,7 @@ class LearnerBatch:
 class PPO:
     """PPO on π_θ(a|s,c) and V(s,c) with one Adam over both (``cfg.lr``); ``generator`` shuffles the
     minibatches. Checkpoint state: ``{"opt_policy": Adam state}`` (the key older checkpoints hold)."""
+    title = "PPO (the paper's on-policy learner)"
     squash = False          # π is the unsquashed Gaussian
     keeps_replay = False    # nothing beside the checkpoint
     ready = True            # updates after every rollout
@@ -59,8 +60,21 @@ class PPO:
 
     @classmethod
     def build(cls, cfg, models, policy, generator: torch.Generator, *, value=None, **_) -> "PPO":
-        """The factory's constructor (:func:`seairl.core.learners.make_learner`): V is ``value`` or the session's."""
-        return cls(policy, models.value if value is None else value, cfg, generator)
+        """The factory's constructor (:func:`seairl.core.learners.make_learner`): V is ``value`` (a module, or a
+        function making one) or the session's."""
+        if value is None:
+            value = models.value
+        elif not isinstance(value, torch.nn.Module):
+            value = value()
+        return cls(policy, value, cfg, generator)
+
+    @property
+    def state_value(self):
+        """V(s, c), which the rollout evaluates at collection."""
+        return self.value
+
+    def load_start(self, st: dict, **_) -> None:
+        """Start from a session checkpoint ``st``: nothing beyond V, which the factory was given."""
 
     @property
     def rollout_steps(self) -> int:
@@ -78,10 +92,6 @@ class PPO:
         """The rows the reward nets learn from: the rollout itself (its ``logp`` is the collecting π's, the current one)."""
         return rows
 
-    def discriminator_view(self, rows: dict) -> dict:
-        """The reward rows as the discriminator reads them: unchanged."""
-        return rows
-
     def policy_rows(self, rows: dict) -> dict:
         """The rows the policy learns from: the rollout itself (whatever the reward updates left in it, e.g. ``phi``)."""
         return rows
@@ -92,17 +102,20 @@ class PPO:
     def load_replay_state(self, st: dict) -> None:
         raise ValueError("PPO keeps no replay buffer")
 
+    def clear_replay(self) -> None:
+        """Nothing to clear."""
+
     def update(self, rows, reward: torch.Tensor | None = None,
-               extra_loss: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = None,
-               policy_frozen: bool = False) -> dict:
+               extra_loss: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = None) -> dict:
         """GAE, then ``cfg.ppo_epochs`` epochs of :func:`ppo_update` on a rollout: flat time-major
         ``rows`` (``s``, ``c1h``, ``a``, ``logp``, ``value``, ``terminal``, ``end`` and ``s_next``/``cn1h``
         or ``v_next``; :meth:`seairl.core.rollout.Batch.rows`) with ``reward`` their r_learn, or a
         :class:`LearnerBatch`. ``extra_loss(idx, log_prob)`` is added to each minibatch's loss (e.g.
-        λ_I l_I). ``policy_frozen``: fit V only (the discriminator's warm-up). Returns the last
-        minibatch's losses (tensors)."""
+        λ_I l_I). Returns the last minibatch's losses (tensors)."""
         b = rows if isinstance(rows, LearnerBatch) else self.batch(rows, reward)
-        return self._update(b, extra_loss, policy_frozen)
+        adv, ret = self.advantages(b)
+        return ppo_update(self.policy, self.value, self.opt, b.s, b.c1h, b.a, b.logp, adv, ret, self.cfg,
+                          self.generator, extra_loss)
 
     def batch(self, rows: dict, reward: torch.Tensor) -> LearnerBatch:
         """Flat rows of ``T = rollout_steps`` steps of N environments (time-major) as a :class:`LearnerBatch`."""
@@ -123,17 +136,6 @@ class PPO:
             adv, ret = L.gae(b.reward, b.value, v_next, b.terminal, b.end, self.cfg.gamma, self.cfg.gae_lambda)
         n = b.s.shape[0]
         return adv.reshape(n), ret.reshape(n)
-
-    def _update(self, b: LearnerBatch, extra_loss, policy_frozen: bool) -> dict:
-        adv, ret = self.advantages(b)
-        if policy_frozen:
-            for _ in range(self.cfg.ppo_epochs):
-                l_v = ((self.value(b.s, b.c1h) - ret) ** 2).mean()
-                self.opt.zero_grad(); l_v.backward(); self.opt.step()
-            return {"losses/policy": torch.tensor(0.0), "losses/value": l_v,
-                    "losses/entropy": self.policy.dist(b.s[:1], b.c1h[:1]).entropy().sum()}
-        return ppo_update(self.policy, self.value, self.opt, b.s, b.c1h, b.a, b.logp, adv, ret, self.cfg,
-                          self.generator, extra_loss)
 
     def state_dict(self) -> dict:
         return {"opt_policy": self.opt.state_dict()}

@@ -44,10 +44,9 @@ class Reward:
     """The reward of one session (networks from :class:`seairl.core.models.Models`), composed once.
 
     ``scale`` is the running σ of :func:`seairl.core.losses.running_scale` (0 = not yet set, which acts
-    as 1), ``floor`` the running floor of ``absorbing_floor`` (None = not yet set: no bound); the trainer
-    updates both, a frozen reward (transfer, :class:`LearnedReward`) keeps the checkpoint's."""
+    as 1); the trainer updates it, a frozen reward (transfer, :class:`LearnedReward`) keeps the checkpoint's."""
 
-    def __init__(self, models, cfg, scale: float = 0.0, floor: float | None = None):
+    def __init__(self, models, cfg, scale: float = 0.0):
         self.models = models
         self.shaped = cfg.reward_form == "airl"     # f = r + γΦ' − Φ (Sec. IV-B); gail: r_ξ is D's logit
         if cfg.reward_form not in ("airl", "gail"):
@@ -58,22 +57,17 @@ class Reward:
         self.absorbing = cfg.absorbing
         self.normalize = cfg.normalize_rewards
         self.scale = float(scale)
-        self.use_floor = bool(cfg.absorbing_floor) and self.absorbing
-        self.floor = None if floor is None else float(floor)
 
     @classmethod
     def from_checkpoint(cls, models, cfg, state: dict) -> "Reward":
-        """The frozen reward of a checkpoint, with its σ (old checkpoints without one: σ = 1) and its
-        absorbing floor (None without one)."""
+        """The frozen reward of a checkpoint, with its σ (old checkpoints without one: σ = 1)."""
         reward = cls(models, cfg)
         reward.load_state(state)
         return reward
 
     def load_state(self, state: dict) -> None:
-        """σ and the absorbing floor from a checkpoint's state (``reward_scale``, ``absorbing_floor``)."""
+        """σ from a checkpoint's state (``reward_scale``)."""
         self.scale = float(state.get("reward_scale") or 0.0)
-        floor = state.get("absorbing_floor")
-        self.floor = None if floor is None else float(floor)
 
     @property
     def sigma(self) -> float:
@@ -138,13 +132,10 @@ class Reward:
 
     @torch.no_grad()
     def absorbing_value(self, c1h: torch.Tensor) -> torch.Tensor:
-        """V(s_a) = r̂(s_a, 0, c, s_a, c) / (1 − γ): the absorbing state loops on itself forever (unscaled);
-        with ``absorbing_floor`` r̂(s_a) is min(r̂(s_a), floor)."""
+        """V(s_a) = r̂(s_a, 0, c, s_a, c) / (1 − γ): the absorbing state loops on itself forever (unscaled)."""
         m, n = self.models, c1h.shape[0]
         s_abs = m.absorbing_features(n)
         r = self.r_hat(Transitions(s_abs, torch.zeros(n, m.act_dim), c1h, s_abs, c1h))
-        if self.use_floor and self.floor is not None:
-            r = r.clamp(max=self.floor)
         return r / (1.0 - self.gamma)
 
     @torch.no_grad()
@@ -155,12 +146,9 @@ class Reward:
 
     def update_scale(self, r_hat: torch.Tensor) -> None:
         """Move the running σ with a rollout's r̂ (:func:`seairl.core.losses.running_scale`; only with
-        ``normalize_rewards``) and the absorbing floor (:func:`seairl.core.losses.running_floor`; only
-        with ``absorbing_floor``)."""
+        ``normalize_rewards``)."""
         if self.normalize:
             self.scale = L.running_scale(self.scale, r_hat)
-        if self.use_floor:
-            self.floor = L.running_floor(self.floor, r_hat)
 
     @torch.no_grad()
     def policy_reward(self, b: Transitions, phi=None, r_hat: torch.Tensor | None = None,

@@ -42,21 +42,19 @@ from .config import ConfigError
 
 BUFFER_KEYS = {"s": torch.float32, "a": torch.float32, "c": torch.long, "s_next": torch.float32,
                "c_next": torch.long, "terminal": torch.float32, "log_q": torch.float32,
-               "steps_left": torch.float32, "env_reward": torch.float32, "logp": torch.float32}
+               "steps_left": torch.float32, "env_reward": torch.float32}
 """What one replayed transition holds: features s and s' (the absorbing state's where it terminated),
 the action as drawn, c and c' (indices), the terminal flag, log Q(c|·) at collection (λ_q log Q of
-r̂; Q is frozen), the steps left in the episode (the discriminator's absorbing weight), the
-environment's own reward (for the oracle control only; no learned reward reads it) and the log π the
-action was drawn with (``sac_disc_log_pi`` behaviour; a buffer written before it was kept holds NaN
-there). Sampled rows call the last one ``logp_behaviour`` (:meth:`SAC.as_rows`)."""
+r̂; Q is frozen), the steps left in the episode (the discriminator's absorbing weight) and the
+environment's own reward (for the oracle control only; no learned reward reads it). Buffers written
+before 2026-12-23 also hold the collecting π's log π; it is ignored."""
 
 
 class TwinCritic(nn.Module):
     """Q_1, Q_2(s, c, a) as one ensemble MLP (ReLU): each layer a batched matmul over the two
-    critics (half the ops of two nets). ``forward`` returns [2, n]. With ``layernorm`` every hidden
-    layer is Linear → LayerNorm (per critic, learned gain and bias) → ReLU (RLPD, Ball et al. 2023)."""
+    critics (half the ops of two nets). ``forward`` returns [2, n]."""
 
-    def __init__(self, inp: int, hidden: tuple[int, ...], n: int = 2, layernorm: bool = False):
+    def __init__(self, inp: int, hidden: tuple[int, ...], n: int = 2):
         super().__init__()
         dims = (inp, *hidden, 1)
         self.weights = nn.ParameterList()
@@ -66,10 +64,6 @@ class TwinCritic(nn.Module):
             self.weights.append(nn.Parameter(torch.empty(n, d_in, d_out).uniform_(-bound, bound)))
             self.biases.append(nn.Parameter(torch.empty(n, 1, d_out).uniform_(-bound, bound)))
         self.n = n
-        self.layernorm = bool(layernorm)
-        if self.layernorm:
-            self.ln_gains = nn.ParameterList([nn.Parameter(torch.ones(n, 1, d)) for d in hidden])
-            self.ln_biases = nn.ParameterList([nn.Parameter(torch.zeros(n, 1, d)) for d in hidden])
 
     def forward(self, s: torch.Tensor, c: torch.Tensor, a: torch.Tensor) -> torch.Tensor:
         x = torch.cat([s, c, a], -1).expand(self.n, -1, -1)
@@ -77,8 +71,6 @@ class TwinCritic(nn.Module):
         for i, (w, b) in enumerate(zip(self.weights, self.biases)):
             x = torch.baddbmm(b, x, w)
             if i < last:
-                if self.layernorm:
-                    x = torch.nn.functional.layer_norm(x, x.shape[-1:]) * self.ln_gains[i] + self.ln_biases[i]
                 x = torch.relu(x)
         return x.squeeze(-1)
 
@@ -106,18 +98,10 @@ class ReplayBuffer:
         self.pos = int((self.pos + n) % self.capacity)
         self.size = min(self.capacity, self.size + n)
 
-    def sample(self, n: int, generator: torch.Generator, newest: int = 0) -> dict:
-        """``n`` rows drawn uniformly (with replacement) from the whole buffer, or with ``newest`` > 0
-        from its ``newest`` most recently added rows only (all of them while it holds fewer)."""
-        if newest > 0 and newest < self.size:
-            idx = self.newest(newest)[torch.randint(newest, (n,), generator=generator)]
-        else:
-            idx = torch.randint(self.size, (n,), generator=generator)
+    def sample(self, n: int, generator: torch.Generator) -> dict:
+        """``n`` rows drawn uniformly (with replacement) from the whole buffer."""
+        idx = torch.randint(self.size, (n,), generator=generator)
         return {k: v[idx] for k, v in self.data.items()}
-
-    def newest(self, k: int) -> torch.Tensor:
-        """Positions of the ``k`` most recently added rows (at most ``size``), newest first."""
-        return (self.pos - 1 - torch.arange(min(k, self.size))) % self.capacity
 
     def state_dict(self) -> dict:
         """The filled rows in insertion order (oldest first), so a resumed run writes on after them."""
@@ -128,8 +112,8 @@ class ReplayBuffer:
         return {"capacity": self.capacity, "rows": {k: v[order].clone() for k, v in self.data.items()}}
 
     def load_state_dict(self, st: dict) -> None:
-        """Rows of :meth:`state_dict`; a float key the file lacks (written by an earlier version, e.g.
-        ``logp``) is filled with NaN, so a reader that needs it can tell (:meth:`has_all`)."""
+        """Rows of :meth:`state_dict`; a float key the file lacks (written by an earlier version) is filled
+        with NaN; a key the buffer does not hold is ignored."""
         self.capacity = int(st["capacity"])
         self.clear()
         rows = st["rows"]
@@ -144,17 +128,13 @@ class ReplayBuffer:
         """Empty (capacity and keys kept)."""
         self.__init__(self.capacity, self.keys)
 
-    def has_all(self, key: str) -> bool:
-        """Whether every filled row holds ``key`` (not NaN: see :meth:`load_state_dict`)."""
-        return self.size == 0 or not bool(torch.isnan(self.data[key][: self.size]).any())
-
 
 class SAC:
-    """SAC on π_θ(a|s,c) (the session's policy) with twin critics of ``cfg.hidden`` (LayerNorm with
-    ``cfg.sac_critic_layernorm``); Adam at ``cfg.sac_lr`` for critics and temperature and
-    ``cfg.sac_actor_lr or cfg.sac_lr`` for the actor; ``generator`` draws minibatches and noise.
+    """SAC on π_θ(a|s,c) (the session's policy) with twin critics of ``cfg.hidden``; Adam at ``cfg.sac_lr``
+    for actor, critics and temperature; ``generator`` draws minibatches and noise.
     Checkpoint state: ``{"sac": {critic, critic_target, log_alpha, optimisers}}``; the buffer is
     written beside the checkpoint (:meth:`buffer_state`)."""
+    title = "SAC (off-policy, `--learner sac`; ML5's transfer phase runs PPO)"
     squash = True           # π is tanh-squashed (a ∈ [−1, 1])
     keeps_replay = True     # the buffer is written beside every checkpoint
 
@@ -165,13 +145,13 @@ class SAC:
         self.policy, self.cfg, self.generator = policy, cfg, generator
         self.models = models
         inp = policy.mean_net[0].in_features + models.act_dim
-        self.critic = TwinCritic(inp, tuple(cfg.hidden), layernorm=cfg.sac_critic_layernorm)
+        self.critic = TwinCritic(inp, tuple(cfg.hidden))
         self.critic_target = copy.deepcopy(self.critic).requires_grad_(False)
         self.learn_alpha = cfg.sac_alpha < 0
         self.log_alpha = torch.tensor(math.log(cfg.sac_init_alpha if self.learn_alpha else max(cfg.sac_alpha, 1e-30)),
                                       requires_grad=self.learn_alpha)
         self.target_entropy = float(cfg.sac_target_entropy) * models.act_dim      # H̄ = −|A| by default
-        self.opt_actor = torch.optim.Adam(policy.parameters(), lr=cfg.sac_actor_lr or cfg.sac_lr, fused=True)
+        self.opt_actor = torch.optim.Adam(policy.parameters(), lr=cfg.sac_lr, fused=True)
         self.opt_critic = torch.optim.Adam(self.critic.parameters(), lr=cfg.sac_lr, fused=True)
         self.opt_alpha = torch.optim.Adam([self.log_alpha], lr=cfg.sac_lr) if self.learn_alpha else None
         self.buffer = ReplayBuffer(cfg.sac_buffer, buffer_keys)
@@ -186,6 +166,26 @@ class SAC:
         if action_box is not None:
             cls.check_action_box(*action_box())
         return cls(policy, models, cfg, generator, buffer_keys=buffer_keys)
+
+    @property
+    def state_value(self):
+        """None: SAC bootstraps from its critics, nothing is evaluated at collection."""
+        return None
+
+    def load_start(self, st: dict, restart_alpha: bool = False) -> None:
+        """Start from a session checkpoint ``st``: a SAC session's critics, their targets and the temperature
+        (their optimisers at this run's ``sac_lr``; the actor's optimiser starts fresh; ``restart_alpha``: the
+        temperature back at ``sac_init_alpha``). A checkpoint without SAC state (a PPO session) leaves
+        the fresh critics."""
+        if "sac" not in st:
+            return
+        self.load_state_dict({"sac": {**st["sac"], "opt_actor": self.opt_actor.state_dict()}})
+        for opt in (self.opt_critic, self.opt_alpha):
+            for g in (opt.param_groups if opt is not None else []):
+                g["lr"] = self.cfg.sac_lr           # this run's rates, not the saved optimiser's
+        if restart_alpha and self.learn_alpha:
+            with torch.no_grad():
+                self.log_alpha.fill_(math.log(self.cfg.sac_init_alpha))
 
     @staticmethod
     def check_action_box(low, high) -> None:
@@ -215,20 +215,17 @@ class SAC:
         """Enough transitions for updates (``sac_warmup_steps``; the policy collects meanwhile)."""
         return len(self.buffer) >= max(self.cfg.sac_warmup_steps, 1)
 
-    def sample(self, n: int, log_pi: bool = True, newest: int = 0) -> dict:
+    def sample(self, n: int, log_pi: bool = True) -> dict:
         """``n`` replayed transitions as flat rows (with one-hot ``c1h``/``cn1h``, ``n`` and, with
         ``log_pi``, the *current* π's ``logp`` of their actions: what the AIRL logit and l_I need,
-        Eqs. 9-10); ``newest`` > 0: from the buffer's newest ``newest`` transitions only."""
-        return self.as_rows(self.buffer.sample(n, self.generator, newest), log_pi)
+        Eqs. 9-10)."""
+        return self.as_rows(self.buffer.sample(n, self.generator), log_pi)
 
     def as_rows(self, rows: dict, log_pi: bool = True) -> dict:
-        """Buffer rows as :meth:`sample` returns them (one-hot c, ``n``, the current π's ``logp``, the
-        collecting π's ``logp_behaviour``)."""
+        """Buffer rows as :meth:`sample` returns them (one-hot c, ``n``, the current π's ``logp``)."""
         m = self.models
         rows["c1h"], rows["cn1h"] = m.one_hot(rows["c"]), m.one_hot(rows["c_next"])
         rows["n"] = len(rows["s"])
-        if "logp" in rows:            # "logp" is always the current π's; the stored one is the behaviour's
-            rows["logp_behaviour"] = rows.pop("logp")
         if log_pi:
             with torch.no_grad():
                 rows["logp"] = self.policy.log_prob(rows["a"], rows["s"], rows["c1h"])
@@ -238,10 +235,9 @@ class SAC:
         return {"sac/buffer": len(self.buffer)}
 
     def reward_rows(self, rows: dict, log_pi: bool = True) -> dict:
-        """The rows the reward nets learn from: ``disc_updates × disc_batch`` replayed transitions (the
-        newest ``sac_disc_window`` only, if set), with the current π's ``logp`` if ``log_pi``; ``rows``
-        (the new rollout) are in the buffer already."""
-        return self.sample(self.cfg.disc_updates * self.cfg.disc_batch, log_pi=log_pi, newest=self.cfg.sac_disc_window)
+        """The rows the reward nets learn from: ``disc_updates × disc_batch`` replayed transitions, with the
+        current π's ``logp`` if ``log_pi``; ``rows`` (the new rollout) are in the buffer already."""
+        return self.sample(self.cfg.disc_updates * self.cfg.disc_batch, log_pi=log_pi)
 
     def policy_rows(self, rows: dict) -> dict:
         """The rows the policy learns from: ``sac_utd × len(rows)`` minibatches of ``sac_batch`` replayed transitions."""
@@ -253,25 +249,20 @@ class SAC:
     def load_replay_state(self, st: dict) -> None:
         self.load_buffer_state(st)
 
-    def discriminator_view(self, rows: dict) -> dict:
-        """``rows`` (of :meth:`sample`) as the discriminator reads them: with ``sac_disc_log_pi``
-        behaviour, ``logp`` is the collecting π's (``logp_behaviour``); otherwise the rows unchanged."""
-        return {**rows, "logp": rows["logp_behaviour"]} if self.cfg.sac_disc_log_pi == "behaviour" else rows
+    def clear_replay(self) -> None:
+        self.buffer.clear()
 
     # ------------------------------------------------------------------ updates
     def updates_per_iteration(self, new_steps: int) -> int:
         """Gradient steps after a rollout of ``new_steps`` transitions: ``sac_utd`` × new_steps."""
         return max(1, round(self.cfg.sac_utd * new_steps))
 
-    def update(self, rows: dict, reward: torch.Tensor, extra_loss=None, policy_frozen: bool = False,
-               proposal=None) -> dict:
+    def update(self, rows: dict, reward: torch.Tensor, extra_loss=None) -> dict:
         """One gradient step per minibatch of ``rows`` (``U × sac_batch`` replayed rows from
-        :meth:`sample`, ``reward`` [U·B] their r_learn): critics, then (unless ``policy_frozen``)
-        actor and temperature, then the targets. ``extra_loss(idx, log_prob)`` is added to the actor
+        :meth:`sample`, ``reward`` [U·B] their r_learn): critics, then actor and
+        temperature, then the targets. ``extra_loss(idx, log_prob)`` is added to the actor
         loss, ``idx`` the minibatch's rows of ``rows`` and ``log_prob`` the current π's log-likelihood
-        of their stored actions (as PPO passes it). ``proposal`` (a frozen policy): IBRL's bootstrap,
-        the target's bracket the better of π's soft value and the proposal's deterministic action's
-        (:func:`seairl.core.losses.soft_bellman_target`'s ``q_proposal``). Returns the last step's losses
+        of their stored actions (as PPO passes it). Returns the last step's losses
         (and, with ``sac_cql_weight`` > 0, its unweighted CQL(H) penalty, ``sac/cql_penalty``)."""
         cfg, pol, gen = self.cfg, self.policy, self.generator
         B = cfg.sac_batch
@@ -280,35 +271,30 @@ class SAC:
         s, c1h, a, sn, cn1h, term = rows["s"], rows["c1h"], rows["a"], rows["s_next"], rows["cn1h"], rows["terminal"]
         critic_params = list(self.critic.parameters())
         target_params = list(self.critic_target.parameters())
-        l_pi = torch.tensor(0.0)
-        log_pi = torch.zeros(1)
         l_cql = None
         for u in range(U):
             sl = slice(u * B, (u + 1) * B)
             alpha = self.alpha
             with torch.no_grad():
                 a2, logp2, _ = pol.sample(sn[sl], cn1h[sl], generator=gen)
-                q0 = None if proposal is None else self.critic_target(sn[sl], cn1h[sl],
-                                                                      proposal.mean_action(sn[sl], cn1h[sl]))
                 y = L.soft_bellman_target(reward[sl], term[sl], self.critic_target(sn[sl], cn1h[sl], a2),
-                                          logp2, alpha, gamma, q_proposal=q0)
+                                          logp2, alpha, gamma)
             q_data = self.critic(s[sl], c1h[sl], a[sl])
             l_q = L.sac_critic_loss(q_data, y)
             if cfg.sac_cql_weight > 0:
                 l_cql = self.cql_term(s[sl], c1h[sl], sn[sl], cn1h[sl], q_data)
                 l_q = l_q + cfg.sac_cql_weight * l_cql
             self.opt_critic.zero_grad(); l_q.backward(); self.opt_critic.step()
-            if not policy_frozen:
-                a_pi, log_pi, mean = pol.sample(s[sl], c1h[sl], generator=gen)     # reparameterised
-                self.critic.requires_grad_(False)
-                l_pi = L.sac_actor_loss(self.critic(s[sl], c1h[sl], a_pi), log_pi, alpha)
-                self.critic.requires_grad_(True)
-                if extra_loss is not None:
-                    l_pi = l_pi + extra_loss(torch.arange(sl.start, sl.stop), pol.log_prob_of_mean(a[sl], mean))
-                self.opt_actor.zero_grad(); l_pi.backward(); self.opt_actor.step()
-                if self.learn_alpha:
-                    l_a = L.sac_temperature_loss(self.log_alpha, log_pi, self.target_entropy)
-                    self.opt_alpha.zero_grad(); l_a.backward(); self.opt_alpha.step()
+            a_pi, log_pi, mean = pol.sample(s[sl], c1h[sl], generator=gen)     # reparameterised
+            self.critic.requires_grad_(False)
+            l_pi = L.sac_actor_loss(self.critic(s[sl], c1h[sl], a_pi), log_pi, alpha)
+            self.critic.requires_grad_(True)
+            if extra_loss is not None:
+                l_pi = l_pi + extra_loss(torch.arange(sl.start, sl.stop), pol.log_prob_of_mean(a[sl], mean))
+            self.opt_actor.zero_grad(); l_pi.backward(); self.opt_actor.step()
+            if self.learn_alpha:
+                l_a = L.sac_temperature_loss(self.log_alpha, log_pi, self.target_entropy)
+                self.opt_alpha.zero_grad(); l_a.backward(); self.opt_alpha.step()
             with torch.no_grad():
                 torch._foreach_lerp_(target_params, critic_params, tau)
         return {"losses/policy": l_pi.detach(), "losses/value": l_q.detach(),

@@ -285,8 +285,9 @@ def _pop_int(rest: list[str], flag: str, what: str) -> tuple[int | None, list[st
 def train_cli(argv: list[str]) -> None:
     """``seairl train --algo {gail,digail,eairl,seairl,bc} --suite S --seed N --steps N --session NAME
     [--overwrite]`` or ``seairl train --resume SESSION [--steps N]``."""
-    from seairl.core.config import (PRESETS, ConfigError, TrainConfig, check_learner_options,
+    from seairl.core.config import (PRESETS, ConfigError, TrainConfig, check_learner, check_learner_options,
                                     preset_defaults)
+    from seairl.core.learners import DEFAULT_LEARNER
 
     if "--resume" in argv:
         i = argv.index("--resume")
@@ -312,11 +313,10 @@ def train_cli(argv: list[str]) -> None:
     argv = [a for a in argv if a != "--overwrite"]
     # the two options the defaults depend on, read before tyro builds the config
     algo, init = _option(argv, "--algo", "seairl"), _option(argv, "--init", "pretrained")
-    learner = _option(argv, "--learner", "ppo")
+    learner = _option(argv, "--learner", DEFAULT_LEARNER)
     if algo not in PRESETS:
         raise ConfigError(f"--algo {algo!r} is unknown; valid: {', '.join(PRESETS)}")
-    if learner not in ("ppo", "sac"):
-        raise ConfigError(f"--learner {learner!r} is unknown; valid: ppo, sac")
+    check_learner(learner)
     # PPO's rates follow --init; SAC has its own defaults
     base = TrainConfig(algo=algo, **PRESETS[algo], **preset_defaults(algo, init, learner))
     if "--help-all" in argv:                     # tyro's own help: every option
@@ -371,11 +371,8 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
               init: Literal["phase1", "scratch"] = "phase1", learner: Literal["ppo", "sac"] = "ppo",
               reward: Literal["learned", "env"] = "learned", controls: bool = False, bc: str = "",
               seed: int = 0, eval_every: int = 10, eval_episodes: int = 0, eval_seed: int = 2_000_000,
-              name: str = "", overwrite: bool = False, policy_warmup: int = 0,
-              scenarios: Literal["transfer", "train"] = "transfer", target_entropy: str = "", anchor: float = 0.0,
-              alpha: float = -1.0, anchor_steps: int = 0, critic_layernorm: bool = False,
-              actor_lr: float = 0.0, start_log_std: float | None = None, proposal: bool = False,
-              sac_set: tuple[str, ...] = ()) -> None:
+              name: str = "", overwrite: bool = False,
+              scenarios: Literal["transfer", "train"] = "transfer", sac_set: tuple[str, ...] = ()) -> None:
     """Train a new policy on SESSION's frozen learned reward + posterior in the transfer scenarios.
 
     One multi-scenario policy for the suite's transfer scenarios, through :class:`seairl.LearnedReward`
@@ -407,29 +404,11 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
         eval_seed: base seed of the evaluation positions (reported runs: 2,000,000; search a budget on others,
             e.g. 5,000,000, so that no reported evaluation is looked at).
         name: the results folder under transfer/ (default: <init> for PPO on the learned reward, else
-            [oracle-]<learner>-<init>; then -warmup<N>, -ent<H>, -anchor<W>, -for<H>, -alpha<A>, -ln, -actorlr<X>, -logstd<L>, -proposal, -<field><value> per --sac-set, -train for those options).
+            [oracle-]<learner>-<init>; then -<field><value> per --sac-set pair, -train for --scenarios train).
         overwrite: move an existing results folder of that name to .trash/ first.
-        policy_warmup: environment steps at the start during which only the critics (SAC) or V (PPO) learn
-            and π stays as it started (0 = none).
         scenarios: transfer (the suite's transfer scenarios), or train: the same run on the session's
             train scenarios, a tuning harness for transfer settings that looks at no transfer scenario
             (folder name ends in -train).
-        target_entropy: SAC's learned-temperature target: empty = the session's (sac_target_entropy x |A|,
-            -|A| by default), start = the start policy's own entropy over its first rollout, or a number per
-            action dimension.
-        anchor: SAC, a deviation for a pretrained start: weight of the actor-loss term that keeps pi's
-            deterministic action near the start policy's on replayed states (x max(1, |mean critic target|),
-            as TD3+BC), annealed linearly over the run (0 = off).
-        alpha: SAC, a fixed entropy temperature >= 0 (negative = the session's, learned by default).
-        anchor_steps: the anchor's annealing horizon in environment steps: its weight reaches 0 there and
-            stays 0 (0 = the run's --steps).
-        critic_layernorm: SAC: LayerNorm in the twin critics (RLPD's; a SAC session's own critics are then
-            not reused).
-        actor_lr: SAC: the actor's Adam learning rate (0 = the session's sac_actor_lr, i.e. sac_lr).
-        start_log_std: raise the start policy's log-std to at least this (in [-5, 2]; its mean untouched):
-            wider exploration from a near-deterministic pretrained start (default: the start's own).
-        proposal: SAC, IBRL (Hu et al. 2023): the phase-1 policy, frozen, acts beside pi wherever the critics
-            value its action higher, and the critics bootstrap from the better of the two (a deviation, off by default).
         sac_set: SAC: FIELD=VALUE pairs for this run's SAC config fields (e.g. sac_tau=0.05 sac_utd=2; the
             fields of `seairl train --help` that start with --sac-).
     """
@@ -441,7 +420,6 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
     check_range("eval_every", eval_every, 0)
     check_range("eval_episodes", eval_episodes, 0)
     check_range("seed", seed, 0)
-    check_range("policy_warmup", policy_warmup, 0)
     if controls and scenarios == "train":
         raise ConfigError("--controls measures the transfer scenarios; drop --scenarios train "
                          "(run the oracle on the train scenarios with --reward env --scenarios train)")
@@ -456,10 +434,7 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
         raise ConfigError(f"--bc {bc} is not a session folder (no config.json)")
     check_range("eval_seed", eval_seed, 0)
     kw = dict(steps=steps, init=init, seed=seed, eval_every=eval_every, eval_episodes=eval_episodes or None,
-              learner=learner, overwrite=overwrite, eval_seed=eval_seed, policy_warmup=policy_warmup,
-              scenarios=scenarios, target_entropy=target_entropy, anchor=anchor,
-              alpha=None if alpha < 0 else alpha, anchor_steps=anchor_steps, critic_layernorm=critic_layernorm,
-              actor_lr=actor_lr or None, start_log_std=start_log_std, proposal=proposal, sac_set=sac_set)
+              learner=learner, overwrite=overwrite, eval_seed=eval_seed, scenarios=scenarios, sac_set=sac_set)
     out = {"learned" if controls else reward: transfer(session, reward=reward, name=name or None, **kw)}
     if controls:
         out["oracle"] = transfer(session, reward="env", **kw)

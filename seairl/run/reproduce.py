@@ -33,9 +33,9 @@ from ..core.config import ALL_ALGOS, BUDGETS, SUITE_ORDER, Budget, ConfigError, 
 # starting the longest sessions first
 _TRAIN_RATE = {"hopper": 2500, "walker": 2300, "fetch": 450, "mt10": 1400, "ml5": 1700}
 _FIXED_S = 15.0     # start-up, pretraining and evaluation per session (rough)
-# --learner sac: one gradient step per env step dominates (Hopper, 2 sessions on 2 cores, 2026-12-15:
-# 85-100 env steps/s per session); the same rough figure for every suite
-_SAC_RATE = 90
+# per learner where it, not the suite, sets the rate: --learner sac's one gradient step per env step
+# dominates (Hopper, 2 sessions on 2 cores, 2026-12-15: 85-100 env steps/s per session; every suite)
+_LEARNER_RATE = {"sac": 90}
 
 
 @dataclasses.dataclass(frozen=True)
@@ -81,7 +81,7 @@ class Job:
         b = BUDGETS[self.budget]
         steps = 0 if self.algo == "bc" else b.steps[self.suite]
         transfer = b.transfer_steps if self.suite == "ml5" else 0
-        rate = _SAC_RATE if self.learner == "sac" and self.algo != "bc" else _TRAIN_RATE[self.suite]
+        rate = _TRAIN_RATE[self.suite] if self.algo == "bc" else _LEARNER_RATE.get(self.learner, _TRAIN_RATE[self.suite])
         return _FIXED_S + steps / rate + transfer / _TRAIN_RATE[self.suite]
 
 
@@ -141,7 +141,8 @@ def demos_path(grid_dir: Path, budget: Budget, suite: str) -> Path:
 
 def grid_folder(sessions_dir: Path, budget: str, learner: str = "ppo") -> Path:
     """``<sessions_dir>/reproduce-<budget>`` (PPO, the paper's learner) or ``…-<budget>-sac``."""
-    return (Path(sessions_dir) / (f"reproduce-{budget}" + ("" if learner == "ppo" else f"-{learner}"))).absolute()
+    from ..core.learners import learner_suffix
+    return (Path(sessions_dir) / (f"reproduce-{budget}" + learner_suffix(learner))).absolute()
 
 
 def make_jobs(budget: str, suites, algos, seeds: int, grid_dir: Path, learner: str = "ppo") -> list[Job]:
@@ -156,8 +157,8 @@ def make_jobs(budget: str, suites, algos, seeds: int, grid_dir: Path, learner: s
             raise ConfigError(f"--algos: {a!r} is unknown; valid: {', '.join(ALL_ALGOS)}")
     if seeds < 1:
         raise ConfigError(f"--seeds must be >= 1 (got {seeds})")
-    if learner not in ("ppo", "sac"):
-        raise ConfigError(f"--learner {learner!r} is unknown; valid: ppo, sac")
+    from ..core.config import check_learner
+    check_learner(learner)
     jobs = [Job(a, s, seed, budget, str(grid_dir.absolute()), str(demos_path(grid_dir, b, s)), learner)
             for s in suites for a in algos for seed in range(seeds)]
     for j in jobs:
@@ -174,7 +175,8 @@ def read_done(job: Job) -> dict | None:
         d = json.loads(p.read_text())
     except json.JSONDecodeError:
         return None
-    return d if d.get("budget") == job.budget and d.get("learner", "ppo") == job.learner else None
+    from ..core.learners import DEFAULT_LEARNER     # (records written before --learner existed: PPO's)
+    return d if d.get("budget") == job.budget and d.get("learner", DEFAULT_LEARNER) == job.learner else None
 
 
 # ---------------------------------------------------------------------------- one session (a Ray task)
@@ -237,8 +239,8 @@ def run_job(job: Job) -> dict:
                    transfer_per_scenario={k: v["success_rate"] for k, v in zs["scenarios"].items()})
     elif job.suite == "ml5" and b.transfer_steps:
         from ..training.transfer import transfer
-        from ..core.config import transfer_ppo_config
-        tc = transfer_ppo_config(cfg, "phase1")
+        from ..core.config import transfer_config
+        tc = transfer_config(cfg, "ppo", "phase1")
         n_iter = max(1, -(-b.transfer_steps // (tc.num_envs * tc.rollout_steps)))
         res = transfer(root, steps=b.transfer_steps, init="phase1", seed=job.seed, progress=False,
                        eval_every=max(1, n_iter // (b.evals + 1)), eval_episodes=b.eval_episodes,

@@ -54,7 +54,7 @@ from .recorder import SessionRecorder
 from ..core.reward import Reward
 from ..core.rollout import Batch, Collector
 from ..io.sessions import (ReplayBufferError, append_resume, list_checkpoints, load_checkpoint, read_config,
-                           read_replay, replay_path)
+                           read_replay)
 
 __all__ = ["Trainer", "TrainingDiverged"]
 
@@ -146,7 +146,7 @@ class Trainer:
         D = learner.reward_rows(f, log_pi=self.empowerment is not None)
         if self.empowerment is not None:
             stats.update(self.empowerment.update(D, it))
-        stats.update(self.discriminator.update(learner.discriminator_view(D), self.expert, it))
+        stats.update(self.discriminator.update(D, self.expert, it))
         with torch.no_grad():
             r_hat = self.reward.r_hat(transitions(f), f.get("phi"))       # of the new rollout, updated r_ξ
             stats["reward/r_hat_mean"] = float(r_hat.mean())
@@ -162,8 +162,7 @@ class Trainer:
                 P["log_omega"] = m.inverse.log_prob(P["a"], P["s"], P["c1h"], P["s_next"])
                 P["phi"] = self.reward.potential_terms(transitions(P))
         extra = self.policy_terms(P, l_I, stats)
-        # let the reward catch up first (disc_warmup_iters): π frozen, V / the critics fitted
-        out = learner.update(P, r_learn, extra, policy_frozen=it < cfg.disc_warmup_iters)
+        out = learner.update(P, r_learn, extra)
         stats.update({"losses/policy": finite("policy", out.pop("losses/policy"), it),
                       "losses/value": finite("value", out.pop("losses/value"), it),
                       "losses/entropy": float(out.pop("losses/entropy").detach()),
@@ -191,11 +190,8 @@ class Trainer:
         return {f"posterior/c{k}_fraction": float(frac[k]) for k in range(K)}
 
     def reward_stats(self) -> dict:
-        """The running σ (``normalize_rewards``) and absorbing floor (``absorbing_floor``) for the metrics."""
-        out = {"reward/scale": self.reward.scale} if self.cfg.normalize_rewards else {}
-        if self.reward.use_floor:
-            out["reward/absorbing_floor"] = self.reward.floor
-        return out
+        """The running σ (``normalize_rewards``) for the metrics."""
+        return {"reward/scale": self.reward.scale} if self.cfg.normalize_rewards else {}
 
     def bc_weight_now(self) -> float:
         """The behaviour-cloning weight at this iteration (:func:`seairl.core.adversarial.bc_weight`)."""
@@ -266,7 +262,7 @@ class Trainer:
                 "iteration": self.iteration, "env_steps": self.env_steps, "wall_time": self.wall_time,
                 "torch_rng": torch.get_rng_state(), "gen_rng": self.gen.get_state(),
                 "np_rng": self.rng.bit_generator.state, "gumbel_temperature": float(self.cfg.vae_temp_end),
-                "reward_scale": self.reward.scale, "absorbing_floor": self.reward.floor, "schema_version": 1}
+                "reward_scale": self.reward.scale, "schema_version": 1}
 
     def save(self) -> Path:
         """The checkpoint (and first, for a learner that keeps one, the replay buffer of the same iteration beside it)."""
@@ -324,17 +320,13 @@ class Trainer:
             if tr.learner.keeps_replay:
                 try:
                     tr.learner.load_replay_state(read_replay(session_dir, tr.iteration))
-                    if cfg.sac_disc_log_pi == "behaviour" and not tr.learner.buffer.has_all("logp"):
-                        raise ReplayBufferError(f"the replay buffer {replay_path(session_dir, tr.iteration)} was "
-                                                f"written without the log π of its actions, which "
-                                                f"--sac-disc-log-pi behaviour reads")
                 except ReplayBufferError as e:
                     if not fresh_buffer:
                         raise ReplayBufferError(f"{e}; resume with an empty buffer (it refills, the first "
                                           f"sac_warmup_steps without updates) with "
                                           f"`seairl train --resume {session_dir} --fresh-buffer`") from None
                     print(f"{e}: going on with an empty replay buffer (--fresh-buffer)")
-                    tr.learner.buffer.clear()
+                    tr.learner.clear_replay()
                     fresh_buffer_used = True
             tr.expert = ExpertTransitions.label(tr.models, tr.demos, cfg.absorbing)
             tr.recorder.resume_rows(tr.iteration)

@@ -8,8 +8,9 @@ computed here for the vector of environments in one batch (:class:`TransferRollo
 to the wrapper step by step). **One multi-scenario policy** is trained for the
 five transfer scenarios together (each reset draws one, as in phase 1), not one per scenario.
 
-* ``learner``: ``ppo`` (:class:`seairl.core.ppo.PPO`) or ``sac`` (:class:`seairl.core.sac.SAC`, the
-  frozen reward stored with each transition, since nothing in it moves).
+* ``learner``: any of :data:`seairl.core.learners.LEARNERS`, through the learner interface the trainer uses:
+  ``ppo`` (:class:`seairl.core.ppo.PPO`) or ``sac`` (:class:`seairl.core.sac.SAC`, the frozen reward stored
+  with each transition, since nothing in it moves).
 * ``init``: ``phase1`` — the phase-1 policy (its sub-task skills are what should recombine; PPO also
   starts from the phase-1 value net, SAC on a SAC session from its critics); a PPO session's
   unsquashed policy becomes SAC's tanh-squashed one with the same mean net and log-std (the
@@ -18,10 +19,7 @@ five transfer scenarios together (each reset draws one, as in phase 1), not one 
   start, posterior c and budget on the environment's own reward, divided by its standard deviation
   over the first rollout (frozen) so it is on the O(1) scale the learned reward has. It says whether
   the budget is enough at all.
-* SAC from a pretrained start (measured on the train scenarios, docs/results/transfer_budget_search.md):
-  ``alpha`` (a fixed temperature), ``target_entropy`` (the learned temperature's target, e.g. the
-  start's own), ``policy_warmup`` (critics alone for the first N steps) and ``anchor`` (an annealed
-  actor-loss term that keeps π's action near the start's; a deviation from SAC, off by default).
+* ``sac_set``: ``FIELD=VALUE`` pairs for SAC's config fields in this run (e.g. ``sac_cql_weight=5``).
 * ``scenarios="train"``: the same run on the session's train scenarios — a tuning harness, so
   transfer settings are chosen without looking at a transfer scenario.
 
@@ -48,14 +46,12 @@ from ..core.config import transfer_config
 from ..envs import session_suite
 from .evaluation import evaluate_policy
 from ..core.networks import GaussianPolicy, StateLatentNet
-from ..core.ppo import PPO, LearnerBatch
+from ..core.learners import learner_class, make_learner
 from ..core.reward import Reward, Transitions
-from ..core.sac import SAC
 from ..io.sessions import load_models, atomic_path, write_json
 from ..core.rollout import RolloutStepper, step_envs
 from ..io.sessions import claim_folder, session_trash, write_table
 
-LEARNERS = ("ppo", "sac")
 INITS = ("phase1", "scratch")
 REWARDS = ("learned", "env")
 SCENARIO_SETS = ("transfer", "train")
@@ -64,17 +60,9 @@ TRANSFER_EVAL_SEED = 2_000_000
 
 @dataclasses.dataclass(frozen=True)
 class TransferOptions:
-    """What a transfer run does beyond learner, start and reward (see :func:`transfer`'s docstring)."""
+    """What a transfer run does beyond learner, start and reward: its scenarios and ``sac_set``'s
+    FIELD=VALUE pairs (see :func:`transfer`'s docstring)."""
     scenarios: str = "transfer"
-    policy_warmup: int = 0
-    target_entropy: str = ""
-    anchor: float = 0.0
-    anchor_steps: int = 0
-    alpha: float | None = None
-    critic_layernorm: bool = False
-    actor_lr: float | None = None
-    start_log_std: float | None = None
-    proposal: bool = False
     sac_set: tuple = ()
 
     def sac_overrides(self) -> dict:
@@ -82,14 +70,12 @@ class TransferOptions:
         field; errors name --sac-set and the pair)."""
         import dataclasses as dc
 
-        from ..core.config import RANGES, SAC_DISCRIMINATOR, SAC_ONLY, ConfigError, TrainConfig, check_range
+        from ..core.config import RANGES, SAC_ONLY, ConfigError, TrainConfig, check_range
         types = {f.name: f.type for f in dc.fields(TrainConfig)}
-        out, fields = {}, [f for f in SAC_ONLY if f not in SAC_DISCRIMINATOR]     # no discriminator here
+        out, fields = {}, list(SAC_ONLY)
         for kv in self.sac_set:
             k, sep, v = str(kv).partition("=")
             k = k.strip().replace("-", "_")
-            if k in SAC_DISCRIMINATOR:
-                raise ConfigError(f"--sac-set {kv!r}: the transfer phase trains no discriminator (its reward is frozen)")
             if not sep or k not in fields:
                 raise ConfigError(f"--sac-set {kv!r}: expected FIELD=VALUE with FIELD one of {', '.join(fields)}")
             kind = str(types[k])
@@ -109,94 +95,37 @@ class TransferOptions:
                     raise ConfigError(f"--sac-set {kv!r}: {e}") from None
         return out
 
-    def sac_fields(self) -> dict:
-        """Every SAC config field these options set: --alpha, --actor-lr, --critic-layernorm and --sac-set's."""
-        return {**({"sac_alpha": float(self.alpha)} if self.alpha is not None else {}),
-                **({"sac_actor_lr": float(self.actor_lr)} if self.actor_lr is not None else {}),
-                **({"sac_critic_layernorm": True} if self.critic_layernorm else {}),
-                **self.sac_overrides()}
-
     def checked(self, learner: str) -> "TransferOptions":
-        """These options validated for ``learner`` (errors name the option), ``target_entropy`` normalised."""
-        from ..core.config import ConfigError, check_range
+        """These options validated for ``learner`` (errors name the option)."""
+        from ..core.config import LEARNER_FIELDS, ConfigError
+        from ..core.learners import learner_class
+        learner_class(learner)
         if self.scenarios not in SCENARIO_SETS:
             raise ValueError(f"scenarios must be one of {', '.join(SCENARIO_SETS)}, got {self.scenarios!r}")
-        check_range("policy_warmup", self.policy_warmup, 0)
-        check_range("anchor", self.anchor, 0)
-        check_range("anchor_steps", self.anchor_steps, 0)
-        te = str(self.target_entropy).strip()
-        if te not in ("", "start"):
-            try:
-                x = float(te)
-            except ValueError:
-                raise ConfigError(f"--target-entropy must be 'start' or a number (per action dimension), "
-                                  f"got {self.target_entropy!r}") from None
-            if not math.isfinite(x):
-                raise ConfigError(f"--target-entropy must be finite, got {self.target_entropy!r}")
-            te = f"{x:g}"
-        if self.anchor_steps and not self.anchor:
-            raise ConfigError("--anchor-steps is the anchor's annealing horizon: it needs --anchor W > 0")
-        if self.alpha is not None:
-            check_range("alpha", self.alpha, 0)
-            if learner != "sac" or te:
-                raise ConfigError("--alpha is SAC's fixed temperature: it needs --learner sac and no --target-entropy "
-                                  f"(got --learner {learner}{', --target-entropy ' + te if te else ''})")
-        if self.actor_lr is not None:
-            check_range("actor_lr", self.actor_lr, 0, low_inclusive=False)
-        if (self.critic_layernorm or self.actor_lr is not None) and learner != "sac":
-            raise ConfigError(f"--critic-layernorm and --actor-lr are SAC's (its critics and actor); "
-                              f"--learner {learner} has neither")
-        if self.start_log_std is not None:
-            check_range("start_log_std", self.start_log_std, -5, 2)
         if self.sac_set:
-            if learner != "sac":
+            own = set(LEARNER_FIELDS[learner])
+            if not own & set(self.sac_overrides()):
                 raise ConfigError(f"--sac-set sets SAC's config fields; --learner {learner} has none")
-            over = self.sac_overrides()
-            for field, flag, given in (("sac_critic_layernorm", "--critic-layernorm", self.critic_layernorm),
-                                       ("sac_actor_lr", "--actor-lr", self.actor_lr is not None),
-                                       ("sac_alpha", "--alpha", self.alpha is not None),
-                                       ("sac_target_entropy", "--target-entropy", bool(str(self.target_entropy).strip()))):
-                if given and field in over:
-                    raise ConfigError(f"--sac-set {field}=… and {flag} set the same thing: give one of them")
-        if self.proposal and learner != "sac":
-            raise ConfigError(f"--proposal is SAC's (a second actor chosen by its critics); --learner {learner} has none")
-        if self.anchor and learner != "sac":
-            raise ConfigError(f"--anchor is SAC's (an actor-loss term); --learner {learner} has none")
-        if te and learner != "sac":
-            raise ConfigError(f"--target-entropy is SAC's (the learned temperature's target); --learner {learner} has none")
-        return dataclasses.replace(self, target_entropy=te)
+        return self
 
     def suffix(self) -> str:
-        """The folder name's tail: ``-warmup<N>``, ``-ent<H>``, ``-anchor<W>``, ``-for<H>``, ``-alpha<A>``, ``-ln``, ``-actorlr<X>``, ``-logstd<L>``, ``-proposal``, ``-<field><value>`` per ``--sac-set``, ``-train``."""
-        return ((f"-warmup{self.policy_warmup}" if self.policy_warmup else "")
-                + (f"-ent{self.target_entropy}" if self.target_entropy else "")
-                + (f"-anchor{self.anchor:g}" if self.anchor else "")
-                + (f"-for{self.anchor_steps}" if self.anchor_steps else "")
-                + (f"-alpha{self.alpha:g}" if self.alpha is not None else "")
-                + ("-ln" if self.critic_layernorm else "")
-                + (f"-actorlr{self.actor_lr:g}" if self.actor_lr is not None else "")
-                + (f"-logstd{self.start_log_std:g}" if self.start_log_std is not None else "")
-                + ("-proposal" if self.proposal else "")
-                + "".join(f"-{k.removeprefix('sac_').replace('_', '')}{v:g}" if not isinstance(v, bool)
-                          else f"-{k.removeprefix('sac_').replace('_', '')}{int(v)}" for k, v in self.sac_overrides().items())
+        """The folder name's tail: ``-<field><value>`` per ``--sac-set`` pair, then ``-train``."""
+        return ("".join(f"-{k.removeprefix('sac_').replace('_', '')}{v:g}" if not isinstance(v, bool)
+                        else f"-{k.removeprefix('sac_').replace('_', '')}{int(v)}" for k, v in self.sac_overrides().items())
                 + ("-train" if self.scenarios == "train" else ""))
 
     def record(self, steps: int) -> dict:
-        """What run.json says of them (defaults spelled out)."""
-        return {"scenarios": self.scenarios, "policy_warmup": self.policy_warmup,
-                "target_entropy": self.target_entropy or "session", "anchor": self.anchor,
-                "anchor_steps": self.anchor_steps or steps, "alpha": "session" if self.alpha is None else self.alpha,
-                "critic_layernorm": self.critic_layernorm,
-                "actor_lr": "session" if self.actor_lr is None else self.actor_lr,
-                "start_log_std": "start" if self.start_log_std is None else self.start_log_std,
-                "proposal": self.proposal, "sac_set": self.sac_overrides()}
+        """What run.json says of them."""
+        return {"scenarios": self.scenarios, "sac_set": self.sac_overrides()}
 
 
 def default_name(init: str, learner: str = "ppo", reward: str = "learned",
                  options: TransferOptions = TransferOptions()) -> str:
     """``transfer/<name>/`` of a run: ``<init>`` for PPO on the learned reward (the grid's), else
     ``[oracle-]<learner>-<init>``; then :meth:`TransferOptions.suffix`."""
-    name = init if learner == "ppo" and reward == "learned" else f"{'oracle-' if reward == 'env' else ''}{learner}-{init}"
+    from ..core.learners import DEFAULT_LEARNER
+    plain = learner == DEFAULT_LEARNER and reward == "learned"
+    name = init if plain else f"{'oracle-' if reward == 'env' else ''}{learner}-{init}"
     return name + options.suffix()
 
 
@@ -223,10 +152,7 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
              eval_every: int = 10, eval_episodes: int | None = None, progress: bool = True,
              checkpoint=None, final_episodes: int | None = None, name: str | None = None,
              overwrite: bool = False, learner: str = "ppo", reward: str = "learned",
-             eval_seed: int = TRANSFER_EVAL_SEED, scenarios: str = "transfer", policy_warmup: int = 0,
-             target_entropy: str = "", anchor: float = 0.0, alpha: float | None = None,
-             anchor_steps: int = 0, critic_layernorm: bool = False, actor_lr: float | None = None,
-             start_log_std: float | None = None, proposal: bool = False, sac_set=()) -> dict:
+             eval_seed: int = TRANSFER_EVAL_SEED, scenarios: str = "transfer", sac_set=()) -> dict:
     """Train a policy with ``learner`` on ``reward`` (``learned``, or ``env`` = the oracle) in the
     transfer scenarios from ``init``; evaluates at the start, every ``eval_every`` iterations with
     ``eval_episodes`` per scenario and at the end with ``final_episodes`` (default: the same), on
@@ -234,34 +160,10 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     positions, so no reported evaluation is looked at).
 
     ``scenarios="train"`` runs the same thing on the session's *train* scenarios instead (its
-    demonstrated ones): a tuning harness, so that a transfer-phase setting (e.g. ``policy_warmup``) can
-    be chosen where choosing looks at no transfer scenario. ``policy_warmup``: for the first this many
-    environment steps only the critics (SAC) or V (PPO) learn, π stays as it started.
-    ``target_entropy`` (SAC): the learned temperature's target H̄ — "" the session's
-    (``sac_target_entropy`` × |A|, −|A| by default), ``start`` the start policy's own entropy (−mean log π
-    of its actions over the first rollout; a pretrained π is far more certain than −|A|, and SAC's
-    temperature then widens it), or a number per action dimension.
-    ``alpha`` (SAC): a fixed entropy temperature α ≥ 0 instead of the session's (``sac_alpha``; learned
-    by default); ``target_entropy`` then has no effect and is refused.
-    ``anchor`` (SAC): a deviation for a pretrained start — the actor's loss gains
-    ``anchor × |Q̄| × E‖a_π(s,c) − a_start(s,c)‖²`` on the replayed states (deterministic actions of π
-    and of the frozen start policy; |Q̄| = max(1, |mean soft Bellman target of the previous
-    iteration's last minibatch|), 1 for the first iteration's updates: TD3+BC's normalisation by the
-    critics' scale, so the weight does not depend on the reward's), scaled by max(0, 1 − (steps before
-    this iteration) / H) with H = ``anchor_steps`` (0: the run's ``steps``, so anchor × N·T / steps at
-    the last iteration); after H steps the actor's loss is SAC's own.
-    ``critic_layernorm`` (SAC): critics with LayerNorm (``sac_critic_layernorm``, RLPD's); a SAC session's
-    phase-1 critics are then not loaded (they have none; its temperature still is). A SAC session's saved
-    optimisers keep this run's rates (``sac_lr``, also under ``--sac-set``), and ``--sac-set sac_init_alpha``
-    restarts its temperature there. ``actor_lr`` (SAC): the actor's own Adam rate
-    (``sac_actor_lr``) instead of the session's. ``start_log_std`` L: the start policy's log-std raised to
-    at least L in every action dimension (its mean untouched): wider exploration from a near-deterministic start.
-    ``proposal`` (SAC): IBRL's second actor — the phase-1 policy, frozen, acts wherever the critics value its
-    action above π's (:class:`ProposalActor`, in the rollouts and the evaluation) and the critics' target
-    bootstraps from the better of the two; the share of rollout rows that took its action is logged
-    (``transfer/proposal_share``) and ``policy.pt`` holds the critics as well (the evaluated policy needs them).
-    ``sac_set`` (SAC): ``FIELD=VALUE`` strings setting any of SAC's config fields (:data:`SAC_ONLY`, e.g.
-    ``sac_tau=0.05``) for this run, validated as the session's config is.
+    demonstrated ones): a tuning harness, so that a transfer-phase setting can be chosen where choosing
+    looks at no transfer scenario. ``sac_set`` (SAC): ``FIELD=VALUE`` strings setting any of SAC's config
+    fields (:data:`SAC_ONLY`, e.g. ``sac_cql_weight=5``) for this run, validated as the session's config
+    is; ``sac_init_alpha`` there also restarts a SAC session's saved temperature at that value.
 
     Results go to ``<session>/transfer/<name>/`` (default: :func:`default_name`), claimed like a session
     (:func:`seairl.io.sessions.claim_folder`): an existing folder is refused unless ``overwrite`` moves
@@ -272,13 +174,8 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     check_range("eval_every", eval_every, 0)
     if isinstance(sac_set, str):
         sac_set = (sac_set,)
-    opts = TransferOptions(scenarios, policy_warmup, target_entropy, anchor, anchor_steps, alpha,
-                           critic_layernorm, actor_lr, start_log_std, proposal, tuple(sac_set)).checked(learner)
+    opts = TransferOptions(scenarios, tuple(sac_set)).checked(learner)
     models, cfg, st = load_models(session_dir, checkpoint)
-    run_alpha = dataclasses.replace(transfer_config(cfg, learner, init), **opts.sac_fields()).sac_alpha
-    if opts.target_entropy and opts.alpha is None and run_alpha >= 0:
-        raise ConfigError(f"--target-entropy needs a learned temperature, but this run's sac_alpha is fixed "
-                          f"({run_alpha}; session {session_dir}, --sac-set): drop --target-entropy")
     if cfg.algo == "bc":
         raise ConfigError(f"session {session_dir} is behaviour cloning (--algo bc): it learned no reward to transfer. "
                          f"Its policy's zero-shot success is a control: `seairl transfer OTHER_SESSION --controls "
@@ -292,7 +189,7 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
                          f"scenarios (only ml5 has)")
     configure_torch(cfg.torch_threads)       # as the trainer (1 thread by default: sessions run side by side)
     torch.manual_seed(seed)
-    for opt, v, ok in (("--init", init, INITS), ("--learner", learner, LEARNERS), ("--reward", reward, REWARDS)):
+    for opt, v, ok in (("--init", init, INITS), ("--reward", reward, REWARDS)):
         if v not in ok:
             raise ValueError(f"{opt} must be one of {', '.join(ok)}, got {v!r}")
     session_dir = Path(session_dir)
@@ -317,55 +214,6 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
         raise
     finally:
         claim.release()
-
-
-def anchor_term(policy, start, rows: dict, weight: float):
-    """SAC's ``extra_loss`` for ``--anchor``: ``weight`` × E‖a_π(s,c) − a_start(s,c)‖² over a minibatch's
-    rows of ``rows`` (deterministic actions; ``start`` frozen)."""
-    def term(idx, _log_prob):
-        s, c1h = rows["s"][idx], rows["c1h"][idx]
-        with torch.no_grad():
-            a0 = start.mean_action(s, c1h)
-        return weight * ((policy.mean_action(s, c1h) - a0) ** 2).sum(-1).mean()
-    return term
-
-
-class ProposalActor(torch.nn.Module):
-    """``--proposal`` (IBRL, Hu et al. 2023, "Imitation Bootstrapped Reinforcement Learning"): act with
-    whichever of two actions the critics value higher (min of the twins, raw Q), per row — SAC's π's and a
-    frozen ``proposal`` policy's (the phase-1 policy). Sampling (training rollouts) compares π's sample with
-    a sample of the proposal (its own σ, for exploration); the deterministic action (evaluation) compares
-    their means. The critics' target takes the better of π's *soft* value and the proposal mean's Q
-    (:func:`seairl.core.losses.soft_bellman_target`), so it counts π's entropy bonus where acting does not:
-    our reading of IBRL (a TD3 method, no entropy) for SAC. It stands where the
-    rollouts and the evaluation read a squashed policy (``sample``, ``mean_action``); SAC's updates
-    train π alone (the bootstrap's side is :meth:`seairl.core.sac.SAC.update`'s ``proposal``).
-    :meth:`take_share` is the fraction of the rows that took the proposal's action since it was last called."""
-    squash = True
-
-    def __init__(self, policy, proposal, critic):
-        super().__init__()
-        self.policy, self.proposal, self.critic = policy, proposal, critic
-        self._taken = self._rows = 0
-
-    def take_share(self) -> float:
-        share = self._taken / max(self._rows, 1)
-        self._taken = self._rows = 0
-        return share
-
-    @torch.no_grad()
-    def _pick(self, s, c1h, a, a0):
-        use0 = self.critic(s, c1h, a0).min(0).values > self.critic(s, c1h, a).min(0).values
-        self._taken += int(use0.sum()); self._rows += len(use0)
-        return torch.where(use0[:, None], a0, a)
-
-    def sample(self, s, c1h, generator=None):
-        a, logp, mean = self.policy.sample(s, c1h, generator=generator)
-        a0 = self.proposal.sample(s, c1h, generator=generator)[0]
-        return self._pick(s, c1h, a, a0), logp, mean       # logp: π's own sample's (SAC stores no logp)
-
-    def mean_action(self, s, c1h):
-        return self._pick(s, c1h, self.policy.mean_action(s, c1h), self.proposal.mean_action(s, c1h))
 
 
 def start_policy(models, cfg, init: str, squash: bool) -> GaussianPolicy:
@@ -477,52 +325,21 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
     K, S = models.latent_dim, models.obs_dim
     gen = torch.Generator().manual_seed(seed)
     cfg = transfer_config(cfg, learner_name, init)
-    session_layernorm = cfg.sac_critic_layernorm
-    if opts.sac_fields():
+    if opts.sac_set:
         from ..core.config import check_ranges
-        cfg = dataclasses.replace(cfg, **opts.sac_fields())
+        cfg = dataclasses.replace(cfg, **opts.sac_overrides())
         check_ranges(cfg)
-    critics_reusable = cfg.sac_critic_layernorm == session_layernorm      # a SAC session's critics fit this net
-    policy = start_policy(models, cfg, init, squash=learner_name == "sac")
-    if opts.start_log_std is not None:              # a wider start: σ raised to at least e^L (the mean untouched)
-        with torch.no_grad():
-            policy.log_std.clamp_(min=float(opts.start_log_std))
-    if learner_name == "ppo":
-        if init == "phase1":
-            value = copy.deepcopy(models.value).requires_grad_(True).train()
-        else:
-            value = StateLatentNet(S + 1, K, tuple(cfg.hidden))
-        learner = PPO(policy, value, cfg, gen)
-    else:
-        env0 = suite.make_env(transfer=True)
-        try:
-            SAC.check_action_box(env0.action_space.low, env0.action_space.high)
-        finally:
-            env0.close()
-        learner = SAC(policy, models, cfg, gen, buffer_keys=TRANSFER_BUFFER_KEYS)
-        if init == "phase1" and "sac" in st:        # a SAC session: its critics fitted the same reward
-            saved = st["sac"]
-            if not critics_reusable:                # other critics (LayerNorm or not): keep the fresh ones
-                saved = {**saved, "critic": learner.critic.state_dict(),
-                         "critic_target": learner.critic_target.state_dict(),
-                         "opt_critic": learner.opt_critic.state_dict()}
-            learner.load_state_dict({"sac": {**saved, "opt_actor": learner.opt_actor.state_dict()}})
-            for opt, lr in ((learner.opt_critic, cfg.sac_lr), (learner.opt_alpha, cfg.sac_lr)):
-                for g in (opt.param_groups if opt is not None else []):
-                    g["lr"] = lr                    # this run's rates, not the saved optimiser's
-            if "sac_init_alpha" in opts.sac_overrides() and learner.learn_alpha:
-                with torch.no_grad():
-                    learner.log_alpha.fill_(math.log(cfg.sac_init_alpha))
-        if opts.target_entropy not in ("", "start"):
-            learner.target_entropy = float(opts.target_entropy) * models.act_dim
-    start = copy.deepcopy(policy).requires_grad_(False) if opts.anchor else None
-    proposal = actor = None
-    if opts.proposal:           # the phase-1 policy, frozen, beside π (whatever π's start)
-        proposal = start_policy(models, cfg, "phase1", squash=True).requires_grad_(False)
-        actor = ProposalActor(policy, proposal, learner.critic)
+    policy = start_policy(models, cfg, init, squash=learner_class(learner_name).squash)
+    # PPO's V (the phase-1 one, or fresh), made only for a learner that has one
+    value = ((lambda: copy.deepcopy(models.value).requires_grad_(True).train()) if init == "phase1"
+             else (lambda: StateLatentNet(S + 1, K, tuple(cfg.hidden))))
+    learner = make_learner(learner_name, cfg, models, gen, policy=policy, value=value,
+                           action_box=lambda: _action_box(suite), buffer_keys=TRANSFER_BUFFER_KEYS)
+    if init == "phase1":        # SAC on a SAC session: its critics fitted the same reward
+        learner.load_start(st, restart_alpha="sac_init_alpha" in opts.sac_overrides())
     eval_models = copy.copy(models)
     eval_models._modules = dict(models._modules)   # its own module table: the session's models keep their π
-    eval_models.policy = actor or policy           # Q still drives c at evaluation
+    eval_models.policy = policy                    # Q still drives c at evaluation
     N, T = cfg.num_envs, learner.rollout_steps
     scen = suite.transfer_scenarios if opts.scenarios == "transfer" else suite.resolve_scenarios(cfg.scenarios or None)
     rollout = TransferRollout(reward, suite, N, seed, cfg.absorbing, scen)
@@ -540,21 +357,13 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
         metrics.append({"iteration": 0, "env_step": 0, "eval/success_rate": succ0})
         iters = math.ceil(steps / (N * T))
         tag = (f"{'oracle ' if reward_source == 'env' else ''}{learner_name}, {init}"
-               + (f", warm-up {opts.policy_warmup:,}" if opts.policy_warmup else "")
                + (", TRAIN scenarios" if opts.scenarios == "train" else ""))
         bar = tqdm(range(1, iters + 1), desc=f"transfer ({tag})", disable=not progress)
         env_steps, t0 = 0, time.time()
         oracle_scale = None                 # the env reward's std over the first rollout (oracle only)
-        q_bar = 1.0                         # the critics' mean target of the last SAC update (--anchor)
         for it in bar:
-            if actor:
-                actor.take_share()                  # (drops the evaluations' rows)
-            B = rollout.collect(actor or policy, value if learner_name == "ppo" else None, T, gen)
-            share = actor.take_share() if actor else None     # of this rollout's rows
-            if it == 1 and opts.target_entropy == "start":      # the start's own entropy: −E[log π(a|s,c)] of its actions
-                learner.target_entropy = float(-B["logp"].mean())
+            B = rollout.collect(policy, learner.state_value, T, gen)
             env_steps += N * T
-            frozen = env_steps <= opts.policy_warmup         # the warm-up: critics / V only, π as it started
             if reward_source == "env":
                 if oracle_scale is None:
                     oracle_scale = max(float(B["r_env"].std()), 1e-8)
@@ -562,30 +371,20 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
             else:       # Reward.policy_reward (÷σ, absorbing tail at terminal steps): the bootstrap is cut there
                 r_learn = B["r"]
             flat = lambda x: x.reshape(N * T, *x.shape[2:])
-            if learner_name == "ppo":
-                out = learner.update(LearnerBatch(flat(B["s"]), flat(B["c"]), flat(B["a"]), flat(B["logp"]), r_learn,
-                                                  B["v"], B["term"], B["end"], v_next=B["v_next"]),
-                                     policy_frozen=frozen)
-            else:
-                learner.observe({"s": flat(B["s"]), "a": flat(B["a"]), "c": flat(B["ci"]),
-                                 "s_next": flat(B["sn"]), "c_next": flat(B["cni"]), "terminal": flat(B["term"]),
-                                 "env_reward": flat(B["r_env"]), "r": flat(r_learn)})  # r: the frozen reward learnt from
-                out = {"sac/buffer": len(learner.buffer)}
-                if learner.ready:
-                    R = learner.sample(learner.updates_per_iteration(N * T) * cfg.sac_batch, log_pi=False)
-                    # --anchor: × max(0, 1 − (steps before this iteration) / H), H = anchor_steps or the run's steps
-                    w = opts.anchor * max(0.0, 1.0 - (env_steps - N * T) / (opts.anchor_steps or steps)) * max(abs(q_bar), 1.0)
-                    out = learner.update(R, R["r"], extra_loss=anchor_term(policy, start, R, w) if w > 0 else None,
-                                         policy_frozen=frozen, proposal=proposal)
-                    q_bar = float(out["sac/q_mean"])
-                    if opts.anchor:
-                        out["transfer/anchor_weight"] = w
+            # the rollout's flat rows, as the trainer's learner sees them (r: the frozen reward it learns from)
+            rows = {"s": flat(B["s"]), "c1h": flat(B["c"]), "a": flat(B["a"]), "logp": flat(B["logp"]),
+                    "c": flat(B["ci"]), "s_next": flat(B["sn"]), "c_next": flat(B["cni"]), "terminal": flat(B["term"]),
+                    "end": flat(B["end"]), "value": flat(B["v"]), "v_next": flat(B["v_next"]),
+                    "env_reward": flat(B["r_env"]), "r": flat(r_learn)}
+            learner.observe(rows)
+            out = learner.stats()
+            if learner.ready:
+                P = learner.policy_rows(rows)
+                out = learner.update(P, P["r"])
             row = {"iteration": it, "env_step": env_steps, "wall_time": time.time() - t0,
                    "reward/r_hat_mean": float(B["r"].mean()) * scale, "reward/scale": scale,
                    "reward/env_mean": float(B["r_env"].mean()),
                    **({"reward/oracle_scale": oracle_scale} if oracle_scale else {}),
-                   **({"sac/target_entropy": learner.target_entropy} if learner_name == "sac" else {}),
-                   **({"transfer/proposal_share": share} if actor else {}),
                    **{k: float(v.detach()) if torch.is_tensor(v) else float(v) for k, v in out.items()}}
             if (eval_every and it % eval_every == 0) or it == iters:
                 row["eval/success_rate"] = run_eval(it, env_steps, final_episodes or episodes if it == iters else episodes)
@@ -595,12 +394,20 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
     finally:
         rollout.close()
     with atomic_path(out_dir / "policy.pt") as tmp:
-        torch.save({"policy": policy.state_dict(), "squash": policy.squash,
-                    **({"proposal_critic": learner.critic.state_dict()} if actor else {})}, tmp)
+        torch.save({"policy": policy.state_dict(), "squash": policy.squash}, tmp)
     return {"init": init, "initial_success": succ0, "final_success": metrics[-1]["eval/success_rate"],
             "out": str(out_dir), "env_steps": env_steps, "eval_episodes": episodes, "eval_seed": eval_seed,
             "eval_every": eval_every,
             "final_episodes": final_episodes or episodes}
+
+
+def _action_box(suite) -> tuple:
+    """The transfer scenarios' action box (low, high), from one environment made and closed."""
+    env = suite.make_env(transfer=True)
+    try:
+        return env.action_space.low, env.action_space.high
+    finally:
+        env.close()
 
 
 def find_bc_session(session_dir: Path) -> Path | None:

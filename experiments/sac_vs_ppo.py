@@ -1,4 +1,4 @@
-"""SAC vs PPO at equal environment steps (issue 14): ``python -m seairl.bench.sac``.
+"""SAC vs PPO at equal environment steps (issue 14): ``python experiments/sac_vs_ppo.py`` (until 2026-12-23 ``python -m seairl.bench.sac``).
 
 Trains ``--algos`` × ``--learners`` × ``--seeds`` sessions of one suite (each a real ``seairl train``
 process, ``--workers`` at a time) into ``--sessions-dir``, resumable (finished sessions are kept,
@@ -145,7 +145,7 @@ def summarise(args) -> dict:
     from seairl.data.demos import expert_level
     from seairl.envs import get_suite
 
-    from .pretrain import digest_of
+    from seairl.bench.pretrain import digest_of
 
     expert = expert_level(args.demos) or {}
     metric = get_suite(args.suite).metric
@@ -281,7 +281,7 @@ def main(argv=None) -> None:
                          "(after checking their config.json) instead of refusing them")
     args = ap.parse_args(argv)
     # the command that makes (or resumes) these results; --summarise-only only reads them
-    args.command = "python -m seairl.bench.sac " + shlex.join(
+    args.command = "python experiments/sac_vs_ppo.py " + shlex.join(
         a for a in (sys.argv[1:] if argv is None else argv) if a != "--summarise-only")
     if args.out is None:
         from seairl.envs import suite_slug
