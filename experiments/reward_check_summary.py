@@ -1,10 +1,14 @@
 """Summarise `seairl reward-check` results of a folder of sessions into a results table (mean ± std over seeds).
 
     python experiments/reward_check_summary.py WORKDIR OUT_STEM      # -> OUT_STEM.json, OUT_STEM.md
+    CHECKPOINT=ckpt-000010 python experiments/reward_check_summary.py WORKDIR OUT_STEM   # that checkpoint's checks
+
+Without CHECKPOINT each session's latest checked checkpoint (the final one) is summarised.
 """
 from __future__ import annotations
 
 import json
+import os
 import platform
 import sys
 import time
@@ -49,7 +53,10 @@ def main(work: Path, out: Path) -> None:
         checks = list_reward_checks(sess) if sess.is_dir() else []
         if not checks:
             continue
-        chk = load_reward_check(sess, checks[-1])
+        want = os.environ.get("CHECKPOINT")
+        if want and want not in checks:
+            continue
+        chk = load_reward_check(sess, want or checks[-1])
         cfg = read_config(sess)
         ev = read_table(sess, "evals")
         final = float(ev[ev["iteration"] == ev["iteration"].max()]["success_rate"].mean()) if ev is not None else None
@@ -69,7 +76,8 @@ def main(work: Path, out: Path) -> None:
            "machine": f"{platform.machine()}, 2 cores shared with another study running at the same time (wall "
                       f"times are under that load)",
            "protocol": "quickstart recipe (ML5 door-unlock + button-press-topdown, 10 demos each, 40k steps); "
-                       "seairl reward-check on the final checkpoint, 2 episodes per rung, train scenarios",
+                       f"seairl reward-check on {('checkpoint ' + os.environ['CHECKPOINT']) if os.environ.get('CHECKPOINT') else 'the final checkpoint'}, "
+                       "2 episodes per rung, train scenarios",
            "sessions": rows}
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps(res, indent=1))
