@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # The reward check over seeds for one recipe (issue 50): the quickstart recipe (ML5, door-unlock and
-# button-press-topdown, 10 demonstrations each, 40k steps) plus EXTRA options, for ALGOS, seeds 0-2; each
-# session then checked with `seairl reward-check` (2 episodes per rung, train scenarios only). Resumable: finished
-# sessions and checks are kept. Writes OUT.json / OUT.md (experiments/reward_check_summary.py).
+# button-press-topdown, 10 demonstrations each, 40k steps; SUITE=hopper: Hopper, 10 demonstrations, STEPS
+# default 120k, the small budget's) plus EXTRA options, for ALGOS, seeds 0-2; each session then checked with
+# `seairl reward-check` (2 episodes per rung, train scenarios only). Resumable: finished sessions and checks are
+# kept. Writes OUT.json / OUT.md (experiments/reward_check_summary.py).
 #   ALGOS="seairl eairl gail" EXTRA="" bash experiments/reward_check_study.sh WORKDIR OUT
 #   e.g. EXTRA="--reward-inputs state" bash experiments/reward_check_study.sh runs/rc_state docs/results/reward_check_ml5_state
 set -euo pipefail
@@ -10,15 +11,22 @@ cd "$(dirname "$0")/.."
 W=$1; OUT=$2
 ALGOS=${ALGOS:-seairl eairl gail}
 EXTRA=${EXTRA:-}
-S="door-unlock-v3 button-press-topdown-v3"
+SUITE=${SUITE:-ml5}
+if [ "$SUITE" = ml5 ]; then
+  STEPS=${STEPS:-40000}; SCN=(--scenarios door-unlock-v3 button-press-topdown-v3)
+  DEMO_SCN=(--scenario door-unlock-v3 button-press-topdown-v3)
+else
+  STEPS=${STEPS:-120000}; SCN=(); DEMO_SCN=()
+fi
 mkdir -p "$W"
 echo "$EXTRA" > "$W/extra_options.txt"
-[ -f "$W/demos.npz" ] || .venv/bin/seairl demos --suite ml5 --scenario $S --episodes-per-scenario 10 --out "$W/demos.npz"
+echo "$SUITE $STEPS" > "$W/recipe.txt"
+[ -f "$W/demos.npz" ] || .venv/bin/seairl demos --suite $SUITE "${DEMO_SCN[@]}" --episodes-per-scenario 10 --out "$W/demos.npz"
 for seed in 0 1 2; do
   for algo in $ALGOS; do
     name=$algo-s$seed
     if [ ! -f "$W/sessions/$name/config.json" ]; then
-      .venv/bin/seairl train --algo $algo --suite ml5 --scenarios $S --steps 40000 --eval-every 5 --eval-episodes 5 \
+      .venv/bin/seairl train --algo $algo --suite $SUITE "${SCN[@]}" --steps $STEPS --eval-every 5 --eval-episodes 5 \
           --seed $seed --demos "$W/demos.npz" --sessions-dir "$W/sessions" --session $name $EXTRA > "$W/$name.log" 2>&1
     elif ! grep -q finished "$W/sessions/$name/status.json" 2>/dev/null; then
       .venv/bin/seairl train --resume "$W/sessions/$name" >> "$W/$name.log" 2>&1

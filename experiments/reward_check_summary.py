@@ -71,21 +71,28 @@ def main(work: Path, out: Path) -> None:
                                         "sum_learner": float(np.mean([e["sum_learner"] for e in chk["episodes"] if e["rung"] == r]))}
                                     for r in chk["rungs"]}})
     extra = (work / "extra_options.txt").read_text().strip() if (work / "extra_options.txt").exists() else ""
+    suite, steps = ((work / "recipe.txt").read_text().split() if (work / "recipe.txt").exists() else ("ml5", "40000"))
+    recipe = ("quickstart recipe (ML5 door-unlock + button-press-topdown, 10 demos each, 40k steps)" if suite == "ml5"
+              else f"{suite}, 10 demonstrations, {int(steps) // 1000}k steps")
+    title = "ML5 quickstart sessions" if suite == "ml5" else f"{suite} sessions ({int(steps) // 1000}k steps)"
     res = {"date": time.strftime("%Y-%m-%d"), "options": extra,
-           "command": f"EXTRA={extra!r} bash experiments/reward_check_study.sh {work} {out}",
+           "command": (f"{'' if suite == 'ml5' else f'SUITE={suite} '}EXTRA={extra!r} bash experiments/reward_check_study.sh {work} {out}"
+                       if not os.environ.get("CHECKPOINT") else
+                       f"seairl reward-check SESSION --checkpoint {os.environ['CHECKPOINT']}.pt on the sessions under "
+                       f"{work}, then CHECKPOINT={os.environ['CHECKPOINT']} python experiments/reward_check_summary.py {work} {out}"),
            "machine": f"{platform.machine()}, 2 cores shared with another study running at the same time (wall "
                       f"times are under that load)",
-           "protocol": "quickstart recipe (ML5 door-unlock + button-press-topdown, 10 demos each, 40k steps); "
+           "protocol": f"{recipe}; "
                        f"seairl reward-check on {('checkpoint ' + os.environ['CHECKPOINT']) if os.environ.get('CHECKPOINT') else 'the final checkpoint'}, "
                        "2 episodes per rung, train scenarios",
            "sessions": rows}
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps(res, indent=1))
-    lines = [f"# Reward check: ML5 quickstart sessions{' with ' + extra if extra else ''} ({res['date']})", "",
+    lines = [f"# Reward check: {title}{' with ' + extra if extra else ''} ({res['date']})", "",
              res["protocol"] + (f", plus `{extra}`" if extra else "") + f". Made with `{res['command']}`. "
-             f"Machine: {res['machine']}. Final checkpoints, mean ± std over seeds "
+             f"Machine: {res['machine']}. {('Checkpoint ' + os.environ['CHECKPOINT']) if os.environ.get('CHECKPOINT') else 'Final checkpoints'}, mean ± std over seeds "
              "(n per row). ρ: Spearman of Σ reward with the environment's return over the ladder's episodes "
-             "(mean over the two scenarios); random/expert: the random policy's Σ over the expert's (— where the "
+             "(mean over the scenarios); random/expert: the random policy's Σ over the expert's (— where the "
              "expert's Σ ≤ 0); EPIC: 0 = the environment's reward up to shaping and scale, 0.71 = uncorrelated. "
              "`learner` is what the learner is given (r̂/σ + absorbing tail); `env` is the environment's reward "
              "itself (the reference row).", "",

@@ -277,6 +277,12 @@ class TrainConfig:
     """Where π starts. pretrained: from the pretraining fit, for every preset (the VAE decoder
     π(a|s,c) with a posterior, behaviour cloning π(a|s) without). scratch: a random π with
     init_log_std (Alg. 1 re-initialises π after pretraining; Q is still pretrained and frozen)."""
+    start_from: str = ""
+    """A finished session (folder, or one of its checkpoint files) to start from instead of pretraining:
+    adaptation to new scenarios from their few demonstrations (``--demos``). π, V, r_ξ, Φ, Ω, the posterior Q
+    (kept frozen) and the observation normaliser are that checkpoint's (default: its latest); the running
+    reward scale σ too; optimisers start fresh. Same suite, preset, network sizes and learner as that session.
+    The session it names is only read; the config records the checkpoint file used."""
     pretrain_lr: float = 2e-3
     """Adam learning rate of the pretraining fit."""
     pretrain_window: int = 4
@@ -626,6 +632,9 @@ def validate(cfg: TrainConfig) -> None:
             and cfg.bc_iters < 1:
         raise ConfigError(f"--bc-start bc_row fits --algo {cfg.algo}'s start with --bc-iters behaviour-cloning steps: "
                           f"it needs --bc-iters >= 1 (got {cfg.bc_iters}), or --bc-start early_stopped, or --init scratch")
+    if cfg.start_from and (cfg.algo == "bc" or cfg.init != "pretrained"):
+        raise ConfigError(f"--start-from starts from another session's networks instead of pretraining: it needs an "
+                          f"adversarial preset and --init pretrained (got --algo {cfg.algo}, --init {cfg.init})")
     check_learner_options(cfg)
     if "minibatch_size" in LEARNER_FIELDS[cfg.learner] and cfg.minibatch_size > cfg.num_envs * cfg.rollout_steps:
         raise ConfigError(f"--minibatch-size {cfg.minibatch_size} exceeds the rollout batch "

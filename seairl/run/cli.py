@@ -224,7 +224,7 @@ def _option(argv: list[str], flag: str, default: str) -> str:
 
 
 COMMON_TRAIN_OPTIONS = ("algo", "suite", "scenarios", "steps", "seed", "session", "sessions_dir", "demos", "learner",
-                        "init", "bc_weight", "latent_dim", "lambda_q", "episode_length",
+                        "init", "start_from", "bc_weight", "latent_dim", "lambda_q", "episode_length",
                         "eval_every", "eval_episodes")
 """The options ``seairl train --help`` shows (``--help-all``: every one)."""
 

@@ -35,6 +35,7 @@ Demonstrations are read, never made, here: ``seairl train`` makes the default fi
 """
 from __future__ import annotations
 
+import dataclasses
 import time
 from pathlib import Path
 
@@ -44,7 +45,7 @@ import torch
 from ..core.adversarial import (Discriminator, Empowerment, ExpertTransitions, TrainingDiverged, bc_weight, finite,
                           transitions)
 from ..core import configure_torch
-from ..core.config import TrainConfig, check_range
+from ..core.config import ConfigError, TrainConfig, check_range
 from ..data.demos import load_training_demos
 from ..envs import session_suite
 from ..core.models import Models
@@ -68,6 +69,10 @@ class Trainer:
 
     def __init__(self, cfg: TrainConfig, progress: bool = True, overwrite: bool = False, _resuming: bool = False):
         self.cfg = cfg = cfg.resolved()
+        self._start = None          # (checkpoint path, state) of --start-from, read before any folder is made
+        if cfg.start_from and not _resuming:
+            self._start = start_checkpoint(cfg)
+            self.cfg = cfg = dataclasses.replace(cfg, start_from=str(self._start[0]))     # recorded: the file used
         self.root = Path(cfg.sessions_dir) / cfg.session
         self.progress, self._resumed = progress, False
         self.recorder = SessionRecorder(self.root, cfg, cfg.latent_dim, overwrite=overwrite)
@@ -83,6 +88,12 @@ class Trainer:
         self.obs_dim, self.act_dim = self.demos.obs.shape[1], self.demos.action.shape[1]
         self.models = m = Models(self.obs_dim, self.act_dim, cfg)
         m.norm.fit(torch.as_tensor(self.demos.obs))
+        if self._start is not None:     # the earlier session's networks and normaliser (Q stays frozen)
+            try:
+                m.load_state_dict(self._start[1]["models"])
+            except RuntimeError as e:
+                raise ConfigError(f"--start-from {self._start[0]}: its networks do not fit this run's "
+                                  f"({str(e).splitlines()[0]})") from None
         self.reward = Reward(m, cfg)          # r_ξ (shaped by Φ/Φ' for airl), D's logit, r̂ and what PPO sees
         # π's learner (--learner: PPO with V, or SAC with its critics and replay buffer; seairl.core.learners)
         self.learner = make_learner(cfg.learner, cfg, m, self.gen, action_box=self._action_box)
@@ -108,9 +119,18 @@ class Trainer:
 
     # ------------------------------------------------------------------ the loop's steps
     def pretrain(self) -> None:
-        """Alg. 1 line 2 (:func:`seairl.core.pretraining.initialise`: Q and π fitted, Q frozen), Φ' ← Φ,
-        and the expert transitions labelled with the frozen Q (:attr:`expert`)."""
-        self.bc_loss, self.pretrain_summary = initialise(self.models, self.demos, self.cfg, self.gen, self.progress)
+        """Alg. 1 line 2 (:func:`seairl.core.pretraining.initialise`: Q and π fitted, Q frozen) — or, with
+        ``start_from``, nothing fitted: the networks are that session's (loaded at construction), Q frozen, σ
+        its —, Φ' ← Φ, and the expert transitions labelled with the frozen Q (:attr:`expert`)."""
+        if self._start is not None:
+            path, st = self._start
+            if self.models.posterior is not None:
+                self.models.posterior.requires_grad_(False)
+            self.reward.load_state(st)
+            self.bc_loss, self.pretrain_summary = None, {"start_from": str(path), "iteration": int(st["iteration"]),
+                                                         "env_steps": int(st["env_steps"])}
+        else:
+            self.bc_loss, self.pretrain_summary = initialise(self.models, self.demos, self.cfg, self.gen, self.progress)
         self.models.sync_target()
         self.expert = ExpertTransitions.label(self.models, self.demos, self.cfg.absorbing)
         if self.cfg.disc_random_negatives > 0:      # D's extra negatives: a uniform-random policy's rows, once
@@ -338,6 +358,42 @@ class Trainer:
             raise
         tr._resumed = True
         return tr
+
+
+START_MATCH = ("suite", "algo", "latent", "latent_dim", "reward_form", "learner", "hidden", "reward_hidden",
+               "posterior_hidden", "absorbing")
+"""What a ``start_from`` session must share with the run that starts from it (its networks must fit)."""
+
+
+def start_checkpoint(cfg: TrainConfig) -> tuple[Path, dict]:
+    """(checkpoint file, state) that ``cfg.start_from`` names — a session folder (its latest checkpoint) or
+    one of its checkpoint files — checked against ``cfg`` (:data:`START_MATCH`); a :class:`ConfigError`
+    naming --start-from and what differs otherwise. Reads only."""
+    from ..io.sessions import SessionError, load_checkpoint, load_latest_checkpoint, read_config
+    given = Path(cfg.start_from).expanduser()
+    root, ckpt = (given.parent.parent, given) if given.suffix == ".pt" else (given, None)
+    if not (root / "config.json").is_file():
+        raise ConfigError(f"--start-from {given}: not a session (no {root / 'config.json'})")
+    try:
+        src = read_config(root)
+    except (SessionError, ValueError) as e:
+        raise ConfigError(f"--start-from {given}: its config.json does not load ({e})") from None
+    for k in START_MATCH:
+        a, b = getattr(src, k), getattr(cfg, k)
+        if (tuple(a) if isinstance(a, (list, tuple)) else a) != (tuple(b) if isinstance(b, (list, tuple)) else b):
+            raise ConfigError(f"--start-from {root}: that session has {k} {a!r}, this run {b!r}; an adaptation run "
+                              f"keeps the session's {k} (its networks must fit)")
+    try:
+        if ckpt is None:
+            found = load_latest_checkpoint(root)
+            if found is None:
+                raise ConfigError(f"--start-from {root}: the session has no checkpoint yet")
+            return Path(found[0]).absolute(), found[1]
+        if not ckpt.is_file():
+            raise ConfigError(f"--start-from {ckpt}: no such checkpoint file")
+        return ckpt.absolute(), load_checkpoint(ckpt)
+    except SessionError as e:
+        raise ConfigError(f"--start-from {given}: {e}") from None
 
 
 def _resume_state(root: Path, ckpts: list[Path], from_checkpoint: int | None) -> dict:
