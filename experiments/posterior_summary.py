@@ -12,7 +12,7 @@ from pathlib import Path
 
 from _common import pm
 
-from seairl.io.sessions import list_checks, load_check, read_config, read_table
+from seairl.io.sessions import list_checks, load_check, read_table
 
 
 def main(work: Path, out: Path) -> None:
@@ -21,12 +21,12 @@ def main(work: Path, out: Path) -> None:
         if not sess.is_dir() or not list_checks(sess, "posterior_check"):
             continue
         chk = load_check(sess, list_checks(sess, "posterior_check")[-1], "posterior_check")
-        cfg = read_config(sess)
+        cfg = json.loads((sess / "config.json").read_text())   # raw: an arm of a since-removed option still reads
         ev = read_table(sess, "evals")
         met = read_table(sess, "metrics")
         arm = sess.name.split("-")[0]
         opts = (sess / "arm_options.txt").read_text().strip() if (sess / "arm_options.txt").exists() else ""
-        rows.append({"session": sess.name, "arm": arm, "options": opts, "suite": cfg.suite, "seed": cfg.seed,
+        rows.append({"session": sess.name, "arm": arm, "options": opts, "suite": cfg["suite"], "seed": cfg["seed"],
                      "nmi": chk["posterior"]["nmi"], "ari": chk["posterior"]["ari"],
                      "best_floor_nmi": chk["best_floor_nmi"], "above_floor": chk["nmi_above_best_floor"],
                      "over_segmentation": chk["segments"]["over_segmentation"],
