@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 from _common import pm
 
+from seairl.envs import get_suite
 from seairl.io.sessions import list_reward_checks, load_reward_check, read_config, read_table
 
 REWARDS = ("r", "f", "r_hat", "learner", "env")
@@ -59,8 +60,9 @@ def main(work: Path, out: Path) -> None:
         chk = load_reward_check(sess, want or checks[-1])
         cfg = read_config(sess)
         ev = read_table(sess, "evals")
-        final = float(ev[ev["iteration"] == ev["iteration"].max()]["success_rate"].mean()) if ev is not None else None
-        start = float(ev[ev["iteration"] == 0]["success_rate"].mean()) if ev is not None else None
+        col = "mean_return" if get_suite(cfg.suite).metric == "return" else "success_rate"   # the suite's metric
+        final = float(ev[ev["iteration"] == ev["iteration"].max()][col].mean()) if ev is not None else None
+        start = float(ev[ev["iteration"] == 0][col].mean()) if ev is not None else None
         met = read_table(sess, "metrics")
         train_s = float(met["wall_time"].iloc[-1]) if met is not None else None
         rows.append({"session": sess.name, "algo": cfg.algo, "seed": cfg.seed, "steps": cfg.steps,
@@ -97,7 +99,7 @@ def main(work: Path, out: Path) -> None:
              "`learner` is what the learner is given (r̂/σ + absorbing tail); `env` is the environment's reward "
              "itself (the reference row).", "",
              "| algo | n | reward | ρ(Σ, return) | ρ without the random rung | ρ(Σ, success) | random / expert | EPIC | "
-             "policy success start → end | session wall time (s) | check wall time (s) |",
+             f"policy {'return' if suite != 'ml5' and get_suite(suite).metric == 'return' else 'success'} start → end | session wall time (s) | check wall time (s) |",
              "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for algo in ("seairl", "eairl", "gail"):
         rs = [r for r in rows if r["algo"] == algo]
@@ -108,7 +110,8 @@ def main(work: Path, out: Path) -> None:
                      for k in KEYS]
             cells.insert(1, pm([r["spearman_without_random"][name] for r in rs], "+.2f"))
             wall = pm([r["check_seconds"] for r in rs], ".0f") if name == "r" else ""
-            succ = (pm([r["start_success"] for r in rs]) + " → " + pm([r["final_success"] for r in rs])) if name == "r" else ""
+            fmt = ".0f" if suite != "ml5" and get_suite(suite).metric == "return" else ".2f"
+            succ = (pm([r["start_success"] for r in rs], fmt) + " → " + pm([r["final_success"] for r in rs], fmt)) if name == "r" else ""
             train = pm([r["train_seconds"] for r in rs], ".0f") if name == "r" else ""
             lines.append(f"| {algo} | {len(rs)} | {name} | " + " | ".join(cells) + f" | {succ} | {train} | {wall} |")
     out.with_suffix(".md").write_text("\n".join(lines) + "\n")
