@@ -14,7 +14,7 @@ from typing import Callable, ClassVar, Protocol
 
 import torch
 
-from .config import ConfigError
+from .config import check_learner
 from .ppo import PPO
 from .sac import SAC
 
@@ -59,11 +59,8 @@ class Learner(Protocol):
 
 
 def learner_class(name: str) -> type:
-    """The class behind ``--learner name``."""
-    try:
-        return LEARNERS[name]
-    except KeyError:
-        raise ConfigError(f"--learner must be one of {', '.join(LEARNERS)}, got {name!r}") from None
+    """The class behind ``--learner name`` (a ConfigError naming --learner otherwise)."""
+    return LEARNERS[check_learner(name)]
 
 
 def make_learner(name: str, cfg, models, generator: torch.Generator, *, policy=None, value=None,

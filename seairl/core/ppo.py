@@ -105,14 +105,13 @@ class PPO:
     def clear_replay(self) -> None:
         """Nothing to clear."""
 
-    def update(self, rows, reward: torch.Tensor | None = None,
+    def update(self, rows: dict, reward: torch.Tensor,
                extra_loss: Callable[[torch.Tensor, torch.Tensor], torch.Tensor] | None = None) -> dict:
         """GAE, then ``cfg.ppo_epochs`` epochs of :func:`ppo_update` on a rollout: flat time-major
         ``rows`` (``s``, ``c1h``, ``a``, ``logp``, ``value``, ``terminal``, ``end`` and ``s_next``/``cn1h``
-        or ``v_next``; :meth:`seairl.core.rollout.Batch.rows`) with ``reward`` their r_learn, or a
-        :class:`LearnerBatch`. ``extra_loss(idx, log_prob)`` is added to each minibatch's loss (e.g.
+        or ``v_next``; :meth:`seairl.core.rollout.Batch.rows`) with ``reward`` their r_learn. ``extra_loss(idx, log_prob)`` is added to each minibatch's loss (e.g.
         λ_I l_I). Returns the last minibatch's losses (tensors)."""
-        b = rows if isinstance(rows, LearnerBatch) else self.batch(rows, reward)
+        b = self.batch(rows, reward)
         adv, ret = self.advantages(b)
         return ppo_update(self.policy, self.value, self.opt, b.s, b.c1h, b.a, b.logp, adv, ret, self.cfg,
                           self.generator, extra_loss)

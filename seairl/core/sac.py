@@ -133,7 +133,7 @@ class SAC:
     """SAC on π_θ(a|s,c) (the session's policy) with twin critics of ``cfg.hidden``; Adam at ``cfg.sac_lr``
     for actor, critics and temperature; ``generator`` draws minibatches and noise.
     Checkpoint state: ``{"sac": {critic, critic_target, log_alpha, optimisers}}``; the buffer is
-    written beside the checkpoint (:meth:`buffer_state`)."""
+    written beside the checkpoint (:meth:`replay_state`)."""
     title = "SAC (off-policy, `--learner sac`; ML5's transfer phase runs PPO)"
     squash = True           # π is tanh-squashed (a ∈ [−1, 1])
     keeps_replay = True     # the buffer is written beside every checkpoint
@@ -244,10 +244,12 @@ class SAC:
         return self.sample(self.updates_per_iteration(len(rows["s"])) * self.cfg.sac_batch, log_pi=False)
 
     def replay_state(self, iteration: int) -> dict:
-        return self.buffer_state(iteration)
+        """The replay buffer as of ``iteration`` (written beside that checkpoint:
+        :meth:`seairl.io.sessions.SessionWriter.save_replay`)."""
+        return {"iteration": int(iteration), **self.buffer.state_dict()}
 
     def load_replay_state(self, st: dict) -> None:
-        self.load_buffer_state(st)
+        self.buffer.load_state_dict(st)
 
     def clear_replay(self) -> None:
         self.buffer.clear()
@@ -336,11 +338,3 @@ class SAC:
         self.opt_critic.load_state_dict(st["opt_critic"])
         if self.opt_alpha is not None and st.get("opt_alpha") is not None:
             self.opt_alpha.load_state_dict(st["opt_alpha"])
-
-    def buffer_state(self, iteration: int) -> dict:
-        """The replay buffer as of ``iteration`` (written beside that checkpoint:
-        :meth:`seairl.io.sessions.SessionWriter.save_replay`)."""
-        return {"iteration": int(iteration), **self.buffer.state_dict()}
-
-    def load_buffer_state(self, st: dict) -> None:
-        self.buffer.load_state_dict(st)

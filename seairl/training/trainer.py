@@ -46,7 +46,7 @@ from ..core.adversarial import (Discriminator, Empowerment, ExpertTransitions, T
                           transitions)
 from ..core import configure_torch
 from ..core.config import ConfigError, TrainConfig, check_range
-from ..data.demos import load_training_demos
+from ..data.demos import load_training_demos, suite_spaces
 from ..envs import session_suite
 from ..core.models import Models
 from ..core.learners import make_learner
@@ -96,21 +96,13 @@ class Trainer:
                                   f"({str(e).splitlines()[0]})") from None
         self.reward = Reward(m, cfg)          # r_ξ (shaped by Φ/Φ' for airl), D's logit, r̂ and what PPO sees
         # π's learner (--learner: PPO with V, or SAC with its critics and replay buffer; seairl.core.learners)
-        self.learner = make_learner(cfg.learner, cfg, m, self.gen, action_box=self._action_box)
+        self.learner = make_learner(cfg.learner, cfg, m, self.gen, action_box=lambda: action_box(cfg.suite))
         self.discriminator = Discriminator(self.reward, cfg, self.gen)
         self.empowerment = Empowerment(m, cfg, self.gen) if cfg.spec.empowerment else None
         self.collector = Collector(m, self.suite, self.scenarios, cfg, self.rng)
         self.expert: ExpertTransitions | None = None            # labelled by pretrain() (or resume)
         self.bc_loss, self.pretrain_summary = None, None
         self.iteration, self.env_steps, self.wall_time = 0, 0, 0.0
-
-    def _action_box(self) -> tuple:
-        """The environments' action box (low, high), from one environment made and closed."""
-        env = self.suite.make_env(self.scenarios[:1])
-        try:
-            return env.action_space.low, env.action_space.high
-        finally:
-            env.close()
 
     @property
     def metrics(self) -> list[dict]:
@@ -168,19 +160,22 @@ class Trainer:
             stats.update(self.empowerment.update(D, it))
         stats.update(self.discriminator.update(D, self.expert, it))
         with torch.no_grad():
-            r_hat = self.reward.r_hat(transitions(f), f.get("phi"))       # of the new rollout, updated r_ξ
+            fresh = transitions(f)
+            r_hat = self.reward.r_hat(fresh, f.get("phi"))       # of the new rollout, updated r_ξ
             stats["reward/r_hat_mean"] = float(r_hat.mean())
             self.reward.update_scale(r_hat)             # σ moves with the new rollout
             stats.update(self.reward_stats())
             P = learner.policy_rows(f)
             # the learner's reward (r̂ / σ + the absorbing tail, so a terminal step's bootstrap is cut
             # like a real end's) with the updated nets; the rollout's own r̂ where P is the rollout
-            r_learn = self.reward.policy_reward(transitions(P), P.get("phi"), r_hat=r_hat if P is f else None)
+            own = P is f
+            tp = fresh if own else transitions(P)
+            r_learn = self.reward.policy_reward(tp, P.get("phi"), r_hat=r_hat if own else None)
             stats["reward/log_q_mean"] = float(b.log_q.mean())
             l_I = self.empowerment is not None and cfg.lambda_I > 0
             if l_I and "log_omega" not in P:        # replayed rows: Ω's and Φ's terms once, nets fixed from here
                 P["log_omega"] = m.inverse.log_prob(P["a"], P["s"], P["c1h"], P["s_next"])
-                P["phi"] = self.reward.potential_terms(transitions(P))
+                P["phi"] = self.reward.potential_terms(tp)
         extra = self.policy_terms(P, l_I, stats)
         out = learner.update(P, r_learn, extra)
         stats.update({"losses/policy": finite("policy", out.pop("losses/policy"), it),
@@ -358,6 +353,12 @@ class Trainer:
             raise
         tr._resumed = True
         return tr
+
+
+def action_box(suite_name: str) -> tuple:
+    """The suite's action box (low, high) (:func:`seairl.data.demos.suite_spaces`, one environment per process)."""
+    space = suite_spaces(suite_name)[1]
+    return space.low, space.high
 
 
 START_MATCH = ("suite", "algo", "latent", "latent_dim", "reward_form", "learner", "hidden", "reward_hidden",

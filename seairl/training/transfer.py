@@ -47,6 +47,7 @@ from ..envs import session_suite
 from .evaluation import evaluate_policy
 from ..core.networks import GaussianPolicy, StateLatentNet
 from ..core.learners import learner_class, make_learner
+from .trainer import action_box
 from ..core.reward import Reward, Transitions
 from ..io.sessions import load_models, atomic_path, write_json
 from ..core.rollout import RolloutStepper, step_envs
@@ -334,7 +335,7 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
     value = ((lambda: copy.deepcopy(models.value).requires_grad_(True).train()) if init == "phase1"
              else (lambda: StateLatentNet(S + 1, K, tuple(cfg.hidden))))
     learner = make_learner(learner_name, cfg, models, gen, policy=policy, value=value,
-                           action_box=lambda: _action_box(suite), buffer_keys=TRANSFER_BUFFER_KEYS)
+                           action_box=lambda: action_box(cfg.suite), buffer_keys=TRANSFER_BUFFER_KEYS)
     if init == "phase1":        # SAC on a SAC session: its critics fitted the same reward
         learner.load_start(st, restart_alpha="sac_init_alpha" in opts.sac_overrides())
     eval_models = copy.copy(models)
@@ -399,15 +400,6 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
             "out": str(out_dir), "env_steps": env_steps, "eval_episodes": episodes, "eval_seed": eval_seed,
             "eval_every": eval_every,
             "final_episodes": final_episodes or episodes}
-
-
-def _action_box(suite) -> tuple:
-    """The transfer scenarios' action box (low, high), from one environment made and closed."""
-    env = suite.make_env(transfer=True)
-    try:
-        return env.action_space.low, env.action_space.high
-    finally:
-        env.close()
 
 
 def find_bc_session(session_dir: Path) -> Path | None:
