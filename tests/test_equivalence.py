@@ -23,6 +23,10 @@ whose numbers are trusted (one that passed on another platform), with the config
 
     PYTHONPATH=<checkout of that commit> python tests/test_equivalence.py --record-platform
 
+The transfer runs of the ML5 cases were re-recorded on 2026-12-24 (issue 51: the transfer phase moved
+onto the one training loop and collector, whose actions come from the collector's numpy generator) after
+checking every phase-1 number unchanged; the original machine's reference has no transfer runs since.
+
 A case added later is recorded into this platform's reference, the others kept, with
 ``python -m tests.test_equivalence --record-new-cases`` (before the change it is to pin).
 """
@@ -197,6 +201,9 @@ def test_every_preset_matches_the_recorded_reference(tmp_path):
         want = ref[_key(case)]
         got = run_case(*case[:2], tmp_path, cfg_dict=want["config"])
         got = json.loads(json.dumps(got))           # the same float/None round trip as the reference
+        if "transfer" in got and "transfer" not in want and path == REFERENCE:
+            print(f"{_key(case)}: {path.name} has no transfer run (recorded before it moved onto the one loop)")
+            got.pop("transfer")
         _compare({k: v for k, v in got.items() if k != "config"},
                  {k: v for k, v in want.items() if k != "config"}, _key(case))
 

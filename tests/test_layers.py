@@ -148,3 +148,36 @@ fine = cfg.learner_name_of_something_else == "gail"
 '''
     hits = learner_branches(src)
     assert sorted(h.split(":")[0] for h in hits) == ["line 2", "line 3", "line 4", "line 5", "line 6"], hits
+
+
+def calls_to(source: str, names: set[str]) -> set[str]:
+    """The names in ``names`` that ``source`` calls (as ``f(...)`` or ``x.f(...)``)."""
+    out = set()
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Call):
+            f = node.func
+            name = f.id if isinstance(f, ast.Name) else f.attr if isinstance(f, ast.Attribute) else None
+            if name in names:
+                out.add(name)
+    return out
+
+
+def test_one_training_loop_and_one_collector():
+    """Issue 51: every run that trains a policy (a session, the transfer phase, its oracle, the re-optimisation
+    check) goes through seairl.training.loop.train_loop; only the collector steps vector environments
+    (step_envs), and nothing but the loop iterates on environment steps."""
+    callers, steppers, loops = set(), set(), set()
+    for path in sorted(ROOT.rglob("*.py")):
+        rel = path.relative_to(ROOT).as_posix()
+        src = path.read_text()
+        if "train_loop" in calls_to(src, {"train_loop"}):
+            callers.add(rel)
+        if calls_to(src, {"step_envs"}):
+            steppers.add(rel)
+        for node in ast.walk(ast.parse(src)):
+            if isinstance(node, ast.While) and "env_steps" in ast.unparse(node.test):
+                loops.add(rel)
+    assert callers == {"training/trainer.py", "training/transfer.py"}, callers
+    assert steppers == {"core/rollout.py"}, steppers
+    assert loops == {"training/loop.py"}, loops
+    assert calls_to("run.collector.step_envs(x)\nstep_envs(e, a)", {"step_envs"}) == {"step_envs"}   # the checker sees both forms

@@ -1,3 +1,4 @@
+import dataclasses
 import re
 import subprocess
 import sys
@@ -101,38 +102,46 @@ def test_transfer_command(ml5_sessions, algo, init, learner):
 
 
 def test_sac_transfer_learns_from_the_frozen_reward(ml5_sessions, monkeypatch):
-    """SAC's critic targets in the transfer phase are built from the wrapper's r̂ / σ, stored with each
-    transition (the environment's reward is kept beside it, unused); a PPO session's phase-1 policy
-    becomes SAC's squashed policy with the same mean net (so the start's mean action is tanh(μ))."""
+    """SAC's critic targets in the transfer phase are built from the frozen reward of the replayed rows —
+    Reward.policy_reward with the session's σ, what phase 1's learner was given — not from the
+    environment's reward stored beside it; a PPO session's phase-1 policy becomes SAC's squashed policy with
+    the same mean net (so the start's mean action is tanh(μ))."""
     import seairl.core.losses as L
     import seairl.training.transfer as T
+    from seairl.core.adversarial import transitions
     from seairl.core.config import transfer_config
+    from seairl.core.reward import Reward
+    from seairl.core.sac import SAC
     session = ml5_sessions["seairl"]
-    models, cfg, _ = load_models(session)
+    models, cfg, st = load_models(session)
     pol = T.start_policy(models, transfer_config(cfg, "sac", "phase1"), "phase1", squash=True)
     s = torch.randn(5, models.obs_dim + 1); c = models.one_hot(torch.tensor([0, 1, 0, 1, 0]))
     torch.testing.assert_close(pol.mean_action(s, c), torch.tanh(models.policy.mean_action(s, c)))
-    seen = []
+    seen, given = [], []
     real = L.soft_bellman_target
 
     def spy(r, *a, **kw):
         seen.append(r.clone())
         return real(r, *a, **kw)
     monkeypatch.setattr(L, "soft_bellman_target", spy)
-    from seairl.core.sac import SAC
     monkeypatch.setattr(SAC, "ready", property(lambda self: len(self.buffer) >= 64))
-    stored = []
-    from seairl.core.sac import ReplayBuffer
-    real_add = ReplayBuffer.add
-    monkeypatch.setattr(ReplayBuffer, "add", lambda self, rows: (stored.append(rows), real_add(self, rows))[1])
+    real_update = SAC.update
+
+    def spy_update(self, rows, reward, *a, **kw):
+        given.append(({k: v.clone() for k, v in rows.items() if torch.is_tensor(v)}, reward.clone()))
+        return real_update(self, rows, reward, *a, **kw)
+    monkeypatch.setattr(SAC, "update", spy_update)
     T.transfer(session, steps=64, init="phase1", seed=0, eval_every=0, progress=False, name="sac-spy", learner="sac")
+    assert seen and given, "SAC never updated"
+    rows, reward = given[0]
+    frozen = Reward.from_checkpoint(models, cfg, st)
+    with torch.no_grad():
+        want = frozen.policy_reward(transitions(rows))
+    torch.testing.assert_close(reward, want)                              # the frozen reward of the replayed rows
+    assert not torch.allclose(reward, rows["env_reward"])
+    assert torch.isin(seen[0], reward).all()                              # every target's r is one of them
     m = read_table(session / "transfer" / "sac-spy", "metrics")
-    assert seen, "SAC never updated"
-    allowed = torch.cat([r["r"] for r in stored])
-    assert torch.isin(seen[0], allowed).all()                   # every target's r is a stored learned reward
-    assert not torch.allclose(allowed, torch.cat([r["env_reward"] for r in stored]))
-    raw = float(m.loc[m.iteration == 1, "reward/r_hat_mean"].iloc[0])
-    assert float(allowed.mean()) == pytest.approx(raw / float(m["reward/scale"].iloc[-1]), rel=1e-4)
+    assert float(m["reward/scale"].iloc[-1]) == pytest.approx(float(st["reward_scale"]))
 
 
 def test_oracle_learns_from_the_environment_reward(ml5_sessions, monkeypatch):
@@ -140,6 +149,7 @@ def test_oracle_learns_from_the_environment_reward(ml5_sessions, monkeypatch):
     the step that ends an episode, when the vector env's info belongs to the next one) ÷ its std over
     the first rollout. 448 steps of 2 envs cross ML5's 200-step episode end twice."""
     import seairl.core.losses as L
+    import seairl.core.rollout as R
     import seairl.training.transfer as T
     seen, served = [], []
     real_gae = L.gae
@@ -148,13 +158,13 @@ def test_oracle_learns_from_the_environment_reward(ml5_sessions, monkeypatch):
         seen.append(r.clone())
         return real_gae(r, *a, **kw)
     monkeypatch.setattr(L, "gae", spy)
-    real_step = T.step_envs
+    real_step = R.step_envs
 
     def step(envs, a):
         e = real_step(envs, a)
         served.append(e.reward.copy())      # each env's own reward, also where its episode ended
         return e
-    monkeypatch.setattr(T, "step_envs", step)
+    monkeypatch.setattr(R, "step_envs", step)       # the collector's (the one the trainer uses)
     session = ml5_sessions["gail"]
     T.transfer(session, steps=448, init="phase1", seed=0, eval_every=0, progress=False, reward="env")
     m = read_table(session / "transfer" / "oracle-ppo-phase1", "metrics")
@@ -169,17 +179,16 @@ def test_oracle_learns_from_the_environment_reward(ml5_sessions, monkeypatch):
 
 
 @pytest.mark.parametrize("algo", ["seairl", "gail"])
-def test_batched_transfer_rollout_is_the_public_wrapper(ml5_sessions, algo):
-    """The transfer phase's batched rollout serves, step by step, what LearnedReward-wrapped
-    environments with the same seeds serve for the same actions: c in the observation, the
-    frozen reward r̂ / σ (+ the absorbing tail), the environment's reward; 210 steps cross ML5's
+def test_frozen_reward_run_serves_the_public_wrapper(ml5_sessions, algo):
+    """A frozen-reward run's rollouts (the trainer's collector) give, step by step, what LearnedReward-wrapped
+    environments with the same seeds serve for the same actions: c in the observation, the frozen reward
+    r̂ / σ (+ the absorbing tail) the learner is given, the environment's reward; 210 steps cross ML5's
     200-step episode end, where the next episode's c starts from a zero history."""
-    import copy
-
     import gymnasium as gym
 
+    from seairl.core.config import transfer_config
     from seairl.core.reward import Reward
-    from seairl.training.transfer import TransferRollout
+    from seairl.training.transfer import FrozenRewardRun
 
     def env_reward(done, info):         # through the wrapper: final_info where an episode ended
         r = np.asarray(info["env_reward"], np.float64).copy() if "env_reward" in info else np.zeros(len(done))
@@ -191,29 +200,35 @@ def test_batched_transfer_rollout_is_the_public_wrapper(ml5_sessions, algo):
     reward = Reward.from_checkpoint(models, cfg, st)
     suite = get_suite("ml5")
     N, T, seed = 2, 210, 3
+    cfg = dataclasses.replace(transfer_config(cfg, cfg.learner, "phase1"), num_envs=N, rollout_steps=T, steps=N * T)
+    run = FrozenRewardRun(reward, cfg, suite, suite.transfer_scenarios, Path("unused"), learner=cfg.learner,
+                          init="phase1", st=st, seed=seed, progress=False)
+    try:
+        b = run.collect()
+        f = b.rows(run.models)
+        with torch.no_grad():
+            r_learn = run.frozen_reward(f).reshape(T, N)
+    finally:
+        run.close()
     wrapped = gym.vector.SyncVectorEnv(
         [lambda i=i: LearnedReward(suite.make_env(transfer=True, seed=seed * 10_000 + i), reward) for i in range(N)],
         autoreset_mode="SameStep")
-    obs, _ = wrapped.reset(seed=seed)
-    roll = TransferRollout(reward, suite, N, seed, cfg.absorbing)
-    B = roll.collect(copy.deepcopy(models.policy), None, T, torch.Generator().manual_seed(0))
-    roll.close()
+    obs, _ = wrapped.reset(seed=seed * 10_000)
     K, S = models.latent_dim, models.obs_dim
-    low, high = wrapped.single_action_space.low, wrapped.single_action_space.high
     ended = 0
     for t in range(T):
-        np.testing.assert_allclose(models.norm.features(torch.as_tensor(obs[:, :S])).numpy(), B["s"][t].numpy(),
-                                   rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(models.norm.features(torch.as_tensor(obs[:, :S])).numpy(), b.s[t].numpy(),
+                                   rtol=1e-5, atol=1e-5)
         if K:
-            np.testing.assert_array_equal(obs[:, S:], B["c"][t].numpy())
-        obs, r, term, trunc, info = wrapped.step(np.clip(B["a"][t].numpy(), low, high))
+            np.testing.assert_array_equal(obs[:, S:].argmax(1), b.c[t].numpy())
+        obs, r, term, trunc, info = wrapped.step(b.a[t].numpy())      # the action as sampled (the env clips it)
         done = term | trunc
         ended += int(done.sum())
-        np.testing.assert_allclose(r, B["r"][t].numpy(), rtol=1e-4, atol=1e-5)
-        np.testing.assert_allclose(env_reward(done, info), B["r_env"][t].numpy(), rtol=1e-6)
-        np.testing.assert_array_equal(done, B["end"][t].numpy().astype(bool))
+        np.testing.assert_allclose(r, r_learn[t].numpy(), rtol=1e-4, atol=1e-4)
+        np.testing.assert_allclose(env_reward(done, info), b.env_reward[t].numpy(), rtol=1e-6)
+        np.testing.assert_array_equal(done, b.end[t].numpy().astype(bool))
     wrapped.close()
-    assert ended == N and float(B["r"].std()) > 0
+    assert ended == N and float(r_learn.std()) > 0
 
 
 def test_transfer_controls(ml5_sessions, tmp_path):

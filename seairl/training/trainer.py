@@ -42,8 +42,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from ..core.adversarial import (Discriminator, Empowerment, ExpertTransitions, TrainingDiverged, bc_weight, finite,
-                          transitions)
+from ..core.adversarial import Discriminator, Empowerment, ExpertTransitions, TrainingDiverged, bc_weight, transitions
 from ..core import configure_torch
 from ..core.config import ConfigError, TrainConfig, check_range
 from ..data.demos import load_training_demos, suite_spaces
@@ -51,6 +50,7 @@ from ..envs import session_suite
 from ..core.models import Models
 from ..core.learners import make_learner
 from ..core.pretraining import initialise
+from .loop import learner_metrics, train_loop
 from .recorder import SessionRecorder
 from ..core.reward import Reward
 from ..core.rollout import Batch, Collector
@@ -177,11 +177,7 @@ class Trainer:
                 P["log_omega"] = m.inverse.log_prob(P["a"], P["s"], P["c1h"], P["s_next"])
                 P["phi"] = self.reward.potential_terms(tp)
         extra = self.policy_terms(P, l_I, stats)
-        out = learner.update(P, r_learn, extra)
-        stats.update({"losses/policy": finite("policy", out.pop("losses/policy"), it),
-                      "losses/value": finite("value", out.pop("losses/value"), it),
-                      "losses/entropy": float(out.pop("losses/entropy").detach()),
-                      "policy/log_std_mean": float(m.policy.log_std.detach().mean()), **out})
+        stats.update(learner_metrics(learner.update(P, r_learn, extra), it, m.policy))
         stats.update(self.latent_fractions(f))
         return stats
 
@@ -212,7 +208,17 @@ class Trainer:
         """The behaviour-cloning weight at this iteration (:func:`seairl.core.adversarial.bc_weight`)."""
         return bc_weight(self.cfg, self.iteration)
 
-    def evaluate(self, batch: Batch | None = None) -> dict:
+    def after_update(self) -> None:
+        """Step 5: Φ' ← Φ every ``target_sync_every`` iterations."""
+        if self.iteration % self.cfg.target_sync_every == 0:
+            self.models.sync_target()
+
+    def log(self, row: dict) -> None:
+        """The iteration's metrics row, and the session's status."""
+        self.recorder.log(row)
+        self.recorder.set_status("running", iteration=self.iteration, env_steps=self.env_steps)
+
+    def evaluate(self, batch: Batch | None = None, last: bool = False) -> dict:
         """Evaluate and write the analysis export (:meth:`seairl.training.recorder.SessionRecorder.evaluate`)."""
         return self.recorder.evaluate(self.models, self.reward, self.suite, self.scenarios, self.expert,
                                       self.iteration, self.env_steps, batch.rows(self.models) if batch else None)
@@ -239,25 +245,7 @@ class Trainer:
             raise
         rec.start_progress(self.iteration, self.progress)
         try:
-            while self.env_steps < cfg.steps:
-                t0 = time.time()
-                batch = self.collect()                          # 1
-                t1 = time.time()
-                stats = self.update(batch)                      # 2-4
-                self.iteration += 1
-                if self.iteration % cfg.target_sync_every == 0:
-                    self.models.sync_target()                   # 5: Φ' ← Φ
-                self.wall_time = time.time() - t_start
-                row = {"iteration": self.iteration, "env_step": self.env_steps, "wall_time": self.wall_time,
-                       "time/rollout_s": t1 - t0, "time/update_s": time.time() - t1,
-                       **self.collector.episode_stats(), **stats}
-                last = self.env_steps >= cfg.steps
-                if (cfg.eval_every and self.iteration % cfg.eval_every == 0) or last:
-                    row.update(self.evaluate(batch))
-                rec.log(row)
-                if self.iteration % cfg.checkpoint_every == 0 or last:
-                    self.save()
-                rec.set_status("running", iteration=self.iteration, env_steps=self.env_steps)
+            train_loop(self, cfg.steps, cfg.eval_every, cfg.checkpoint_every, t_start)     # 1-5 per iteration
             rec.set_status("finished", iteration=self.iteration, env_steps=self.env_steps)
         except BaseException as e:
             rec.set_status("crashed", iteration=self.iteration, error=f"{type(e).__name__}: {e}")

@@ -3,14 +3,16 @@ scenarios it never saw demonstrations of, with the controls that say what the nu
 
 The policy sees r̂ / σ from the frozen reward, potential and posterior
 (:meth:`seairl.core.reward.Reward.policy_reward`) and the frozen posterior's argmax c beside the state:
-what :class:`seairl.training.learned_reward.LearnedReward` (the public wrapper) serves one environment,
-computed here for the vector of environments in one batch (:class:`TransferRollout`; a test pins it
-to the wrapper step by step). **One multi-scenario policy** is trained for the
-five transfer scenarios together (each reset draws one, as in phase 1), not one per scenario.
+what :class:`seairl.training.learned_reward.LearnedReward` (the public wrapper) serves one environment
+for the same actions (a test pins it step by step). The run is :class:`FrozenRewardRun` in the one
+training loop (:func:`seairl.training.loop.train_loop`) with the one collector
+(:class:`seairl.core.rollout.Collector`) — phase 1's, with the reward frozen. **One multi-scenario
+policy** is trained for the five transfer scenarios together (each reset draws one, as in phase 1),
+not one per scenario.
 
 * ``learner``: any of :data:`seairl.core.learners.LEARNERS`, through the learner interface the trainer uses:
-  ``ppo`` (:class:`seairl.core.ppo.PPO`) or ``sac`` (:class:`seairl.core.sac.SAC`, the frozen reward stored
-  with each transition, since nothing in it moves).
+  ``ppo`` (:class:`seairl.core.ppo.PPO`) or ``sac`` (:class:`seairl.core.sac.SAC`, the frozen reward of
+  each replayed minibatch computed as phase 1's learner computes it).
 * ``init``: ``phase1`` — the phase-1 policy (its sub-task skills are what should recombine; PPO also
   starts from the phase-1 value net, SAC on a SAC session from its critics); a PPO session's
   unsquashed policy becomes SAC's tanh-squashed one with the same mean net and log-std (the
@@ -46,12 +48,13 @@ from ..core.config import transfer_config
 from ..envs import session_suite
 from .evaluation import evaluate_policy
 from ..core.networks import GaussianPolicy, StateLatentNet
+from ..core.adversarial import transitions
 from ..core.learners import learner_class, make_learner
+from ..core.reward import Reward
+from ..core.rollout import Collector
+from ..io.sessions import atomic_path, claim_folder, load_models, session_trash, write_json, write_table
+from .loop import learner_metrics, train_loop
 from .trainer import action_box
-from ..core.reward import Reward, Transitions
-from ..io.sessions import load_models, atomic_path, write_json
-from ..core.rollout import RolloutStepper, step_envs
-from ..io.sessions import claim_folder, session_trash, write_table
 
 INITS = ("phase1", "scratch")
 REWARDS = ("learned", "env")
@@ -228,178 +231,147 @@ def start_policy(models, cfg, init: str, squash: bool) -> GaussianPolicy:
     return policy.requires_grad_(True).train()
 
 
-TRANSFER_BUFFER_KEYS = {"s": torch.float32, "a": torch.float32, "c": torch.long, "s_next": torch.float32,
-                        "c_next": torch.long, "terminal": torch.float32, "env_reward": torch.float32,
-                        "r": torch.float32}
-"""SAC's replayed transition in the transfer phase: the frozen reward ``r`` the critics learn from is
-stored with it (nothing in it moves), the environment's reward beside it (the oracle's source)."""
+class FrozenRewardRun:
+    """A new policy trained on a frozen reward: the transfer phase, its oracle and the train-scenario
+    harness, through the one loop (:func:`seairl.training.loop.train_loop`), the one collector
+    (:class:`seairl.core.rollout.Collector`: ``cfg.num_envs`` environments of ``scenarios``, seeded from
+    ``seed``, c_t = argmax of the frozen posterior, a_t ~ π as sampled) and the learner interface.
 
+    Per iteration nothing but π (and V or the critics) learns: the learner observes the rollout and updates on
+    its policy rows with the frozen reward of those rows — :meth:`seairl.core.reward.Reward.policy_reward`
+    (``source="learned"``: r̂ / σ with the session's σ, + the absorbing tail), exactly what phase 1's learner
+    was given for the same rows, or (``source="env"``, the oracle) the environment's reward ÷ its standard
+    deviation over the first rollout. Evaluations on ``scenarios`` at ``eval_seed``'s positions are appended
+    to ``out_dir/evals.parquet``, one metrics row per iteration to ``metrics.parquet``; π is written to
+    ``policy.pt`` at the end."""
 
-class TransferRollout:
-    """``n`` environments of ``scenarios`` (default: the suite's transfer scenarios; ``suite.make_vec``, env ``i`` seeded ``seed`` × 10,000 + i,
-    reset with ``seed``) stepped in one batch with the frozen posterior and reward of ``reward``:
-    c_t = argmax Q(s_t, a_{t-1}, c_{t-1}) (zero history at an episode's start), a_t from the transfer
-    policy, then the frozen :meth:`Reward.policy_reward` of the whole rollout in one call. Step by
-    step this is what ``n`` :class:`~seairl.training.learned_reward.LearnedReward`-wrapped environments
-    with the same seeds serve (tests/test_reward_transfer.py pins it): r̂ and c' from the clipped
-    action the environment took, c' = c at a terminal step with an absorbing state."""
+    def __init__(self, reward: Reward, cfg, suite, scenarios, out_dir: Path, *, learner: str, init: str, st: dict,
+                 source: str = "learned", seed: int = 0, eval_seed: int = TRANSFER_EVAL_SEED, eval_episodes: int = 10,
+                 final_episodes: int | None = None, progress: bool = True, restart_alpha: bool = False,
+                 tag: str = ""):
+        models = reward.models
+        self.reward, self.suite, self.scenarios, self.out_dir, self.source = reward, suite, scenarios, out_dir, source
+        # the collector's c is the frozen posterior's argmax (as LearnedReward serves it), seeded by this run
+        self.cfg = cfg = dataclasses.replace(cfg, seed=seed, posterior_sample=False)
+        self.gen = torch.Generator().manual_seed(seed)
+        self.policy = policy = start_policy(models, cfg, init, squash=learner_class(learner).squash)
+        S, K = models.obs_dim, models.latent_dim
+        # PPO's V (the phase-1 one, or fresh), made only for a learner that has one
+        value = ((lambda: copy.deepcopy(models.value).requires_grad_(True).train()) if init == "phase1"
+                 else (lambda: StateLatentNet(S + 1, K, tuple(cfg.hidden))))
+        self.learner = make_learner(learner, cfg, models, self.gen, policy=policy, value=value,
+                                    action_box=lambda: action_box(cfg.suite))
+        if init == "phase1":        # SAC on a SAC session: its critics fitted the same reward
+            self.learner.load_start(st, restart_alpha=restart_alpha)
+        # the run's own module table: the session's models (the frozen reward's) keep their π and V;
+        # Q and the normaliser are shared, frozen
+        self.models = copy.copy(models)
+        self.models._modules = dict(models._modules)
+        self.models.policy = policy
+        if self.learner.state_value is not None:      # the collector evaluates V(s, c) (PPO)
+            self.models.value = self.learner.state_value
+        self.collector = Collector(self.models, suite, scenarios, cfg, np.random.default_rng(seed))
+        self.eval_seed, self.eval_episodes = eval_seed, eval_episodes
+        self.final_episodes = final_episodes or eval_episodes
+        self.iteration, self.env_steps, self.wall_time = 0, 0, 0.0
+        self.oracle_scale: float | None = None      # the environment reward's std over the first rollout (oracle)
+        self.metrics: list[dict] = []
+        self.evals: list[dict] = []
+        iters = math.ceil(cfg.steps / (cfg.num_envs * self.learner.rollout_steps))
+        self.bar = tqdm(total=iters, desc=f"transfer ({tag})", disable=not progress)
 
-    def __init__(self, reward: Reward, suite, n: int, seed: int, absorbing: bool, scenarios=None):
-        self.reward, self.models, self.n, self.absorbing = reward, reward.models, n, absorbing
-        self.envs = suite.make_vec(n, scenarios or suite.transfer_scenarios, seed=seed * 10_000)
-        obs, _ = self.envs.reset(seed=seed)
-        self.stepper = RolloutStepper(self.models, n, sample_c=False, sample_a=False)
-        self.s = self.stepper.features(obs)
-        st = self.stepper.latent(self.s)
-        self.c, self.log_q = st.c, st.log_q
+    # ------------------------------------------------------------------ the loop's steps
+    def start(self) -> float:
+        """The iteration-0 evaluation (the start policy); its success rate."""
+        succ = self._evaluate(0, self.eval_episodes)
+        self.metrics.append({"iteration": 0, "env_step": 0, "eval/success_rate": succ})
+        write_table(self.out_dir / "metrics.parquet", self.metrics)
+        return succ
 
-    @torch.no_grad()
-    def collect(self, policy, value, T: int, gen: torch.Generator) -> dict:
-        """``T`` steps of every environment with ``policy`` (and ``value``: PPO's V, else None):
-        ``[T, n, ·]`` tensors ``s``, ``c`` (one-hot), ``a`` (as sampled), ``logp``, ``v``, ``sn``/``cn``
-        (the real s' of every row and its c', what V and SAC read; ``ci``/``cni`` their indices), ``r``
-        (the frozen reward),
-        ``r_env`` (the environment's), ``term``, ``end``."""
-        m, stepper, n = self.models, self.stepper, self.n
-        low, high = self.envs.single_action_space.low, self.envs.single_action_space.high
-        keys = ("s", "c", "a", "logp", "sn", "cn", "r_env", "term", "end", "a_env", "sn_abs",
-                "cn_abs", "log_q", "ci", "cni")
-        buf = {k: [] for k in keys}
-        for _ in range(T):
-            s, c1h = self.s, m.one_hot(self.c)
-            if policy.squash:           # SAC's (or a SAC session's) squashed π (a = tanh(u))
-                a, logp, _ = policy.sample(s, c1h, generator=gen)
-            else:
-                dist = policy.dist(s, c1h)
-                a = dist.sample()
-                logp = dist.log_prob(a).sum(-1)
-            e = step_envs(self.envs, a.numpy())         # real s' (final_obs) where an episode ended
-            a_env = torch.as_tensor(np.clip(a.numpy(), low, high))
-            term = torch.as_tensor(e.terminated, dtype=torch.float32)
-            sn = stepper.features(e.real_next)
-            stepper.advance(a_env.clone(), c1h.clone())    # (reset below zeroes its rows in place)
-            nxt = stepper.latent(sn)                    # c' = argmax Q(s', a_t, c_t)
-            cn = m.one_hot(nxt.c)
-            absorbing = term.bool() if self.absorbing else torch.zeros(n, dtype=torch.bool)
-            sn_abs = sn                                 # s_a's features where the episode terminated
-            if absorbing.any():
-                sn_abs = sn.clone()
-                rows = absorbing.nonzero(as_tuple=True)[0]
-                sn_abs[rows] = m.norm.features(torch.as_tensor(np.asarray(e.real_next)[rows.numpy()], dtype=torch.float32),
-                                               torch.ones(len(rows)))
-            cn_abs = torch.where(absorbing[:, None], c1h, cn)     # s_a keeps the sub-task
-            for k, x in (("s", s), ("c", c1h), ("a", a), ("logp", logp), ("sn", sn), ("cn", cn),
-                         ("r_env", torch.as_tensor(e.reward, dtype=torch.float32)), ("term", term),
-                         ("end", torch.as_tensor(e.done, dtype=torch.float32)), ("a_env", a_env),
-                         ("sn_abs", sn_abs), ("cn_abs", cn_abs), ("log_q", self.log_q), ("ci", self.c), ("cni", nxt.c)):
-                buf[k].append(x)
-            # the next step: where an episode goes on, s' and c' carry over; where one ended, the next
-            # episode's first state with a zero history
-            self.s, self.c, self.log_q = sn, nxt.c, nxt.log_q
-            done = np.flatnonzero(e.done)
-            if len(done):
-                stepper.reset(rows=done)
-                self.s = sn.clone()
-                self.s[done] = stepper.features(e.obs[done])
-                first = stepper.latent(self.s[done], rows=done)
-                self.c, self.log_q = self.c.clone(), self.log_q.clone()
-                self.c[done], self.log_q[done] = first.c, first.log_q
-        B = {k: torch.stack(x) for k, x in buf.items()}
-        flat = lambda x: x.reshape(T * n, *x.shape[2:])
-        tr = Transitions(flat(B["s"]), flat(B["a_env"]), flat(B["c"]), flat(B["sn_abs"]), flat(B["cn_abs"]),
-                         terminal=flat(B["term"]), log_q=flat(B["log_q"]))
-        B["r"] = self.reward.policy_reward(tr).reshape(T, n)
-        # V does not move during a rollout: V(s_t, c_t) and V(s', c') of every row in two calls
-        zeros = torch.zeros(T, n)
-        B["v"] = value(flat(B["s"]), flat(B["c"])).reshape(T, n) if value is not None else zeros
-        B["v_next"] = value(flat(B["sn"]), flat(B["cn"])).reshape(T, n) if value is not None else zeros
-        return B
+    def collect(self):
+        b = self.collector.collect(self.learner.rollout_steps, self.iteration, self.env_steps)
+        self.env_steps += b.T * b.N
+        return b
+
+    def frozen_reward(self, rows: dict) -> torch.Tensor:
+        """What the learner is given for ``rows``: the frozen :meth:`Reward.policy_reward`, or the oracle's
+        environment reward ÷ its std over the first rows this is asked about (the first rollout)."""
+        if self.source == "env":
+            if self.oracle_scale is None:
+                self.oracle_scale = max(float(rows["env_reward"].std()), 1e-8)
+            return rows["env_reward"] / self.oracle_scale
+        return self.reward.policy_reward(transitions(rows))
+
+    def update(self, b) -> dict:
+        f = b.rows(self.models)
+        learner = self.learner
+        learner.observe(f)
+        stats = learner.stats()
+        with torch.no_grad():
+            r_f = self.frozen_reward(f)
+            stats.update({"reward/r_hat_mean": float(self.reward.r_hat(transitions(f)).mean()),
+                          "reward/scale": self.reward.sigma, "reward/env_mean": float(f["env_reward"].mean()),
+                          **({"reward/oracle_scale": self.oracle_scale} if self.oracle_scale else {})})
+            if learner.ready:
+                P = learner.policy_rows(f)
+                r = r_f if P is f else self.frozen_reward(P)
+        if learner.ready:
+            stats.update(learner_metrics(learner.update(P, r), self.iteration, self.policy))
+        return stats
+
+    def after_update(self) -> None:
+        """Nothing: the reward's nets are frozen."""
+
+    def evaluate(self, batch, last: bool) -> dict:
+        succ = self._evaluate(self.iteration, self.final_episodes if last else self.eval_episodes)
+        self.bar.set_postfix(success=f"{succ:.2f}")
+        return {"eval/success_rate": succ}
+
+    def _evaluate(self, iteration: int, episodes: int) -> float:
+        res, _ = evaluate_policy(self.models, self.suite, self.scenarios, episodes, seed=self.eval_seed)
+        self.evals.extend(_scenario_rows(res, self.scenarios, iteration=iteration, env_step=self.env_steps))
+        write_table(self.out_dir / "evals.parquet", self.evals)
+        return float(np.mean([r["success"] for r in res]))
+
+    def log(self, row: dict) -> None:
+        self.metrics.append(row)
+        write_table(self.out_dir / "metrics.parquet", self.metrics)
+        self.bar.update(1)
+
+    def save(self) -> None:
+        """π (and whether it is squashed) to ``policy.pt``."""
+        with atomic_path(self.out_dir / "policy.pt") as tmp:
+            torch.save({"policy": self.policy.state_dict(), "squash": self.policy.squash}, tmp)
 
     def close(self) -> None:
-        self.envs.close()
+        self.collector.close()
+        self.bar.close()
 
 
 def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_episodes, progress,
               final_episodes, learner_name, reward_source, st, eval_seed=TRANSFER_EVAL_SEED,
               opts: TransferOptions = TransferOptions()) -> dict:
-    models, scale = reward.models, reward.sigma
-    K, S = models.latent_dim, models.obs_dim
-    gen = torch.Generator().manual_seed(seed)
-    cfg = transfer_config(cfg, learner_name, init)
+    cfg = dataclasses.replace(transfer_config(cfg, learner_name, init), steps=steps)
     if opts.sac_set:
         from ..core.config import check_ranges
         cfg = dataclasses.replace(cfg, **opts.sac_overrides())
         check_ranges(cfg)
-    policy = start_policy(models, cfg, init, squash=learner_class(learner_name).squash)
-    # PPO's V (the phase-1 one, or fresh), made only for a learner that has one
-    value = ((lambda: copy.deepcopy(models.value).requires_grad_(True).train()) if init == "phase1"
-             else (lambda: StateLatentNet(S + 1, K, tuple(cfg.hidden))))
-    learner = make_learner(learner_name, cfg, models, gen, policy=policy, value=value,
-                           action_box=lambda: action_box(cfg.suite), buffer_keys=TRANSFER_BUFFER_KEYS)
-    if init == "phase1":        # SAC on a SAC session: its critics fitted the same reward
-        learner.load_start(st, restart_alpha="sac_init_alpha" in opts.sac_overrides())
-    eval_models = copy.copy(models)
-    eval_models._modules = dict(models._modules)   # its own module table: the session's models keep their π
-    eval_models.policy = policy                    # Q still drives c at evaluation
-    N, T = cfg.num_envs, learner.rollout_steps
     scen = suite.transfer_scenarios if opts.scenarios == "transfer" else suite.resolve_scenarios(cfg.scenarios or None)
-    rollout = TransferRollout(reward, suite, N, seed, cfg.absorbing, scen)
     episodes = eval_episodes or cfg.eval_episodes
-    metrics, evals = [], []
-
-    def run_eval(it, env_steps, n=episodes):
-        res, _ = evaluate_policy(eval_models, suite, scen, n, seed=eval_seed)
-        evals.extend(_scenario_rows(res, scen, iteration=it, env_step=env_steps))
-        write_table(out_dir / "evals.parquet", evals)
-        return float(np.mean([r["success"] for r in res]))
-
+    tag = (f"{'oracle ' if reward_source == 'env' else ''}{learner_name}, {init}"
+           + (", TRAIN scenarios" if opts.scenarios == "train" else ""))
+    run = FrozenRewardRun(reward, cfg, suite, scen, out_dir, learner=learner_name, init=init, st=st,
+                          source=reward_source, seed=seed, eval_seed=eval_seed, eval_episodes=episodes,
+                          final_episodes=final_episodes, progress=progress,
+                          restart_alpha="sac_init_alpha" in opts.sac_overrides(), tag=tag)
     try:
-        succ0 = run_eval(0, 0)
-        metrics.append({"iteration": 0, "env_step": 0, "eval/success_rate": succ0})
-        iters = math.ceil(steps / (N * T))
-        tag = (f"{'oracle ' if reward_source == 'env' else ''}{learner_name}, {init}"
-               + (", TRAIN scenarios" if opts.scenarios == "train" else ""))
-        bar = tqdm(range(1, iters + 1), desc=f"transfer ({tag})", disable=not progress)
-        env_steps, t0 = 0, time.time()
-        oracle_scale = None                 # the env reward's std over the first rollout (oracle only)
-        for it in bar:
-            B = rollout.collect(policy, learner.state_value, T, gen)
-            env_steps += N * T
-            if reward_source == "env":
-                if oracle_scale is None:
-                    oracle_scale = max(float(B["r_env"].std()), 1e-8)
-                r_learn = B["r_env"] / oracle_scale
-            else:       # Reward.policy_reward (÷σ, absorbing tail at terminal steps): the bootstrap is cut there
-                r_learn = B["r"]
-            flat = lambda x: x.reshape(N * T, *x.shape[2:])
-            # the rollout's flat rows, as the trainer's learner sees them (r: the frozen reward it learns from)
-            rows = {"s": flat(B["s"]), "c1h": flat(B["c"]), "a": flat(B["a"]), "logp": flat(B["logp"]),
-                    "c": flat(B["ci"]), "s_next": flat(B["sn"]), "c_next": flat(B["cni"]), "terminal": flat(B["term"]),
-                    "end": flat(B["end"]), "value": flat(B["v"]), "v_next": flat(B["v_next"]),
-                    "env_reward": flat(B["r_env"]), "r": flat(r_learn)}
-            learner.observe(rows)
-            out = learner.stats()
-            if learner.ready:
-                P = learner.policy_rows(rows)
-                out = learner.update(P, P["r"])
-            row = {"iteration": it, "env_step": env_steps, "wall_time": time.time() - t0,
-                   "reward/r_hat_mean": float(B["r"].mean()) * scale, "reward/scale": scale,
-                   "reward/env_mean": float(B["r_env"].mean()),
-                   **({"reward/oracle_scale": oracle_scale} if oracle_scale else {}),
-                   **{k: float(v.detach()) if torch.is_tensor(v) else float(v) for k, v in out.items()}}
-            if (eval_every and it % eval_every == 0) or it == iters:
-                row["eval/success_rate"] = run_eval(it, env_steps, final_episodes or episodes if it == iters else episodes)
-                bar.set_postfix(success=f"{row['eval/success_rate']:.2f}")
-            metrics.append(row)
-            write_table(out_dir / "metrics.parquet", metrics)
+        succ0 = run.start()
+        last = train_loop(run, steps, eval_every, checkpoint_every=0)
     finally:
-        rollout.close()
-    with atomic_path(out_dir / "policy.pt") as tmp:
-        torch.save({"policy": policy.state_dict(), "squash": policy.squash}, tmp)
-    return {"init": init, "initial_success": succ0, "final_success": metrics[-1]["eval/success_rate"],
-            "out": str(out_dir), "env_steps": env_steps, "eval_episodes": episodes, "eval_seed": eval_seed,
-            "eval_every": eval_every,
-            "final_episodes": final_episodes or episodes}
+        run.close()
+    return {"init": init, "initial_success": succ0, "final_success": last["eval/success_rate"],
+            "out": str(out_dir), "env_steps": run.env_steps, "eval_episodes": episodes, "eval_seed": eval_seed,
+            "eval_every": eval_every, "final_episodes": final_episodes or episodes}
 
 
 def find_bc_session(session_dir: Path) -> Path | None:
