@@ -1,6 +1,6 @@
 """Regenerate the findings log's "The study at the chosen budget" part (issue 15) from the study's results file.
 
-    python experiments/findings_study_section.py     # after python -m seairl.bench.transfer ... --summarise-only
+    python experiments/findings_study_section.py     # after python experiments/transfer_grid.py ... --summarise-only
 
 Reads docs/results/transfer_ml5_study-sac-scratch-200k.json and rewrites docs/findings.md between the headings
 "### The study at the chosen budget" and "### How the budget was chosen": the table (per-seed finals, the
@@ -69,7 +69,7 @@ complete_txt = ("**All 3 seeds complete** for every row." if len(complete) == 3 
 study = f'''### The study at the chosen budget: SAC from scratch, 200k steps
 
 [docs/results/transfer_ml5_study-sac-scratch-200k.md](results/transfer_ml5_study-sac-scratch-200k.md) —
-`python -m seairl.bench.transfer sessions/reproduce-small --learner sac --init scratch --steps 200000 --eval-every 40
+`python experiments/transfer_grid.py sessions/reproduce-small --learner sac --init scratch --steps 200000 --eval-every 40
 --eval-episodes 10` on the 15 ML5 sessions of a `small` grid made for it on 2026-12-17 (`seairl reproduce --budget
 small --suites ml5 --seeds 3`, four invocations, the last at 022cad9 — not the committed grid's sessions; its
 results files: [docs/results/data/small-ml5-study/](results/data/small-ml5-study/)). {complete_txt} Evaluated on the reported positions (the transfer

@@ -145,7 +145,7 @@ def summarise(args) -> dict:
     from seairl.data.demos import expert_level
     from seairl.envs import get_suite
 
-    from seairl.bench.pretrain import digest_of
+    from pretrain import digest_of
 
     expert = expert_level(args.demos) or {}
     metric = get_suite(args.suite).metric
@@ -298,7 +298,7 @@ def main(argv=None) -> None:
         with ThreadPoolExecutor(args.workers) as ex:
             for msg in ex.map(lambda j: run_one(args, *j), jobs):
                 print(f"[{(time.time() - t0) / 60:.1f} min] {msg}", flush=True)
-    from seairl.bench import write_results
+    from _common import write_results
     write_results(summarise(args), args.out, write_md)
 
 

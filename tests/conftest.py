@@ -84,11 +84,9 @@ def load_experiment(name: str):
     import importlib.util
     import sys
     path = Path(__file__).resolve().parent.parent / "experiments" / f"{name}.py"
-    sys.path.insert(0, str(path.parent))            # its own siblings (_common) import as the script would
-    try:
-        spec = importlib.util.spec_from_file_location(f"experiments_{name}", path)
-        mod = importlib.util.module_from_spec(spec)
-        spec.loader.exec_module(mod)
-    finally:
-        sys.path.remove(str(path.parent))
+    if str(path.parent) not in sys.path:        # its siblings (_common, finetune) import as the script's would,
+        sys.path.append(str(path.parent))       # also lazily inside functions; last, so nothing installed is shadowed
+    spec = importlib.util.spec_from_file_location(f"experiments_{name}", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
     return mod

@@ -1,11 +1,11 @@
-"""The fine-tuning ablation's bookkeeping (seairl/bench/finetune.py): a session started from the
+"""The fine-tuning ablation's bookkeeping (experiments/finetune.py): a session started from the
 shared pretrained start is the session that pretrained itself, and results files keep only rows
 that ran at today's defaults."""
 import numpy as np
 import pandas as pd
 import torch
 
-from conftest import tiny_config
+from conftest import load_experiment, tiny_config
 
 
 def _states_equal(a: dict, b: dict) -> bool:
@@ -13,7 +13,7 @@ def _states_equal(a: dict, b: dict) -> bool:
 
 
 def test_cached_start_is_the_fitted_start(demo_dir, tmp_path):
-    from seairl.bench.finetune import use_start_cache
+    use_start_cache = load_experiment("finetune").use_start_cache
     from seairl.training.trainer import Trainer
 
     cache = tmp_path / "starts"
@@ -48,7 +48,8 @@ def test_cached_start_is_the_fitted_start(demo_dir, tmp_path):
 def test_results_keep_only_rows_at_todays_defaults(tmp_path):
     import json
 
-    from seairl.bench.finetune import VARIANT_FIELDS, committed_keys, fingerprint, job_config, merge_rows
+    _m = load_experiment("finetune")
+    VARIANT_FIELDS, committed_keys, fingerprint, job_config, merge_rows = (_m.VARIANT_FIELDS, _m.committed_keys, _m.fingerprint, _m.job_config, _m.merge_rows)
 
     cfg, _ = job_config("grad-penalty", "seairl", "ml5", 2, "elsewhere", "other.npz")
     today = fingerprint(cfg.resolved(), leave_out=("seed",) + tuple(VARIANT_FIELDS))
@@ -56,7 +57,7 @@ def test_results_keep_only_rows_at_todays_defaults(tmp_path):
     cfg_old.pretrain_window = cfg_old.pretrain_window + 1        # another start: another recipe
     old = fingerprint(cfg_old.resolved(), leave_out=("seed",) + tuple(VARIANT_FIELDS))
     assert old != today
-    from seairl.bench.finetune import current_overrides
+    current_overrides = load_experiment("finetune").current_overrides
     row = lambda v, seed, fp, end: dict(variant=v, algo="seairl", suite="ml5", seed=seed, fingerprint=fp, end=end,
                                         overrides=current_overrides(v, "seairl", "ml5"))
     kept = [row("base", 0, today, 0.5), row("base", 1, old, 0.1), row("replay", 0, None, 0.2)]
@@ -87,7 +88,8 @@ def test_a_field_added_at_its_neutral_value_keeps_the_fingerprint():
     the later SAC fields (sac_cql_weight, sac_cql_samples) at their defaults."""
     import dataclasses
 
-    from seairl.bench.finetune import ADDED_LATER, fingerprint, job_config
+    _m = load_experiment("finetune")
+    ADDED_LATER, fingerprint, job_config = (_m.ADDED_LATER, _m.fingerprint, _m.job_config)
 
     cfg, _ = job_config("base", "seairl", "ml5", 0, "s", "d.npz")
     d = dataclasses.asdict(cfg)

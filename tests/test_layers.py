@@ -181,3 +181,11 @@ def test_one_training_loop_and_one_collector():
     assert steppers == {"core/rollout.py"}, steppers
     assert loops == {"training/loop.py"}, loops
     assert calls_to("run.collector.step_envs(x)\nstep_envs(e, a)", {"step_envs"}) == {"step_envs"}   # the checker sees both forms
+
+
+def test_the_library_never_imports_an_experiment():
+    """Issue 51: studies live in experiments/ and use the library; nothing in seairl/ imports them."""
+    names = {p.stem for p in (ROOT.parent / "experiments").glob("*.py")}
+    bad = [f"{p.relative_to(ROOT)}: {m}" for p in sorted(ROOT.rglob("*.py")) for m in imported_modules(p)
+           if m.split(".")[0] in names or m.startswith("experiments")]
+    assert not bad, bad

@@ -13,7 +13,7 @@ from seairl.core.pretraining import closed_pass, pretrain_policy, profile_nll, s
 from seairl.core.posterior import pad_episodes
 from seairl.training.trainer import Trainer
 
-from conftest import tiny_config
+from conftest import load_experiment, tiny_config
 
 
 def _episodes(n_eps=6, T=12, d=5, signal=True, seed=0):
@@ -124,7 +124,7 @@ def test_init_pretrained_starts_from_the_fit_and_scratch_keeps_the_random_init(a
 
 
 def test_presets_that_share_networks_share_their_start(demo_dir, tmp_path):
-    """GAIL/EAIRL and DIGAIL/SEAIRL get the same start from the same seed (seairl.bench.pretrain
+    """GAIL/EAIRL and DIGAIL/SEAIRL get the same start from the same seed (experiments/pretrain.py
     measures one of each pair)."""
     starts = {}
     for algo in ("gail", "eairl", "digail", "seairl"):
@@ -212,7 +212,7 @@ def test_the_fit_takes_context_from_training_rows_and_the_measure_from_heldout_r
 def test_start_table_shows_a_suite_whose_run_left_out_an_algorithm():
     """`bench.pretrain --algos gail` (the Fetch variants) wrote a table header without rows; a missing
     algorithm now reads "—" and the ratio is start / BC only where both ran."""
-    from seairl.bench.pretrain import table
+    table = load_experiment("pretrain").table
 
     row = lambda algo, score, fit: dict(suite="fetch", algo=algo, score=score, fit_s=fit, eval_s=2.0, metric="success")
     only_gail = table([row("gail", 0.4, 10), row("gail", 0.6, 12)])
@@ -229,7 +229,8 @@ def test_start_bench_never_mixes_settings_in_one_results_file(tmp_path):
 
     import pytest
 
-    from seairl.bench.pretrain import _resumable_rows, write
+    _m = load_experiment("pretrain")
+    _resumable_rows, write = (_m._resumable_rows, _m.write)
 
     a = argparse.Namespace(suites=["fetch"], seeds=1, episodes=10, algos=["bc", "gail"], eval_seed=5_000_000,
                            set=["pretrain_lr=0.001"])
@@ -250,7 +251,7 @@ def test_start_bench_never_mixes_settings_in_one_results_file(tmp_path):
     assert after["meta"]["commands"] == ["an earlier command", after["meta"]["command"]]
     assert "an earlier command" in (tmp_path / "starts.md").read_text()
     (tmp_path / "bad.json").write_text("{")
-    with pytest.raises(SystemExit, match=r"bad\.json: not a bench\.pretrain results file"):
+    with pytest.raises(SystemExit, match=r"bad\.json: not a pretrain study results file"):
         _resumable_rows(tmp_path / "bad.json", a, {})
 
 
@@ -264,7 +265,8 @@ def test_start_bench_resumes_a_row_only_on_its_preset_and_demonstrations(tmp_pat
 
     import pytest
 
-    from seairl.bench.pretrain import _resumable_rows, recipe, row_stamp
+    _m = load_experiment("pretrain")
+    _resumable_rows, recipe, row_stamp = (_m._resumable_rows, _m.recipe, _m.row_stamp)
     from seairl.data.demos import demos_digest
 
     demos = tmp_path / "fetch_demos.npz"

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import torch
 
-from conftest import tiny_config
+from conftest import load_experiment, tiny_config
 from seairl.envs import get_suite
 from seairl.io.sessions import load_models
 from seairl.training.learned_reward import LearnedReward
@@ -325,7 +325,7 @@ def test_sb3_sac_example_trains_on_the_learned_reward(ml5_sessions):
 @pytest.fixture(scope="module")
 def tiny_study(demo_dir, tmp_path_factory):
     """A tiny ML5 grid folder (GAIL, SEAIRL, BC at seed 0) and the transfer study run on it."""
-    from seairl.bench import transfer as bench
+    bench = load_experiment("transfer_grid")
     tmp = tmp_path_factory.mktemp("study")
     grid = tmp / "grid"
     for algo in ("gail", "seairl", "bc"):
@@ -342,11 +342,11 @@ def tiny_study(demo_dir, tmp_path_factory):
 
 @pytest.mark.xdist_group("tiny_study")       # one worker builds the study for both tests
 def test_transfer_study_on_a_tiny_grid(tiny_study):
-    """python -m seairl.bench.transfer on a grid folder: learned runs for each reward, the oracle,
+    """python experiments/transfer_grid.py on a grid folder: learned runs for each reward, the oracle,
     zero-shot (phase-1 and BC), the reward correlations and the swapping pattern, in its .json/.md;
     rerunning it skips what is finished."""
     import json
-    from seairl.bench import transfer as bench
+    bench = load_experiment("transfer_grid")
     grid, out, argv = tiny_study
     res = json.loads(out.with_suffix(".json").read_text())
     labels = [r["reward"] for r in res["rows"]]
@@ -433,7 +433,7 @@ def test_transfer_study_passes_sac_set_to_every_run(tiny_study, tmp_path, monkey
     PPO and --learned-run with it are clear errors."""
     import json
     import shutil
-    from seairl.bench import transfer as bench
+    bench = load_experiment("transfer_grid")
     grid0, _, _ = tiny_study
     grid = tmp_path / "grid"
     for s in ("seairl-ml5-s0", "bc-ml5-s0"):                 # a copy: the other tests count the grid's studies

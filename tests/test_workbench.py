@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import chromium_page, needs_chromium, tiny_config
+from conftest import chromium_page, load_experiment, needs_chromium, tiny_config
 from seairl.bench.workbench import free_port
 from seairl.training.trainer import Trainer
 
@@ -334,9 +334,9 @@ def test_every_page_in_headless_chromium(sessions_root, tmp_path):
 
 @needs_chromium
 def test_chart_floor_times_chart_libraries_in_headless_chromium(tmp_path):
-    """python -m seairl.bench.chart_floor: a real Streamlit server and browser; each kind's element is drawn
+    """python experiments/chart_floor.py: a real Streamlit server and browser; each kind's element is drawn
     (a wait on it times out otherwise), both ways of loading are timed, the table compares with plotly's row."""
-    from seairl.bench.chart_floor import main
+    main = load_experiment("chart_floor").main
     out = tmp_path / "chart_floor.json"
     main(out, repeats=1, kinds=("plotly", "vega"))
     pages = json.loads(out.read_text())["pages"]

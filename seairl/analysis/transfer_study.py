@@ -207,7 +207,7 @@ def run_finished(run_dir: Path) -> bool:
 def study_info(run_json: Path) -> dict:
     """What a study's summary states about how it ran, from one of its runs' ``run.json`` and the
     session's correlation file beside the run (the report has no command line): learner, start,
-    budget, evaluation options, ``--corr-episodes`` and SAC settings as ``bench.transfer`` passes them
+    budget, evaluation options, ``--corr-episodes`` and SAC settings as ``experiments/transfer_grid.py`` passes them
     (``sac_set`` as FIELD=VALUE strings)."""
     run_json = Path(run_json)
     run = json.loads(run_json.read_text())
@@ -293,7 +293,7 @@ def study_markdown(res: dict, level: int = 1) -> list[str]:
     h = "#" * level
     L = [f"{h} Reward transfer on ML5 against its controls ({res['learner'].upper()}, start: {res['init']}, "
          f"{res['steps']:,} environment steps)", "",
-         f"Made by `python -m seairl.bench.transfer {res['grid']} "
+         f"Made by `python experiments/transfer_grid.py {res['grid']} "
          + (f"--learned-run {res['learned_run']}` (the learned rewards' runs are the grid's own transfer phase; the "
             f"oracle ran with their settings)" if res.get("learned_run") else
             f"--learner {res['learner']} --init {res['init']} --steps {res['steps']}"

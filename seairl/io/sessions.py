@@ -237,7 +237,7 @@ def transfer_results(root: Path) -> dict[str, pd.DataFrame]:
 
 
 def transfer_runs(root: Path) -> dict[str, dict]:
-    """The session's transfer runs (``seairl transfer``, ``python -m seairl.bench.transfer``) by folder
+    """The session's transfer runs (``seairl transfer``, ``python experiments/transfer_grid.py``) by folder
     name: ``{"evals": the curve table, "run": run.json or None}``; the zero-shot control's evals carry
     a ``policy`` column."""
     out = {}

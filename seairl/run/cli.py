@@ -385,7 +385,7 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
     the *oracle* (the same learner, start and budget on the environment's own reward,
     ``transfer/oracle-<learner>-<init>/``) and the *zero-shot* policies (the phase-1 policy and the BC
     session's, unchanged, ``transfer/zero-shot/``). The no-latent rewards (GAIL's, EAIRL's) are their
-    own sessions' transfer runs: ``python -m seairl.bench.transfer`` runs all of them over a grid.
+    own sessions' transfer runs: ``python experiments/transfer_grid.py`` runs all of them over a grid.
 
     Args:
         session: a session trained on ml5.

@@ -31,7 +31,7 @@ names = sorted({n for rs in runs.values() for n in rs if n != "zero-shot" and no
 if not names:
     st.info(f"None of the {len(rows)} ML5 sessions in `{root}/` has a transfer run yet. Run one with "
             "`seairl transfer SESSION --controls` (a session's reward, the oracle and the zero-shot policies) "
-            "or `python -m seairl.bench.transfer GRID` (every reward of a grid, 3 seeds).")
+            "or `python experiments/transfer_grid.py GRID` (every reward of a grid, 3 seeds).")
     st.stop()
 prefer = [n for n in names if n.startswith("study-")]
 name = st.selectbox("Transfer run", names, index=names.index(prefer[-1]) if prefer else 0,
@@ -122,7 +122,7 @@ if tab is not None:
     st.caption("r̂ (before ÷σ) vs the environment's reward on transfer-scenario rollouts of the scripted expert, "
                "the phase-1 policy zero-shot and the trained policy; `all` pools them. Mean over sessions.")
 else:
-    st.info("No reward correlations for this run yet (`python -m seairl.bench.transfer` writes them).")
+    st.info("No reward correlations for this run yet (`python experiments/transfer_grid.py` writes them).")
 tab = correlation_table("reward-correlation-train.json")
 if tab is not None:
     st.markdown("**The control, on the train scenarios** (where each reward was learned)")
@@ -135,7 +135,7 @@ st.subheader("The swapping pattern (Fig. 7)")
 swaps = {r["path"]: S.transfer_file(Path(r["path"]), "latent-swap.json") for r in rows}   # each file read once
 with_swap = [r for r in rows if swaps[r["path"]] is not None]
 if not with_swap:
-    st.info("No swapping pattern yet (`python -m seairl.bench.transfer` writes it for the SEAIRL sessions).")
+    st.info("No swapping pattern yet (`python experiments/transfer_grid.py` writes it for the SEAIRL sessions).")
     st.stop()
 pick = with_swap[st.selectbox("Session", range(len(with_swap)), index=default_session(with_swap),
                               format_func=lambda i: with_swap[i]["name"], key="swap_session")]

@@ -1,4 +1,4 @@
-"""Reward transfer against its controls (issue 15): ``python -m seairl.bench.transfer GRID``.
+"""Reward transfer against its controls (issue 15): ``python experiments/transfer_grid.py GRID``.
 
 For each seed of an ML5 grid folder (``seairl reproduce … --suites ml5``: sessions
 ``<algo>-ml5-s<seed>``) it runs, with one learner, start and budget:
@@ -221,7 +221,7 @@ def main(argv=None) -> None:
         args.sac_set = [f"{k}={v}" for k, v in (r.get("sac_set") or {}).items()]
     args.study = args.learned_run or study_name(args.learner, args.init, args.steps, args.sac_set)
     out = Path(args.out) if args.out else Path(f"docs/results/transfer_ml5_{args.study}")
-    from seairl.bench import results_paths
+    from _common import results_paths
     js, _ = results_paths(out)
     if js.is_file():                                 # one results pair per (grid, study): never another grid's
         had = json.loads(js.read_text()).get("grid")
@@ -239,7 +239,7 @@ def main(argv=None) -> None:
     if not args.summarise_only:
         for seed in args.seeds:
             run_seed(args, seed, log)
-    from seairl.bench import write_results
+    from _common import write_results
     write_results(summarise(args), out, write_md)
 
 if __name__ == "__main__":

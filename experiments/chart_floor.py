@@ -1,6 +1,6 @@
 """What one chart costs a Streamlit page on this machine, by chart library (issue 17's "< 2 s" floor).
 
-    python -m seairl.bench.chart_floor [--repeats 5] [--out docs/results/chart_floor.json]
+    python experiments/chart_floor.py [--repeats 5] [--out docs/results/chart_floor.json]
 
 `seairl bench workbench` measured that Streamlit + plotly's own floor — a page with a title and one
 3-point ``st.plotly_chart``, no data read — is above 2 s on a new tab here, so no chart page of the
@@ -26,9 +26,9 @@ import tempfile
 import time
 from pathlib import Path
 
-from .workbench import IDLE, VIEWPORT, free_port, launch_chromium, machine, start_server, stop_server
+from seairl.bench.workbench import IDLE, VIEWPORT, free_port, launch_chromium, machine, start_server, stop_server
 
-APP = '''"""seairl.bench.chart_floor: one chart per page, no data read."""
+APP = '''"""experiments/chart_floor.py: one chart per page, no data read."""
 import numpy as np
 import pandas as pd
 import plotly.graph_objects as go
@@ -163,7 +163,7 @@ def main(out: Path, repeats: int = 5, kinds=tuple(KINDS), limit_s: float = 2.0) 
     out.write_text(json.dumps(res, indent=2))
     ok = lambda v: "yes" if v < limit_s else "**no**"      # noqa: E731
     lines = ["# One chart per Streamlit page, by chart library (issue 17's floor)", "",
-             f"`python -m seairl.bench.chart_floor --repeats {repeats}` on {res['date']}, "
+             f"`python experiments/chart_floor.py --repeats {repeats}` on {res['date']}, "
              f"{res['machine']['platform']}, {res['machine']['cpus']} CPUs, headless Chromium. Seconds from `goto` "
              "until the script is idle and the page's element is visible (first appearance; the workbench "
              "benchmark adds a 1.5-s settle, so compare rows of this table with each other). Empty cache = a "

@@ -1,7 +1,7 @@
 """Fine-tuning ablation (issue 12): what each ingredient does to the adversarial phase.
 
-    python -m seairl.bench.finetune --suites fetch ml5 --algos seairl --seeds 3 --workers 2
-    python -m seairl.bench.finetune table          # rebuild the results files from the finished sessions
+    python experiments/finetune.py --suites fetch ml5 --algos seairl --seeds 3 --workers 2
+    python experiments/finetune.py table          # rebuild the results files from the finished sessions
 
 Every (variant, algorithm, suite, seed) is one session at the ``small`` budget's steps for the
 suite (ML5: its train scenarios only), trained from the same pretrained start. For each session
@@ -345,7 +345,7 @@ def write_results(work: Path = Path("sessions/ablation-finetune"), out: Path = P
     with atomic_path(out) as tmp:             # any other key the file held (added by hand) is kept
         tmp.write_text(json.dumps({**before, "meta": {**(before.get("meta") or {}), **meta}, "rows": rows,
                                    "superseded": superseded}, indent=2))
-    md = (f"# Fine-tuning ablation (issue 12)\n\n`python -m seairl.bench.finetune` on {meta['date']}, {meta['machine']}, "
+    md = (f"# Fine-tuning ablation (issue 12)\n\n`python experiments/finetune.py` on {meta['date']}, {meta['machine']}, "
           f"{workers} sessions at a time (wall = the fine-tuning phase of one session with that load; the pretrained start of "
           f"each seed is fitted once and shared by the variants, its fit time is in the JSON as `pretrain_s`). Steps: the `small` budget's "
           f"per suite. Start/end on tuning positions (seed {TUNING_SEED:,}, 10 episodes per scenario), mean ± std over "
@@ -462,7 +462,7 @@ def _write_precise(out: Path, rows: list[dict], superseded: list[dict], episodes
     rows.sort(key=lambda r: (r["suite"], r["variant"], r["seed"]))
     with atomic_path(out) as tmp:
         tmp.write_text(json.dumps({"meta": {"tuning_seed": TUNING_SEED, "date": time.strftime("%Y-%m-%d"),
-                                            "command": "python -m seairl.bench.finetune precise"},
+                                            "command": "python experiments/finetune.py precise"},
                                    "rows": rows, "superseded": superseded}, indent=2))
     df = pd.DataFrame(rows)
     lines = ["| variant | algo | suite | metric | episodes per seed | start | end | end − start (over seeds) | per seed: end − start ± se |",
@@ -473,7 +473,7 @@ def _write_precise(out: Path, rows: list[dict], superseded: list[dict], episodes
         lines.append(f"| {variant} | {algo} | {suite} | {g['metric'].iloc[0]} | {g['episodes'].iloc[0]} "
                      f"| {fmt(g['start'].mean())} ± {fmt(g['start'].std(ddof=0))} | {fmt(g['end'].mean())} ± {fmt(g['end'].std(ddof=0))} "
                      f"| {fmt(g['diff'].mean())} ± {fmt(g['diff'].std(ddof=0))} | {per} |")
-    md = (f"# Fine-tuning: start and end measured precisely\n\n`python -m seairl.bench.finetune precise` on {time.strftime('%Y-%m-%d')}: "
+    md = (f"# Fine-tuning: start and end measured precisely\n\n`python experiments/finetune.py precise` on {time.strftime('%Y-%m-%d')}: "
           f"the iteration-0 and final checkpoints of the fine-tuning ablation's sessions (docs/results/finetune_ablation.md), "
           f"evaluated on the same tuning positions (seed {TUNING_SEED:,} + 1,000 k + j for scenario k, deterministic) with {episodes} episodes per "
           f"scenario (at least {min_per_suite} per suite) instead of 10: each episode's end − start is paired. "
@@ -488,9 +488,9 @@ if __name__ == "__main__":
     import sys
 
     import tyro
-    if sys.argv[1:2] == ["table"]:          # python -m seairl.bench.finetune table: rebuild the results files
+    if sys.argv[1:2] == ["table"]:          # python experiments/finetune.py table: rebuild the results files
         tyro.cli(write_results, args=sys.argv[2:])
-    elif sys.argv[1:2] == ["precise"]:      # python -m seairl.bench.finetune precise: start/end with many episodes
+    elif sys.argv[1:2] == ["precise"]:      # python experiments/finetune.py precise: start/end with many episodes
         tyro.cli(precise, args=sys.argv[2:])
     else:
         tyro.cli(main)

@@ -1,6 +1,6 @@
 """Each preset's start (the policy after pretraining) beside behaviour cloning's final score.
 
-    python -m seairl.bench.pretrain --suites mt10 ml5 fetch hopper --seeds 3
+    python experiments/pretrain.py --suites mt10 ml5 fetch hopper --seeds 3
 
 Per suite and seed: the BC row (``--algo bc``: 2x256, bc_iters = 5,000 fixed steps) and the
 iteration-0 policy of GAIL/EAIRL (BC fit, no c: ``bc_start``) and DIGAIL/SEAIRL (VAE fit), each evaluated as
@@ -176,9 +176,9 @@ def _gail_fit(sets: dict) -> str:
 
 
 def recipe(algo: str, suite: str, seed: int, overrides: dict) -> str:
-    """The preset's config fingerprint (:func:`seairl.bench.finetune.fingerprint`: every field but the
+    """The preset's config fingerprint (``finetune.fingerprint``: every field but the
     session's place and demonstrations — a changed default changes it)."""
-    from seairl.bench.finetune import fingerprint
+    from finetune import fingerprint
     from seairl.core.config import preset
 
     return fingerprint(preset(algo, suite=suite, seed=seed, **overrides))
@@ -208,7 +208,7 @@ def _resumable_rows(path: Path, a, sets: dict) -> list[dict]:
         before = json.loads(path.read_text())
         rows = before["rows"]
     except (ValueError, KeyError, TypeError) as e:
-        raise SystemExit(f"{path}: not a bench.pretrain results file ({e}); move it away or choose another --out")
+        raise SystemExit(f"{path}: not a pretrain study results file ({e}); move it away or choose another --out")
     meta = before.get("meta") or {}
     for r in rows:
         want = ({} if r.get("algo") == "bc" else sets, a.eval_seed, a.episodes)
@@ -248,7 +248,7 @@ def write(out: Path, rows: list[dict], a) -> None:
     from seairl.io.sessions import atomic_path
 
     out.parent.mkdir(parents=True, exist_ok=True)
-    command = ("python -m seairl.bench.pretrain --suites " + " ".join(a.suites) + f" --seeds {a.seeds}"
+    command = ("python experiments/pretrain.py --suites " + " ".join(a.suites) + f" --seeds {a.seeds}"
                + (f" --episodes {a.episodes}" if a.episodes != 10 else "")
                + (" --algos " + " ".join(a.algos) if a.algos != ["bc", "gail", "seairl"] else "")
                + (f" --eval-seed {a.eval_seed}" if a.eval_seed != TUNING_SEED else "")
