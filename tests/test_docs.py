@@ -69,7 +69,7 @@ def test_the_command_reference_is_what_help_prints():
 def test_train_help_shows_the_common_options_and_help_all_shows_every_one(capsys):
     import dataclasses
     from seairl.core.config import TrainConfig
-    from seairl.run.cli import COMMON_TRAIN_OPTIONS, main
+    from seairl.run.cli import COMMON_TRAIN_OPTIONS, PRESET_FIELDS, main
     main(["train", "--help"])
     short = capsys.readouterr().out
     shown = [line.split()[0] for line in short.splitlines() if line.startswith("  --")]
@@ -77,4 +77,6 @@ def test_train_help_shows_the_common_options_and_help_all_shows_every_one(capsys
     names = {f.name for f in dataclasses.fields(TrainConfig)}
     assert set(COMMON_TRAIN_OPTIONS) <= names
     text = (ROOT / "docs" / "cli.md").read_text()           # --help-all, generated
-    assert all("--" + n.replace("_", "-") in text for n in names)
+    listed = lambda n: re.search(rf"^  --{n.replace('_', '-')}(\s|,|$)", text, re.M) is not None   # an option line
+    assert all(listed(n) for n in names - set(PRESET_FIELDS)), [n for n in names - set(PRESET_FIELDS) if not listed(n)]
+    assert not any(listed(n) for n in PRESET_FIELDS)          # set by --algo / the file, not options

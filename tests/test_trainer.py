@@ -117,9 +117,9 @@ def test_every_literal_field_of_a_config_json_is_checked():
 
 
 def test_config_rejects_conflicts():
-    with pytest.raises(ConfigError, match="--latent-dim 3 needs --latent policy or reward"):
+    with pytest.raises(ConfigError, match=r"--latent-dim 3 needs a preset with a posterior \(--algo digail or seairl\): --algo gail has no Q"):
         preset("gail", latent_dim=3)
-    with pytest.raises(ConfigError, match="--latent policy needs --latent-dim >= 2"):
+    with pytest.raises(ConfigError, match=r"--algo digail \(latent policy\) needs --latent-dim >= 2"):
         preset("digail", latent_dim=1)
     with pytest.raises(ConfigError, match="--algo eairl sets --reward-form airl"):
         preset("eairl", reward_form="gail")

@@ -21,7 +21,9 @@ import functools
 import json
 from collections.abc import Mapping
 from dataclasses import dataclass
-from typing import Literal
+from typing import Annotated, Literal
+
+import tyro
 
 SCHEMA_VERSION = 3
 """3 (2026-12-15): ``latent`` (none / policy / reward) replaces ``use_posterior`` and ``reward_latent``;
@@ -103,11 +105,11 @@ class TrainConfig:
     sessions_dir: str = "sessions"
     """Folder the session folder goes in."""
 
-    # --- algorithm switches (set by the preset; override only knowingly) ---
-    reward_form: Literal["gail", "airl"] = "airl"
+    # --- algorithm switches (set by --algo, not command-line options) ---
+    reward_form: Annotated[Literal["gail", "airl"], tyro.conf.Suppress] = "airl"
     """gail: D(s,a) = sigmoid(r(s,a)); airl: D = sigmoid(f - log pi) with f = r + γΦ'(s',c') - Φ(s,c) (Eq. 10).
     airl also trains the inverse model Ω and the potential Φ (Eqs. 8-9) and adds -λ_I l_I to the policy loss."""
-    latent: Literal["none", "policy", "reward"] = "reward"
+    latent: Annotated[Literal["none", "policy", "reward"], tyro.conf.Suppress] = "reward"
     """Where the sub-task latent c enters. none: nowhere (GAIL, EAIRL). policy: the posterior Q is pretrained
     as a VAE encoder (Alg. 1 line 2) and drives c, c enters π and V, and λ_q log Q is added to the reward
     (DIGAIL; its discriminator is D(s,a)). reward: also r(s,a,c), Φ and Ω (SEAIRL, Eq. 10). Set by the preset."""
@@ -146,8 +148,7 @@ class TrainConfig:
     """Adam learning rate of the policy π and the value V (PPO). Ω and Φ use aux_lr. The presets
     (``seairl train``, ``preset()``) use 1e-4 from a pretrained start, 3e-4 with --init scratch."""
     aux_lr: float = 3e-4
-    """Adam learning rate of the inverse model Ω and the potential Φ (Eqs. 8-9; airl only), the same for every
-    preset (before 2026-12-15 they silently followed lr, so SEAIRL trained them at 1e-4, EAIRL at 3e-4)."""
+    """Adam learning rate of the inverse model Ω and the potential Φ (Eqs. 8-9; airl only), the same for every preset."""
     ppo_epochs: int = 10
     """PPO epochs over each rollout. The presets use 4 from a pretrained start, 10 with --init scratch."""
     minibatch_size: int = 256
@@ -190,16 +191,9 @@ class TrainConfig:
     sac_tau: float = 0.005
     """--learner sac: Polyak rate of the target critics, Q' ← (1 − τ) Q' + τ Q."""
     sac_alpha: float = -1.0
-    """--learner sac: the entropy temperature α; < 0 learns it (from sac_init_alpha) towards the
-    target entropy sac_target_entropy × |A|. α = 1 with ``normalize_rewards`` off is Eq. 12's own
-    weight (min E[−f + log π], f in its own units); measured for EAIRL from scratch on Hopper (20
-    demonstrations, 150k steps, with ``grad_penalty_absorbing``, 3 seeds): 1,995 ± 1,132 (0.61 of the
-    expert; 398 / 2,701 / 2,887) against 0.05–0.25 for the learned temperature's four arms and 0.20 for
-    α = 0.2 (f drifts to −30 … −88 per step as with the learned one); on Hopper's
-    4 × 20 protocol (100k steps, pretrained start) EAIRL 0.93 and SEAIRL 0.92 of the expert, every seed past
-    0.9 (SEAIRL's learned temperature from the same starts: 0.55); on Walker2d's 4 × 20 protocol EAIRL 0.71
-    against the learned temperature's 0.83 from the same starts. Not a default: worse on Walker2d, and on
-    ML5's train scenarios SEAIRL's solved start still falls (1.00 → 0.32 at 60k steps; PPO keeps 1.00), see README."""
+    """--learner sac: the entropy temperature α; < 0 learns it (from sac_init_alpha) towards the target entropy
+    sac_target_entropy × |A|. α = 1 with ``normalize_rewards`` off is Eq. 12's own weight (min E[−f + log π], f in its
+    own units). docs/method.md gives what each setting measured."""
     sac_init_alpha: float = 0.1
     """--learner sac: the learned temperature's starting value."""
     sac_target_entropy: float = -1.0
@@ -227,30 +221,19 @@ class TrainConfig:
     without); 0.1 gave 0.59–0.66 (0.77–0.87); 0 separated perfectly with unbounded logits
     (``scripts/airl_logit_on_replay.py --refit-gp``; README)."""
     grad_penalty_absorbing: bool = False
-    """With ``grad_penalty`` and an absorbing state: the penalty's policy side also takes the absorbing
-    self-loops s_a → s_a that the BCE sees, weighted as there (DAC's padding), so the logit at s_a is held
-    Lipschitz to the expert's too. Off = the penalty on ordinary policy rows only (every number committed
-    before 2026-12-18). Without it nothing bounds the logit at s_a, which D only ever sees as policy: GAIL's
-    reward −log(1 − D) stops at 0 there, but the AIRL presets' reward f = z + log π falls with the logit z
-    without bound: at the end of their SAC sessions r̂(s_a) was −32…−92 per step, V(s_a) = r̂(s_a)/(1 − γ)
-    = −3,200…−9,200 (Hopper and Walker2d few-demonstration runs, EAIRL and SEAIRL; living steps −3…+10 on
-    average)."""
+    """With ``grad_penalty`` and an absorbing state: the penalty's policy side also takes the absorbing self-loops
+    s_a → s_a that the BCE sees, weighted as there (DAC's padding), so the logit at s_a is held Lipschitz to the
+    expert's too. Off: the penalty on ordinary policy rows only, and nothing bounds the logit at s_a (which D only
+    ever sees as policy), so the AIRL presets' r̂(s_a) and V(s_a) = r̂(s_a)/(1 − γ) can fall without bound."""
     absorbing_weight: Literal["horizon", "once"] = "horizon"
-    """With an absorbing state: what one absorbing self-loop s_a → s_a (one per terminated policy episode)
-    weighs in the discriminator's BCE and, with ``grad_penalty_absorbing``, in its gradient penalty.
-    ``horizon``: the steps left to the horizon (the episode padded with absorbing states to its end, as DAC's
-    paper describes it; every number committed before 2026-12-21 used it), so a policy that falls early makes
-    the absorbing rows most of D's policy side (arithmetic: episodes that fall after 50 of 1,000 steps, 95 %). ``once``: 1, as DAC's
-    code does it (google-research ``dac``: one absorbing transition per terminated episode joins the replay
-    buffer, sampled like any other row); D's policy side is then mostly living rows. The critic's bootstrap
-    V(s_a) = r̂(s_a)/(1 − γ) is the same for both. Measured (EAIRL + SAC from scratch, Hopper, 20 demonstrations,
-    150k steps, with ``grad_penalty_absorbing``, α = 1 on unscaled f, 3 seeds): ``once`` 3,004 ± 31 (0.92 of the
-    expert, every seed past 0.9) against 1,995 ± 1,132 (0.61) with ``horizon``, D's weighted loss 0.4–2.6 where
-    ``horizon``'s reached 7 (α = 1, subsampled rows) and 22 (4 × 20, BC term on). Not the default: not yet
-    confirmed on other seeds, and unmeasured elsewhere (README)."""
+    """With an absorbing state: what one absorbing self-loop s_a → s_a (one per terminated policy episode) weighs
+    in the discriminator's BCE and, with ``grad_penalty_absorbing``, in its gradient penalty. ``horizon``: the
+    steps left to the horizon (the episode padded with absorbing states to its end, as DAC's paper describes it),
+    so a policy that falls early makes the absorbing rows most of D's policy side. ``once``: 1, as DAC's code does
+    it (one absorbing transition per terminated episode). The critic's bootstrap V(s_a) = r̂(s_a)/(1 − γ) is the
+    same for both."""
     logit_l2: float = 0.0
-    """Weight of an L2 penalty on the discriminator's logits (mean z² over expert and policy rows);
-    what `grad_penalty` meant before 2026-12-15. 0 = off."""
+    """Weight of an L2 penalty on the discriminator's logits (mean z² over expert and policy rows). 0 = off."""
     disc_random_negatives: int = 0
     """Transitions of a uniform-random policy, collected once before the adversarial phase (c from the frozen
     posterior), added to the policy rows of every discriminator update: D also learns that behaviour far from the
@@ -259,11 +242,9 @@ class TrainConfig:
     """Rollouts the discriminator draws its policy samples from: the latest and the n − 1 before it
     (their log π and Φ terms recomputed with the current networks). 1 = the latest only (Alg. 1)."""
     bc_weight: float = 1.0
-    """Weight of a behaviour-cloning term −log π(a_E|s_E,c_E) on expert minibatches (c_E: the
-    posterior's pseudo-labels) added to the policy loss, annealed linearly to 0 over bc_anneal_iters.
-    **A documented deviation from the paper**, on by default because it measured best
-    (docs/results/finetune_ablation.md: SEAIRL on Fetch and MT10, 3 seeds, tuning positions: the only
-    ingredient whose end is above its start on both); 0 = off (the paper's objective)."""
+    """Weight of a behaviour-cloning term −log π(a_E|s_E,c_E) on expert minibatches (c_E: the posterior's
+    pseudo-labels) added to the policy loss, annealed linearly to 0 over bc_anneal_iters. **A documented deviation
+    from the paper** (docs/method.md says why it is on by default); 0 = off (the paper's objective)."""
     bc_anneal_iters: int = -1
     """Iterations over which bc_weight falls linearly to 0 (0 = constant weight; -1 = over the whole
     run, i.e. steps / (num_envs × rollout_steps) iterations)."""
@@ -322,14 +303,10 @@ class TrainConfig:
     posterior_sample: bool = True
     """Sample c_t ~ Q during training rollouts (argmax at evaluation)."""
     bc_start: Literal["bc_row", "early_stopped"] = "bc_row"
-    """How π's pretrained start is fitted where there is no posterior (GAIL, EAIRL; ``init`` pretrained).
-    bc_row: the BC row's own recipe (``bc_iters`` fixed steps of 256 rows, lr 1e-3) on every demonstration;
-    the log-std from the held-out residuals of a second such fit on the training episodes (the VAE's start
-    takes its log-std from held-out residuals too); early_stopped: the windowed fit
-    the VAE uses, stopped on held-out likelihood (the default before 2026-12-22, and what sessions written
-    before this field ran). Measured on Fetch's start, 10 seeds × 200 episodes on tuning positions:
-    early_stopped 0.43 ± 0.09 against BC's 0.54 ± 0.08 (below BC in 9 of 10 seeds; README "Each preset's
-    start beside BC"). With a posterior the VAE always stops on held-out likelihood."""
+    """How π's pretrained start is fitted where there is no posterior (GAIL, EAIRL; ``init`` pretrained). bc_row:
+    the BC row's own recipe (``bc_iters`` fixed steps of 256 rows, lr 1e-3) on every demonstration, the log-std
+    from the held-out residuals of a second such fit on the training episodes; early_stopped: the windowed fit
+    the VAE uses, stopped on held-out likelihood. With a posterior the VAE always stops on held-out likelihood."""
     bc_iters: int = 5000
     """Fixed number of behaviour-cloning steps (batch 256, lr 1e-3): --algo bc's fit, and the start of
     GAIL / EAIRL with ``bc_start`` bc_row."""
@@ -346,7 +323,7 @@ class TrainConfig:
     (and always at the first and last); 0 = first and last only. Scalars are logged every iteration."""
     torch_threads: int = 1
     """torch intra-op threads (1: the networks are small; the cores go to environments and other sessions)."""
-    schema_version: int = SCHEMA_VERSION
+    schema_version: Annotated[int, tyro.conf.Suppress] = SCHEMA_VERSION
     """Version of this config's layout (written to config.json; newer versions are refused when read)."""
 
     def resolved(self) -> "TrainConfig":
@@ -620,11 +597,11 @@ def validate(cfg: TrainConfig) -> None:
     check_ranges(cfg)
     check_session_name(cfg.session)
     if cfg.latent != "none" and cfg.latent_dim < 2:
-        raise ConfigError(f"--latent {cfg.latent} needs --latent-dim >= 2 (got {cfg.latent_dim}): "
+        raise ConfigError(f"--algo {cfg.algo} (latent {cfg.latent}) needs --latent-dim >= 2 (got {cfg.latent_dim}): "
                           f"a posterior over fewer than two sub-tasks infers nothing")
     if cfg.latent == "none" and cfg.latent_dim > 0:
-        raise ConfigError(f"--latent-dim {cfg.latent_dim} needs --latent policy or reward: without the "
-                          f"posterior Q nothing chooses c (algo {cfg.algo})")
+        raise ConfigError(f"--latent-dim {cfg.latent_dim} needs a preset with a posterior (--algo digail or "
+                          f"seairl): --algo {cfg.algo} has no Q to choose c")
     if cfg.algo == "bc" and (cfg.steps != 0 or cfg.bc_iters < 1):
         raise ConfigError(f"--algo bc has no adversarial phase: it needs --steps 0 (got {cfg.steps}) "
                           f"and --bc-iters >= 1 (got {cfg.bc_iters})")

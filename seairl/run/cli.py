@@ -223,6 +223,8 @@ def _option(argv: list[str], flag: str, default: str) -> str:
     return value
 
 
+PRESET_FIELDS = ("reward_form", "latent", "schema_version")
+"""TrainConfig fields that are not command-line options (``--algo`` sets the first two; the last is the file's)."""
 COMMON_TRAIN_OPTIONS = ("algo", "suite", "scenarios", "steps", "seed", "session", "sessions_dir", "demos", "learner",
                         "init", "start_from", "bc_weight", "latent_dim", "lambda_q", "episode_length",
                         "eval_every", "eval_episodes")
@@ -317,6 +319,12 @@ def train_cli(argv: list[str]) -> None:
     if algo not in PRESETS:
         raise ConfigError(f"--algo {algo!r} is unknown; valid: {', '.join(PRESETS)}")
     check_learner(learner)
+    for k in PRESET_FIELDS:                     # what --algo decides is not an option
+        flag = "--" + k.replace("_", "-")
+        if any(a == flag or a.startswith(flag + "=") for a in argv):
+            by = ", ".join(f"{a}: {p[k]}" for a, p in PRESETS.items() if k in p)
+            raise ConfigError(f"{flag} is not an option: --algo sets it ({by}); choose the algorithm with --algo"
+                              if by else f"{flag} is not an option: it is written into config.json, not chosen")
     # PPO's rates follow --init; SAC has its own defaults
     base = TrainConfig(algo=algo, **PRESETS[algo], **preset_defaults(algo, init, learner))
     if "--help-all" in argv:                     # tyro's own help: every option
