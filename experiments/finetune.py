@@ -43,10 +43,11 @@ from pathlib import Path
 TUNING_SEED = 5_000_000
 
 OFF = dict(bc_weight=0.0)        # every ingredient off (the BC term is on by default since this ablation)
+# "replay" (disc_replay=3) was a variant until 2026-12-24, when --disc-replay was removed (findings, "Removed options");
+# its rows stay in the committed results
 VARIANTS: dict[str, dict] = {
     "base": dict(OFF),
     "grad-penalty": dict(OFF, grad_penalty=10.0),
-    "replay": dict(OFF, disc_replay=3),
     "entropy": dict(OFF, lambda_h=1e-3),
     "bc": dict(bc_weight=1.0, bc_anneal_iters=-1),        # -1: anneal over the whole run (the default now)
 }
@@ -222,7 +223,7 @@ def main(suites=("fetch", "ml5"), algos=("seairl",), variants=tuple(VARIANTS), s
     Args:
         suites: suites to run (hopper, walker, fetch, mt10, ml5; ML5 uses its train scenarios only).
         algos: presets to ablate (gail, digail, eairl, seairl).
-        variants: which of base (every ingredient off), grad-penalty, replay, entropy and
+        variants: which of base (every ingredient off), grad-penalty, entropy and
             bc (the annealed BC term, today's default) to run.
         seeds: seeds 0..n-1 per (variant, algorithm, suite).
         workers: sessions run at once, one torch thread each (2 on this 2-core machine).

@@ -1,5 +1,5 @@
 """Fine-tuning ingredients of issue 12 (config fields, off by default): the WGAN-GP gradient
-penalty, the logit L2, discriminator replay of earlier rollouts, the annealed BC term."""
+penalty, the logit L2, the annealed BC term."""
 import pytest
 import torch
 
@@ -48,18 +48,6 @@ def test_gradient_penalty_flattens_the_reward_between_expert_and_policy(demo_dir
     with_gp, s1 = slope_after(10.0)
     assert "losses/grad_penalty" in s1 and "losses/grad_penalty" not in s0
     assert with_gp < 0.5 * without, (with_gp, without)
-
-
-def test_discriminator_replay_keeps_earlier_rollouts_and_survives_resume(demo_dir, tmp_path):
-    cfg = tiny_config("eairl", "hopper", demo_dir, tmp_path, disc_replay=3, steps=4 * 64)
-    tr = Trainer(cfg, progress=False)
-    tr.train()
-    assert len(tr.discriminator.replay) == 2            # the two rollouts before the latest
-    assert all(len(o["s"]) == 64 for o in tr.discriminator.replay)
-    tr2 = Trainer.resume(tmp_path / cfg.session, progress=False, steps=5 * 64)
-    assert len(tr2.discriminator.replay) == 2
-    assert torch.equal(tr2.discriminator.replay[0]["s"], tr.discriminator.replay[0]["s"])
-    tr2.train()
 
 
 def test_bc_term_anneals_and_pulls_the_policy_to_the_demonstrations(demo_dir, tmp_path):

@@ -507,3 +507,5 @@ def test_config_json_files_written_before_options_were_removed_still_load():
     d = dict(saved["eairl-sac"], sac_disc_window=5000)
     with pytest.raises(ConfigError, match="sac_disc_window"):
         TrainConfig.from_dict(d)
+    with pytest.raises(ConfigError, match="disc_replay"):           # removed 2026-12-24
+        TrainConfig.from_dict(dict(saved["seairl-ppo"], disc_replay=3))

@@ -7,7 +7,7 @@
   on the policy's transitions; and the −λ_I l_I term of the policy objective (Eq. 13). Only the
   airl form has it (:attr:`seairl.core.config.Algorithm.empowerment`).
 * :class:`Discriminator` — the reward r_ξ by the discriminator BCE, expert = 1, policy = 0
-  (Eqs. 10-11), with the optional gradient penalty, logit L2 and replay of earlier rollouts.
+  (Eqs. 10-11), with the optional gradient penalty, logit L2 and a random policy's rows as extra negatives.
 
 Both update on the flat rows of one rollout (:meth:`seairl.core.rollout.Batch.rows`), and leave in them
 what the learner's reward reuses: ``log_omega`` (Ω) and ``phi`` (Φ(s,c), Φ'(s',c')).
@@ -156,20 +156,18 @@ class Empowerment:
 
 class Discriminator:
     """Trains r_ξ (only: Φ is trained by l_I) through the composed reward's logit (:class:`Reward`).
-    Checkpoint state: ``{"opt_disc", "disc_replay", "disc_negatives"}`` (the earlier rollouts it replays, the
-    random policy's rows it adds)."""
+    Checkpoint state: ``{"opt_disc", "disc_negatives"}`` (the random policy's rows it adds)."""
 
     REPLAY_KEYS = ("s", "a", "c1h", "s_next", "cn1h", "terminal", "steps_left")
 
     def __init__(self, reward: Reward, cfg, generator: torch.Generator):
         self.reward, self.models, self.cfg, self.generator = reward, reward.models, cfg, generator
         self.opt = torch.optim.Adam(self.models.reward.parameters(), lr=cfg.disc_lr, fused=True)
-        self.replay: list[dict] = []       # the last disc_replay − 1 rollouts, newest first
         self.negatives: dict | None = None  # a uniform-random policy's rows (disc_random_negatives), every update
 
     def update(self, f: dict, expert: ExpertTransitions, iteration: int, updates: int | None = None) -> dict:
         """``updates`` (default ``disc_updates``) steps of the BCE with expert = 1 and policy = 0 (Eqs. 10-11),
-        policy rows from this rollout and the replayed ones, plus the absorbing self-loop s_a → s_a once
+        policy rows from this rollout (and the random policy's, ``disc_random_negatives``), plus the absorbing self-loop s_a → s_a once
         per terminated episode (weighted for the rest of the horizon, DAC's padding, or once: ``absorbing_weight``). Leaves ``f["phi"]``
         (airl: Φ(s,c), Φ'(s',c') on this rollout, reused by r̂)."""
         if expert is None:
@@ -178,8 +176,8 @@ class Discriminator:
         reward = self.reward
         airl = reward.shaped
         n = f["n"]
-        old = self.replay[: cfg.disc_replay - 1] + ([self.negatives] if self.negatives is not None else [])
-        # the policy rows D sees: this rollout's, then the replayed ones (newest first)
+        old = [self.negatives] if self.negatives is not None else []
+        # the policy rows D sees: this rollout's, then the random policy's
         P = f if not old else {k: torch.cat([f[k]] + [o[k] for o in old]) for k in self.REPLAY_KEYS}
         s, a, c1h, terminal = (P[k] for k in ("s", "a", "c1h", "terminal"))
         nP = len(s)
@@ -210,7 +208,7 @@ class Discriminator:
             R = {"s": rows(s, s_abs, E_s), "a": rows(a, a_abs, E_a), "c": rows(c1h, c1h[ti], E_c1h)}
             if airl:
                 # the offset of each source once: the policy's over the rollout (with the rollout's
-                # own log π; Φ terms kept for r̂), replayed rollouts' (log π and Φ of the current
+                # own log π; Φ terms kept for r̂), the random policy's (log π and Φ of the current
                 # networks), the absorbing self-loop's, the expert minibatches'
                 rollout = transitions(f, log_pi=True)
                 f["phi"] = reward.potential_terms(rollout)
@@ -248,8 +246,6 @@ class Discriminator:
                 loss_d = loss_d + cfg.grad_penalty * gp
                 stats["losses/grad_penalty"] = finite("grad_penalty", gp, iteration)
             self.opt.zero_grad(); loss_d.backward(); self.opt.step()
-        if cfg.disc_replay > 1:
-            self.replay = ([{k: f[k] for k in self.REPLAY_KEYS}] + self.replay)[: cfg.disc_replay - 1]
         with torch.no_grad():
             if cfg.absorbing:     # r̂ per step at s_a: the tail a termination earns
                 stats["reward/absorbing_r_hat"] = reward.absorbing_r_hat()
@@ -258,9 +254,9 @@ class Discriminator:
                     "reward/D_policy": float(torch.sigmoid(z_pi).mean())}
 
     def state_dict(self) -> dict:
-        return {"opt_disc": self.opt.state_dict(), "disc_replay": self.replay, "disc_negatives": self.negatives}
+        return {"opt_disc": self.opt.state_dict(), "disc_negatives": self.negatives}
 
     def load_state_dict(self, st: dict) -> None:
         self.opt.load_state_dict(st["opt_disc"])
-        self.replay = list(st.get("disc_replay", []))
+        # (checkpoints written before --disc-replay was removed hold "disc_replay": [] at its "off" value 1)
         self.negatives = st.get("disc_negatives")

@@ -238,9 +238,6 @@ class TrainConfig:
     """Transitions of a uniform-random policy, collected once before the adversarial phase (c from the frozen
     posterior), added to the policy rows of every discriminator update: D also learns that behaviour far from the
     expert is not the expert's. 0 = off (Alg. 1). --learner ppo only."""
-    disc_replay: int = 1
-    """Rollouts the discriminator draws its policy samples from: the latest and the n − 1 before it
-    (their log π and Φ terms recomputed with the current networks). 1 = the latest only (Alg. 1)."""
     bc_weight: float = 1.0
     """Weight of a behaviour-cloning term −log π(a_E|s_E,c_E) on expert minibatches (c_E: the posterior's
     pseudo-labels) added to the policy loss, annealed linearly to 0 over bc_anneal_iters. **A documented deviation
@@ -380,7 +377,8 @@ class TrainConfig:
 
 REMOVED_FIELDS = {"reward_inputs": "state-action", "vae_stickiness": 0.0, "disc_warmup_iters": 0,
                   "sac_actor_lr": 0.0, "sac_disc_window": 0, "sac_disc_log_pi": "current",
-                  "sac_critic_layernorm": False, "absorbing_floor": False}
+                  "sac_critic_layernorm": False, "absorbing_floor": False,
+                  "disc_replay": 1}
 """Options that were measured, lost and removed (docs/findings.md, "Removed options"), with the value that means
 "off": a config.json that has it is read as before; one that set it to anything else is refused by name."""
 LEGACY_FIELDS = ("bc_init", "vae_iters", "vae_lr", "use_posterior", "use_empowerment", "reward_latent")
@@ -418,8 +416,8 @@ SAC_DEFAULTS = dict(rollout_steps=32, grad_penalty=10.0, disc_updates=32, disc_b
                     checkpoint_every=40)
 
 PPO_ONLY = ("lr", "ppo_epochs", "minibatch_size", "clip", "value_coef", "max_grad_norm", "gae_lambda",
-            "normalize_advantages", "disc_replay", "disc_random_negatives")
-"""Options only --learner ppo reads (SAC replays from its buffer: no disc_replay)."""
+            "normalize_advantages", "disc_random_negatives")
+"""Options only --learner ppo reads (SAC's discriminator draws from its replay buffer)."""
 SAC_ONLY = ("sac_lr", "sac_batch", "sac_buffer", "sac_utd", "sac_warmup_steps", "sac_tau", "sac_alpha",
             "sac_init_alpha", "sac_target_entropy", "sac_cql_weight", "sac_cql_samples")
 """Options only --learner sac reads."""
@@ -487,7 +485,7 @@ RANGES: dict[str, tuple] = {
     "lr": POS, "aux_lr": POS, "ppo_epochs": INT_MIN1, "minibatch_size": INT_MIN1, "clip": POS, "value_coef": NONNEG,
     "max_grad_norm": POS, "lambda_h": NONNEG, "lambda_I": NONNEG, "lambda_q": NONNEG,
     "disc_lr": POS, "disc_updates": INT_MIN1, "disc_batch": INT_MIN1,
-    "grad_penalty": NONNEG, "logit_l2": NONNEG, "disc_replay": INT_MIN1, "disc_random_negatives": INT_MIN0, "bc_weight": NONNEG,
+    "grad_penalty": NONNEG, "logit_l2": NONNEG, "disc_random_negatives": INT_MIN0, "bc_weight": NONNEG,
     "bc_anneal_iters": (-1, None, True, True), "target_sync_every": INT_MIN1, "inverse_model_updates": INT_MIN1,
     "pretrain_lr": POS, "pretrain_window": INT_MIN1, "pretrain_batch_windows": INT_MIN1,
     "pretrain_max_steps": INT_MIN1, "pretrain_min_steps": INT_MIN0, "pretrain_eval_every": INT_MIN1, "pretrain_patience": INT_MIN1,
