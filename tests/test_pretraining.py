@@ -86,6 +86,25 @@ def test_vae_fit_learns_and_sets_log_std_from_heldout_residuals():
         pretrain_policy(pol, q, feats, acts, slices, scen, max_steps=1, prev_action="nope", progress=False)
 
 
+@pytest.mark.parametrize("p", [0.0, 0.5, 1.0])
+def test_vae_state_dropout_zeroes_the_decoders_state_only(p):
+    """``vae_state_dropout`` p: in the VAE's windows the decoder π(a|s,c) sees the state zeroed on a share p of its
+    rows (all with p = 1, none with p = 0), its c always; Q reads the state unchanged."""
+    feats, acts, slices, scen = _episodes(n_eps=8, T=10)
+    pol, q = GaussianPolicy(5, 3, 2, (16,), -0.5), Posterior(5, 2, 3, (16,))
+    dec_in, q_in = [], []
+    real_dec, real_q = pol.mean_net.forward, q.forward
+    pol.mean_net.forward = lambda x: (dec_in.append(x.detach().clone()), real_dec(x))[1]
+    q.forward = lambda s, *a: (q_in.append(s.detach().clone()), real_q(s, *a))[1]
+    pretrain_policy(pol, q, feats, acts, slices, scen, max_steps=20, eval_every=1000, batch_windows=64,
+                    heldout=0.25, state_dropout=p, progress=False)
+    train_dec = [x for x in dec_in if x.dim() == 2 and len(x) == 64]      # the windows' rows (not the closed pass)
+    zeroed = torch.cat([(x[:, :5] == 0).all(-1) for x in train_dec]).float().mean()
+    assert abs(float(zeroed) - p) < 0.06, float(zeroed)
+    assert all(x[:, 5:].sum(-1).eq(1).all() for x in train_dec)           # c (one-hot) always there
+    assert not any((x == 0).all(-1).any() for x in q_in if len(x) == 64)  # Q's states untouched
+
+
 def _fresh_policy_state(cfg, tr):
     torch.manual_seed(cfg.seed)
     return Models(tr.obs_dim, tr.act_dim, cfg).policy.state_dict()

@@ -297,6 +297,10 @@ class TrainConfig:
     """Gumbel-softmax temperature, annealed geometrically from start to end over vae_temp_steps."""
     vae_temp_steps: int = 1000
     """Pretraining steps of the temperature anneal; early stopping counts only after it."""
+    vae_state_dropout: float = 0.0
+    """Probability, per row of a pretraining window, that the VAE's decoder π(a|s,c) sees the state zeroed (the
+    demonstrations' mean) while Q still reads it: c must then carry what the state would have said about the action.
+    0 = off (the decoder always sees s)."""
     posterior_sample: bool = True
     """Sample c_t ~ Q during training rollouts (argmax at evaluation)."""
     bc_start: Literal["bc_row", "early_stopped"] = "bc_row"
@@ -490,7 +494,7 @@ RANGES: dict[str, tuple] = {
     "pretrain_lr": POS, "pretrain_window": INT_MIN1, "pretrain_batch_windows": INT_MIN1,
     "pretrain_max_steps": INT_MIN1, "pretrain_min_steps": INT_MIN0, "pretrain_eval_every": INT_MIN1, "pretrain_patience": INT_MIN1,
     "pretrain_heldout": (0, 1, True, False), "vae_temp_steps": INT_MIN0,
-    "vae_beta": NONNEG, "vae_temp_start": POS, "vae_temp_end": POS,
+    "vae_beta": NONNEG, "vae_state_dropout": (0, 1, True, False), "vae_temp_start": POS, "vae_temp_end": POS,
     "bc_iters": INT_MIN0, "eval_every": INT_MIN0, "eval_episodes": INT_MIN1, "checkpoint_every": INT_MIN1,
     "rerun_rollout_every": INT_MIN0, "torch_threads": INT_MIN1, "init_log_std": (-20, 2, True, True),
     "sac_lr": POS, "sac_batch": INT_MIN1, "sac_buffer": INT_MIN1, "sac_utd": POS, "sac_warmup_steps": INT_MIN0,

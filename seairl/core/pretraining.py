@@ -122,13 +122,15 @@ def pretrain_policy(policy, posterior, feats: torch.Tensor, actions: torch.Tenso
                     batch_windows: int = 128, max_steps: int = 10_000, min_steps: int = 0, eval_every: int = 100,
                     patience: int = 8, heldout: float = 0.1, beta: float = 0.01,
                     temp_start: float = 2.0, temp_end: float = 0.5, temp_steps: int = 1000,
-                    prev_action: str = "policy", seed: int = 0, progress: bool = True, log=None) -> dict:
+                    prev_action: str = "policy", state_dropout: float = 0.0, seed: int = 0, progress: bool = True,
+                    log=None) -> dict:
     """Fit π (and Q, when given) to the demonstrations; see the module docstring.
 
     Returns a summary: steps, best_step, stopped ("patience" / "max_steps"), seconds,
     heldout_neg_log_pi (best, with log-std of the fit), train/held-out episode counts,
     log_std (the initial log-std set from the held-out residuals) and the per-evaluation
-    history (step, held-out −log π, train loss, temperature, c switch rate)."""
+    history (step, held-out −log π, train loss, temperature, c switch rate). ``state_dropout``: the probability that a
+    window row's decoder input has its state zeroed (Q still reads it; the held-out measure sees every state)."""
     if prev_action not in ("policy", "expert"):
         raise ValueError(f"prev_action must be 'policy' or 'expert' (got {prev_action!r})")
     t0 = time.time()
@@ -186,10 +188,13 @@ def pretrain_policy(policy, posterior, feats: torch.Tensor, actions: torch.Tenso
             temp = temperature(step)
             c_prev, a_prev = ctx_c[e, t_start], ctx_a[e, t_start]
             logps, logits_all = [], []
+            if state_dropout > 0:       # per row and step: the decoder sees s, or zeros (the features' mean)
+                keep = (torch.rand(s.shape[:-1], generator=g) >= state_dropout).float()[..., None]
             for j in range(W):
                 logits = posterior(s[:, j], a_prev, c_prev)
                 c = _st_gumbel(logits, temp, g)
-                mu = policy.mean_net(torch.cat([s[:, j], c], -1))
+                s_dec = s[:, j] if state_dropout <= 0 else s[:, j] * keep[:, j]
+                mu = policy.mean_net(torch.cat([s_dec, c], -1))
                 logps.append(policy.log_prob_of_mean(a[:, j], mu))
                 logits_all.append(logits)
                 a_prev = a[:, j] if prev_action == "expert" else policy.to_action(mu).detach()
@@ -319,7 +324,7 @@ def initialise(models, demos, cfg, generator: torch.Generator, progress: bool = 
             max_steps=cfg.pretrain_max_steps, min_steps=cfg.pretrain_min_steps, eval_every=cfg.pretrain_eval_every,
             patience=cfg.pretrain_patience, heldout=cfg.pretrain_heldout, beta=cfg.vae_beta,
             temp_start=cfg.vae_temp_start, temp_end=cfg.vae_temp_end, temp_steps=cfg.vae_temp_steps,
-            prev_action=cfg.vae_prev_action, seed=cfg.seed, progress=progress)
+            prev_action=cfg.vae_prev_action, state_dropout=cfg.vae_state_dropout, seed=cfg.seed, progress=progress)
         neg_log_pi = summary["heldout_neg_log_pi"]
         if cfg.init == "scratch":          # Alg. 1: Q pretrained, π initialised afresh
             m.policy.load_state_dict(init_state)
