@@ -237,3 +237,20 @@ def test_sac_sigkill_then_resume_restores_its_buffer_at_the_checkpoint(demo_dir,
     after = read_table(root, "metrics")
     assert list(after["iteration"]) == list(range(0, ck_iter + 5))
     assert len(tr.learner.buffer) == (ck_iter + 4) * 64 and session_status(root)["state"] == "finished"
+
+
+def test_the_default_tab_of_the_recording_shows_only_views_with_data_on_frame():
+    """Issue 54: the time panel opens on ``frame``; a view of the per-iteration curves (``iteration`` timeline)
+    beside the rollout would draw nothing there, so the curves have their own tab, after the scenarios'; the open
+    tab (the chosen scenario) holds its 3-D view and latent timeline, both logged on ``frame``."""
+    from seairl.io.recording import Workspace, default_blueprint
+    ws = {"a": Workspace((0, 0, 0), (1, 1, 1), 0.0), "b": Workspace((0, 0, 0), (1, 1, 1), 0.0)}
+    bp = default_blueprint(ws, active="b")
+    tabs = bp.root_container
+    assert [getattr(t, "name", None) for t in tabs.contents][:2] == ["a", "b"] and tabs.active_tab == 1
+
+    def origins(c):
+        return [str(v.origin) for v in c.contents] if hasattr(c, "contents") else [str(c.origin)]
+    assert all(o.startswith("rollout/b") for o in origins(tabs.contents[1]))
+    assert sorted(origins(tabs.contents[-1])) == ["eval", "losses", "reward"]
+    assert not any(o in ("eval", "losses", "reward") for t in tabs.contents[:-1] for o in origins(t))

@@ -84,9 +84,10 @@ def workspace_eye(ws: Workspace) -> tuple[np.ndarray, np.ndarray]:
 def default_blueprint(workspaces: dict, active: str | None = None, frames: tuple[int, int] | None = None):
     """The recording's layout: one tab per scenario (``active``: the open one; default the first) with the
     scenario's 3-D view, its eye on the workspace (:func:`workspace_eye`), above its latent timeline
-    (c, r, f, log Q over the ``frame`` timeline); beside them the training time series (on the
-    ``iteration`` / ``env_step`` timelines). The time panel opens on ``frame``; ``frames``: a
-    (first, last) frame range it selects (one rollout)."""
+    (c, r, f, log Q over the ``frame`` timeline); after them a tab of the training time series (they are on the
+    ``iteration`` / ``env_step`` timelines: the time panel is switched to ``iteration`` to read them). The time panel
+    opens on ``frame``, so every view the default tab shows has data; ``frames``: a (first, last) frame range it
+    selects (one rollout)."""
     import rerun as rr
     import rerun.blueprint as rrb
     tabs = []
@@ -101,18 +102,26 @@ def default_blueprint(workspaces: dict, active: str | None = None, frames: tuple
                                                              eye_up=[0.0, 0.0, 1.0])),
             rrb.TimeSeriesView(origin=f"rollout/{scn}/latent", name=f"{scn}: latent timeline (c, r, f, log Q)"),
             row_shares=[3, 1], name=scn))
-    rollouts = (rrb.Tabs(*tabs, active_tab=list(workspaces).index(active) if active in workspaces else 0,
-                         name="rollouts") if tabs else rrb.Spatial3DView(origin="rollout", name="rollouts"))
-    training = rrb.Vertical(rrb.TimeSeriesView(origin="eval", name="evaluation (iteration timeline)"),
-                            rrb.TimeSeriesView(origin="losses", name="losses (iteration timeline)"),
-                            rrb.TimeSeriesView(origin="reward", name="reward (iteration timeline)"))
+    # the per-iteration curves live on the ``iteration`` timeline, which a view cannot follow while the time panel
+    # is on ``frame`` (they would draw nothing beside the rollout): they get their own tab, after the scenarios'
+    training = rrb.Vertical(rrb.TimeSeriesView(origin="eval", name="evaluation"),
+                            rrb.TimeSeriesView(origin="losses", name="losses"),
+                            rrb.TimeSeriesView(origin="reward", name="reward"),
+                            name="training curves (time panel: iteration)")
+    if not tabs:
+        tabs = [rrb.Spatial3DView(origin="rollout", name="rollouts")]
+    active_tab = list(workspaces).index(active) if active in workspaces else 0
     sel = None if frames is None else rr.encodings.AbsoluteTimeRange(int(frames[0]), int(frames[1]))
-    return rrb.Blueprint(rrb.Horizontal(rollouts, training, column_shares=[3, 1]),
+    return rrb.Blueprint(rrb.Tabs(*tabs, training, active_tab=active_tab),
                          rrb.BlueprintPanel(state="collapsed"), rrb.SelectionPanel(state="collapsed"),
                          rrb.TimePanel(state="expanded", timeline="frame", time_selection=sel))
 
 
-class Recorder:
+class RerunRecorder:
+    """A session's Rerun recording (``recording.rrd``): per-iteration scalars on the ``iteration`` timeline,
+    evaluated rollouts (body poses, the end-effector path, c) on ``frame``; written by
+    :class:`seairl.training.recorder.SessionRecorder`."""
+
     def __init__(self, path: Path, session: str, latent_dim: int):
         import rerun as rr
 

@@ -87,7 +87,7 @@ class SessionRecorder:
         self.writer.set_status("running", iteration=iteration)
         if recording.enabled():
             name = "recording.rrd" if fresh else f"recording-from-{iteration:06d}.rrd"
-            self.rerun = recording.Recorder(self.root / name, self.cfg.session, self.latent_dim)
+            self.rerun = recording.RerunRecorder(self.root / name, self.cfg.session, self.latent_dim)
 
     def set_status(self, state: str, **extra) -> None:
         self.writer.set_status(state, **extra)
