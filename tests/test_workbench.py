@@ -553,13 +553,29 @@ def _sawyer_fraction(png: bytes) -> float:
     return float(((v[..., 0] - v[..., 1] > 40) & (v[..., 0] - v[..., 2] > 40)).mean())
 
 
+def _strips_without_data(png: bytes, n: int = 6) -> list[int]:
+    """The vertical strips (``n`` across the viewer) in which nothing coloured is drawn between the tab bar and
+    the time panel: a view with no data is grey (its grid, axes and title), a plotted line or the robot is not.
+    Measured on the default blueprint (1400x900): 0.3–15 % coloured pixels per strip; the blueprint before
+    issue 54's change had the training curves (``iteration`` timeline) in the right quarter, empty on ``frame``."""
+    import io
+    from PIL import Image
+    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
+    H, W = img.shape[:2]
+    band = img[int(0.07 * H):int(0.8 * H)]
+    coloured = band.max(-1) - band.min(-1) > 60
+    return [k for k in range(n) if coloured[:, k * W // n:(k + 1) * W // n].mean() < 1e-3]
+
+
 @needs_chromium
 def test_recording_opens_framed_on_the_robot_in_the_rerun_web_viewer(sessions_root):
     """The session's recording.rrd, served as the workbench serves it (``rerun --serve-web``), opens in the
     web viewer with its default blueprint: the first scenario's 3-D view (door-unlock-v3, Meta-World's
     Sawyer) looks at the workspace, not at MuJoCo's 8 m floor plane. Measured (1400x900 page, SwiftShader):
     the arm's red covers 6.0% of the view; with the blueprint before (one view at ``rollout``, framed
-    on the floor) 0.16%. Required: 3%."""
+    on the floor) 0.16%. Required: 3%. And every panel of that default view has data: no strip of the viewer is
+    left grey (:func:`_strips_without_data`; the blueprint before issue 54 left the right quarter's three plots
+    empty)."""
     import re
     rerun = str(Path(sys.executable).with_name("rerun"))
     proc = subprocess.Popen([rerun, "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(free_port()),
@@ -586,6 +602,15 @@ def test_recording_opens_framed_on_the_robot_in_the_rerun_web_viewer(sessions_ro
             ARTIFACTS.mkdir(exist_ok=True)
             (ARTIFACTS / "rerun-recording-default-blueprint.png").write_bytes(png)
             assert fraction > 0.03, f"the robot covers {fraction:.2%} of the 3-D view (framed on the floor?)"
+            empty = _strips_without_data(png)
+            for _ in range(10):             # the latent timeline draws a moment after the meshes
+                if not empty:
+                    break
+                page.wait_for_timeout(3000)
+                png = page.screenshot(timeout=180_000)
+                empty = _strips_without_data(png)
+            (ARTIFACTS / "rerun-recording-default-blueprint.png").write_bytes(png)
+            assert not empty, f"strips {empty} of 6 across the viewer draw no data (a view on another timeline?)"
     finally:
         os.killpg(proc.pid, 15)
         proc.wait(20)
