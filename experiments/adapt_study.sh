@@ -1,0 +1,57 @@
+#!/usr/bin/env bash
+# Few-demonstration adaptation (issue 53) on ML5's five transfer scenarios. For every seed of the phase-1 sessions
+# in PHASE1 (named <algo>-s<seed>, e.g. the reward-check study's runs/reward_check_ml5/sessions) and every k in KS:
+#   adapt-<algo>-k<k>-s<seed>    seairl train --start-from PHASE1/<algo>-s<seed> on k demonstrations per transfer
+#                                scenario (its networks, normaliser and σ as the start; Q frozen, c from its Q)
+#   scratch-<algo>-k<k>-s<seed>  the same preset from its own pretraining on the same k demonstrations (SCRATCH)
+#   oracle-k<k>-s<seed>          seairl transfer PHASE1/seairl-s<seed> --reward env: the environment's reward from
+#                                the phase-1 start, same learner and budget (k does not enter; run once per seed)
+# The demonstrations are drawn at seed 400 (+ 1,000 × scenario + episode), apart from every evaluation's positions.
+# In-training evaluations use the sessions' own positions; the final checkpoint is then evaluated on the transfer
+# evaluation positions (2,000,000 +, never used for a choice). Resumable: finished runs are kept.
+# STEPS is the budget of every run: choose it on tuning positions (5,000,000 +), not on these results.
+#   STEPS=40000 KS="1 5" ADAPT="gail eairl seairl" SCRATCH="bc gail seairl" \
+#       bash experiments/adapt_study.sh WORKDIR PHASE1
+set -euo pipefail
+cd "$(dirname "$0")/.."
+W=$1; PHASE1=$2
+STEPS=${STEPS:-40000}; KS=${KS:-1 5}; ADAPT=${ADAPT:-gail eairl seairl}; SCRATCH=${SCRATCH:-bc gail seairl}
+SEEDS=${SEEDS:-0 1 2}; EPISODES=${EPISODES:-10}
+SCN=$(.venv/bin/python -c "from seairl.envs import get_suite; print(' '.join(get_suite('ml5').transfer_scenarios))")
+mkdir -p "$W/sessions"
+echo "STEPS=$STEPS KS=$KS ADAPT=$ADAPT SCRATCH=$SCRATCH SEEDS=$SEEDS PHASE1=$PHASE1" > "$W/recipe.txt"
+finish() {        # the final checkpoint on the transfer evaluation positions, once
+  [ -f "$1/eval/final.json" ] || .venv/bin/seairl eval "$1" --episodes $EPISODES --seed 2000000 --name final >> "$1.log" 2>&1
+}
+for k in $KS; do
+  [ -f "$W/demos-k$k.npz" ] || .venv/bin/seairl demos --suite ml5 --scenario $SCN --episodes-per-scenario $k \
+      --seed 400 --out "$W/demos-k$k.npz"
+  for seed in $SEEDS; do
+    for algo in $ADAPT; do
+      name=adapt-$algo-k$k-s$seed
+      if [ ! -f "$W/sessions/$name/status.json" ] || ! grep -q finished "$W/sessions/$name/status.json"; then
+        rm -rf "$W/sessions/$name"
+        .venv/bin/seairl train --algo $algo --suite ml5 --scenarios $SCN --steps $STEPS --seed $seed \
+            --demos "$W/demos-k$k.npz" --start-from "$PHASE1/$algo-s$seed" --sessions-dir "$W/sessions" \
+            --session $name > "$W/sessions/$name.log" 2>&1
+      fi
+      finish "$W/sessions/$name"
+    done
+    for algo in $SCRATCH; do
+      name=scratch-$algo-k$k-s$seed
+      steps=$STEPS; [ $algo = bc ] && steps=0
+      if [ ! -f "$W/sessions/$name/status.json" ] || ! grep -q finished "$W/sessions/$name/status.json"; then
+        rm -rf "$W/sessions/$name"
+        .venv/bin/seairl train --algo $algo --suite ml5 --scenarios $SCN --steps $steps --seed $seed \
+            --demos "$W/demos-k$k.npz" --sessions-dir "$W/sessions" --session $name > "$W/sessions/$name.log" 2>&1
+      fi
+      finish "$W/sessions/$name"
+    done
+  done
+done
+for seed in $SEEDS; do
+  s="$PHASE1/seairl-s$seed"; name=oracle-adapt-$((STEPS / 1000))k
+  [ -f "$s/transfer/$name/run.json" ] || .venv/bin/seairl transfer "$s" --reward env --init phase1 --steps $STEPS \
+      --eval-episodes $EPISODES --name $name > "$W/oracle-s$seed.log" 2>&1
+done
+echo "done: sessions in $W/sessions, oracle runs in $PHASE1/seairl-s*/transfer/oracle-adapt-*"
