@@ -10,7 +10,9 @@ W=${1:-runs/posterior}
 # the 2026-12-23 study also ran "sticky|--vae-beta 0.1 --vae-stickiness 0.95" and "weak|--vae-beta 0.01
 # --vae-stickiness 0.9" (ML5 only): the option lost and was removed (docs/findings.md); the evening's, ML5 only:
 # ARMS=$'win16|--pretrain-window 16 --pretrain-batch-windows 32\nwin32|--pretrain-window 32 --pretrain-batch-windows 16'
-# SUITES=ml5 (the same transitions per gradient step as the default's 4 x 128); add new arms here
+# SUITES=ml5 (the same transitions per gradient step as the default's 4 x 128); 2026-12-24:
+# ARMS=$'sdrop50|--vae-state-dropout 0.5\nsdrop90|--vae-state-dropout 0.9' SUITES=ml5, then with base on mt10 and
+# (base, sdrop90) on fetch; add new arms here
 ARMS=${ARMS:-"base|"}
 SUITES=${SUITES:-ml5 mt10}
 mkdir -p "$W"
