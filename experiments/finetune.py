@@ -294,7 +294,10 @@ def _current(variant: str, algo: str, suite: str) -> tuple[str, dict]:
 
 
 def is_current(r: dict) -> bool:
-    """Whether the row (or a session's ablation.json) ran at today's defaults and today's variant."""
+    """Whether the row (or a session's ablation.json) ran at today's defaults and today's variant (a variant no
+    longer defined, e.g. ``replay`` after --disc-replay was removed, is not)."""
+    if r["variant"] not in VARIANTS:
+        return False
     fp, over = _current(r["variant"], r["algo"], r["suite"])
     return r.get("fingerprint") == fp and r.get("overrides") == over
 

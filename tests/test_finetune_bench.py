@@ -60,17 +60,21 @@ def test_results_keep_only_rows_at_todays_defaults(tmp_path):
     current_overrides = load_experiment("finetune").current_overrides
     row = lambda v, seed, fp, end: dict(variant=v, algo="seairl", suite="ml5", seed=seed, fingerprint=fp, end=end,
                                         overrides=current_overrides(v, "seairl", "ml5"))
-    kept = [row("base", 0, today, 0.5), row("base", 1, old, 0.1), row("replay", 0, None, 0.2)]
+    kept = [row("base", 0, today, 0.5), row("base", 1, old, 0.1), row("grad-penalty", 0, None, 0.2)]
     finished = [row("base", 0, today, 0.9), row("entropy", 2, today, 0.7)]
     current, superseded = merge_rows(kept, finished)
     assert sorted((r["variant"], r["seed"], r["end"]) for r in current) == [("base", 0, 0.9), ("entropy", 2, 0.7)]
-    assert sorted((r["variant"], r["seed"]) for r in superseded) == [("base", 1), ("replay", 0)]
+    assert sorted((r["variant"], r["seed"]) for r in superseded) == [("base", 1), ("grad-penalty", 0)]
     # a superseded row is kept when the same (variant, algo, suite, seed) runs again at today's defaults
-    rerun = [row("base", 1, today, 0.8), row("replay", 0, today, 0.6)]
+    rerun = [row("base", 1, today, 0.8), row("grad-penalty", 0, today, 0.6)]
     current2, superseded2 = merge_rows(current + superseded, rerun)
     assert sorted((r["variant"], r["seed"], r["end"]) for r in current2) == [
-        ("base", 0, 0.9), ("base", 1, 0.8), ("entropy", 2, 0.7), ("replay", 0, 0.6)]
-    assert sorted((r["variant"], r["seed"], r["end"]) for r in superseded2) == [("base", 1, 0.1), ("replay", 0, 0.2)]
+        ("base", 0, 0.9), ("base", 1, 0.8), ("entropy", 2, 0.7), ("grad-penalty", 0, 0.6)]
+    assert sorted((r["variant"], r["seed"], r["end"]) for r in superseded2) == [("base", 1, 0.1), ("grad-penalty", 0, 0.2)]
+    # a row of a variant no longer defined (replay: --disc-replay was removed) is kept, as superseded
+    gone = dict(variant="replay", algo="seairl", suite="ml5", seed=0, fingerprint=today, end=0.2,
+                overrides={"bc_weight": 0.0, "disc_replay": 3})
+    assert merge_rows([gone], []) == ([], [gone])
     # a row of an earlier definition of its variant (same fingerprint: the variants' fields are left out of it)
     changed = dict(row("entropy", 2, today, 0.3), overrides={"bc_weight": 0.0, "lambda_h": 0.5})
     cur3, sup3 = merge_rows([changed], current)            # same (variant, seed, fingerprint) as a current row
