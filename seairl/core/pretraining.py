@@ -188,13 +188,13 @@ def pretrain_policy(policy, posterior, feats: torch.Tensor, actions: torch.Tenso
             temp = temperature(step)
             c_prev, a_prev = ctx_c[e, t_start], ctx_a[e, t_start]
             logps, logits_all = [], []
-            if state_dropout > 0:       # per row and step: the decoder sees s, or zeros (the features' mean)
-                keep = (torch.rand(s.shape[:-1], generator=g) >= state_dropout).float()[..., None]
+            s_dec = s           # what the decoder sees: per row and step s, or zeros (the features' mean)
+            if state_dropout > 0:
+                s_dec = s * (torch.rand(s.shape[:-1], generator=g) >= state_dropout).float()[..., None]
             for j in range(W):
                 logits = posterior(s[:, j], a_prev, c_prev)
                 c = _st_gumbel(logits, temp, g)
-                s_dec = s[:, j] if state_dropout <= 0 else s[:, j] * keep[:, j]
-                mu = policy.mean_net(torch.cat([s_dec, c], -1))
+                mu = policy.mean_net(torch.cat([s_dec[:, j], c], -1))
                 logps.append(policy.log_prob_of_mean(a[:, j], mu))
                 logits_all.append(logits)
                 a_prev = a[:, j] if prev_action == "expert" else policy.to_action(mu).detach()

@@ -293,14 +293,12 @@ class FrozenRewardRun:
         self.env_steps += b.T * b.N
         return b
 
-    def frozen_reward(self, rows: dict) -> torch.Tensor:
-        """What the learner is given for ``rows``: the frozen :meth:`Reward.policy_reward`, or the oracle's
-        environment reward ÷ its std over the first rows this is asked about (the first rollout)."""
+    def frozen_reward(self, rows: dict, r_hat: torch.Tensor | None = None) -> torch.Tensor:
+        """What the learner is given for ``rows``: the frozen :meth:`Reward.policy_reward` (``r_hat``: their r̂,
+        if already computed), or the oracle's environment reward ÷ its std over the first rollout."""
         if self.source == "env":
-            if self.oracle_scale is None:
-                self.oracle_scale = max(float(rows["env_reward"].std()), 1e-8)
             return rows["env_reward"] / self.oracle_scale
-        return self.reward.policy_reward(transitions(rows))
+        return self.reward.policy_reward(transitions(rows), r_hat=r_hat)
 
     def update(self, b) -> dict:
         f = b.rows(self.models)
@@ -308,13 +306,15 @@ class FrozenRewardRun:
         learner.observe(f)
         stats = learner.stats()
         with torch.no_grad():
-            r_f = self.frozen_reward(f)
-            stats.update({"reward/r_hat_mean": float(self.reward.r_hat(transitions(f)).mean()),
+            if self.source == "env" and self.oracle_scale is None:      # fixed by the first rollout
+                self.oracle_scale = max(float(f["env_reward"].std()), 1e-8)
+            r_hat = self.reward.r_hat(transitions(f))
+            stats.update({"reward/r_hat_mean": float(r_hat.mean()),
                           "reward/scale": self.reward.sigma, "reward/env_mean": float(f["env_reward"].mean()),
                           **({"reward/oracle_scale": self.oracle_scale} if self.oracle_scale else {})})
             if learner.ready:
-                P = learner.policy_rows(f)
-                r = r_f if P is f else self.frozen_reward(P)
+                P = learner.policy_rows(f)          # the rollout (PPO: its r̂ reused) or replayed rows (SAC)
+                r = self.frozen_reward(P, r_hat if P is f else None)
         if learner.ready:
             stats.update(learner_metrics(learner.update(P, r), self.iteration, self.policy))
         return stats
