@@ -204,6 +204,59 @@ def test_recording_knows_each_rollouts_frames_and_workspace(recorded_session):
         rollout_blueprint(rrd, "nope", 0)
 
 
+def test_the_served_copy_holds_one_rollout_and_the_training_curves(recorded_session):
+    """Issue 54: the Latent timeline page serves a copy of the recording trimmed to what its view reads (the chosen
+    rollout's scenario and frames, the training curves; that scenario's tab alone), which the web viewer loads
+    sooner; the session's recording is not touched."""
+    from seairl.io.recording import read_recording, recorded_rollouts, serve_copy_at_rollout
+    rrd = recorded_session / "recording.rrd"
+    before = rrd.read_bytes()
+    _, frames = recorded_rollouts(rrd)
+    scn = sorted(frames)[-1]
+    its = list(frames[scn])
+    out, it = serve_copy_at_rollout(rrd, scn, its[-1], "test-copy")
+    try:
+        assert it == its[-1] and rrd.read_bytes() == before
+        _, kept = recorded_rollouts(out)
+        assert kept == {scn: {it: frames[scn][it]}}            # one rollout, its frames unchanged
+        ents = {ch.entity_path for ch in read_recording(out)}
+        full = {ch.entity_path for ch in read_recording(rrd)}
+        curves = {e for e in full if not e.startswith("/rollout")}
+        assert curves and curves <= ents                          # the training curves are all there
+        assert not any(e.startswith("/rollout/") and not e.startswith(f"/rollout/{scn}") for e in ents)
+        assert out.stat().st_size < rrd.stat().st_size
+        from seairl.io.recording import rollout_chunks
+        assert len(read_recording(out)) < len(list(rollout_chunks(rrd, scn, it)))       # compacted
+        import rerun as rr
+        (bp_store,) = rr.chunk.RrdReader(str(out)).blueprints()      # its own blueprint only
+        assert bp_store.application_id == "seairl"
+    finally:
+        out.unlink()
+
+
+def test_the_status_stamp_changes_with_what_the_status_reads(recorded_session, tmp_path):
+    """The workbench caches each session's status on :func:`status_stamp`: the stamp changes when the status,
+    the evaluations or the newest checkpoint change, and while a session says running it changes with the
+    time (its writer's death shows); a finished session's stays put."""
+    import shutil
+
+    import seairl.io.sessions as S
+    root = tmp_path / "copy"
+    shutil.copytree(recorded_session, root)
+    stamp = S.status_stamp(root)
+    assert S.status_stamp(root) == stamp
+    ck = list_checkpoints(root)[-1]
+    shutil.copy(ck, ck.with_name("ckpt-999999.pt"))
+    assert S.status_stamp(root) != stamp
+    stamp = S.status_stamp(root)
+    st = json.loads((root / "status.json").read_text())
+    (root / "status.json").write_text(json.dumps({**st, "state": "running", "pid": 0}))
+    running = S.status_stamp(root)
+    assert running != stamp and session_status(root)["state"] == "crashed"
+    time.sleep(1.1)
+    assert S.status_stamp(root) != running
+
+
 def test_sac_sigkill_then_resume_restores_its_buffer_at_the_checkpoint(demo_dir, tmp_path):
     """A SAC session SIGKILLed mid-run resumes like a PPO one: from its last checkpoint, with the
     replay buffer written beside that checkpoint (exactly the transitions collected up to it), and

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from conftest import chromium_page, load_experiment, needs_chromium, tiny_config
-from seairl.bench.workbench import free_port
+from seairl.bench.workbench import free_port, rerun_web, strips_without_data
 from seairl.training.trainer import Trainer
 
 PAGES = ["sessions", "success", "reward", "clusters", "timeline", "compare"]
@@ -351,6 +351,23 @@ def test_chart_floor_times_chart_libraries_in_headless_chromium(tmp_path):
         main(out, repeats=1, kinds=("bokeh",))
 
 
+def test_bench_verdict_reads_the_click_and_the_new_tab_against_this_runs_floor():
+    """Issue 54's measures: (a) the worst sidebar click < 2 s; (b) the worst new tab within 0.5 s of the floor
+    page's new tab of the same run (not of an earlier one)."""
+    from seairl.bench.workbench import verdict
+    page = lambda tab, click: {"warm_median_s": tab, "navigate_median_s": click}      # noqa: E731
+    res = {"floor": {"pages": {"floor-page": page(3.0, 0.3)}},
+           "folders": {"A": {"pages": {"sessions": page(3.4, 1.9), "grid": page(3.6, 0.5)}},
+                       "B": {"pages": {"compare": page(4.1, 0.6)}}}}
+    v = verdict(res, 2.0)
+    assert v["a_met"] and v["a_worst_click_s"] == 1.9 and v["a_worst_click_page"] == "A: sessions"
+    assert not v["b_met"] and v["b_worst_new_tab_page"] == "B: compare" and abs(v["b_gap_s"] - 1.1) < 1e-9
+    assert v["b_pages_missed"] == ["A: grid", "B: compare"]
+    res["floor"]["pages"]["floor-page"]["warm_median_s"] = 3.7
+    assert verdict(res, 2.0)["b_met"] and verdict(res, 1.5)["a_met"] is False
+    assert verdict({"folders": res["folders"]}, 2.0) is None         # no floor measured: no verdict
+
+
 @needs_chromium
 def test_bench_workbench_times_pages_in_headless_chromium(sessions_root, tmp_path):
     """`seairl bench workbench` (seairl.bench.workbench): real server, real browser, results files."""
@@ -372,6 +389,13 @@ def test_bench_workbench_times_pages_in_headless_chromium(sessions_root, tmp_pat
             assert len(r["navigate_s"]) == 1 and all(0 < t < 120 for t in r["navigate_s"]), (name, r)
             assert len(r["warm_s"]) == 1 and all(0 < t < 120 for t in r["warm_s"]), (name, r)
             assert r["drawn"].endswith("charts"), (name, r)          # the charts were drawn, not an error
+    v = json.loads(out.read_text())["verdict"]       # issue 54's (a) and (b), against the floor of this run
+    assert v["floor_new_tab_s"] == floor["floor-page"]["warm_median_s"]
+    worst = max(r["warm_median_s"] for f in saved.values() for r in f["pages"].values())
+    assert v["b_worst_new_tab_s"] == worst and abs(v["b_gap_s"] - (worst - v["floor_new_tab_s"])) < 1e-9
+    assert v["b_met"] == (v["b_gap_s"] <= 0.5) and v["a_met"] == (v["a_worst_click_s"] < 2.0)
+    md = out.with_suffix(".md").read_text()
+    assert "## The two measures (issue 54)" in md and "new tab − floor (s)" in md
     # the long session reads as a finished run of that length, written by the real writer
     from seairl.io.sessions import list_analysis, read_table, session_status
     (root,) = [p for p in long.iterdir() if (p / "config.json").exists()]
@@ -510,8 +534,9 @@ def _rerun_canvas_drawn(frame) -> None:
 
 @needs_chromium
 def test_timeline_page_embeds_the_rerun_viewer(sessions_root):
-    """Latent timeline: the session's Rerun recording served on demand and embedded in the page
-    (the web viewer's iframe loads and draws its canvas)."""
+    """Latent timeline: the session's Rerun recording served on demand (the copy trimmed to the chosen rollout and
+    the training curves) and embedded in the page: the web viewer's iframe loads, draws its canvas, and every
+    strip of it comes to show data (:func:`strips_without_data`)."""
     with _browser_on(sessions_root) as (page, port):
         page.goto(f"http://127.0.0.1:{port}/timeline")
         page.get_by_role("button", name="Serve the Rerun web viewer").click(timeout=120_000)
@@ -522,8 +547,12 @@ def test_timeline_page_embeds_the_rerun_viewer(sessions_root):
         _rerun_canvas_drawn(frame.content_frame)
         src = frame.get_attribute("src")
         assert src.startswith("http://127.0.0.1:")
-        page.wait_for_timeout(3000)
+        deadline, empty = time.time() + 240, None
+        while time.time() < deadline and empty != []:     # under load: 45-100 s (docs/results/rerun_viewer_load*)
+            page.wait_for_timeout(2000)
+            empty = strips_without_data(frame.screenshot(timeout=180_000))
         page.screenshot(path=str(ARTIFACTS / "workbench-timeline-rerun.png"), full_page=True, timeout=180_000)
+        assert empty == [], f"strips {empty} of 6 across the embedded viewer draw no data"
 
 
 SEPARATOR_RGB = np.array([223, 223, 223])    # the Rerun viewer's (light theme) 1-px line between views
@@ -553,20 +582,6 @@ def _sawyer_fraction(png: bytes) -> float:
     return float(((v[..., 0] - v[..., 1] > 40) & (v[..., 0] - v[..., 2] > 40)).mean())
 
 
-def _strips_without_data(png: bytes, n: int = 6) -> list[int]:
-    """The vertical strips (``n`` across the viewer) in which nothing coloured is drawn between the tab bar and
-    the time panel: a view with no data is grey (its grid, axes and title), a plotted line or the robot is not.
-    Measured on the default blueprint (1400x900): 0.3–15 % coloured pixels per strip; the blueprint before
-    issue 54's change had the training curves (``iteration`` timeline) in the right quarter, empty on ``frame``."""
-    import io
-    from PIL import Image
-    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
-    H, W = img.shape[:2]
-    band = img[int(0.07 * H):int(0.8 * H)]
-    coloured = band.max(-1) - band.min(-1) > 60
-    return [k for k in range(n) if coloured[:, k * W // n:(k + 1) * W // n].mean() < 1e-3]
-
-
 @needs_chromium
 def test_recording_opens_framed_on_the_robot_in_the_rerun_web_viewer(sessions_root):
     """The session's recording.rrd, served as the workbench serves it (``rerun --serve-web``), opens in the
@@ -574,21 +589,9 @@ def test_recording_opens_framed_on_the_robot_in_the_rerun_web_viewer(sessions_ro
     Sawyer) looks at the workspace, not at MuJoCo's 8 m floor plane. Measured (1400x900 page, SwiftShader):
     the arm's red covers 6.0% of the view; with the blueprint before (one view at ``rollout``, framed
     on the floor) 0.16%. Required: 3%. And every panel of that default view has data: no strip of the viewer is
-    left grey (:func:`_strips_without_data`; the blueprint before issue 54 left the right quarter's three plots
+    left grey (:func:`strips_without_data`; the blueprint before issue 54 left the right quarter's three plots
     empty)."""
-    import re
-    rerun = str(Path(sys.executable).with_name("rerun"))
-    proc = subprocess.Popen([rerun, "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(free_port()),
-                             "--port", str(free_port()), str(sessions_root / "wb-seairl" / "recording.rrd")],
-                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
-    try:
-        url = None
-        for line in proc.stdout:
-            m = re.search(r"connect at (http://\S+)", line)
-            if m:
-                url = m.group(1)
-                break
-        assert url, "rerun --serve-web printed no address"
+    with rerun_web(sessions_root / "wb-seairl" / "recording.rrd") as url:
         with _browser_on(sessions_root) as (page, _):
             page.set_viewport_size({"width": 1400, "height": 900})
             page.goto(url)
@@ -602,18 +605,15 @@ def test_recording_opens_framed_on_the_robot_in_the_rerun_web_viewer(sessions_ro
             ARTIFACTS.mkdir(exist_ok=True)
             (ARTIFACTS / "rerun-recording-default-blueprint.png").write_bytes(png)
             assert fraction > 0.03, f"the robot covers {fraction:.2%} of the 3-D view (framed on the floor?)"
-            empty = _strips_without_data(png)
+            empty = strips_without_data(png)
             for _ in range(10):             # the latent timeline draws a moment after the meshes
                 if not empty:
                     break
                 page.wait_for_timeout(3000)
                 png = page.screenshot(timeout=180_000)
-                empty = _strips_without_data(png)
+                empty = strips_without_data(png)
             (ARTIFACTS / "rerun-recording-default-blueprint.png").write_bytes(png)
             assert not empty, f"strips {empty} of 6 across the viewer draw no data (a view on another timeline?)"
-    finally:
-        os.killpg(proc.pid, 15)
-        proc.wait(20)
 
 
 @needs_chromium

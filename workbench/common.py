@@ -70,9 +70,19 @@ def sessions_dir() -> Path:
     return Path(ss.sessions_dir_value)
 
 
-@st.cache_data(ttl=5, show_spinner=False)
+@st.cache_data(show_spinner=False, max_entries=20_000)
+def _session_status(path: str, stamp: tuple) -> dict:
+    return S.session_status(Path(path))
+
+
 def session_rows(root: str) -> list[dict]:
-    return S.list_sessions(Path(root))
+    """:func:`seairl.io.sessions.list_sessions` of ``root``, each session's status cached on its
+    :func:`~seairl.io.sessions.status_stamp` (only sessions whose files changed are read again)."""
+    d = Path(root)
+    if not d.exists():
+        return []
+    return [_session_status(str(p), S.status_stamp(p)) for p in sorted(d.iterdir())
+            if p.is_dir() and (p / "config.json").exists()]
 
 
 def usable_sessions(root: Path, need: str | None = None) -> list[dict]:

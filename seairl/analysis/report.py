@@ -238,11 +238,12 @@ def start_end_verdict(d) -> str:
     return "**below**" if d.mean() < -sd else ("**above**" if d.mean() > sd else "within")
 
 
-def start_end_table(df: pd.DataFrame, algos) -> str:
+def start_end_table(df: pd.DataFrame, algos, spe: pd.DataFrame | None = None) -> str:
     """Start / peak / end of the adversarial phase per (algorithm, suite), mean ± std over seeds, with
     BC's final score beside and the issue-12 checks: start ≥ 0.9 × BC, and whether the end is below
-    / above the start by more than one seed std of the paired differences end − start."""
-    spe = start_peak_end(df)
+    / above the start by more than one seed std of the paired differences end − start. ``spe``: the
+    :func:`start_peak_end` of ``df`` when the caller has it already."""
+    spe = start_peak_end(df) if spe is None else spe
     if not len(spe):
         return "(no in-training evaluations)"
     lines = ["| algorithm | suite | start | peak | end | end − start | start / BC | end vs start (1 std) | moved |",

@@ -19,6 +19,7 @@ import the workbench).
 """
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import platform
@@ -69,6 +70,47 @@ def launch_chromium(playwright, webgl: bool = False):
     launch a fresh temporary profile."""
     return playwright.chromium.launch(executable_path=_chromium(), headless=True,
                                       args=[*CHROMIUM_ARGS, *(SOFTWARE_WEBGL_ARGS if webgl else ())])
+
+
+@contextlib.contextmanager
+def rerun_web(rrd: Path):
+    """``rerun --serve-web`` of ``rrd`` on 127.0.0.1 (free ports), yielding the viewer's address; the server's
+    process group is stopped at exit."""
+    import re
+    rerun = str(Path(sys.executable).with_name("rerun"))
+    proc = subprocess.Popen([rerun, "--serve-web", "--bind", "127.0.0.1", "--web-viewer-port", str(free_port()),
+                             "--port", str(free_port()), str(rrd)],
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, start_new_session=True)
+    try:
+        url = None
+        for line in proc.stdout:
+            m = re.search(r"connect at (http://\S+)", line)
+            if m:
+                url = m.group(1)
+                break
+        if not url:
+            raise RuntimeError(f"rerun --serve-web {rrd} printed no address")
+        yield url
+    finally:
+        os.killpg(proc.pid, 15)
+        proc.wait(20)
+
+
+def strips_without_data(png: bytes, n: int = 6) -> list[int]:
+    """The vertical strips (``n`` across a screenshot of the Rerun web viewer) in which nothing coloured is drawn
+    between the tab bar and the time panel: a view with no data is grey (its grid, axes and title), a plotted line
+    or the robot is not. Measured on the default blueprint (1400x900): 0.3–15 % coloured pixels per strip; the
+    blueprint before issue 54's change had the training curves (``iteration`` timeline) in the right quarter,
+    empty on ``frame``."""
+    import io
+
+    import numpy as np
+    from PIL import Image
+    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(int)
+    H, W = img.shape[:2]
+    band = img[int(0.07 * H):int(0.8 * H)]
+    coloured = band.max(-1) - band.min(-1) > 60
+    return [k for k in range(n) if coloured[:, k * W // n:(k + 1) * W // n].mean() < 1e-3]
 
 
 def start_server(folder: Path | None, port: int, app: Path | None = None) -> subprocess.Popen:
@@ -338,17 +380,48 @@ def long_session(folder: Path, env_steps: int = 1_000_000, eval_every: int = 10)
     return root
 
 
-def _table(pages: dict, titles: dict, limit_s: float, what: dict | None = None) -> list[str]:
+def _table(pages: dict, titles: dict, limit_s: float, what: dict | None = None, floor_s: float | None = None,
+           gap_s: float = 0.5) -> list[str]:
+    """One row per page; with ``floor_s`` (the floor page's new-tab median) the issue-54 measures too:
+    (a) a sidebar click < ``limit_s`` and (b) a new tab within ``gap_s`` of the floor."""
     ok = lambda v: "yes" if v < limit_s else "**no**"      # noqa: E731
-    lines = ["| page | empty cache: first (s) | empty cache: median (s) | new tab: median (s) "
-             f"| sidebar click: median (s) | drawn | < {limit_s:g} s (empty cache / new tab / click) |",
-             "|---|---:|---:|---:|---:|---|---|"]
+    head = ("| page | empty cache: first (s) | empty cache: median (s) | new tab: median (s) "
+            f"| sidebar click: median (s) | drawn | < {limit_s:g} s (empty cache / new tab / click) |")
+    rule = "|---|---:|---:|---:|---:|---|---|"
+    if floor_s is not None:
+        head += f" new tab − floor (s) | (a) click < {limit_s:g} s | (b) new tab ≤ floor + {gap_s:g} s |"
+        rule += "---:|---|---|"
+    lines = [head, rule]
     for name, r in pages.items():
         label = titles[name][0] + (f" ({what[name]})" if what else "")
-        lines.append(f"| {label} | {r['first_s']:.2f} | {r['median_s']:.2f} | {r['warm_median_s']:.2f} "
-                     f"| {r['navigate_median_s']:.2f} | {r['drawn']} "
-                     f"| {ok(r['median_s'])} / {ok(r['warm_median_s'])} / {ok(r['navigate_median_s'])} |")
+        row = (f"| {label} | {r['first_s']:.2f} | {r['median_s']:.2f} | {r['warm_median_s']:.2f} "
+               f"| {r['navigate_median_s']:.2f} | {r['drawn']} "
+               f"| {ok(r['median_s'])} / {ok(r['warm_median_s'])} / {ok(r['navigate_median_s'])} |")
+        if floor_s is not None:
+            gap = r["warm_median_s"] - floor_s
+            row += (f" {gap:+.2f} | {ok(r['navigate_median_s'])} | "
+                    f"{'yes' if gap <= gap_s else '**no**'} |")
+        lines.append(row)
     return lines + [""]
+
+
+def verdict(res: dict, limit_s: float, gap_s: float = 0.5) -> dict | None:
+    """Issue 54's two measures over every folder's pages: (a) the worst sidebar-click median against
+    ``limit_s``; (b) the worst new-tab median minus the floor page's (``floor-page``) new-tab median,
+    measured in the same run, against ``gap_s``. None without the floor page."""
+    fl = (res.get("floor") or {}).get("pages", {}).get("floor-page")
+    rows = [(folder, name, r) for folder, f in res["folders"].items() for name, r in f["pages"].items()]
+    if not fl or not rows:
+        return None
+    click = max(rows, key=lambda x: x[2]["navigate_median_s"])
+    tab = max(rows, key=lambda x: x[2]["warm_median_s"])
+    gap = tab[2]["warm_median_s"] - fl["warm_median_s"]
+    return {"floor_new_tab_s": fl["warm_median_s"],
+            "a_worst_click_s": click[2]["navigate_median_s"], "a_worst_click_page": f"{click[0]}: {click[1]}",
+            "a_met": click[2]["navigate_median_s"] < limit_s,
+            "b_worst_new_tab_s": tab[2]["warm_median_s"], "b_worst_new_tab_page": f"{tab[0]}: {tab[1]}",
+            "b_gap_s": gap, "b_met": gap <= gap_s,
+            "b_pages_missed": [f"{f}: {n}" for f, n, r in rows if r["warm_median_s"] - fl["warm_median_s"] > gap_s]}
 
 
 def main(out: Path, folders, repeats: int = 3, limit_s: float = 2.0, pages=tuple(PAGES),
@@ -377,6 +450,7 @@ def main(out: Path, folders, repeats: int = 3, limit_s: float = 2.0, pages=tuple
         n = len(list_sessions(folder))
         print(f"{folder} ({n} sessions)", flush=True)
         res["folders"][str(folder)] = {"sessions": n, "pages": measure_folder(folder, repeats, pages)}
+    res["verdict"] = verdict(res, limit_s)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(res, indent=2))
     lines = ["# Workbench page load (issue 17)", "",
@@ -391,6 +465,18 @@ def main(out: Path, folders, repeats: int = 3, limit_s: float = 2.0, pages=tuple
              f"{long_steps:,}-step session is a tiny real run whose metrics, evaluations, analysis / rollout files "
              "and checkpoint were written again, by the real writer, as a run of that length leaves them "
              "(seairl.bench.workbench.long_session).", ""]
+    v = res["verdict"]
+    if v:
+        yn = lambda b: "**met**" if b else "**not met**"      # noqa: E731
+        lines += ["## The two measures (issue 54)", "",
+                  f"- (a) a page reached from the sidebar in an open tab < {limit_s:g} s on every page: worst "
+                  f"{v['a_worst_click_s']:.2f} s ({v['a_worst_click_page']}), {yn(v['a_met'])}.",
+                  f"- (b) a page opened in a new tab within 0.5 s of the floor page's new tab "
+                  f"({v['floor_new_tab_s']:.2f} s, this run): worst {v['b_worst_new_tab_s']:.2f} s "
+                  f"({v['b_worst_new_tab_page']}), {v['b_gap_s']:+.2f} s, {yn(v['b_met'])}"
+                  + (f"; missed on {len(v['b_pages_missed'])} page(s): {', '.join(v['b_pages_missed'])}."
+                     if v["b_pages_missed"] else "."), ""]
+    floor_s = v["floor_new_tab_s"] if v else None
     if floor:
         lines += ["## The framework's floor (no data read)", "",
                   "A three-page Streamlit app (seairl.bench.workbench.FLOOR_APP) with the element kinds of our pages "
@@ -398,7 +484,7 @@ def main(out: Path, folders, repeats: int = 3, limit_s: float = 2.0, pages=tuple
                   "machine, below which no page of ours can go.", "",
                   *_table(res["floor"]["pages"], FLOOR_PAGES, limit_s, FLOOR_WHAT)]
     for folder, f in res["folders"].items():
-        lines += [f"## `{folder}` ({f['sessions']} sessions)", "", *_table(f["pages"], PAGES, limit_s)]
+        lines += [f"## `{folder}` ({f['sessions']} sessions)", "", *_table(f["pages"], PAGES, limit_s, floor_s=floor_s)]
     out.with_suffix(".md").write_text("\n".join(lines))
     print(f"wrote {out} and {out.with_suffix('.md')}")
     return res

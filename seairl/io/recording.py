@@ -315,10 +315,11 @@ def recorded_rollouts(path: Path) -> tuple[dict[str, Workspace], dict[str, dict[
     return ws, {s: dict(sorted(v.items())) for s, v in frames.items()}
 
 
-def rollout_blueprint(path: Path, scenario: str, iteration: int):
+def rollout_blueprint(path: Path, scenario: str, iteration: int, only_scenario: bool = False):
     """The default blueprint of the recording at ``path`` opened at one rollout: ``scenario``'s tab, the
     ``frame`` timeline with the frames of its rollout at ``iteration`` selected (the recording holds every
-    ``rerun_rollout_every``-th evaluation's: the one at or before ``iteration``, else the first after).
+    ``rerun_rollout_every``-th evaluation's: the one at or before ``iteration``, else the first after);
+    ``only_scenario``: that scenario's tab alone (and the training curves' tab).
     Returns (blueprint, the rollout's iteration, (first frame, last frame))."""
     ws, frames = recorded_rollouts(path)
     if scenario not in frames:
@@ -327,30 +328,53 @@ def rollout_blueprint(path: Path, scenario: str, iteration: int):
     its = list(frames[scenario])
     before = [i for i in its if i <= iteration]
     it = before[-1] if before else its[0]
+    if only_scenario:
+        ws = {scenario: ws[scenario]} if scenario in ws else {}
     return default_blueprint(ws, active=scenario, frames=frames[scenario][it]), it, frames[scenario][it]
 
 
+def rollout_chunks(path: Path, scenario: str, iteration: int):
+    """The chunks of the recording at ``path`` that a view of one rollout reads: everything outside
+    ``rollout/`` (the training curves, the annotation context), ``scenario``'s static scene, and its temporal
+    chunks that hold ``iteration`` (one rollout; the recorder flushes each evaluation's rollout on its own,
+    so a chunk of another evaluation holds none of its rows)."""
+    import rerun as rr
+    mine = f"/rollout/{scenario}/"
+    for ch in rr.chunk.RrdReader(str(path)).stream().to_chunks():
+        p = ch.entity_path if ch.entity_path.endswith("/") else ch.entity_path + "/"
+        if not p.startswith("/rollout/") or p == "/rollout/":
+            yield ch
+        elif p.startswith(mine) and (ch.is_static or "iteration" not in ch.timeline_names
+                                     or iteration in set(ch.to_record_batch().column("iteration").to_pylist())):
+            yield ch
+
+
 def serve_copy_at_rollout(path: Path, scenario: str, iteration: int, name: str) -> tuple[Path, int]:
-    """A temporary copy of the recording at ``path`` that opens at one rollout (for ``rerun --serve-web``):
-    the recording followed by :func:`rollout_blueprint` made active (the viewer applies the last
+    """A temporary copy of the recording at ``path`` that opens at one rollout, for ``rerun --serve-web``: the
+    chunks that rollout's view reads (:func:`rollout_chunks`: its scenario's scene and frames, the training
+    curves; a tenth of a five-scenario recording or less, which the web viewer loads that much sooner),
+    followed by :func:`rollout_blueprint` for that scenario alone made active (the viewer applies the last
     blueprint it reads; a separate ``.rbl`` beside the ``.rrd`` loses the race to the recording's own),
     playing the rollout's frames in a loop. Written under the system's temporary folder, never beside
     the session (the session's files are not touched). Returns (copy, the rollout's iteration)."""
-    import shutil
     import tempfile
 
-    bp, it, _ = rollout_blueprint(path, scenario, iteration)
+    import rerun as rr
+
+    bp, it, _ = rollout_blueprint(path, scenario, iteration, only_scenario=True)
     bp.time_panel.play_state = "playing"      # (rerun.blueprint.components.PlayState / LoopMode values)
     bp.time_panel.loop_mode = "selection"
     folder = Path(tempfile.gettempdir()) / "seairl-rerun"
     folder.mkdir(exist_ok=True)
     safe = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name)
     out = folder / f"{safe}-it{it:06d}.rrd"
-    rbl = out.with_suffix(".rbl")
-    bp.save(APP_ID, rbl)
-    with open(out, "wb") as dst:
-        with open(path, "rb") as src:
-            shutil.copyfileobj(src, dst)
-        dst.write(rbl.read_bytes())
-    rbl.unlink()
+    rec_ids = [e.recording_id for e in rr.chunk.RrdReader(str(path)).recordings()]
+    rec = rr.RecordingStream(APP_ID, recording_id=rec_ids[0] if rec_ids else safe)
+    rec.save(str(out))
+    # compacted (the rollout's ~900 per-frame chunks into ~140): the web viewer's cost is per chunk
+    rec.send_chunks(rr.chunk.LazyChunkStream.from_iter(rollout_chunks(path, scenario, it))
+                    .collect(optimize=rr.chunk.OptimizationProfile.LIVE))
+    rec.send_blueprint(bp, make_active=True)            # the copy's only blueprint
+    rec.flush()
+    rec.disconnect()
     return out, it

@@ -162,6 +162,37 @@ def _writer_alive(root: Path, pid) -> bool:
     return _pid_alive(pid)
 
 
+_STATUS_INPUTS = ("config.json", "status.json", "evals.parquet", "metrics.parquet")
+
+
+def status_stamp(root: Path) -> tuple:
+    """What :func:`session_status` reads, cheaply (sizes and mtimes of its files, the newest checkpoint): equal
+    stamps give the same status, so a reader may cache the status on ``(root, stamp)``. A session whose status
+    says running gets the time too (to the second), so that its writer's death is seen."""
+    root = Path(root)
+    out = []
+    for p in (root / n for n in _STATUS_INPUTS):
+        try:
+            s = p.stat()
+            out.append((s.st_mtime_ns, s.st_size))
+        except OSError:
+            out.append(None)
+    ck = list_checkpoints(root)
+    if ck:
+        try:
+            s = ck[-1].stat()
+            out.append((ck[-1].name, len(ck), s.st_mtime_ns, s.st_size))
+        except OSError:
+            out.append(("vanished", time.time()))
+    try:
+        running = json.loads((root / "status.json").read_text()).get("state") == "running"
+    except (OSError, ValueError, AttributeError):
+        running = True                     # no or half-written status: look again next time
+    if running:
+        out.append(int(time.time()))
+    return tuple(out)
+
+
 def list_sessions(sessions_dir: Path = Path("sessions")) -> list[dict]:
     """Every session folder under ``sessions_dir`` with its status (corrupt ones included)."""
     d = Path(sessions_dir)

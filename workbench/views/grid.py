@@ -30,8 +30,23 @@ if not options:
             "`seairl reproduce --budget small`, or open `docs/results/data/small` in the sidebar.")
     st.stop()
 folder = Path(st.selectbox("Grid folder", options, key="grid_folder"))
+
+
+@st.cache_data(show_spinner=False, max_entries=16)
+def _read(folder: str, stamp: tuple):
+    """The grid, its sessions and their start / peak / end (every session's evals read once), cached
+    on the folder and ``stamp`` (its grid.json and reproduce.json files: a finished session adds one)."""
+    grid, df = read_grid(Path(folder))
+    return grid, df, start_peak_end(df)
+
+
+def _stamp(folder: Path) -> tuple:
+    files = [folder / "grid.json", *folder.glob("*/reproduce.json")]
+    return tuple(sorted((str(p), p.stat().st_mtime_ns) for p in files if p.exists()))
+
+
 try:
-    grid, df = read_grid(folder)
+    grid, df, spe_all = _read(str(folder), _stamp(folder))
 except ReportError as e:
     st.error(str(e))
     st.stop()
@@ -53,7 +68,7 @@ st.caption("Mean ± std over seeds (n = seeds) of each session's final evaluatio
            "the frozen learned reward (BC: zero-shot). The same tables as `seairl report`.")
 
 st.subheader("Start, peak and end of the adversarial phase")
-st.markdown(start_end_table(df, algos))
+st.markdown(start_end_table(df, algos, spe_all))
 st.caption("From the in-training evaluations (the same positions each time).")
 paired = paired_start_end_table(df, algos)
 if paired is not None:
@@ -63,7 +78,7 @@ if paired is not None:
                "is paired per episode (se within one seed). The same table as `seairl report`.")
 
 st.subheader("Sessions")
-spe = start_peak_end(df)
+spe = spe_all
 if len(spe):
     spe = spe.sort_values(["suite", "algo", "seed"]).reset_index(drop=True)
     pick = st.dataframe(spe, hide_index=True, width="stretch", on_select="rerun", selection_mode="single-row",

@@ -45,8 +45,9 @@ with c1:
         st.markdown(f"[Open the viewer in its own tab]({st.session_state.viser_url}) — shown below")
 with c2:
     rrd = Path(r["path"]) / "recording.rrd"
-    st.markdown(f"**Rerun recording** — opens at this rollout: scenario `{scenario}`, its frames selected "
-                f"and played on the `frame` timeline")
+    st.markdown(f"**Rerun recording** — this rollout (scenario `{scenario}`, its frames selected and played on "
+                f"the `frame` timeline) and the training curves (their own tab): a copy of just what this view "
+                f"shows, which the web viewer loads sooner than the whole recording")
     if rrd.exists():
         if st.button("Serve the Rerun web viewer", key="open_rerun"):
             from seairl.io.recording import serve_copy_at_rollout
@@ -67,7 +68,7 @@ with c2:
                     st.session_state.rerun_url = url
         if st.session_state.get("rerun_url"):
             st.markdown(f"[Open the Rerun viewer in its own tab]({st.session_state.rerun_url}) — shown below")
-        st.caption(f"or on the desktop: `rerun {rrd}`")
+        st.caption(f"the whole recording (every scenario and kept rollout), on the desktop: `rerun {rrd}`")
         st.download_button("Download recording.rrd", data=rrd.read_bytes(), file_name=f"{r['name']}.rrd")
     else:
         st.info("This session has no Rerun recording (it was trained with SEAIRL_RERUN=off).")
