@@ -1,12 +1,15 @@
 """Does a posterior lever cost policy success at the `small` budget? (issue 52)
 
-The reproduction grid's SEAIRL cell (``seairl reproduce --budget small``: its steps, evaluations and final
-evaluation on positions 3,000,000+, the grid's config) on MT10, ML5 (train scenarios; no transfer phase) and
-Fetch, 3 seeds, once per arm: ``base`` (today's default) and each arm's extra TrainConfig fields, both run at
-this commit so that they differ only by the arm. Each session also gets ``seairl posterior-check``.
+The reproduction grid's SEAIRL cell (``seairl reproduce --budget small``: its steps, config and in-training
+evaluations) on MT10, ML5 (train scenarios; no transfer phase) and Fetch, 3 seeds, once per arm: ``base``
+(today's default) and each arm's extra TrainConfig fields, both run at this commit so that they differ only by the
+arm. The final checkpoint is evaluated on the tuning positions (5,000,000+: what a default is chosen on) and on
+the grid's final-evaluation positions (3,000,000+, reported beside, not chosen on), as many episodes as the grid's
+final evaluation. Each session also gets ``seairl posterior-check``.
 
     python experiments/posterior_grid.py run WORKDIR ARM SUITE SEED     # one session (resumable: done = kept)
     python experiments/posterior_grid.py jobs                           # the job lines, for xargs -P 2
+    python experiments/posterior_grid.py tune WORKDIR                   # the tuning evaluation of sessions without one
     python experiments/posterior_grid.py summary WORKDIR OUT            # docs/results/<OUT>.{json,md}
 
     python experiments/posterior_grid.py jobs | xargs -P 2 -L 1 python experiments/posterior_grid.py run runs/pgrid
@@ -24,7 +27,7 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")     # before numpy loads: one thre
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import pm, write_results  # noqa: E402
 
-ARMS = {"base": {}, "sdrop90": {"vae_state_dropout": 0.9}}
+ARMS = {"base": {"vae_state_dropout": 0.0}, "sdrop90": {"vae_state_dropout": 0.9}}   # base: the default before 2026-12-24
 SUITES = ("ml5", "mt10", "fetch")
 SEEDS = (0, 1, 2)
 ALGO = "seairl"
@@ -58,6 +61,7 @@ def run(work: Path, arm: str, suite: str, seed: int) -> None:
                              name="final", overwrite=True)
     pc = posterior_check(job.root, overwrite=True)
     write_json(out, {"arm": arm, "options": ARMS[arm], "suite": suite, "seed": seed,
+                     **tuning(job.root, suite),
                      "success_rate": final["mean_success_rate"], "mean_return": final["mean_return"],
                      "nmi": pc["posterior"]["nmi"], "best_floor_nmi": pc["best_floor_nmi"],
                      "over_segmentation": pc["segments"]["over_segmentation"],
@@ -65,24 +69,50 @@ def run(work: Path, arm: str, suite: str, seed: int) -> None:
                      "wall_s": time.time() - t0})
 
 
+TUNING_SEED = 5_000_000      # the tuning positions: what a default is chosen on (the grid's final evaluation: 3,000,000)
+
+
+def tuning(root: Path, suite: str) -> dict:
+    """The final checkpoint on the tuning positions (as many episodes as the grid's final evaluation)."""
+    from seairl.run.reproduce import BUDGETS, final_episodes
+    from seairl.training.evaluation import evaluate_session
+    ev = evaluate_session(root, episodes=final_episodes(BUDGETS["small"], suite), seed=TUNING_SEED, name="tuning",
+                          overwrite=True)
+    return {"tuning_success": ev["mean_success_rate"], "tuning_return": ev["mean_return"]}
+
+
+def tune(work: Path) -> None:
+    """:func:`tuning` for every finished session of ``work`` that has none yet (sessions run before it existed)."""
+    from seairl.io.sessions import write_json
+    for p in sorted(work.glob("*/*/posterior_grid.json")):
+        d = json.loads(p.read_text())
+        if "tuning_success" not in d:
+            d.update(tuning(p.parent, d["suite"]))
+            write_json(p, d)
+            print(p.parent.name, d["arm"], "tuning success", d["tuning_success"], flush=True)
+
+
 def summary(work: Path, out: Path) -> None:
     rows = [json.loads(p.read_text()) for p in sorted(work.glob("*/*/posterior_grid.json"))]
-    res = {"what": "SEAIRL at the small grid's budget (train scenarios), per posterior arm: final success "
-                   "(positions 3,000,000+), NMI(c, phase) and over-segmentation; 3 seeds, final checkpoint",
+    res = {"what": "SEAIRL at the small grid's budget (train scenarios), per posterior arm: the final checkpoint's "
+                   "success on the tuning positions (5,000,000+; chosen on) and on the grid's final positions "
+                   "(3,000,000+; beside), NMI(c, phase) and over-segmentation; 3 seeds",
            "date": time.strftime("%Y-%m-%d"), "arms": ARMS, "rows": rows}
 
     def md(r, path):
         lines = ["# Posterior lever vs policy success at the `small` budget (issue 52)", "",
                  f"{r['what']}. Written by `experiments/posterior_grid.py` on {r['date']}; both arms run at "
                  "the same commit, two sessions at a time on 2 cores (wall time per session beside).", "",
-                 "| suite | arm | n | success | NMI(c, phase) | best floor | over-segmentation | wall (s) |",
-                 "|---|---|---:|---:|---:|---:|---:|---:|"]
+                 "| suite | arm | n | success, tuning positions | success, grid's final positions | NMI(c, phase) "
+                 "| best floor | over-segmentation | wall (s) |",
+                 "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
         for suite in SUITES:
             for arm in ARMS:
                 xs = [x for x in r["rows"] if x["suite"] == suite and x["arm"] == arm]
                 if not xs:
                     continue
-                lines.append(f"| {suite} | {arm} | {len(xs)} | {pm([x['success_rate'] for x in xs])} | "
+                lines.append(f"| {suite} | {arm} | {len(xs)} | {pm([x.get('tuning_success') for x in xs])} | "
+                             f"{pm([x['success_rate'] for x in xs])} | "
                              f"{pm([x['nmi'] for x in xs])} | {pm([x['best_floor_nmi'] for x in xs])} | "
                              f"{pm([x['over_segmentation'] for x in xs])} | "
                              f"{pm([x['wall_s'] for x in xs], '.0f')} |")
@@ -100,6 +130,8 @@ if __name__ == "__main__":
             for suite in SUITES:
                 for arm in ARMS:
                     print(arm, suite, seed)
+    elif cmd == "tune":
+        tune(Path(sys.argv[2]))
     elif cmd == "summary":
         summary(Path(sys.argv[2]), Path(sys.argv[3]))
     else:

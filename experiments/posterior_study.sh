@@ -13,7 +13,7 @@ W=${1:-runs/posterior}
 # SUITES=ml5 (the same transitions per gradient step as the default's 4 x 128); 2026-12-24:
 # ARMS=$'sdrop50|--vae-state-dropout 0.5\nsdrop90|--vae-state-dropout 0.9' SUITES=ml5, then with base on mt10 and
 # (base, sdrop90) on fetch; add new arms here
-ARMS=${ARMS:-"base|"}
+ARMS=${ARMS:-"base|--vae-state-dropout 0"}     # base: the default before 2026-12-24 (0.9 since)
 SUITES=${SUITES:-ml5 mt10}
 mkdir -p "$W"
 for suite in $SUITES; do

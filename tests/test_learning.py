@@ -44,12 +44,14 @@ def test_seairl_beats_its_own_vae_initialisation_on_two_ml5_scenarios(tmp_path):
     code (β = 0, 60k steps, 25 episodes per scenario every 5 iterations): seed 0: 0.00 -> 0.18
     (evaluations 0, 0, .14, .14, .18, .18, .18); seed 1: 0.00 -> 0.29 (.. .18, .30, .40); seed 2:
     0.02 -> 0.44 (.. .38, .44, .50). Asserted: end >= start + 0.1 and start < 0.9 (seed 0 passes
-    by 0.08; the test runs seed 0)."""
+    by 0.08; the test runs seed 0). The decoder sees the state on every row (``vae_state_dropout`` 0, the default
+    when this was measured): the weak start is the point here, not the posterior."""
     scen = ("door-unlock-v3", "button-press-topdown-v3")
     demos = tmp_path / "ml5.npz"
     save_demos(collect_demos("ml5", 10, scenarios=scen, progress=False), demos)
     cfg = preset("seairl", suite="ml5", scenarios=scen, seed=0, steps=60_000, demos=str(demos),
-                 hidden=(64, 64), pretrain_max_steps=100, vae_prev_action="expert", bc_weight=0.0, eval_every=5, eval_episodes=25, sessions_dir=str(tmp_path), session="seairl-ml5")
+                 hidden=(64, 64), pretrain_max_steps=100, vae_prev_action="expert", vae_state_dropout=0.0, bc_weight=0.0,
+                 eval_every=5, eval_episodes=25, sessions_dir=str(tmp_path), session="seairl-ml5")
     Trainer(cfg, progress=False).train()
     ev = read_table(tmp_path / "seairl-ml5", "evals").groupby("iteration")["success_rate"].mean()
     first = ev.loc[0]

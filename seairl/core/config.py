@@ -286,21 +286,19 @@ class TrainConfig:
     evaluation) or the demonstrated one (the paper's VAE; with it c stops switching in closed
     loop, docs/results/pretraining.md). Pseudo-labels and rollouts always feed the real a_{t-1}."""
     vae_beta: float = 0.0
-    """β of KL(Q || uniform categorical) in the VAE loss. 0 by default, a deviation from the ELBO
-    (which has β = 1; we used 0.01 before): pushing Q towards uniform made its argmax c flicker
-    (Fetch: c changed at 28-65% of held-out steps) and the decoder's closed-loop start weak. Start on
-    tuning positions, 3 seeds (docs/results/pretraining.md), β 0.01 → 0: Fetch 0.29 → 0.52 (BC 0.60),
-    Walker2d 2,289 → 2,779 (BC 2,490), MT10 0.72 → 0.69 (BC 0.72), ML5 train 1.00 → 1.00."""
+    """β of KL(Q || uniform categorical) in the VAE loss (the ELBO has β = 1; 0 by default, a documented
+    deviation: pushing Q towards uniform makes its argmax c flicker; docs/findings.md)."""
     vae_temp_start: float = 2.0
     """Gumbel-softmax temperature at the start of pretraining (annealed to vae_temp_end)."""
     vae_temp_end: float = 0.5
     """Gumbel-softmax temperature, annealed geometrically from start to end over vae_temp_steps."""
     vae_temp_steps: int = 1000
     """Pretraining steps of the temperature anneal; early stopping counts only after it."""
-    vae_state_dropout: float = 0.0
+    vae_state_dropout: float = 0.9
     """Probability, per row of a pretraining window, that the VAE's decoder π(a|s,c) sees the state zeroed (the
-    demonstrations' mean) while Q still reads it: c must then carry what the state would have said about the action.
-    0 = off (the decoder always sees s)."""
+    demonstrations' mean) while Q still reads it: c must then carry what the state would have said about the action
+    (a deviation from the paper's VAE, whose decoder always sees s; docs/findings.md). 0 = off. Sessions written
+    before the field read as 0."""
     posterior_sample: bool = True
     """Sample c_t ~ Q during training rollouts (argmax at evaluation)."""
     bc_start: Literal["bc_row", "early_stopped"] = "bc_row"
@@ -360,6 +358,8 @@ class TrainConfig:
             d["init"] = "pretrained" if fitted or d.get("algo") == "bc" else "scratch"
         if "bc_start" not in d:       # written before the field: the windowed fit, stopped on held-out likelihood
             d["bc_start"] = "early_stopped"
+        if "vae_state_dropout" not in d:      # written before the field: the decoder always saw s
+            d["vae_state_dropout"] = 0.0
         removed = {k: d[k] for k, default in REMOVED_FIELDS.items() if k in d and d[k] != default}
         if removed:
             raise ConfigError(f"config sets removed options {removed}: they were measured, lost and removed "

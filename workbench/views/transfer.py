@@ -7,10 +7,9 @@ import numpy as np
 import pandas as pd
 import plotly.graph_objects as go
 import streamlit as st
-from plotly.subplots import make_subplots
 
 from seairl.analysis.figures import algo_curve, reference_line
-from seairl.palette import latent_hex, latent_label
+from seairl.palette import latent_hex
 from workbench.common import S, default_session, no_sessions_message, sessions_dir, usable_sessions
 
 st.title("Reward transfer (ML5)")
@@ -21,12 +20,28 @@ if not rows:
     st.stop()
 
 
-@st.cache_data(ttl=10, show_spinner=False)
-def runs_of(path: str) -> dict:
+def _stamp(path: str) -> tuple:
+    """What this page reads of a session (its ``transfer/`` results: names, sizes, mtimes); the caches below are
+    keyed on it, so a page load reads only what changed."""
+    d = Path(path) / "transfer"
+    if not d.is_dir():
+        return ()
+    files = [*d.glob("*.json"), *d.glob("*/evals.parquet"), *d.glob("*/run.json")]
+    return tuple(sorted((str(p.relative_to(d)), p.stat().st_mtime_ns, p.stat().st_size) for p in files))
+
+
+@st.cache_data(show_spinner=False, max_entries=512)
+def runs_of(path: str, stamp: tuple) -> dict:
     return S.transfer_runs(Path(path))
 
 
-runs = {r["name"]: runs_of(r["path"]) for r in rows}
+@st.cache_data(show_spinner=False, max_entries=4096)
+def file_of(path: str, name: str, stamp: tuple):
+    return S.transfer_file(Path(path), name)
+
+
+stamps = {r["path"]: _stamp(r["path"]) for r in rows}
+runs = {r["name"]: runs_of(r["path"], stamps[r["path"]]) for r in rows}
 names = sorted({n for rs in runs.values() for n in rs if n != "zero-shot" and not n.startswith("oracle-")})
 if not names:
     st.info(f"None of the {len(rows)} ML5 sessions in `{root}/` has a transfer run yet. Run one with "
@@ -100,7 +115,7 @@ def correlation_table(file_name: str):
     """Mean over sessions of each (algo, rollouts) row of the correlation files ``transfer/<file_name>``."""
     corr = []
     for r in rows:
-        c = S.transfer_file(Path(r["path"]), file_name)
+        c = file_of(r["path"], file_name, stamps[r["path"]])
         if c is None:
             continue
         for pol, v in c["policies"].items():
@@ -132,7 +147,7 @@ if tab is not None:
                "is no task reward at all.")
 
 st.subheader("The swapping pattern (Fig. 7)")
-swaps = {r["path"]: S.transfer_file(Path(r["path"]), "latent-swap.json") for r in rows}   # each file read once
+swaps = {r["path"]: file_of(r["path"], "latent-swap.json", stamps[r["path"]]) for r in rows}
 with_swap = [r for r in rows if swaps[r["path"]] is not None]
 if not with_swap:
     st.info("No swapping pattern yet (`python experiments/transfer_grid.py` writes it for the SEAIRL sessions).")
@@ -140,26 +155,25 @@ if not with_swap:
 pick = with_swap[st.selectbox("Session", range(len(with_swap)), index=default_session(with_swap),
                               format_func=lambda i: with_swap[i]["name"], key="swap_session")]
 swap = swaps[pick["path"]]
-labels = []
-for p in swap:
-    for role in ("train", "transfer"):
-        labels += [f"{p[role]['scenario']} c", f"{p[role]['scenario']} phase"]
-fig = make_subplots(rows=len(labels), cols=1, shared_xaxes=True, vertical_spacing=0.01)
-i = 0
+# one heatmap (a row per sequence, a colour per value) instead of a subplot of bars per sequence and value: the
+# same picture at one trace, which the browser draws in a fraction of the time (issue 54)
+labels, seqs = [], []
 for p in swap:
     for role in ("train", "transfer"):
         for key in ("c", "phase"):
-            i += 1
-            seq = np.asarray(p[role][key])
-            for k in sorted(set(seq.tolist())):
-                t = np.flatnonzero(seq == k)
-                fig.add_trace(go.Bar(x=t, y=np.ones(len(t)), marker_color=latent_hex(int(k)), marker_line_width=0,
-                                     width=1, name=latent_label(int(k)) if key == "c" else f"phase {k}",
-                                     showlegend=False, hovertemplate=f"{labels[i - 1]}: {k} at step %{{x}}"),
-                              row=i, col=1)
-            fig.update_yaxes(showticklabels=False, title_text=labels[i - 1], title_font_size=9, row=i, col=1)
-fig.update_layout(height=26 * len(labels) + 80, bargap=0, title=f"{pick['name']}: c and the true phase along "
-                  "one expert episode of each train scenario and its transfer scenario")
+            labels.append(f"{p[role]['scenario']} {key}")
+            seqs.append(np.asarray(p[role][key], dtype=float))
+z = np.full((len(seqs), max(len(q) for q in seqs)), np.nan)
+for i, q in enumerate(seqs):
+    z[i, :len(q)] = np.where(q >= 0, q, np.nan)             # a step without a known phase is left blank
+n = int(np.nanmax(z)) + 1 if np.isfinite(z).any() else 1
+scale = [x for k in range(n) for x in ((k / n, latent_hex(k)), ((k + 1) / n, latent_hex(k)))]
+fig = go.Figure(go.Heatmap(z=z, y=labels, x=np.arange(z.shape[1]), zmin=-0.5, zmax=n - 0.5, colorscale=scale,
+                           showscale=False, xgap=0, ygap=1, hovertemplate="%{y}: %{z} at step %{x}<extra></extra>"))
+fig.update_yaxes(autorange="reversed", tickfont_size=9)
+fig.update_layout(height=22 * len(labels) + 110, xaxis_title="step of the expert episode",
+                  title=f"{pick['name']}: c and the true phase along one expert episode of each train scenario and "
+                        "its transfer scenario")
 st.plotly_chart(fig, width="stretch")
 st.caption("Each pair: the train scenario (demonstrated) and its transfer scenario (never demonstrated), which "
            "recombines the same sub-tasks. Colours of c are the posterior's sub-tasks; phase colours are the "
