@@ -490,7 +490,9 @@ def test_episode_length_is_every_environment_of_the_session(demo_dir, tmp_path):
 def test_config_json_files_written_before_options_were_removed_still_load():
     """tests/data/configs-2026-12-23.json: a PPO and a SAC config.json as the code of that morning wrote them
     (every field, the since-removed ones at their defaults). They load, build the same config the presets give
-    today, and a config that had set a removed option is refused by name (docs/findings.md, "Removed options")."""
+    today — but for the fields added since, which read as those sessions were trained (``vae_state_dropout`` 0; its
+    default is 0.9 since 2026-12-24) — and a config that had set a removed option is refused by name
+    (docs/findings.md, "Removed options")."""
     import json
     from pathlib import Path
 
@@ -499,10 +501,12 @@ def test_config_json_files_written_before_options_were_removed_still_load():
     saved = json.loads((Path(__file__).parent / "data" / "configs-2026-12-23.json").read_text())["configs"]
     for name, d in saved.items():
         assert set(REMOVED_FIELDS) - {"reward_inputs", "vae_stickiness"} <= set(d), name   # the file holds them
+        assert "vae_state_dropout" not in d, name
         cfg = TrainConfig.from_dict(d)
+        assert cfg.vae_state_dropout == 0.0 and preset("seairl").vae_state_dropout == 0.9
         algo, learner = name.split("-")
         want = preset(algo, suite=d["suite"], learner=learner, session=d["session"], sessions_dir=d["sessions_dir"],
-                      demos=d["demos"])
+                      demos=d["demos"], vae_state_dropout=0.0)
         assert dataclasses.asdict(cfg) == dataclasses.asdict(want), name
     d = dict(saved["eairl-sac"], sac_disc_window=5000)
     with pytest.raises(ConfigError, match="sac_disc_window"):
