@@ -10,13 +10,14 @@
 # In-training evaluations use the sessions' own positions; the final checkpoint is then evaluated on the transfer
 # evaluation positions (2,000,000 +, never used for a choice). Resumable: finished runs are kept.
 # STEPS is the budget of every run: choose it on tuning positions (5,000,000 +), not on these results.
-#   STEPS=40000 KS="1 5" ADAPT="gail eairl seairl" SCRATCH="bc gail seairl" \
+#   STEPS=40000 KS="1 5" ADAPT="gail digail eairl seairl" SCRATCH="bc gail seairl" \
 #       bash experiments/adapt_study.sh WORKDIR PHASE1
 set -euo pipefail
 cd "$(dirname "$0")/.."
 W=$1; PHASE1=$2
-STEPS=${STEPS:-40000}; KS=${KS:-1 5}; ADAPT=${ADAPT:-gail eairl seairl}; SCRATCH=${SCRATCH:-bc gail seairl}
+STEPS=${STEPS:-40000}; KS=${KS:-1 5}; ADAPT=${ADAPT:-gail digail eairl seairl}; SCRATCH=${SCRATCH:-bc gail seairl}
 SEEDS=${SEEDS:-0 1 2}; EPISODES=${EPISODES:-10}
+CURVE=(--eval-every ${EVAL_EVERY:-4} --eval-episodes ${EVAL_EPISODES:-3})   # in-training evaluations: the curves
 SCN=$(.venv/bin/python -c "from seairl.envs import get_suite; print(' '.join(get_suite('ml5').transfer_scenarios))")
 mkdir -p "$W/sessions"
 echo "STEPS=$STEPS KS=$KS ADAPT=$ADAPT SCRATCH=$SCRATCH SEEDS=$SEEDS PHASE1=$PHASE1" > "$W/recipe.txt"
@@ -32,7 +33,7 @@ for k in $KS; do
       if [ ! -f "$W/sessions/$name/status.json" ] || ! grep -q finished "$W/sessions/$name/status.json"; then
         rm -rf "$W/sessions/$name"
         .venv/bin/seairl train --algo $algo --suite ml5 --scenarios $SCN --steps $STEPS --seed $seed \
-            --demos "$W/demos-k$k.npz" --start-from "$PHASE1/$algo-s$seed" --sessions-dir "$W/sessions" \
+            "${CURVE[@]}" --demos "$W/demos-k$k.npz" --start-from "$PHASE1/$algo-s$seed" --sessions-dir "$W/sessions" \
             --session $name > "$W/sessions/$name.log" 2>&1
       fi
       finish "$W/sessions/$name"
@@ -43,7 +44,7 @@ for k in $KS; do
       if [ ! -f "$W/sessions/$name/status.json" ] || ! grep -q finished "$W/sessions/$name/status.json"; then
         rm -rf "$W/sessions/$name"
         .venv/bin/seairl train --algo $algo --suite ml5 --scenarios $SCN --steps $steps --seed $seed \
-            --demos "$W/demos-k$k.npz" --sessions-dir "$W/sessions" --session $name > "$W/sessions/$name.log" 2>&1
+            "${CURVE[@]}" --demos "$W/demos-k$k.npz" --sessions-dir "$W/sessions" --session $name > "$W/sessions/$name.log" 2>&1
       fi
       finish "$W/sessions/$name"
     done

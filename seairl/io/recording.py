@@ -286,14 +286,21 @@ def read_recording(path: Path):
     return list(rr.chunk.RrdReader(str(path)).stream().to_chunks())
 
 
-def recorded_rollouts(path: Path) -> tuple[dict[str, Workspace], dict[str, dict[int, tuple[int, int]]]]:
-    """What a recording holds of its rollouts: each scenario's workspace (as last logged; floor from its
-    floor plane) and, per scenario, ``{iteration: (first frame, last frame)}`` of each logged rollout."""
+def _chunks(path: Path) -> list:
+    """Every chunk of the recording at ``path``, in the order written (one read of the file)."""
     import rerun as rr
+    return list(rr.chunk.RrdReader(str(path)).stream().to_chunks())
+
+
+def recorded_rollouts(path: Path, chunks: list | None = None
+                      ) -> tuple[dict[str, Workspace], dict[str, dict[int, tuple[int, int]]]]:
+    """What a recording holds of its rollouts: each scenario's workspace (as last logged; floor from its
+    floor plane) and, per scenario, ``{iteration: (first frame, last frame)}`` of each logged rollout.
+    ``chunks``: the recording's chunks already read (:func:`_chunks`), instead of reading ``path``."""
     spaces, floors, frames = {}, {}, {}
-    for ch in rr.chunk.RrdReader(str(path)).stream().filter(content="/rollout/**"):
+    for ch in (_chunks(path) if chunks is None else chunks):
         parts = ch.entity_path.strip("/").split("/")
-        if len(parts) < 3:
+        if len(parts) < 3 or parts[0] != "rollout":
             continue
         scn, what = parts[1], parts[2]
         if what == "workspace" and ch.is_static:
@@ -315,13 +322,14 @@ def recorded_rollouts(path: Path) -> tuple[dict[str, Workspace], dict[str, dict[
     return ws, {s: dict(sorted(v.items())) for s, v in frames.items()}
 
 
-def rollout_blueprint(path: Path, scenario: str, iteration: int, only_scenario: bool = False):
+def rollout_blueprint(path: Path, scenario: str, iteration: int, only_scenario: bool = False,
+                      chunks: list | None = None):
     """The default blueprint of the recording at ``path`` opened at one rollout: ``scenario``'s tab, the
     ``frame`` timeline with the frames of its rollout at ``iteration`` selected (the recording holds every
     ``rerun_rollout_every``-th evaluation's: the one at or before ``iteration``, else the first after);
-    ``only_scenario``: that scenario's tab alone (and the training curves' tab).
-    Returns (blueprint, the rollout's iteration, (first frame, last frame))."""
-    ws, frames = recorded_rollouts(path)
+    ``only_scenario``: that scenario's tab alone (and the training curves' tab); ``chunks`` as in
+    :func:`recorded_rollouts`. Returns (blueprint, the rollout's iteration, (first frame, last frame))."""
+    ws, frames = recorded_rollouts(path, chunks)
     if scenario not in frames:
         have = ", ".join(frames) or "none"
         raise ValueError(f"the recording {path} has no rollout of scenario {scenario!r} (its scenarios: {have})")
@@ -333,14 +341,13 @@ def rollout_blueprint(path: Path, scenario: str, iteration: int, only_scenario: 
     return default_blueprint(ws, active=scenario, frames=frames[scenario][it]), it, frames[scenario][it]
 
 
-def rollout_chunks(path: Path, scenario: str, iteration: int):
+def rollout_chunks(path: Path, scenario: str, iteration: int, chunks: list | None = None):
     """The chunks of the recording at ``path`` that a view of one rollout reads: everything outside
     ``rollout/`` (the training curves, the annotation context), ``scenario``'s static scene, and its temporal
     chunks that hold ``iteration`` (one rollout; the recorder flushes each evaluation's rollout on its own,
-    so a chunk of another evaluation holds none of its rows)."""
-    import rerun as rr
+    so a chunk of another evaluation holds none of its rows). ``chunks`` as in :func:`recorded_rollouts`."""
     mine = f"/rollout/{scenario}/"
-    for ch in rr.chunk.RrdReader(str(path)).stream().to_chunks():
+    for ch in (_chunks(path) if chunks is None else chunks):
         p = ch.entity_path if ch.entity_path.endswith("/") else ch.entity_path + "/"
         if not p.startswith("/rollout/") or p == "/rollout/":
             yield ch
@@ -361,18 +368,20 @@ def serve_copy_at_rollout(path: Path, scenario: str, iteration: int, name: str) 
 
     import rerun as rr
 
-    bp, it, _ = rollout_blueprint(path, scenario, iteration, only_scenario=True)
+    reader = rr.chunk.RrdReader(str(path))
+    chunks = list(reader.stream().to_chunks())           # the file read once, for the blueprint and the copy
+    bp, it, _ = rollout_blueprint(path, scenario, iteration, only_scenario=True, chunks=chunks)
     bp.time_panel.play_state = "playing"      # (rerun.blueprint.components.PlayState / LoopMode values)
     bp.time_panel.loop_mode = "selection"
     folder = Path(tempfile.gettempdir()) / "seairl-rerun"
     folder.mkdir(exist_ok=True)
     safe = "".join(ch if ch.isalnum() or ch in "-_." else "_" for ch in name)
     out = folder / f"{safe}-it{it:06d}.rrd"
-    rec_ids = [e.recording_id for e in rr.chunk.RrdReader(str(path)).recordings()]
+    rec_ids = [e.recording_id for e in reader.recordings()]
     rec = rr.RecordingStream(APP_ID, recording_id=rec_ids[0] if rec_ids else safe)
     rec.save(str(out))
     # compacted (the rollout's ~900 per-frame chunks into ~140): the web viewer's cost is per chunk
-    rec.send_chunks(rr.chunk.LazyChunkStream.from_iter(rollout_chunks(path, scenario, it))
+    rec.send_chunks(rr.chunk.LazyChunkStream.from_iter(rollout_chunks(path, scenario, it, chunks))
                     .collect(optimize=rr.chunk.OptimizationProfile.LIVE))
     rec.send_blueprint(bp, make_active=True)            # the copy's only blueprint
     rec.flush()

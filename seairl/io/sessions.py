@@ -165,18 +165,26 @@ def _writer_alive(root: Path, pid) -> bool:
 _STATUS_INPUTS = ("config.json", "status.json", "evals.parquet", "metrics.parquet")
 
 
+def files_stamp(paths, relative_to: Path | None = None) -> tuple:
+    """(name, mtime, size) of each of ``paths`` that exists, sorted — a cheap key for a cache of what was read
+    from them: equal stamps, same files. Names are relative to ``relative_to`` where given. A file that
+    vanishes between listing and stat is left out."""
+    out = []
+    for p in map(Path, paths):
+        try:
+            s = p.stat()
+        except OSError:
+            continue
+        out.append((str(p.relative_to(relative_to) if relative_to is not None else p), s.st_mtime_ns, s.st_size))
+    return tuple(sorted(out))
+
+
 def status_stamp(root: Path) -> tuple:
     """What :func:`session_status` reads, cheaply (sizes and mtimes of its files, the newest checkpoint): equal
     stamps give the same status, so a reader may cache the status on ``(root, stamp)``. A session whose status
     says running gets the time too (to the second), so that its writer's death is seen."""
     root = Path(root)
-    out = []
-    for p in (root / n for n in _STATUS_INPUTS):
-        try:
-            s = p.stat()
-            out.append((s.st_mtime_ns, s.st_size))
-        except OSError:
-            out.append(None)
+    out = [files_stamp([root / n for n in _STATUS_INPUTS], root)]
     ck = list_checkpoints(root)
     if ck:
         try:

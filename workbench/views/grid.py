@@ -8,6 +8,7 @@ import streamlit as st
 from seairl.analysis.report import (ReportError, paired_start_end_table, read_grid, start_end_table, start_peak_end,
                                    table_i, table_ii)
 from seairl.core.config import ALL_ALGOS
+from seairl.io import sessions as S
 from workbench.common import sessions_dir
 
 st.title("Reproduction grid")
@@ -40,13 +41,8 @@ def _read(folder: str, stamp: tuple):
     return grid, df, start_peak_end(df)
 
 
-def _stamp(folder: Path) -> tuple:
-    files = [folder / "grid.json", *folder.glob("*/reproduce.json")]
-    return tuple(sorted((str(p), p.stat().st_mtime_ns) for p in files if p.exists()))
-
-
 try:
-    grid, df, spe_all = _read(str(folder), _stamp(folder))
+    grid, df, spe_all = _read(str(folder), S.files_stamp([folder / "grid.json", *folder.glob("*/reproduce.json")]))
 except ReportError as e:
     st.error(str(e))
     st.stop()

@@ -24,10 +24,7 @@ def _stamp(path: str) -> tuple:
     """What this page reads of a session (its ``transfer/`` results: names, sizes, mtimes); the caches below are
     keyed on it, so a page load reads only what changed."""
     d = Path(path) / "transfer"
-    if not d.is_dir():
-        return ()
-    files = [*d.glob("*.json"), *d.glob("*/evals.parquet"), *d.glob("*/run.json")]
-    return tuple(sorted((str(p.relative_to(d)), p.stat().st_mtime_ns, p.stat().st_size) for p in files))
+    return S.files_stamp([*d.glob("*.json"), *d.glob("*/evals.parquet"), *d.glob("*/run.json")], d)
 
 
 @st.cache_data(show_spinner=False, max_entries=512)
