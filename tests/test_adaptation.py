@@ -104,3 +104,74 @@ def test_a_resumed_adaptation_session_continues_from_its_own_checkpoint(phase1, 
     assert tr.iteration > 0                     # from its own checkpoint, not from the (deleted) earlier session
     tr.train()
     assert tr.env_steps >= 128
+
+
+
+@pytest.fixture(scope="module")
+def study(phase1, demo_dir, tmp_path_factory):
+    """A folder as ``experiments/adapt_study.sh`` leaves it (tiny): the phase-1 session with an environment-reward
+    oracle run named as the study names it and another oracle, a session adapted from it and one from scratch,
+    both on one demonstration of a transfer scenario, each with its final evaluation."""
+    import shutil
+
+    from seairl.training.evaluation import evaluate_session
+    from seairl.training.trainer import Trainer
+    from seairl.training.transfer import transfer
+    root, new = phase1
+    folder = tmp_path_factory.mktemp("study")
+    shutil.copytree(root, folder / "phase1", ignore=shutil.ignore_patterns("recording*.rrd"))
+    for name, start in (("adapt-seairl", str(root)), ("scratch-seairl", "")):
+        Trainer(tiny_config("seairl", "ml5", demo_dir, folder, session=name, scenarios=NEW, demos=str(new),
+                            start_from=start), progress=False).train()
+        evaluate_session(folder / name, episodes=1, seed=2_000_000, name="final")
+    ran = transfer(folder / "phase1", steps=64, eval_every=1, eval_episodes=1, progress=False, reward="env",
+                   name="oracle-adapt-1k")
+    transfer(folder / "phase1", steps=64, eval_every=1, eval_episodes=1, progress=False, reward="env",
+             name="oracle-other")              # another oracle (not the study's name): no row
+    return folder, new, ran
+
+
+def test_the_adaptation_reader_finds_adapted_and_scratch_rows_with_their_k_and_the_oracle(study):
+    """``seairl.analysis.adaptation``: a session on transfer scenarios is a row — adapted if it started from
+    another session, else from scratch — with k the demonstrations per scenario it learned from (its
+    demos.json); a phase-1 session's ``oracle-adapt*`` transfer run is the oracle; a train-scenario session is
+    no row. The table and the mean curves read the same rows."""
+    import json
+
+    import pandas as pd
+
+    from seairl.analysis.adaptation import adaptation_runs, adaptation_table, mean_curves
+    from seairl.io.sessions import read_demos
+    folder, new, ran = study
+    assert read_demos(folder / "adapt-seairl") == {"file": str(new), "episodes_per_scenario": {NEW[0]: 1},
+                                                   "transitions": read_demos(folder / "adapt-seairl")["transitions"]}
+    runs = adaptation_runs(folder)
+    assert sorted(runs["row"]) == ["adapted seairl", "from scratch seairl", "oracle"]
+    rows = runs.set_index("row")
+    assert rows.loc["adapted seairl", "k"] == 1 and rows.loc["from scratch seairl", "k"] == 1
+    assert rows.loc["oracle", "final"] == ran["final_success"] and pd.isna(rows.loc["oracle", "k"])
+    final = json.loads((folder / "adapt-seairl" / "eval" / "final.json").read_text())["mean_success_rate"]
+    assert rows.loc["adapted seairl", "final"] == final                 # the final evaluation's, not the curve's
+    assert rows.loc["adapted seairl", "curve"][0][0] == 0 and rows.loc["adapted seairl", "env_steps"] > 0
+    table = adaptation_table(runs)
+    assert list(table["row"]) == ["adapted seairl", "from scratch seairl", "oracle"]
+    assert set(mean_curves(runs)) == {(1, "adapted seairl"), (1, "from scratch seairl"), (None, "oracle")}
+
+
+def test_the_reward_transfer_page_shows_the_adaptation_curves_per_k(study):
+    """The Reward transfer page on an adaptation folder with no frozen-reward run: one chart per k with the
+    adapted, from-scratch and oracle curves, and the table of :func:`adaptation_table`."""
+    import json
+
+    from test_workbench import run_page
+
+    from seairl.analysis.adaptation import adaptation_runs, adaptation_table
+    folder, _, _ = study
+    at = run_page("transfer", folder)
+    assert any("Adaptation from k demonstrations" in h.value for h in at.subheader)
+    (fig,) = [json.loads(el.proto.spec) for el in at.get("plotly_chart")]
+    assert fig["layout"]["title"]["text"] == "k = 1"
+    names = {t["name"] for t in fig["data"] if t.get("showlegend", True) is not False}
+    assert names == {"adapted seairl (n=1)", "from scratch seairl (n=1)", "oracle (n=1)"}
+    want = adaptation_table(adaptation_runs(folder))
+    assert at.dataframe[0].value.to_dict("records") == want.to_dict("records")

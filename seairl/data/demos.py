@@ -320,6 +320,16 @@ def select_episodes(demos: Demos, chosen, **meta) -> Demos:
     return Demos(**arr, meta=out)
 
 
+def demos_summary(demos: Demos, path: str = "") -> dict:
+    """What a session learned from (its ``demos.json``): the file, the expert's episodes per scenario name
+    and the number of transitions."""
+    names = list(demos.meta.get("all_scenarios") or [])
+    per = {}
+    for k in np.unique(demos.scenario):
+        per[names[int(k)] if int(k) < len(names) else str(int(k))] = int(len(np.unique(demos.episode[demos.scenario == k])))
+    return {"file": str(path), "episodes_per_scenario": per, "transitions": int(len(demos.scenario))}
+
+
 def first_episodes(demos: Demos, per_scenario: int) -> Demos:
     """The first ``per_scenario`` episodes of each scenario (episode indices renumbered 0..)."""
     chosen = []

@@ -87,6 +87,18 @@ def read_resumes(root: Path) -> list[dict]:
         raise SessionError(f"{path} is not valid JSON ({e})") from e
 
 
+def read_demos(root: Path) -> dict | None:
+    """A session's ``demos.json`` (the file it learned from, the expert's episodes per scenario, transitions);
+    None for a session written before it existed."""
+    p = Path(root) / "demos.json"
+    try:
+        return json.loads(p.read_text())
+    except FileNotFoundError:
+        return None
+    except ValueError as e:
+        raise SessionError(f"{p}: not valid JSON ({e})") from None
+
+
 def read_config(root: Path):
     """The session's resolved :class:`TrainConfig` (newer schema versions are refused)."""
     from ..core.config import SCHEMA_VERSION, TrainConfig

@@ -21,6 +21,10 @@ class SessionWriter:
     def write_config(self, cfg_dict: dict) -> None:
         write_json(self.root / "config.json", cfg_dict)
 
+    def write_demos(self, summary: dict) -> None:
+        """``demos.json``: what the session learns from (:func:`seairl.data.demos.demos_summary`)."""
+        write_json(self.root / "demos.json", summary)
+
     def set_status(self, state: str, **extra) -> None:
         write_json(self.root / "status.json", {"state": state, "pid": os.getpid(),
                                                "heartbeat": time.time(), **extra})

@@ -45,7 +45,7 @@ import torch
 from ..core.adversarial import Discriminator, Empowerment, ExpertTransitions, TrainingDiverged, bc_weight, transitions
 from ..core import configure_torch
 from ..core.config import ConfigError, TrainConfig, check_range
-from ..data.demos import load_training_demos, suite_spaces
+from ..data.demos import demos_summary, load_training_demos, suite_spaces
 from ..envs import session_suite
 from ..core.models import Models
 from ..core.learners import make_learner
@@ -234,6 +234,7 @@ class Trainer:
             rec.open(fresh=not self._resumed, iteration=self.iteration)
             t_start = time.time() - self.wall_time
             if not self._resumed:
+                rec.writer.write_demos(demos_summary(self.demos, cfg.demos))     # what it learns from
                 self.pretrain()                                 # Alg. 1 line 2
                 ev = self.evaluate()                            # iteration 0: the initialised policy
                 row0 = {"iteration": 0, "env_step": 0, "wall_time": time.time() - t_start, **ev}

@@ -1,6 +1,6 @@
 """Reward transfer (ML5, issue 15): success on the transfer scenarios vs environment steps for every
-learned reward, the oracle and the zero-shot policies; the learned reward's correlation with the
-task; the swapping pattern of c (paper Fig. 7)."""
+learned reward, the oracle and the zero-shot policies; adaptation from k demonstrations of the transfer
+scenarios (issue 53); the learned reward's correlation with the task; the swapping pattern of c (paper Fig. 7)."""
 from pathlib import Path
 
 import numpy as np
@@ -37,13 +37,64 @@ def file_of(path: str, name: str, stamp: tuple):
     return S.transfer_file(Path(path), name)
 
 
+@st.cache_data(show_spinner=False, max_entries=16)
+def adaptation_of(folder: str, stamp: tuple) -> pd.DataFrame:
+    from seairl.analysis.adaptation import adaptation_runs
+    return adaptation_runs(Path(folder))
+
+
+def adaptation_stamp(folder: Path, paths: list[str]) -> tuple:
+    """What :func:`seairl.analysis.adaptation.adaptation_runs` reads of each session (the caches' key)."""
+    files = []
+    for p in map(Path, paths):
+        files += [p / "config.json", p / "demos.json", p / "evals.parquet", p / "status.json", *p.glob("eval/*.json"),
+                  *p.glob("transfer/oracle-adapt*/run.json")]
+    return S.files_stamp(files, folder)
+
+
+def show_adaptation(adapt: pd.DataFrame) -> None:
+    """Issue 53: success on the transfer scenarios vs environment steps per k — each phase-1 session adapted on
+    k demonstrations per scenario, the same presets from their own start on the same k, the oracle."""
+    from seairl.analysis.adaptation import adaptation_table, mean_curves
+    st.subheader("Adaptation from k demonstrations per transfer scenario")
+    curves = mean_curves(adapt)
+    ks = sorted({k for k, _ in curves if k is not None})
+    cols = st.columns(len(ks)) if ks else []
+    for col, k in zip(cols, ks):
+        fig = go.Figure()
+        for (kk, row), (x, m, sd) in sorted(curves.items(), key=lambda t: str(t[0])):
+            if kk not in (k, None):
+                continue
+            algo = "expert" if row == "oracle" else row.split()[-1]
+            n = int(((adapt["row"] == row) & ((adapt["k"] == k) if kk is not None else adapt["k"].isna())).sum())
+            traces = algo_curve(algo, x, m, sd if n > 1 else None, name=f"{row} (n={n})")
+            for t in traces:
+                t.line.dash = "dot" if row == "oracle" else ("dash" if row.startswith("from scratch") else None)
+            fig.add_traces(traces)
+        fig.update_layout(height=380, title=f"k = {k}", xaxis_title="environment steps",
+                          yaxis=dict(range=[0, 1.05], title="success, mean over the transfer scenarios"))
+        col.plotly_chart(fig, width="stretch")
+    st.dataframe(adaptation_table(adapt), hide_index=True)
+    st.caption("Solid: a phase-1 session's networks adapted (`seairl train --start-from`); dashed: the same preset "
+               "from its own start on the same k demonstrations (BC: its fit, no adversarial phase); dotted: the "
+               "environment's reward from the SEAIRL phase-1 start. Curves: the in-training evaluations; the table: "
+               "the start (iteration 0) and the final checkpoint on the sessions' `eval/start.json` / "
+               "`eval/final.json` where they have them (`experiments/adapt_study.sh`: the transfer evaluation "
+               "positions), mean ± std over seeds; wall time of each run's training.")
+
+
 stamps = {r["path"]: _stamp(r["path"]) for r in rows}
 runs = {r["name"]: runs_of(r["path"], stamps[r["path"]]) for r in rows}
 names = sorted({n for rs in runs.values() for n in rs if n != "zero-shot" and not n.startswith("oracle-")})
+adapt = adaptation_of(str(root), adaptation_stamp(Path(root), [r["path"] for r in rows]))
 if not names:
+    if len(adapt):
+        show_adaptation(adapt)
+        st.stop()
     st.info(f"None of the {len(rows)} ML5 sessions in `{root}/` has a transfer run yet. Run one with "
-            "`seairl transfer SESSION --controls` (a session's reward, the oracle and the zero-shot policies) "
-            "or `python experiments/transfer_grid.py GRID` (every reward of a grid, 3 seeds).")
+            "`seairl transfer SESSION --controls` (a session's reward, the oracle and the zero-shot policies), "
+            "`python experiments/transfer_grid.py GRID` (every reward of a grid, 3 seeds), or adapt a session to "
+            "the transfer scenarios with `seairl train --start-from SESSION` (`experiments/adapt_study.sh`).")
     st.stop()
 prefer = [n for n in names if n.startswith("study-")]
 name = st.selectbox("Transfer run", names, index=names.index(prefer[-1]) if prefer else 0,
@@ -104,6 +155,9 @@ st.caption("One multi-scenario policy per run, trained only on the frozen reward
            "The oracle learns from the environment's reward with the same learner, start and budget: where it "
            "fails, the budget is too small to tell anything about the learned rewards. Final = the last "
            "evaluation (no best-checkpoint picking).")
+
+if len(adapt):
+    show_adaptation(adapt)
 
 st.subheader("Does the learned reward rank behaviour like the task does?")
 

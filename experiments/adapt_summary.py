@@ -1,0 +1,63 @@
+"""The few-demonstration adaptation study's table and curves (issue 53), from ``experiments/adapt_study.sh``'s
+work folder and the phase-1 folder it started from.
+
+    python experiments/adapt_summary.py WORKDIR PHASE1 OUT     # docs/results/<OUT>.{json,md}
+
+Rows: each method's phase-1 session adapted on k demonstrations per transfer scenario (``adapt``), the same
+presets from their own start on the same k (``scratch``; BC has no adversarial phase, so its start is its end),
+and the oracle (the environment's reward, PPO, from the SEAIRL phase-1 start; k does not enter). Per row and
+seed: success of the start (iteration 0: for ``adapt`` the phase-1 policy on the new scenarios, zero-shot) and
+of the final checkpoint on the transfer evaluation positions (2,000,000 +, 10 episodes per scenario; never used
+for a choice), the run's wall time (whole command: pretraining, training, in-training evaluations) and the
+environment steps at which the in-training curve (3 episodes per scenario, the session's own positions; the
+oracle's on 2,000,000 +) first reaches 0.8.
+"""
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from _common import write_results  # noqa: E402
+
+REACH = 0.8
+
+
+def summary(work: Path, phase1: Path, out: Path) -> None:
+    from seairl.analysis.adaptation import adaptation_runs, adaptation_table
+    runs = pd.concat([adaptation_runs(work / "sessions"), adaptation_runs(phase1)], ignore_index=True)
+    recipe = (work / "recipe.txt").read_text().strip().splitlines() if (work / "recipe.txt").exists() else []
+    table = adaptation_table(runs, REACH)
+    res = {"what": "few-demonstration adaptation on ML5's five transfer scenarios: success of the start and of the "
+                   "final checkpoint on the transfer evaluation positions (2,000,000 +, 10 episodes per scenario), "
+                   f"environment steps to reach {REACH} on the in-training curve, wall time of each run's training "
+                   "(pretraining included)",
+           "date": time.strftime("%Y-%m-%d"), "recipe": recipe, "reach": REACH,
+           "table": table.to_dict("records"), "rows": json.loads(runs.to_json(orient="records"))}
+
+    def md(r, path):
+        cols = list(r["table"][0]) if r["table"] else []
+        lines = ["# Few-demonstration adaptation on ML5's transfer scenarios (issue 53)", "",
+                 f"{r['what']}. Written by `experiments/adapt_summary.py` on {r['date']} from "
+                 "`experiments/adapt_study.sh` (two runs at a time on 2 cores: wall times are under that load). "
+                 "Final checkpoint reported; mean ± std over seeds (n per row). Start: iteration 0 — for an adapted "
+                 "row the phase-1 policy on the new scenarios (zero-shot), for a from-scratch row its own "
+                 "pretraining's fit on the k demonstrations, for the oracle the SEAIRL phase-1 policy.", "",
+                 "Recipe: " + "; ".join(f"`{x}`" for x in r["recipe"]), "",
+                 "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
+        lines += ["| " + " | ".join(str(t[c]) for c in cols) + " |" for t in r["table"]]
+        lines += ["", f"Steps to {r['reach']}: the median, over the seeds that got there, of the first in-training "
+                  f"evaluation (3 episodes per scenario) at or above {r['reach']}; the start counts (0 steps)."]
+        path.write_text("\n".join(lines) + "\n")
+
+    write_results(res, out, md)
+
+
+if __name__ == "__main__":
+    if len(sys.argv) != 4:
+        raise SystemExit(__doc__)
+    summary(Path(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3]))
