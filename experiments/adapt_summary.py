@@ -1,7 +1,8 @@
 """The few-demonstration adaptation study's table and curves (issue 53), from ``experiments/adapt_study.sh``'s
 work folder and the phase-1 folder it started from.
 
-    python experiments/adapt_summary.py WORKDIR PHASE1 OUT     # docs/results/<OUT>.{json,md}
+    python experiments/adapt_summary.py WORKDIR PHASE1 OUT            # docs/results/<OUT>.{json,md}
+    python experiments/adapt_summary.py export WORKDIR PHASE1 DATA    # the committed copy (docs/results/data/…)
 
 Rows: each method's phase-1 session adapted on k demonstrations per transfer scenario (``adapt``), the same
 presets from their own start on the same k (``scratch``; BC has no adversarial phase, so its start is its end),
@@ -57,7 +58,45 @@ def summary(work: Path, phase1: Path, out: Path) -> None:
     write_results(res, out, md)
 
 
+KEEP = ("config.json", "demos.json", "status.json", "evals.parquet", "metrics.parquet")
+
+
+def export(work: Path, phase1: Path, data_dir: Path) -> None:
+    """The study's results files (no checkpoints, recordings or rollouts) in ``data_dir``, a folder the workbench
+    lists (its ``study.json``) and ``seairl report --adaptation`` reads: every adaptation session, and each SEAIRL
+    phase-1 session's oracle runs (as ``phase1-seairl-s<seed>``). Refuses a ``data_dir`` that exists."""
+    import shutil
+
+    from seairl.analysis.adaptation import ORACLE_PREFIX
+    from seairl.io.sessions import write_json
+    if data_dir.exists():
+        raise SystemExit(f"error: {data_dir} exists; move it away first (never replaced)")
+    tmp = data_dir.with_name(f".{data_dir.name}.export")
+    shutil.rmtree(tmp, ignore_errors=True)
+    srcs = [(d, d.name) for d in sorted((work / "sessions").iterdir()) if (d / "demos.json").is_file()]
+    srcs += [(d.resolve(), f"phase1-{d.name}") for d in sorted(phase1.glob("seairl-s*"))]
+    for src, name in srcs:
+        dst = tmp / name
+        dst.mkdir(parents=True)
+        for f in KEEP:
+            if (src / f).exists():
+                shutil.copy2(src / f, dst / f)
+        for f in [*src.glob("eval/*.json"), *src.glob(f"transfer/{ORACLE_PREFIX}*/run.json"),
+                  *src.glob(f"transfer/{ORACLE_PREFIX}*/evals.parquet")]:
+            (dst / f.relative_to(src)).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(f, dst / f.relative_to(src))
+    recipe = (work / "recipe.txt").read_text().strip().splitlines() if (work / "recipe.txt").exists() else []
+    write_json(tmp / "study.json", {"study": "few-demonstration adaptation (issue 53)", "date": time.strftime("%Y-%m-%d"),
+                                    "written_by": "experiments/adapt_study.sh + experiments/adapt_summary.py export",
+                                    "recipe": recipe, "sessions": len(srcs)})
+    tmp.rename(data_dir)
+    print(f"wrote {data_dir} ({len(srcs)} sessions)")
+
+
 if __name__ == "__main__":
-    if len(sys.argv) != 4:
+    if len(sys.argv) == 5 and sys.argv[1] == "export":
+        export(Path(sys.argv[2]), Path(sys.argv[3]), Path(sys.argv[4]))
+    elif len(sys.argv) == 4:
+        summary(Path(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3]))
+    else:
         raise SystemExit(__doc__)
-    summary(Path(sys.argv[1]), Path(sys.argv[2]), Path(sys.argv[3]))

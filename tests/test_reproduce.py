@@ -90,9 +90,24 @@ def test_smoke_grid_resume_retry_and_report(tmp_path, monkeypatch):
     assert again["runs"][-1]["skipped"] == 25 and again["runs"][-1]["ran"] == 0
     assert len(again["runs"]) == 3 and all("code_commit" in r for r in again["runs"])
 
+    # an adaptation session (issue 53) started from the grid's SEAIRL ML5 session, for the report's section
+    import dataclasses
+
+    from seairl.data.demos import collect_demos, save_demos
+    from seairl.io.sessions import read_config
+    from seairl.training.trainer import Trainer
+    save_demos(collect_demos("ml5", 1, progress=False, scenarios=("door-lock-v3",)), tmp_path / "new.npz")
+    cfg = dataclasses.replace(read_config(gdir / "seairl-ml5-s0"), scenarios=("door-lock-v3",),
+                              demos=str(tmp_path / "new.npz"), start_from=str(gdir / "seairl-ml5-s0"),
+                              session="adapt-seairl", sessions_dir=str(tmp_path / "adapt"))
+    Trainer(cfg, progress=False).train()
+
     from seairl.analysis.report import write_report
-    out = write_report(gdir, tmp_path / "docs" / "report.md", tmp_path / "docs" / "data", tsne_points=300)
+    out = write_report(gdir, tmp_path / "docs" / "report.md", tmp_path / "docs" / "data", tsne_points=300,
+                       adaptation=tmp_path / "adapt")
     text = out.read_text()
+    adapt = text.split("## Few-demonstration adaptation (ML5 transfer scenarios)")[1].split("\n## ")[0]
+    assert re.search(r"^\| 1 \| adapted seairl \| 1 \| [\d.]+ \| [\d.]+ \| ", adapt, re.M), adapt
     for table in ("## Table I", "## Table II"):
         section = text.split(table)[1].split("\n## ")[0]
         for algo in ("GAIL", "DIGAIL", "EAIRL", "SEAIRL", "BC"):
@@ -121,7 +136,7 @@ def test_smoke_grid_resume_retry_and_report(tmp_path, monkeypatch):
                 (algo, suite, floors)
     figs = re.findall(r"!\[[^]]*\]\((figures/[^)]+\.png)\)", text)
     names = {Path(f).stem for f in figs}
-    assert {"fig3_learning_curves", "fig4_success_per_scenario", "fig5_mt10_r", "fig5_mt10_f",
+    assert {"fig3_learning_curves", "fig4_success_per_scenario", "fig5_mt10_r", "fig5_mt10_f", "adaptation_curves",
             "fig6_seairl_mt10_c", "fig6_seairl_mt10_phase", "fig6_seairl_mt10_scenario"} <= names
     for f in figs:
         assert _png_not_blank(out.parent / f), f

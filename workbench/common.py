@@ -25,18 +25,22 @@ def _shown(path: Path) -> str:
 
 
 def results_folders() -> dict[str, str]:
-    """``{label: folder}`` of the committed results copies (``seairl report``'s docs/results/data/<grid>/)."""
+    """``{label: folder}`` of the committed results copies: ``seairl report``'s docs/results/data/<grid>/ (a
+    ``grid.json``) and the studies' (a ``study.json``, e.g. the adaptation study's)."""
     import json
     out = {}
     for d in sorted(RESULTS_DATA.iterdir()) if RESULTS_DATA.is_dir() else []:
+        n = sum(1 for x in d.iterdir() if (x / "config.json").is_file())
         try:
             g = json.loads((d / "grid.json").read_text())
+            date, what = (g.get("copied_from") or {}).get("date"), f"{g.get('budget', '?')} grid"
         except (OSError, ValueError):
-            continue
-        date = (g.get("copied_from") or {}).get("date")
-        n = sum(1 for x in d.iterdir() if (x / "config.json").is_file())
-        out[f"{d.name} — committed results ({g.get('budget', '?')} grid, {n} sessions"
-            f"{', ' + date if date else ''})"] = _shown(d)
+            try:
+                g = json.loads((d / "study.json").read_text())
+                date, what = g.get("date"), g.get("study", "study")
+            except (OSError, ValueError):
+                continue
+        out[f"{d.name} — committed results ({what}, {n} sessions{', ' + date if date else ''})"] = _shown(d)
     return out
 
 

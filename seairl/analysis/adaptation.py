@@ -129,3 +129,45 @@ def mean_curves(runs: pd.DataFrame) -> dict[tuple, tuple[np.ndarray, np.ndarray,
         vals = np.array([[c[s] for s in steps] for c in curves])
         out[(None if k == -1 else int(k), row)] = (np.array(steps), vals.mean(0), vals.std(0))
     return out
+
+
+def adaptation_figure(runs: pd.DataFrame):
+    """Success vs environment steps, one panel per k: each row's mean over seeds (± std band), the oracle in
+    every panel. The report's adaptation figure."""
+    from plotly.subplots import make_subplots
+
+    from .figures import algo_curve
+    curves = mean_curves(runs)
+    ks = sorted({k for k, _ in curves if k is not None})
+    fig = make_subplots(rows=1, cols=max(1, len(ks)), subplot_titles=[f"k = {k}" for k in ks], shared_yaxes=True)
+    for j, k in enumerate(ks, start=1):
+        for (kk, row), (x, m, sd) in sorted(curves.items(), key=lambda t: str(t[0])):
+            if kk not in (k, None):
+                continue
+            sel = (runs["row"] == row) & ((runs["k"] == k) if kk is not None else runs["k"].isna())
+            n = int(sel.sum())
+            for t in algo_curve("expert" if row == "oracle" else row.split()[-1], x, m, sd if n > 1 else None,
+                                name=f"{row} (n={n})", showlegend=j == 1):
+                t.line.dash = "dot" if row == "oracle" else ("dash" if row.startswith("from scratch") else None)
+                fig.add_trace(t, row=1, col=j)
+        fig.update_xaxes(title_text="environment steps", row=1, col=j)
+    fig.update_yaxes(range=[0, 1.05], title_text="success (transfer scenarios)", row=1, col=1)
+    fig.update_layout(template="plotly_white", height=420)
+    return fig
+
+
+def adaptation_markdown(runs: pd.DataFrame, reach: float = 0.8, level: int = 2) -> list[str]:
+    """The report's section on the adaptation rows of ``runs`` (:func:`adaptation_runs`); [] if there are none."""
+    if not len(runs):
+        return []
+    t = adaptation_table(runs, reach)
+    cols = list(t.columns)
+    return ["#" * level + " Few-demonstration adaptation (ML5 transfer scenarios)", "",
+            "Each phase-1 session adapted to the transfer scenarios from k expert demonstrations per scenario "
+            "(`seairl train --start-from`: its networks, normaliser and σ; Q frozen), the same presets from their "
+            "own start on the same k, and the environment's reward from the SEAIRL phase-1 start (the oracle). "
+            "start = iteration 0 (adapted: the phase-1 policy, zero-shot); final = the last checkpoint; mean ± std "
+            f"over seeds; steps to {reach}: the median first in-training evaluation at or above it, over the seeds "
+            "that reached it.", "",
+            "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols),
+            *["| " + " | ".join(str(v) for v in r) + " |" for r in t.itertuples(index=False)]]

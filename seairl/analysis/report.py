@@ -461,9 +461,10 @@ def _copy_results(grid_dir: Path, data_dir: Path) -> None:
 
 # ---------------------------------------------------------------------------- the report
 def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None = None,
-                 tsne_points: int = 1500) -> Path:
+                 tsne_points: int = 1500, adaptation: Path | None = None) -> Path:
     """Write the Markdown report (+ figures/) and export the results files to ``data_dir``
-    (default: docs/results/data/<budget>/)."""
+    (default: docs/results/data/<budget>/); ``adaptation``: a folder of adaptation sessions
+    (:mod:`seairl.analysis.adaptation`) whose table and curves become a section."""
     grid, df = read_grid(Path(grid_dir))
     budget = grid.get("budget", "unknown")
     learner = grid.get("learner", "ppo")
@@ -549,6 +550,16 @@ def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None 
         res = summarise_study(Path(grid_dir), name, st["algos"], st["seeds"], st["oracle_from"], **info,
                               machine=f"{m.get('cpu', '?')}, {m.get('cores', '?')} cores")
         md += study_markdown(res, level=2) + [""]
+
+    if adaptation is not None:
+        from .adaptation import adaptation_figure, adaptation_markdown, adaptation_runs
+        runs = adaptation_runs(Path(adaptation))
+        md += adaptation_markdown(runs) + [""]
+        if len(runs):
+            md.append(f"From `{adaptation}`.\n")
+            add_fig(adaptation_figure(runs), "adaptation_curves", 1400, 420, "Adaptation curves")
+        else:
+            md += [f"*(no adaptation sessions in `{adaptation}`)*", ""]
 
     md += ["## Start, peak and end of the adversarial phase", "",
            "From each session's in-training evaluations on its train scenarios (same positions every "

@@ -614,7 +614,8 @@ def reproduce(budget: Literal["smoke", "small", "full"] = "small",
                          + "; ".join(f"{f['session']}: {f['error']}" for f in grid["failures"]))
 
 
-def report(grid: tyro.conf.Positional[Path], out: Path | None = None, data_dir: Path | None = None) -> None:
+def report(grid: tyro.conf.Positional[Path], out: Path | None = None, data_dir: Path | None = None,
+           adaptation: Path | None = None) -> None:
     """Write the results report of a reproduction grid: Markdown with Tables I-II beside the
     paper's numbers, Figs. 3-6 as PNGs, and the posterior's agreement with the true phases.
 
@@ -623,10 +624,14 @@ def report(grid: tyro.conf.Positional[Path], out: Path | None = None, data_dir: 
         out: the Markdown file (default: docs/results/<budget>/report.md); figures go beside it.
         data_dir: where the grid's results files are copied (metrics, evaluations, final analysis; no
             checkpoints), so the report can be rebuilt from them (default: docs/results/data/<budget>/).
+        adaptation: a folder of few-demonstration adaptation sessions (experiments/adapt_study.sh's, or its
+            committed copy docs/results/data/ml5-adapt/): adds its table and curves as a section.
     """
     from seairl.analysis.report import write_report
 
-    path = write_report(grid, out, data_dir)
+    if adaptation is not None and not Path(adaptation).is_dir():
+        raise SystemExit(f"error: --adaptation {adaptation}: no such folder")
+    path = write_report(grid, out, data_dir, adaptation=adaptation)
     print(f"wrote {path}")
 
 
