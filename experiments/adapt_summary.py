@@ -9,9 +9,10 @@ presets from their own start on the same k (``scratch``; BC has no adversarial p
 and the oracle (the environment's reward, PPO, from the SEAIRL phase-1 start; k does not enter). Per row and
 seed: success of the start (iteration 0: for ``adapt`` the phase-1 policy on the new scenarios, zero-shot) and
 of the final checkpoint on the transfer evaluation positions (2,000,000 +, 10 episodes per scenario; never used
-for a choice), the run's wall time (whole command: pretraining, training, in-training evaluations) and the
-environment steps at which the in-training curve (3 episodes per scenario, the session's own positions; the
-oracle's on 2,000,000 +) first reaches 0.8.
+for a choice), the run's training wall time (pretraining and in-training evaluations included, the final
+evaluations not; the whole command's is in WORKDIR/seconds.txt) and the environment steps at which the
+in-training curve (3 episodes per scenario, the session's own positions; the oracle's on 2,000,000 +) first
+reaches 0.8.
 """
 from __future__ import annotations
 
@@ -29,7 +30,7 @@ REACH = 0.8
 
 
 def summary(work: Path, phase1: Path, out: Path) -> None:
-    from seairl.analysis.adaptation import adaptation_runs, adaptation_table
+    from seairl.analysis.adaptation import adaptation_markdown, adaptation_runs, adaptation_table
     runs = pd.concat([adaptation_runs(work / "sessions"), adaptation_runs(phase1)], ignore_index=True)
     recipe = (work / "recipe.txt").read_text().strip().splitlines() if (work / "recipe.txt").exists() else []
     table = adaptation_table(runs, REACH)
@@ -41,18 +42,13 @@ def summary(work: Path, phase1: Path, out: Path) -> None:
            "table": table.to_dict("records"), "rows": json.loads(runs.to_json(orient="records"))}
 
     def md(r, path):
-        cols = list(r["table"][0]) if r["table"] else []
         lines = ["# Few-demonstration adaptation on ML5's transfer scenarios (issue 53)", "",
                  f"{r['what']}. Written by `experiments/adapt_summary.py` on {r['date']} from "
-                 "`experiments/adapt_study.sh` (two runs at a time on 2 cores: wall times are under that load). "
-                 "Final checkpoint reported; mean ± std over seeds (n per row). Start: iteration 0 — for an adapted "
-                 "row the phase-1 policy on the new scenarios (zero-shot), for a from-scratch row its own "
-                 "pretraining's fit on the k demonstrations, for the oracle the SEAIRL phase-1 policy.", "",
+                 "`experiments/adapt_study.sh` (two runs at a time on 2 cores: wall times are under that load).", "",
                  "Recipe: " + "; ".join(f"`{x}`" for x in r["recipe"]), "",
-                 "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-        lines += ["| " + " | ".join(str(t[c]) for c in cols) + " |" for t in r["table"]]
-        lines += ["", f"Steps to {r['reach']}: the median, over the seeds that got there, of the first in-training "
-                  f"evaluation (3 episodes per scenario) at or above {r['reach']}; the start counts (0 steps)."]
+                 *adaptation_markdown(runs, REACH, level=2)[2:], "",
+                 f"Steps to {r['reach']}: in-training evaluations (3 episodes per scenario; the oracle's on the "
+                 "transfer evaluation positions, the sessions' on their own); the start counts (0 steps)."]
         path.write_text("\n".join(lines) + "\n")
 
     write_results(res, out, md)

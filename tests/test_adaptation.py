@@ -141,7 +141,7 @@ def test_the_adaptation_reader_finds_adapted_and_scratch_rows_with_their_k_and_t
     import pandas as pd
 
     from seairl.analysis.adaptation import adaptation_runs, adaptation_table, mean_curves
-    from seairl.io.sessions import read_demos
+    from seairl.io.sessions import SessionError, read_demos
     folder, new, ran = study
     assert read_demos(folder / "adapt-seairl") == {"file": str(new), "episodes_per_scenario": {NEW[0]: 1},
                                                    "transitions": read_demos(folder / "adapt-seairl")["transitions"]}
@@ -155,7 +155,26 @@ def test_the_adaptation_reader_finds_adapted_and_scratch_rows_with_their_k_and_t
     assert rows.loc["adapted seairl", "curve"][0][0] == 0 and rows.loc["adapted seairl", "env_steps"] > 0
     table = adaptation_table(runs)
     assert list(table["row"]) == ["adapted seairl", "from scratch seairl", "oracle"]
+    with pytest.raises(SessionError, match="no such folder"):
+        adaptation_runs(folder / "nowhere")
     assert set(mean_curves(runs)) == {(1, "adapted seairl"), (1, "from scratch seairl"), (None, "oracle")}
+
+
+def test_a_session_the_reader_cannot_read_is_left_out_not_fatal(study, tmp_path):
+    """A broken demos.json, status.json or evals table in one session of the folder leaves that session out
+    of the rows; the rest are read."""
+    import shutil
+
+    from seairl.analysis.adaptation import adaptation_runs
+    folder, _, _ = study
+    copy = tmp_path / "copy"
+    shutil.copytree(folder, copy)
+    for name, f in (("adapt-seairl", "demos.json"), ("scratch-seairl", "status.json")):
+        (copy / name / f).write_text("{not json")
+    assert sorted(adaptation_runs(copy)["row"]) == ["oracle"]
+    shutil.copytree(folder / "adapt-seairl", copy / "adapt-again")
+    (copy / "adapt-again" / "evals.parquet").write_bytes(b"not parquet")
+    assert sorted(adaptation_runs(copy)["row"]) == ["oracle"]
 
 
 def test_the_reward_transfer_page_shows_the_adaptation_curves_per_k(study):

@@ -30,7 +30,8 @@ def results_folders() -> dict[str, str]:
     import json
     out = {}
     for d in sorted(RESULTS_DATA.iterdir()) if RESULTS_DATA.is_dir() else []:
-        n = sum(1 for x in d.iterdir() if (x / "config.json").is_file())
+        if not d.is_dir():
+            continue
         try:
             g = json.loads((d / "grid.json").read_text())
             date, what = (g.get("copied_from") or {}).get("date"), f"{g.get('budget', '?')} grid"
@@ -40,6 +41,7 @@ def results_folders() -> dict[str, str]:
                 date, what = g.get("date"), g.get("study", "study")
             except (OSError, ValueError):
                 continue
+        n = sum(1 for x in d.iterdir() if (x / "config.json").is_file())
         out[f"{d.name} — committed results ({what}, {n} sessions{', ' + date if date else ''})"] = _shown(d)
     return out
 

@@ -24,7 +24,16 @@ from ..io import sessions as S
 ORACLE_PREFIX = "oracle-adapt"
 ROW_ORDER = ("adapted gail", "adapted digail", "adapted eairl", "adapted seairl",
              "from scratch bc", "from scratch gail", "from scratch digail", "from scratch eairl",
-             "from scratch seairl", "oracle")
+             "from scratch seairl")
+_BAD = (S.SessionError, OSError, ValueError, KeyError, TypeError, AttributeError)
+
+
+def adaptation_inputs(root: Path) -> list[Path]:
+    """The files of session ``root`` that :func:`adaptation_runs` reads (a cache of it is keyed on them)."""
+    root = Path(root)
+    return [root / n for n in ("config.json", "demos.json", "status.json", "evals.parquet", "metrics.parquet")] + \
+        [*root.glob("eval/*.json"), *root.glob(f"transfer/{ORACLE_PREFIX}*/run.json"),
+         *root.glob(f"transfer/{ORACLE_PREFIX}*/evals.parquet")]
 
 
 def _curve(evals: pd.DataFrame | None) -> list[tuple[int, float]]:
@@ -37,55 +46,82 @@ def _curve(evals: pd.DataFrame | None) -> list[tuple[int, float]]:
 
 def _eval_success(root: Path, name: str):
     p = root / "eval" / f"{name}.json"
-    try:
-        return float(json.loads(p.read_text())["mean_success_rate"])
-    except (OSError, ValueError, KeyError):
+    return float(json.loads(p.read_text())["mean_success_rate"]) if p.is_file() else None
+
+
+def _finished(root: Path) -> dict | None:
+    """The status.json of a finished session, else None."""
+    p = root / "status.json"
+    st = json.loads(p.read_text()) if p.is_file() else {}
+    return st if isinstance(st, dict) and st.get("state") == "finished" else None
+
+
+def _oracles(root: Path, seed: int) -> list[dict]:
+    rows = []
+    for name, run in S.transfer_runs(root).items():
+        info = run["run"] or {}
+        if name.startswith(ORACLE_PREFIX) and info.get("reward") == "env":
+            rows.append(dict(row="oracle", name=name, algo="env", k=None, seed=int(info.get("session_seed", seed)),
+                             session=f"{root.name}/transfer/{name}", start=info.get("initial_success"),
+                             final=info.get("final_success"), env_steps=int(info.get("env_steps") or 0),
+                             wall_s=info.get("wall_time_s"), curve=_curve(run["evals"])))
+    return rows
+
+
+def _adapted(root: Path, cfg) -> dict | None:
+    transfer = set(get_suite("ml5").transfer_scenarios)
+    if not cfg.scenarios or not set(cfg.scenarios) <= transfer:
         return None
+    demos = S.read_demos(root)
+    per = demos.get("episodes_per_scenario") if isinstance(demos, dict) else None
+    status = _finished(root)
+    if not per or status is None:           # k unknown (written before demos.json), or not finished
+        return None
+    curve = _curve(S.read_table(root, "evals"))
+    metrics = S.read_table(root, "metrics")
+    final, start = _eval_success(root, "final"), _eval_success(root, "start")
+    return dict(row=f"{'adapted' if cfg.start_from else 'from scratch'} {cfg.algo}", name=root.name, algo=cfg.algo,
+                k=int(min(per.values())), seed=int(cfg.seed), session=root.name,
+                start=start if start is not None else (curve[0][1] if curve else None),
+                final=final if final is not None else (curve[-1][1] if curve else None),
+                env_steps=int(status.get("env_steps") or 0),
+                wall_s=float(metrics["wall_time"].iloc[-1]) if metrics is not None and len(metrics) else None,
+                curve=curve)
 
 
 def adaptation_runs(folder: Path) -> pd.DataFrame:
-    """One row per adaptation session and oracle run of ``folder``: ``row`` (e.g. "adapted seairl",
-    "from scratch bc", "oracle"), ``algo``, ``k`` (None for the oracle), ``seed``, ``session``, ``start`` and
-    ``final`` success, ``env_steps``, ``wall_s`` (training's wall time) and ``curve`` (list of (env steps,
-    success)). Empty (with those columns) where the folder has none."""
-    rows = []
+    """One row per finished adaptation session and oracle run of ``folder``: ``row`` ("adapted seairl",
+    "from scratch bc", "oracle" — "oracle <name>" where the folder holds oracle runs of several names, e.g. two
+    budgets), ``algo``, ``k`` (NaN for the oracle), ``seed``, ``session``, ``start`` and ``final`` success,
+    ``env_steps``, ``wall_s`` (training's wall time, pretraining included) and ``curve`` (list of (env steps,
+    success)). Sessions that cannot be read are left out. Empty (with those columns) where the folder has none;
+    a :class:`~seairl.io.sessions.SessionError` if ``folder`` is not a folder."""
     folder = Path(folder)
-    for root in sorted(p for p in folder.iterdir() if (p / "config.json").is_file()) if folder.is_dir() else []:
+    if not folder.is_dir():
+        raise S.SessionError(f"{folder}: no such folder")
+    rows = []
+    for root in sorted(p for p in folder.iterdir() if (p / "config.json").is_file()):
         try:
             cfg = S.read_config(root)
-        except (S.SessionError, ValueError):
+            if cfg.suite != "ml5":
+                continue
+            rows += _oracles(root, cfg.seed)
+            row = _adapted(root, cfg)
+        except _BAD:
             continue
-        if cfg.suite != "ml5":
-            continue
-        evals = S.read_table(root, "evals")
-        for name, run in S.transfer_runs(root).items():
-            info = run["run"] or {}
-            if name.startswith(ORACLE_PREFIX) and info.get("reward") == "env":
-                curve = _curve(run["evals"])
-                rows.append(dict(row="oracle", algo="env", k=None, seed=int(info.get("session_seed", cfg.seed)),
-                                 session=f"{root.name}/transfer/{name}", start=info.get("initial_success"),
-                                 final=info.get("final_success"), env_steps=int(info.get("env_steps", 0)),
-                                 wall_s=info.get("wall_time_s"), curve=curve))
-        transfer = set(get_suite("ml5").transfer_scenarios)
-        if not cfg.scenarios or not set(cfg.scenarios) <= transfer:
-            continue
-        demos = S.read_demos(root)
-        if not demos or not demos.get("episodes_per_scenario"):
-            continue
-        curve = _curve(evals)
-        metrics = S.read_table(root, "metrics")
-        final = _eval_success(root, "final")
-        start = _eval_success(root, "start")
-        status = S.session_status(root)
-        rows.append(dict(row=f"{'adapted' if cfg.start_from else 'from scratch'} {cfg.algo}", algo=cfg.algo,
-                         k=int(min(demos["episodes_per_scenario"].values())), seed=int(cfg.seed), session=root.name,
-                         start=start if start is not None else (curve[0][1] if curve else None),
-                         final=final if final is not None else (curve[-1][1] if curve else None),
-                         env_steps=int(status.get("env_steps") or 0),
-                         wall_s=float(metrics["wall_time"].iloc[-1]) if metrics is not None and len(metrics) else None,
-                         curve=curve))
-    cols = ["row", "algo", "k", "seed", "session", "start", "final", "env_steps", "wall_s", "curve"]
+        if row is not None:
+            rows.append(row)
+    names = {r["name"] for r in rows if r["row"] == "oracle"}
+    if len(names) > 1:
+        for r in rows:
+            if r["row"] == "oracle":
+                r["row"] = f"oracle {r['name']}"
+    cols = ["row", "name", "algo", "k", "seed", "session", "start", "final", "env_steps", "wall_s", "curve"]
     return pd.DataFrame(rows, columns=cols)
+
+
+def _order(row: str) -> tuple:
+    return (row.startswith("oracle"), ROW_ORDER.index(row) if row in ROW_ORDER else len(ROW_ORDER), row)
 
 
 def steps_to_reach(curve, level: float):
@@ -94,10 +130,13 @@ def steps_to_reach(curve, level: float):
 
 
 def _pm(xs, fmt=".2f") -> str:
-    xs = [float(x) for x in xs if x is not None and not (isinstance(x, float) and np.isnan(x))]
-    if not xs:
+    """mean ± std (ddof 0) of the values that are known; "(m of n)" after it where some are not."""
+    xs = list(xs)
+    known = [float(x) for x in xs if x is not None and not (isinstance(x, float) and np.isnan(x))]
+    if not known:
         return "—"
-    return f"{np.mean(xs):{fmt}} ± {np.std(xs):.2f}" if len(xs) > 1 else f"{xs[0]:{fmt}}"
+    out = f"{np.mean(known):{fmt}} ± {np.std(known):.2f}" if len(known) > 1 else f"{known[0]:{fmt}}"
+    return out if len(known) == len(xs) else f"{out} ({len(known)} of {len(xs)})"
 
 
 def adaptation_table(runs: pd.DataFrame, reach: float = 0.8) -> pd.DataFrame:
@@ -107,7 +146,7 @@ def adaptation_table(runs: pd.DataFrame, reach: float = 0.8) -> pd.DataFrame:
     ks = sorted({int(k) for k in runs["k"].dropna()}) if len(runs) else []
     for k in ks + [None]:
         sel = runs[runs["k"].isna()] if k is None else runs[runs["k"] == k]
-        for row in sorted(set(sel["row"]), key=lambda r: ROW_ORDER.index(r) if r in ROW_ORDER else len(ROW_ORDER)):
+        for row in sorted(set(sel["row"]), key=_order):
             xs = sel[sel["row"] == row]
             reached = [s for s in (steps_to_reach(c, reach) for c in xs["curve"]) if s is not None]
             out.append({"k": "—" if k is None else str(k), "row": row, "n": len(xs), "start": _pm(xs["start"]),
@@ -118,38 +157,54 @@ def adaptation_table(runs: pd.DataFrame, reach: float = 0.8) -> pd.DataFrame:
     return pd.DataFrame(out)
 
 
-def mean_curves(runs: pd.DataFrame) -> dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray]]:
-    """``{(k, row): (env steps, mean success, std)}`` over the seeds of each row, on the steps every seed has."""
+def mean_curves(runs: pd.DataFrame) -> dict[tuple, tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]]:
+    """``{(k, row): (env steps, mean success, std, seeds)}``: at every step any seed of the row was evaluated
+    at, the mean and std over the seeds evaluated there (and how many were)."""
     out = {}
     for (k, row), xs in runs.groupby([runs["k"].fillna(-1), "row"]):
         curves = [dict(c) for c in xs["curve"] if c]
         if not curves:
             continue
-        steps = sorted(set.intersection(*(set(c) for c in curves)))
-        vals = np.array([[c[s] for s in steps] for c in curves])
-        out[(None if k == -1 else int(k), row)] = (np.array(steps), vals.mean(0), vals.std(0))
+        steps = sorted(set().union(*curves))
+        vals = [[c[s] for c in curves if s in c] for s in steps]
+        out[(None if k == -1 else int(k), row)] = (np.array(steps), np.array([np.mean(v) for v in vals]),
+                                                   np.array([np.std(v) for v in vals]),
+                                                   np.array([len(v) for v in vals]))
     return out
 
 
-def adaptation_figure(runs: pd.DataFrame):
-    """Success vs environment steps, one panel per k: each row's mean over seeds (± std band), the oracle in
-    every panel. The report's adaptation figure."""
-    from plotly.subplots import make_subplots
-
+def adaptation_traces(runs: pd.DataFrame, k: int, showlegend: bool = True) -> list:
+    """The curves of one k's panel: each row of that k (solid: adapted; dashed: from scratch) and the oracle
+    (dotted), mean over seeds with a ± std band where there are several."""
     from .figures import algo_curve
-    curves = mean_curves(runs)
-    ks = sorted({k for k, _ in curves if k is not None})
-    fig = make_subplots(rows=1, cols=max(1, len(ks)), subplot_titles=[f"k = {k}" for k in ks], shared_yaxes=True)
+    out = []
+    for (kk, row), (x, m, sd, n) in sorted(mean_curves(runs).items(), key=lambda t: _order(t[0][1])):
+        if kk not in (k, None):
+            continue
+        seeds = int(n.max())
+        for t in algo_curve("expert" if kk is None else row.split()[-1], x, m, sd if seeds > 1 else None,
+                            name=f"{row} (n={seeds})", showlegend=showlegend):
+            t.line.dash = "dot" if kk is None else ("dash" if row.startswith("from scratch") else None)
+            out.append(t)
+    return out
+
+
+def adaptation_ks(runs: pd.DataFrame) -> list[int]:
+    """The k of the folder's adaptation rows, ascending."""
+    return sorted({int(k) for k in runs["k"].dropna()}) if len(runs) else []
+
+
+def adaptation_figure(runs: pd.DataFrame):
+    """Success vs environment steps, one panel per k (:func:`adaptation_traces`), or None without adaptation
+    rows. The report's adaptation figure."""
+    from plotly.subplots import make_subplots
+    ks = adaptation_ks(runs)
+    if not ks:
+        return None
+    fig = make_subplots(rows=1, cols=len(ks), subplot_titles=[f"k = {k}" for k in ks], shared_yaxes=True)
     for j, k in enumerate(ks, start=1):
-        for (kk, row), (x, m, sd) in sorted(curves.items(), key=lambda t: str(t[0])):
-            if kk not in (k, None):
-                continue
-            sel = (runs["row"] == row) & ((runs["k"] == k) if kk is not None else runs["k"].isna())
-            n = int(sel.sum())
-            for t in algo_curve("expert" if row == "oracle" else row.split()[-1], x, m, sd if n > 1 else None,
-                                name=f"{row} (n={n})", showlegend=j == 1):
-                t.line.dash = "dot" if row == "oracle" else ("dash" if row.startswith("from scratch") else None)
-                fig.add_trace(t, row=1, col=j)
+        for t in adaptation_traces(runs, k, showlegend=j == 1):
+            fig.add_trace(t, row=1, col=j)
         fig.update_xaxes(title_text="environment steps", row=1, col=j)
     fig.update_yaxes(range=[0, 1.05], title_text="success (transfer scenarios)", row=1, col=1)
     fig.update_layout(template="plotly_white", height=420)
@@ -166,7 +221,8 @@ def adaptation_markdown(runs: pd.DataFrame, reach: float = 0.8, level: int = 2) 
             "Each phase-1 session adapted to the transfer scenarios from k expert demonstrations per scenario "
             "(`seairl train --start-from`: its networks, normaliser and σ; Q frozen), the same presets from their "
             "own start on the same k, and the environment's reward from the SEAIRL phase-1 start (the oracle). "
-            "start = iteration 0 (adapted: the phase-1 policy, zero-shot); final = the last checkpoint; mean ± std "
+            "start = iteration 0 (adapted: the phase-1 policy, zero-shot); final = the last checkpoint (its "
+            "`eval/final.json` where the session has one, else its last in-training evaluation); mean ± std "
             f"over seeds; steps to {reach}: the median first in-training evaluation at or above it, over the seeds "
             "that reached it.", "",
             "| " + " | ".join(cols) + " |", "|" + "---|" * len(cols),

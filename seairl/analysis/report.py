@@ -465,6 +465,8 @@ def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None 
     """Write the Markdown report (+ figures/) and export the results files to ``data_dir``
     (default: docs/results/data/<budget>/); ``adaptation``: a folder of adaptation sessions
     (:mod:`seairl.analysis.adaptation`) whose table and curves become a section."""
+    if adaptation is not None and not Path(adaptation).is_dir():
+        raise ReportError(f"adaptation folder {adaptation}: no such folder")
     grid, df = read_grid(Path(grid_dir))
     budget = grid.get("budget", "unknown")
     learner = grid.get("learner", "ppo")
@@ -557,7 +559,9 @@ def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None 
         md += adaptation_markdown(runs) + [""]
         if len(runs):
             md.append(f"From `{adaptation}`.\n")
-            add_fig(adaptation_figure(runs), "adaptation_curves", 1400, 420, "Adaptation curves")
+            fig = adaptation_figure(runs)
+            if fig is not None:
+                add_fig(fig, "adaptation_curves", 1400, 420, "Adaptation curves")
         else:
             md += [f"*(no adaptation sessions in `{adaptation}`)*", ""]
 

@@ -280,14 +280,9 @@ def _latent_of_key(k: str):
     return int(m.group(1)) if m else None
 
 
-def read_recording(path: Path):
-    """Chunks of an ``.rrd`` file (rerun's own reader), for tests and tools."""
-    import rerun as rr
-    return list(rr.chunk.RrdReader(str(path)).stream().to_chunks())
-
-
-def _chunks(path: Path) -> list:
-    """Every chunk of the recording at ``path``, in the order written (one read of the file)."""
+def read_recording(path: Path) -> list:
+    """Every chunk of the ``.rrd`` file at ``path`` in the order written (rerun's own reader; the whole
+    recording in memory, a few tens of MB for a long session)."""
     import rerun as rr
     return list(rr.chunk.RrdReader(str(path)).stream().to_chunks())
 
@@ -296,9 +291,9 @@ def recorded_rollouts(path: Path, chunks: list | None = None
                       ) -> tuple[dict[str, Workspace], dict[str, dict[int, tuple[int, int]]]]:
     """What a recording holds of its rollouts: each scenario's workspace (as last logged; floor from its
     floor plane) and, per scenario, ``{iteration: (first frame, last frame)}`` of each logged rollout.
-    ``chunks``: the recording's chunks already read (:func:`_chunks`), instead of reading ``path``."""
+    ``chunks``: the recording's chunks already read (:func:`read_recording`), instead of reading ``path``."""
     spaces, floors, frames = {}, {}, {}
-    for ch in (_chunks(path) if chunks is None else chunks):
+    for ch in (read_recording(path) if chunks is None else chunks):
         parts = ch.entity_path.strip("/").split("/")
         if len(parts) < 3 or parts[0] != "rollout":
             continue
@@ -347,7 +342,7 @@ def rollout_chunks(path: Path, scenario: str, iteration: int, chunks: list | Non
     chunks that hold ``iteration`` (one rollout; the recorder flushes each evaluation's rollout on its own,
     so a chunk of another evaluation holds none of its rows). ``chunks`` as in :func:`recorded_rollouts`."""
     mine = f"/rollout/{scenario}/"
-    for ch in (_chunks(path) if chunks is None else chunks):
+    for ch in (read_recording(path) if chunks is None else chunks):
         p = ch.entity_path if ch.entity_path.endswith("/") else ch.entity_path + "/"
         if not p.startswith("/rollout/") or p == "/rollout/":
             yield ch
@@ -369,7 +364,7 @@ def serve_copy_at_rollout(path: Path, scenario: str, iteration: int, name: str) 
     import rerun as rr
 
     reader = rr.chunk.RrdReader(str(path))
-    chunks = list(reader.stream().to_chunks())           # the file read once, for the blueprint and the copy
+    chunks = list(reader.stream().to_chunks())     # the chunks read once, for the blueprint and the copy (in memory)
     bp, it, _ = rollout_blueprint(path, scenario, iteration, only_scenario=True, chunks=chunks)
     bp.time_panel.play_state = "playing"      # (rerun.blueprint.components.PlayState / LoopMode values)
     bp.time_panel.loop_mode = "selection"

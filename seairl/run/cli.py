@@ -630,7 +630,7 @@ def report(grid: tyro.conf.Positional[Path], out: Path | None = None, data_dir: 
     from seairl.analysis.report import write_report
 
     if adaptation is not None and not Path(adaptation).is_dir():
-        raise SystemExit(f"error: --adaptation {adaptation}: no such folder")
+        raise SystemExit(f"error: --adaptation {adaptation}: no such folder")      # before any work
     path = write_report(grid, out, data_dir, adaptation=adaptation)
     print(f"wrote {path}")
 

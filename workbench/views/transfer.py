@@ -8,6 +8,7 @@ import pandas as pd
 import plotly.graph_objects as go
 import streamlit as st
 
+from seairl.analysis.adaptation import adaptation_inputs
 from seairl.analysis.figures import algo_curve, reference_line
 from seairl.palette import latent_hex
 from workbench.common import S, default_session, no_sessions_message, sessions_dir, usable_sessions
@@ -43,34 +44,14 @@ def adaptation_of(folder: str, stamp: tuple) -> pd.DataFrame:
     return adaptation_runs(Path(folder))
 
 
-def adaptation_stamp(folder: Path, paths: list[str]) -> tuple:
-    """What :func:`seairl.analysis.adaptation.adaptation_runs` reads of each session (the caches' key)."""
-    files = []
-    for p in map(Path, paths):
-        files += [p / "config.json", p / "demos.json", p / "evals.parquet", p / "status.json", *p.glob("eval/*.json"),
-                  *p.glob("transfer/oracle-adapt*/run.json")]
-    return S.files_stamp(files, folder)
-
-
 def show_adaptation(adapt: pd.DataFrame) -> None:
     """Issue 53: success on the transfer scenarios vs environment steps per k — each phase-1 session adapted on
     k demonstrations per scenario, the same presets from their own start on the same k, the oracle."""
-    from seairl.analysis.adaptation import adaptation_table, mean_curves
+    from seairl.analysis.adaptation import adaptation_ks, adaptation_table, adaptation_traces
     st.subheader("Adaptation from k demonstrations per transfer scenario")
-    curves = mean_curves(adapt)
-    ks = sorted({k for k, _ in curves if k is not None})
-    cols = st.columns(len(ks)) if ks else []
-    for col, k in zip(cols, ks):
-        fig = go.Figure()
-        for (kk, row), (x, m, sd) in sorted(curves.items(), key=lambda t: str(t[0])):
-            if kk not in (k, None):
-                continue
-            algo = "expert" if row == "oracle" else row.split()[-1]
-            n = int(((adapt["row"] == row) & ((adapt["k"] == k) if kk is not None else adapt["k"].isna())).sum())
-            traces = algo_curve(algo, x, m, sd if n > 1 else None, name=f"{row} (n={n})")
-            for t in traces:
-                t.line.dash = "dot" if row == "oracle" else ("dash" if row.startswith("from scratch") else None)
-            fig.add_traces(traces)
+    ks = adaptation_ks(adapt)
+    for col, k in zip(st.columns(len(ks)) if ks else [], ks):
+        fig = go.Figure(adaptation_traces(adapt, k))
         fig.update_layout(height=380, title=f"k = {k}", xaxis_title="environment steps",
                           yaxis=dict(range=[0, 1.05], title="success, mean over the transfer scenarios"))
         col.plotly_chart(fig, width="stretch")
@@ -80,13 +61,13 @@ def show_adaptation(adapt: pd.DataFrame) -> None:
                "environment's reward from the SEAIRL phase-1 start. Curves: the in-training evaluations; the table: "
                "the start (iteration 0) and the final checkpoint on the sessions' `eval/start.json` / "
                "`eval/final.json` where they have them (`experiments/adapt_study.sh`: the transfer evaluation "
-               "positions), mean ± std over seeds; wall time of each run's training.")
+               "positions), mean ± std over seeds; wall time of each run's training. Finished sessions only.")
 
 
 stamps = {r["path"]: _stamp(r["path"]) for r in rows}
 runs = {r["name"]: runs_of(r["path"], stamps[r["path"]]) for r in rows}
 names = sorted({n for rs in runs.values() for n in rs if n != "zero-shot" and not n.startswith("oracle-")})
-adapt = adaptation_of(str(root), adaptation_stamp(Path(root), [r["path"] for r in rows]))
+adapt = adaptation_of(str(root), S.files_stamp([f for r in rows for f in adaptation_inputs(r["path"])], Path(root)))
 if not names:
     if len(adapt):
         show_adaptation(adapt)
