@@ -368,6 +368,7 @@ def test_bench_verdict_reads_the_click_and_the_new_tab_against_this_runs_floor()
     assert verdict({"folders": res["folders"]}, 2.0) is None         # no floor measured: no verdict
 
 
+@pytest.mark.slow
 @needs_chromium
 def test_bench_workbench_times_pages_in_headless_chromium(sessions_root, tmp_path):
     """`seairl bench workbench` (seairl.bench.workbench): real server, real browser, results files."""
@@ -484,6 +485,7 @@ def _nonblank(png: bytes) -> np.ndarray:
     return img
 
 
+@pytest.mark.slow
 @needs_chromium
 def test_compare_page_embeds_both_rollouts_stepped_by_one_slider(sessions_root):
     """Compare: the two checkpoints' 3-D rollouts side by side in the page (two viser iframes of one
@@ -532,6 +534,7 @@ def _rerun_canvas_drawn(frame) -> None:
         raise AssertionError(f"the Rerun viewer drew no canvas in 240 s; its page says: {text!r}") from None
 
 
+@pytest.mark.slow
 @needs_chromium
 def test_timeline_page_embeds_the_rerun_viewer(sessions_root):
     """Latent timeline: the session's Rerun recording served on demand (the copy trimmed to the chosen rollout and
@@ -582,6 +585,7 @@ def _sawyer_fraction(png: bytes) -> float:
     return float(((v[..., 0] - v[..., 1] > 40) & (v[..., 0] - v[..., 2] > 40)).mean())
 
 
+@pytest.mark.slow
 @needs_chromium
 def test_recording_opens_framed_on_the_robot_in_the_rerun_web_viewer(sessions_root):
     """The session's recording.rrd, served as the workbench serves it (``rerun --serve-web``), opens in the

@@ -135,7 +135,7 @@ def _pm(xs, fmt=".2f") -> str:
     known = [float(x) for x in xs if x is not None and not (isinstance(x, float) and np.isnan(x))]
     if not known:
         return "—"
-    out = f"{np.mean(known):{fmt}} ± {np.std(known):.2f}" if len(known) > 1 else f"{known[0]:{fmt}}"
+    out = f"{np.mean(known):{fmt}} ± {np.std(known):{fmt}}" if len(known) > 1 else f"{known[0]:{fmt}}"
     return out if len(known) == len(xs) else f"{out} ({len(known)} of {len(xs)})"
 
 
