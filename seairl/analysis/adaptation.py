@@ -178,10 +178,12 @@ def adaptation_traces(runs: pd.DataFrame, k: int, showlegend: bool = True) -> li
     (dotted), mean over seeds with a ± std band where there are several."""
     from .figures import algo_curve
     out = []
-    for (kk, row), (x, m, sd, n) in sorted(mean_curves(runs).items(), key=lambda t: _order(t[0][1])):
-        if kk not in (k, None):
-            continue
+    curves = {key: v for key, v in mean_curves(runs).items() if key[0] in (k, None)}
+    end = max((int(x[-1]) for x, *_ in curves.values()), default=0)
+    for (kk, row), (x, m, sd, n) in sorted(curves.items(), key=lambda t: _order(t[0][1])):
         seeds = int(n.max())
+        if len(x) == 1 and end > 0:        # no adversarial phase (BC): its one value as a level across the panel
+            x, m, sd = np.array([0, end]), np.repeat(m, 2), np.repeat(sd, 2)
         for t in algo_curve("expert" if kk is None else row.split()[-1], x, m, sd if seeds > 1 else None,
                             name=f"{row} (n={seeds})", showlegend=showlegend):
             t.line.dash = "dot" if kk is None else ("dash" if row.startswith("from scratch") else None)
