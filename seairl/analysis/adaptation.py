@@ -58,13 +58,13 @@ def _finished(root: Path) -> dict | None:
 
 def _oracles(root: Path, seed: int) -> list[dict]:
     rows = []
-    for name, run in S.transfer_runs(root).items():
-        info = run["run"] or {}
-        if name.startswith(ORACLE_PREFIX) and info.get("reward") == "env":
+    for run_json in sorted(root.glob(f"transfer/{ORACLE_PREFIX}*/run.json")):     # only the oracles' folders
+        info, name = json.loads(run_json.read_text()), run_json.parent.name
+        if info.get("reward") == "env":
             rows.append(dict(row="oracle", name=name, algo="env", k=None, seed=int(info.get("session_seed", seed)),
                              session=f"{root.name}/transfer/{name}", start=info.get("initial_success"),
                              final=info.get("final_success"), env_steps=int(info.get("env_steps") or 0),
-                             wall_s=info.get("wall_time_s"), curve=_curve(run["evals"])))
+                             wall_s=info.get("wall_time_s"), curve=_curve(S.read_table(run_json.parent, "evals"))))
     return rows
 
 
