@@ -1,6 +1,7 @@
-"""Summarise experiments/reopt_study.sh: per sessions folder and algorithm, the final success of a policy trained
-from scratch on the frozen learned reward beside the oracle's (same learner, start, c, budget, scenarios), mean ±
-std over seeds, and their ratio.
+"""Summarise experiments/reopt_study.sh with the library's reader (seairl.analysis.reoptimisation): per sessions
+folder, algorithm, learner and budget, the final measure (success, or the mean return on a locomotion suite) of a
+policy trained from scratch on the frozen learned reward beside the oracle's (same learner, start, c, budget,
+scenarios), mean ± std over seeds, and their per-session ratio.
 
     python experiments/reopt_summary.py OUT_STEM RUN_NAME SESSIONS_DIR [SESSIONS_DIR ...]   # -> OUT_STEM.json/.md
 """
@@ -12,51 +13,27 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-from _common import pm
+import pandas as pd
 
-from seairl.io.sessions import read_config, read_table
-
-
-def final_success(run: Path) -> tuple[float | None, int | None]:
-    """The last evaluation's success rate (mean over the scenarios) and its env step: the final checkpoint."""
-    ev = read_table(run, "evals")
-    if ev is None or not (run / "run.json").is_file():
-        return None, None
-    last = ev[ev["iteration"] == ev["iteration"].max()]
-    return float(last["success_rate"].mean()), int(last["env_step"].iloc[0])
+from seairl.analysis.reoptimisation import reopt_markdown, reopt_runs, reopt_table
 
 
 def main(out: Path, name: str, dirs: list[Path]) -> None:
-    rows = []
-    for d in dirs:
-        for s in sorted(p for p in d.iterdir() if (p / "config.json").is_file()):
-            cfg = read_config(s)
-            learned, step = final_success(s / "transfer" / name)
-            oracle, _ = final_success(s / "transfer" / f"oracle-{name}")
-            wall = {k: json.loads((s / "transfer" / n / "run.json").read_text()).get("wall_time_s")
-                    for k, n in (("learned", name), ("oracle", f"oracle-{name}")) if (s / "transfer" / n / "run.json").is_file()}
-            rows.append({"folder": str(d), "session": s.name, "algo": cfg.algo, "seed": cfg.seed, "learned": learned,
-                         "oracle": oracle, "env_steps": step, "wall_s": wall,
-                         "ratio": learned / oracle if learned is not None and oracle else None})
+    runs = pd.concat([reopt_runs(d).assign(folder=str(d)) for d in dirs], ignore_index=True)
+    runs = runs[runs["run"].isin([name, f"oracle-{name}"])]
     res = {"date": time.strftime("%Y-%m-%d"), "run": name, "machine": f"{platform.machine()}, 2 cores",
            "command": f"bash experiments/reopt_study.sh {out} " + " ".join(map(str, dirs)),
            "protocol": "seairl transfer --scenarios train --init scratch on each session's train scenarios, "
                        "the learned reward and the oracle (--reward env) at the same budget; final checkpoint, "
-                       "tuning positions (--eval-seed 5000000)", "rows": rows}
+                       "tuning positions (--eval-seed 5000000)",
+           "rows": json.loads(runs.to_json(orient="records")),
+           "table": {d: json.loads(reopt_table(runs[runs["folder"] == str(d)]).to_json(orient="records")) for d in map(str, dirs)}}
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps(res, indent=1))
     lines = [f"# Re-optimisation on the frozen reward: `{name}` ({res['date']})", "",
-             f"{res['protocol']}. Made with `{res['command']}`. Machine: {res['machine']}. Mean ± std over seeds (n).", "",
-             "| sessions | algo | n | learned reward | oracle | learned / oracle | wall s (learned, oracle) |",
-             "|---|---|---:|---:|---:|---:|---:|"]
+             f"{res['protocol']}. Made with `{res['command']}`. Machine: {res['machine']}.", ""]
     for d in dirs:
-        for algo in dict.fromkeys(r["algo"] for r in rows if r["folder"] == str(d)):
-            rs = [r for r in rows if r["folder"] == str(d) and r["algo"] == algo]
-            w = [f"{np.median([r['wall_s'].get(k) for r in rs if r['wall_s'].get(k)]):.0f}"
-                 if any(r["wall_s"].get(k) for r in rs) else "—" for k in ("learned", "oracle")]
-            lines.append(f"| {d.parent.name}/{d.name} | {algo} | {len(rs)} | {pm([r['learned'] for r in rs])} | "
-                         f"{pm([r['oracle'] for r in rs])} | {pm([r['ratio'] for r in rs])} | {w[0]}, {w[1]} |")
+        lines += [f"Sessions `{d}`:", ""] + reopt_markdown(runs[runs["folder"] == str(d)], level=2)[4:] + [""]
     out.with_suffix(".md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 

@@ -3,7 +3,8 @@
     python experiments/reward_check_summary.py WORKDIR OUT_STEM      # -> OUT_STEM.json, OUT_STEM.md
     CHECKPOINT=ckpt-000010 python experiments/reward_check_summary.py WORKDIR OUT_STEM   # that checkpoint's checks
 
-Without CHECKPOINT each session's latest checked checkpoint (the final one) is summarised.
+Without CHECKPOINT each session's latest checked checkpoint (the final one) is summarised; CHECKPOINT=-ensemble3 (a
+suffix) takes each session's newest check of that kind (`seairl reward-check --ensemble 3`).
 """
 from __future__ import annotations
 
@@ -42,6 +43,16 @@ def without_random(chk: dict) -> dict:
     return out
 
 
+def _which(want: str | None) -> str:
+    """The protocol's words for the checks summarised (CHECKPOINT)."""
+    if not want:
+        return "the final checkpoint"
+    if want.startswith("-ensemble"):
+        n = want[len("-ensemble"):]
+        return f"the mean reward of the last {n} kept checkpoints up to the final one (`--ensemble {n}`)"
+    return f"checkpoint {want}"
+
+
 def main(work: Path, out: Path) -> None:
     secs = {}
     f = work / "check_seconds.txt"
@@ -55,9 +66,15 @@ def main(work: Path, out: Path) -> None:
         if not checks:
             continue
         want = os.environ.get("CHECKPOINT")
-        if want and want not in checks:
+        if want and want.startswith("-"):           # a suffix: the newest check ending with it
+            checks = [c for c in checks if c.endswith(want)]
+        elif want:
+            checks = [c for c in checks if c == want]
+        else:                                       # the newest check of a single checkpoint
+            checks = [c for c in checks if "-ensemble" not in c]
+        if not checks:
             continue
-        chk = load_reward_check(sess, want or checks[-1])
+        chk = load_reward_check(sess, checks[-1])
         cfg = read_config(sess)
         ev = read_table(sess, "evals")
         col = "mean_return" if get_suite(cfg.suite).metric == "return" else "success_rate"   # the suite's metric
@@ -80,19 +97,20 @@ def main(work: Path, out: Path) -> None:
     res = {"date": time.strftime("%Y-%m-%d"), "options": extra,
            "command": (f"{'' if suite == 'ml5' else f'SUITE={suite} '}EXTRA={extra!r} bash experiments/reward_check_study.sh {work} {out}"
                        if not os.environ.get("CHECKPOINT") else
-                       f"seairl reward-check SESSION --checkpoint {os.environ['CHECKPOINT']}.pt on the sessions under "
-                       f"{work}, then CHECKPOINT={os.environ['CHECKPOINT']} python experiments/reward_check_summary.py {work} {out}"),
+                       (f"DIRS={work} bash experiments/reward_check_ensemble.sh" if os.environ["CHECKPOINT"].startswith("-")
+                        else f"seairl reward-check SESSION --checkpoint {os.environ['CHECKPOINT']}.pt on the sessions under {work}")
+                       + f", then CHECKPOINT={os.environ['CHECKPOINT']} python experiments/reward_check_summary.py {work} {out}"),
            "machine": f"{platform.machine()}, 2 cores shared with another study running at the same time (wall "
                       f"times are under that load)",
            "protocol": f"{recipe}; "
-                       f"seairl reward-check on {('checkpoint ' + os.environ['CHECKPOINT']) if os.environ.get('CHECKPOINT') else 'the final checkpoint'}, "
+                       f"seairl reward-check on {_which(os.environ.get('CHECKPOINT'))}, "
                        "2 episodes per rung, train scenarios",
            "sessions": rows}
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps(res, indent=1))
     lines = [f"# Reward check: {title}{' with ' + extra if extra else ''} ({res['date']})", "",
              res["protocol"] + (f", plus `{extra}`" if extra else "") + f". Made with `{res['command']}`. "
-             f"Machine: {res['machine']}. {('Checkpoint ' + os.environ['CHECKPOINT']) if os.environ.get('CHECKPOINT') else 'Final checkpoints'}, mean ± std over seeds "
+             f"Machine: {res['machine']}. {_which(os.environ.get('CHECKPOINT')).capitalize()}, mean ± std over seeds "
              "(n per row). ρ: Spearman of Σ reward with the environment's return over the ladder's episodes "
              "(mean over the scenarios); random/expert: the random policy's Σ over the expert's (— where the "
              "expert's Σ ≤ 0); EPIC: 0 = the environment's reward up to shaping and scale, 0.71 = uncorrelated. "

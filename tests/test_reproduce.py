@@ -102,10 +102,18 @@ def test_smoke_grid_resume_retry_and_report(tmp_path, monkeypatch):
                               session="adapt-seairl", sessions_dir=str(tmp_path / "adapt"))
     Trainer(cfg, progress=False).train()
 
+    # a re-optimisation run (issue 50) on the grid's EAIRL Hopper session and its oracle: the report reads the grid's own
+    from seairl.training.transfer import transfer
+    for reward in ("learned", "env"):
+        transfer(gdir / "eairl-hopper-s0", steps=64, init="scratch", reward=reward, eval_every=0, eval_episodes=1,
+                 progress=False, scenarios="train", eval_seed=5_000_000)
+
     from seairl.analysis.report import write_report
     out = write_report(gdir, tmp_path / "docs" / "report.md", tmp_path / "docs" / "data", tsne_points=300,
                        adaptation=tmp_path / "adapt")
     text = out.read_text()
+    reopt = text.split("## Re-optimisation where the reward was learned")[1].split("\n## ")[0]
+    assert re.search(r"^\| hopper \| eairl \| ppo \| 64 \| return \| 1 \| -?[\d.]+ \| -?[\d.]+ \| ", reopt, re.M), reopt
     adapt = text.split("## Few-demonstration adaptation (ML5 transfer scenarios)")[1].split("\n## ")[0]
     assert re.search(r"^\| 1 \| adapted seairl \| 1 \| [\d.]+ \| [\d.]+ \| ", adapt, re.M), adapt
     for table in ("## Table I", "## Table II"):

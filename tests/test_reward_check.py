@@ -171,3 +171,35 @@ def test_random_negatives_are_a_uniform_policys_rows_every_discriminator_update_
     d2 = Discriminator(tr.reward, tr.cfg, torch.Generator())
     d2.load_state_dict(st)
     torch.testing.assert_close(d2.negatives["a"], neg["a"])
+
+
+def test_an_ensemble_check_averages_the_newest_checkpoints_rewards(session, tmp_path):
+    """``--ensemble N``: every reward of every rung but the policy's own (that checkpoint's π acts there) sums to the
+    mean of the N checkpoints' single checks on the same positions (the rewards are averaged per transition); too
+    few kept checkpoints are refused before any episode, naming them."""
+    import shutil
+
+    from seairl.analysis.reward_check import reward_check
+    from seairl.io.checkpoints import list_checkpoints
+    from seairl.io.sessions import SessionError
+    s = tmp_path / session.name
+    shutil.copytree(session, s)
+    ckpts = list_checkpoints(s)
+    assert len(ckpts) >= 2
+    a, b = ckpts[-2], ckpts[-1]
+    single = [reward_check(s, p.name, episodes=1, overwrite=True) for p in (a, b)]      # the copy may hold checks
+    ens = reward_check(s, b.name, episodes=1, ensemble=2, overwrite=True)
+    assert ens["ensemble"] == [a.stem, b.stem] and (s / "reward_check" / f"{b.stem}-ensemble2.json").is_file()
+    key = lambda e: (e["rung"], e["scenario"], e.get("episode", 0))
+    by = [{key(e): e for e in chk["episodes"]} for chk in single]
+    moved = False
+    for e in ens["episodes"]:
+        if e["rung"] == "policy":
+            continue
+        for r in ("sum_r", "sum_f", "sum_r_hat", "sum_learner"):
+            want = (by[0][key(e)][r] + by[1][key(e)][r]) / 2
+            assert e[r] == pytest.approx(want, rel=1e-4, abs=1e-4)
+        moved |= abs(by[0][key(e)]["sum_r"] - by[1][key(e)]["sum_r"]) > 1e-6
+    assert moved                                          # the two checkpoints' rewards differ: the mean is a test
+    with pytest.raises(SessionError, match=f"holds {len(ckpts)} checkpoint"):
+        reward_check(s, episodes=1, ensemble=len(ckpts) + 1, overwrite=True)

@@ -84,13 +84,10 @@ def timeline_figure(roll: dict, title: str) -> go.Figure:
         sel = c == k
         fig.add_trace(go.Scatter(x=t[sel], y=c[sel], mode="markers", marker=dict(color=latent_hex(k), size=6,
                                  symbol="square"), name=latent_label(k)), row=1, col=1)
+    colours = [latent_hex(k) for k in c]             # each step's marker in its c's colour: one trace per panel
     for i, key in enumerate(("log_q", "r", "f"), start=2):
-        fig.add_trace(go.Scatter(x=t, y=roll[key], mode="lines", line=dict(color="#444"), name=key,
-                                 showlegend=False), row=i, col=1)
-        for k in sorted(set(c.tolist())):          # colour the background by c
-            sel = np.where(c == k, roll[key], np.nan)
-            fig.add_trace(go.Scatter(x=t, y=sel, mode="markers", marker=dict(color=latent_hex(k), size=3),
-                                     showlegend=False, name=f"{key} {latent_label(k)}"), row=i, col=1)
+        fig.add_trace(go.Scatter(x=t, y=roll[key], mode="lines+markers", line=dict(color="#444"),
+                                 marker=dict(color=colours, size=3), name=key, showlegend=False), row=i, col=1)
     succ = np.flatnonzero(roll["success"] > 0)
     if len(succ):
         fig.add_vline(x=int(succ[0]), line_dash="dash", line_color="green")

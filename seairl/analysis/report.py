@@ -461,12 +461,17 @@ def _copy_results(grid_dir: Path, data_dir: Path) -> None:
 
 # ---------------------------------------------------------------------------- the report
 def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None = None,
-                 tsne_points: int = 1500, adaptation: Path | None = None) -> Path:
+                 tsne_points: int = 1500, adaptation: Path | None = None, reopt=()) -> Path:
     """Write the Markdown report (+ figures/) and export the results files to ``data_dir``
     (default: docs/results/data/<budget>/); ``adaptation``: a folder of adaptation sessions
-    (:mod:`seairl.analysis.adaptation`) whose table and curves become a section."""
+    (:mod:`seairl.analysis.adaptation`) whose table and curves become a section; ``reopt``: folders of sessions
+    with re-optimisation runs (:mod:`seairl.analysis.reoptimisation`; the grid's own sessions are always read):
+    their table becomes a section where there are any."""
     if adaptation is not None and not Path(adaptation).is_dir():
         raise ReportError(f"adaptation folder {adaptation}: no such folder")
+    for f in reopt:
+        if not Path(f).is_dir():
+            raise ReportError(f"re-optimisation folder {f}: no such folder")
     grid, df = read_grid(Path(grid_dir))
     budget = grid.get("budget", "unknown")
     learner = grid.get("learner", "ppo")
@@ -564,6 +569,14 @@ def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None 
                 add_fig(fig, "adaptation_curves", 1400, 420, "Adaptation curves")
         else:
             md += [f"*(no adaptation sessions in `{adaptation}`)*", ""]
+
+    from .reoptimisation import reopt_markdown, reopt_runs
+    re_runs = [r for r in (reopt_runs(Path(f)) for f in (Path(grid_dir), *map(Path, reopt))) if len(r)]
+    if re_runs:
+        re_runs = pd.concat(re_runs, ignore_index=True)
+        md += reopt_markdown(re_runs) + [""]
+        if reopt:
+            md.append("From " + ", ".join(f"`{f}`" for f in reopt) + ".\n")
 
     md += ["## Start, peak and end of the adversarial phase", "",
            "From each session's in-training evaluations on its train scenarios (same positions every "

@@ -223,6 +223,12 @@ def learned_rewards(reward: Reward) -> dict[str, RewardFn]:
             "learner": lambda b, e: reward.policy_reward(b)}
 
 
+def ensemble_rewards(members: list[dict[str, RewardFn]]) -> dict[str, RewardFn]:
+    """The mean of several checkpoints' :func:`learned_rewards`, per reward and transition (lever (c) of issue 50:
+    an average of the last N discriminators instead of the final one)."""
+    return {k: (lambda b, e, k=k: torch.stack([m[k](b, e) for m in members]).mean(0)) for k in members[0]}
+
+
 def env_reward() -> RewardFn:
     """The environment's own reward, as a :data:`RewardFn` (the known answer: ρ = 1, EPIC 0)."""
     return lambda b, e: e
@@ -325,10 +331,14 @@ def check(episodes: list[Episode], rewards: dict[str, RewardFn], gamma: float, e
 
 
 def reward_check(session, checkpoint: str | None = None, episodes: int = 2, seed: int = CHECK_SEED,
-                 bc_session: Path | str | None = None, overwrite: bool = False, progress: bool = False) -> dict:
+                 bc_session: Path | str | None = None, overwrite: bool = False, progress: bool = False,
+                 ensemble: int = 1) -> dict:
     """``seairl reward-check``: the ladder and EPIC of the module doc for a session's checkpoint (default
     the latest), written to ``<session>/reward_check/<checkpoint>.json``. An existing result is refused
     (before any episode runs) unless ``overwrite``, which moves it to the sessions folder's ``.trash/``.
+    ``ensemble`` N > 1: the rewards are the mean of the N newest checkpoints' up to that one
+    (:func:`ensemble_rewards`; the ladder's policy rung is still that checkpoint's policy), written to
+    ``<checkpoint>-ensemble<N>.json``; refused unless the session kept N checkpoints there.
     ``bc_session``: the BC rung's session (default: a BC session beside this one with its suite and seed,
     found by :func:`seairl.training.transfer.find_bc_session`; none: no BC rung). Needs no lock."""
     from ..core.config import check_range
@@ -338,12 +348,22 @@ def reward_check(session, checkpoint: str | None = None, episodes: int = 2, seed
                                session_trash, write_json)
     from ..training.transfer import find_bc_session
 
+    from ..io.checkpoints import list_checkpoints
+
     check_range("episodes", episodes, 1)
     check_range("seed", seed, 0)
+    check_range("ensemble", ensemble, 1)
     session = Path(session)
     models, cfg, st = load_models(session, checkpoint or None)
     ckpt = Path(checkpoint).stem if checkpoint else checkpoint_name(st["iteration"]).split(".")[0]
-    dst = session / "reward_check" / f"{ckpt}.json"
+    members = []
+    if ensemble > 1:
+        kept = [p for p in list_checkpoints(session) if p.stem <= ckpt]
+        if len(kept) < ensemble:
+            raise SessionError(f"--ensemble {ensemble}: {session}/checkpoints holds {len(kept)} checkpoint(s) up to "
+                               f"{ckpt} ({', '.join(p.stem for p in kept) or 'none'}); nothing was run")
+        members = kept[-ensemble:]
+    dst = session / "reward_check" / (f"{ckpt}-ensemble{ensemble}.json" if members else f"{ckpt}.json")
     if dst.exists() and not overwrite:
         raise SessionExists(f"{dst} exists (an earlier reward check); nothing was changed. "
                             f"Add --overwrite to move the old result to {session_trash(session)}/")
@@ -359,13 +379,17 @@ def reward_check(session, checkpoint: str | None = None, episodes: int = 2, seed
         if bc_cfg.suite != cfg.suite:
             raise SessionError(f"--bc-session {bc_path} was trained on {bc_cfg.suite!r}, not {cfg.suite!r}")
     reward = Reward.from_checkpoint(models, cfg, st)
+    rewards = learned_rewards(reward)
+    if members:         # Q and the normaliser are frozen after pretraining: every member reads the same c and s
+        rewards = ensemble_rewards([learned_rewards(Reward.from_checkpoint(*load_models(session, p))) for p in members])
     eps = collect_ladder(models, suite, scenarios, episodes, seed, bc_models, progress)
-    res = check(eps, {**learned_rewards(reward), "env": env_reward()}, cfg.gamma)
+    res = check(eps, {**rewards, "env": env_reward()}, cfg.gamma)
     out = {"session": str(session), "algo": cfg.algo, "suite": cfg.suite, "checkpoint": ckpt,
+           "ensemble": [p.stem for p in members] or None,
            "iteration": int(st["iteration"]), "episodes_per_rung": episodes, "seed": seed,
            "bc_session": str(bc_path) if bc_path else None, "noise_levels": list(NOISE_LEVELS),
            "reward_form": cfg.reward_form, "sigma": reward.sigma, **res}
     if dst.exists():
-        move_to_trash(dst, session_trash(session), f"{session.name}-reward-check-{ckpt}")
+        move_to_trash(dst, session_trash(session), f"{session.name}-reward-check-{dst.stem}")
     write_json(dst, out)
     return out

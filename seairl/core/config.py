@@ -462,8 +462,14 @@ def transfer_config(cfg: TrainConfig, learner: str, init: str) -> TrainConfig:
     """The config a transfer run with ``learner`` reads (``seairl transfer --learner``): the session's
     own where the learners agree; otherwise the session's with ``learner``'s rollout length and rates for
     the start ``init`` (:data:`TRANSFER_SWITCH`: PPO's :data:`FINETUNE_RATES` from the phase-1 policy,
-    :data:`SCRATCH_RATES` from scratch) and the session learner's own fields back at their defaults."""
+    :data:`SCRATCH_RATES` from scratch) and the session learner's own fields back at their defaults. With the
+    session's learner from scratch, a session that started pretrained has its rates replaced by the learner's
+    from-scratch ones (:data:`LEARNER_DEFAULTS`; PPO: :data:`SCRATCH_RATES`), the rule ``seairl train --init``
+    follows: its own were chosen for a pretrained start."""
     if check_learner(learner) == cfg.learner:
+        if init == "scratch" and cfg.init != "scratch":
+            own = LEARNER_FIELDS[learner]
+            return dataclasses.replace(cfg, **{k: v for k, v in LEARNER_DEFAULTS[learner]["scratch"].items() if k in own})
         return cfg
     default, own = field_defaults(), set(LEARNER_FIELDS[learner])
     return dataclasses.replace(cfg, learner=learner, **TRANSFER_SWITCH[learner][init],

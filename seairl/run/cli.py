@@ -375,13 +375,14 @@ def eval_(session: tyro.conf.Positional[Path], checkpoint: str = "", episodes: i
     print(json.dumps(out, indent=2))
 
 
-def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: int = 100_000,
+def transfer_(session: tyro.conf.Positional[Path], suite: str = "", steps: int = 100_000,
               init: Literal["phase1", "scratch"] = "phase1", learner: Literal["ppo", "sac"] = "ppo",
               reward: Literal["learned", "env"] = "learned", controls: bool = False, bc: str = "",
               seed: int = 0, eval_every: int = 10, eval_episodes: int = 0, eval_seed: int = 2_000_000,
               name: str = "", overwrite: bool = False,
               scenarios: Literal["transfer", "train"] = "transfer", sac_set: tuple[str, ...] = ()) -> None:
-    """Train a new policy on SESSION's frozen learned reward + posterior in the transfer scenarios.
+    """Train a new policy on SESSION's frozen learned reward + posterior in the transfer scenarios (ml5), or
+    from scratch where the reward was learned (``--scenarios train``, any suite: the re-optimisation check).
 
     One multi-scenario policy for the suite's transfer scenarios, through :class:`seairl.LearnedReward`
     (the public wrapper); works for every algorithm (GAIL/DIGAIL transfer their discriminator reward).
@@ -396,8 +397,8 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
     own sessions' transfer runs: ``python experiments/transfer_grid.py`` runs all of them over a grid.
 
     Args:
-        session: a session trained on ml5.
-        suite: must be the session's suite (ml5).
+        session: a session (ml5 for the transfer scenarios; any suite with --scenarios train).
+        suite: the session's suite, checked if given (default: the session's).
         steps: environment steps of the new policy (>= 1).
         init: start from the phase-1 policy or from scratch.
         learner: ppo or sac (SAC's defaults: ``seairl train --help``; a PPO session's phase-1 policy is made
@@ -432,7 +433,7 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
         raise ConfigError("--controls measures the transfer scenarios; drop --scenarios train "
                          "(run the oracle on the train scenarios with --reward env --scenarios train)")
     cfg = read_config(session)
-    if cfg.suite != suite:
+    if suite and cfg.suite != suite:
         raise ConfigError(f"session {session} was trained on {cfg.suite!r}, not --suite {suite!r}")
     if controls and (name or reward != "learned"):
         raise ConfigError("--controls names its runs itself (the learned reward, the oracle, zero-shot): "
@@ -455,7 +456,7 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "ml5", steps: in
 
 
 def reward_check_(session: tyro.conf.Positional[Path], checkpoint: str = "", episodes: int = 2,
-                  seed: int = 5_000_000, bc_session: str = "", overwrite: bool = False) -> None:
+                  seed: int = 5_000_000, bc_session: str = "", overwrite: bool = False, ensemble: int = 1) -> None:
     """Does the learned reward rank behaviour like the task, on the session's own train scenarios?
 
     Runs a ladder of behaviours of known order — uniform random, the built-in expert with Gaussian action
@@ -475,11 +476,15 @@ def reward_check_(session: tyro.conf.Positional[Path], checkpoint: str = "", epi
         seed: base seed of the start positions (rungs share them; default: the tuning positions).
         bc_session: the BC rung's session (default: a BC session beside this one with its suite and seed).
         overwrite: replace an existing result for this checkpoint (the old one goes to .trash/).
+        ensemble: N > 1 checks the mean reward of the N newest checkpoints up to CHECKPOINT (written to
+            <checkpoint>-ensemble<N>.json; the session must have kept N checkpoints).
     """
     from seairl.analysis.reward_check import reward_check
 
-    out = reward_check(session, checkpoint or None, episodes, seed, bc_session or None, overwrite, progress=True)
-    print(f"wrote {Path(session) / 'reward_check' / (out['checkpoint'] + '.json')}")
+    out = reward_check(session, checkpoint or None, episodes, seed, bc_session or None, overwrite, progress=True,
+                       ensemble=ensemble)
+    stem = out["checkpoint"] + (f"-ensemble{ensemble}" if out.get("ensemble") else "")
+    print(f"wrote {Path(session) / 'reward_check' / (stem + '.json')}")
     print(f"{'reward':<8} {'ρ(Σ, return)':>13} {'ρ(Σ, success)':>14} {'random/expert':>14} {'EPIC':>6}")
     fmt = lambda v, f: "—" if v is None else format(v, f)
     for name, v in out["summary"].items():
@@ -503,6 +508,8 @@ def posterior_check_(session: tyro.conf.Positional[Path], checkpoint: str = "", 
         checkpoint: checkpoint file name (default: the latest; the posterior is frozen after pretraining).
         seed: the k-means floors' seed.
         overwrite: replace an existing result for this checkpoint (the old one goes to .trash/).
+        ensemble: N > 1 checks the mean reward of the N newest checkpoints up to CHECKPOINT (written to
+            <checkpoint>-ensemble<N>.json; the session must have kept N checkpoints).
     """
     from seairl.analysis.posterior_check import posterior_check
 
@@ -615,7 +622,7 @@ def reproduce(budget: Literal["smoke", "small", "full"] = "small",
 
 
 def report(grid: tyro.conf.Positional[Path], out: Path | None = None, data_dir: Path | None = None,
-           adaptation: Path | None = None) -> None:
+           adaptation: Path | None = None, reopt: tuple[Path, ...] = ()) -> None:
     """Write the results report of a reproduction grid: Markdown with Tables I-II beside the
     paper's numbers, Figs. 3-6 as PNGs, and the posterior's agreement with the true phases.
 
@@ -626,12 +633,18 @@ def report(grid: tyro.conf.Positional[Path], out: Path | None = None, data_dir: 
             checkpoints), so the report can be rebuilt from them (default: docs/results/data/<budget>/).
         adaptation: a folder of few-demonstration adaptation sessions (experiments/adapt_study.sh's, or its
             committed copy docs/results/data/ml5-adapt/): adds its table and curves as a section.
+        reopt: folders of sessions with re-optimisation runs (`seairl transfer SESSION --scenarios train`, e.g.
+            experiments/reopt_study.sh's): adds the learned-reward vs oracle table (the grid's own sessions'
+            runs are always read).
     """
     from seairl.analysis.report import write_report
 
     if adaptation is not None and not Path(adaptation).is_dir():
         raise SystemExit(f"error: --adaptation {adaptation}: no such folder")      # before any work
-    path = write_report(grid, out, data_dir, adaptation=adaptation)
+    for f in reopt:
+        if not Path(f).is_dir():
+            raise SystemExit(f"error: --reopt {f}: no such folder")
+    path = write_report(grid, out, data_dir, adaptation=adaptation, reopt=reopt)
     print(f"wrote {path}")
 
 

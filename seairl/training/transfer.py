@@ -188,9 +188,9 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     # checkpoint), so the phase-1 value net it may start from is on the scale of the returns it now fits
     learned = Reward.from_checkpoint(models, cfg, st)
     suite = session_suite(cfg)
-    if not suite.transfer_scenarios:
-        raise ValueError(f"session {session_dir} is on suite {cfg.suite!r}, which has no transfer "
-                         f"scenarios (only ml5 has)")
+    if opts.scenarios == "transfer" and not suite.transfer_scenarios:
+        raise ConfigError(f"session {session_dir} is on suite {cfg.suite!r}, which has no transfer scenarios (only "
+                          f"ml5 has); --scenarios train re-optimises its reward where it was learned")
     configure_torch(cfg.torch_threads)       # as the trainer (1 thread by default: sessions run side by side)
     torch.manual_seed(seed)
     for opt, v, ok in (("--init", init, INITS), ("--reward", reward, REWARDS)):
@@ -324,7 +324,11 @@ class FrozenRewardRun:
 
     def evaluate(self, batch, last: bool) -> dict:
         succ = self._evaluate(self.iteration, self.final_episodes if last else self.eval_episodes)
-        self.bar.set_postfix(success=f"{succ:.2f}")
+        if self.suite.metric == "return":       # locomotion: no success criterion, the return is the measure
+            ret = np.mean([r["mean_return"] for r in self.evals if r["iteration"] == self.iteration])
+            self.bar.set_postfix(mean_return=f"{ret:.0f}")
+        else:
+            self.bar.set_postfix(success=f"{succ:.2f}")
         return {"eval/success_rate": succ}
 
     def _evaluate(self, iteration: int, episodes: int) -> float:
@@ -369,7 +373,9 @@ def _transfer(reward, cfg, suite, out_dir, steps, init, seed, eval_every, eval_e
         last = train_loop(run, steps, eval_every, checkpoint_every=0)
     finally:
         run.close()
+    final = [r for r in run.evals if r["iteration"] == run.iteration]
     return {"init": init, "initial_success": succ0, "final_success": last["eval/success_rate"],
+            "final_return": float(np.mean([r["mean_return"] for r in final])) if final else None,
             "out": str(out_dir), "env_steps": run.env_steps, "eval_episodes": episodes, "eval_seed": eval_seed,
             "eval_every": eval_every, "final_episodes": final_episodes or episodes}
 

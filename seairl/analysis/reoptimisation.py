@@ -1,0 +1,124 @@
+"""Re-optimisation where the reward was learned (issue 50, item 2), read from a sessions folder.
+
+A *re-optimisation run* is a frozen-reward run on the session's own **train** scenarios (``seairl transfer
+SESSION --scenarios train``, run.json ``"scenarios": "train"``): a new policy trained on the session's frozen
+learned reward (``reward: learned``) or, the yardstick, on the environment's own reward with the same learner,
+start, c and budget (``reward: env``, the oracle). A learned reward that means the task trains a policy about as
+good as the oracle's; one that only keeps a pretrained start does not. The measure is the suite's
+(:attr:`seairl.envs.base.Suite.metric`): the final evaluation's success rate, or its mean return on a locomotion
+suite. The learned / oracle ratio is taken per session (both runs on the same session, so the same start, c and
+positions) and then averaged. Reads only.
+"""
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from ..envs import get_suite
+from ..io import sessions as S
+from .adaptation import _pm
+
+_BAD = (S.SessionError, OSError, ValueError, KeyError, TypeError, AttributeError)
+COLUMNS = ["session", "run", "suite", "algo", "seed", "reward", "learner", "init", "steps", "measure",
+           "start", "final", "wall_s"]
+
+
+def reopt_inputs(root: Path) -> list[Path]:
+    """The files of session ``root`` that :func:`reopt_runs` reads."""
+    root = Path(root)
+    return [root / "config.json", *root.glob("transfer/*/run.json"), *root.glob("transfer/*/evals.parquet")]
+
+
+def _score(evals: pd.DataFrame | None, iteration: int | None, measure: str) -> float | None:
+    """The mean over scenarios of ``measure`` (success rate or mean return) at ``iteration`` (None: the last)."""
+    if evals is None or not len(evals):
+        return None
+    col = "mean_return" if measure == "return" else "success_rate"
+    it = evals["iteration"].max() if iteration is None else iteration
+    rows = evals[evals["iteration"] == it]
+    return float(rows[col].mean()) if len(rows) and col in rows else None
+
+
+def session_reopt_runs(root: Path) -> list[dict]:
+    """One row (:data:`COLUMNS`) per finished re-optimisation run of session ``root`` (a run.json saying
+    ``scenarios: train``); runs that cannot be read are left out."""
+    root = Path(root)
+    cfg = S.read_config(root)
+    measure = get_suite(cfg.suite).metric
+    rows = []
+    for run_json in sorted(root.glob("transfer/*/run.json")):
+        try:
+            info = json.loads(run_json.read_text())
+            if info.get("scenarios") != "train":
+                continue
+            ev = S.read_table(run_json.parent, "evals")
+            rows.append(dict(session=root.name, run=run_json.parent.name, suite=cfg.suite, algo=cfg.algo,
+                             seed=int(cfg.seed), reward=info.get("reward", "learned"), learner=info.get("learner"),
+                             init=info.get("init"), steps=int(info.get("steps") or 0), measure=measure,
+                             start=_score(ev, 0, measure), final=_score(ev, None, measure),
+                             wall_s=info.get("wall_time_s")))
+        except _BAD:
+            continue
+    return rows
+
+
+def reopt_runs(folder: Path) -> pd.DataFrame:
+    """:func:`session_reopt_runs` of every session directly under ``folder`` (sessions that cannot be read are
+    left out); empty with :data:`COLUMNS` where there are none. A :class:`~seairl.io.sessions.SessionError` if
+    ``folder`` is not a folder."""
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise S.SessionError(f"{folder}: no such folder")
+    rows = []
+    for root in sorted(p for p in folder.iterdir() if (p / "config.json").is_file()):
+        try:
+            rows += session_reopt_runs(root)
+        except _BAD:
+            continue
+    return pd.DataFrame(rows, columns=COLUMNS)
+
+
+def reopt_table(runs: pd.DataFrame) -> pd.DataFrame:
+    """Per (suite, algo, learner, init, steps): the learned reward's and the oracle's final measure (mean ± std
+    over sessions), the per-session learned / oracle ratio (sessions with both runs), n, and the median wall
+    seconds of each run."""
+    out = []
+    if not len(runs):
+        return pd.DataFrame(out)
+    keys = ["suite", "algo", "learner", "init", "steps"]
+    for key, g in runs.groupby(keys, sort=True):
+        learned, oracle = g[g["reward"] == "learned"], g[g["reward"] == "env"]
+        if not len(learned):
+            continue
+        per = learned.merge(oracle, on="session", suffixes=("", "_oracle"))
+        ratio = [lv / ov for lv, ov in zip(per["final"], per["final_oracle"])
+                 if lv is not None and ov is not None and not np.isnan(lv) and not np.isnan(ov) and ov != 0]
+        med = lambda df: float(np.median([w for w in df["wall_s"] if w is not None])) if df["wall_s"].notna().any() else None
+        fmt = ".0f" if g["measure"].iloc[0] == "return" else ".2f"
+        out.append(dict(zip(keys, key), measure=g["measure"].iloc[0], n=int(len(learned)),
+                        learned=_pm(learned["final"], fmt), oracle=_pm(oracle["final"], fmt) if len(oracle) else "—",
+                        ratio=_pm(ratio) if ratio else "—", ratio_mean=float(np.mean(ratio)) if ratio else None,
+                        learned_wall_s=med(learned), oracle_wall_s=med(oracle) if len(oracle) else None))
+    return pd.DataFrame(out)
+
+
+def reopt_markdown(runs: pd.DataFrame, level: int = 2) -> list[str]:
+    """The section: what the protocol is and the table (:func:`reopt_table`)."""
+    md = [f"{'#' * level} Re-optimisation where the reward was learned", "",
+          "A new policy from scratch on the session's frozen learned reward, on its own train scenarios "
+          "(`seairl transfer SESSION --scenarios train --init scratch`), beside the oracle: the same learner, "
+          "start, c and budget on the environment's reward (`--reward env`). Final checkpoint; success rate, or "
+          "the mean return on a locomotion suite; learned / oracle per session, then mean ± std.", ""]
+    t = reopt_table(runs)
+    if not len(t):
+        return md + ["*(no re-optimisation runs)*"]
+    md += ["| suite | algo | learner | steps | measure | n | learned reward | oracle | learned / oracle | "
+           "wall s (learned, oracle) |", "|---|---|---|---:|---|---:|---:|---:|---:|---:|"]
+    w = lambda x: "—" if x is None or np.isnan(x) else f"{x:.0f}"
+    for r in t.itertuples():
+        md.append(f"| {r.suite} | {r.algo} | {r.learner} | {r.steps:,} | {r.measure} | {r.n} | {r.learned} | "
+                  f"{r.oracle} | {r.ratio} | {w(r.learned_wall_s)}, {w(r.oracle_wall_s)} |")
+    return md
