@@ -2,8 +2,11 @@
 # Re-optimisation on the frozen reward (issue 50): for every session under SESSIONS_DIRS (e.g. the reward-check
 # study's runs/reward_check_ml5/sessions), a policy from scratch with LEARNER on the session's frozen learned reward
 # and, beside it, the oracle (the same learner, start, c and budget on the environment's reward), both on the
-# session's own *train* scenarios (`seairl transfer --scenarios train`), evaluated on tuning positions (5,000,000+).
+# session's own *train* scenarios (`seairl transfer --scenarios train`), evaluated on tuning positions (5,000,000+);
+# each run's seed is its session's (the oracle reads no learned reward: with one seed its three "seeds" were one run).
 # Resumable: a finished run (its run.json) is kept. Then experiments/reopt_summary.py writes OUT.json / OUT.md.
+# REWARDS=learned runs no oracle (for sessions whose oracle another folder's same-named session already ran: the
+# oracle reads neither the learned reward nor the options it was trained with; ORACLE_FROM=DIR pairs them).
 #   STEPS=200000 LEARNER=ppo bash experiments/reopt_study.sh OUT SESSIONS_DIR [SESSIONS_DIR ...]
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -14,15 +17,16 @@ for dir in "$@"; do
   for s in "$dir"/*/; do
     s=${s%/}
     [ -f "$s/config.json" ] || continue
-    for reward in learned env; do
+    seed=$(.venv/bin/python -c "import json, sys; print(json.load(open(sys.argv[1]))['seed'])" "$s/config.json")
+    for reward in ${REWARDS:-learned env}; do
       name=$NAME; [ $reward = env ] && name=oracle-$NAME
       [ -f "$s/transfer/$name/run.json" ] && continue
       start=$(date +%s.%N)
       .venv/bin/seairl transfer "$s" --scenarios train --init scratch --learner $LEARNER --reward $reward \
-          --steps $STEPS --eval-every $EVERY --eval-episodes $EPISODES --eval-seed 5000000 --name $name \
+          --steps $STEPS --seed $seed --eval-every $EVERY --eval-episodes $EPISODES --eval-seed 5000000 --name $name \
           --overwrite > "$s/transfer-$name.log" 2>&1
       echo "$s $name $(echo "$(date +%s.%N) - $start" | bc)" >> "$OUT.seconds.txt"
     done
   done
 done
-.venv/bin/python experiments/reopt_summary.py "$OUT" "$NAME" "$@"
+ORACLE_FROM=${ORACLE_FROM:-} .venv/bin/python experiments/reopt_summary.py "$OUT" "$NAME" "$@"

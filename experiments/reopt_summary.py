@@ -4,6 +4,7 @@ policy trained from scratch on the frozen learned reward beside the oracle's (sa
 scenarios), mean ± std over seeds, and their per-session ratio.
 
     python experiments/reopt_summary.py OUT_STEM RUN_NAME SESSIONS_DIR [SESSIONS_DIR ...]   # -> OUT_STEM.json/.md
+    ORACLE_FROM=DIR python experiments/reopt_summary.py ...     # the oracle runs of DIR's same-named sessions
 """
 from __future__ import annotations
 
@@ -18,25 +19,35 @@ import pandas as pd
 from seairl.analysis.reoptimisation import reopt_markdown, reopt_runs, reopt_table
 
 
-def main(out: Path, name: str, dirs: list[Path]) -> None:
+def main(out: Path, name: str, dirs: list[Path], oracle_from: Path | None = None) -> None:
     runs = pd.concat([reopt_runs(d).assign(folder=str(d)) for d in dirs], ignore_index=True)
     runs = runs[runs["run"].isin([name, f"oracle-{name}"])]
+    oracles = None
+    if oracle_from is not None:         # the oracle ran once, on the same-named sessions there
+        oracles = reopt_runs(oracle_from)
+        oracles = oracles[oracles["run"] == f"oracle-{name}"]
     res = {"date": time.strftime("%Y-%m-%d"), "run": name, "machine": f"{platform.machine()}, 2 cores",
            "command": f"bash experiments/reopt_study.sh {out} " + " ".join(map(str, dirs)),
            "protocol": "seairl transfer --scenarios train --init scratch on each session's train scenarios, "
                        "the learned reward and the oracle (--reward env) at the same budget; final checkpoint, "
                        "tuning positions (--eval-seed 5000000)",
            "rows": json.loads(runs.to_json(orient="records")),
-           "table": {d: json.loads(reopt_table(runs[runs["folder"] == str(d)]).to_json(orient="records")) for d in map(str, dirs)}}
+           "oracle_from": str(oracle_from) if oracle_from else None,
+           "table": {d: json.loads(reopt_table(runs[runs["folder"] == str(d)], oracles).to_json(orient="records"))
+                     for d in map(str, dirs)}}
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps(res, indent=1))
     lines = [f"# Re-optimisation on the frozen reward: `{name}` ({res['date']})", "",
              f"{res['protocol']}. Made with `{res['command']}`. Machine: {res['machine']}.", ""]
     for d in dirs:
-        lines += [f"Sessions `{d}`:", ""] + reopt_markdown(runs[runs["folder"] == str(d)], level=2)[4:] + [""]
+        lines += [f"Sessions `{d}`" + (f" (oracle runs from `{oracle_from}`'s sessions of the same names)" if oracle_from
+                                       else "") + ":", ""]
+        lines += reopt_markdown(runs[runs["folder"] == str(d)], level=2, oracles=oracles)[4:] + [""]
     out.with_suffix(".md").write_text("\n".join(lines) + "\n")
     print("\n".join(lines))
 
 
 if __name__ == "__main__":
-    main(Path(sys.argv[1]), sys.argv[2], [Path(a) for a in sys.argv[3:]])
+    import os
+    main(Path(sys.argv[1]), sys.argv[2], [Path(a) for a in sys.argv[3:]],
+         Path(os.environ["ORACLE_FROM"]) if os.environ.get("ORACLE_FROM") else None)

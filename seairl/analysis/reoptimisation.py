@@ -81,38 +81,42 @@ def reopt_runs(folder: Path) -> pd.DataFrame:
     return pd.DataFrame(rows, columns=COLUMNS)
 
 
-def reopt_table(runs: pd.DataFrame) -> pd.DataFrame:
+def reopt_table(runs: pd.DataFrame, oracles: pd.DataFrame | None = None) -> pd.DataFrame:
     """Per (suite, algo, learner, init, steps): the learned reward's and the oracle's final measure (mean ± std
     over sessions), the per-session learned / oracle ratio (sessions with both runs), n, and the median wall
-    seconds of each run."""
+    seconds of each run. ``oracles``: where the oracle runs are taken from instead of ``runs`` (another folder's
+    sessions of the same names, when the oracle — which reads no learned reward — ran there once)."""
     out = []
     if not len(runs):
         return pd.DataFrame(out)
     keys = ["suite", "algo", "learner", "init", "steps"]
     for key, g in runs.groupby(keys, sort=True):
-        learned, oracle = g[g["reward"] == "learned"], g[g["reward"] == "env"]
+        learned = g[g["reward"] == "learned"]
+        src = g if oracles is None else oracles
+        oracle = src[(src["reward"] == "env") & src["session"].isin(learned["session"])
+                     & (src[keys] == pd.Series(dict(zip(keys, key)))).all(axis=1)]
         if not len(learned):
             continue
-        per = learned.merge(oracle, on="session", suffixes=("", "_oracle"))
-        ratio = [lv / ov for lv, ov in zip(per["final"], per["final_oracle"])
-                 if lv is not None and ov is not None and not np.isnan(lv) and not np.isnan(ov) and ov != 0]
+        per = learned.merge(oracle[["session", "final"]], on="session", how="left", suffixes=("", "_oracle"))
+        ok = lambda x: x is not None and not np.isnan(x)
+        ratio = [lv / ov if ok(lv) and ok(ov) and ov != 0 else None for lv, ov in zip(per["final"], per["final_oracle"])]
         med = lambda df: float(np.median([w for w in df["wall_s"] if w is not None])) if df["wall_s"].notna().any() else None
         fmt = ".0f" if g["measure"].iloc[0] == "return" else ".2f"
         out.append(dict(zip(keys, key), measure=g["measure"].iloc[0], n=int(len(learned)),
                         learned=_pm(learned["final"], fmt), oracle=_pm(oracle["final"], fmt) if len(oracle) else "—",
-                        ratio=_pm(ratio) if ratio else "—", ratio_mean=float(np.mean(ratio)) if ratio else None,
+                        ratio=_pm(ratio), ratio_mean=float(np.mean(known)) if (known := [x for x in ratio if x is not None]) else None,
                         learned_wall_s=med(learned), oracle_wall_s=med(oracle) if len(oracle) else None))
     return pd.DataFrame(out)
 
 
-def reopt_markdown(runs: pd.DataFrame, level: int = 2) -> list[str]:
+def reopt_markdown(runs: pd.DataFrame, level: int = 2, oracles: pd.DataFrame | None = None) -> list[str]:
     """The section: what the protocol is and the table (:func:`reopt_table`)."""
     md = [f"{'#' * level} Re-optimisation where the reward was learned", "",
           "A new policy from scratch on the session's frozen learned reward, on its own train scenarios "
           "(`seairl transfer SESSION --scenarios train --init scratch`), beside the oracle: the same learner, "
           "start, c and budget on the environment's reward (`--reward env`). Final checkpoint; success rate, or "
           "the mean return on a locomotion suite; learned / oracle per session, then mean ± std.", ""]
-    t = reopt_table(runs)
+    t = reopt_table(runs, oracles)
     if not len(t):
         return md + ["*(no re-optimisation runs)*"]
     md += ["| suite | algo | learner | steps | measure | n | learned reward | oracle | learned / oracle | "
