@@ -34,6 +34,10 @@ def sessions_root(demo_dir, tmp_path_factory):
             os.environ["SEAIRL_RERUN"] = "off"
     from seairl.analysis.reward_check import reward_check
     reward_check(root / "wb-seairl", episodes=1)       # the Reward page's ladder (wb-gail has none: its hint)
+    from seairl.training.transfer import transfer      # the Reward page's re-optimisation runs (wb-gail: none)
+    for reward, name in (("learned", "reopt"), ("env", "oracle-reopt")):
+        transfer(root / "wb-seairl", steps=64, init="scratch", reward=reward, eval_every=1, eval_episodes=1,
+                 progress=False, scenarios="train", eval_seed=5_000_000, name=name)
     from seairl.analysis.posterior_check import posterior_check
     posterior_check(root / "wb-seairl")                # the Clusters page's floors, the Timeline's phase strip
     return root
@@ -104,7 +108,7 @@ def test_reward_page(sessions_root):
     at = run_page("reward", sessions_root)
     assert at.selectbox(key="reward_session").value == "wb-seairl"
     figs = figures(at)
-    assert len(figs) == 3
+    assert len(figs) == 4
     names = {t["name"] for t in figs[1]["data"]}
     assert any(n.startswith("expert c=") for n in names) and any(n.startswith("policy c=") for n in names)
     # the reward check's ladder: one line per reward, every rung, the environment's return ranked perfectly
@@ -112,11 +116,20 @@ def test_reward_page(sessions_root):
     assert {t["name"].split("  (")[0] for t in ladder} == {"environment's return (truth)", "Σ r (unshaped)",
                                                            "Σ f (shaped)", "Σ r̂ (Eq. 13)", "Σ what the learner sees"}
     assert all(list(t["x"])[0] == "random" and list(t["x"])[-1] == "expert" for t in ladder)
-    (tab,) = [d.value for d in at.dataframe][1:]
+    tab, reopt = [d.value for d in at.dataframe][1:]
     assert tab.set_index("reward").loc["env", "ρ(Σ, return)"] == pytest.approx(1.0)
+    # the re-optimisation runs: the learned reward's and the oracle's curves (dotted), their start and final success
+    curves = {t["name"]: t for t in figs[3]["data"]}
+    assert set(curves) == {"reopt", "oracle-reopt"} and curves["oracle-reopt"]["line"]["dash"] == "dot"
+    from seairl.io.sessions import read_table
+    ev = read_table(sessions_root / "wb-seairl" / "transfer" / "reopt", "evals")
+    last = ev[ev["iteration"] == ev["iteration"].max()]["success_rate"].mean()
+    assert reopt.set_index("run").loc["reopt", "final"] == pytest.approx(last)
+    assert list(decode(curves["reopt"]["y"]))[-1] == pytest.approx(last)
     at.selectbox(key="reward_session").set_value("wb-gail").run()
     assert not at.exception and len(figures(at)) == 2
     assert any("seairl reward-check" in i.value for i in at.info)
+    assert any("--scenarios train" in i.value for i in at.info)
 
 
 def test_clusters_page(sessions_root):

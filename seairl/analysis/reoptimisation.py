@@ -126,3 +126,35 @@ def reopt_markdown(runs: pd.DataFrame, level: int = 2, oracles: pd.DataFrame | N
         md.append(f"| {r.suite} | {r.algo} | {r.learner} | {r.steps:,} | {r.measure} | {r.n} | {r.learned} | "
                   f"{r.oracle} | {r.ratio} | {w(r.learned_wall_s)}, {w(r.oracle_wall_s)} |")
     return md
+
+
+def reopt_curves(root: Path) -> dict[str, tuple[str, list[tuple[int, float]]]]:
+    """Per re-optimisation run of session ``root`` (by folder name): its reward (``learned`` / ``env``) and its
+    curve, (environment steps, the suite's measure averaged over the scenarios) per evaluation."""
+    root = Path(root)
+    measure = get_suite(S.read_config(root).suite).metric
+    col = "mean_return" if measure == "return" else "success_rate"
+    out = {}
+    for row in session_reopt_runs(root):
+        ev = S.read_table(root / "transfer" / row["run"], "evals")
+        g = ev.groupby("env_step")[col].mean()
+        out[row["run"]] = (row["reward"], [(int(s), float(v)) for s, v in g.items()])
+    return out
+
+
+def reopt_figure(root: Path):
+    """Session ``root``'s re-optimisation curves: the learned reward's runs solid, the oracles dotted (None
+    without runs)."""
+    import plotly.graph_objects as go
+    curves = reopt_curves(root)
+    if not curves:
+        return None
+    measure = get_suite(S.read_config(Path(root)).suite).metric
+    fig = go.Figure()
+    for name, (reward, pts) in curves.items():
+        fig.add_trace(go.Scatter(x=[p[0] for p in pts], y=[p[1] for p in pts], mode="lines+markers", name=name,
+                                 line=dict(dash="dot" if reward == "env" else "solid")))
+    fig.update_layout(height=360, xaxis_title="environment steps of the new policy",
+                      yaxis_title="mean return" if measure == "return" else "success rate (mean over the scenarios)",
+                      title="A new policy from scratch on this reward (solid) vs the environment's (dotted)")
+    return fig

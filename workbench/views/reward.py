@@ -5,6 +5,7 @@ import pandas as pd
 import streamlit as st
 
 from seairl.analysis.figures import ladder_figure, reward_figure, stats_table
+from seairl.analysis.reoptimisation import reopt_figure, session_reopt_runs
 from workbench.common import S, session_and_iteration
 
 r, it, _ = session_and_iteration("Reward normalization per sub-task", "analysis", "reward")
@@ -47,3 +48,19 @@ else:
                           "random / expert": v["random_fraction"], "EPIC": v["epic"]}
                          for k, v in chk["summary"].items()])
     st.dataframe(summ.style.format(precision=2, na_rep="—"), hide_index=True)
+
+st.subheader("Does the reward train a new policy where it was learned? (re-optimisation)")
+
+reopt = session_reopt_runs(Path(r["path"]))
+if not reopt:
+    st.info("No re-optimisation run for this session yet. Run `seairl transfer " + r["path"] + " --scenarios train "
+            "--init scratch` (a new policy from scratch on the frozen learned reward, on the session's own train "
+            "scenarios) and the same with `--reward env --name oracle-…` (the environment's reward, same learner, "
+            "start and budget): a reward that means the task trains about as well as the oracle.")
+else:
+    st.plotly_chart(reopt_figure(Path(r["path"])), width="stretch")
+    st.dataframe(pd.DataFrame(reopt)[["run", "reward", "learner", "init", "steps", "measure", "start", "final", "wall_s"]]
+                 .style.format(precision=2, na_rep="—"), hide_index=True)
+    st.caption("Each run's evaluations on the session's train scenarios (`transfer/<run>/evals.parquet`); start: "
+               "iteration 0, final: the last evaluation. reward env = the oracle. `seairl report --reopt` tables "
+               "them over seeds.")
