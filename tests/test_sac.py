@@ -310,3 +310,17 @@ def test_sac_bench_score_at_equal_wall_time_by_hand():
     assert score_at_wall(evals, 50.0) == [0.4, None]
     assert score_at_wall(evals, 89.0) == [0.4, 0.3]
     assert score_at_wall(evals, 1e9) == [0.8, 0.9]
+
+
+def test_the_sac_bench_times_ours_beside_stable_baselines3(tmp_path):
+    """`seairl bench sac` (issue 56): both learners run in one process, each pair's rates and ratio are written
+    (JSON + Markdown). A tiny run: 64 timed steps after a 64-step warm-up."""
+    import json
+
+    from seairl.bench.sac_vs_sb3 import main
+    res = main(tmp_path / "sac.json", steps=64, repeats=1, warmup=64)
+    (pair,) = res["pairs"]
+    assert pair["ours_steps_per_s"] > 0 and pair["sb3_steps_per_s"] > 0
+    assert pair["ratio"] == pytest.approx(pair["ours_steps_per_s"] / pair["sb3_steps_per_s"])
+    assert json.loads((tmp_path / "sac.json").read_text())["median_ratio"] == pytest.approx(pair["ratio"])
+    assert "Median ratio" in (tmp_path / "sac.md").read_text()

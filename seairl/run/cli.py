@@ -164,9 +164,10 @@ def experts(suite: str, episodes: int = 10, seed: int = 10_000,
         write_json(out, res)
 
 
-def bench(what: tyro.conf.Positional[Literal["env", "throughput", "workbench"]], out: Path | None = None,
+def bench(what: tyro.conf.Positional[Literal["env", "throughput", "workbench", "sac"]], out: Path | None = None,
           seconds: float = 5.0, repeats: int = 3, iters: int = 3,
-          folders: tuple[Path, ...] = (Path("docs/results/data/small-recipe0"),), long_steps: int = 1_000_000) -> None:
+          folders: tuple[Path, ...] = (Path("docs/results/data/small-recipe0"),), long_steps: int = 1_000_000,
+          steps: int = 2048) -> None:
     """Benchmarks that write results files (not tests).
 
     Args:
@@ -176,9 +177,11 @@ def bench(what: tyro.conf.Positional[Literal["env", "throughput", "workbench"]],
             each workbench page takes to draw in headless Chromium (first load and median of
             ``repeats``; with an empty browser cache, in a new tab of a browser that has it cached,
             and by a sidebar click) on each of ``folders``, beside the framework's floor (a
-            Streamlit app with the same element kinds and no data).
+            Streamlit app with the same element kinds and no data); ``sac``: our GAIL + SAC on Hopper (its
+            discriminator updates included) beside Stable-Baselines3's SAC on Hopper's reward, the same shapes, one
+            thread, in one run.
         out: results file (JSON; a Markdown table is written beside it). Default:
-            docs/results/<what>.json (env_throughput, training_throughput, workbench_load).
+            docs/results/<what>.json (env_throughput, training_throughput, workbench_load, sac_vs_sb3).
         seconds: (env) measuring time per configuration and repeat.
         repeats: repeats per configuration; the median is reported (throughput: pairs of a raw env
             measurement and ``iters`` training iterations taken back to back, so both see the same load).
@@ -186,17 +189,22 @@ def bench(what: tyro.conf.Positional[Literal["env", "throughput", "workbench"]],
         folders: (workbench) sessions folders to open (default: the committed 75-session grid).
         long_steps: (workbench) also time a folder holding one session of this many environment
             steps (a tiny real run extended by the real writer, in sessions/bench-workbench/); 0 = skip.
+        steps: (sac) timed environment steps per learner and pair, after a warm-up.
     """
     from seairl.core.config import check_range
     check_range("seconds", seconds, 0, low_inclusive=False)
     check_range("repeats", repeats, 1)
     check_range("iters", iters, 1)
     out = out or Path("docs/results/" + {"env": "env_throughput", "throughput": "training_throughput",
-                                          "workbench": "workbench_load"}[what] + ".json")
+                                          "workbench": "workbench_load", "sac": "sac_vs_sb3"}[what] + ".json")
     if what == "workbench":
         from seairl.bench import workbench
         check_range("long_steps", long_steps, 0)
         workbench.main(out, folders, repeats, long_steps=long_steps)
+    elif what == "sac":
+        from seairl.bench import sac_vs_sb3
+        check_range("steps", steps, 1)
+        sac_vs_sb3.main(out, steps=steps, repeats=repeats)
     elif what == "env":
         from seairl.bench import env_throughput
         env_throughput.main(out, seconds, repeats)
