@@ -27,7 +27,10 @@ def main(out: Path, name: str, dirs: list[Path], oracle_from: Path | None = None
         oracles = reopt_runs(oracle_from)
         oracles = oracles[oracles["run"] == f"oracle-{name}"]
     res = {"date": time.strftime("%Y-%m-%d"), "run": name, "machine": f"{platform.machine()}, 2 cores",
-           "command": f"bash experiments/reopt_study.sh {out} " + " ".join(map(str, dirs)),
+           "command": (f"STEPS={int(runs['steps'].iloc[0]) if len(runs) else '?'} "
+                       f"LEARNER={runs['learner'].iloc[0] if len(runs) else '?'} "
+                       + (f"REWARDS=learned ORACLE_FROM={oracle_from} " if oracle_from else "")
+                       + f"bash experiments/reopt_study.sh {out} " + " ".join(map(str, dirs))),
            "protocol": "seairl transfer --scenarios train --init scratch on each session's train scenarios, "
                        "the learned reward and the oracle (--reward env) at the same budget; final checkpoint, "
                        "tuning positions (--eval-seed 5000000)",
