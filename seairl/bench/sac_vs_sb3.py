@@ -9,6 +9,7 @@ Writes a results file (JSON + Markdown table).
 from __future__ import annotations
 
 import json
+import math
 import os
 import platform
 import statistics
@@ -31,10 +32,11 @@ def ours_rate(steps: int, demos: Path, seed: int = 0, warmup: int = WARMUP) -> f
                  session="sac-vs-sb3", pretrain_max_steps=5, bc_iters=5)
     tr = Trainer(cfg, progress=False)
     tr.pretrain()
-    while tr.env_steps < warmup + 64:       # past the first updates
+    batch = cfg.num_envs * tr.learner.rollout_steps            # environment steps per iteration
+    for _ in range(math.ceil((warmup + 64) / batch)):            # past the first updates
         tr.update(tr.collect())
     n0, t0 = tr.env_steps, time.perf_counter()
-    while tr.env_steps - n0 < steps:
+    for _ in range(math.ceil(steps / batch)):
         tr.update(tr.collect())
     rate = (tr.env_steps - n0) / (time.perf_counter() - t0)
     tr.collector.close()
