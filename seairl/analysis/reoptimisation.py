@@ -23,7 +23,7 @@ from .adaptation import _pm
 
 _BAD = (S.SessionError, OSError, ValueError, KeyError, TypeError, AttributeError)
 COLUMNS = ["session", "run", "suite", "algo", "seed", "reward", "learner", "init", "steps", "measure",
-           "start", "final", "wall_s"]
+           "start", "final", "wall_s", "curve"]
 
 
 def reopt_inputs(root: Path) -> list[Path]:
@@ -40,6 +40,14 @@ def _score(evals: pd.DataFrame | None, iteration: int | None, measure: str) -> f
     it = evals["iteration"].max() if iteration is None else iteration
     rows = evals[evals["iteration"] == it]
     return float(rows[col].mean()) if len(rows) and col in rows else None
+
+
+def _curve(evals: pd.DataFrame | None, measure: str) -> list[tuple[int, float]]:
+    """(environment steps, ``measure`` averaged over the scenarios) per evaluation."""
+    if evals is None or not len(evals):
+        return []
+    g = evals.groupby("env_step")["mean_return" if measure == "return" else "success_rate"].mean()
+    return [(int(s), float(v)) for s, v in g.items()]
 
 
 def session_reopt_runs(root: Path) -> list[dict]:
@@ -59,7 +67,7 @@ def session_reopt_runs(root: Path) -> list[dict]:
                              seed=int(cfg.seed), reward=info.get("reward", "learned"), learner=info.get("learner"),
                              init=info.get("init"), steps=int(info.get("steps") or 0), measure=measure,
                              start=_score(ev, 0, measure), final=_score(ev, None, measure),
-                             wall_s=info.get("wall_time_s")))
+                             wall_s=info.get("wall_time_s"), curve=_curve(ev, measure)))
         except _BAD:
             continue
     return rows
@@ -128,33 +136,17 @@ def reopt_markdown(runs: pd.DataFrame, level: int = 2, oracles: pd.DataFrame | N
     return md
 
 
-def reopt_curves(root: Path) -> dict[str, tuple[str, list[tuple[int, float]]]]:
-    """Per re-optimisation run of session ``root`` (by folder name): its reward (``learned`` / ``env``) and its
-    curve, (environment steps, the suite's measure averaged over the scenarios) per evaluation."""
-    root = Path(root)
-    measure = get_suite(S.read_config(root).suite).metric
-    col = "mean_return" if measure == "return" else "success_rate"
-    out = {}
-    for row in session_reopt_runs(root):
-        ev = S.read_table(root / "transfer" / row["run"], "evals")
-        g = ev.groupby("env_step")[col].mean()
-        out[row["run"]] = (row["reward"], [(int(s), float(v)) for s, v in g.items()])
-    return out
-
-
-def reopt_figure(root: Path):
-    """Session ``root``'s re-optimisation curves: the learned reward's runs solid, the oracles dotted (None
-    without runs)."""
+def reopt_figure(rows: list[dict]):
+    """The curves of :func:`session_reopt_runs` rows: the learned reward's runs solid, the oracles dotted (None
+    without rows)."""
     import plotly.graph_objects as go
-    curves = reopt_curves(root)
-    if not curves:
+    if not rows:
         return None
-    measure = get_suite(S.read_config(Path(root)).suite).metric
     fig = go.Figure()
-    for name, (reward, pts) in curves.items():
-        fig.add_trace(go.Scatter(x=[p[0] for p in pts], y=[p[1] for p in pts], mode="lines+markers", name=name,
-                                 line=dict(dash="dot" if reward == "env" else "solid")))
+    for r in rows:
+        fig.add_trace(go.Scatter(x=[p[0] for p in r["curve"]], y=[p[1] for p in r["curve"]], mode="lines+markers",
+                                 name=r["run"], line=dict(dash="dot" if r["reward"] == "env" else "solid")))
     fig.update_layout(height=360, xaxis_title="environment steps of the new policy",
-                      yaxis_title="mean return" if measure == "return" else "success rate (mean over the scenarios)",
+                      yaxis_title="mean return" if rows[0]["measure"] == "return" else "success rate (mean over the scenarios)",
                       title="A new policy from scratch on this reward (solid) vs the environment's (dotted)")
     return fig

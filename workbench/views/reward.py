@@ -58,7 +58,7 @@ if not reopt:
             "scenarios) and the same with `--reward env --name oracle-…` (the environment's reward, same learner, "
             "start and budget): a reward that means the task trains about as well as the oracle.")
 else:
-    st.plotly_chart(reopt_figure(Path(r["path"])), width="stretch")
+    st.plotly_chart(reopt_figure(reopt), width="stretch")
     st.dataframe(pd.DataFrame(reopt)[["run", "reward", "learner", "init", "steps", "measure", "start", "final", "wall_s"]]
                  .style.format(precision=2, na_rep="—"), hide_index=True)
     st.caption("Each run's evaluations on the session's train scenarios (`transfer/<run>/evals.parquet`); start: "
