@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The reward check over seeds for one recipe (issue 50): the quickstart recipe (ML5, door-unlock and
 # button-press-topdown, 10 demonstrations each, 40k steps; SUITE=hopper: Hopper, 10 demonstrations, STEPS
-# default 120k, the small budget's; SUITE=mt10: MT10's ten scenarios, 10 demonstrations each, 40k steps) plus EXTRA options, for ALGOS, seeds 0-2; each session then checked with
+# default 120k, the small budget's; SUITE=mt10: MT10's ten scenarios, 10 demonstrations each, 40k steps; SUITE=fetch: FetchPickAndPlace, 10
+# demonstrations, 40k steps) plus EXTRA options, for ALGOS, seeds 0-2; each session then checked with
 # `seairl reward-check` (2 episodes per rung, train scenarios only). Resumable: finished sessions and checks are
 # kept. Writes OUT.json / OUT.md (experiments/reward_check_summary.py).
 #   ALGOS="seairl eairl gail" EXTRA="" bash experiments/reward_check_study.sh WORKDIR OUT
@@ -15,7 +16,7 @@ SUITE=${SUITE:-ml5}
 if [ "$SUITE" = ml5 ]; then
   STEPS=${STEPS:-40000}; SCN=(--scenarios door-unlock-v3 button-press-topdown-v3)
   DEMO_SCN=(--scenario door-unlock-v3 button-press-topdown-v3)
-elif [ "$SUITE" = mt10 ]; then
+elif [ "$SUITE" = mt10 ] || [ "$SUITE" = fetch ]; then
   STEPS=${STEPS:-40000}; SCN=(); DEMO_SCN=()
 else
   STEPS=${STEPS:-120000}; SCN=(); DEMO_SCN=()

@@ -5,6 +5,7 @@
 
 Without CHECKPOINT each session's latest checked checkpoint (the final one) is summarised; CHECKPOINT=-ensemble3 (a
 suffix) takes each session's newest check of that kind (`seairl reward-check --ensemble 3`).
+NOTE="..." adds what the recipe's code differs in to the title (e.g. a fix made since the other results).
 """
 from __future__ import annotations
 
@@ -94,7 +95,8 @@ def main(work: Path, out: Path) -> None:
     recipe = ("quickstart recipe (ML5 door-unlock + button-press-topdown, 10 demos each, 40k steps)" if suite == "ml5"
               else f"{suite}, 10 demonstrations, {int(steps) // 1000}k steps")
     title = "ML5 quickstart sessions" if suite == "ml5" else f"{suite} sessions ({int(steps) // 1000}k steps)"
-    res = {"date": time.strftime("%Y-%m-%d"), "options": extra,
+    note = os.environ.get("NOTE", "")       # what the recipe's code differs in (e.g. a fix since the other files)
+    res = {"date": time.strftime("%Y-%m-%d"), "options": extra, "note": note,
            "command": (f"{'' if suite == 'ml5' else f'SUITE={suite} '}EXTRA={extra!r} bash experiments/reward_check_study.sh {work} {out}"
                        if not os.environ.get("CHECKPOINT") else
                        (f"DIRS={work} bash experiments/reward_check_ensemble.sh" if os.environ["CHECKPOINT"].startswith("-")
@@ -108,7 +110,7 @@ def main(work: Path, out: Path) -> None:
            "sessions": rows}
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps(res, indent=1))
-    lines = [f"# Reward check: {title}{' with ' + extra if extra else ''} ({res['date']})", "",
+    lines = [f"# Reward check: {title}{' with ' + extra if extra else ''}{', ' + note if note else ''} ({res['date']})", "",
              res["protocol"] + (f", plus `{extra}`" if extra else "") + f". Made with `{res['command']}`. "
              f"Machine: {res['machine']}. {_which(os.environ.get('CHECKPOINT')).capitalize()}, mean ± std over seeds "
              "(n per row). ρ: Spearman of Σ reward with the environment's return over the ladder's episodes "

@@ -45,6 +45,8 @@ def tiny_config(algo, suite, demo_dir, sessions_dir, **kw):
                 sessions_dir=str(sessions_dir), session=f"{algo}-{suite}".replace(":", "-"))
     if kw.get("learner") == "sac":        # PPO's options are refused with SAC
         del base["minibatch_size"], base["ppo_epochs"]
+    elif algo in ("seairl", "eairl"):     # off: their default's 2,048 random-policy transitions (1,024 steps of 2 envs)
+        base["disc_random_negatives"] = 0  # are tested on their own (test_reward_check.py)
     base.update(kw)
     return preset(algo, **base)
 

@@ -29,6 +29,12 @@ checking every phase-1 number unchanged; the original machine's reference has no
 
 A case added later is recorded into this platform's reference, the others kept, with
 ``python -m tests.test_equivalence --record-new-cases`` (before the change it is to pin).
+
+Cases a change was meant to alter are re-recorded into this platform's reference with their recorded configs,
+the others kept, with ``python -m tests.test_equivalence --record-cases KEY ...``. So were, on 2026-12-24, the
+two AIRL-form Hopper PPO cases (:data:`ABSORBING_FIX`: the discriminator's logit at the absorbing self-loop lost
+the policy network's log-density of the dummy action; every other case unchanged); the original machine's
+reference predates that, and those cases are skipped against it.
 """
 from __future__ import annotations
 
@@ -50,6 +56,8 @@ before the learner interface was unified) run four iterations of 2 envs × 32 st
 SKIP_KEYS = ("wall_time", "time/", "reward/env_mean", "reward/absorbing_r_hat",   # diagnostics added after the reference
              "sac/target_entropy")      # a transfer run's constant, logged while --target-entropy existed (removed 2026-12-23)
 ML5_SCENARIOS = ("door-unlock-v3",)
+ABSORBING_FIX = ("eairl-hopper", "seairl-hopper")
+"""Cases re-recorded after the absorbing self-loop's logit lost its log π (2026-12-24), not in the original's."""
 
 
 def platform_canary() -> str:
@@ -198,6 +206,9 @@ def test_every_preset_matches_the_recorded_reference(tmp_path):
         if _key(case) in missing:
             print(f"{_key(case)}: not in {path.name} (recorded before the case existed)")
             continue
+        if path == REFERENCE and _key(case) in ABSORBING_FIX:
+            print(f"{_key(case)}: {path.name} was recorded before the absorbing self-loop's logit lost its log π")
+            continue
         want = ref[_key(case)]
         got = run_case(*case[:2], tmp_path, cfg_dict=want["config"])
         got = json.loads(json.dumps(got))           # the same float/None round trip as the reference
@@ -255,8 +266,31 @@ def record_new_cases() -> None:
     print(f"wrote {path}")
 
 
+def record_cases(keys: list[str]) -> None:
+    """Re-record the cases ``keys`` into this platform's reference with their recorded configs, keeping the others."""
+    import tempfile
+    import torch
+    os.environ["SEAIRL_RERUN"] = "off"
+    torch.set_num_threads(1)
+    path = reference_path()
+    ref = json.loads(path.read_text())
+    unknown = sorted(set(keys) - set(ref))
+    if unknown:
+        raise SystemExit(f"{path.name} has no cases {unknown}; its cases: {sorted(ref)}")
+    with tempfile.TemporaryDirectory() as tmp:
+        for case in CASES:
+            if _key(case) in keys:
+                ref[_key(case)] = run_case(*case[:2], tmp, cfg_dict=ref[_key(case)]["config"],
+                                           learner=case[2] if len(case) > 2 else "ppo")
+                print(f"re-recorded {_key(case)}")
+    path.write_text(json.dumps(ref, indent=1, sort_keys=True) + "\n")
+    print(f"wrote {path}")
+
+
 if __name__ == "__main__":
-    if "--record-new-cases" in sys.argv:
+    if "--record-cases" in sys.argv:
+        record_cases(sys.argv[sys.argv.index("--record-cases") + 1:])
+    elif "--record-new-cases" in sys.argv:
         record_new_cases()
     elif "--record-platform" in sys.argv:
         record_platform()

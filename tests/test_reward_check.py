@@ -203,3 +203,28 @@ def test_an_ensemble_check_averages_the_newest_checkpoints_rewards(session, tmp_
     assert moved                                          # the two checkpoints' rewards differ: the mean is a test
     with pytest.raises(SessionError, match=f"holds {len(ckpts)} checkpoint"):
         reward_check(s, episodes=1, ensemble=len(ckpts) + 1, overwrite=True)
+
+
+@pytest.mark.slow
+def test_the_default_reward_pays_a_random_policy_less_than_nothing(tmp_path):
+    """The test that fails on the reward SEAIRL learned before 2026-12-24 (issue 50). SEAIRL with the default recipe
+    on ML5's door-unlock and button-press-topdown, 10 demonstrations each, 8,192 steps (pretraining capped at 1,500
+    steps: the test's budget), checked on the reward check's positions, one episode per rung: the random policy's Σ
+    of the reward the learner sees, over the expert's. Measured, seeds 0 / 1 / 2 (experiments/small_negatives_probe.py,
+    PRETRAIN=1500): **−2.09 / −1.94 / −1.38** with the default's 2,048 random-policy negatives, **+0.67 / +0.53 / +0.49**
+    with ``--disc-random-negatives 0`` (the default until then; with the full pretraining +0.83 / +0.65 / +0.68). The
+    threshold, 0, is 1.4 from the first and 0.5 from the second."""
+    from seairl.analysis.reward_check import reward_check
+    from seairl.core.config import preset
+    from seairl.data.demos import collect_demos, save_demos
+    from seairl.training.trainer import Trainer
+    scn = ("door-unlock-v3", "button-press-topdown-v3")
+    save_demos(collect_demos("ml5", 10, scenarios=scn, progress=False), tmp_path / "demos.npz")
+    cfg = preset("seairl", suite="ml5", scenarios=scn, steps=8192, seed=0, demos=str(tmp_path / "demos.npz"),
+                 pretrain_max_steps=1500, eval_every=1000, eval_episodes=1, sessions_dir=str(tmp_path), session="s")
+    assert cfg.disc_random_negatives == 2048                                    # the default, not set here
+    Trainer(cfg, progress=False).train()
+    chk = reward_check(tmp_path / "s", episodes=1)
+    mean = lambda rung: np.mean([e["sum_learner"] for e in chk["episodes"] if e["rung"] == rung])
+    assert mean("expert") > 0
+    assert mean("random") / mean("expert") < 0, (mean("random"), mean("expert"))

@@ -423,7 +423,8 @@ def test_absorbing_weight_in_the_bce_and_the_gradient_penalty_by_hand(weighting,
     from seairl.core import adversarial, losses as L
 
     cfg = tiny_config("eairl", "hopper", demo_dir, tmp_path, rollout_steps=256, disc_batch=64, grad_penalty=10.0,
-                      grad_penalty_absorbing=True, absorbing_weight=weighting, session=f"w-{weighting}")
+                      grad_penalty_absorbing=True, absorbing_weight=weighting, session=f"w-{weighting}",
+                      disc_random_negatives=0)
     tr = Trainer(cfg, progress=False)
     tr.pretrain()
     f = tr.collect().rows(tr.models)
@@ -448,6 +449,31 @@ def test_absorbing_weight_in_the_bce_and_the_gradient_penalty_by_hand(weighting,
         preset("eairl", suite="hopper", absorbing_weight="once", absorbing=False)
     with pytest.raises(ConfigError, match="--absorbing-weight 'padded' is unknown"):
         preset("eairl", suite="hopper", absorbing_weight="padded")
+
+
+@pytest.mark.parametrize("algo", ["eairl", "seairl"])
+def test_the_absorbing_self_loops_logit_is_f_without_log_pi(algo, demo_dir, tmp_path, monkeypatch):
+    """At s_a π has no choice (one dummy action, probability 1), so D's logit on the self-loop s_a → s_a is f(s_a)
+    (Eq. 10 with log π = 0): not f − log π of the policy network's density of the dummy action at s_a's features,
+    which is far from 0 (it was −80 … −280 on the reward check's Hopper sessions: a constant logit D could not
+    cancel)."""
+    from seairl.core import adversarial, losses as L
+
+    cfg = tiny_config(algo, "hopper", demo_dir, tmp_path, rollout_steps=256, disc_random_negatives=0, session="abs")
+    tr = Trainer(cfg, progress=False)
+    tr.pretrain()
+    f = tr.collect().rows(tr.models)
+    ti = f["terminal"].nonzero()[:, 0]
+    assert len(ti) >= 1, "an untrained hopper falls in 2 × 256 steps"
+    m, c = tr.models, f["c1h"][ti]
+    s_a, a_0 = m.absorbing_features(len(ti)), torch.zeros(len(ti), f["a"].shape[-1])
+    with torch.no_grad():
+        want = tr.reward.f(Transitions(s_a, a_0, c, s_a, c))
+        assert m.policy.log_prob(a_0, s_a, c).abs().min() > 0.05       # what the logit would have carried
+    seen, plain = [], L.discriminator_loss
+    monkeypatch.setattr(adversarial.L, "discriminator_loss", lambda e, p, w=None: seen.append(p.detach()) or plain(e, p, w))
+    tr.discriminator.update(f, tr.expert, tr.iteration, updates=1)
+    torch.testing.assert_close(seen[0][-len(ti):], want)
 
 
 def test_episode_length_is_every_environment_of_the_session(demo_dir, tmp_path):
@@ -490,9 +516,9 @@ def test_episode_length_is_every_environment_of_the_session(demo_dir, tmp_path):
 def test_config_json_files_written_before_options_were_removed_still_load():
     """tests/data/configs-2026-12-23.json: a PPO and a SAC config.json as the code of that morning wrote them
     (every field, the since-removed ones at their defaults). They load, build the same config the presets give
-    today — but for the fields added since, which read as those sessions were trained (``vae_state_dropout`` 0; its
-    default is 0.9 since 2026-12-24) — and a config that had set a removed option is refused by name
-    (docs/findings.md, "Removed options")."""
+    today — but for the defaults changed since, which read as those sessions were trained (``vae_state_dropout`` 0,
+    its default 0.9 since 2026-12-24; ``disc_random_negatives`` 0, SEAIRL's and EAIRL's PPO default 2048 since
+    2026-12-24) — and a config that had set a removed option is refused by name (docs/findings.md, "Removed options")."""
     import json
     from pathlib import Path
 
@@ -505,8 +531,10 @@ def test_config_json_files_written_before_options_were_removed_still_load():
         cfg = TrainConfig.from_dict(d)
         assert cfg.vae_state_dropout == 0.0 and preset("seairl").vae_state_dropout == 0.9
         algo, learner = name.split("-")
+        then = dict(vae_state_dropout=0.0, **({"disc_random_negatives": 0} if learner == "ppo" else {}))
+        assert cfg.disc_random_negatives == 0
         want = preset(algo, suite=d["suite"], learner=learner, session=d["session"], sessions_dir=d["sessions_dir"],
-                      demos=d["demos"], vae_state_dropout=0.0)
+                      demos=d["demos"], **then)
         assert dataclasses.asdict(cfg) == dataclasses.asdict(want), name
     d = dict(saved["eairl-sac"], sac_disc_window=5000)
     with pytest.raises(ConfigError, match="sac_disc_window"):

@@ -237,7 +237,8 @@ class TrainConfig:
     disc_random_negatives: int = 0
     """Transitions of a uniform-random policy, collected once before the adversarial phase (c from the frozen
     posterior), added to the policy rows of every discriminator update: D also learns that behaviour far from the
-    expert is not the expert's. 0 = off (Alg. 1). --learner ppo only."""
+    expert is not the expert's. 0 = off (Alg. 1). --learner ppo only; SEAIRL's and EAIRL's default with PPO is
+    2048 (:data:`PRESET_LEARNER_DEFAULTS`)."""
     bc_weight: float = 1.0
     """Weight of a behaviour-cloning term −log π(a_E|s_E,c_E) on expert minibatches (c_E: the posterior's
     pseudo-labels) added to the policy loss, annealed linearly to 0 over bc_anneal_iters. **A documented deviation
@@ -431,6 +432,11 @@ LEARNER_DEFAULTS: dict[str, dict[str, dict]] = {
     "ppo": {"pretrained": FINETUNE_RATES, "scratch": SCRATCH_RATES},
     "sac": {"pretrained": SAC_DEFAULTS, "scratch": SAC_DEFAULTS}}
 """The learner's defaults under the user's overrides, per ``--init``: PPO's rates depend on where π starts."""
+RANDOM_NEGATIVES = dict(disc_random_negatives=2048)
+PRESET_LEARNER_DEFAULTS: dict[str, dict[str, dict]] = {"ppo": {"seairl": RANDOM_NEGATIVES, "eairl": RANDOM_NEGATIVES}}
+"""Defaults of one preset with one learner, over both: the AIRL presets' discriminator sees 2,048 transitions of a
+uniform-random policy as negatives in every update with PPO (docs/findings.md, 2026-12-24: the learned reward ranks
+the behaviour ladder and trains a policy from scratch where it was learned; SAC draws its negatives from replay)."""
 TRANSFER_SWITCH: dict[str, dict[str, dict]] = {
     "ppo": {"phase1": dict(rollout_steps=TrainConfig.rollout_steps, **FINETUNE_RATES),
             "scratch": dict(rollout_steps=TrainConfig.rollout_steps, **SCRATCH_RATES)},
@@ -442,8 +448,10 @@ TRANSFER_SWITCH: dict[str, dict[str, dict]] = {
 def preset_defaults(algo: str, init: str = "pretrained", learner: str = "ppo") -> dict:
     """The defaults ``preset``/``seairl train`` apply under the user's overrides: the algorithm's
     own (:data:`PRESET_DEFAULTS`) and the learner's for ``init`` (:data:`LEARNER_DEFAULTS`: PPO's
-    :data:`FINETUNE_RATES` for a pretrained start, :data:`SCRATCH_RATES` for a random one; :data:`SAC_DEFAULTS`)."""
-    return {**LEARNER_DEFAULTS[check_learner(learner)][init], **PRESET_DEFAULTS[algo]}
+    :data:`FINETUNE_RATES` for a pretrained start, :data:`SCRATCH_RATES` for a random one; :data:`SAC_DEFAULTS`)
+    and the preset's with that learner (:data:`PRESET_LEARNER_DEFAULTS`)."""
+    return {**LEARNER_DEFAULTS[check_learner(learner)][init], **PRESET_DEFAULTS[algo],
+            **PRESET_LEARNER_DEFAULTS.get(learner, {}).get(algo, {})}
 
 
 def check_learner(learner: str) -> str:
@@ -468,8 +476,9 @@ def transfer_config(cfg: TrainConfig, learner: str, init: str) -> TrainConfig:
     follows: its own were chosen for a pretrained start."""
     if check_learner(learner) == cfg.learner:
         if init == "scratch" and cfg.init != "scratch":
-            own = LEARNER_FIELDS[learner]
-            return dataclasses.replace(cfg, **{k: v for k, v in LEARNER_DEFAULTS[learner]["scratch"].items() if k in own})
+            own, start = LEARNER_FIELDS[learner], LEARNER_DEFAULTS[learner]
+            return dataclasses.replace(cfg, **{k: v for k, v in start["scratch"].items()
+                                               if k in own and v != start["pretrained"].get(k)})
         return cfg
     default, own = field_defaults(), set(LEARNER_FIELDS[learner])
     return dataclasses.replace(cfg, learner=learner, **TRANSFER_SWITCH[learner][init],

@@ -234,7 +234,7 @@ def _option(argv: list[str], flag: str, default: str) -> str:
 PRESET_FIELDS = ("reward_form", "latent", "schema_version")
 """TrainConfig fields that are not command-line options (``--algo`` sets the first two; the last is the file's)."""
 COMMON_TRAIN_OPTIONS = ("algo", "suite", "scenarios", "steps", "seed", "session", "sessions_dir", "demos", "learner",
-                        "init", "start_from", "bc_weight", "latent_dim", "lambda_q", "episode_length",
+                        "init", "start_from", "bc_weight", "disc_random_negatives", "latent_dim", "lambda_q", "episode_length",
                         "eval_every", "eval_episodes")
 """The options ``seairl train --help`` shows (``--help-all``: every one)."""
 
