@@ -541,3 +541,30 @@ def test_config_json_files_written_before_options_were_removed_still_load():
         TrainConfig.from_dict(d)
     with pytest.raises(ConfigError, match="disc_replay"):           # removed 2026-12-24
         TrainConfig.from_dict(dict(saved["seairl-ppo"], disc_replay=3))
+
+
+def test_defaults_of_a_preset_with_a_learner_and_of_a_suite(monkeypatch):
+    """``PRESET_LEARNER_DEFAULTS``: SEAIRL and EAIRL with PPO see 2,048 random-policy negatives, GAIL / DIGAIL and SAC
+    none; ``SUITE_DEFAULTS``: the VAE decoder's state dropout is 0.9 on ML5, MT10 and Fetch, 0 (the paper's)
+    elsewhere — in ``preset`` and in the config ``seairl train`` builds before the user's options."""
+    from seairl.run import cli
+
+    for algo in ("seairl", "eairl", "gail", "digail"):
+        assert preset(algo, suite="ml5").disc_random_negatives == (2048 if algo in ("seairl", "eairl") else 0)
+        assert preset(algo, suite="ml5", learner="sac").disc_random_negatives == 0
+        for suite in ("hopper", "walker", "fetch", "mt10", "ml5", "gym:Hopper-v5"):
+            assert preset(algo, suite=suite).vae_state_dropout == (0.9 if suite in ("fetch", "mt10", "ml5") else 0.0)
+    seen = {}
+
+    class Built(Exception):
+        pass
+
+    def fake_cli(cls, default, args, **kw):
+        seen["base"] = default
+        raise Built
+    monkeypatch.setattr(cli.tyro, "cli", fake_cli)
+    for argv, dropout, negatives in ((["--suite", "hopper"], 0.0, 2048), (["--suite=fetch", "--algo", "gail"], 0.9, 0),
+                                     (["--algo", "eairl", "--learner", "sac", "--suite", "ml5"], 0.9, 0)):
+        with pytest.raises(Built):
+            cli.train_cli(argv)
+        assert (seen["base"].vae_state_dropout, seen["base"].disc_random_negatives) == (dropout, negatives), argv

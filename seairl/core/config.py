@@ -295,11 +295,11 @@ class TrainConfig:
     """Gumbel-softmax temperature, annealed geometrically from start to end over vae_temp_steps."""
     vae_temp_steps: int = 1000
     """Pretraining steps of the temperature anneal; early stopping counts only after it."""
-    vae_state_dropout: float = 0.9
+    vae_state_dropout: float = 0.0
     """Probability, per row of a pretraining window, that the VAE's decoder π(a|s,c) sees the state zeroed (the
     demonstrations' mean) while Q still reads it: c must then carry what the state would have said about the action
-    (a deviation from the paper's VAE, whose decoder always sees s; docs/findings.md). 0 = off. Sessions written
-    before the field read as 0."""
+    (a deviation from the paper's VAE, whose decoder always sees s; docs/findings.md). 0 = off (the paper's). 0.9 on
+    ML5, MT10 and Fetch (:data:`SUITE_DEFAULTS`). Sessions written before the field read as 0."""
     posterior_sample: bool = True
     """Sample c_t ~ Q during training rollouts (argmax at evaluation)."""
     bc_start: Literal["bc_row", "early_stopped"] = "bc_row"
@@ -445,13 +445,18 @@ TRANSFER_SWITCH: dict[str, dict[str, dict]] = {
 """What a transfer run with another learner than its session's takes of that learner's own defaults, per start."""
 
 
-def preset_defaults(algo: str, init: str = "pretrained", learner: str = "ppo") -> dict:
+SUITE_DEFAULTS: dict[str, dict] = {suite: dict(vae_state_dropout=0.9) for suite in ("ml5", "mt10", "fetch")}
+"""Defaults of one suite over every preset's: the VAE decoder's state dropout where it was measured to help the
+posterior (the Meta-World suites and Fetch; on Hopper it cost SEAIRL its pretrained start: docs/findings.md)."""
+
+
+def preset_defaults(algo: str, init: str = "pretrained", learner: str = "ppo", suite: str | None = None) -> dict:
     """The defaults ``preset``/``seairl train`` apply under the user's overrides: the algorithm's
     own (:data:`PRESET_DEFAULTS`) and the learner's for ``init`` (:data:`LEARNER_DEFAULTS`: PPO's
-    :data:`FINETUNE_RATES` for a pretrained start, :data:`SCRATCH_RATES` for a random one; :data:`SAC_DEFAULTS`)
-    and the preset's with that learner (:data:`PRESET_LEARNER_DEFAULTS`)."""
+    :data:`FINETUNE_RATES` for a pretrained start, :data:`SCRATCH_RATES` for a random one; :data:`SAC_DEFAULTS`),
+    the preset's with that learner (:data:`PRESET_LEARNER_DEFAULTS`) and the suite's (:data:`SUITE_DEFAULTS`)."""
     return {**LEARNER_DEFAULTS[check_learner(learner)][init], **PRESET_DEFAULTS[algo],
-            **PRESET_LEARNER_DEFAULTS.get(learner, {}).get(algo, {})}
+            **PRESET_LEARNER_DEFAULTS.get(learner, {}).get(algo, {}), **SUITE_DEFAULTS.get(suite or "", {})}
 
 
 def check_learner(learner: str) -> str:
@@ -490,7 +495,8 @@ def preset(algo: str, **overrides) -> TrainConfig:
     if algo not in PRESETS:
         raise ConfigError(f"unknown algo {algo!r}; valid: {', '.join(ALL_ALGOS)}")
     fields = dict(PRESETS[algo])
-    fields.update(preset_defaults(algo, overrides.get("init", "pretrained"), overrides.get("learner", "ppo")))
+    fields.update(preset_defaults(algo, overrides.get("init", "pretrained"), overrides.get("learner", "ppo"),
+                                  overrides.get("suite", TrainConfig.suite)))
     fields.update(overrides)
     return TrainConfig(algo=algo, **fields).resolved()
 

@@ -321,9 +321,10 @@ def train_cli(argv: list[str]) -> None:
         return
     overwrite = "--overwrite" in argv
     argv = [a for a in argv if a != "--overwrite"]
-    # the two options the defaults depend on, read before tyro builds the config
+    # the options the defaults depend on, read before tyro builds the config
     algo, init = _option(argv, "--algo", "seairl"), _option(argv, "--init", "pretrained")
     learner = _option(argv, "--learner", DEFAULT_LEARNER)
+    suite = _option(argv, "--suite", TrainConfig.suite)
     if algo not in PRESETS:
         raise ConfigError(f"--algo {algo!r} is unknown; valid: {', '.join(PRESETS)}")
     check_learner(learner)
@@ -333,8 +334,8 @@ def train_cli(argv: list[str]) -> None:
             by = ", ".join(f"{a}: {p[k]}" for a, p in PRESETS.items() if k in p)
             raise ConfigError(f"{flag} is not an option: --algo sets it ({by}); choose the algorithm with --algo"
                               if by else f"{flag} is not an option: it is written into config.json, not chosen")
-    # PPO's rates follow --init; SAC has its own defaults
-    base = TrainConfig(algo=algo, **PRESETS[algo], **preset_defaults(algo, init, learner))
+    # PPO's rates follow --init; SAC has its own defaults; a suite may have its own (SUITE_DEFAULTS)
+    base = TrainConfig(algo=algo, **PRESETS[algo], **preset_defaults(algo, init, learner, suite))
     if "--help-all" in argv:                     # tyro's own help: every option
         argv = [a if a != "--help-all" else "--help" for a in argv]
     elif "--help" in argv or "-h" in argv:
