@@ -249,49 +249,35 @@ def record_platform() -> None:
     print(f"wrote {out}")
 
 
-def record_new_cases() -> None:
-    """Add the cases this platform's reference lacks (recorded with the current code), keeping the others."""
+def _record_into_platform(keys=None) -> None:
+    """Record into this platform's reference, keeping the other cases: ``keys`` None — the cases it lacks, with the
+    current code's configs; else re-record the cases ``keys`` with their recorded configs."""
     import tempfile
     import torch
     os.environ["SEAIRL_RERUN"] = "off"
     torch.set_num_threads(1)
     path = reference_path()
     ref = json.loads(path.read_text())
-    with tempfile.TemporaryDirectory() as tmp:
-        for case in CASES:
-            if _key(case) not in ref:
-                ref[_key(case)] = run_case(*case[:2], tmp, learner=case[2] if len(case) > 2 else "ppo")
-                print(f"recorded {_key(case)}")
-    path.write_text(json.dumps(ref, indent=1, sort_keys=True) + "\n")
-    print(f"wrote {path}")
-
-
-def record_cases(keys: list[str]) -> None:
-    """Re-record the cases ``keys`` into this platform's reference with their recorded configs, keeping the others."""
-    import tempfile
-    import torch
-    os.environ["SEAIRL_RERUN"] = "off"
-    torch.set_num_threads(1)
-    path = reference_path()
-    ref = json.loads(path.read_text())
-    unknown = sorted(set(keys) - set(ref))
+    unknown = sorted(set(keys or ()) - set(ref))
     if unknown:
         raise SystemExit(f"{path.name} has no cases {unknown}; its cases: {sorted(ref)}")
     with tempfile.TemporaryDirectory() as tmp:
         for case in CASES:
-            if _key(case) in keys:
-                ref[_key(case)] = run_case(*case[:2], tmp, cfg_dict=ref[_key(case)]["config"],
-                                           learner=case[2] if len(case) > 2 else "ppo")
-                print(f"re-recorded {_key(case)}")
+            key = _key(case)
+            if (key in ref) if keys is None else (key not in keys):
+                continue
+            ref[key] = run_case(*case[:2], tmp, cfg_dict=ref[key]["config"] if keys else None,
+                                learner=case[2] if len(case) > 2 else "ppo")
+            print(f"recorded {key}")
     path.write_text(json.dumps(ref, indent=1, sort_keys=True) + "\n")
     print(f"wrote {path}")
 
 
 if __name__ == "__main__":
     if "--record-cases" in sys.argv:
-        record_cases(sys.argv[sys.argv.index("--record-cases") + 1:])
+        _record_into_platform(sys.argv[sys.argv.index("--record-cases") + 1:])
     elif "--record-new-cases" in sys.argv:
-        record_new_cases()
+        _record_into_platform()
     elif "--record-platform" in sys.argv:
         record_platform()
     elif "--record" in sys.argv:

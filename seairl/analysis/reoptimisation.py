@@ -32,11 +32,16 @@ def reopt_inputs(root: Path) -> list[Path]:
     return [root / "config.json", *root.glob("transfer/*/run.json"), *root.glob("transfer/*/evals.parquet")]
 
 
+def _column(measure: str) -> str:
+    """The evals column of a suite's measure (``return`` or ``success``)."""
+    return "mean_return" if measure == "return" else "success_rate"
+
+
 def _score(evals: pd.DataFrame | None, iteration: int | None, measure: str) -> float | None:
     """The mean over scenarios of ``measure`` (success rate or mean return) at ``iteration`` (None: the last)."""
     if evals is None or not len(evals):
         return None
-    col = "mean_return" if measure == "return" else "success_rate"
+    col = _column(measure)
     it = evals["iteration"].max() if iteration is None else iteration
     rows = evals[evals["iteration"] == it]
     return float(rows[col].mean()) if len(rows) and col in rows else None
@@ -46,7 +51,7 @@ def _curve(evals: pd.DataFrame | None, measure: str) -> list[tuple[int, float]]:
     """(environment steps, ``measure`` averaged over the scenarios) per evaluation."""
     if evals is None or not len(evals):
         return []
-    g = evals.groupby("env_step")["mean_return" if measure == "return" else "success_rate"].mean()
+    g = evals.groupby("env_step")[_column(measure)].mean()
     return [(int(s), float(v)) for s, v in g.items()]
 
 

@@ -214,9 +214,8 @@ class Discriminator:
                 f["phi"] = reward.potential_terms(rollout)
                 off_pi = [reward.logit_offset(rollout, f["phi"])]
                 off_pi += [reward.logit_offset(transitions(o)) for o in old]
-                # at s_a π has no choice (one dummy action, probability 1): log π = 0 there, so D(s_a) = σ(f(s_a)).
-                # The policy network's density of the dummy action at s_a's features was −80 … −280 on Hopper,
-                # a constant logit of +80 … +280 that r_ξ(s_a) had to cancel within the gradient penalty's slope.
+                # at s_a π has no choice (one dummy action, probability 1): log π = 0 there, so D(s_a) = σ(f(s_a)),
+                # not f minus the policy network's density of the dummy action at s_a's features
                 offset = rows(torch.cat(off_pi),
                               reward.logit_offset(Transitions(s_abs, a_abs, c1h[ti], s_abs, c1h[ti],
                                                               log_pi=torch.zeros(nA))),

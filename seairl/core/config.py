@@ -432,11 +432,10 @@ LEARNER_DEFAULTS: dict[str, dict[str, dict]] = {
     "ppo": {"pretrained": FINETUNE_RATES, "scratch": SCRATCH_RATES},
     "sac": {"pretrained": SAC_DEFAULTS, "scratch": SAC_DEFAULTS}}
 """The learner's defaults under the user's overrides, per ``--init``: PPO's rates depend on where π starts."""
-RANDOM_NEGATIVES = dict(disc_random_negatives=2048)
-PRESET_LEARNER_DEFAULTS: dict[str, dict[str, dict]] = {"ppo": {"seairl": RANDOM_NEGATIVES, "eairl": RANDOM_NEGATIVES}}
-"""Defaults of one preset with one learner, over both: the AIRL presets' discriminator sees 2,048 transitions of a
-uniform-random policy as negatives in every update with PPO (docs/findings.md, 2026-12-24: the learned reward ranks
-the behaviour ladder and trains a policy from scratch where it was learned; SAC draws its negatives from replay)."""
+PRESET_LEARNER_DEFAULTS: dict[str, dict[str, dict]] = {
+    "ppo": {algo: dict(disc_random_negatives=2048) for algo in ("seairl", "eairl")}}
+"""Defaults of one preset with one learner, over both: with PPO, the AIRL presets' discriminator also sees 2,048
+transitions of a uniform-random policy as negatives in every update (why: docs/findings.md)."""
 TRANSFER_SWITCH: dict[str, dict[str, dict]] = {
     "ppo": {"phase1": dict(rollout_steps=TrainConfig.rollout_steps, **FINETUNE_RATES),
             "scratch": dict(rollout_steps=TrainConfig.rollout_steps, **SCRATCH_RATES)},
@@ -446,8 +445,8 @@ TRANSFER_SWITCH: dict[str, dict[str, dict]] = {
 
 
 SUITE_DEFAULTS: dict[str, dict] = {suite: dict(vae_state_dropout=0.9) for suite in ("ml5", "mt10", "fetch")}
-"""Defaults of one suite over every preset's: the VAE decoder's state dropout where it was measured to help the
-posterior (the Meta-World suites and Fetch; on Hopper it cost SEAIRL its pretrained start: docs/findings.md)."""
+"""Defaults of one suite over every preset's: the VAE decoder's state dropout on the Meta-World suites and Fetch
+(0, the paper's, elsewhere; why: docs/findings.md)."""
 
 
 def preset_defaults(algo: str, init: str = "pretrained", learner: str = "ppo", suite: str | None = None) -> dict:
@@ -481,9 +480,8 @@ def transfer_config(cfg: TrainConfig, learner: str, init: str) -> TrainConfig:
     follows: its own were chosen for a pretrained start."""
     if check_learner(learner) == cfg.learner:
         if init == "scratch" and cfg.init != "scratch":
-            own, start = LEARNER_FIELDS[learner], LEARNER_DEFAULTS[learner]
-            return dataclasses.replace(cfg, **{k: v for k, v in start["scratch"].items()
-                                               if k in own and v != start["pretrained"].get(k)})
+            own = LEARNER_FIELDS[learner]
+            return dataclasses.replace(cfg, **{k: v for k, v in LEARNER_DEFAULTS[learner]["scratch"].items() if k in own})
         return cfg
     default, own = field_defaults(), set(LEARNER_FIELDS[learner])
     return dataclasses.replace(cfg, learner=learner, **TRANSFER_SWITCH[learner][init],
