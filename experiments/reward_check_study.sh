@@ -2,10 +2,10 @@
 # The reward check over seeds for one recipe (issue 50): the quickstart recipe (ML5, door-unlock and
 # button-press-topdown, 10 demonstrations each, 40k steps; SUITE=hopper: Hopper, 10 demonstrations, STEPS
 # default 120k, the small budget's; SUITE=mt10: MT10's ten scenarios, 10 demonstrations each, 40k steps; SUITE=fetch: FetchPickAndPlace, 10
-# demonstrations, 40k steps) plus EXTRA options, for ALGOS, seeds 0-2; each session then checked with
+# demonstrations, 40k steps) plus EXTRA options, for ALGOS, SEEDS (default 0 1 2); each session then checked with
 # `seairl reward-check` (2 episodes per rung, train scenarios only). Resumable: finished sessions and checks are
 # kept. Writes OUT.json / OUT.md (experiments/reward_check_summary.py).
-#   ALGOS="seairl eairl gail" EXTRA="" bash experiments/reward_check_study.sh WORKDIR OUT
+#   ALGOS="seairl eairl gail" SEEDS="0 1 2" EXTRA="" bash experiments/reward_check_study.sh WORKDIR OUT
 #   e.g. EXTRA="--reward-inputs state" bash experiments/reward_check_study.sh runs/rc_state docs/results/reward_check_ml5_state
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -25,7 +25,7 @@ mkdir -p "$W"
 echo "$EXTRA" > "$W/extra_options.txt"
 echo "$SUITE $STEPS" > "$W/recipe.txt"
 [ -f "$W/demos.npz" ] || .venv/bin/seairl demos --suite $SUITE "${DEMO_SCN[@]}" --episodes-per-scenario 10 --out "$W/demos.npz"
-for seed in 0 1 2; do
+for seed in ${SEEDS:-0 1 2}; do
   for algo in $ALGOS; do
     name=$algo-s$seed
     if [ ! -f "$W/sessions/$name/config.json" ]; then

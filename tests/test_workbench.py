@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from conftest import chromium_page, load_experiment, needs_chromium, tiny_config
-from seairl.bench.workbench import free_port, rerun_web, strips_without_data
+from seairl.bench.workbench import free_port, strips_without_data
 from seairl.training.trainer import Trainer
 
 PAGES = ["sessions", "success", "reward", "clusters", "timeline", "compare"]
@@ -549,10 +549,15 @@ def _rerun_canvas_drawn(frame) -> None:
 
 @pytest.mark.slow
 @needs_chromium
-def test_timeline_page_embeds_the_rerun_viewer(sessions_root):
+def test_timeline_page_embeds_the_rerun_viewer_framed_on_the_robot(sessions_root):
     """Latent timeline: the session's Rerun recording served on demand (the copy trimmed to the chosen rollout and
-    the training curves) and embedded in the page: the web viewer's iframe loads, draws its canvas, and every
-    strip of it comes to show data (:func:`strips_without_data`)."""
+    the training curves, ``rerun --serve-web``) and embedded in the page: the web viewer's iframe loads, draws its
+    canvas, and every strip of it comes to show data (:func:`strips_without_data`; the blueprint before issue 54
+    left the right quarter's three plots empty). Its default blueprint (:func:`seairl.io.recording.default_blueprint`,
+    the one the training recording carries too) frames the 3-D view on the workspace, not on MuJoCo's 8 m floor
+    plane: the Sawyer arm's red covers > 1 % of the view (measured: 2.8 % in this 1140 x 640 iframe, 6.0 % on a
+    1400 x 900 page of the whole recording, 0.16 % there with the blueprint framed on the floor). One browser test
+    for both (each loads the viewer's wasm: 80-200 s under software WebGL)."""
     with _browser_on(sessions_root) as (page, port):
         page.goto(f"http://127.0.0.1:{port}/timeline")
         page.get_by_role("button", name="Serve the Rerun web viewer").click(timeout=120_000)
@@ -563,12 +568,16 @@ def test_timeline_page_embeds_the_rerun_viewer(sessions_root):
         _rerun_canvas_drawn(frame.content_frame)
         src = frame.get_attribute("src")
         assert src.startswith("http://127.0.0.1:")
-        deadline, empty = time.time() + 240, None
-        while time.time() < deadline and empty != []:     # under load: 45-100 s (docs/results/rerun_viewer_load*)
-            page.wait_for_timeout(2000)
-            empty = strips_without_data(frame.screenshot(timeout=180_000))
+        deadline, empty, fraction = time.time() + 300, None, 0.0
+        while time.time() < deadline and (empty != [] or fraction <= 0.01):   # under load: 45-100 s
+            page.wait_for_timeout(2000)                                      # (docs/results/rerun_viewer_load*)
+            png = frame.screenshot(timeout=180_000)
+            empty, fraction = strips_without_data(png), _sawyer_fraction(png)
+        ARTIFACTS.mkdir(exist_ok=True)
+        (ARTIFACTS / "rerun-recording-default-blueprint.png").write_bytes(png)
         page.screenshot(path=str(ARTIFACTS / "workbench-timeline-rerun.png"), full_page=True, timeout=180_000)
         assert empty == [], f"strips {empty} of 6 across the embedded viewer draw no data"
+        assert fraction > 0.01, f"the robot covers {fraction:.2%} of the 3-D view (framed on the floor?)"
 
 
 SEPARATOR_RGB = np.array([223, 223, 223])    # the Rerun viewer's (light theme) 1-px line between views
@@ -596,41 +605,6 @@ def _sawyer_fraction(png: bytes) -> float:
     top, bottom, left, right = _view_box(img, seed=(200, 300))
     v = img[top + 30:bottom, left:right]
     return float(((v[..., 0] - v[..., 1] > 40) & (v[..., 0] - v[..., 2] > 40)).mean())
-
-
-@pytest.mark.slow
-@needs_chromium
-def test_recording_opens_framed_on_the_robot_in_the_rerun_web_viewer(sessions_root):
-    """The session's recording.rrd, served as the workbench serves it (``rerun --serve-web``), opens in the
-    web viewer with its default blueprint: the first scenario's 3-D view (door-unlock-v3, Meta-World's
-    Sawyer) looks at the workspace, not at MuJoCo's 8 m floor plane. Measured (1400x900 page, SwiftShader):
-    the arm's red covers 6.0% of the view; with the blueprint before (one view at ``rollout``, framed
-    on the floor) 0.16%. Required: 3%. And every panel of that default view has data: no strip of the viewer is
-    left grey (:func:`strips_without_data`; the blueprint before issue 54 left the right quarter's three plots
-    empty)."""
-    with rerun_web(sessions_root / "wb-seairl" / "recording.rrd") as url:
-        with _browser_on(sessions_root) as (page, _):
-            page.set_viewport_size({"width": 1400, "height": 900})
-            page.goto(url)
-            _rerun_canvas_drawn(page)
-            deadline, fraction = time.time() + 300, 0.0
-            while time.time() < deadline and fraction <= 0.03:      # the viewer takes its time to load
-                page.wait_for_timeout(3000)
-                # the first frame of the meshes under software WebGL: 14-40 s on a slower 2-core machine
-                png = page.screenshot(timeout=180_000)
-                fraction = _sawyer_fraction(png)
-            ARTIFACTS.mkdir(exist_ok=True)
-            (ARTIFACTS / "rerun-recording-default-blueprint.png").write_bytes(png)
-            assert fraction > 0.03, f"the robot covers {fraction:.2%} of the 3-D view (framed on the floor?)"
-            empty = strips_without_data(png)
-            for _ in range(10):             # the latent timeline draws a moment after the meshes
-                if not empty:
-                    break
-                page.wait_for_timeout(3000)
-                png = page.screenshot(timeout=180_000)
-                empty = strips_without_data(png)
-            (ARTIFACTS / "rerun-recording-default-blueprint.png").write_bytes(png)
-            assert not empty, f"strips {empty} of 6 across the viewer draw no data (a view on another timeline?)"
 
 
 @needs_chromium
