@@ -33,6 +33,11 @@ def test_grid_config_errors(tmp_path):
     for budget in BUDGETS:
         for j in make_jobs(budget, SUITE_ORDER, ALL_ALGOS, 1, tmp_path, learner="sac"):
             assert j.config().learner == ("ppo" if j.algo == "bc" else "sac")
+    # the smoke budget caps the random negatives of the presets that have them; the others keep theirs
+    neg = {(b, j.algo): j.config().disc_random_negatives for b in ("smoke", "small")
+           for j in make_jobs(b, ["hopper"], ["seairl", "eairl", "gail"], 1, tmp_path)}
+    assert neg == {("smoke", "seairl"): 128, ("smoke", "eairl"): 128, ("smoke", "gail"): 0,
+                   ("small", "seairl"): 2048, ("small", "eairl"): 2048, ("small", "gail"): 0}, neg
     assert grid_folder(tmp_path, "small", "sac").name == "reproduce-small-sac"
     assert grid_folder(tmp_path, "small").name == "reproduce-small"
 

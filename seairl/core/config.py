@@ -686,6 +686,9 @@ class Budget:
     overrides: dict = dataclasses.field(default_factory=dict)
     """TrainConfig overrides of this budget: ``"all"`` every session; ``"ppo"`` / ``"sac"`` the sessions of that
     learner (``"ppo"`` also BC's, whose config keeps PPO's fields); ``"bc"`` only BC."""
+    max_random_negatives: int | None = None
+    """At most this many rows of the discriminator's uniform-random negatives (``disc_random_negatives``) in the
+    sessions whose preset has them; None = the presets' own number."""
     purpose: str = ""
 
 
@@ -701,6 +704,7 @@ BUDGETS: dict[str, Budget] = {
         overrides={"all": dict(num_envs=2, pretrain_max_steps=10, bc_iters=20, disc_updates=2, episode_length=50),
                    "ppo": dict(rollout_steps=128, minibatch_size=128, ppo_epochs=1),
                    "sac": dict(rollout_steps=32, sac_warmup_steps=64, sac_batch=64, disc_batch=64, sac_utd=0.25)},
+        max_random_negatives=128,       # the presets' 2,048 random steps were 8x a smoke session's own 256
         purpose="wiring check (a test runs it); numbers mean nothing"),
     # Sized for under 2 hours of 2 cores for the whole grid (5 algorithms x 5 suites x 2 seeds):
     # measured 2026-12-13, 46 of its 50 sessions in 91.5 min; a 3rd seed (--seeds 3) added its 23

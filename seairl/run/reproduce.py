@@ -71,6 +71,8 @@ class Job:
         over.update(suite=self.suite, seed=self.seed, session=self.name, sessions_dir=self.grid_dir,
                     demos=self.demos, eval_episodes=curve_episodes(b, self.suite))
         cfg = preset(self.algo, **over)
+        if b.max_random_negatives is not None and cfg.disc_random_negatives > b.max_random_negatives:
+            cfg.disc_random_negatives = b.max_random_negatives
         batch = cfg.num_envs * cfg.rollout_steps
         iters = max(1, -(-cfg.steps // batch))
         cfg.eval_every = max(1, iters // (b.evals + 1)) if b.evals else 0
