@@ -19,11 +19,12 @@ from pathlib import Path
 import numpy as np
 from _common import pm
 
+from seairl.analysis.reward_check import check_summary
 from seairl.envs import get_suite
 from seairl.io.sessions import list_reward_checks, load_reward_check, read_config, read_table
 
 REWARDS = ("r", "f", "r_hat", "learner", "env")
-KEYS = ("spearman_return", "spearman_success", "random_fraction", "epic")
+KEYS = ("spearman_return", "spearman_return_paired", "spearman_success", "random_fraction", "epic")
 
 
 def without_random(chk: dict) -> dict:
@@ -85,7 +86,7 @@ def main(work: Path, out: Path) -> None:
         train_s = float(met["wall_time"].iloc[-1]) if met is not None else None
         rows.append({"session": sess.name, "algo": cfg.algo, "seed": cfg.seed, "steps": cfg.steps,
                      "checkpoint": chk["checkpoint"], "check_seconds": secs.get(sess.name),
-                     "summary": chk["summary"], "start_success": start, "final_success": final, "train_seconds": train_s,
+                     "summary": check_summary(chk), "start_success": start, "final_success": final, "train_seconds": train_s,
                      "spearman_without_random": without_random(chk),
                      "rung_means": {r: {"env_return": float(np.mean([e["env_return"] for e in chk["episodes"] if e["rung"] == r])),
                                         "sum_learner": float(np.mean([e["sum_learner"] for e in chk["episodes"] if e["rung"] == r]))}
@@ -114,13 +115,14 @@ def main(work: Path, out: Path) -> None:
              res["protocol"] + (f", plus `{extra}`" if extra else "") + f". Made with `{res['command']}`. "
              f"Machine: {res['machine']}. {_which(os.environ.get('CHECKPOINT')).capitalize()}, mean ± std over seeds "
              "(n per row). ρ: Spearman of Σ reward with the environment's return over the ladder's episodes "
-             "(mean over the scenarios); random/expert: the random policy's Σ over the expert's (— where the "
+             "(mean over the scenarios); at a start position: the rungs ranked on the same start position, the mean "
+             "over positions (a term that depends on the start alone does not count); random/expert: the random policy's Σ over the expert's (— where the "
              "expert's Σ ≤ 0); EPIC: 0 = the environment's reward up to shaping and scale, 0.71 = uncorrelated. "
              "`learner` is what the learner is given (r̂/σ + absorbing tail); `env` is the environment's reward "
              "itself (the reference row).", "",
-             "| algo | n | reward | ρ(Σ, return) | ρ without the random rung | ρ(Σ, success) | random / expert | EPIC | "
+             "| algo | n | reward | ρ(Σ, return) | ρ without the random rung | ρ at a start position | ρ(Σ, success) | random / expert | EPIC | "
              f"policy {'return' if suite != 'ml5' and get_suite(suite).metric == 'return' else 'success'} start → end | session wall time (s) | check wall time (s) |",
-             "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
+             "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
     for algo in ("seairl", "eairl", "gail"):
         rs = [r for r in rows if r["algo"] == algo]
         if not rs:

@@ -60,7 +60,27 @@ def test_the_environments_own_reward_ranks_the_ladder_perfectly_and_shaping_does
             raw = torch.cat([rewards["shaped"](ep.b, ep.env_reward) for ep in eps if ep.scenario == scn])
         assert np.sqrt((1 - np.corrcoef(raw.numpy(), e.numpy())[0, 1]) / 2) > 0.2
     assert res["summary"]["env"]["spearman_return"] == pytest.approx(1.0)
+    assert res["summary"]["env"]["spearman_return_paired"] == pytest.approx(1.0)
+    assert res["summary"]["constant"]["spearman_return_paired"] is None
     assert epic_distance(lambda b, e: torch.zeros_like(e), eps, g) is None
+
+
+def test_rho_at_a_start_position_ignores_what_depends_on_the_start_alone():
+    """Two start positions (seeds 7, 8) of four rungs each: a reward that is the return plus a large offset of
+    each position ranks every rung right at its position (ρ at a start position 1) while the pooled ρ is far from
+    1; one that reverses the rungs at one position scores 0 there (+1 and -1, the mean); a constant none. A stored
+    check written before the measure gets it from its episodes (:func:`check_summary`)."""
+    from seairl.analysis.reward_check import _spearman, check_summary, paired_spearman
+    ret = {7: [10.0, 20.0, 30.0, 40.0], 8: [15.0, 25.0, 35.0, 45.0]}
+    rows = [{"scenario": "s", "seed": sd, "rung": f"r{i}", "env_return": r, "sum_offset": r + (1000.0 if sd == 7 else 0.0),
+             "sum_flip": (r if sd == 7 else -r), "sum_const": 1.0} for sd, rs in ret.items() for i, r in enumerate(rs)]
+    assert paired_spearman(rows, "sum_offset") == pytest.approx(1.0)
+    assert _spearman([r["sum_offset"] for r in rows], [r["env_return"] for r in rows]) < 0.5
+    assert paired_spearman(rows, "sum_flip") == pytest.approx(0.0)
+    assert paired_spearman(rows, "sum_const") is None
+    old = {"episodes": rows, "summary": {"offset": {"spearman_return": 0.4}, "const": {"spearman_return": None}}}
+    assert check_summary(old) == {"offset": {"spearman_return": 0.4, "spearman_return_paired": 1.0},
+                                  "const": {"spearman_return": None, "spearman_return_paired": None}}
 
 
 def test_reward_check_command_writes_once_refuses_a_second_and_overwrites_into_the_trash(session, ladder, capsys):

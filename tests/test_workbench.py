@@ -118,6 +118,7 @@ def test_reward_page(sessions_root):
     assert all(list(t["x"])[0] == "random" and list(t["x"])[-1] == "expert" for t in ladder)
     tab, reopt = [d.value for d in at.dataframe][1:]
     assert tab.set_index("reward").loc["env", "ρ(Σ, return)"] == pytest.approx(1.0)
+    assert tab.set_index("reward").loc["env", "ρ at a start position"] == pytest.approx(1.0)
     # the re-optimisation runs: the learned reward's and the oracle's curves (dotted), their start and final success
     curves = {t["name"]: t for t in figs[3]["data"]}
     assert set(curves) == {"reopt", "oracle-reopt"} and curves["oracle-reopt"]["line"]["dash"] == "dot"

@@ -17,7 +17,12 @@ Two measurements on the session's own **train** scenarios, neither of which trai
   Per scenario: Spearman's ρ between Σ reward and the environment's return over all the ladder's
   episodes (and with success), and the random policy's mean Σ as a fraction of the expert's.
   ρ = 1: the reward orders behaviour exactly as the task does. A constant reward has no ranking (ρ is
-  undefined, reported as None).
+  undefined, reported as None). Beside it, ρ **at a start position** (``spearman_return_paired``): the
+  rungs ranked against each other on the same start position, the mean over positions. A term of Σ reward
+  that depends on the start position alone (e.g. a per-step offset read off the goal's coordinates, over a
+  fixed horizon) changes no policy's preference, yet it moves whole positions up or down in the pooled ρ;
+  here it does not count. Terminations still do: rungs that fall at different times collect a per-step
+  offset for different numbers of steps.
 
 * **An EPIC-style distance** (Gleave et al. 2021) between the learned reward and the environment's, on
   the ladder's transitions. Both are canonicalised over the coverage distribution D = the ladder's
@@ -243,6 +248,31 @@ def _spearman(x, y) -> float | None:
     return float(spearmanr(x, y)[0])
 
 
+def paired_spearman(rows: list[dict], key: str) -> float | None:
+    """ρ at a start position (module doc): Spearman of ``row[key]`` with ``row["env_return"]`` over the rungs of
+    each start position (rows of one scenario sharing a ``seed``), the mean over positions (None if no position
+    ranks: a constant reward)."""
+    vals = [_spearman([r[key] for r in rows if r["seed"] == sd], [r["env_return"] for r in rows if r["seed"] == sd])
+            for sd in dict.fromkeys(r["seed"] for r in rows)]
+    vals = [v for v in vals if v is not None]
+    return float(np.mean(vals)) if vals else None
+
+
+def check_summary(chk: dict) -> dict:
+    """``chk["summary"]`` of a stored check, with ρ at a start position computed from its episodes where the check
+    was written before that measure (the same numbers :func:`check` gives now)."""
+    out = {}
+    for name, v in chk["summary"].items():
+        v = dict(v)
+        if "spearman_return_paired" not in v:
+            vals = [paired_spearman([r for r in chk["episodes"] if r["scenario"] == scn], f"sum_{name}")
+                    for scn in dict.fromkeys(r["scenario"] for r in chk["episodes"])]
+            vals = [x for x in vals if x is not None]
+            v["spearman_return_paired"] = float(np.mean(vals)) if vals else None
+        out[name] = v
+    return out
+
+
 def _cat(bs: list[Transitions]) -> Transitions:
     return Transitions(*(torch.cat([getattr(b, k) for b in bs]) for k in ("s", "a", "c1h", "s_next", "cn1h")),
                        terminal=torch.cat([b.terminal for b in bs]), log_q=torch.cat([b.log_q for b in bs]))
@@ -293,8 +323,8 @@ def check(episodes: list[Episode], rewards: dict[str, RewardFn], gamma: float, e
     """The ladder's table and the numbers of the module doc for each reward in ``rewards``.
 
     Returns ``{"episodes": [row per episode: rung, scenario, seed, env_return, success, length, sum_<name>],
-    "rungs": [ladder order], "scenarios": {scn: {name: {spearman_return, spearman_success, random_fraction,
-    epic}}}, "summary": {name: the same, the mean over scenarios (None where every scenario's is None)}}``.
+    "rungs": [ladder order], "scenarios": {scn: {name: {spearman_return, spearman_return_paired, spearman_success,
+    random_fraction, epic}}}, "summary": {name: the same, the mean over scenarios (None where every scenario's is None)}}``.
     ``random_fraction`` is the random policy's mean Σ / the expert's (None where the expert's Σ ≤ 0: a
     fraction of a non-positive sum says nothing)."""
     rows = []
@@ -318,13 +348,14 @@ def check(episodes: list[Episode], rewards: dict[str, RewardFn], gamma: float, e
             if rand and expert and np.mean(expert) > 0:
                 frac = float(np.mean(rand) / np.mean(expert))
             per[scn][name] = {"spearman_return": _spearman(sums, [r["env_return"] for r in rs]),
+                              "spearman_return_paired": paired_spearman(rs, f"sum_{name}"),
                               "spearman_success": _spearman(sums, [r["success"] for r in rs]),
                               "random_fraction": frac,
                               "epic": epic_distance(fn, eps, gamma, seed=seed) if name in epic else None}
     summary = {}
     for name in rewards:
         summary[name] = {}
-        for key in ("spearman_return", "spearman_success", "random_fraction", "epic"):
+        for key in ("spearman_return", "spearman_return_paired", "spearman_success", "random_fraction", "epic"):
             vals = [per[s][name][key] for s in per if per[s][name][key] is not None]
             summary[name][key] = float(np.mean(vals)) if vals else None
     return {"episodes": rows, "rungs": rungs, "scenarios": per, "summary": summary}

@@ -494,11 +494,11 @@ def reward_check_(session: tyro.conf.Positional[Path], checkpoint: str = "", epi
                        ensemble=ensemble)
     stem = out["checkpoint"] + (f"-ensemble{ensemble}" if out.get("ensemble") else "")
     print(f"wrote {Path(session) / 'reward_check' / (stem + '.json')}")
-    print(f"{'reward':<8} {'ρ(Σ, return)':>13} {'ρ(Σ, success)':>14} {'random/expert':>14} {'EPIC':>6}")
+    print(f"{'reward':<8} {'ρ(Σ, return)':>13} {'at a start':>11} {'ρ(Σ, success)':>14} {'random/expert':>14} {'EPIC':>6}")
     fmt = lambda v, f: "—" if v is None else format(v, f)
     for name, v in out["summary"].items():
-        print(f"{name:<8} {fmt(v['spearman_return'], '+.2f'):>13} {fmt(v['spearman_success'], '+.2f'):>14} "
-              f"{fmt(v['random_fraction'], '.2f'):>14} {fmt(v['epic'], '.2f'):>6}")
+        print(f"{name:<8} {fmt(v['spearman_return'], '+.2f'):>13} {fmt(v['spearman_return_paired'], '+.2f'):>11} "
+              f"{fmt(v['spearman_success'], '+.2f'):>14} {fmt(v['random_fraction'], '.2f'):>14} {fmt(v['epic'], '.2f'):>6}")
 
 
 def posterior_check_(session: tyro.conf.Positional[Path], checkpoint: str = "", seed: int = 0,

@@ -6,6 +6,7 @@ import streamlit as st
 
 from seairl.analysis.figures import ladder_figure, reward_figure, stats_table
 from seairl.analysis.reoptimisation import reopt_figure, session_reopt_runs
+from seairl.analysis.reward_check import check_summary
 from workbench.common import S, session_and_iteration
 
 r, it, _ = session_and_iteration("Reward normalization per sub-task", "analysis", "reward")
@@ -40,13 +41,15 @@ else:
     st.caption("Rungs run on the session's train scenarios from the same start positions: uniform random, the "
                "built-in expert with Gaussian action noise σ, BC (if a BC session is beside this one), the session's "
                "policy, the expert. ρ: Spearman of Σ reward with the environment's return over the ladder's episodes "
-               "(1 = the task's order). EPIC: distance to the environment's reward after removing potential "
+               "(1 = the task's order); at a start position: the rungs ranked on the same start, the mean over "
+               "positions (an offset that depends on the start alone does not count). EPIC: distance to the environment's reward after removing potential "
                "shaping (0 = same up to shaping and scale, 0.71 = uncorrelated). random/expert: the random "
                "policy's Σ over the expert's (— where the expert's Σ ≤ 0).")
     st.plotly_chart(ladder_figure(chk), width="stretch")
-    summ = pd.DataFrame([{"reward": k, "ρ(Σ, return)": v["spearman_return"], "ρ(Σ, success)": v["spearman_success"],
+    summ = pd.DataFrame([{"reward": k, "ρ(Σ, return)": v["spearman_return"],
+                          "ρ at a start position": v["spearman_return_paired"], "ρ(Σ, success)": v["spearman_success"],
                           "random / expert": v["random_fraction"], "EPIC": v["epic"]}
-                         for k, v in chk["summary"].items()])
+                         for k, v in check_summary(chk).items()])
     st.dataframe(summ.style.format(precision=2, na_rep="—"), hide_index=True)
 
 st.subheader("Does the reward train a new policy where it was learned? (re-optimisation)")
