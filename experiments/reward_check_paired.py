@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import platform
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -15,7 +16,7 @@ from pathlib import Path
 from _common import pm
 
 from seairl.analysis.reward_check import check_summary
-from seairl.io.sessions import list_reward_checks, load_reward_check, read_config
+from seairl.io.sessions import list_reward_checks, load_reward_check
 
 REWARDS = ("learner", "r")
 
@@ -27,10 +28,10 @@ def rows_of(label: str, work: Path) -> list[dict]:
         if not checks:
             continue
         chk = load_reward_check(sess, checks[-1])
-        cfg = read_config(sess)
+        cfg = json.loads((sess / "config.json").read_text())     # raw: some studies set options since removed
         summ = check_summary(chk)
-        out.append({"study": label, "workdir": str(work), "session": sess.name, "algo": cfg.algo, "seed": cfg.seed,
-                    "suite": cfg.suite, "checkpoint": chk["checkpoint"], "positions": len({e["seed"] for e in chk["episodes"]}),
+        out.append({"study": label, "workdir": str(work), "session": sess.name, "algo": chk["algo"], "seed": cfg["seed"],
+                    "suite": chk["suite"], "checkpoint": chk["checkpoint"], "positions": len({e["seed"] for e in chk["episodes"]}),
                     **{f"{k}_{name}": summ[name][k] for name in REWARDS for k in ("spearman_return", "spearman_return_paired")}})
     return out
 
@@ -39,7 +40,7 @@ def main(out: Path, studies: list[tuple[str, Path]]) -> None:
     rows = [r for label, work in studies for r in rows_of(label, work)]
     res = {"date": time.strftime("%Y-%m-%d"), "machine": f"{platform.machine()}, 2 cores",
            "command": "python experiments/reward_check_paired.py " + str(out) + " "
-                      + " ".join(f"{label}={work}" for label, work in studies),
+                      + " ".join(shlex.quote(f"{label}={work}") for label, work in studies),
            "rows": rows}
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps(res, indent=1))
