@@ -5,10 +5,12 @@ scenarios), mean ± std over seeds, and their per-session ratio.
 
     python experiments/reopt_summary.py OUT_STEM RUN_NAME SESSIONS_DIR [SESSIONS_DIR ...]   # -> OUT_STEM.json/.md
     ORACLE_FROM=DIR python experiments/reopt_summary.py ...     # the oracle runs of DIR's same-named sessions
+    NOTE="..." python experiments/reopt_summary.py ...          # a sentence on how the runs came together
 """
 from __future__ import annotations
 
 import json
+import os
 import platform
 import sys
 import time
@@ -36,12 +38,14 @@ def main(out: Path, name: str, dirs: list[Path], oracle_from: Path | None = None
                        "tuning positions (--eval-seed 5000000)",
            "rows": json.loads(runs.to_json(orient="records")),
            "oracle_from": str(oracle_from) if oracle_from else None,
+           "note": os.environ.get("NOTE", ""),     # how the runs came together, where one command did not make them all
            "table": {d: json.loads(reopt_table(runs[runs["folder"] == str(d)], oracles).to_json(orient="records"))
                      for d in map(str, dirs)}}
     out.parent.mkdir(parents=True, exist_ok=True)
     out.with_suffix(".json").write_text(json.dumps(res, indent=1))
     lines = [f"# Re-optimisation on the frozen reward: `{name}` ({res['date']})", "",
-             f"{res['protocol']}. Made with `{res['command']}`. Machine: {res['machine']}.", ""]
+             f"{res['protocol']}. Made with `{res['command']}`. Machine: {res['machine']}."
+             + (f" {res['note']}" if res["note"] else ""), ""]
     for d in dirs:
         lines += [f"Sessions `{d}`" + (f" (oracle runs from `{oracle_from}`'s sessions of the same names)" if oracle_from
                                        else "") + ":", ""]
@@ -51,6 +55,5 @@ def main(out: Path, name: str, dirs: list[Path], oracle_from: Path | None = None
 
 
 if __name__ == "__main__":
-    import os
     main(Path(sys.argv[1]), sys.argv[2], [Path(a) for a in sys.argv[3:]],
          Path(os.environ["ORACLE_FROM"]) if os.environ.get("ORACLE_FROM") else None)
