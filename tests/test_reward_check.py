@@ -62,6 +62,13 @@ def test_the_environments_own_reward_ranks_the_ladder_perfectly_and_shaping_does
     assert res["summary"]["env"]["spearman_return"] == pytest.approx(1.0)
     assert res["summary"]["env"]["spearman_return_paired"] == pytest.approx(1.0)
     assert res["summary"]["constant"]["spearman_return_paired"] is None
+    from seairl.analysis.reward_check import check_summary      # a check stored before the measure: the same numbers
+    old = {"episodes": res["episodes"],
+           "summary": {k: {m: x for m, x in v.items() if m != "spearman_return_paired"} for k, v in res["summary"].items()}}
+    for k, v in check_summary(old).items():
+        want = res["summary"][k]["spearman_return_paired"]
+        assert v["spearman_return_paired"] == (None if want is None else pytest.approx(want)), k
+    assert check_summary(res) == res["summary"]                                  # a stored value is kept
     assert epic_distance(lambda b, e: torch.zeros_like(e), eps, g) is None
 
 
@@ -81,6 +88,10 @@ def test_rho_at_a_start_position_ignores_what_depends_on_the_start_alone():
     old = {"episodes": rows, "summary": {"offset": {"spearman_return": 0.4}, "const": {"spearman_return": None}}}
     assert check_summary(old) == {"offset": {"spearman_return": 0.4, "spearman_return_paired": 1.0},
                                   "const": {"spearman_return": None, "spearman_return_paired": None}}
+    # two scenarios: per scenario (its positions' mean), then the mean over scenarios — not one mean over positions
+    t = [dict(r, scenario="t", seed=r["seed"] + 1000, sum_flip=-r["env_return"]) for r in rows if r["seed"] == 7]  # one, -1
+    two = {"episodes": rows + t, "summary": {"flip": {}}}
+    assert check_summary(two)["flip"]["spearman_return_paired"] == pytest.approx((0.0 + -1.0) / 2)   # not -1/3
 
 
 def test_reward_check_command_writes_once_refuses_a_second_and_overwrites_into_the_trash(session, ladder, capsys):
