@@ -248,14 +248,18 @@ def _spearman(x, y) -> float | None:
     return float(spearmanr(x, y)[0])
 
 
+def _mean_known(vals) -> float | None:
+    """The mean of the values that are not None (None if none is)."""
+    vals = [v for v in vals if v is not None]
+    return float(np.mean(vals)) if vals else None
+
+
 def paired_spearman(rows: list[dict], key: str) -> float | None:
     """ρ at a start position (module doc): Spearman of ``row[key]`` with ``row["env_return"]`` over the rungs of
     each start position (rows of one scenario sharing a ``seed``), the mean over positions (None if no position
     ranks: a constant reward)."""
-    vals = [_spearman([r[key] for r in rows if r["seed"] == sd], [r["env_return"] for r in rows if r["seed"] == sd])
-            for sd in dict.fromkeys(r["seed"] for r in rows)]
-    vals = [v for v in vals if v is not None]
-    return float(np.mean(vals)) if vals else None
+    return _mean_known(_spearman([r[key] for r in rows if r["seed"] == sd], [r["env_return"] for r in rows if r["seed"] == sd])
+                       for sd in dict.fromkeys(r["seed"] for r in rows))
 
 
 def check_summary(chk: dict) -> dict:
@@ -265,10 +269,9 @@ def check_summary(chk: dict) -> dict:
     for name, v in chk["summary"].items():
         v = dict(v)
         if "spearman_return_paired" not in v:
-            vals = [paired_spearman([r for r in chk["episodes"] if r["scenario"] == scn], f"sum_{name}")
-                    for scn in dict.fromkeys(r["scenario"] for r in chk["episodes"])]
-            vals = [x for x in vals if x is not None]
-            v["spearman_return_paired"] = float(np.mean(vals)) if vals else None
+            v["spearman_return_paired"] = _mean_known(
+                paired_spearman([r for r in chk["episodes"] if r["scenario"] == scn], f"sum_{name}")
+                for scn in dict.fromkeys(r["scenario"] for r in chk["episodes"]))
         out[name] = v
     return out
 
@@ -356,8 +359,7 @@ def check(episodes: list[Episode], rewards: dict[str, RewardFn], gamma: float, e
     for name in rewards:
         summary[name] = {}
         for key in ("spearman_return", "spearman_return_paired", "spearman_success", "random_fraction", "epic"):
-            vals = [per[s][name][key] for s in per if per[s][name][key] is not None]
-            summary[name][key] = float(np.mean(vals)) if vals else None
+            summary[name][key] = _mean_known(per[s][name][key] for s in per)
     return {"episodes": rows, "rungs": rungs, "scenarios": per, "summary": summary}
 
 
