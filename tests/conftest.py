@@ -51,13 +51,15 @@ def tiny_config(algo, suite, demo_dir, sessions_dir, **kw):
     return preset(algo, **base)
 
 
-def chromium_page(playwright, width: int, height: int, webgl: bool = True):
+def chromium_page(playwright, width: int, height: int, webgl: bool = True, scale: float = 1.0):
     """A page in headless Chromium (seairl.bench.workbench's launcher; software WebGL unless ``webgl`` is
     False) whose every step without its own timeout waits 120 s, not Playwright's 30 s: a fresh-clone run
     beside two training sessions timed out reading an iframe's src and focusing viser's slider after their
-    canvases had drawn. Closing the page's ``.context.browser`` ends it."""
+    canvases had drawn. ``scale`` is the device pixel ratio (0.5: a quarter of the pixels for the same CSS layout).
+    Closing the page's ``.context.browser`` ends it."""
     from seairl.bench.workbench import launch_chromium
-    page = launch_chromium(playwright, webgl=webgl).new_page(viewport={"width": width, "height": height})
+    page = launch_chromium(playwright, webgl=webgl).new_page(viewport={"width": width, "height": height},
+                                                                 device_scale_factor=scale)
     page.set_default_timeout(120_000)
     return page
 

@@ -63,14 +63,16 @@ def test_seairl_beats_its_own_vae_initialisation_on_two_ml5_scenarios(tmp_path):
 KEEP_SCENARIOS = ("door-unlock-v3", "button-press-topdown-v3")
 
 
-def run_keeps_its_start(tmp_path, seed: int = 0, steps: int = 20_000):
-    """SEAIRL with the preset's defaults on two ML5 train scenarios (10 demonstrations each);
-    returns the success rate of every in-training evaluation (iteration -> rate; 25 episodes per
-    scenario every 5 iterations; iteration 0 is the pretrained start)."""
+def run_keeps_its_start(tmp_path, seed: int = 0, steps: int = 20_000, pretrain_steps: int = 2500):
+    """SEAIRL with the preset's defaults on two ML5 train scenarios (10 demonstrations each), the VAE pretraining
+    run for ``pretrain_steps`` (the default's minimum before it may stop on held-out likelihood; the default's
+    own fit took 80 of the test's 120 s); returns the success rate of every in-training evaluation
+    (iteration -> rate; 25 episodes per scenario every 5 iterations; iteration 0 is the pretrained start)."""
     demos = tmp_path / "ml5.npz"
     save_demos(collect_demos("ml5", 10, scenarios=KEEP_SCENARIOS, progress=False), demos)
     cfg = preset("seairl", suite="ml5", scenarios=KEEP_SCENARIOS, seed=seed, steps=steps, demos=str(demos),
-                 eval_every=5, eval_episodes=25, sessions_dir=str(tmp_path), session="seairl-keeps")
+                 pretrain_max_steps=pretrain_steps, eval_every=5, eval_episodes=25, sessions_dir=str(tmp_path),
+                 session="seairl-keeps")
     Trainer(cfg, progress=False).train()
     ev = read_table(tmp_path / "seairl-keeps", "evals").groupby("iteration")["success_rate"].mean()
     return {int(k): float(v) for k, v in ev.items()}
@@ -84,10 +86,12 @@ def test_finetuning_keeps_its_start_on_two_ml5_scenarios(tmp_path):
     Asserted: the start is strong (>= 0.8) and no later evaluation is below start − 0.1 (50
     episodes per evaluation: the sampling std near 0.9 is 0.04). Measured (seeds 0-2):
     today's recipe, 40k steps: 0.98 at every evaluation; 1.00 at every one; 1.00 at every one;
-    20k steps (what the test runs): the same, 0.98 / 1.00 / 1.00 at every evaluation. The recipe before issue 12 (commit 502a09d's defaults, the same
-    harness, 40k steps) fails it: seed 0 started at 0.72 and fell to 0.56 and 0.46 (iterations
-    5 and 10) before ending at 0.92; seed 1: 1.00 → 1.00, 0.96, 0.98, 0.98; seed 2: 0.98 → 0.98,
-    1.00, 1.00, 1.00 — so the old recipe fails at seed 0, the seed this test runs (a weak start,
+    20k steps: the same, 0.98 / 1.00 / 1.00 at every evaluation; 20k steps with the pretraining run for 2,500
+    steps (what the test runs, 2026-12-24: 48-65 s a run, against 118 s with the full pretraining in that day's
+    idle suite run): 0.98, 0.98, 0.98; 0.98, 1.00, 1.00; 0.98, 0.98, 0.98. The recipe before issue 12 (commit
+    502a09d's defaults, the same harness with its full pretraining, 40k steps) fails it: seed 0 started at 0.72
+    and fell to 0.56 and 0.46 (iterations 5 and 10) before ending at 0.92; seed 1: 1.00 → 1.00, 0.96, 0.98,
+    0.98; seed 2: 0.98 → 0.98, 1.00, 1.00, 1.00 — so the old recipe fails at seed 0, the seed this test runs (a weak start,
     then a fall of 0.26 by iteration 10, inside these 20k steps), and passes at seeds 1 and 2."""
     ev = run_keeps_its_start(tmp_path, seed=0)
     start, later = ev[0], {k: v for k, v in ev.items() if k > 0}

@@ -474,7 +474,7 @@ def test_grid_page_shows_the_paired_start_end_table_of_a_grid_that_has_it():
 
 
 @contextmanager
-def _browser_on(root, width: int = 1600, height: int = 1400):
+def _browser_on(root, width: int = 1600, height: int = 1400, scale: float = 1.0):
     """A workbench server on ``root`` (seairl.bench.workbench's starter) and a headless-Chromium page
     with software WebGL (the 3-D viewers) of ``width`` × ``height``; both stopped on exit."""
     from playwright.sync_api import sync_playwright
@@ -483,7 +483,7 @@ def _browser_on(root, width: int = 1600, height: int = 1400):
     proc = start_server(root, port)
     try:
         with sync_playwright() as p:
-            page = chromium_page(p, width, height)
+            page = chromium_page(p, width, height, scale=scale)
             yield page, port
             page.context.browser.close()
     finally:
@@ -491,12 +491,33 @@ def _browser_on(root, width: int = 1600, height: int = 1400):
         proc.wait(20)
 
 
-def _nonblank(png: bytes) -> np.ndarray:
+def _rgb(png: bytes) -> np.ndarray:
     import io
     from PIL import Image
-    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(float)
-    assert img.std() > 10 and len(np.unique(img.reshape(-1, 3).astype(int) // 16, axis=0)) > 20, "a blank 3-D view"
+    return np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(float)
+
+
+def _is_nonblank(img: np.ndarray) -> bool:
+    return bool(img.std() > 10 and len(np.unique(img.reshape(-1, 3).astype(int) // 16, axis=0)) > 20)
+
+
+def _nonblank(png: bytes) -> np.ndarray:
+    img = _rgb(png)
+    assert _is_nonblank(img), "a blank 3-D view"
     return img
+
+
+def _poll(take, done, seconds: float, what: str | None):
+    """``take()`` every second until ``done(result)`` or ``seconds`` have passed; returns the last result (the
+    caller's assertions then say what is wrong), or fails with ``what`` if given. Software WebGL under load takes
+    from under a second (idle) to tens of seconds to draw a new frame."""
+    deadline = time.time() + seconds
+    while True:
+        got = take()
+        if done(got) or time.time() > deadline:
+            assert what is None or done(got), f"{what} after {seconds} s"
+            return got
+        time.sleep(1.0)
 
 
 @pytest.mark.slow
@@ -506,8 +527,10 @@ def test_compare_page_embeds_both_rollouts_stepped_by_one_slider(sessions_root):
     `seairl view --compare` process); A's frame slider moves both; leaving the page stops it.
     A 1000 × 800 page (viser's panels then sit under its canvas): software WebGL draws every frame of
     both canvases on the CPU, and at 1600 × 1400 the four canvas screenshots took 40 of the test's 160 s
-    beside three training runs (1000 × 800: 9 of 72 s)."""
-    with _browser_on(sessions_root, 1000, 800) as (page, port):
+    beside three training runs (1000 × 800: 9 of 72 s). At device pixel ratio 0.5 (a quarter of the pixels, the
+    same layout) and with the views polled until settled instead of fixed waits of 6 s and 4 s: 54-68 s against
+    76 s, idle, one run each (2026-12-24)."""
+    with _browser_on(sessions_root, 1000, 800, scale=0.5) as (page, port):
         page.goto(f"http://127.0.0.1:{port}/compare")
         page.get_by_role("button", name="Show both rollouts in 3-D").click(timeout=120_000)
         # a fresh tab opened at a page's URL runs the app (its navigation), not the page's script alone
@@ -519,15 +542,22 @@ def test_compare_page_embeds_both_rollouts_stepped_by_one_slider(sessions_root):
         frames = page.locator("iframe[title='st.iframe']")
         for i in range(2):       # (no scrolling: the page may still be laying out; screenshots scroll)
             frames.nth(i).content_frame.locator("canvas").first.wait_for(timeout=90_000)
-        page.wait_for_timeout(6000)
-        before = [_nonblank(frames.nth(i).screenshot(timeout=120_000)) for i in range(2)]   # loaded CI: slow to settle
+        shots = lambda: [frames.nth(i).screenshot(timeout=120_000) for i in range(2)]  # noqa: E731
+        # settled: both views drawn and unchanged since the last look (a view still loading meshes would differ
+        # from its next frame without the slider, which would make the check below vacuous)
+        last = [None]
+
+        def settled(imgs):
+            now, prev, last[0] = [_rgb(x) for x in imgs], last[0], [_rgb(x) for x in imgs]
+            return prev is not None and all(_is_nonblank(a) and np.abs(a - b).mean() <= 0.5 for a, b in zip(now, prev))
+        before = [_nonblank(x) for x in _poll(shots, settled, 120, "3-D views that are blank or never settle")]
         slider = frames.nth(0).content_frame.get_by_role("slider").first
         slider.focus()
         slider.press("End")                              # the last frame of the rollout
-        page.wait_for_timeout(4000)
-        after = [_nonblank(frames.nth(i).screenshot(timeout=120_000)) for i in range(2)]
+        moved = lambda imgs: all(np.abs(_rgb(a) - b).mean() > 0.5 for a, b in zip(imgs, before))  # noqa: E731
+        after = _poll(shots, moved, 60, None)
         for side, b, a in zip("AB", before, after):
-            assert np.abs(a - b).mean() > 0.5, f"{side}'s view did not move with A's slider"
+            assert np.abs(_nonblank(a) - b).mean() > 0.5, f"{side}'s view did not move with A's slider"
         page.screenshot(path=str(ARTIFACTS / "workbench-compare-3d.png"), full_page=True)
         # leaving the page stops the viewer process
         page.goto(f"http://127.0.0.1:{port}/")
