@@ -22,6 +22,7 @@ run() {   # one session: new, or resumed where it stopped
   fi
 }
 for seed in ${SEEDS:-0 1 2}; do
-  run gail $seed & run seairl $seed; wait
+  run gail $seed & pid=$!
+  run seairl $seed; wait $pid         # (set -e: a failed session stops the study)
 done
 .venv/bin/python experiments/keep_start_summary.py "$W" "$OUT" "$STEPS"

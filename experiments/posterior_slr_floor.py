@@ -37,6 +37,8 @@ def switching_linear(X, A, K, labels, rng, iters=50, lam=1e-2):
 
 
 def floor_rows(path: Path) -> list[dict]:
+    """One row per K (3 and the number of phases) of the demonstrations at ``path``: k-means on the actions and the
+    switching linear regression (best of 4 random starts and one from that k-means), NMI with the phase index."""
     d = load_any(str(path))
     S, A, ph = d.obs.astype(np.float64), d.action.astype(np.float64), np.asarray(d.true_phase)
     X = np.concatenate([(S - S.mean(0)) / np.maximum(S.std(0), 1e-6), np.ones((len(S), 1))], 1)
@@ -44,13 +46,10 @@ def floor_rows(path: Path) -> list[dict]:
     for K in sorted({3, len(np.unique(ph[ph >= 0]))}):
         t0 = time.time()
         km = KMeans(K, n_init=4, random_state=0).fit_predict(A)
-        best = None
-        for seed in range(4):
-            rng = np.random.default_rng(seed)
-            for init in (rng.integers(K, size=len(X)), km):
-                lab, sse = switching_linear(X, A, K, init.copy(), rng)
-                if best is None or sse < best[1]:
-                    best = (lab, sse)
+        starts = [(np.random.default_rng(seed), None) for seed in range(4)] + [(np.random.default_rng(4), km)]
+        fits = [switching_linear(X, A, K, (rng.integers(K, size=len(X)) if init is None else init.copy()), rng)
+                for rng, init in starts]
+        best = min(fits, key=lambda f: f[1])
         known = ph >= 0
         rows.append({"demos": path.name, "rows": int(len(X)), "K": K, "kmeans_actions_nmi": float(nmi(ph[known], km[known])),
                      "switching_linear_nmi": float(nmi(ph[known], best[0][known])), "seconds": time.time() - t0})

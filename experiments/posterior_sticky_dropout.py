@@ -3,9 +3,9 @@
 The sticky prior p(c_t | c_{t−1}) (c stays with probability ρ) in the VAE's KL term was measured on 2026-12-23
 without state dropout and lost (c collapsed to one value: with the state in view the decoder needs no c, so the
 KL wins) and was removed from the options. With the decoder's state hidden on 90 % of its rows (the default on
-ML5, MT10 and Fetch since 2026-12-24) the decoder needs c, and c switches about four times as often as the true
-phases (a tiny ML5 session: 6.7 switches per 100 steps against ~1.7): a prior against switching might turn
-action clusters into phase segments. This script measures that combination without putting the option back in
+ML5, MT10 and Fetch since 2026-12-24) the decoder needs c, and on ML5 c forms more segments than the true phases
+(over-segmentation 1.76 on ML5's train scenarios, docs/results/posterior_levers.md): a prior against switching
+might turn action clusters into phase segments. This script measures that combination without putting the option back in
 the library: it wraps the posterior Q during pretraining to see each window step's c_{t−1}, and replaces the
 VAE loss's KL to the uniform prior by the KL to the sticky prior (weighted by β; the library's default β is 0).
 
@@ -51,8 +51,9 @@ class _SeesCPrev(torch.nn.Module):
         return self.q(s, a_prev, c_prev)
 
 
-def pretrain_sticky(cfg, demos_path: str, beta: float, rho: float):
-    """Trainer.pretrain() with the sticky prior (ρ > 0) in place of the uniform one; returns the trainer."""
+def pretrain_sticky(cfg, beta: float, rho: float):
+    """Trainer.pretrain() with the sticky prior (ρ > 0) in place of the uniform one; returns the trainer. The prior
+    conditions on c_{t−1} detached (as the removed option did): the KL moves Q(c_t | ·), not the c fed to it."""
     import seairl.core.pretraining as PT
     from seairl.core.losses import vae_loss
     from seairl.training.trainer import Trainer
@@ -82,7 +83,7 @@ def pretrain_sticky(cfg, demos_path: str, beta: float, rho: float):
 
 
 def run(work: Path, suite: str, demos: str, seed: int, arm: str) -> dict:
-    from seairl.analysis.posterior_check import check
+    from seairl.analysis.posterior_check import check_trainer
     from seairl.core.config import preset
     dst = work / f"{arm}-{suite}-s{seed}.json"
     if dst.exists():
@@ -91,11 +92,10 @@ def run(work: Path, suite: str, demos: str, seed: int, arm: str) -> dict:
     cfg = preset("seairl", suite=suite, seed=seed, demos=demos, vae_beta=beta, disc_random_negatives=0,
                  sessions_dir=str(work / "sessions"), session=f"{arm}-{suite}-s{seed}")
     t0 = time.time()
-    tr = pretrain_sticky(cfg, demos, beta, rho)
-    d = tr.demos
-    out = check(tr.expert.c.numpy(), d.true_phase, d.scenario, d.episode, d.obs, d.action, tr.models.latent_dim)
+    tr = pretrain_sticky(cfg, beta, rho)
+    out = check_trainer(tr)
     seg = out["segments"]
-    row = {"suite": suite, "seed": seed, "arm": arm, "beta": beta, "rho": rho, "nmi": out["posterior"]["nmi"],
+    row = {"suite": suite, "demos": demos, "episodes": int(tr.demos.num_episodes), "seed": seed, "arm": arm, "beta": beta, "rho": rho, "nmi": out["posterior"]["nmi"],
            "best_floor_nmi": out["best_floor_nmi"], "above_floor": out["nmi_above_best_floor"],
            "over_segmentation": seg["over_segmentation"], "switches_per_100": seg["switches_per_100_steps"],
            "dead_values": seg["dead_values"], "c_share": seg["c_share"], "pretrain_steps": tr.pretrain_summary["steps"],
@@ -113,9 +113,10 @@ def main(argv) -> None:
     seeds = [int(s) for s in opts.get("--seeds", "0,1,2").split(",")]
     work.mkdir(parents=True, exist_ok=True)
     rows = [run(work, s, d, seed, arm) for seed in seeds for s, d in suites for arm in arms]
+    demos = ", ".join(f"{s}: {d}" for s, d in suites)
     res = {"what": __doc__.split("\n\n")[0], "date": time.strftime("%Y-%m-%d %H:%M"),
-           "protocol": "SEAIRL pretraining only (preset defaults: state dropout 0.9 on ML5 / MT10 / Fetch), 20 "
-                       "demonstrations per scenario, c as the trainer labels the expert's rows, K = 3; seconds: pretraining and "
+           "protocol": f"SEAIRL pretraining only (preset defaults: state dropout 0.9 on ML5 / MT10 / Fetch; K = 3), "
+                       f"demonstrations {demos}, c as the trainer labels the expert's rows; seconds: pretraining and "
                        "labelling, two runs at a time on the 2-core x86_64 machine",
            "rows": rows}
 

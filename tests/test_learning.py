@@ -80,8 +80,8 @@ def run_keeps_its_start(tmp_path, seed: int = 0, steps: int = 20_000, pretrain_s
 
 @pytest.mark.slow
 def test_finetuning_keeps_its_start_on_two_ml5_scenarios(tmp_path):
-    """With the default recipe (pretraining as strong as BC; PPO at the fine-tuning rates with
-    the annealed BC term) SEAIRL's adversarial phase never falls below the policy it starts from.
+    """With the default recipe (pretraining as strong as BC, here run for 2,500 steps; PPO at the fine-tuning rates
+    with the annealed BC term) SEAIRL's adversarial phase never falls below the policy it starts from.
 
     Asserted: the start is strong (>= 0.8) and no later evaluation is below start − 0.1 (50
     episodes per evaluation: the sampling std near 0.9 is 0.04). Measured (seeds 0-2):
@@ -92,7 +92,9 @@ def test_finetuning_keeps_its_start_on_two_ml5_scenarios(tmp_path):
     502a09d's defaults, the same harness with its full pretraining, 40k steps) fails it: seed 0 started at 0.72
     and fell to 0.56 and 0.46 (iterations 5 and 10) before ending at 0.92; seed 1: 1.00 → 1.00, 0.96, 0.98,
     0.98; seed 2: 0.98 → 0.98, 1.00, 1.00, 1.00 — so the old recipe fails at seed 0, the seed this test runs (a weak start,
-    then a fall of 0.26 by iteration 10, inside these 20k steps), and passes at seeds 1 and 2."""
+    then a fall of 0.26 by iteration 10, inside these 20k steps), and passes at seeds 1 and 2. Whether the old
+    recipe also fails with the pretraining capped at 2,500 steps is not measured (its weak start came from its
+    pretraining)."""
     ev = run_keeps_its_start(tmp_path, seed=0)
     start, later = ev[0], {k: v for k, v in ev.items() if k > 0}
     assert start >= 0.8, f"pretraining gave a weak start ({start:.2f}; {ev})"

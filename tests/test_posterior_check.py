@@ -70,22 +70,26 @@ def test_the_removed_sticky_prior_option_is_refused_by_name_in_an_old_config(dem
         TrainConfig.from_dict({**d, "vae_stickiness": 0.95})
 
 
+class BarMissed(AssertionError):
+    """Issue 52's bar not met (the strict xfail below expects exactly this, not an assertion of a dependency)."""
+
+
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, raises=AssertionError,
+@pytest.mark.xfail(strict=True, raises=BarMissed,
                    reason="issue 52: the posterior does not yet beat a k-means floor nor keep to the true phases")
 def test_the_posterior_finds_the_phases_of_a_tiny_ml5_session(tmp_path):
     """Issue 52's bar on a tiny real session, failing on today's posterior (strict xfail: a posterior that meets it
-    makes this test fail until the marker is removed; an error other than the assertion fails it at once).
+    makes this test fail until the marker is removed; any error but :class:`BarMissed` fails it at once).
 
-    SEAIRL's pretraining with the preset's defaults on two ML5 train scenarios whose scripted experts report their
-    phase (door-unlock, button-press-topdown; 10 demonstrations each), run for 2,500 steps (the default's minimum
-    before it may stop on held-out likelihood); c as the trainer labels the expert's rows. Asserted: NMI(c, phase)
-    ≥ the best k-means floor + 0.1, over-segmentation ≤ 2 and no c value under 2 % of the steps (K = 3 = the
-    number of phases). Measured 2026-12-24, seeds 0 / 1 / 2: NMI 0.33 / 0.22 / 0.43 against the floor 0.56
+    SEAIRL's pretraining with the preset's defaults (random negatives off: they do not touch c) on two ML5 train
+    scenarios whose scripted experts report their phase (door-unlock, button-press-topdown; 10 demonstrations
+    each), run for 2,500 steps (the default's minimum before it may stop on held-out likelihood); c as the trainer labels the expert's rows. Asserted: NMI(c, phase)
+    ≥ the best k-means floor + 0.1 and over-segmentation ≤ 2 (K = 3 is above the two phase indices these experts
+    report, so the bar allows a c value under 2 % of the steps). Measured 2026-12-24, seeds 0 / 1 / 2: NMI 0.33 / 0.22 / 0.43 against the floor 0.56
     (k-means on the actions), over-segmentation 3.15 / 2.76 / 2.43 (4.4 true-phase segments per episode), shares
     of the smallest value 0.22 / 0.17 / 0.22, 33 s a run; with the pretraining run to its own stopping point
     (3,300-5,500 steps, 43-67 s): NMI 0.28 / 0.22 / 0.41, over-segmentation 3.15 / 2.76 / 3.58."""
-    from seairl.analysis.posterior_check import check
+    from seairl.analysis.posterior_check import check_trainer
     from seairl.core.config import preset
     from seairl.data.demos import collect_demos, save_demos
     from seairl.training.trainer import Trainer
@@ -98,11 +102,11 @@ def test_the_posterior_finds_the_phases_of_a_tiny_ml5_session(tmp_path):
         tr.pretrain()
     finally:
         tr.collector.close()
-    d = tr.demos
-    out = check(tr.expert.c.numpy(), d.true_phase, d.scenario, d.episode, d.obs, d.action, tr.models.latent_dim)
-    if not (out["phases"] == 3 and out["latent_dim"] == 3):      # not the bar: a broken harness fails the test
-        raise ValueError(f"expected 3 phases and K = 3, got {out['phases']} and {out['latent_dim']}")
+    out = check_trainer(tr)
+    if not (out["phases"] == 2 and out["latent_dim"] == 3):      # not the bar: a broken harness fails the test
+        raise ValueError(f"expected 2 phases and K = 3, got {out['phases']} and {out['latent_dim']}")
     seg = out["segments"]
-    assert out["nmi_above_best_floor"] >= 0.1, (out["posterior"], out["best_floor_nmi"])
-    assert seg["over_segmentation"] <= 2.0, seg
-    assert seg["dead_values"] == 0, seg
+    if out["nmi_above_best_floor"] < 0.1:
+        raise BarMissed(f"NMI(c, phase) {out['posterior']['nmi']:.2f}, best floor {out['best_floor_nmi']:.2f}")
+    if seg["over_segmentation"] > 2.0:
+        raise BarMissed(f"segments: {seg}")

@@ -476,7 +476,8 @@ def test_grid_page_shows_the_paired_start_end_table_of_a_grid_that_has_it():
 @contextmanager
 def _browser_on(root, width: int = 1600, height: int = 1400, scale: float = 1.0):
     """A workbench server on ``root`` (seairl.bench.workbench's starter) and a headless-Chromium page
-    with software WebGL (the 3-D viewers) of ``width`` × ``height``; both stopped on exit."""
+    with software WebGL (the 3-D viewers) of ``width`` × ``height`` CSS pixels at device pixel ratio ``scale``;
+    both stopped on exit."""
     from playwright.sync_api import sync_playwright
     from seairl.bench.workbench import start_server
     port = free_port()
@@ -514,8 +515,9 @@ def _poll(take, done, seconds: float, what: str | None):
     deadline = time.time() + seconds
     while True:
         got = take()
-        if done(got) or time.time() > deadline:
-            assert what is None or done(got), f"{what} after {seconds} s"
+        ok = done(got)                  # once: ``done`` may keep state (the settled check compares with its last look)
+        if ok or time.time() > deadline:
+            assert what is None or ok, f"{what} after {seconds} s"
             return got
         time.sleep(1.0)
 
@@ -543,13 +545,14 @@ def test_compare_page_embeds_both_rollouts_stepped_by_one_slider(sessions_root):
         for i in range(2):       # (no scrolling: the page may still be laying out; screenshots scroll)
             frames.nth(i).content_frame.locator("canvas").first.wait_for(timeout=90_000)
         shots = lambda: [frames.nth(i).screenshot(timeout=120_000) for i in range(2)]  # noqa: E731
-        # settled: both views drawn and unchanged since the last look (a view still loading meshes would differ
-        # from its next frame without the slider, which would make the check below vacuous)
-        last = [None]
+        # settled: both views drawn and unchanged over the last three looks (a view still loading meshes would
+        # differ from its next frame without the slider, which would make the check below vacuous)
+        looks = []
 
         def settled(imgs):
-            now, prev, last[0] = [_rgb(x) for x in imgs], last[0], [_rgb(x) for x in imgs]
-            return prev is not None and all(_is_nonblank(a) and np.abs(a - b).mean() <= 0.5 for a, b in zip(now, prev))
+            looks.append([_rgb(x) for x in imgs])
+            return len(looks) >= 3 and all(_is_nonblank(a) and np.abs(a - b).mean() <= 0.5 and np.abs(b - c).mean() <= 0.5
+                                           for a, b, c in zip(*looks[-3:]))
         before = [_nonblank(x) for x in _poll(shots, settled, 120, "3-D views that are blank or never settle")]
         slider = frames.nth(0).content_frame.get_by_role("slider").first
         slider.focus()

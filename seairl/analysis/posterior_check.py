@@ -108,6 +108,18 @@ def check(c, phase, scenario, episode, obs, action, K: int, seed: int = 0) -> di
     return out
 
 
+def check_demos(demos, c, K: int, seed: int = 0) -> dict:
+    """:func:`check` of labels ``c`` on the rows of a demonstrations set (its phases, scenarios, episodes, s, a)."""
+    d = demos
+    return check(c, d.true_phase, d.scenario, d.episode, d.obs, d.action, K, seed)
+
+
+def check_trainer(trainer, seed: int = 0) -> dict:
+    """:func:`check` of a trainer's posterior after :meth:`~seairl.training.trainer.Trainer.pretrain`: c as the trainer
+    labelled its demonstrations (its ``expert`` transitions), without writing a session's check."""
+    return check_demos(trainer.demos, trainer.expert.c.numpy(), trainer.models.latent_dim, seed)
+
+
 def posterior_check(session, checkpoint: str | None = None, overwrite: bool = False, seed: int = 0) -> dict:
     """``seairl posterior-check``: :func:`check` on the session's demonstrations, with one episode per scenario's
     c and true-phase sequences (the Latent timeline's strip), written to
@@ -126,7 +138,7 @@ def posterior_check(session, checkpoint: str | None = None, overwrite: bool = Fa
         raise SessionExists(f"{dst} exists (an earlier posterior check); nothing was changed. "
                             f"Add --overwrite to move the old result to {session_trash(session)}/")
     d, c = expert_latents(models, cfg)
-    out = check(c, d.true_phase, d.scenario, d.episode, d.obs, d.action, models.latent_dim, seed)
+    out = check_demos(d, c, models.latent_dim, seed)
     names = list(d.meta["all_scenarios"])
     strips = {}
     for sl in d.episode_slices():
