@@ -531,7 +531,8 @@ def test_compare_page_embeds_both_rollouts_stepped_by_one_slider(sessions_root):
     both canvases on the CPU, and at 1600 × 1400 the four canvas screenshots took 40 of the test's 160 s
     beside three training runs (1000 × 800: 9 of 72 s). At device pixel ratio 0.5 (a quarter of the pixels, the
     same layout) and with the views polled until settled instead of fixed waits of 6 s and 4 s: 54-68 s against
-    76 s, idle, one run each (2026-12-24)."""
+    76 s alone and idle (settled = two equal looks then; three now); beside one core of synthetic load 92 s
+    against 177 s, one run each (2026-12-24)."""
     with _browser_on(sessions_root, 1000, 800, scale=0.5) as (page, port):
         page.goto(f"http://127.0.0.1:{port}/compare")
         page.get_by_role("button", name="Show both rollouts in 3-D").click(timeout=120_000)
