@@ -13,6 +13,37 @@ def pm(xs, fmt=".2f"):
     return f"{np.mean(xs):{fmt}} ± {np.std(xs):.2f}" if len(xs) > 1 else f"{xs[0]:{fmt}}"
 
 
+def study_args(argv: list[str]) -> tuple[Path, Path, dict, list[tuple[str, str]]]:
+    """``WORKDIR OUT "suite=demos.npz" ... [--key=value ...]`` as (workdir, out, {"--key": value}, [(suite, demos)])."""
+    opts = dict(a.split("=", 1) for a in argv[2:] if a.startswith("--"))
+    suites = [tuple(a.split("=", 1)) for a in argv[2:] if not a.startswith("--")]
+    return Path(argv[0]), Path(argv[1]), opts, suites
+
+
+def cached_row(dst: Path, compute) -> dict:
+    """A study run's row: read from ``dst`` if an earlier run wrote it (resumable), else ``compute()``, written
+    there and printed."""
+    if dst.exists():
+        return json.loads(dst.read_text())
+    row = compute()
+    dst.write_text(json.dumps(row))
+    print(json.dumps(row), flush=True)
+    return row
+
+
+def pick_check(checks: list[str], want: str | None = None) -> str | None:
+    """Which of a session's stored checks (oldest first) a summary reads: ``want`` a name, or a suffix starting with
+    "-" (the newest ending with it, e.g. ``-ensemble3``); by default the newest check of a single checkpoint (no
+    ``-ensemble`` in its name). None where there is none."""
+    if want and want.startswith("-"):
+        checks = [c for c in checks if c.endswith(want)]
+    elif want:
+        checks = [c for c in checks if c == want]
+    else:
+        checks = [c for c in checks if "-ensemble" not in c]
+    return checks[-1] if checks else None
+
+
 def results_paths(out: Path) -> tuple[Path, Path]:
     """(``<out>.json``, ``<out>.md``): ``out`` may end in .json or .md (either names the pair); any other
     dot stays in the name (``…-cqlweight0.5`` → ``…-cqlweight0.5.json``)."""

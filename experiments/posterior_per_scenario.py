@@ -7,14 +7,13 @@ scenario's actions (K = the session's latent_dim, and K = its number of phases w
 mean over scenarios (scenarios with one phase left out: NMI is undefined there). Pretraining only, the preset's
 defaults, c as the trainer labels the expert's rows. Resumable (one JSON row per run in WORKDIR).
     python experiments/posterior_per_scenario.py WORKDIR OUT "suite=demos.npz" [...] [--seeds 0,1,2]"""
-import json
 import sys
 import time
 from pathlib import Path
 
 import numpy as np
 
-from _common import pm, write_results
+from _common import cached_row, pm, study_args, write_results
 
 
 def per_scenario(c, d, K: int) -> dict:
@@ -35,33 +34,23 @@ def per_scenario(c, d, K: int) -> dict:
 
 
 def run(work: Path, suite: str, demos: str, seed: int) -> dict:
-    from seairl.analysis.posterior_check import check_trainer
+    from seairl.analysis.posterior_check import check_trainer, pretrained
     from seairl.core.config import preset
-    from seairl.training.trainer import Trainer
-    dst = work / f"{suite}-s{seed}.json"
-    if dst.exists():
-        return json.loads(dst.read_text())
-    cfg = preset("seairl", suite=suite, seed=seed, demos=demos, disc_random_negatives=0,
-                 sessions_dir=str(work / "sessions"), session=f"{suite}-s{seed}")
-    t0 = time.time()
-    tr = Trainer(cfg, progress=False)
-    try:
-        tr.pretrain()
-    finally:
-        tr.collector.close()
-    out = check_trainer(tr)
-    row = {"suite": suite, "demos": demos, "seed": seed, "nmi_pooled": out["posterior"]["nmi"],
-           "floor_pooled": out["best_floor_nmi"], "nmi_scenario_phase": out["posterior"]["nmi_scenario_phase"],
-           **per_scenario(tr.expert.c.numpy(), tr.demos, tr.models.latent_dim), "seconds": time.time() - t0}
-    dst.write_text(json.dumps(row))
-    print(json.dumps(row), flush=True)
-    return row
+
+    def compute():
+        cfg = preset("seairl", suite=suite, seed=seed, demos=demos, disc_random_negatives=0,
+                     sessions_dir=str(work / "sessions"), session=f"{suite}-s{seed}")
+        t0 = time.time()
+        tr = pretrained(cfg)
+        out = check_trainer(tr)
+        return {"suite": suite, "demos": demos, "seed": seed, "nmi_pooled": out["posterior"]["nmi"],
+                "floor_pooled": out["best_floor_nmi"], "nmi_scenario_phase": out["posterior"]["nmi_scenario_phase"],
+                **per_scenario(tr.expert.c.numpy(), tr.demos, tr.models.latent_dim), "seconds": time.time() - t0}
+    return cached_row(work / f"{suite}-s{seed}.json", compute)
 
 
 def main(argv) -> None:
-    work, out = Path(argv[0]), Path(argv[1])
-    opts = {a.split("=", 1)[0]: a.split("=", 1)[1] for a in argv[2:] if a.startswith("--")}
-    suites = [a.split("=", 1) for a in argv[2:] if not a.startswith("--")]
+    work, out, opts, suites = study_args(argv)
     seeds = [int(s) for s in opts.get("--seeds", "0,1,2").split(",")]
     work.mkdir(parents=True, exist_ok=True)
     rows = [run(work, s, d, seed) for seed in seeds for s, d in suites]

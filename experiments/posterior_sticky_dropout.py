@@ -13,7 +13,6 @@ Per (suite, seed, arm): the preset's SEAIRL config (its suite defaults: state dr
 on the demonstrations, then :func:`seairl.analysis.posterior_check.check` of c as the trainer labels the expert's
 rows. Resumable (one JSON row per run in WORKDIR). Nothing here chooses a default.
     python experiments/posterior_sticky_dropout.py WORKDIR OUT "suite=demos.npz" [...] [--arms a,b] [--seeds 0,1,2]"""
-import json
 import math
 import sys
 import time
@@ -21,7 +20,7 @@ from pathlib import Path
 
 import torch
 
-from _common import pm, write_results
+from _common import cached_row, pm, study_args, write_results
 
 ARMS = {"sdrop90": (0.0, 0.0), "sticky90-b0.01": (0.01, 0.9), "sticky95-b0.1": (0.1, 0.95),
         "sticky95-b1": (1.0, 0.95), "sticky99-b1": (1.0, 0.99)}
@@ -55,8 +54,8 @@ def pretrain_sticky(cfg, beta: float, rho: float):
     """Trainer.pretrain() with the sticky prior (ρ > 0) in place of the uniform one; returns the trainer. The prior
     conditions on c_{t−1} detached (as the removed option did): the KL moves Q(c_t | ·), not the c fed to it."""
     import seairl.core.pretraining as PT
+    from seairl.analysis.posterior_check import pretrained
     from seairl.core.losses import vae_loss
-    from seairl.training.trainer import Trainer
     orig_fit, wrapped = PT.pretrain_policy, {}
 
     def fit(policy, posterior, *a, **k):
@@ -71,44 +70,36 @@ def pretrain_sticky(cfg, beta: float, rho: float):
         kl = (logq.exp() * (logq - sticky_log_prior(c_prev, rho))).sum(-1)
         return ((-logp + b * kl) * m).sum() / m.sum().clamp_min(1.0)
 
-    tr = Trainer(cfg, progress=False)
     if rho > 0:
         PT.pretrain_policy, PT.vae_loss = fit, loss
     try:
-        tr.pretrain()
+        return pretrained(cfg)
     finally:
         PT.pretrain_policy, PT.vae_loss = orig_fit, vae_loss
-        tr.collector.close()
-    return tr
 
 
 def run(work: Path, suite: str, demos: str, seed: int, arm: str) -> dict:
     from seairl.analysis.posterior_check import check_trainer
     from seairl.core.config import preset
-    dst = work / f"{arm}-{suite}-s{seed}.json"
-    if dst.exists():
-        return json.loads(dst.read_text())
     beta, rho = ARMS[arm]
-    cfg = preset("seairl", suite=suite, seed=seed, demos=demos, vae_beta=beta, disc_random_negatives=0,
-                 sessions_dir=str(work / "sessions"), session=f"{arm}-{suite}-s{seed}")
-    t0 = time.time()
-    tr = pretrain_sticky(cfg, beta, rho)
-    out = check_trainer(tr)
-    seg = out["segments"]
-    row = {"suite": suite, "demos": demos, "episodes": int(tr.demos.num_episodes), "seed": seed, "arm": arm, "beta": beta, "rho": rho, "nmi": out["posterior"]["nmi"],
-           "best_floor_nmi": out["best_floor_nmi"], "above_floor": out["nmi_above_best_floor"],
-           "over_segmentation": seg["over_segmentation"], "switches_per_100": seg["switches_per_100_steps"],
-           "dead_values": seg["dead_values"], "c_share": seg["c_share"], "pretrain_steps": tr.pretrain_summary["steps"],
-           "seconds": time.time() - t0}
-    dst.write_text(json.dumps(row))
-    print(json.dumps(row), flush=True)
-    return row
+
+    def compute():
+        cfg = preset("seairl", suite=suite, seed=seed, demos=demos, vae_beta=beta, disc_random_negatives=0,
+                     sessions_dir=str(work / "sessions"), session=f"{arm}-{suite}-s{seed}")
+        t0 = time.time()
+        tr = pretrain_sticky(cfg, beta, rho)
+        out = check_trainer(tr)
+        seg = out["segments"]
+        return {"suite": suite, "demos": demos, "episodes": int(tr.demos.num_episodes), "seed": seed, "arm": arm,
+                "beta": beta, "rho": rho, "nmi": out["posterior"]["nmi"], "best_floor_nmi": out["best_floor_nmi"],
+                "above_floor": out["nmi_above_best_floor"], "over_segmentation": seg["over_segmentation"],
+                "switches_per_100": seg["switches_per_100_steps"], "dead_values": seg["dead_values"],
+                "c_share": seg["c_share"], "pretrain_steps": tr.pretrain_summary["steps"], "seconds": time.time() - t0}
+    return cached_row(work / f"{arm}-{suite}-s{seed}.json", compute)
 
 
 def main(argv) -> None:
-    work, out = Path(argv[0]), Path(argv[1])
-    opts = {a.split("=", 1)[0]: a.split("=", 1)[1] for a in argv[2:] if a.startswith("--")}
-    suites = [a.split("=", 1) for a in argv[2:] if not a.startswith("--")]
+    work, out, opts, suites = study_args(argv)
     arms = opts.get("--arms", ",".join(ARMS)).split(",")
     seeds = [int(s) for s in opts.get("--seeds", "0,1,2").split(",")]
     work.mkdir(parents=True, exist_ok=True)

@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from _common import pm
+from _common import pick_check, pm
 
 from seairl.analysis.reward_check import check_summary
 from seairl.io.sessions import list_reward_checks, load_reward_check
@@ -24,10 +24,10 @@ REWARDS = ("learner", "r")
 def rows_of(label: str, work: Path) -> list[dict]:
     out = []
     for sess in sorted((work / "sessions").iterdir()):
-        checks = [c for c in (list_reward_checks(sess) if sess.is_dir() else []) if "-ensemble" not in c]
-        if not checks:
+        name = pick_check(list_reward_checks(sess) if sess.is_dir() else [])
+        if name is None:
             continue
-        chk = load_reward_check(sess, checks[-1])
+        chk = load_reward_check(sess, name)
         cfg = json.loads((sess / "config.json").read_text())     # raw: some studies set options since removed
         summ = check_summary(chk)
         out.append({"study": label, "workdir": str(work), "session": sess.name, "algo": chk["algo"], "seed": cfg["seed"],

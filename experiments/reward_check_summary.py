@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-from _common import pm
+from _common import pick_check, pm
 
 from seairl.analysis.reward_check import check_summary
 from seairl.envs import get_suite
@@ -64,19 +64,10 @@ def main(work: Path, out: Path) -> None:
             secs[name] = float(s)
     rows = []
     for sess in sorted((work / "sessions").iterdir()):
-        checks = list_reward_checks(sess) if sess.is_dir() else []
-        if not checks:
+        name = pick_check(list_reward_checks(sess) if sess.is_dir() else [], os.environ.get("CHECKPOINT"))
+        if name is None:
             continue
-        want = os.environ.get("CHECKPOINT")
-        if want and want.startswith("-"):           # a suffix: the newest check ending with it
-            checks = [c for c in checks if c.endswith(want)]
-        elif want:
-            checks = [c for c in checks if c == want]
-        else:                                       # the newest check of a single checkpoint
-            checks = [c for c in checks if "-ensemble" not in c]
-        if not checks:
-            continue
-        chk = load_reward_check(sess, checks[-1])
+        chk = load_reward_check(sess, name)
         cfg = read_config(sess)
         ev = read_table(sess, "evals")
         col = "mean_return" if get_suite(cfg.suite).metric == "return" else "success_rate"   # the suite's metric

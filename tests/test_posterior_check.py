@@ -89,20 +89,14 @@ def test_the_posterior_finds_the_phases_of_a_tiny_ml5_session(tmp_path):
     (k-means on the actions), over-segmentation 3.15 / 2.76 / 2.43 (4.4 true-phase segments per episode), shares
     of the smallest value 0.22 / 0.17 / 0.22, 33 s a run; with the pretraining run to its own stopping point
     (3,300-5,500 steps, 43-67 s): NMI 0.28 / 0.22 / 0.41, over-segmentation 3.15 / 2.76 / 3.58."""
-    from seairl.analysis.posterior_check import check_trainer
+    from seairl.analysis.posterior_check import check_trainer, pretrained
     from seairl.core.config import preset
     from seairl.data.demos import collect_demos, save_demos
-    from seairl.training.trainer import Trainer
     scen = ("door-unlock-v3", "button-press-topdown-v3")
     save_demos(collect_demos("ml5", 10, scenarios=scen, progress=False), tmp_path / "ml5.npz")
     cfg = preset("seairl", suite="ml5", scenarios=scen, seed=0, demos=str(tmp_path / "ml5.npz"),
                  pretrain_max_steps=2500, disc_random_negatives=0, sessions_dir=str(tmp_path), session="posterior")
-    tr = Trainer(cfg, progress=False)
-    try:
-        tr.pretrain()
-    finally:
-        tr.collector.close()
-    out = check_trainer(tr)
+    out = check_trainer(pretrained(cfg))
     if not (out["phases"] == 2 and out["latent_dim"] == 3):      # not the bar: a broken harness fails the test
         raise ValueError(f"expected 2 phases and K = 3, got {out['phases']} and {out['latent_dim']}")
     seg = out["segments"]

@@ -114,6 +114,19 @@ def check_demos(demos, c, K: int, seed: int = 0) -> dict:
     return check(c, d.true_phase, d.scenario, d.episode, d.obs, d.action, K, seed)
 
 
+def pretrained(cfg):
+    """A :class:`~seairl.training.trainer.Trainer` of ``cfg`` after :meth:`~seairl.training.trainer.Trainer.pretrain`
+    alone (Q fitted and frozen, the expert's rows labelled; no adversarial step, nothing written but the session
+    folder's start), its rollout collector closed."""
+    from ..training.trainer import Trainer
+    tr = Trainer(cfg, progress=False)
+    try:
+        tr.pretrain()
+    finally:
+        tr.collector.close()
+    return tr
+
+
 def check_trainer(trainer, seed: int = 0) -> dict:
     """:func:`check` of a trainer's posterior after :meth:`~seairl.training.trainer.Trainer.pretrain`: c as the trainer
     labelled its demonstrations (its ``expert`` transitions), without writing a session's check."""
