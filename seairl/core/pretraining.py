@@ -117,6 +117,13 @@ def profile_nll(A, mean, M) -> float:
     return float(0.5 * (sq.clamp_min(1e-8).log() + 1 + np.log(2 * np.pi)).sum())
 
 
+def decoder_state(s: torch.Tensor, s_first: torch.Tensor, state_dropout: float, g: torch.Generator) -> torch.Tensor:
+    """What the VAE's decoder sees of the window states ``s`` [B, W, d]: each row and step is zeroed (the features'
+    mean) with probability ``state_dropout``, so c, not the state, has to explain those actions. ``s_first`` [B, d]
+    is each window's episode's first state (unused here; the seam a study replaces)."""
+    return s * (torch.rand(s.shape[:-1], generator=g) >= state_dropout).float()[..., None]
+
+
 def pretrain_policy(policy, posterior, feats: torch.Tensor, actions: torch.Tensor, slices: list[slice],
                     episode_scenario: np.ndarray, *, lr: float = 2e-3, window: int = 4,
                     batch_windows: int = 128, max_steps: int = 10_000, min_steps: int = 0, eval_every: int = 100,
@@ -188,9 +195,7 @@ def pretrain_policy(policy, posterior, feats: torch.Tensor, actions: torch.Tenso
             temp = temperature(step)
             c_prev, a_prev = ctx_c[e, t_start], ctx_a[e, t_start]
             logps, logits_all = [], []
-            s_dec = s           # what the decoder sees: per row and step s, or zeros (the features' mean)
-            if state_dropout > 0:
-                s_dec = s * (torch.rand(s.shape[:-1], generator=g) >= state_dropout).float()[..., None]
+            s_dec = decoder_state(s, St[e, 0], state_dropout, g) if state_dropout > 0 else s
             for j in range(W):
                 logits = posterior(s[:, j], a_prev, c_prev)
                 c = _st_gumbel(logits, temp, g)

@@ -1,0 +1,141 @@
+"""Issue 52: two structures for the posterior's c, pretraining only: what the decoder sees where its state is hidden, and
+an order on c's values.
+
+With the decoder's state zeroed on 90 % of its rows (the default on ML5, MT10 and Fetch) c must explain those
+actions alone, so c becomes a clustering of the actions pooled over the scenarios
+(docs/results/posterior_per_scenario.md: per scenario k-means on the actions finds the phases at NMI 0.75-0.80, the
+pooled c reaches 0.45 / 0.11 on ML5 / MT10). Showing the decoder the episode's *first* state s_0 on those rows instead
+tells it which scenario and which start position it is in (the objects, the goal) but not how far the episode has
+got: progress, the phase, is left for c to carry, with one decoder shared by every scenario. This script measures that
+from outside the library by replacing :func:`seairl.core.pretraining.decoder_state` (the seam), at dropout 0.5 / 0.9 /
+0.99, beside a same-run default.
+
+The second: the phases of the scripted experts come in an order that every scenario shares (phase 0 first), but
+nothing tells c which of its values comes first, so a per-scenario clustering of the actions can label scenario A's
+phase 0 as 1 and scenario B's as 0, and the pooled NMI(c, phase) cannot rise above a pooled clustering's. Two
+orders, imposed by masking Q's logits (wherever Q runs: the VAE's windows, the closed pass, the labelling):
+"start0": c_0 = 0 at every episode's first step, transitions free; "l2r": left to right, c_0 = 0 and c_t ∈
+{c_{t−1}, c_{t−1} + 1} (the last value absorbing), the topology of a left-to-right HMM and of CompILE's sequential
+segments.
+
+Per (suite, seed, arm): the preset's SEAIRL config, Trainer.pretrain() on the demonstrations, then
+:func:`seairl.analysis.posterior_check.check` of c as the trainer labels the expert's rows, per-scenario NMI
+(experiments/posterior_per_scenario.py) and the pretrained policy's held-out −log π (its start). Resumable (one
+JSON row per run in WORKDIR). Nothing here chooses a default.
+    python experiments/posterior_structure.py WORKDIR OUT "suite=demos.npz" [...] [--arms a,b] [--seeds 0,1,2]"""
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+from _common import cached_row, pm, study_args, write_results
+from posterior_per_scenario import per_scenario
+
+ARMS = {"zeros90": ("zeros", 0.9, "free", 0), "first50": ("first", 0.5, "free", 0), "first90": ("first", 0.9, "free", 0),
+        "first99": ("first", 0.99, "free", 0), "start0": ("zeros", 0.9, "start0", 0), "l2r": ("zeros", 0.9, "l2r", 0),
+        "k6": ("zeros", 0.9, "free", 6), "k13": ("zeros", 0.9, "free", 13)}
+"""arm -> (what a hidden row shows, dropout probability, order on c, K; 0 = the preset's 3); zeros90 is the
+library's default. k13: as many values as ML5's train scenarios have (scenario, phase) pairs (2 + 2 + 3 + 3 + 3)."""
+MASKED = -1e4
+"""the logit a forbidden value gets (exp underflows to 0: no NaN in the KL, no gradient)"""
+
+
+def ordered_forward(order: str):
+    """Posterior.forward with the logits of the values ``order`` forbids masked; c_{t−1} all-zero = the first step."""
+    from seairl.core.networks import Posterior
+    orig = Posterior.forward
+
+    def forward(self, s, a_prev, c_prev):
+        logits = orig(self, s, a_prev, c_prev)
+        K = logits.shape[-1]
+        first = c_prev.sum(-1, keepdim=True) < 0.5                                  # [.., 1]
+        at0 = torch.nn.functional.one_hot(torch.zeros_like(logits[..., 0], dtype=torch.long), K).bool()
+        if order == "start0":
+            allowed = torch.where(first, at0, torch.ones_like(at0))
+        else:                                                                       # l2r
+            prev = c_prev.argmax(-1)
+            nxt = (prev + 1).clamp_max(K - 1)
+            stay_or_next = torch.nn.functional.one_hot(prev, K).bool() | torch.nn.functional.one_hot(nxt, K).bool()
+            allowed = torch.where(first, at0, stay_or_next)
+        return torch.where(allowed, logits, torch.full_like(logits, MASKED))
+    return orig, forward
+
+
+def first_state(s, s_first, p, g):
+    """The decoder's input: each row and step of ``s`` [B, W, d] replaced by its episode's first state with
+    probability ``p`` (the same draws as the default's zeroing)."""
+    hide = (torch.rand(s.shape[:-1], generator=g) < p).float()[..., None]
+    return s * (1 - hide) + s_first[:, None, :] * hide
+
+
+def run(work: Path, suite: str, demos: str, seed: int, arm: str) -> dict:
+    import seairl.core.pretraining as PT
+    from seairl.analysis.posterior_check import check_trainer, pretrained
+    from seairl.core.config import preset
+    from seairl.core.networks import Posterior
+    shows, p, order, K = ARMS[arm]
+
+    def compute():
+        cfg = preset("seairl", suite=suite, seed=seed, demos=demos, vae_state_dropout=p, disc_random_negatives=0,
+                     **({"latent_dim": K} if K else {}),
+                     sessions_dir=str(work / "sessions"), session=f"{arm}-{suite}-s{seed}")
+        t0 = time.time()
+        orig = PT.decoder_state
+        if shows == "first":
+            PT.decoder_state = first_state
+        orig_fwd, fwd = ordered_forward(order) if order != "free" else (Posterior.forward, Posterior.forward)
+        Posterior.forward = fwd
+        try:
+            tr = pretrained(cfg)
+            out = check_trainer(tr)                               # labels c with the same (masked) Q
+        finally:
+            PT.decoder_state, Posterior.forward = orig, orig_fwd
+        seg = out["segments"]
+        return {"suite": suite, "demos": demos, "episodes": int(tr.demos.num_episodes), "seed": seed, "arm": arm,
+                "shows": shows, "dropout": p, "order": order, "latent_dim": int(tr.models.latent_dim), "nmi": out["posterior"]["nmi"], "best_floor_nmi": out["best_floor_nmi"],
+                "above_floor": out["nmi_above_best_floor"], "over_segmentation": seg["over_segmentation"],
+                "switches_per_100": seg["switches_per_100_steps"], "dead_values": seg["dead_values"],
+                "c_share": seg["c_share"], **per_scenario(tr.expert.c.numpy(), tr.demos, tr.models.latent_dim),
+                "heldout_neg_log_pi": tr.pretrain_summary["heldout_neg_log_pi"],
+                "pretrain_steps": tr.pretrain_summary["steps"], "seconds": time.time() - t0}
+    return cached_row(work / f"{arm}-{suite}-s{seed}.json", compute)
+
+
+def main(argv) -> None:
+    work, out, opts, suites = study_args(argv)
+    arms = opts.get("--arms", ",".join(ARMS)).split(",")
+    seeds = [int(s) for s in opts.get("--seeds", "0,1,2").split(",")]
+    work.mkdir(parents=True, exist_ok=True)
+    rows = [run(work, s, d, seed, arm) for seed in seeds for s, d in suites for arm in arms]
+    demos = ", ".join(f"{s}: {d}" for s, d in suites)
+    res = {"what": __doc__.split("\n\n")[0], "date": time.strftime("%Y-%m-%d %H:%M"),
+           "protocol": f"SEAIRL pretraining only (preset defaults but the arm's dropout, order and K; K = 3 unless the arm sets it), demonstrations "
+                       f"{demos}, c as the trainer labels the expert's rows; seconds: pretraining and labelling, two "
+                       "runs at a time on the 2-core x86_64 machine", "rows": rows}
+
+    def md(res, path):
+        lines = [f"# Two structures for the posterior's c: what the decoder sees where its state is hidden, an order on c ({res['date']})",
+                 "", res["protocol"] + ". Made with `experiments/posterior_structure.py`. Mean ± std over seeds; "
+                 "within = NMI per scenario, averaged (its floor: k-means on that scenario's actions); "
+                 "over-segmentation = c's runs per episode over the true phases'; dead = c values under 2 % of the "
+                 "steps; −log π: the pretrained policy's held-out fit (lower is better).", "",
+                 "| suite | arm | n | NMI(c, phase) | best floor | c − floor | within | within floor | "
+                 "over-segmentation | switches / 100 steps | dead values | held-out −log π | seconds |",
+                 "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
+        for suite in sorted({r["suite"] for r in res["rows"]}):
+            for arm in ARMS:
+                rs = [r for r in res["rows"] if r["suite"] == suite and r["arm"] == arm]
+                if not rs:
+                    continue
+                f = lambda k, fmt=".2f": pm([r[k] for r in rs], fmt)  # noqa: E731
+                lines.append(f"| {suite} | {arm} | {len(rs)} | {f('nmi')} | {f('best_floor_nmi')} | "
+                             f"{f('above_floor', '+.2f')} | {f('nmi_within')} | {f('floor_within')} | "
+                             f"{f('over_segmentation')} | {f('switches_per_100', '.1f')} | {f('dead_values', '.1f')} | "
+                             f"{f('heldout_neg_log_pi')} | {f('seconds', '.0f')} |")
+        path.write_text("\n".join(lines) + "\n")
+    write_results(res, out, md)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
