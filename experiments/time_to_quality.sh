@@ -7,8 +7,8 @@
 # Resumable. Writes OUT.json / OUT.md (experiments/time_to_quality_summary.py): wall seconds and environment steps
 # to the first evaluation >= 0.9 x the expert's demonstrated return.
 #   bash experiments/time_to_quality.sh [WORKDIR] [OUT]
-#   LEARNER=sac STEPS=100000 EVAL_EVERY=160 ALGOS=gail bash experiments/time_to_quality.sh runs/ttq_sac \
-#       docs/results/time_to_quality_hopper_sac                       (160 SAC iterations = 5,120 steps)
+#   LEARNER=sac STEPS=150000 EVAL_EVERY=20 ALGOS=gail bash experiments/time_to_quality.sh runs/ttq_sac \
+#       docs/results/time_to_quality_hopper_sac                       (20 SAC iterations of 8 x 32 = 5,120 steps)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 W=${1:-runs/ttq}; OUT=${2:-docs/results/time_to_quality_hopper_ppo}
