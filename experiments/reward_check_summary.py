@@ -6,6 +6,8 @@
 Without CHECKPOINT each session's latest checked checkpoint (the final one) is summarised; CHECKPOINT=-ensemble3 (a
 suffix) takes each session's newest check of that kind (`seairl reward-check --ensemble 3`).
 NOTE="..." adds what the recipe's code differs in to the title (e.g. a fix made since the other results).
+For sessions another study made: RECIPE="..." describes them, MADE_WITH="..." names the commands that made and
+checked them; a recipe.txt of "SUITE STEPS" in WORKDIR names the suite.
 """
 from __future__ import annotations
 
@@ -84,12 +86,15 @@ def main(work: Path, out: Path) -> None:
                                     for r in chk["rungs"]}})
     extra = (work / "extra_options.txt").read_text().strip() if (work / "extra_options.txt").exists() else ""
     suite, steps = ((work / "recipe.txt").read_text().split() if (work / "recipe.txt").exists() else ("ml5", "40000"))
-    recipe = ("quickstart recipe (ML5 door-unlock + button-press-topdown, 10 demos each, 40k steps)" if suite == "ml5"
-              else f"{suite}, 10 demonstrations, {int(steps) // 1000}k steps")
+    recipe = os.environ.get("RECIPE") or (
+        "quickstart recipe (ML5 door-unlock + button-press-topdown, 10 demos each, 40k steps)" if suite == "ml5"
+        else f"{suite}, 10 demonstrations, {int(steps) // 1000}k steps")     # RECIPE=: sessions made otherwise
     title = "ML5 quickstart sessions" if suite == "ml5" else f"{suite} sessions ({int(steps) // 1000}k steps)"
     note = os.environ.get("NOTE", "")       # what the recipe's code differs in (e.g. a fix since the other files)
     res = {"date": time.strftime("%Y-%m-%d"), "options": extra, "note": note,
-           "command": (f"{'' if suite == 'ml5' else f'SUITE={suite} '}EXTRA={extra!r} bash experiments/reward_check_study.sh {work} {out}"
+           "command": (os.environ["MADE_WITH"] + f", then python experiments/reward_check_summary.py {work} {out}"
+                       if os.environ.get("MADE_WITH") else       # sessions of another study, checked afterwards
+                       f"{'' if suite == 'ml5' else f'SUITE={suite} '}EXTRA={extra!r} bash experiments/reward_check_study.sh {work} {out}"
                        if not os.environ.get("CHECKPOINT") else
                        (f"DIRS={work} bash experiments/reward_check_ensemble.sh" if os.environ["CHECKPOINT"].startswith("-")
                         else f"seairl reward-check SESSION --checkpoint {os.environ['CHECKPOINT']}.pt on the sessions under {work}")
