@@ -81,12 +81,12 @@ def run(work: Path, suite: str, demos: str, seed: int, arm: str) -> dict:
                      **({"latent_dim": K} if K else {}),
                      sessions_dir=str(work / "sessions"), session=f"{arm}-{suite}-s{seed}")
         t0 = time.time()
-        orig = PT.decoder_state
-        if shows == "first":
-            PT.decoder_state = first_state
-        orig_fwd, fwd = ordered_forward(order) if order != "free" else (Posterior.forward, Posterior.forward)
-        Posterior.forward = fwd
+        orig, orig_fwd = PT.decoder_state, Posterior.forward
         try:
+            if shows == "first":
+                PT.decoder_state = first_state
+            if order != "free":
+                Posterior.forward = ordered_forward(order)[1]
             tr = pretrained(cfg)
             out = check_trainer(tr)                               # labels c with the same (masked) Q
         finally:

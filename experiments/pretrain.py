@@ -27,6 +27,7 @@ import numpy as np
 import torch
 
 SHARED = {"gail": "eairl", "seairl": "digail"}
+DEFAULT_OUT = "docs/results/pretraining"
 
 
 MIN_EPISODES = 50         # per suite: 10 episodes of one scenario are ±0.15 of success
@@ -129,7 +130,7 @@ def main(argv=None):
     ap.add_argument("--episodes", type=int, default=10)
     ap.add_argument("--demos-dir", default="data")
     ap.add_argument("--algos", nargs="+", default=["bc", "gail", "seairl"])
-    ap.add_argument("--out", default="docs/results/pretraining")
+    ap.add_argument("--out", default=DEFAULT_OUT)
     ap.add_argument("--eval-seed", type=int, default=TUNING_SEED,
                     help="first evaluation position (default: the tuning positions, never the curves' 1,000,000)")
     ap.add_argument("--set", nargs="*", default=[], metavar="FIELD=VALUE",
@@ -252,7 +253,9 @@ def write(out: Path, rows: list[dict], a) -> None:
                + (f" --episodes {a.episodes}" if a.episodes != 10 else "")
                + (" --algos " + " ".join(a.algos) if a.algos != ["bc", "gail", "seairl"] else "")
                + (f" --eval-seed {a.eval_seed}" if a.eval_seed != TUNING_SEED else "")
-               + (" --set " + " ".join(a.set) if a.set else ""))
+               + (" --set " + " ".join(a.set) if a.set else "")
+               + (f" --demos-dir {a.demos_dir}" if getattr(a, "demos_dir", "data") != "data" else "")
+               + (f" --out {a.out}" if str(getattr(a, "out", DEFAULT_OUT)) != DEFAULT_OUT else ""))
     path = out.with_suffix(".json")
     before = json.loads(path.read_text()) if path.exists() else {}
     old = before.get("meta") or {}
@@ -272,7 +275,7 @@ def write(out: Path, rows: list[dict], a) -> None:
           "iteration-0 evaluation: mean action, c = argmax Q fed back. BC = `--algo bc` (5,000 fixed steps). "
           f"GAIL and EAIRL share one start ({_gail_fit(sets_of(a))}), DIGAIL and SEAIRL another "
           "(the windowed VAE, stopped on held-out likelihood). ratio = start / BC. fit s = pretraining wall time on one core.", "",
-          table(rows), "", DIAGNOSIS]
+          table(rows)] + (["", DIAGNOSIS] if str(getattr(a, "out", DEFAULT_OUT)) == DEFAULT_OUT else [])   # the diagnosis belongs to that file
     if len(commands) > 1:
         md.insert(3, "Rows written by: " + "; ".join(f"`{c}`" for c in commands) + ".\n")
     with atomic_path(out.with_suffix(".md")) as tmp:

@@ -3,7 +3,7 @@
 # --bc-weight 0: a random π, the paper's objective; the posterior is still pretrained) with LEARNER (default ppo),
 # 25 demonstrations of the built-in SAC expert, STEPS (default 600k) environment steps, SEEDS (default 0 1 2),
 # evaluation every EVAL_EVERY iterations (default 10: 20,480 PPO steps), 10 episodes, tuning positions. Two sessions
-# at a time, one thread each, nothing else running.
+# in pairs (an odd one alone), one thread each, nothing else running.
 # Resumable. Writes OUT.json / OUT.md (experiments/time_to_quality_summary.py): wall seconds and environment steps
 # to the first evaluation >= 0.9 x the expert's demonstrated return.
 #   bash experiments/time_to_quality.sh [WORKDIR] [OUT]

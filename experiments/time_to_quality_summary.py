@@ -4,6 +4,7 @@ reaches 0.9 × the expert's demonstrated return, with the environment steps, the
 pretraining and the first evaluation — plus every later iteration's rollout and update, no evaluations).
     python experiments/time_to_quality_summary.py WORKDIR OUT [FRACTION] [LEARNER]"""
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -53,16 +54,18 @@ def main(work: Path, out: Path, fraction: float = 0.9, learner: str = "ppo") -> 
                    f"expert's demonstrated return ({target:,.0f}); Hopper, {learner.upper()} from scratch (--learner {learner} "
                    "--init scratch --bc-weight 0), "
                    "25 demonstrations of the built-in SAC expert",
-           "target": target, "machine": f"{mc['cpu']}, {mc['cores']} cores, two sessions at a time, one thread each; "
-           f"torch {mc['torch']}, code {mc['code_commit'][:7]}", "date": time.strftime("%Y-%m-%d %H:%M"), "rows": rows}
+           "target": target, "machine": f"{mc['cpu']}, {mc['cores']} cores, sessions in pairs, one thread each; "
+           f"torch {mc['torch']}, code at the summary {mc['code_commit'][:7]}", "date": time.strftime("%Y-%m-%d %H:%M"), "rows": rows,
+           "made_with": os.environ.get("MADE_WITH") or "bash experiments/time_to_quality.sh"}   # MADE_WITH=: how else
 
     def md(res, path):
         lines = [f"# Time to quality: Hopper, {learner.upper()} from scratch ({res['date']})", "", res["what"] + f". Machine: "
-                 f"{res['machine']}. Made with `bash experiments/time_to_quality.sh`. Wall: the session's clock "
+                 f"{res['machine']}. Made with `{res['made_with']}`. Wall: the session's clock "
                  "(pretraining, rollouts, updates, evaluations, checkpoints); training: without the evaluations after "
                  "iteration 0; start: iteration 0's wall time (pretraining — SEAIRL's VAE fits the posterior even from "
-                 "scratch — and the first evaluation). Mean ± std over the seeds that reached the target; where not "
-                 "every seed reached it, the others are counted in 'reached'.", "",
+                 "scratch — and the first evaluation). Env steps, wall and training: mean ± std over the seeds that "
+                 "reached the target ('reached' counts them); start, final return and the whole run's wall: over every "
+                 "seed.", "",
                  "| algo | reached | env steps | wall (s) | training (s) | start (s) | final return | budget (steps) | "
                  "wall of the whole run (s) |", "|---|---:|---:|---:|---:|---:|---:|---:|---:|"]
         for algo in sorted({r["algo"] for r in res["rows"]}):
