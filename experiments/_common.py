@@ -13,6 +13,25 @@ def pm(xs, fmt=".2f", std_fmt=".2f"):
     return f"{np.mean(xs):{fmt}} ± {np.std(xs):{std_fmt}}" if len(xs) > 1 else f"{xs[0]:{fmt}}"
 
 
+def posterior_row(out: dict) -> dict:
+    """What a posterior study's row keeps of :func:`seairl.analysis.posterior_check.check_trainer`'s answer."""
+    seg = out["segments"]
+    return {"nmi": out["posterior"]["nmi"], "best_floor_nmi": out["best_floor_nmi"],
+            "above_floor": out["nmi_above_best_floor"], "over_segmentation": seg["over_segmentation"],
+            "switches_per_100": seg["switches_per_100_steps"], "dead_values": seg["dead_values"], "c_share": seg["c_share"]}
+
+
+def by_suite_and_arm(rows: list[dict], arms) -> list[tuple[str, str, list[dict]]]:
+    """(suite, arm, its rows) for every suite (sorted) and arm (in ``arms``' order) that has rows."""
+    out = []
+    for suite in sorted({r["suite"] for r in rows}):
+        for arm in arms:
+            rs = [r for r in rows if r["suite"] == suite and r["arm"] == arm]
+            if rs:
+                out.append((suite, arm, rs))
+    return out
+
+
 def study_args(argv: list[str]) -> tuple[Path, Path, dict, list[tuple[str, str]]]:
     """``WORKDIR OUT "suite=demos.npz" ... [--key=value ...]`` as (workdir, out, {"--key": value}, [(suite, demos)])."""
     opts = dict(a.split("=", 1) for a in argv[2:] if a.startswith("--"))

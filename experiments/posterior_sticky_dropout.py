@@ -20,7 +20,7 @@ from pathlib import Path
 
 import torch
 
-from _common import cached_row, pm, study_args, write_results
+from _common import by_suite_and_arm, cached_row, pm, posterior_row, study_args, write_results
 
 ARMS = {"sdrop90": (0.0, 0.0), "sticky90-b0.01": (0.01, 0.9), "sticky95-b0.1": (0.1, 0.95),
         "sticky95-b1": (1.0, 0.95), "sticky99-b1": (1.0, 0.99)}
@@ -89,12 +89,8 @@ def run(work: Path, suite: str, demos: str, seed: int, arm: str) -> dict:
         t0 = time.time()
         tr = pretrain_sticky(cfg, beta, rho)
         out = check_trainer(tr)
-        seg = out["segments"]
         return {"suite": suite, "demos": demos, "episodes": int(tr.demos.num_episodes), "seed": seed, "arm": arm,
-                "beta": beta, "rho": rho, "nmi": out["posterior"]["nmi"], "best_floor_nmi": out["best_floor_nmi"],
-                "above_floor": out["nmi_above_best_floor"], "over_segmentation": seg["over_segmentation"],
-                "switches_per_100": seg["switches_per_100_steps"], "dead_values": seg["dead_values"],
-                "c_share": seg["c_share"], "pretrain_steps": tr.pretrain_summary["steps"], "seconds": time.time() - t0}
+                "beta": beta, "rho": rho, **posterior_row(out), "pretrain_steps": tr.pretrain_summary["steps"], "seconds": time.time() - t0}
     return cached_row(work / f"{arm}-{suite}-s{seed}.json", compute)
 
 
@@ -118,16 +114,12 @@ def main(argv) -> None:
                  "", "| suite | arm | β | ρ | n | NMI(c, phase) | best floor | c − floor | over-segmentation | "
                  "switches / 100 steps | dead values | pretraining steps | seconds |",
                  "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
-        for suite in sorted({r["suite"] for r in res["rows"]}):
-            for arm in ARMS:
-                rs = [r for r in res["rows"] if r["suite"] == suite and r["arm"] == arm]
-                if not rs:
-                    continue
-                f = lambda k, fmt=".2f": pm([r[k] for r in rs], fmt)  # noqa: E731
-                lines.append(f"| {suite} | {arm} | {rs[0]['beta']} | {rs[0]['rho']} | {len(rs)} | {f('nmi')} | "
-                             f"{f('best_floor_nmi')} | {f('above_floor', '+.2f')} | {f('over_segmentation')} | "
-                             f"{f('switches_per_100', '.1f')} | {f('dead_values', '.1f')} | {f('pretrain_steps', '.0f')} | "
-                             f"{f('seconds', '.0f')} |")
+        for suite, arm, rs in by_suite_and_arm(res["rows"], ARMS):
+            f = lambda k, fmt=".2f": pm([r[k] for r in rs], fmt)  # noqa: E731
+            lines.append(f"| {suite} | {arm} | {rs[0]['beta']} | {rs[0]['rho']} | {len(rs)} | {f('nmi')} | "
+                         f"{f('best_floor_nmi')} | {f('above_floor', '+.2f')} | {f('over_segmentation')} | "
+                         f"{f('switches_per_100', '.1f')} | {f('dead_values', '.1f')} | {f('pretrain_steps', '.0f')} | "
+                         f"{f('seconds', '.0f')} |")
         path.write_text("\n".join(lines) + "\n")
     write_results(res, out, md)
 

@@ -29,7 +29,7 @@ from pathlib import Path
 
 import torch
 
-from _common import cached_row, pm, study_args, write_results
+from _common import by_suite_and_arm, cached_row, pm, posterior_row, study_args, write_results
 from posterior_per_scenario import per_scenario
 
 ARMS = {"zeros90": ("zeros", 0.9, "free", 0), "first50": ("first", 0.5, "free", 0), "first90": ("first", 0.9, "free", 0),
@@ -91,12 +91,9 @@ def run(work: Path, suite: str, demos: str, seed: int, arm: str) -> dict:
             out = check_trainer(tr)                               # labels c with the same (masked) Q
         finally:
             PT.decoder_state, Posterior.forward = orig, orig_fwd
-        seg = out["segments"]
         return {"suite": suite, "demos": demos, "episodes": int(tr.demos.num_episodes), "seed": seed, "arm": arm,
-                "shows": shows, "dropout": p, "order": order, "latent_dim": int(tr.models.latent_dim), "nmi": out["posterior"]["nmi"], "best_floor_nmi": out["best_floor_nmi"],
-                "above_floor": out["nmi_above_best_floor"], "over_segmentation": seg["over_segmentation"],
-                "switches_per_100": seg["switches_per_100_steps"], "dead_values": seg["dead_values"],
-                "c_share": seg["c_share"], **per_scenario(tr.expert.c.numpy(), tr.demos, tr.models.latent_dim),
+                "shows": shows, "dropout": p, "order": order, "latent_dim": int(tr.models.latent_dim), **posterior_row(out),
+                **per_scenario(tr.expert.c.numpy(), tr.demos, tr.models.latent_dim),
                 "heldout_neg_log_pi": tr.pretrain_summary["heldout_neg_log_pi"],
                 "pretrain_steps": tr.pretrain_summary["steps"], "seconds": time.time() - t0}
     return cached_row(work / f"{arm}-{suite}-s{seed}.json", compute)
@@ -123,16 +120,12 @@ def main(argv) -> None:
                  "| suite | arm | n | NMI(c, phase) | best floor | c − floor | within | within floor | "
                  "over-segmentation | switches / 100 steps | dead values | held-out −log π | seconds |",
                  "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"]
-        for suite in sorted({r["suite"] for r in res["rows"]}):
-            for arm in ARMS:
-                rs = [r for r in res["rows"] if r["suite"] == suite and r["arm"] == arm]
-                if not rs:
-                    continue
-                f = lambda k, fmt=".2f": pm([r[k] for r in rs], fmt)  # noqa: E731
-                lines.append(f"| {suite} | {arm} | {len(rs)} | {f('nmi')} | {f('best_floor_nmi')} | "
-                             f"{f('above_floor', '+.2f')} | {f('nmi_within')} | {f('floor_within')} | "
-                             f"{f('over_segmentation')} | {f('switches_per_100', '.1f')} | {f('dead_values', '.1f')} | "
-                             f"{f('heldout_neg_log_pi')} | {f('seconds', '.0f')} |")
+        for suite, arm, rs in by_suite_and_arm(res["rows"], ARMS):
+            f = lambda k, fmt=".2f": pm([r[k] for r in rs], fmt)  # noqa: E731
+            lines.append(f"| {suite} | {arm} | {len(rs)} | {f('nmi')} | {f('best_floor_nmi')} | "
+                         f"{f('above_floor', '+.2f')} | {f('nmi_within')} | {f('floor_within')} | "
+                         f"{f('over_segmentation')} | {f('switches_per_100', '.1f')} | {f('dead_values', '.1f')} | "
+                         f"{f('heldout_neg_log_pi')} | {f('seconds', '.0f')} |")
         path.write_text("\n".join(lines) + "\n")
     write_results(res, out, md)
 
