@@ -22,7 +22,11 @@ Per (suite, seed, arm): the preset's SEAIRL config, Trainer.pretrain() on the de
 :func:`seairl.analysis.posterior_check.check` of c as the trainer labels the expert's rows, per-scenario NMI
 (experiments/posterior_per_scenario.py) and the pretrained policy's held-out −log π (its start). Resumable (one
 JSON row per run in WORKDIR). Nothing here chooses a default.
-    python experiments/posterior_structure.py WORKDIR OUT "suite=demos.npz" [...] [--arms a,b] [--seeds 0,1,2]"""
+    python experiments/posterior_structure.py WORKDIR OUT "suite=demos.npz" [...] [--arms=a,b] [--seeds=0,1,2] [--title=T]
+The 2026-12-25 run of the temperature and a_{t−1} arms (docs/results/posterior_settings):
+    python experiments/posterior_structure.py runs/posterior_structure docs/results/posterior_settings \\
+        ml5=runs/posterior/ml5_demos.npz --arms=zeros90,temp1,temp01,prevexp \\
+        "--title=The posterior's c: the Gumbel-softmax temperature and the a_{t−1} Q reads while pretraining\""""
 import sys
 import time
 from pathlib import Path
@@ -32,11 +36,18 @@ import torch
 from _common import by_suite_and_arm, cached_row, pm, posterior_row, study_args, write_results
 from posterior_per_scenario import per_scenario
 
-ARMS = {"zeros90": ("zeros", 0.9, "free", 0), "first50": ("first", 0.5, "free", 0), "first90": ("first", 0.9, "free", 0),
-        "first99": ("first", 0.99, "free", 0), "start0": ("zeros", 0.9, "start0", 0), "l2r": ("zeros", 0.9, "l2r", 0),
-        "k6": ("zeros", 0.9, "free", 6), "k13": ("zeros", 0.9, "free", 13)}
-"""arm -> (what a hidden row shows, dropout probability, order on c, K; 0 = the preset's 3); zeros90 is the
-library's default. k13: as many values as ML5's train scenarios have (scenario, phase) pairs (2 + 2 + 3 + 3 + 3)."""
+ARMS = {"zeros90": ("zeros", 0.9, "free", 0, {}), "first50": ("first", 0.5, "free", 0, {}),
+        "first90": ("first", 0.9, "free", 0, {}), "first99": ("first", 0.99, "free", 0, {}),
+        "start0": ("zeros", 0.9, "start0", 0, {}), "l2r": ("zeros", 0.9, "l2r", 0, {}),
+        "k6": ("zeros", 0.9, "free", 6, {}), "k13": ("zeros", 0.9, "free", 13, {}),
+        "temp1": ("zeros", 0.9, "free", 0, {"vae_temp_start": 1.0, "vae_temp_end": 1.0}),
+        "temp01": ("zeros", 0.9, "free", 0, {"vae_temp_end": 0.1}),
+        "prevexp": ("zeros", 0.9, "free", 0, {"vae_prev_action": "expert"})}
+"""arm -> (what a hidden row shows, dropout probability, order on c, K — 0 = the preset's 3 —, other TrainConfig
+fields); zeros90 is the library's default. k13: as many values as ML5's train scenarios have (scenario, phase) pairs
+(2 + 2 + 3 + 3 + 3). temp1: the straight-through Gumbel-softmax at a fixed temperature 1 (no anneal; the default
+anneals 2 → 0.5 over 1,000 steps); temp01: annealed 2 → 0.1; prevexp: Q fed the demonstrated a_{t−1} while
+pretraining (the paper's VAE), as the labelling feeds it, instead of the decoder's own mean action."""
 MASKED = -1e4
 """the logit a forbidden value gets (exp underflows to 0: no NaN in the KL, no gradient)"""
 
@@ -74,11 +85,11 @@ def run(work: Path, suite: str, demos: str, seed: int, arm: str) -> dict:
     from seairl.analysis.posterior_check import check_trainer, pretrained
     from seairl.core.config import preset
     from seairl.core.networks import Posterior
-    shows, p, order, K = ARMS[arm]
+    shows, p, order, K, extra = ARMS[arm]
 
     def compute():
         cfg = preset("seairl", suite=suite, seed=seed, demos=demos, vae_state_dropout=p, disc_random_negatives=0,
-                     **({"latent_dim": K} if K else {}),
+                     **({"latent_dim": K} if K else {}), **extra,
                      sessions_dir=str(work / "sessions"), session=f"{arm}-{suite}-s{seed}")
         t0 = time.time()
         orig, orig_fwd = PT.decoder_state, Posterior.forward
@@ -106,13 +117,15 @@ def main(argv) -> None:
     work.mkdir(parents=True, exist_ok=True)
     rows = [run(work, s, d, seed, arm) for seed in seeds for s, d in suites for arm in arms]
     demos = ", ".join(f"{s}: {d}" for s, d in suites)
-    res = {"what": __doc__.split("\n\n")[0], "date": time.strftime("%Y-%m-%d %H:%M"),
-           "protocol": f"SEAIRL pretraining only (preset defaults but the arm's dropout, order and K; K = 3 unless the arm sets it), demonstrations "
+    title = opts.get("--title", "Two structures for the posterior's c: what the decoder sees where its state is hidden, "
+                                "an order on c")
+    res = {"what": __doc__.split("\n\n")[0], "title": title, "date": time.strftime("%Y-%m-%d %H:%M"),
+           "protocol": f"SEAIRL pretraining only (preset defaults but the arm's dropout, order, K and fields; K = 3 unless the arm sets it), demonstrations "
                        f"{demos}, c as the trainer labels the expert's rows; seconds: pretraining and labelling, two "
                        "runs at a time on the 2-core x86_64 machine", "rows": rows}
 
     def md(res, path):
-        lines = [f"# Two structures for the posterior's c: what the decoder sees where its state is hidden, an order on c ({res['date']})",
+        lines = [f"# {res['title']} ({res['date']})",
                  "", res["protocol"] + ". Made with `experiments/posterior_structure.py`. Mean ± std over seeds; "
                  "within = NMI per scenario, averaged (its floor: k-means on that scenario's actions); "
                  "over-segmentation = c's runs per episode over the true phases'; dead = c values under 2 % of the "

@@ -7,11 +7,14 @@
 # kept. Writes OUT.json / OUT.md (experiments/reward_check_summary.py).
 #   ALGOS="seairl eairl gail" SEEDS="0 1 2" EXTRA="" bash experiments/reward_check_study.sh WORKDIR OUT
 #   e.g. EXTRA="--reward-inputs state" bash experiments/reward_check_study.sh runs/rc_state docs/results/reward_check_ml5_state
+# TRAIN (default `.venv/bin/seairl train`) is the training command: a study's patched trainer, e.g.
+#   TRAIN=".venv/bin/python experiments/noisy_negatives.py train" (new sessions only; a resumed one uses it too)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 W=$1; OUT=$2
 ALGOS=${ALGOS:-seairl eairl gail}
 EXTRA=${EXTRA:-}
+TRAIN=${TRAIN:-.venv/bin/seairl train}
 SUITE=${SUITE:-ml5}
 if [ "$SUITE" = ml5 ]; then
   STEPS=${STEPS:-40000}; SCN=(--scenarios door-unlock-v3 button-press-topdown-v3)
@@ -23,16 +26,17 @@ else
 fi
 mkdir -p "$W"
 echo "$EXTRA" > "$W/extra_options.txt"
+echo "$TRAIN" > "$W/train_command.txt"
 echo "$SUITE $STEPS" > "$W/recipe.txt"
 [ -f "$W/demos.npz" ] || .venv/bin/seairl demos --suite $SUITE "${DEMO_SCN[@]}" --episodes-per-scenario 10 --out "$W/demos.npz"
 for seed in ${SEEDS:-0 1 2}; do
   for algo in $ALGOS; do
     name=$algo-s$seed
     if [ ! -f "$W/sessions/$name/config.json" ]; then
-      .venv/bin/seairl train --algo $algo --suite $SUITE "${SCN[@]}" --steps $STEPS --eval-every 5 --eval-episodes 5 \
+      $TRAIN --algo $algo --suite $SUITE "${SCN[@]}" --steps $STEPS --eval-every 5 --eval-episodes 5 \
           --seed $seed --demos "$W/demos.npz" --sessions-dir "$W/sessions" --session $name $EXTRA > "$W/$name.log" 2>&1
     elif ! grep -q finished "$W/sessions/$name/status.json" 2>/dev/null; then
-      .venv/bin/seairl train --resume "$W/sessions/$name" >> "$W/$name.log" 2>&1
+      $TRAIN --resume "$W/sessions/$name" >> "$W/$name.log" 2>&1
     fi
     if [ ! -d "$W/sessions/$name/reward_check" ]; then
       start=$(date +%s.%N)
