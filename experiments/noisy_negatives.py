@@ -8,7 +8,9 @@ policy's, far from it; nothing in between. π₀ (the VAE's decoder or the BC fi
 action noise of σ is behaviour between the two that needs no expert policy, only the demonstrations. The noise is
 absolute, in action units (the ladder's σ = 1.0, 0.6, 0.3, 0.1 are too: NOISY_SIGMAS defaults to 0.5, on none of
 them), clipped to the action box; the rows are collected once after pretraining (as the random ones), NOISY_ROWS in
-all (default 2,048), the environments split evenly over the σ values.
+all (default 2,048), the environments split evenly over the σ values. They are kept in the checkpoints with the random
+rows (a resumed session has them). D's policy side is the rollout and every extra negative together, so beside 2,048
+random and 2,048 noisy rows the current policy's rollout is ~⅓ of it instead of ~½: the lever changes that share too.
 
 A wrapper of ``seairl train`` (the option is not in the library): it patches :meth:`Trainer.pretrain` and runs the CLI.
     NOISY_SIGMAS=0.5 NOISY_ROWS=2048 python experiments/noisy_negatives.py train --algo seairl ...

@@ -8,7 +8,8 @@
 #   ALGOS="seairl eairl gail" SEEDS="0 1 2" EXTRA="" bash experiments/reward_check_study.sh WORKDIR OUT
 #   e.g. EXTRA="--reward-inputs state" bash experiments/reward_check_study.sh runs/rc_state docs/results/reward_check_ml5_state
 # TRAIN (default `.venv/bin/seairl train`) is the training command: a study's patched trainer, e.g.
-#   TRAIN=".venv/bin/python experiments/noisy_negatives.py train" (new sessions only; a resumed one uses it too)
+#   TRAIN=".venv/bin/python experiments/noisy_negatives.py train" (also for --resume: a session stopped before its first
+#   checkpoint starts again from its config, and only the patched trainer adds the patch's rows again)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 W=$1; OUT=$2

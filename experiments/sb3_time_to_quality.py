@@ -2,12 +2,15 @@
 (2×256 actor and critics, batch 256, one gradient step per environment step, learning from step 100) on Hopper-v5's
 own reward, from scratch, one thread. Every EVAL_EVERY environment steps it plays the deterministic policy for 10
 episodes at the positions our in-training evaluation uses (``seairl.training.evaluation.evaluate_policy``'s seeds
-1,000,000 + j, our suite's Hopper environment), and records the wall seconds (with the evaluations) and the training
-seconds (without them). One seed is the unit of resumption: a finished seed's row is kept in WORKDIR; a seed killed
-half-way starts again.
+1,000,000 + j, our suite's Hopper environment), and records the wall seconds and the training seconds (without the
+evaluations). The crossing's wall time is the clock before the evaluation that crosses the target, as our sessions'
+(``wall_time`` of that iteration). There is no evaluation after the last multiple of EVAL_EVERY: "final" is that one
+(148,480 of 150,000 steps at the defaults). The seeds run one after another; BESIDE="..." says what ran on the other
+core. One seed is the unit of resumption: a finished seed's row is kept in WORKDIR; a seed killed half-way starts
+again.
     python experiments/sb3_time_to_quality.py WORKDIR OUT [--seeds=0,1,2] [--steps=150000] [--eval-every=5120]
-The target is 0.9 × the demonstrated return of WORKDIR/../ttq/demos.npz (the PPO and SAC rows' demonstrations) unless
---demos=PATH names another file."""
+The target is 0.9 × the demonstrated return of WORKDIR/../ttq/demos.npz (the PPO rows' demonstrations; the SAC rows'
+were made by the same command, with the same target) unless --demos=PATH names another file."""
 import os
 import sys
 import time
@@ -38,7 +41,7 @@ def evaluate(model, envs) -> float:
     return float(np.mean(rets))
 
 
-def run_seed(seed: int, steps: int, eval_every: int, target: float) -> dict:
+def run_seed(seed: int, steps: int, eval_every: int) -> dict:
     import gymnasium as gym
     import torch
     from stable_baselines3 import SAC
@@ -66,11 +69,20 @@ def run_seed(seed: int, steps: int, eval_every: int, target: float) -> dict:
     model = SAC("MlpPolicy", env, seed=seed, device="cpu", verbose=0)
     model.learn(total_timesteps=steps, callback=Every())
     env.close()
-    hit = [e for e in evals if e["mean_return"] >= target]
     return {"seed": seed, "evals": evals, "final": evals[-1]["mean_return"], "best": max(e["mean_return"] for e in evals),
-            "wall_total": time.perf_counter() - clock["t0"], "steps_total": steps,
-            **({"env_step": hit[0]["env_step"], "wall_s": hit[0]["wall_s"], "train_s": hit[0]["train_s"]} if hit else
-               {"env_step": None, "wall_s": None, "train_s": None})}
+            "wall_total": time.perf_counter() - clock["t0"], "steps_total": steps}
+
+
+def crossing(row: dict, target: float) -> dict:
+    """The first evaluation of ``row`` at ≥ ``target``: its env steps, the wall clock before it (its own evaluation
+    time taken off: the evaluations' cumulative time is wall − training at each one) and the training seconds."""
+    prev_eval_s = 0.0
+    for e in row["evals"]:
+        eval_s = e["wall_s"] - e["train_s"]
+        if e["mean_return"] >= target:
+            return {"env_step": e["env_step"], "wall_s": e["wall_s"] - (eval_s - prev_eval_s), "train_s": e["train_s"]}
+        prev_eval_s = eval_s
+    return {"env_step": None, "wall_s": None, "train_s": None}
 
 
 def write_md(res: dict, path: Path) -> None:
@@ -98,16 +110,20 @@ def main(argv: list[str]) -> None:
     steps, every = int(opts.get("--steps", 150_000)), int(opts.get("--eval-every", 5120))
     demos = Path(opts.get("--demos", work.parent / "ttq" / "demos.npz"))
     target = 0.9 * expert_return(demos)
+    if every > steps:
+        raise SystemExit(f"--eval-every={every} is more than --steps={steps}: no evaluation would run")
     work.mkdir(parents=True, exist_ok=True)
-    rows = [cached_row(work / f"seed{s}.json", lambda s=s: run_seed(s, steps, every, target)) for s in seeds]
+    rows = [cached_row(work / f"seed{s}.json", lambda s=s: run_seed(s, steps, every)) for s in seeds]
+    rows = [{**r, **crossing(r, target)} for r in rows]
     mc = _machine()
     import stable_baselines3
     res = {"what": f"wall seconds to the first evaluation (10 deterministic episodes at the in-training evaluation's "
                    f"positions) ≥ 0.9 × the demonstrated return of {demos} ({target:,.0f}); Stable-Baselines3 "
                    f"{stable_baselines3.__version__}'s SAC at its defaults on Hopper-v5's own reward, from scratch, "
-                   f"evaluation every {every:,} steps; wall includes the evaluations, training does not",
+                   f"evaluation every {every:,} steps; wall: the clock before the crossing evaluation (the earlier evaluations included), training: without any evaluation",
            "target": target, "rows": rows, "date": time.strftime("%Y-%m-%d %H:%M"),
-           "machine": f"{mc['cpu']}, {mc['cores']} cores, one thread, beside one other single-thread run; torch "
+           "machine": f"{mc['cpu']}, {mc['cores']} cores, one thread, the seeds one after another"
+                      + (f", beside {os.environ['BESIDE']}" if os.environ.get("BESIDE") else "") + "; torch "
                       f"{mc['torch']}, code {mc['code_commit'][:7]}",
            "made_with": os.environ.get("MADE_WITH") or "python experiments/sb3_time_to_quality.py " + " ".join(argv)}
     write_results(res, out, write_md)
