@@ -31,6 +31,7 @@ def main(out: Path, name: str, dirs: list[Path], oracle_from: Path | None = None
     res = {"date": time.strftime("%Y-%m-%d"), "run": name, "machine": f"{platform.machine()}, 2 cores",
            "command": (f"STEPS={int(runs['steps'].iloc[0]) if len(runs) else '?'} "
                        f"LEARNER={runs['learner'].iloc[0] if len(runs) else '?'} "
+                       + "".join(f"{k}={os.environ[k]} " for k in ("EVERY", "EPISODES") if os.environ.get(k))
                        + (f"REWARDS=learned ORACLE_FROM={oracle_from} " if oracle_from else "")
                        + f"bash experiments/reopt_study.sh {out} " + " ".join(map(str, dirs))),
            "protocol": "seairl transfer --scenarios train --init scratch on each session's train scenarios, "
