@@ -8,6 +8,9 @@ import time
 from pathlib import Path
 
 from _common import pm, write_results
+import numpy as np
+
+from seairl.data.demos import load_demos
 from seairl.io.sessions import read_table
 
 
@@ -24,7 +27,11 @@ def main(work: Path, out: Path, steps: int) -> None:
         rows.append({"algo": algo, "seed": int(seed), "start": curve[0], "end": curve[-1], "end_over_start": curve[-1] / curve[0],
                      "min": min(curve), "curve_iterations": [int(i) for i in ev.index], "curve": curve,
                      "seconds": float(read_table(s, "metrics")["wall_time"].max())})
-    res = {"what": "GAIL and SEAIRL on Hopper from 25 demonstrations of the built-in SAC expert, every option at its "
+    meta = load_demos(Path(work, "demos.npz")).meta
+    expert = meta.get("expert") or "the built-in SAC expert"
+    source = (f"{expert} (its demonstrated return {np.mean(meta['episode_return']):,.0f})" if "stable-baselines3" in expert
+              else "the built-in SAC expert")
+    res = {"what": f"GAIL and SEAIRL on Hopper from 25 demonstrations of {source}, every option at its "
                    f"default, {steps:,} adversarial steps; in-training evaluation (10 episodes, tuning positions) at "
                    "iteration 0 and at the final checkpoint",
            "machine": f"{platform.machine()}, 2 cores, two sessions at a time", "date": time.strftime("%Y-%m-%d %H:%M"),

@@ -5,6 +5,7 @@ scenarios), mean ± std over seeds, and their per-session ratio.
 
     python experiments/reopt_summary.py OUT_STEM RUN_NAME SESSIONS_DIR [SESSIONS_DIR ...]   # -> OUT_STEM.json/.md
     ORACLE_FROM=DIR python experiments/reopt_summary.py ...     # the oracle runs of DIR's same-named sessions
+    ORACLE_NAME=oracle-reopt-ppo-500k python ...                # the oracle's run name (default: oracle-RUN_NAME)
     NOTE="..." python experiments/reopt_summary.py ...          # a sentence on how the runs came together
 """
 from __future__ import annotations
@@ -22,16 +23,17 @@ from seairl.analysis.reoptimisation import reopt_markdown, reopt_runs, reopt_tab
 
 
 def main(out: Path, name: str, dirs: list[Path], oracle_from: Path | None = None) -> None:
+    oracle_name = os.environ.get("ORACLE_NAME") or f"oracle-{name}"
     runs = pd.concat([reopt_runs(d).assign(folder=str(d)) for d in dirs], ignore_index=True)
-    runs = runs[runs["run"].isin([name, f"oracle-{name}"])]
+    runs = runs[runs["run"].isin([name, oracle_name])]
     oracles = None
     if oracle_from is not None:         # the oracle ran once, on the same-named sessions there
         oracles = reopt_runs(oracle_from)
-        oracles = oracles[oracles["run"] == f"oracle-{name}"]
+        oracles = oracles[oracles["run"] == oracle_name]
     res = {"date": time.strftime("%Y-%m-%d"), "run": name, "machine": f"{platform.machine()}, 2 cores",
            "command": (f"STEPS={int(runs['steps'].iloc[0]) if len(runs) else '?'} "
                        f"LEARNER={runs['learner'].iloc[0] if len(runs) else '?'} "
-                       + "".join(f"{k}={os.environ[k]} " for k in ("EVERY", "EPISODES") if os.environ.get(k))
+                       + "".join(f"{k}={os.environ[k]} " for k in ("EVERY", "EPISODES", "CHECKPOINT") if os.environ.get(k))
                        + (f"REWARDS=learned ORACLE_FROM={oracle_from} " if oracle_from else "")
                        + f"bash experiments/reopt_study.sh {out} " + " ".join(map(str, dirs))),
            "protocol": "seairl transfer --scenarios train --init scratch on each session's train scenarios, "

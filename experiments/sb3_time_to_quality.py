@@ -8,7 +8,8 @@ evaluations). The crossing's wall time is the clock before the evaluation that c
 (148,480 of 150,000 steps at the defaults). The seeds run one after another; BESIDE="..." says what ran on the other
 core. One seed is the unit of resumption: a finished seed's row is kept in WORKDIR; a seed killed half-way starts
 again.
-    python experiments/sb3_time_to_quality.py WORKDIR OUT [--seeds=0,1,2] [--steps=150000] [--eval-every=5120]
+    python experiments/sb3_time_to_quality.py WORKDIR OUT [--seeds=0,1,2] [--steps=150000] [--eval-every=5120] [--save]
+--save also keeps each seed's final model as WORKDIR/seed{N}.zip (an expert for ``seairl demos --from-sb3``).
 The target is 0.9 × the demonstrated return of WORKDIR/../ttq/demos.npz (the PPO rows' demonstrations; the SAC rows'
 were made by the same command, with the same target) unless --demos=PATH names another file."""
 import os
@@ -41,7 +42,7 @@ def evaluate(model, envs) -> float:
     return float(np.mean(rets))
 
 
-def run_seed(seed: int, steps: int, eval_every: int) -> dict:
+def run_seed(seed: int, steps: int, eval_every: int, save: Path | None = None) -> dict:
     import gymnasium as gym
     import torch
     from stable_baselines3 import SAC
@@ -68,6 +69,8 @@ def run_seed(seed: int, steps: int, eval_every: int) -> dict:
     env = gym.make("Hopper-v5")
     model = SAC("MlpPolicy", env, seed=seed, device="cpu", verbose=0)
     model.learn(total_timesteps=steps, callback=Every())
+    if save is not None:
+        model.save(str(save))
     env.close()
     return {"seed": seed, "evals": evals, "final": evals[-1]["mean_return"], "best": max(e["mean_return"] for e in evals),
             "wall_total": time.perf_counter() - clock["t0"], "steps_total": steps}
@@ -105,7 +108,8 @@ def write_md(res: dict, path: Path) -> None:
 def main(argv: list[str]) -> None:
     from seairl.run.reproduce import _machine
     work, out = Path(argv[0]), Path(argv[1])
-    opts = dict(a.split("=", 1) for a in argv[2:])
+    save = "--save" in argv[2:]
+    opts = dict(a.split("=", 1) for a in argv[2:] if a != "--save")
     seeds = [int(s) for s in opts.get("--seeds", "0,1,2").split(",")]
     steps, every = int(opts.get("--steps", 150_000)), int(opts.get("--eval-every", 5120))
     demos = Path(opts.get("--demos", work.parent / "ttq" / "demos.npz"))
@@ -113,7 +117,7 @@ def main(argv: list[str]) -> None:
     if every > steps:
         raise SystemExit(f"--eval-every={every} is more than --steps={steps}: no evaluation would run")
     work.mkdir(parents=True, exist_ok=True)
-    rows = [cached_row(work / f"seed{s}.json", lambda s=s: run_seed(s, steps, every)) for s in seeds]
+    rows = [cached_row(work / f"seed{s}.json", lambda s=s: run_seed(s, steps, every, work / f"seed{s}.zip" if save else None)) for s in seeds]
     rows = [{**r, **crossing(r, target)} for r in rows]
     mc = _machine()
     import stable_baselines3

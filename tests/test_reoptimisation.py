@@ -79,3 +79,24 @@ def test_a_run_from_scratch_takes_the_learners_from_scratch_rates():
     assert transfer_config(own, "ppo", "scratch") == own
     sac = preset("seairl", suite="ml5", learner="sac", sac_lr=1e-3)
     assert transfer_config(sac, "sac", "scratch") == sac
+
+
+def test_transfer_freezes_the_checkpoint_it_is_given(hopper_session, capsys):
+    """``seairl transfer --checkpoint`` (AIRL's App. D.3: transfer an earlier reward): a missing checkpoint is refused
+    before any folder is made, naming it; a given one is recorded in run.json and appended to the default name, and
+    its reward is the one the new policy is trained on (the first rollout's learned reward differs from the latest
+    checkpoint's, the same seed and start otherwise)."""
+    from seairl.io.sessions import SessionError
+    from seairl.run.cli import transfer_
+
+    kw = dict(steps=64, init="scratch", eval_every=0, eval_episodes=1, eval_seed=5_000_000, scenarios="train")
+    with pytest.raises(SessionError, match="ckpt-999999.pt does not exist"):
+        transfer_(hopper_session, checkpoint="ckpt-999999.pt", **kw)
+    assert not (hopper_session / "transfer").exists() or not any("999999" in p.name for p in (hopper_session / "transfer").iterdir())
+    transfer_(hopper_session, checkpoint="ckpt-000000.pt", **kw)
+    transfer_(hopper_session, name="latest", **kw)
+    capsys.readouterr()
+    run = json.loads((hopper_session / "transfer" / "scratch-train-ckpt-000000" / "run.json").read_text())
+    assert run["checkpoint"] == "ckpt-000000.pt"
+    first = {n: read_table(hopper_session / "transfer" / n, "metrics").iloc[0] for n in ("scratch-train-ckpt-000000", "latest")}
+    assert first["scratch-train-ckpt-000000"]["reward/r_hat_mean"] != pytest.approx(first["latest"]["reward/r_hat_mean"])

@@ -389,7 +389,8 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "", steps: int =
               reward: Literal["learned", "env"] = "learned", controls: bool = False, bc: str = "",
               seed: int = 0, eval_every: int = 10, eval_episodes: int = 0, eval_seed: int = 2_000_000,
               name: str = "", overwrite: bool = False,
-              scenarios: Literal["transfer", "train"] = "transfer", sac_set: tuple[str, ...] = ()) -> None:
+              scenarios: Literal["transfer", "train"] = "transfer", sac_set: tuple[str, ...] = (),
+              checkpoint: str = "") -> None:
     """Train a new policy on SESSION's frozen learned reward + posterior in the transfer scenarios (ml5), or
     from scratch where the reward was learned (``--scenarios train``, any suite: the re-optimisation check).
 
@@ -429,6 +430,9 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "", steps: int =
             (folder name ends in -train).
         sac_set: SAC: FIELD=VALUE pairs for this run's SAC config fields (e.g. sac_tau=0.05 sac_utd=2; the
             fields of `seairl train --help` that start with --sac-).
+        checkpoint: the session's checkpoint whose reward, posterior (and phase-1 policy, for --init phase1)
+            are frozen, a file under SESSION/checkpoints/ (e.g. ckpt-000100.pt; default: the latest). A
+            default --name gets the checkpoint's name appended (e.g. scratch-ckpt-000100).
     """
     from seairl.core.config import ConfigError, check_range
     from seairl.io.sessions import read_config
@@ -452,7 +456,8 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "", steps: int =
         raise ConfigError(f"--bc {bc} is not a session folder (no config.json)")
     check_range("eval_seed", eval_seed, 0)
     kw = dict(steps=steps, init=init, seed=seed, eval_every=eval_every, eval_episodes=eval_episodes or None,
-              learner=learner, overwrite=overwrite, eval_seed=eval_seed, scenarios=scenarios, sac_set=sac_set)
+              learner=learner, overwrite=overwrite, eval_seed=eval_seed, scenarios=scenarios, sac_set=sac_set,
+              checkpoint=checkpoint or None)
     out = {"learned" if controls else reward: transfer(session, reward=reward, name=name or None, **kw)}
     if controls:
         out["oracle"] = transfer(session, reward="env", **kw)

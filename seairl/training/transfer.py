@@ -197,7 +197,7 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
         if v not in ok:
             raise ValueError(f"{opt} must be one of {', '.join(ok)}, got {v!r}")
     session_dir = Path(session_dir)
-    name = name or default_name(init, learner, reward, opts)
+    name = name or default_name(init, learner, reward, opts) + (f"-{Path(checkpoint).stem}" if checkpoint else "")
     from ..core.config import check_session_name
     check_session_name(name, "--name")
     out_dir = session_dir / "transfer" / name
