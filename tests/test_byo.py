@@ -166,6 +166,21 @@ def test_gym_early_termination_uses_the_absorbing_state(sb3_models, tmp_path):
     assert float(tr.expert.s_next[:, -1].sum()) == 6.0          # the absorbing flag on each terminal s'
 
 
+def test_sb3_demos_with_drop_falls_try_the_next_seed(sb3_models, tmp_path, capsys):
+    """--from-sb3 --drop-falls collects until N episodes did not fall, as the built-in expert does (it used to drop
+    them after collecting N, leaving fewer than asked); an expert that always falls is an error naming the
+    checkpoint and the count, and no file is written."""
+    from seairl.data.sb3 import collect_sb3_demos
+
+    out = tmp_path / "pend.npz"
+    err = cli_error(["demos", "--suite", "gym:InvertedPendulum-v5", "--from-sb3", str(sb3_models["ppo"]), "--algo", "ppo",
+                     "--episodes", "2", "--drop-falls", "--out", str(out)], capsys)
+    assert "pendulum_ppo.zip fell in 999 of 999 episodes of InvertedPendulum-v5 (--drop-falls)" in err
+    assert not out.exists()
+    d = collect_sb3_demos("gym:InvertedPendulum-v5", sb3_models["ppo"], 2, algo="ppo", progress=False)
+    assert d.num_episodes == 2 and d.meta["drop_falls"] is False and d.meta["discarded_episodes"] == {"InvertedPendulum-v5": 0}
+
+
 def test_viewer_draws_a_gym_task(cheetah_session, tmp_path):
     from seairl.analysis.viewer import Viewer
 

@@ -79,9 +79,12 @@ def check_spaces(path, model, env, suite_name: str) -> None:
 
 def collect_sb3_demos(suite_name: str, model_path: str | Path, episodes_per_scenario: int, algo: str = "auto",
                       seed: int = 0, scenarios: tuple[str, ...] | None = None, deterministic: bool = True,
-                      progress: bool = True) -> Demos:
+                      progress: bool = True, drop_falls: bool = False) -> Demos:
     """``episodes_per_scenario`` episodes of the SB3 checkpoint in each scenario of ``suite_name``;
-    episode j of scenario k uses environment seed ``seed + 1000 k + j`` (as :func:`collect_demos`)."""
+    attempt j of scenario k uses environment seed ``seed + 1000 k + j`` (as :func:`collect_demos`). With
+    ``drop_falls`` (locomotion suites) an episode that ends terminated before the time limit is discarded and the
+    next seed tried, so the file still holds ``episodes_per_scenario`` episodes per scenario;
+    ``meta["discarded_episodes"]`` counts them (an error after 999 attempts of one scenario)."""
     from tqdm.auto import tqdm
 
     from seairl.envs import get_suite
@@ -92,14 +95,19 @@ def collect_sb3_demos(suite_name: str, model_path: str | Path, episodes_per_scen
     names = suite.resolve_scenarios(scenarios)
     model = load_sb3(model_path, algo)
     algo_name = type(model).__name__
-    episodes, returns, success = [], [], []
+    episodes, returns, success, discarded = [], [], [], {}
     bar = tqdm(total=len(names) * episodes_per_scenario, desc=f"sb3 {suite_name}", unit="ep", disable=not progress)
     for k, name in enumerate(names):
         env = suite.make_env(name, seed=seed + 1000 * k)
         check_spaces(model_path, model, env, suite_name)
         low, high = env.action_space.low, env.action_space.high
-        for j in range(episodes_per_scenario):
-            obs, info = env.reset(seed=seed + 1000 * k + j)
+        kept, attempt, discarded[name] = 0, 0, 0
+        while kept < episodes_per_scenario:
+            if attempt >= 999:
+                raise ExpertError(f"SB3 checkpoint {model_path} fell in {discarded[name]} of {attempt} episodes of "
+                                  f"{name} (--drop-falls)")
+            obs, info = env.reset(seed=seed + 1000 * k + attempt)
+            attempt += 1
             rows = {key: [] for key in ARRAY_KEYS if key != "episode"}
             done, total, succ = False, 0.0, 0.0
             while not done:
@@ -113,6 +121,10 @@ def collect_sb3_demos(suite_name: str, model_path: str | Path, episodes_per_scen
                 total += r
                 succ = max(succ, float(info.get("success", 0.0)))
                 obs, done = nxt, term or trunc
+            if drop_falls and term and not trunc:
+                discarded[name] += 1
+                continue
+            kept += 1
             episodes.append({key: np.asarray(v) for key, v in rows.items()})
             returns.append(total)
             success.append(succ)
@@ -124,7 +136,8 @@ def collect_sb3_demos(suite_name: str, model_path: str | Path, episodes_per_scen
             "episodes_per_scenario": episodes_per_scenario, "seed": seed, "episode_length": suite.episode_length,
             "append_task_id": suite.append_task_id, "phase_names": {}, "episode_return": returns,
             "episode_success": success, "expert": f"stable-baselines3 {algo_name} {Path(model_path).name}",
-            "deterministic": deterministic, "created_unix": time.time(), "command": " ".join(sys.argv)}
+            "deterministic": deterministic, "drop_falls": drop_falls, "discarded_episodes": discarded,
+            "created_unix": time.time(), "command": " ".join(sys.argv)}
     return demos_from_episodes(episodes, meta)
 
 

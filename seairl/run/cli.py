@@ -57,8 +57,8 @@ def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: 
             always its terminal transition: DAC's few-demonstration protocol, e.g. --episodes 4 --subsample 20
             (seairl.data.demos.subsample; 1 = keep all).
         drop_falls: (locomotion suites) leave out the episodes in which the expert falls (they end early,
-            terminated before the time limit): collecting tries the next seed instead; with --import they are
-            dropped before --episodes picks the first N. Recorded in the file (seairl.data.demos.drop_falls).
+            terminated before the time limit): collecting (the built-in expert or --from-sb3) tries the next
+            seed instead; with --import they are dropped before --episodes picks the first N. Recorded in the file (seairl.data.demos.drop_falls).
         episode_length: (built-in expert) truncate every episode at this many steps; 0 = the suite's own horizon
             (`seairl suites`). For sessions trained with the same `seairl train --episode-length`.
         overwrite: replace an existing OUT .npz; a copy of the old file is kept in .trash/ beside it
@@ -98,10 +98,10 @@ def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: 
         raise ConfigError("--suite is required (hopper, walker, fetch, mt10, ml5 or gym:<EnvId>)")
     elif from_sb3 is not None:
         from seairl.data.sb3 import collect_sb3_demos
-        d = collect_sb3_demos(suite, from_sb3, n, algo=algo, seed=seed, scenarios=scenario or None,
-                              deterministic=deterministic)
         if drop_falls:
-            d = _drop_falls(d)
+            _check_locomotion(suite)
+        d = collect_sb3_demos(suite, from_sb3, n, algo=algo, seed=seed, scenarios=scenario or None,
+                              deterministic=deterministic, drop_falls=drop_falls)
     else:
         if drop_falls:
             _check_locomotion(suite)
