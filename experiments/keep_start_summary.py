@@ -29,8 +29,10 @@ def main(work: Path, out: Path, steps: int) -> None:
                      "seconds": float(read_table(s, "metrics")["wall_time"].max())})
     meta = load_demos(Path(work, "demos.npz")).meta
     expert = meta.get("expert") or "the built-in SAC expert"
-    source = (f"{expert} (its demonstrated return {np.mean(meta['episode_return']):,.0f})" if "stable-baselines3" in expert
-              else "the built-in SAC expert")
+    fell = sum((meta.get("discarded_episodes") or {}).values()) if meta.get("drop_falls") else None
+    source = (f"{expert} (its demonstrated return {np.mean(meta['episode_return']):,.0f}"
+              + (f"; --drop-falls: {fell} episodes in which it fell left out" if fell is not None else "") + ")"
+              if "stable-baselines3" in expert else "the built-in SAC expert")
     res = {"what": f"GAIL and SEAIRL on Hopper from 25 demonstrations of {source}, every option at its "
                    f"default, {steps:,} adversarial steps; in-training evaluation (10 episodes, tuning positions) at "
                    "iteration 0 and at the final checkpoint",
