@@ -14,6 +14,15 @@ from seairl.data.demos import load_demos
 from seairl.io.sessions import read_table
 
 
+def demos_line(d: dict) -> str:
+    """What the demonstrations were: how many fell, after how many steps, what the others returned."""
+    fell = (f"{d['fell']} of them fell (after {min(d['fell_lengths']):,}-{max(d['fell_lengths']):,} steps)"
+            if d["fell"] else "none fell")
+    rest = (f", the other {len(d['kept_returns'])} returned {min(d['kept_returns']):,.0f}-{max(d['kept_returns']):,.0f}"
+            if d["fell"] and d["kept_returns"] else "")
+    return f"Demonstrations: {d['episodes']} episodes, mean return {d['mean_return']:,.0f}; {fell}{rest}."
+
+
 def main(work: Path, out: Path, steps: int) -> None:
     rows = []
     for s in sorted(Path(work, "sessions").iterdir()):
@@ -27,7 +36,13 @@ def main(work: Path, out: Path, steps: int) -> None:
         rows.append({"algo": algo, "seed": int(seed), "start": curve[0], "end": curve[-1], "end_over_start": curve[-1] / curve[0],
                      "min": min(curve), "curve_iterations": [int(i) for i in ev.index], "curve": curve,
                      "seconds": float(read_table(s, "metrics")["wall_time"].max())})
-    meta = load_demos(Path(work, "demos.npz")).meta
+    d = load_demos(Path(work, "demos.npz"))
+    meta = d.meta
+    eps = [(int(m.sum()), float(d.reward[m].sum()), bool(d.terminated[m].any()))
+           for m in (d.episode == e for e in np.unique(d.episode))]
+    demos = {"episodes": len(eps), "fell": sum(t for _, _, t in eps),
+             "fell_lengths": [n for n, _, t in eps if t], "kept_returns": [r for _, r, t in eps if not t],
+             "mean_return": float(np.mean([r for _, r, _ in eps]))}
     expert = meta.get("expert") or "the built-in SAC expert"
     fell = sum((meta.get("discarded_episodes") or {}).values()) if meta.get("drop_falls") else None
     source = (f"{expert} (its demonstrated return {np.mean(meta['episode_return']):,.0f}"
@@ -37,11 +52,12 @@ def main(work: Path, out: Path, steps: int) -> None:
                    f"default, {steps:,} adversarial steps; in-training evaluation (10 episodes, tuning positions) at "
                    "iteration 0 and at the final checkpoint",
            "machine": f"{platform.machine()}, 2 cores, two sessions at a time", "date": time.strftime("%Y-%m-%d %H:%M"),
-           "rows": rows}
+           "demos": demos, "rows": rows}
 
     def md(res, path):
         lines = [f"# Does the default recipe keep its start? Hopper, {steps:,} steps ({res['date']})", "",
                  res["what"] + f". Machine: {res['machine']}. Bar (issue 50): end ≥ 0.9 × start.", "",
+                 demos_line(res["demos"]), "",
                  "| algo | seeds | start | end | end / start | lowest evaluation | per seed (start → end) | wall (min) |",
                  "|---|---:|---:|---:|---:|---:|---|---:|"]
         for algo in sorted({r["algo"] for r in res["rows"]}):
