@@ -7,9 +7,9 @@ import sys
 import time
 from pathlib import Path
 
-from _common import pm, write_results
 import numpy as np
 
+from _common import pm, write_results
 from seairl.data.demos import load_demos
 from seairl.io.sessions import read_table
 
@@ -45,7 +45,7 @@ def main(work: Path, out: Path, steps: int) -> None:
              "mean_return": float(np.mean([r for _, r, _ in eps]))}
     expert = meta.get("expert") or "the built-in SAC expert"
     fell = sum((meta.get("discarded_episodes") or {}).values()) if meta.get("drop_falls") else None
-    source = (f"{expert} (its demonstrated return {np.mean(meta['episode_return']):,.0f}"
+    source = (f"{expert} (its demonstrated return {demos['mean_return']:,.0f}"
               + (f"; --drop-falls: {fell} episodes in which it fell left out" if fell is not None else "") + ")"
               if "stable-baselines3" in expert else "the built-in SAC expert")
     res = {"what": f"GAIL and SEAIRL on Hopper from 25 demonstrations of {source}, every option at its "

@@ -44,8 +44,9 @@ def diagnose(session: Path, run: str, episodes: int, checkpoint: str | None) -> 
         for j in range(episodes):
             ep = _play(env, actor, SEED + j)
             b = _posterior_transitions(models, ep)
-            sums = {f"sum_{k}": float(fn(b, None).sum()) for k, fn in rewards.items()}
-            r = rewards["learner"](b, None).numpy()
+            per_step = {k: fn(b, None).numpy() for k, fn in rewards.items()}
+            sums = {f"sum_{k}": float(v.sum()) for k, v in per_step.items()}
+            r = per_step["learner"]
             vx = ep["obs"][1:, VX[cfg.suite]] if cfg.suite in VX else np.full(len(r), np.nan)
             rows.append({"session": str(session), "run": run, "behaviour": name, "episode": j,
                          "env_return": float(ep["env_reward"].sum()), "length": int(len(r)),
