@@ -90,7 +90,7 @@ def test_transfer_freezes_the_checkpoint_it_is_given(hopper_session, capsys):
     from seairl.run.cli import transfer_
 
     kw = dict(steps=64, init="scratch", eval_every=0, eval_episodes=1, eval_seed=5_000_000, scenarios="train")
-    with pytest.raises(SessionError, match="ckpt-999999.pt does not exist"):
+    with pytest.raises(SessionError, match="--checkpoint ckpt-999999.pt: no such checkpoint"):
         transfer_(hopper_session, checkpoint="ckpt-999999.pt", **kw)
     assert not (hopper_session / "transfer").exists() or not any("999999" in p.name for p in (hopper_session / "transfer").iterdir())
     transfer_(hopper_session, checkpoint="ckpt-000000.pt", **kw)

@@ -307,3 +307,51 @@ def test_the_default_tab_of_the_recording_shows_only_views_with_data_on_frame():
     assert all(o.startswith("rollout/b") for o in origins(tabs.contents[1]))
     assert sorted(origins(tabs.contents[-1])) == ["eval", "losses", "reward"]
     assert not any(o in ("eval", "losses", "reward") for t in tabs.contents[:-1] for o in origins(t))
+
+
+def test_the_first_evaluation_at_the_demonstrations_level_after_the_start():
+    from seairl.io.sessions import imitation_iteration
+    target = ("mean_return", 90.0)
+    rows = [{"iteration": i, "scenario": s, "mean_return": v}
+            for i, vals in ((0, (10, 20)), (10, (95, 70)), (20, (100, 90)), (30, (200, 200))) for s, v in zip("ab", vals)]
+    assert imitation_iteration(rows, target) == 20               # the mean over the scenarios: 82.5 at 10, 95 at 20
+    assert imitation_iteration(pd.DataFrame(rows), ("mean_return", 300.0)) is None      # never
+    assert imitation_iteration([{**r, "mean_return": 99.0} if r["iteration"] == 0 else r for r in rows], target) is None
+    assert imitation_iteration([], target) is None
+
+
+def test_the_trainer_keeps_the_imitation_checkpoint_and_checkpoint_imitation_finds_it(demo_dir, tmp_path, monkeypatch):
+    """The first checkpoint at or after the first evaluation at 0.9 × the demonstrations' level survives the
+    pruning (newest 3 and every 50th); ``--checkpoint imitation`` resolves to it, and says why where there is none."""
+    import seairl.training.recorder as R
+    from seairl.io.sessions import IMITATION, imitation_checkpoint, resolve_checkpoint
+    from seairl.training.evaluation import evaluate_session
+
+    # the tiny policy never reaches the expert: the recorder is told the crossing happened at iteration 2
+    monkeypatch.setattr(R, "imitation_iteration", lambda evals, target: 2 if any(r["iteration"] >= 2 for r in evals) else None)
+    Trainer(tiny_config("gail", "hopper", demo_dir, tmp_path, session="run", steps=6 * 64), progress=False).train()
+    root = tmp_path / "run"
+    assert [p.name for p in list_checkpoints(root)] == [f"ckpt-{i:06d}.pt" for i in (0, 2, 4, 5, 6)]
+    level = json.loads((root / "demos.json").read_text())["expert_level"]["mean_return"]
+    real = read_table(root, "evals")
+
+    def evals(at_level):             # the session's evaluations, with these iterations at the expert's return
+        t = real.copy()
+        t.loc[t["iteration"].isin(at_level), "mean_return"] = level
+        t.to_parquet(root / "evals.parquet")
+
+    evals({2, 3})
+    assert imitation_checkpoint(root).name == "ckpt-000002.pt" == resolve_checkpoint(root, IMITATION).name
+    assert evaluate_session(root, IMITATION, 1, 0)["checkpoint"] == "ckpt-000002.pt"
+    evals({3})                       # crossed at 3; the first checkpoint at or after it (3) was pruned
+    with pytest.raises(SessionError, match=r"iteration 3 .* was not kept \(kept: ckpt-000000.pt, ckpt-000002.pt"):
+        imitation_checkpoint(root)
+    evals({0})
+    with pytest.raises(SessionError, match=r"its start \(iteration 0\) already reached 0.9 × the demonstrations' "
+                                           r"mean return .* no imitation checkpoint"):
+        imitation_checkpoint(root)
+    evals(set())
+    with pytest.raises(SessionError, match="no evaluation reached 0.9 × the demonstrations' mean return"):
+        resolve_checkpoint(root, IMITATION)
+    with pytest.raises(SessionError, match=r"--checkpoint ckpt-000003.pt: no such checkpoint .*kept: ckpt-000000.pt"):
+        resolve_checkpoint(root, "ckpt-000003.pt")

@@ -140,12 +140,13 @@ def posterior_check(session, checkpoint: str | None = None, overwrite: bool = Fa
     ``overwrite``, which moves it to the sessions folder's ``.trash/``. The posterior is frozen after
     pretraining (Alg. 1), so every checkpoint of a session gives the same c."""
     from ..io.sessions import (SessionError, SessionExists, checkpoint_name, load_models, move_to_trash,
-                               read_config, session_trash, write_json)
+                               read_config, resolve_checkpoint, session_trash, write_json)
     session = Path(session)
     if read_config(session).latent_dim == 0:
         raise SessionError(f"{session} has no sub-task posterior to check (latent_dim 0)")
-    models, cfg, st = load_models(session, checkpoint or None)
-    name = Path(checkpoint).stem if checkpoint else Path(checkpoint_name(st["iteration"])).stem
+    checkpoint = resolve_checkpoint(session, checkpoint or None)      # "imitation": its file
+    models, cfg, st = load_models(session, checkpoint)
+    name = checkpoint.stem if checkpoint else Path(checkpoint_name(st["iteration"])).stem
     dst = session / "posterior_check" / f"{name}.json"
     if dst.exists() and not overwrite:
         raise SessionExists(f"{dst} exists (an earlier posterior check); nothing was changed. "

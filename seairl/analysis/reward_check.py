@@ -378,7 +378,7 @@ def reward_check(session, checkpoint: str | None = None, episodes: int = 2, seed
     from ..envs import session_suite
     from ..experts import get_expert
     from ..io.sessions import (SessionError, SessionExists, checkpoint_name, load_models, move_to_trash,
-                               session_trash, write_json)
+                               resolve_checkpoint, session_trash, write_json)
     from ..training.transfer import find_bc_session
 
     from ..io.checkpoints import list_checkpoints
@@ -387,8 +387,9 @@ def reward_check(session, checkpoint: str | None = None, episodes: int = 2, seed
     check_range("seed", seed, 0)
     check_range("ensemble", ensemble, 1)
     session = Path(session)
-    models, cfg, st = load_models(session, checkpoint or None)
-    ckpt = Path(checkpoint).stem if checkpoint else checkpoint_name(st["iteration"]).split(".")[0]
+    checkpoint = resolve_checkpoint(session, checkpoint or None)      # "imitation": its file
+    models, cfg, st = load_models(session, checkpoint)
+    ckpt = checkpoint.stem if checkpoint else checkpoint_name(st["iteration"]).split(".")[0]
     members = []
     if ensemble > 1:
         kept = [p for p in list_checkpoints(session) if p.stem <= ckpt]

@@ -118,6 +118,12 @@ def expert_level(path: str | Path) -> dict | None:
             meta = json.loads(str(z["meta"])) if "meta" in z.files else {}
     except (OSError, ValueError, KeyError):
         return None
+    return level_of(meta)
+
+
+def level_of(meta: dict) -> dict | None:
+    """``{"mean_return", "mean_success", "episodes"}`` of a demonstrations' metadata (their per-episode
+    returns and successes); None when it records no returns."""
     ret, succ = meta.get("episode_return") or [], meta.get("episode_success") or []
     if not ret:
         return None
@@ -321,13 +327,16 @@ def select_episodes(demos: Demos, chosen, **meta) -> Demos:
 
 
 def demos_summary(demos: Demos, path: str = "") -> dict:
-    """What a session learned from (its ``demos.json``): the file, the expert's episodes per scenario name
-    and the number of transitions."""
+    """What a session learned from (its ``demos.json``): the file, the expert's episodes per scenario name,
+    the number of transitions and (where the file records them) the expert's level over those episodes
+    (:func:`level_of`)."""
     names = list(demos.meta.get("all_scenarios") or [])
     per = {}
     for k in np.unique(demos.scenario):
         per[names[int(k)] if int(k) < len(names) else str(int(k))] = int(len(np.unique(demos.episode[demos.scenario == k])))
-    return {"file": str(path), "episodes_per_scenario": per, "transitions": int(len(demos.scenario))}
+    out = {"file": str(path), "episodes_per_scenario": per, "transitions": int(len(demos.scenario))}
+    level = level_of(demos.meta)
+    return out if level is None else {**out, "expert_level": level}
 
 
 def first_episodes(demos: Demos, per_scenario: int) -> Demos:
@@ -363,6 +372,57 @@ def drop_falls(demos: Demos) -> Demos:
     return select_episodes(demos, [e for e in range(demos.num_episodes) if e not in gone], dropped_falls=record)
 
 
+def roll_demos(suite, names, episodes_per_scenario: int, seed: int, actor, discard, give_up,
+               progress: bool = True, desc: str = "demos"):
+    """The one demonstrations collector (the built-in experts' :func:`collect_demos` and an SB3 checkpoint's
+    :func:`seairl.data.sb3.collect_sb3_demos`): ``episodes_per_scenario`` kept episodes of each scenario in
+    ``names`` of ``suite``. ``actor(name, env)`` gives the scenario's actor (``reset()``, ``act(obs, env) ->
+    (action, phase)``); attempt ``j`` of scenario ``k`` uses environment seed ``seed + 1000 k + j``; an episode
+    for which ``discard(terminated, truncated, success)`` holds is dropped and the next seed tried;
+    ``give_up(name, discarded, attempts)`` is the error raised after 999 attempts of one scenario.
+    Returns (episodes as :func:`demos_from_episodes` takes them, their returns, their successes, the discarded
+    count per scenario)."""
+    from tqdm.auto import tqdm
+
+    episodes, returns, success, discarded = [], [], [], {}
+    bar = tqdm(total=len(names) * episodes_per_scenario, desc=desc, unit="ep", disable=not progress)
+    for k, name in enumerate(names):
+        env = suite.make_env(name, seed=seed + 1000 * k)
+        act = actor(name, env)
+        kept, attempt, discarded[name] = 0, 0, 0
+        while kept < episodes_per_scenario:
+            if attempt >= 999:
+                raise give_up(name, discarded[name], attempt)
+            obs, info = env.reset(seed=seed + 1000 * k + attempt)
+            attempt += 1
+            rows: dict[str, list] = {key: [] for key in ARRAY_KEYS if key != "episode"}
+            act.reset()
+            total, succ, done = 0.0, 0.0, False
+            while not done:
+                action, phase = act.act(obs, env)
+                nxt, r, term, trunc, info = env.step(action)
+                for key, val in (("obs", obs), ("action", action), ("next_obs", nxt),
+                                 ("terminated", term), ("truncated", trunc), ("reward", r),
+                                 ("success", info.get("success", 0.0)),
+                                 ("scenario", info["scenario"]), ("true_phase", phase)):
+                    rows[key].append(val)
+                total += r
+                succ = max(succ, float(info.get("success", 0.0)))
+                obs, done = nxt, term or trunc
+            if discard(term, trunc, succ):
+                discarded[name] += 1
+                continue
+            kept += 1
+            episodes.append({key: np.asarray(v) for key, v in rows.items()})
+            returns.append(total)
+            success.append(succ)
+            bar.update(1)
+            bar.set_postfix(ret=f"{np.mean(returns):.1f}", success=f"{np.mean(success):.2f}")
+        env.close()
+    bar.close()
+    return episodes, returns, success, discarded
+
+
 def collect_demos(suite_name: str, episodes_per_scenario: int, seed: int = 0,
                   scenarios: tuple[str, ...] | None = None, progress: bool = True,
                   keep_failed: bool = False, drop_falls: bool = False, episode_length: int = 0) -> Demos:
@@ -376,8 +436,6 @@ def collect_demos(suite_name: str, episodes_per_scenario: int, seed: int = 0,
     counts them per scenario, so the dataset says how good its expert really was. With ``drop_falls``
     (locomotion suites) an episode in which the expert falls is discarded the same way (:func:`drop_falls`).
     """
-    from tqdm.auto import tqdm
-
     from seairl.envs import get_suite, gym_id
     from seairl.experts import get_expert
 
@@ -392,55 +450,23 @@ def collect_demos(suite_name: str, episodes_per_scenario: int, seed: int = 0,
         raise ValueError(f"--episode-length must be >= 0 (0 = the suite's own), got {episode_length}")
     suite = get_suite(suite_name, episode_length=episode_length)
     names = suite.resolve_scenarios(scenarios)
-    cols: dict[str, list] = {k: [] for k in ARRAY_KEYS}
-    ep_returns, ep_success, phase_names, discarded = [], [], {}, {}
-    bar = tqdm(total=len(names) * episodes_per_scenario, desc=f"demos {suite_name}",
-               unit="ep", disable=not progress)
-    episode = 0
-    for k, name in enumerate(names):
-        env = suite.make_env(name, seed=seed + 1000 * k)
+    phase_names = {}
+
+    def actor(name, env):
         expert = get_expert(suite_name, name)
         phase_names[name] = list(expert.phase_names)
-        discarded[name] = 0
-        kept, attempt = 0, 0
-        while kept < episodes_per_scenario:
-            if attempt >= 999:
-                short = f" in {suite.episode_length}-step episodes (--episode-length; --keep-failed keeps them)" \
-                    if episode_length else ""
-                raise RuntimeError(f"expert of {name} failed {discarded[name]} of {attempt} episodes{short}")
-            obs, info = env.reset(seed=seed + 1000 * k + attempt)
-            attempt += 1
-            rows: dict[str, list] = {key: [] for key in ARRAY_KEYS}
-            expert.reset()
-            total, succ, done = 0.0, 0.0, False
-            while not done:
-                action, phase = expert.act(obs, env)
-                nxt, r, term, trunc, info = env.step(action)
-                for key, val in (("obs", obs), ("action", action), ("next_obs", nxt),
-                                 ("terminated", term), ("truncated", trunc), ("reward", r),
-                                 ("success", info.get("success", 0.0)),
-                                 ("scenario", info["scenario"]), ("episode", episode),
-                                 ("true_phase", phase)):
-                    rows[key].append(val)
-                total += r
-                succ = max(succ, float(info.get("success", 0.0)))
-                obs, done = nxt, term or trunc
-            if (suite.metric == "success" and succ < 1.0 and not keep_failed) or \
-                    (drop_falls and term and not trunc):
-                discarded[name] += 1
-                continue
-            rows["episode"] = [episode] * len(rows["episode"])
-            for key in ARRAY_KEYS:
-                cols[key].extend(rows[key])
-            kept += 1
-            ep_returns.append(total)
-            ep_success.append(succ)
-            episode += 1
-            bar.update(1)
-            bar.set_postfix(ret=f"{np.mean(ep_returns):.1f}", success=f"{np.mean(ep_success):.2f}")
-        env.close()
-    bar.close()
-    arrays = {k: np.asarray(v, dtype=DTYPES[k]) for k, v in cols.items()}
+        return expert
+
+    def discard(term, trunc, succ):
+        return (suite.metric == "success" and succ < 1.0 and not keep_failed) or (drop_falls and term and not trunc)
+
+    def give_up(name, n, attempts):
+        short = f" in {suite.episode_length}-step episodes (--episode-length; --keep-failed keeps them)" \
+            if episode_length else ""
+        return RuntimeError(f"expert of {name} failed {n} of {attempts} episodes{short}")
+
+    episodes, ep_returns, ep_success, discarded = roll_demos(suite, names, episodes_per_scenario, seed, actor,
+                                                             discard, give_up, progress, f"demos {suite_name}")
     meta = {"suite": suite_name, "scenarios": list(names), "all_scenarios": list(suite.all_scenarios),
             "episodes_per_scenario": episodes_per_scenario, "seed": seed,
             "episode_length": suite.episode_length, "append_task_id": suite.append_task_id,
@@ -448,7 +474,7 @@ def collect_demos(suite_name: str, episodes_per_scenario: int, seed: int = 0,
             "episode_success": ep_success, "discarded_episodes": discarded,
             "keep_failed": keep_failed, "drop_falls": drop_falls, "created_unix": time.time(),
             "command": " ".join(sys.argv)}
-    return Demos(**arrays, meta=meta)
+    return demos_from_episodes(episodes, meta)
 
 
 def default_demos_path(suite_name: str) -> Path:

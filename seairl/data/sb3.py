@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .dataset import ARRAY_KEYS, UNKNOWN_PHASE, DatasetError, Demos, demos_from_episodes
+from .dataset import UNKNOWN_PHASE, DatasetError, Demos, demos_from_episodes
 
 ALGOS = ("sac", "td3", "ppo")
 
@@ -77,65 +77,54 @@ def check_spaces(path, model, env, suite_name: str) -> None:
         raise ExpertError(f"SB3 checkpoint {path}: its action space {ma} does not match suite {suite_name}'s {ea}")
 
 
+class _SB3Actor:
+    """An SB3 model as a demonstrations actor (:func:`seairl.data.demos.roll_demos`): its action clipped to the
+    environment's bounds, no phase."""
+
+    def __init__(self, model, env, deterministic: bool):
+        self.model, self.deterministic = model, deterministic
+        self.low, self.high = env.action_space.low, env.action_space.high
+
+    def reset(self) -> None:
+        pass
+
+    def act(self, obs, env=None):
+        a, _ = self.model.predict(obs, deterministic=self.deterministic)
+        return np.clip(np.asarray(a, np.float32), self.low, self.high), UNKNOWN_PHASE
+
+
 def collect_sb3_demos(suite_name: str, model_path: str | Path, episodes_per_scenario: int, algo: str = "auto",
                       seed: int = 0, scenarios: tuple[str, ...] | None = None, deterministic: bool = True,
                       progress: bool = True, drop_falls: bool = False) -> Demos:
     """``episodes_per_scenario`` episodes of the SB3 checkpoint in each scenario of ``suite_name``;
-    attempt j of scenario k uses environment seed ``seed + 1000 k + j`` (as :func:`collect_demos`). With
-    ``drop_falls`` (locomotion suites) an episode that ends terminated before the time limit is discarded and the
-    next seed tried, so the file still holds ``episodes_per_scenario`` episodes per scenario;
-    ``meta["discarded_episodes"]`` counts them (an error after 999 attempts of one scenario)."""
-    from tqdm.auto import tqdm
-
+    attempt j of scenario k uses environment seed ``seed + 1000 k + j`` (the one collector,
+    :func:`seairl.data.demos.roll_demos`). With ``drop_falls`` (locomotion suites) an episode that ends terminated
+    before the time limit is discarded and the next seed tried, so the file still holds ``episodes_per_scenario``
+    episodes per scenario; ``meta["discarded_episodes"]`` counts them (an error after 999 attempts of one scenario)."""
     from seairl.envs import get_suite
+
+    from .demos import roll_demos
 
     if episodes_per_scenario < 1:
         raise ValueError(f"--episodes must be >= 1, got {episodes_per_scenario}")
     suite = get_suite(suite_name)
     names = suite.resolve_scenarios(scenarios)
     model = load_sb3(model_path, algo)
-    algo_name = type(model).__name__
-    episodes, returns, success, discarded = [], [], [], {}
-    bar = tqdm(total=len(names) * episodes_per_scenario, desc=f"sb3 {suite_name}", unit="ep", disable=not progress)
-    for k, name in enumerate(names):
-        env = suite.make_env(name, seed=seed + 1000 * k)
+
+    def actor(name, env):
         check_spaces(model_path, model, env, suite_name)
-        low, high = env.action_space.low, env.action_space.high
-        kept, attempt, discarded[name] = 0, 0, 0
-        while kept < episodes_per_scenario:
-            if attempt >= 999:
-                raise ExpertError(f"SB3 checkpoint {model_path} fell in {discarded[name]} of {attempt} episodes of "
-                                  f"{name} (--drop-falls)")
-            obs, info = env.reset(seed=seed + 1000 * k + attempt)
-            attempt += 1
-            rows = {key: [] for key in ARRAY_KEYS if key != "episode"}
-            done, total, succ = False, 0.0, 0.0
-            while not done:
-                a, _ = model.predict(obs, deterministic=deterministic)
-                a = np.clip(np.asarray(a, np.float32), low, high)
-                nxt, r, term, trunc, info = env.step(a)
-                for key, val in (("obs", obs), ("action", a), ("next_obs", nxt), ("terminated", term),
-                                 ("truncated", trunc), ("reward", r), ("success", info.get("success", 0.0)),
-                                 ("scenario", info["scenario"]), ("true_phase", UNKNOWN_PHASE)):
-                    rows[key].append(val)
-                total += r
-                succ = max(succ, float(info.get("success", 0.0)))
-                obs, done = nxt, term or trunc
-            if drop_falls and term and not trunc:
-                discarded[name] += 1
-                continue
-            kept += 1
-            episodes.append({key: np.asarray(v) for key, v in rows.items()})
-            returns.append(total)
-            success.append(succ)
-            bar.update(1)
-            bar.set_postfix(ret=f"{np.mean(returns):.1f}")
-        env.close()
-    bar.close()
+        return _SB3Actor(model, env, deterministic)
+
+    def give_up(name, n, attempts):
+        return ExpertError(f"SB3 checkpoint {model_path} fell in {n} of {attempts} episodes of {name} (--drop-falls)")
+
+    episodes, returns, success, discarded = roll_demos(
+        suite, names, episodes_per_scenario, seed, actor, lambda term, trunc, succ: drop_falls and term and not trunc,
+        give_up, progress, f"sb3 {suite_name}")
     meta = {"suite": suite_name, "scenarios": list(names), "all_scenarios": list(suite.all_scenarios),
             "episodes_per_scenario": episodes_per_scenario, "seed": seed, "episode_length": suite.episode_length,
             "append_task_id": suite.append_task_id, "phase_names": {}, "episode_return": returns,
-            "episode_success": success, "expert": f"stable-baselines3 {algo_name} {Path(model_path).name}",
+            "episode_success": success, "expert": f"stable-baselines3 {type(model).__name__} {Path(model_path).name}",
             "deterministic": deterministic, "drop_falls": drop_falls, "discarded_episodes": discarded,
             "created_unix": time.time(), "command": " ".join(sys.argv)}
     return demos_from_episodes(episodes, meta)

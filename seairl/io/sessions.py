@@ -39,20 +39,19 @@ from .writer import SessionWriter  # noqa: F401
 
 
 def load_models(session_dir: str | Path, checkpoint: str | Path | None = None):
-    """The session's networks from ``checkpoint`` (default: its latest), frozen, eval mode."""
+    """The session's networks from ``checkpoint`` (:func:`resolve_checkpoint`; default: its latest), frozen,
+    eval mode."""
     from ..core.models import Models
 
     session_dir = Path(session_dir)
     cfg = read_config(session_dir)
+    checkpoint = resolve_checkpoint(session_dir, checkpoint)
     if checkpoint is None:
         latest = load_latest_checkpoint(session_dir)
         if latest is None:
             raise SessionError(f"session {session_dir} has no checkpoints")
         st = latest[1]
     else:
-        checkpoint = Path(checkpoint)
-        if not checkpoint.is_absolute() and not checkpoint.exists():
-            checkpoint = session_dir / "checkpoints" / checkpoint
         st = load_checkpoint(checkpoint)
     sd = st["models"]
     obs_dim = sd["norm.mean"].shape[0]
@@ -62,6 +61,103 @@ def load_models(session_dir: str | Path, checkpoint: str | Path | None = None):
     models.requires_grad_(False)
     models.eval()
     return models, cfg, st
+
+IMITATION = "imitation"
+"""What ``--checkpoint`` takes for a session's imitation checkpoint (:func:`imitation_checkpoint`)."""
+IMITATION_FRACTION = 0.9
+"""An evaluation imitates the demonstrations when it reaches this fraction of their level."""
+
+
+def resolve_checkpoint(root: Path, checkpoint: str | Path | None) -> Path | None:
+    """The checkpoint file ``checkpoint`` names in session ``root``: None (or "") for the latest (None is
+    returned), :data:`IMITATION` for :func:`imitation_checkpoint`, else a path or a file name under
+    ``<root>/checkpoints/``; a :class:`SessionError` naming the kept checkpoints if there is no such file."""
+    if checkpoint is None or str(checkpoint) == "":
+        return None
+    root = Path(root)
+    if str(checkpoint) == IMITATION:
+        return imitation_checkpoint(root)
+    path = Path(checkpoint)
+    if not path.is_absolute() and not path.exists():
+        path = root / "checkpoints" / path
+    if not path.exists():
+        kept = ", ".join(p.name for p in list_checkpoints(root)) or "none"
+        raise SessionError(f"--checkpoint {checkpoint}: no such checkpoint in {root / 'checkpoints'} (kept: {kept}; "
+                           f"or --checkpoint {IMITATION})")
+    return path
+
+
+def imitation_target(suite: str, level: dict | None) -> tuple[str, float] | None:
+    """``(evals column, value)`` an evaluation must reach to imitate the demonstrations:
+    :data:`IMITATION_FRACTION` × their mean return (locomotion) or success rate (manipulation), from
+    ``level`` (:func:`seairl.data.demos.level_of`); None where the demonstrations record neither."""
+    from ..envs import get_suite
+
+    if not level:
+        return None
+    if get_suite(suite).metric == "return":
+        return "mean_return", IMITATION_FRACTION * float(level["mean_return"])
+    if level.get("mean_success") is None:
+        return None
+    return "success_rate", IMITATION_FRACTION * float(level["mean_success"])
+
+
+def imitation_iteration(evals, target: tuple[str, float]) -> int | None:
+    """The first evaluation after the start (iteration > 0) whose mean over the scenarios reaches
+    ``target`` (:func:`imitation_target`); None if none has yet, or if the start (iteration 0) already
+    had — a policy that starts at the demonstrations' level (a BC start) has no imitation point.
+    ``evals``: the evaluation rows (a DataFrame or a list of dicts)."""
+    column, value = target
+    ev = pd.DataFrame(evals)
+    if ev.empty:
+        return None
+    per = ev.groupby("iteration")[column].mean().sort_index()
+    if 0 in per.index and per.loc[0] >= value:
+        return None
+    hit = per[(per.index > 0) & (per >= value)]
+    return int(hit.index[0]) if len(hit) else None
+
+
+def imitation_checkpoint(root: Path) -> Path:
+    """The session's *imitation checkpoint*: the first checkpoint written at or after the first evaluation
+    whose mean reaches :data:`IMITATION_FRACTION` × the demonstrations' level (:func:`imitation_iteration`).
+    Its reward is the one learned while the policy first imitated the expert, before the discriminator
+    specialised on a policy near it (AIRL transfers an early reward too: Fu et al. 2018, App. D.3). The
+    trainer never prunes it. A :class:`SessionError` saying why where there is none: the demonstrations
+    record no level, the start was already there, no evaluation got there, or the checkpoint was not kept
+    (a session trained before the trainer kept it)."""
+    from ..data.demos import expert_level
+
+    root = Path(root)
+    cfg = read_config(root)
+    level = (read_demos(root) or {}).get("expert_level") or expert_level(cfg.demos)
+    target = imitation_target(cfg.suite, level)
+    what = f"--checkpoint {IMITATION} ({root})"
+    if target is None:
+        raise SessionError(f"{what}: its demonstrations ({cfg.demos}) record no per-episode returns or successes, "
+                           f"so there is no level to reach; name a checkpoint file instead")
+    column, value = target
+    measure = "mean return" if column == "mean_return" else "success rate"
+    ev = read_table(root, "evals")
+    it = imitation_iteration(ev if ev is not None else [], target)
+    if it is None:
+        per = ev.groupby("iteration")[column].mean() if ev is not None and len(ev) else pd.Series(dtype=float)
+        if 0 in per.index and per.loc[0] >= value:
+            raise SessionError(f"{what}: its start (iteration 0) already reached {IMITATION_FRACTION:g} × the "
+                               f"demonstrations' {measure} ({per.loc[0]:,.2f} ≥ {value:,.2f}), so it has no imitation "
+                               f"checkpoint (a BC start); name a checkpoint file instead")
+        best = f"; its best: {per.max():,.2f} at iteration {int(per.idxmax())}" if len(per) else ""
+        raise SessionError(f"{what}: no evaluation reached {IMITATION_FRACTION:g} × the demonstrations' {measure} "
+                           f"({value:,.2f}){best}")
+    every = max(int(cfg.checkpoint_every), 1)
+    after = [p for p in list_checkpoints(root) if int(CKPT_RE.search(p.name).group(1)) >= it]
+    if not after or int(CKPT_RE.search(after[0].name).group(1)) - it >= every:
+        kept = ", ".join(p.name for p in list_checkpoints(root)) or "none"
+        raise SessionError(f"{what}: the first checkpoint at or after iteration {it} (the first evaluation at "
+                           f"{IMITATION_FRACTION:g} × the demonstrations' {measure}) was not kept (kept: {kept}); "
+                           f"sessions trained since 2026-12-25 keep it")
+    return after[0]
+
 
 RESUMES = "resumes.json"
 """Every resume of a session from a checkpoint, in order: the iteration it went on from, the total

@@ -44,17 +44,20 @@ class SessionWriter:
             with open(tmp, "wb") as f:
                 np.savez(f, **arrays)
 
-    def save_checkpoint(self, iteration: int, state: dict, keep: int = 3) -> Path:
-        """Write ``checkpoints/ckpt-<iteration>.pt`` atomically; keep the newest ``keep`` and
-        every iteration that is a multiple of 50 (older ones are pruned)."""
+    def save_checkpoint(self, iteration: int, state: dict, keep: int = 3, protect: int | None = None) -> Path:
+        """Write ``checkpoints/ckpt-<iteration>.pt`` atomically; keep the newest ``keep``, every iteration
+        that is a multiple of 50 and, given ``protect`` (an iteration), the first checkpoint at or after it
+        (the imitation checkpoint: :func:`seairl.io.sessions.imitation_checkpoint`); older ones are pruned."""
         import torch
 
         path = self.root / "checkpoints" / checkpoint_name(iteration)
         with atomic_path(path) as tmp:
             torch.save(state, tmp)
         ckpts = list_checkpoints(self.root)
-        for old in ckpts[:-keep]:
-            if int(CKPT_RE.search(old.name).group(1)) % 50 != 0:
+        its = [int(CKPT_RE.search(p.name).group(1)) for p in ckpts]
+        kept = next((i for i in its if i >= protect), None) if protect is not None else None
+        for old, i in zip(ckpts[:-keep], its):
+            if i % 50 != 0 and i != kept:
                 old.unlink(missing_ok=True)
         return path
 

@@ -94,19 +94,18 @@ def demos(out: str, suite: str = "", episodes_per_scenario: int = 20, episodes: 
         if episodes:
             from seairl.data.demos import first_episodes
             d = first_episodes(d, episodes)
-    elif not suite:
-        raise ConfigError("--suite is required (hopper, walker, fetch, mt10, ml5 or gym:<EnvId>)")
-    elif from_sb3 is not None:
-        from seairl.data.sb3 import collect_sb3_demos
-        if drop_falls:
-            _check_locomotion(suite)
-        d = collect_sb3_demos(suite, from_sb3, n, algo=algo, seed=seed, scenarios=scenario or None,
-                              deterministic=deterministic, drop_falls=drop_falls)
     else:
-        if drop_falls:
+        if not suite:
+            raise ConfigError("--suite is required (hopper, walker, fetch, mt10, ml5 or gym:<EnvId>)")
+        if drop_falls:            # only a locomotion suite's expert falls
             _check_locomotion(suite)
-        d = collect_demos(suite, n, seed=seed, scenarios=scenario or None, keep_failed=keep_failed,
-                          drop_falls=drop_falls, episode_length=episode_length)
+        if from_sb3 is not None:
+            from seairl.data.sb3 import collect_sb3_demos
+            d = collect_sb3_demos(suite, from_sb3, n, algo=algo, seed=seed, scenarios=scenario or None,
+                                  deterministic=deterministic, drop_falls=drop_falls)
+        else:
+            d = collect_demos(suite, n, seed=seed, scenarios=scenario or None, keep_failed=keep_failed,
+                              drop_falls=drop_falls, episode_length=episode_length)
     if subsample > 1:
         from seairl.data.demos import subsample as subsample_demos
         d = subsample_demos(d, subsample, seed=seed)
@@ -367,7 +366,7 @@ def eval_(session: tyro.conf.Positional[Path], checkpoint: str = "", episodes: i
 
     Args:
         session: the session folder.
-        checkpoint: checkpoint file name (default: the latest).
+        checkpoint: checkpoint file name, or imitation (the first at 0.9 × the demonstrations' level) (default: the latest).
         episodes: episodes per scenario (>= 1).
         seed: base seed of the evaluation positions.
         transfer: evaluate on the suite's transfer scenarios (ml5).
@@ -431,8 +430,10 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "", steps: int =
         sac_set: SAC: FIELD=VALUE pairs for this run's SAC config fields (e.g. sac_tau=0.05 sac_utd=2; the
             fields of `seairl train --help` that start with --sac-).
         checkpoint: the session's checkpoint whose reward, posterior (and phase-1 policy, for --init phase1)
-            are frozen, a file under SESSION/checkpoints/ (e.g. ckpt-000100.pt; default: the latest). A
-            default --name gets the checkpoint's name appended (e.g. scratch-ckpt-000100).
+            are frozen, a file under SESSION/checkpoints/ (e.g. ckpt-000100.pt; default: the latest), or
+            imitation: the first checkpoint at or after the first evaluation at 0.9 × the demonstrations'
+            return or success (sessions trained from scratch; the trainer keeps it). A default --name gets
+            the checkpoint's name appended (e.g. scratch-ckpt-000100).
     """
     from seairl.core.config import ConfigError, check_range
     from seairl.io.sessions import read_config
@@ -485,7 +486,7 @@ def reward_check_(session: tyro.conf.Positional[Path], checkpoint: str = "", epi
 
     Args:
         session: the session folder.
-        checkpoint: checkpoint file name (default: the latest).
+        checkpoint: checkpoint file name, or imitation (the first at 0.9 × the demonstrations' level) (default: the latest).
         episodes: episodes per rung and scenario (>= 1).
         seed: base seed of the start positions (rungs share them; default: the tuning positions).
         bc_session: the BC rung's session (default: a BC session beside this one with its suite and seed).
@@ -519,7 +520,7 @@ def posterior_check_(session: tyro.conf.Positional[Path], checkpoint: str = "", 
 
     Args:
         session: the session folder (a preset with a posterior: digail or seairl).
-        checkpoint: checkpoint file name (default: the latest; the posterior is frozen after pretraining).
+        checkpoint: checkpoint file name, or imitation (default: the latest; the posterior is frozen after pretraining).
         seed: the k-means floors' seed.
         overwrite: replace an existing result for this checkpoint (the old one goes to .trash/).
         ensemble: N > 1 checks the mean reward of the N newest checkpoints up to CHECKPOINT (written to
@@ -551,7 +552,7 @@ def view(session: tyro.conf.Positional[Path], checkpoint: str = "", scenario: st
 
     Args:
         session: the session folder.
-        checkpoint: checkpoint file name (default: the latest).
+        checkpoint: checkpoint file name, or imitation (the first at 0.9 × the demonstrations' level) (default: the latest).
         scenario: scenario to show first (default: the session's first); a picker switches it.
         compare: SESSION2[:CKPT] — a second checkpoint's rollout of the same scenario and seed, on a second
             server stepped by the first one's slider.

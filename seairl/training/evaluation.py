@@ -143,12 +143,14 @@ def evaluate_session(session, checkpoint: str | None = None, episodes: int = 10,
     from pathlib import Path
 
     from ..envs import session_suite
-    from ..io.sessions import SessionExists, checkpoint_name, load_models, move_to_trash, session_trash, write_json
+    from ..io.sessions import (SessionExists, checkpoint_name, load_models, move_to_trash, resolve_checkpoint,
+                               session_trash, write_json)
 
     session = Path(session)
-    m, cfg, st = load_models(session, checkpoint or None)
+    checkpoint = resolve_checkpoint(session, checkpoint or None)      # "imitation": its file
+    m, cfg, st = load_models(session, checkpoint)
     # named after the checkpoint that was read (a running session may have written a newer one since)
-    ckpt = checkpoint or checkpoint_name(st["iteration"])
+    ckpt = checkpoint.name if checkpoint else checkpoint_name(st["iteration"])
     name = name or (Path(ckpt).stem + ("-transfer" if transfer else ""))
     from ..core.config import check_session_name
     check_session_name(name, "--name")

@@ -47,7 +47,9 @@ class LearnedReward(gym.Wrapper):
 
     @classmethod
     def from_session(cls, session_dir, env: gym.Env | None = None, checkpoint=None, **kw) -> "LearnedReward":
-        """Build from ``sessions/<name>``; ``env`` defaults to the session's suite and scenarios."""
+        """Build from ``sessions/<name>`` at ``checkpoint`` (a file under its checkpoints/, or "imitation":
+        :func:`seairl.io.sessions.imitation_checkpoint`; default: the latest); ``env`` defaults to the session's
+        suite and scenarios."""
         models, cfg, st = load_models(session_dir, checkpoint)
         if env is None:
             from ..envs import session_suite

@@ -26,7 +26,8 @@ import numpy as np
 import torch
 
 from ..core.reward import Transitions
-from ..io.sessions import Claim, SessionWriter, check_free, claim_folder, read_table, session_trash
+from ..io.sessions import (Claim, SessionWriter, check_free, claim_folder, imitation_iteration, read_table,
+                           session_trash)
 
 
 class SessionRecorder:
@@ -38,6 +39,7 @@ class SessionRecorder:
         self.root, self.cfg, self.latent_dim, self.overwrite = Path(root), cfg, latent_dim, overwrite
         self.metrics: list[dict] = []
         self.evals: list[dict] = []
+        self.imitation_target: tuple[str, float] | None = None   # (:func:`seairl.io.sessions.imitation_target`)
         self.subtask_rows: list[dict] = []
         self.writer: SessionWriter | None = None
         self.rerun = None
@@ -113,7 +115,10 @@ class SessionRecorder:
                                   and isinstance(v, float) and not math.isnan(v)})
 
     def save_checkpoint(self, iteration: int, state: dict) -> Path:
-        return self.writer.save_checkpoint(iteration, state)
+        """The checkpoint; the imitation checkpoint (the first at or after the first evaluation at the
+        demonstrations' level, :func:`seairl.io.sessions.imitation_checkpoint`) is never pruned."""
+        it = imitation_iteration(self.evals, self.imitation_target) if self.imitation_target else None
+        return self.writer.save_checkpoint(iteration, state, protect=it)
 
     def close(self) -> None:
         """Close the progress bar and the Rerun recording, release the folder's lock."""

@@ -45,7 +45,7 @@ import torch
 from ..core.adversarial import Discriminator, Empowerment, ExpertTransitions, TrainingDiverged, bc_weight, transitions
 from ..core import configure_torch
 from ..core.config import ConfigError, TrainConfig, check_range
-from ..data.demos import demos_summary, load_training_demos, suite_spaces
+from ..data.demos import demos_summary, level_of, load_training_demos, suite_spaces
 from ..envs import session_suite
 from ..core.models import Models
 from ..core.learners import make_learner
@@ -54,8 +54,8 @@ from .loop import learner_metrics, train_loop
 from .recorder import SessionRecorder
 from ..core.reward import Reward
 from ..core.rollout import Batch, Collector
-from ..io.sessions import (ReplayBufferError, append_resume, list_checkpoints, load_checkpoint, read_config,
-                           read_replay)
+from ..io.sessions import (ReplayBufferError, append_resume, imitation_target, list_checkpoints, load_checkpoint,
+                           read_config, read_replay)
 
 __all__ = ["Trainer", "TrainingDiverged"]
 
@@ -86,6 +86,7 @@ class Trainer:
         self.scenarios = self.suite.resolve_scenarios(cfg.scenarios or None)
         self.demos = load_training_demos(cfg.demos, cfg.suite, self.scenarios)
         self.obs_dim, self.act_dim = self.demos.obs.shape[1], self.demos.action.shape[1]
+        self.recorder.imitation_target = imitation_target(cfg.suite, level_of(self.demos.meta))
         self.models = m = Models(self.obs_dim, self.act_dim, cfg)
         m.norm.fit(torch.as_tensor(self.demos.obs))
         if self._start is not None:     # the earlier session's networks and normaliser (Q stays frozen)

@@ -52,7 +52,8 @@ from ..core.adversarial import transitions
 from ..core.learners import learner_class, make_learner
 from ..core.reward import Reward
 from ..core.rollout import Collector
-from ..io.sessions import atomic_path, claim_folder, load_models, session_trash, write_json, write_table
+from ..io.sessions import (IMITATION, atomic_path, claim_folder, load_models, resolve_checkpoint, session_trash,
+                           write_json, write_table)
 from .loop import learner_metrics, train_loop
 from .trainer import action_box
 
@@ -179,6 +180,7 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
     if isinstance(sac_set, str):
         sac_set = (sac_set,)
     opts = TransferOptions(scenarios, tuple(sac_set)).checked(learner)
+    asked, checkpoint = checkpoint, resolve_checkpoint(Path(session_dir), checkpoint)     # "imitation": its file
     models, cfg, st = load_models(session_dir, checkpoint)
     if cfg.algo == "bc":
         raise ConfigError(f"session {session_dir} is behaviour cloning (--algo bc): it learned no reward to transfer. "
@@ -209,7 +211,8 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
         out.update(**opts.record(steps), session=str(session_dir), name=name, steps=steps, seed=seed, learner=learner,
                    reward=reward,
                    algo=cfg.algo, session_seed=cfg.seed, wall_time_s=time.time() - t0,
-                   checkpoint=str(checkpoint) if checkpoint else "latest")
+                   checkpoint=checkpoint.name if checkpoint else "latest",
+                   **({"checkpoint_rule": IMITATION} if str(asked) == IMITATION else {}))
         write_json(out_dir / "run.json", out)
         return out
     except BaseException:
