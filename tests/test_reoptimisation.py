@@ -41,6 +41,8 @@ def test_a_hopper_reward_is_re_optimised_on_its_train_scenario_beside_the_oracle
         last = ev[ev["iteration"] == ev["iteration"].max()]
         assert run["final_return"] == pytest.approx(float(last["mean_return"].mean()))
         finals[name] = run["final_return"]
+        if name == "re":
+            last_re = last
     runs = reopt_runs(hopper_session.parent)
     assert sorted(runs["reward"]) == ["env", "learned"] and set(runs["measure"]) == {"return"}
     assert runs.set_index("run").loc["re", "final"] == pytest.approx(finals["re"])
@@ -49,6 +51,17 @@ def test_a_hopper_reward_is_re_optimised_on_its_train_scenario_beside_the_oracle
     assert t.iloc[0]["ratio_mean"] == pytest.approx(finals["re"] / finals["oracle-re"])
     md = "\n".join(reopt_markdown(runs))
     assert "| hopper | eairl | ppo | 128 | return | 1 |" in md
+    # what the frozen reward pays the new policy against the expert (paid.json): the learned run only; its policy
+    # episodes are the run's own final evaluation (same positions, same deterministic policy)
+    assert not (hopper_session / "transfer" / "oracle-re" / "paid.json").exists()
+    paid = json.loads((hopper_session / "transfer" / "re" / "paid.json").read_text())
+    pol = [e for e in paid["episodes"] if e["who"] == "policy"]
+    assert [e["seed"] for e in pol] == [5_000_000 + j for j in range(3)]
+    assert pol[0]["return"] == pytest.approx(float(last_re["mean_return"].iloc[0]), rel=1e-4)
+    assert paid["expert"]["return"] > 2000 > paid["policy"]["return"]        # the built-in expert hops; a 128-step policy falls
+    assert paid["ratio"] == pytest.approx(paid["policy"]["sum"] / paid["expert"]["sum"])
+    assert runs.set_index("run").loc["re", "paid_ratio"] == pytest.approx(paid["ratio"])
+    assert t.iloc[0]["paid"] == f"{paid['ratio']:.2f}" and f"| {t.iloc[0]['paid']} |" in md           # (n = 1: no ±)
 
 
 def test_the_reader_leaves_out_unreadable_sessions(tmp_path):

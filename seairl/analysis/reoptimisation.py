@@ -7,7 +7,9 @@ start, c and budget (``reward: env``, the oracle). A learned reward that means t
 good as the oracle's; one that only keeps a pretrained start does not. The measure is the suite's
 (:attr:`seairl.envs.base.Suite.metric`): the final evaluation's success rate, or its mean return on a locomotion
 suite. The learned / oracle ratio is taken per session (both runs on the same session, so the same start, c and
-positions) and then averaged. Reads only.
+positions) and then averaged. Beside it, where the run wrote one (:func:`seairl.analysis.reward_check.paid`), what
+the frozen reward pays the new policy over what it pays the expert: a ratio well above 1 beside a worse policy is a
+reward that is exploited. Reads only.
 """
 from __future__ import annotations
 
@@ -23,13 +25,14 @@ from .adaptation import _pm
 
 _BAD = (S.SessionError, OSError, ValueError, KeyError, TypeError, AttributeError)
 COLUMNS = ["session", "run", "suite", "algo", "seed", "reward", "learner", "init", "steps", "measure",
-           "start", "final", "wall_s", "curve"]
+           "start", "final", "wall_s", "curve", "paid_ratio"]
 
 
 def reopt_inputs(root: Path) -> list[Path]:
     """The files of session ``root`` that :func:`reopt_runs` reads."""
     root = Path(root)
-    return [root / "config.json", *root.glob("transfer/*/run.json"), *root.glob("transfer/*/evals.parquet")]
+    return [root / "config.json", *root.glob("transfer/*/run.json"), *root.glob("transfer/*/evals.parquet"),
+            *root.glob("transfer/*/paid.json")]
 
 
 def _column(measure: str) -> str:
@@ -55,6 +58,15 @@ def _curve(evals: pd.DataFrame | None, measure: str) -> list[tuple[int, float]]:
     return [(int(s), float(v)) for s, v in g.items()]
 
 
+def _paid_ratio(run_dir: Path) -> float | None:
+    """The run's paid.json ratio (the policy's Σ learner reward / the expert's), None without one."""
+    p = run_dir / "paid.json"
+    if not p.is_file():
+        return None
+    r = json.loads(p.read_text()).get("ratio")
+    return None if r is None else float(r)
+
+
 def session_reopt_runs(root: Path) -> list[dict]:
     """One row (:data:`COLUMNS`) per finished re-optimisation run of session ``root`` (a run.json saying
     ``scenarios: train``); runs that cannot be read are left out."""
@@ -72,7 +84,8 @@ def session_reopt_runs(root: Path) -> list[dict]:
                              seed=int(cfg.seed), reward=info.get("reward", "learned"), learner=info.get("learner"),
                              init=info.get("init"), steps=int(info.get("steps") or 0), measure=measure,
                              start=_score(ev, 0, measure), final=_score(ev, None, measure),
-                             wall_s=info.get("wall_time_s"), curve=_curve(ev, measure)))
+                             wall_s=info.get("wall_time_s"), curve=_curve(ev, measure),
+                             paid_ratio=_paid_ratio(run_json.parent)))
         except _BAD:
             continue
     return rows
@@ -118,6 +131,7 @@ def reopt_table(runs: pd.DataFrame, oracles: pd.DataFrame | None = None) -> pd.D
         out.append(dict(zip(keys, key), measure=g["measure"].iloc[0], n=int(len(learned)),
                         learned=_pm(learned["final"], fmt), oracle=_pm(oracle["final"], fmt) if len(oracle) else "—",
                         ratio=_pm(ratio), ratio_mean=float(np.mean(known)) if (known := [x for x in ratio if x is not None]) else None,
+                        paid=_pm(paid) if (paid := [x for x in learned["paid_ratio"] if x is not None and not np.isnan(x)]) else "—",
                         learned_wall_s=med(learned), oracle_wall_s=med(oracle) if len(oracle) else None))
     return pd.DataFrame(out)
 
@@ -128,16 +142,18 @@ def reopt_markdown(runs: pd.DataFrame, level: int = 2, oracles: pd.DataFrame | N
           "A new policy from scratch on the session's frozen learned reward, on its own train scenarios "
           "(`seairl transfer SESSION --scenarios train --init scratch`), beside the oracle: the same learner, "
           "start, c and budget on the environment's reward (`--reward env`). Final checkpoint; success rate, or "
-          "the mean return on a locomotion suite; learned / oracle per session, then mean ± std.", ""]
+          "the mean return on a locomotion suite; learned / oracle per session, then mean ± std. Paid: Σ of the "
+          "frozen reward the new policy earns over the expert's Σ on the same start positions (> 1 with a worse "
+          "policy: the reward is exploited).", ""]
     t = reopt_table(runs, oracles)
     if not len(t):
         return md + ["*(no re-optimisation runs)*"]
     md += ["| suite | algo | learner | steps | measure | n | learned reward | oracle | learned / oracle | "
-           "wall s (learned, oracle) |", "|---|---|---|---:|---|---:|---:|---:|---:|---:|"]
+           "paid, policy / expert | wall s (learned, oracle) |", "|---|---|---|---:|---|---:|---:|---:|---:|---:|---:|"]
     w = lambda x: "—" if x is None or np.isnan(x) else f"{x:.0f}"
     for r in t.itertuples():
         md.append(f"| {r.suite} | {r.algo} | {r.learner} | {r.steps:,} | {r.measure} | {r.n} | {r.learned} | "
-                  f"{r.oracle} | {r.ratio} | {w(r.learned_wall_s)}, {w(r.oracle_wall_s)} |")
+                  f"{r.oracle} | {r.ratio} | {r.paid} | {w(r.learned_wall_s)}, {w(r.oracle_wall_s)} |")
     return md
 
 

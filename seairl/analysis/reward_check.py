@@ -218,6 +218,64 @@ def collect_ladder(models, suite, scenarios, episodes: int = 2, seed: int = CHEC
     return out
 
 
+PAID = "paid.json"
+"""A re-optimisation run's :func:`paid` (in its folder ``<session>/transfer/<run>/``)."""
+
+
+def paid(run_dir: Path, episodes: int = 3) -> dict | None:
+    """What the frozen reward pays a re-optimised policy, against the expert (issue 50's diagnosis): for a finished
+    learned-reward run on the session's train scenarios (``seairl transfer --scenarios train``), ``episodes``
+    episodes per scenario of the run's policy (``policy.pt``, deterministic, c the frozen posterior's argmax) and of
+    the suite's built-in expert, from the same start positions (the run's evaluation seed + 1000 k + j), each summed
+    under what the new policy was trained on (:meth:`seairl.core.reward.Reward.policy_reward` of the checkpoint the
+    run froze) beside its return and success. ``ratio`` = the policy's mean Σ / the expert's (None where the expert's
+    ≤ 0): well above 1 with a worse return is a reward that is *exploited*; near 1 with a worse return, a policy that
+    did not find what the reward pays for. Written to ``<run>/`` :data:`PAID`; None (nothing written) for an oracle
+    run, a transfer-scenario run or a suite without a built-in expert."""
+    import copy
+    import json
+
+    from ..envs import gym_id, session_suite
+    from ..experts import get_expert
+    from ..io.sessions import load_models, write_json
+    from .transfer_study import load_transfer_policy
+
+    run_dir = Path(run_dir)
+    info = json.loads((run_dir / "run.json").read_text())
+    session = run_dir.parent.parent             # <session>/transfer/<run>
+    if info.get("reward") != "learned" or info.get("scenarios") != "train":
+        return None
+    checkpoint = None if info.get("checkpoint", "latest") == "latest" else Path(info["checkpoint"]).name
+    models, cfg, st = load_models(session, checkpoint)
+    if gym_id(cfg.suite) is not None:
+        return None
+    fn = learned_rewards(Reward.from_checkpoint(models, cfg, st))["learner"]
+    new = copy.deepcopy(models)
+    new.policy = load_transfer_policy(run_dir, models)
+    suite = session_suite(cfg)
+    seed = int(info.get("eval_seed", CHECK_SEED))
+    rows = []
+    for k, scn in enumerate(suite.resolve_scenarios(cfg.scenarios or None)):
+        env = suite.make_env(scn, seed=k)
+        low, high = env.action_space.low, env.action_space.high
+        for who, actor in (("policy", _Policy(new, low, high)),
+                           ("expert", _NoisyExpert(get_expert(suite.name, scn), 0.0, low, high, seed + 1000 * k))):
+            for j in range(episodes):
+                ep = _play(env, actor, seed + 1000 * k + j)
+                rows.append({"who": who, "scenario": scn, "seed": seed + 1000 * k + j,
+                             "sum": float(fn(_posterior_transitions(models, ep), None).sum()),
+                             "return": float(ep["env_reward"].sum()), "success": ep["success"],
+                             "length": int(len(ep["action"]))})
+        env.close()
+    mean = {w: {m: float(np.mean([r[m] for r in rows if r["who"] == w])) for m in ("sum", "return", "success", "length")}
+            for w in ("policy", "expert")}
+    out = {"run": run_dir.name, "checkpoint": info.get("checkpoint", "latest"), "episodes_per_scenario": episodes,
+           **mean, "ratio": mean["policy"]["sum"] / mean["expert"]["sum"] if mean["expert"]["sum"] > 0 else None,
+           "episodes": rows}
+    write_json(run_dir / PAID, out)
+    return out
+
+
 # --- the rewards ---------------------------------------------------------------------------------------------
 def learned_rewards(reward: Reward) -> dict[str, RewardFn]:
     """The session's rewards (module doc) as :data:`RewardFn`; ``learner`` is

@@ -62,8 +62,12 @@ if not reopt:
             "start and budget): a reward that means the task trains about as well as the oracle.")
 else:
     st.plotly_chart(reopt_figure(reopt), width="stretch")
-    st.dataframe(pd.DataFrame(reopt)[["run", "reward", "learner", "init", "steps", "measure", "start", "final", "wall_s"]]
+    st.dataframe(pd.DataFrame(reopt)[["run", "reward", "learner", "init", "steps", "measure", "start", "final",
+                                      "paid_ratio", "wall_s"]]
+                 .rename(columns={"paid_ratio": "paid, policy / expert"})
                  .style.format(precision=2, na_rep="—"), hide_index=True)
     st.caption("Each run's evaluations on the session's train scenarios (`transfer/<run>/evals.parquet`); start: "
-               "iteration 0, final: the last evaluation. reward env = the oracle. `seairl report --reopt` tables "
+               "iteration 0, final: the last evaluation. reward env = the oracle. Paid: Σ of the frozen reward the "
+               "new policy earns over the expert's, from the same start positions (`transfer/<run>/paid.json`): "
+               "well above 1 beside a worse policy means the reward is exploited. `seairl report --reopt` tables "
                "them over seeds.")
