@@ -437,11 +437,6 @@ def zero_shot(session_dir: Path, bc_session: Path | None = None, episodes: int =
                **{f"{pol}_success": float(np.mean([r["success_rate"] for r in rows if r["policy"] == pol]))
                   for pol in policies}}
         write_json(out_dir / "run.json", out)
-        if opts.scenarios == "train" and reward == "learned":    # a re-optimisation: is its reward exploited?
-            from ..analysis.reward_check import paid
-            got = paid(out_dir)                                  # (<run>/paid.json)
-            if got is not None:
-                out["paid"] = {k: got[k] for k in ("policy", "expert", "ratio")}
         return out
     except BaseException:
         if not (out_dir / "evals.parquet").exists():
