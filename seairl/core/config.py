@@ -317,7 +317,8 @@ class TrainConfig:
     eval_episodes: int = 4
     """Episodes per scenario at each evaluation."""
     checkpoint_every: int = 5
-    """Write a checkpoint every n iterations (and at the end); the newest 3 and every 50th are kept."""
+    """Write a checkpoint every n iterations (and at the end); the newest 3, every 50th and the imitation checkpoint
+    (the first at or after the first evaluation at 0.9 × the demonstrations' level) are kept."""
     rerun_rollout_every: int = 5
     """Log evaluated rollouts (body poses, path, c) to the Rerun recording every n evaluations
     (and always at the first and last); 0 = first and last only. Scalars are logged every iteration."""

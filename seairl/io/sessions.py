@@ -10,7 +10,9 @@ Layout of ``sessions/<name>/``::
     analysis/it*.npz     r, f, c, scenario, true phase and state-action features of expert /
                          policy samples per evaluation (Fig. 5 statistics, t-SNE of Fig. 6)
     rollouts/it*.npz     one evaluated rollout per scenario (c, log Q, r, f, path)
-    checkpoints/ckpt-<iteration>.pt   everything needed to resume (torch, weights_only-safe)
+    checkpoints/ckpt-<iteration>.pt   everything needed to resume (torch, weights_only-safe): the newest 3,
+                         every 50th and the imitation checkpoint (:func:`imitation_checkpoint`)
+    transfer/<run>/      a frozen-reward run (``seairl transfer``); a re-optimisation's paid.json
     recording.rrd        Rerun recording
     .lock                the writer's lock (an OS file lock; holds the writer's pid)
 
