@@ -2,6 +2,7 @@
 
     python experiments/reward_check_summary.py WORKDIR OUT_STEM      # -> OUT_STEM.json, OUT_STEM.md
     CHECKPOINT=ckpt-000010 python experiments/reward_check_summary.py WORKDIR OUT_STEM   # that checkpoint's checks
+    CHECKPOINT=imitation ...: each session's imitation checkpoint's checks
 
 Without CHECKPOINT each session's latest checked checkpoint (the final one) is summarised; CHECKPOINT=-ensemble3 (a
 suffix) takes each session's newest check of that kind (`seairl reward-check --ensemble 3`).
@@ -23,7 +24,8 @@ from _common import pick_check, pm
 
 from seairl.analysis.reward_check import check_summary
 from seairl.envs import get_suite
-from seairl.io.sessions import list_reward_checks, load_reward_check, read_config, read_table
+from seairl.io.sessions import (IMITATION, SessionError, imitation_checkpoint, list_reward_checks, load_reward_check,
+                               read_config, read_table)
 
 REWARDS = ("r", "f", "r_hat", "learner", "env")
 KEYS = ("spearman_return", "spearman_return_paired", "spearman_success", "random_fraction", "epic")
@@ -51,6 +53,8 @@ def _which(want: str | None) -> str:
     """The protocol's words for the checks summarised (CHECKPOINT)."""
     if not want:
         return "the final checkpoint"
+    if want == IMITATION:
+        return "each session's imitation checkpoint (`--checkpoint imitation`)"
     if want.startswith("-ensemble"):
         n = want[len("-ensemble"):]
         return f"the mean reward of the last {n} kept checkpoints up to the final one (`--ensemble {n}`)"
@@ -66,7 +70,13 @@ def main(work: Path, out: Path) -> None:
             secs[name] = float(s)
     rows = []
     for sess in sorted((work / "sessions").iterdir()):
-        name = pick_check(list_reward_checks(sess) if sess.is_dir() else [], os.environ.get("CHECKPOINT"))
+        want = os.environ.get("CHECKPOINT")
+        if want == IMITATION:                 # each session's own imitation checkpoint (seairl.io.sessions)
+            try:
+                want = imitation_checkpoint(sess).stem
+            except SessionError:
+                continue
+        name = pick_check(list_reward_checks(sess) if sess.is_dir() else [], want)
         if name is None:
             continue
         chk = load_reward_check(sess, name)
