@@ -54,6 +54,11 @@ def test_a_hopper_reward_is_re_optimised_on_its_train_scenario_beside_the_oracle
     # what the frozen reward pays the new policy against the expert (paid.json): the learned run only; its policy
     # episodes are the run's own final evaluation (same positions, same deterministic policy)
     assert not (hopper_session / "transfer" / "oracle-re" / "paid.json").exists()
+    from seairl.analysis.reward_check import paid as paid_fn
+    assert paid_fn(hopper_session / "transfer" / "oracle-re") is None
+    on_oracle = paid_fn(hopper_session / "transfer" / "oracle-re", episodes=1, oracle=True)   # the learned reward on the oracle's policy
+    assert on_oracle["expert"]["sum"] == pytest.approx(json.loads((hopper_session / "transfer" / "re" / "paid.json").read_text())
+                                                       ["episodes"][3]["sum"])       # the same expert episode, the same reward
     paid = json.loads((hopper_session / "transfer" / "re" / "paid.json").read_text())
     pol = [e for e in paid["episodes"] if e["who"] == "policy"]
     assert [e["seed"] for e in pol] == [5_000_000 + j for j in range(3)]

@@ -222,7 +222,7 @@ PAID = "paid.json"
 """A re-optimisation run's :func:`paid` (in its folder ``<session>/transfer/<run>/``)."""
 
 
-def paid(run_dir: Path, episodes: int = 3) -> dict | None:
+def paid(run_dir: Path, episodes: int = 3, oracle: bool = False) -> dict | None:
     """What the frozen reward pays a re-optimised policy, against the expert (issue 50's diagnosis): for a finished
     learned-reward run on the session's train scenarios (``seairl transfer --scenarios train``), ``episodes``
     episodes per scenario of the run's policy (``policy.pt``, deterministic, c the frozen posterior's argmax) and of
@@ -230,8 +230,9 @@ def paid(run_dir: Path, episodes: int = 3) -> dict | None:
     under what the new policy was trained on (:meth:`seairl.core.reward.Reward.policy_reward` of the checkpoint the
     run froze) beside its return and success. ``ratio`` = the policy's mean Σ / the expert's (None where the expert's
     ≤ 0): well above 1 with a worse return is a reward that is *exploited*; near 1 with a worse return, a policy that
-    did not find what the reward pays for. Written to ``<run>/`` :data:`PAID`; None (nothing written) for an oracle
-    run, a transfer-scenario run or a suite without a built-in expert."""
+    did not find what the reward pays for. Written to ``<run>/`` :data:`PAID`; None (nothing written) for a
+    transfer-scenario run, a suite without a built-in expert, or an oracle run unless ``oracle`` (then: what the
+    session's latest learned reward pays the policy the environment's reward trained)."""
     import copy
     import json
 
@@ -243,7 +244,7 @@ def paid(run_dir: Path, episodes: int = 3) -> dict | None:
     run_dir = Path(run_dir)
     info = json.loads((run_dir / "run.json").read_text())
     session = run_dir.parent.parent             # <session>/transfer/<run>
-    if info.get("reward") != "learned" or info.get("scenarios") != "train":
+    if info.get("reward") != "learned" and not oracle or info.get("scenarios") != "train":
         return None
     checkpoint = None if info.get("checkpoint", "latest") == "latest" else Path(info["checkpoint"]).name
     models, cfg, st = load_models(session, checkpoint)
