@@ -15,7 +15,6 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
 from _common import pm, write_results
 
 R = Path("docs/results")
@@ -62,23 +61,12 @@ REOPT = [
     ("(d) reward trained from scratch, no BC term", "--init scratch --bc-weight 0, 600k", "hopper",
      "reopt_hopper_scratch_nobc_eairl_ppo500k", None, ""),
     ("(c) earlier checkpoint, from scratch", "checkpoint 100 (205k of 600k)", "hopper",
-     "reopt_hopper_scratch_nobc_seairl_ppo500k_ckpt100", "reopt_hopper_scratch_nobc_seairl_ppo500k", "candidate"),
+     "reopt_hopper_scratch_nobc_seairl_ppo500k_ckpt100", "reopt_hopper_scratch_nobc_seairl_ppo500k",
+     "a candidate on 3 seeds; not over 5 (below)"),
     ("(c) earlier checkpoint, from scratch", "checkpoint 100 (205k of 600k)", "hopper",
      "reopt_hopper_scratch_nobc_eairl_ppo500k_ckpt100", "reopt_hopper_scratch_nobc_eairl_ppo500k", "not told apart"),
     ("(c) earlier checkpoint, default recipe", "checkpoint 100", "hopper",
      "reopt_hopper_keep_start_seairl_ppo500k_ckpt100", "reopt_hopper_keep_start_seairl_ppo500k", "loses"),
-    ("(c) the imitation checkpoint, new seeds 3-5", "--checkpoint imitation", "hopper",
-     "reopt_hopper_scratch_nobc_seairl_ppo500k_s345_imitation", "reopt_hopper_scratch_nobc_seairl_ppo500k_s345",
-     "see the findings"),
-    ("(c) the imitation checkpoint, new seeds 3-5", "--checkpoint imitation", "hopper",
-     "reopt_hopper_scratch_nobc_eairl_ppo500k_s345_imitation", "reopt_hopper_scratch_nobc_eairl_ppo500k_s345",
-     "see the findings"),
-    ("(c) checkpoint 100 again, new seeds 3-5", "checkpoint 100", "hopper",
-     "reopt_hopper_scratch_nobc_seairl_ppo500k_s345_ckpt100", "reopt_hopper_scratch_nobc_seairl_ppo500k_s345",
-     "see the findings"),
-    ("(c) checkpoint 100 again, new seeds 3-5", "checkpoint 100", "hopper",
-     "reopt_hopper_scratch_nobc_eairl_ppo500k_s345_ckpt100", "reopt_hopper_scratch_nobc_eairl_ppo500k_s345",
-     "see the findings"),
     ("re-optimisation with SAC (ML5)", "the default recipe, SAC 200k", "ml5", "reopt_ml5_sac200k_s0", None, ""),
 ]
 
@@ -111,6 +99,30 @@ def reopt(stem: str) -> dict[str, dict]:
     return out
 
 
+RULES = "reopt_hopper_checkpoint_rules"   # lever (c) per seed: experiments/checkpoint_rules_table.py
+RULE_SETTINGS = {"checkpoint 100": "checkpoint 100 (fixed on seeds 0-2)",
+                 "imitation": "--checkpoint imitation (fixed before seeds 3-8)"}
+
+
+def rules() -> list[dict]:
+    """Lever (c)'s rows from the per-seed checkpoint-rules table, each beside the final checkpoint on the same seeds'
+    sessions; [] where the file is not there."""
+    p = R / f"{RULES}.json"
+    if not p.exists():
+        return []
+    agg = json.loads(p.read_text())["aggregates"]
+    final = {a["algo"]: a for a in agg if a["rule"] == "final"}
+
+    def num(a):
+        return f"{a['ratio']} ({a['return']}; mean / oracle's {a['of_means']}; {a['over_oracle']} seeds ≥ 0.8)"
+
+    return [{"kind": "re-optimisation", "lever": "(c) which checkpoint's reward, per seed", "setting": RULE_SETTINGS[a["rule"]],
+             "suite": "hopper", "algo": a["algo"], "n": a["n"], "value": num(a),
+             "baseline": num(final[a["algo"]]) if a["algo"] in final else "—",
+             "wall": f"{a['wall_s']} / {final.get(a['algo'], {}).get('wall_s', '—')}", "decision": "not told apart",
+             "file": RULES, "baseline_file": RULES} for a in agg if a["rule"] in RULE_SETTINGS]
+
+
 def link(stem: str | None) -> str:
     return "—" if stem is None else f"[{stem}]({stem}.md)"
 
@@ -135,6 +147,7 @@ def build() -> dict:
                          "baseline": f"{b['ratio']} ({b['learned']})" if b else "—",
                          "wall": f"{g['wall_s']} / {b.get('wall_s', '—')}", "decision": decision,
                          "file": f, "baseline_file": base})
+    rows += rules()
     return {"date": time.strftime("%Y-%m-%d %H:%M"), "command": "python experiments/reward_levers.py", "rows": rows}
 
 

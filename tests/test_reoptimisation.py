@@ -46,6 +46,8 @@ def test_a_hopper_reward_is_re_optimised_on_its_train_scenario_beside_the_oracle
     runs = reopt_runs(hopper_session.parent)
     assert sorted(runs["reward"]) == ["env", "learned"] and set(runs["measure"]) == {"return"}
     assert runs.set_index("run").loc["re", "final"] == pytest.approx(finals["re"])
+    ck = runs.set_index("run")["checkpoint"]                                  # whose reward the run froze
+    assert ck["re"] == "latest" and ck.isna()["oracle-re"]
     t = reopt_table(runs)
     assert len(t) == 1 and t.iloc[0]["n"] == 1
     assert t.iloc[0]["ratio_mean"] == pytest.approx(finals["re"] / finals["oracle-re"])

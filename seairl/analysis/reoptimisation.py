@@ -25,7 +25,7 @@ from .adaptation import _pm
 
 _BAD = (S.SessionError, OSError, ValueError, KeyError, TypeError, AttributeError)
 COLUMNS = ["session", "run", "suite", "algo", "seed", "reward", "learner", "init", "steps", "measure",
-           "start", "final", "wall_s", "curve", "paid_ratio"]
+           "start", "final", "wall_s", "curve", "paid_ratio", "checkpoint"]
 
 
 def reopt_inputs(root: Path) -> list[Path]:
@@ -85,7 +85,8 @@ def session_reopt_runs(root: Path) -> list[dict]:
                              init=info.get("init"), steps=int(info.get("steps") or 0), measure=measure,
                              start=_score(ev, 0, measure), final=_score(ev, None, measure),
                              wall_s=info.get("wall_time_s"), curve=_curve(ev, measure),
-                             paid_ratio=_paid_ratio(run_json.parent)))
+                             paid_ratio=_paid_ratio(run_json.parent),
+                             checkpoint=None if info.get("reward") == "env" else info.get("checkpoint", "latest")))
         except _BAD:
             continue
     return rows
