@@ -143,8 +143,9 @@ def test_the_adaptation_reader_finds_adapted_and_scratch_rows_with_their_k_and_t
     from seairl.analysis.adaptation import adaptation_runs, adaptation_table, mean_curves
     from seairl.io.sessions import SessionError, read_demos
     folder, new, ran = study
-    assert read_demos(folder / "adapt-seairl") == {"file": str(new), "episodes_per_scenario": {NEW[0]: 1},
-                                                   "transitions": read_demos(folder / "adapt-seairl")["transitions"]}
+    got = read_demos(folder / "adapt-seairl")
+    assert {k: v for k, v in got.items() if k != "expert_level"} == {
+        "file": str(new), "episodes_per_scenario": {NEW[0]: 1}, "transitions": got["transitions"]}
     runs = adaptation_runs(folder)
     assert sorted(runs["row"]) == ["adapted seairl", "from scratch seairl", "oracle"]
     rows = runs.set_index("row")

@@ -78,7 +78,7 @@ def check_spaces(path, model, env, suite_name: str) -> None:
 
 
 class _SB3Actor:
-    """An SB3 model as a demonstrations actor (:func:`seairl.data.demos.roll_demos`): its action clipped to the
+    """An SB3 model as a demonstrations actor (:func:`seairl.data.collector.roll_demos`): its action clipped to the
     environment's bounds, no phase."""
 
     def __init__(self, model, env, deterministic: bool):
@@ -98,12 +98,12 @@ def collect_sb3_demos(suite_name: str, model_path: str | Path, episodes_per_scen
                       progress: bool = True, drop_falls: bool = False) -> Demos:
     """``episodes_per_scenario`` episodes of the SB3 checkpoint in each scenario of ``suite_name``;
     attempt j of scenario k uses environment seed ``seed + 1000 k + j`` (the one collector,
-    :func:`seairl.data.demos.roll_demos`). With ``drop_falls`` (locomotion suites) an episode that ends terminated
+    :func:`seairl.data.collector.roll_demos`). With ``drop_falls`` (locomotion suites) an episode that ends terminated
     before the time limit is discarded and the next seed tried, so the file still holds ``episodes_per_scenario``
     episodes per scenario; ``meta["discarded_episodes"]`` counts them (an error after 999 attempts of one scenario)."""
     from seairl.envs import get_suite
 
-    from .demos import roll_demos
+    from .collector import roll_demos
 
     if episodes_per_scenario < 1:
         raise ValueError(f"--episodes must be >= 1, got {episodes_per_scenario}")

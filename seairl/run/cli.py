@@ -460,6 +460,12 @@ def transfer_(session: tyro.conf.Positional[Path], suite: str = "", steps: int =
               learner=learner, overwrite=overwrite, eval_seed=eval_seed, scenarios=scenarios, sac_set=sac_set,
               checkpoint=checkpoint or None)
     out = {"learned" if controls else reward: transfer(session, reward=reward, name=name or None, **kw)}
+    if scenarios == "train" and reward == "learned":         # a re-optimisation: is its reward exploited?
+        from seairl.analysis.reward_check import paid
+        run = out["learned"]
+        got = paid(Path(run["session"]) / "transfer" / run["name"])      # (<run>/paid.json)
+        if got is not None:
+            out["learned"]["paid"] = {k: got[k] for k in ("policy", "expert", "ratio")}
     if controls:
         out["oracle"] = transfer(session, reward="env", **kw)
         out["zero_shot"] = zero_shot(session, bc_session, episodes=eval_episodes or cfg.eval_episodes,

@@ -214,11 +214,6 @@ def transfer(session_dir: Path, steps: int = 100_000, init: str = "phase1", seed
                    checkpoint=checkpoint.name if checkpoint else "latest",
                    **({"checkpoint_rule": IMITATION} if str(asked) == IMITATION else {}))
         write_json(out_dir / "run.json", out)
-        if opts.scenarios == "train" and reward == "learned":    # a re-optimisation: is its reward exploited?
-            from ..analysis.reward_check import paid
-            got = paid(out_dir)                                  # (<run>/paid.json)
-            if got is not None:
-                out["paid"] = {k: got[k] for k in ("policy", "expert", "ratio")}
         return out
     except BaseException:
         if not (out_dir / "evals.parquet").exists():
