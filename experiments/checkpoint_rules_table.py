@@ -94,8 +94,8 @@ def write_md(res: dict, path: Path) -> None:
              "them. Seeds 3-5 (EAIRL, SEAIRL) and 6-8 (SEAIRL): `experiments/imitation_reopt_study.sh`, the same "
              "recipe. The sessions of seeds 6-8, and of seed 5's checkpoint-100 run, were trained again on 2026-12-25 "
              "after a machine restart lost the first ones ([time_to_quality_hopper_ppo_seairl_s678_rerun]"
-             "(time_to_quality_hopper_ppo_seairl_s678_rerun.md)): training from scratch is not bit-reproducible here, so "
-             "they are new draws of the recipe; a re-optimisation is (seed 7's checkpoint-100 and imitation runs, the same "
+             "(time_to_quality_hopper_ppo_seairl_s678_rerun.md)): they differ from the lost ones although the same command "
+             "run twice now repeats exactly, so they are new draws of the recipe; a re-optimisation repeats too (seed 7's checkpoint-100 and imitation runs, the same "
              "checkpoint, end at the same return), and the oracle reads no learned reward (seeds 6-7's oracles repeat the "
              "lost runs' 3,592 / 3,572). Each cell: the new policy's final return (in brackets what its frozen reward pays it over the "
              "expert). Runs two at a time on the 2-core machine. Read from: " + ", ".join(res["files"]) + ".", "",
