@@ -9,13 +9,13 @@ from .dataset import ARRAY_KEYS
 
 def roll_demos(suite, names, episodes_per_scenario: int, seed: int, actor, discard, give_up,
                progress: bool = True, desc: str = "demos"):
-    """The one demonstrations collector (the built-in experts' :func:`seairl.data.demos.collect_demos` and an SB3 checkpoint's
-    :func:`seairl.data.sb3.collect_sb3_demos`): ``episodes_per_scenario`` kept episodes of each scenario in
-    ``names`` of ``suite``. ``actor(name, env)`` gives the scenario's actor (``reset()``, ``act(obs, env) ->
-    (action, phase)``); attempt ``j`` of scenario ``k`` uses environment seed ``seed + 1000 k + j``; an episode
-    for which ``discard(terminated, truncated, success)`` holds is dropped and the next seed tried;
-    ``give_up(name, discarded, attempts)`` is the error raised after 999 attempts of one scenario.
-    Returns (episodes as :func:`seairl.data.dataset.demos_from_episodes` takes them, their returns, their successes, the discarded
+    """``episodes_per_scenario`` kept episodes of each scenario in ``names`` of ``suite`` (used by the built-in
+    experts' :func:`seairl.data.demos.collect_demos` and by :func:`seairl.data.sb3.collect_sb3_demos`).
+    ``actor(name, env)`` gives the scenario's actor (``reset()``, ``act(obs, env) -> (action, phase)``); attempt
+    ``j`` of scenario ``k`` uses environment seed ``seed + 1000 k + j``; an episode for which
+    ``discard(terminated, truncated, success)`` holds is dropped and the next seed tried;
+    ``give_up(name, discarded, attempts)`` is the error raised after 999 attempts of one scenario. Returns (episodes
+    as :func:`seairl.data.dataset.demos_from_episodes` takes them, their returns, their successes, the discarded
     count per scenario)."""
     from tqdm.auto import tqdm
 
