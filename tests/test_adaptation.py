@@ -144,7 +144,7 @@ def test_the_adaptation_reader_finds_adapted_and_scratch_rows_with_their_k_and_t
     from seairl.io.sessions import SessionError, read_demos
     folder, new, ran = study
     got = read_demos(folder / "adapt-seairl")
-    assert {k: v for k, v in got.items() if k != "expert_level"} == {
+    assert {k: v for k, v in got.items() if k not in ("expert_level", "sha256", "code")} == {
         "file": str(new), "episodes_per_scenario": {NEW[0]: 1}, "transitions": got["transitions"]}
     runs = adaptation_runs(folder)
     assert sorted(runs["row"]) == ["adapted seairl", "from scratch seairl", "oracle"]

@@ -24,6 +24,21 @@ def test_round_trip_exact(ml5_demos, tmp_path):
     assert back.meta["version"] == 1 and back.meta["suite"] == "ml5"
 
 
+def test_fingerprint_names_the_rows_learned_from(ml5_demos):
+    """The same rows give the same SHA-256 whatever else the set carries (reward, success, true phase, meta); one
+    changed action or one episode fewer gives another."""
+    import dataclasses
+
+    from seairl.data.demos import fingerprint, select_episodes
+    d = ml5_demos
+    same = dataclasses.replace(d, reward=d.reward * 0, true_phase=d.true_phase * 0 - 1, meta={**d.meta, "x": 1})
+    assert fingerprint(d) == fingerprint(same) and len(fingerprint(d)) == 64
+    moved = d.action.copy()
+    moved[3, 0] += 1e-3
+    assert fingerprint(dataclasses.replace(d, action=moved)) != fingerprint(d)
+    assert fingerprint(select_episodes(d, [0, 1, 2, 3])) != fingerprint(d)
+
+
 def test_contents(ml5_demos):
     d = ml5_demos
     assert d.num_episodes == 5 and len(d) == 5 * 200

@@ -332,7 +332,16 @@ def test_the_trainer_keeps_the_imitation_checkpoint_and_checkpoint_imitation_fin
     Trainer(tiny_config("gail", "hopper", demo_dir, tmp_path, session="run", steps=6 * 64), progress=False).train()
     root = tmp_path / "run"
     assert [p.name for p in list_checkpoints(root)] == [f"ckpt-{i:06d}.pt" for i in (0, 2, 4, 5, 6)]
-    level = json.loads((root / "demos.json").read_text())["expert_level"]["mean_return"]
+    demos_json = json.loads((root / "demos.json").read_text())
+    level = demos_json["expert_level"]["mean_return"]
+    # what it learned from and with: the rows' fingerprint (seairl.data.demos.fingerprint) and the code
+    from seairl.data.demos import fingerprint, load_training_demos
+    from seairl.envs import session_suite
+    cfg = tiny_config("gail", "hopper", demo_dir, tmp_path, session="run", steps=6 * 64)
+    rows = load_training_demos(cfg.demos, cfg.suite, session_suite(cfg).resolve_scenarios(None))
+    assert demos_json["sha256"] == fingerprint(rows)
+    code = demos_json["code"]
+    assert code["seairl"] and (code["commit"] is None or len(code["commit"]) == 40) and code["dirty"] in (None, True, False)
     real = read_table(root, "evals")
 
     def evals(at_level):             # the session's evaluations, with these iterations at the expert's return

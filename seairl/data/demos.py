@@ -327,15 +327,34 @@ def select_episodes(demos: Demos, chosen, **meta) -> Demos:
     return Demos(**arr, meta=out)
 
 
+FINGERPRINTED = ("obs", "action", "next_obs", "terminated", "truncated", "scenario", "episode")
+"""The rows :func:`fingerprint` hashes: what the algorithms read of a demonstrations set (not its reward, success
+or true phase, which only reports use)."""
+
+
+def fingerprint(demos: Demos) -> str:
+    """SHA-256 (hex) of the rows a session learns from (:data:`FINGERPRINTED`, each array's dtype, shape and bytes
+    in that order): two sessions with the same fingerprint were given the same demonstrations, whatever the file
+    was called or held besides."""
+    import hashlib
+    h = hashlib.sha256()
+    for key in FINGERPRINTED:
+        x = np.ascontiguousarray(getattr(demos, key))
+        h.update(f"{key}:{x.dtype.str}:{x.shape};".encode())
+        h.update(x.tobytes())
+    return h.hexdigest()
+
+
 def demos_summary(demos: Demos, path: str = "") -> dict:
     """What a session learned from (its ``demos.json``): the file, the expert's episodes per scenario name,
-    the number of transitions and (where the file records them) the expert's level over those episodes
-    (:func:`level_of`)."""
+    the number of transitions, the rows' :func:`fingerprint` and (where the file records them) the expert's level
+    over those episodes (:func:`level_of`)."""
     names = list(demos.meta.get("all_scenarios") or [])
     per = {}
     for k in np.unique(demos.scenario):
         per[names[int(k)] if int(k) < len(names) else str(int(k))] = int(len(np.unique(demos.episode[demos.scenario == k])))
-    out = {"file": str(path), "episodes_per_scenario": per, "transitions": int(len(demos.scenario))}
+    out = {"file": str(path), "episodes_per_scenario": per, "transitions": int(len(demos.scenario)),
+           "sha256": fingerprint(demos)}
     level = level_of(demos.meta)
     return out if level is None else {**out, "expert_level": level}
 

@@ -3,6 +3,8 @@
 Layout of ``sessions/<name>/``::
 
     config.json          resolved TrainConfig (with schema_version)
+    demos.json           what it learns from: the demonstrations file, episodes per scenario, the rows'
+                         SHA-256, the expert's level; and the code (version, git commit, dirty)
     status.json          state (running / finished / crashed), pid, heartbeat, last iteration
     metrics.parquet      one row per iteration (losses/…, reward/…, posterior/…, charts/…)
     evals.parquet        one row per (iteration, scenario) evaluation

@@ -11,6 +11,28 @@ from .checkpoints import CKPT_RE, checkpoint_name, list_checkpoints, replay_path
 from .folders import atomic_path, write_json, write_table
 
 
+def code_version() -> dict:
+    """The code that writes a session: ``{"seairl": version, "commit": git HEAD or None, "dirty": bool or None}``;
+    commit / dirty are read from the git checkout the package runs from (None for an installed copy, or where git
+    is missing or slow)."""
+    import subprocess
+
+    from .. import __version__
+    here = Path(__file__).resolve().parent
+    out = {"seairl": __version__, "commit": None, "dirty": None}
+    try:
+        git = lambda *a: subprocess.run(["git", "-C", str(here), *a], capture_output=True, text=True,  # noqa: E731
+                                        timeout=10, check=True).stdout.strip()
+        top = Path(git("rev-parse", "--show-toplevel"))
+        if (top / "seairl" / "io" / "writer.py").resolve() != Path(__file__).resolve():
+            return out                           # a git folder above an installed copy, not this package's checkout
+        out["commit"] = git("rev-parse", "HEAD")
+        out["dirty"] = bool(git("status", "--porcelain", "--untracked-files=no", "--", "seairl"))
+    except (OSError, subprocess.SubprocessError):
+        pass
+    return out
+
+
 class SessionWriter:
     """Writes one session folder; used by the trainer only. Make it with :func:`claim_folder`
     first (the writer assumes the folder is this process's)."""
@@ -22,8 +44,10 @@ class SessionWriter:
         write_json(self.root / "config.json", cfg_dict)
 
     def write_demos(self, summary: dict) -> None:
-        """``demos.json``: what the session learns from (:func:`seairl.data.demos.demos_summary`)."""
-        write_json(self.root / "demos.json", summary)
+        """``demos.json``: what the session learns from (:func:`seairl.data.demos.demos_summary`, its rows'
+        fingerprint included) and, under ``code``, what learns from it (:func:`code_version`), so that two
+        sessions of one command that differ can say whether their inputs did."""
+        write_json(self.root / "demos.json", {**summary, "code": code_version()})
 
     def set_status(self, state: str, **extra) -> None:
         write_json(self.root / "status.json", {"state": state, "pid": os.getpid(),
