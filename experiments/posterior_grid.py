@@ -27,7 +27,10 @@ os.environ.setdefault("OMP_NUM_THREADS", "1")     # before numpy loads: one thre
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from _common import pm, write_results  # noqa: E402
 
-ARMS = {"base": {"vae_state_dropout": 0.0}, "sdrop90": {"vae_state_dropout": 0.9}}   # base: the default before 2026-12-24
+ARMS = {"base": {"vae_state_dropout": 0.0}, "sdrop90": {"vae_state_dropout": 0.9},   # base: the default before 2026-12-24
+        "default": {}, "l2rk4": {"posterior_order": "left-to-right", "latent_dim": 4}}
+"""base / sdrop90: the 2026-12-24 study (docs/results/posterior_grid_small); default (today's) / l2rk4 (a left-to-right
+order on c with K = 4, Fetch's number of phases): the 2026-12-25 one on Fetch (docs/results/posterior_grid_small_l2r)."""
 SUITES = ("ml5", "mt10", "fetch")
 SEEDS = (0, 1, 2)
 ALGO = "seairl"

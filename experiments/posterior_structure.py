@@ -23,6 +23,7 @@ Per (suite, seed, arm): the preset's SEAIRL config, Trainer.pretrain() on the de
 (experiments/posterior_per_scenario.py) and the pretrained policy's held-out −log π (its start). Resumable (one
 JSON row per run in WORKDIR). Nothing here chooses a default.
     python experiments/posterior_structure.py WORKDIR OUT "suite=demos.npz" [...] [--arms=a,b] [--seeds=0,1,2] [--title=T]
+        [--cached-only=1]   (the table of the runs WORKDIR already holds, nothing run)
 The 2026-12-25 run of the temperature and a_{t−1} arms (docs/results/posterior_settings):
     python experiments/posterior_structure.py runs/posterior_structure docs/results/posterior_settings \\
         ml5=runs/posterior/ml5_demos.npz --arms=zeros90,temp1,temp01,prevexp \\
@@ -42,18 +43,28 @@ ARMS = {"zeros90": ("zeros", 0.9, "free", 0, {}), "first50": ("first", 0.5, "fre
         "k6": ("zeros", 0.9, "free", 6, {}), "k13": ("zeros", 0.9, "free", 13, {}),
         "temp1": ("zeros", 0.9, "free", 0, {"vae_temp_start": 1.0, "vae_temp_end": 1.0}),
         "temp01": ("zeros", 0.9, "free", 0, {"vae_temp_end": 0.1}),
-        "prevexp": ("zeros", 0.9, "free", 0, {"vae_prev_action": "expert"})}
+        "prevexp": ("zeros", 0.9, "free", 0, {"vae_prev_action": "expert"}),
+        "k4": ("zeros", 0.9, "free", 4, {}), "l2rk4": ("zeros", 0.9, "l2r", 4, {}),
+        "l2rb2": ("zeros", 0.9, "l2r+2", 0, {}), "l2rb4": ("zeros", 0.9, "l2r+4", 0, {}),
+        "l2rb2k4": ("zeros", 0.9, "l2r+2", 4, {}), "l2rb4k4": ("zeros", 0.9, "l2r+4", 4, {})}
 """arm -> (what a hidden row shows, dropout probability, order on c, K — 0 = the preset's 3 —, other TrainConfig
 fields); zeros90 is the library's default. k13: as many values as ML5's train scenarios have (scenario, phase) pairs
 (2 + 2 + 3 + 3 + 3). temp1: the straight-through Gumbel-softmax at a fixed temperature 1 (no anneal; the default
 anneals 2 → 0.5 over 1,000 steps); temp01: annealed 2 → 0.1; prevexp: Q fed the demonstrated a_{t−1} while
-pretraining (the paper's VAE), as the labelling feeds it, instead of the decoder's own mean action."""
+pretraining (the paper's VAE), as the labelling feeds it, instead of the decoder's own mean action. k4 / l2rk4: K = 4,
+Fetch's number of phases (its scripted expert's four only advance, but for a dropped block), free and left to right.
+l2rb2 / l2rb4 (and with K = 4): left to right with the stay logit raised by 2 / 4 (a prior that c stays, e^2 ≈ 7 and
+e^4 ≈ 55 to 1 against advancing, in Q's logits wherever Q runs): plain l2r advances to its last value within the
+first ~1 % of ML5's steps and never leaves it (c shares 0.01 / 0.12 / 0.87)."""
 MASKED = -1e4
 """the logit a forbidden value gets (exp underflows to 0: no NaN in the KL, no gradient)"""
 
 
 def ordered_forward(order: str):
-    """Posterior.forward with the logits of the values ``order`` forbids masked; c_{t−1} all-zero = the first step."""
+    """Posterior.forward with the logits of the values ``order`` forbids masked; c_{t−1} all-zero = the first step.
+    ``l2r+b``: left to right with ``b`` added to the logit of staying (c_{t−1})."""
+    order, _, bias = order.partition("+")
+    bias = float(bias or 0)
     from seairl.core.networks import Posterior
     orig = Posterior.forward
 
@@ -69,6 +80,9 @@ def ordered_forward(order: str):
             nxt = (prev + 1).clamp_max(K - 1)
             stay_or_next = torch.nn.functional.one_hot(prev, K).bool() | torch.nn.functional.one_hot(nxt, K).bool()
             allowed = torch.where(first, at0, stay_or_next)
+            if bias:
+                stay = torch.nn.functional.one_hot(prev, K).bool() & ~first
+                logits = logits + bias * stay.to(logits.dtype)
         return torch.where(allowed, logits, torch.full_like(logits, MASKED))
     return orig, forward
 
@@ -115,7 +129,9 @@ def main(argv) -> None:
     arms = opts.get("--arms", ",".join(ARMS)).split(",")
     seeds = [int(s) for s in opts.get("--seeds", "0,1,2").split(",")]
     work.mkdir(parents=True, exist_ok=True)
-    rows = [run(work, s, d, seed, arm) for seed in seeds for s, d in suites for arm in arms]
+    cached = opts.get("--cached-only") == "1"      # summarise the runs already made (no new ones)
+    rows = [run(work, s, d, seed, arm) for seed in seeds for s, d in suites for arm in arms
+            if not cached or (work / f"{arm}-{s}-s{seed}.json").exists()]
     demos = ", ".join(f"{s}: {d}" for s, d in suites)
     title = opts.get("--title", "Two structures for the posterior's c: what the decoder sees where its state is hidden, "
                                 "an order on c")

@@ -126,3 +126,42 @@ def test_tanh_is_tanh_with_exact_first_and_second_derivatives():
     assert torch.allclose(g, 1 - torch.tanh(xg.detach()) ** 2, atol=1e-12)
     assert torch.autograd.gradgradcheck(Tanh(), (xg[::10].detach().clone().requires_grad_(True),))
     assert isinstance(mlp(3, (4,), 1)[1], torch.nn.Tanh)      # NumpyActor and old state dicts read it
+
+
+def test_left_to_right_posterior_starts_at_0_and_only_stays_or_advances():
+    """``--posterior-order left-to-right``: c_0 = 0; after c_{t−1} = k only k or k + 1 (K − 1 absorbing), in the torch
+    Q, its log-probabilities and the rollout's numpy Q alike, argmax and sampled; free leaves every value open."""
+    from seairl.core.actor import NumpyActor
+    from seairl.core.config import ConfigError, preset
+    from seairl.core.models import Models
+    from seairl.core.networks import allowed_next
+
+    eye = np.eye(4, dtype=np.float32)
+    rows = np.concatenate([np.zeros((1, 4), np.float32), eye])        # t = 0, then c_{t−1} = 0, 1, 2, 3
+    want = np.array([[1, 0, 0, 0], [1, 1, 0, 0], [0, 1, 1, 0], [0, 0, 1, 1], [0, 0, 0, 1]], bool)
+    assert np.array_equal(allowed_next(rows, "left-to-right"), want)
+    assert np.array_equal(allowed_next(torch.as_tensor(rows), "left-to-right").numpy(), want)
+    assert allowed_next(rows, "free").all()
+    m = Models(7, 3, preset("seairl", suite="fetch", latent_dim=4, posterior_order="left-to-right"))
+    torch.manual_seed(1)
+    m.norm.fit(torch.randn(100, 7))
+    with torch.no_grad():                      # Q prefers the value each row forbids most: the mask must win
+        m.posterior.net[-1].bias.copy_(torch.tensor([-5.0, -5.0, -5.0, 5.0]))
+    n = 4000
+    c_prev = rows[np.arange(n) % 5]
+    obs, a_prev = np.zeros((n, 7), np.float32), np.zeros((n, 3), np.float32)
+    actor = NumpyActor(m)
+    for sample in (False, True):
+        c = actor.act(obs, a_prev, c_prev, sample, np.random.default_rng(0))[1]
+        assert want[np.arange(n) % 5, c].all()
+        assert set(c[np.arange(n) % 5 == 2]) == ({1, 2} if sample else {2})      # after c = 1: stay or advance
+        c_t, lq = m.posterior_step(m.norm.features(torch.as_tensor(obs)), torch.as_tensor(a_prev),
+                                   torch.as_tensor(c_prev), sample=sample, generator=torch.Generator().manual_seed(0))
+        assert want[np.arange(n) % 5, c_t.numpy()].all() and torch.isfinite(lq).all()
+    c, lq = actor.act(obs[:5], a_prev[:5], rows, False, np.random.default_rng(0))[1:3]
+    c_t, lq_t = m.posterior_step(m.norm.features(torch.as_tensor(obs[:5])), torch.as_tensor(a_prev[:5]),
+                                 torch.as_tensor(rows), sample=False)
+    assert np.array_equal(c, c_t.numpy()) and np.allclose(lq, lq_t.numpy(), atol=1e-5)
+    assert np.array_equal(c, [0, 1, 2, 3, 3])
+    with pytest.raises(ConfigError, match="--posterior-order"):
+        preset("gail", suite="fetch", posterior_order="left-to-right")

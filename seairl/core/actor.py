@@ -17,7 +17,7 @@ import numpy as np
 import torch
 from torch import nn
 
-from .networks import LOG_2PI, OBS_CLIP
+from .networks import LOG_2PI, MASKED_LOGIT, OBS_CLIP, allowed_next
 
 
 def _linears(seq: nn.Sequential) -> list[tuple[np.ndarray, np.ndarray]]:
@@ -73,6 +73,7 @@ class NumpyActor:
         self.std_a = np.exp(self.log_std)
         self.logp_const = float(-self.log_std.sum() - 0.5 * LOG_2PI * self.act_dim)
         self.q = _linears(m.posterior.net) if m.posterior is not None else None
+        self.order = m.posterior.order if m.posterior is not None else "free"
         self.squash = m.policy.squash
 
     def features(self, obs: np.ndarray) -> np.ndarray:
@@ -87,6 +88,8 @@ class NumpyActor:
         s = self.features(obs)
         if self.q is not None:
             logits = _forward(self.q, np.concatenate([s, a_prev, c_prev], 1))
+            if self.order != "free":
+                logits = np.where(allowed_next(c_prev, self.order), logits, np.float32(MASKED_LOGIT))
             logits = logits - logits.max(1, keepdims=True)
             logq = logits - np.log(np.exp(logits).sum(1, keepdims=True))
             if sample_c:       # inverse-CDF sampling of the categorical Q

@@ -300,6 +300,10 @@ class TrainConfig:
     demonstrations' mean) while Q still reads it: c must then carry what the state would have said about the action
     (a deviation from the paper's VAE, whose decoder always sees s; docs/findings.md). 0 = off (the paper's). 0.9 on
     ML5, MT10 and Fetch (:data:`SUITE_DEFAULTS`). Sessions written before the field read as 0."""
+    posterior_order: Literal["free", "left-to-right"] = "free"
+    """Which c_t the posterior Q may choose after c_{t−1} (wherever Q runs: pretraining, labelling the expert's rows,
+    rollouts, the reward's log Q). free: any (the paper's). left-to-right: c_0 = 0 and c_t ∈ {c_{t−1}, c_{t−1} + 1},
+    the last value absorbing (a left-to-right HMM's topology; for experts whose sub-tasks come in one order)."""
     posterior_sample: bool = True
     """Sample c_t ~ Q during training rollouts (argmax at evaluation)."""
     bc_start: Literal["bc_row", "early_stopped"] = "bc_row"
@@ -621,6 +625,9 @@ def validate(cfg: TrainConfig) -> None:
     if cfg.latent != "none" and cfg.latent_dim < 2:
         raise ConfigError(f"--algo {cfg.algo} (latent {cfg.latent}) needs --latent-dim >= 2 (got {cfg.latent_dim}): "
                           f"a posterior over fewer than two sub-tasks infers nothing")
+    if cfg.latent == "none" and cfg.posterior_order != "free":
+        raise ConfigError(f"--posterior-order {cfg.posterior_order} orders the posterior's c: --algo {cfg.algo} has no "
+                          f"posterior (use --algo digail or seairl)")
     if cfg.latent == "none" and cfg.latent_dim > 0:
         raise ConfigError(f"--latent-dim {cfg.latent_dim} needs a preset with a posterior (--algo digail or "
                           f"seairl): --algo {cfg.algo} has no Q to choose c")

@@ -28,7 +28,8 @@ class Models(nn.Module):
         self.policy = GaussianPolicy(feat, K, act_dim, h, cfg.init_log_std,
                                      squash=learner_class(getattr(cfg, "learner", DEFAULT_LEARNER)).squash)
         self.value = StateLatentNet(feat, K, h)
-        self.posterior = Posterior(feat, act_dim, K, tuple(getattr(cfg, "posterior_hidden", ())) or h) if K > 0 else None
+        self.posterior = Posterior(feat, act_dim, K, tuple(getattr(cfg, "posterior_hidden", ())) or h,
+                                   getattr(cfg, "posterior_order", "free")) if K > 0 else None
         # c enters the reward only where the preset says so (SEAIRL's r(s,a,c); DIGAIL's D is D(s,a))
         self.reward = RewardNet(feat, K if cfg.spec.reward_sees_c else 0, act_dim, hr)
         self.potential = StateLatentNet(feat, K, hr)

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 import torch
 from torch import nn
 from torch.distributions import Normal
@@ -197,19 +198,46 @@ class InverseModel(nn.Module):
         return Normal(mean, std).log_prob(a).sum(-1)
 
 
+MASKED_LOGIT = -1e4
+"""The logit of a value the posterior's order forbids: its probability underflows to 0 (no NaN in log Q's
+softmax or a KL term, no gradient)."""
+
+
+def allowed_next(c_prev, order: str):
+    """Which c_t an ``order`` allows after ``c_prev`` ([..., K] one-hot; all zero at t = 0), as a bool [..., K]
+    (torch or numpy, as given). free: every value; left-to-right: c_0 = 0, then c_{t−1} or c_{t−1} + 1 (the last
+    value absorbing)."""
+    xp = torch if isinstance(c_prev, torch.Tensor) else np
+    K = c_prev.shape[-1]
+    if order == "free":
+        return xp.ones(c_prev.shape, dtype=bool) if xp is np else torch.ones_like(c_prev, dtype=torch.bool)
+    if order != "left-to-right":
+        raise ValueError(f"unknown posterior order {order!r}")
+    first = c_prev.sum(-1) < 0.5
+    prev = c_prev.argmax(-1)
+    k = xp.arange(K) if xp is np else torch.arange(K, device=c_prev.device)
+    nxt = (prev + 1).clip(max=K - 1) if xp is torch else np.minimum(prev + 1, K - 1)
+    stay_or_next = (k == prev[..., None]) | (k == nxt[..., None])
+    return xp.where(first[..., None], k == 0, stay_or_next)
+
+
 class Posterior(nn.Module):
     """Q_ψ(c_t | s_t, a_{t-1}, c_{t-1}): categorical over K sub-tasks (logits).
 
-    At t = 0, a_{-1} = 0 and c_{-1} = 0 (an all-zero one-hot: "no previous sub-task").
+    At t = 0, a_{-1} = 0 and c_{-1} = 0 (an all-zero one-hot: "no previous sub-task"). ``order``
+    (:func:`allowed_next`) masks the values it forbids after c_{t−1} to :data:`MASKED_LOGIT`.
     """
 
-    def __init__(self, feat_dim: int, act_dim: int, latent_dim: int, hidden):
+    def __init__(self, feat_dim: int, act_dim: int, latent_dim: int, hidden, order: str = "free"):
         super().__init__()
-        self.latent_dim = latent_dim
+        self.latent_dim, self.order = latent_dim, order
         self.net = mlp(feat_dim + act_dim + latent_dim, hidden, latent_dim)
 
     def forward(self, s, a_prev, c_prev):
-        return self.net(torch.cat([s, a_prev, c_prev], -1))
+        logits = self.net(torch.cat([s, a_prev, c_prev], -1))
+        if self.order == "free":
+            return logits
+        return torch.where(allowed_next(c_prev, self.order), logits, torch.full_like(logits, MASKED_LOGIT))
 
 
 def gumbel_softmax(logits: torch.Tensor, temperature: float, generator=None) -> torch.Tensor:
