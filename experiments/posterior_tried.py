@@ -26,11 +26,14 @@ STRUCTURE_ARMS = {
     "start0": "c₀ = 0 at every episode's start (Q's logits masked)",
     "l2r": "left-to-right order on c (c₀ = 0, c_t ∈ {c_{t−1}, c_{t−1} + 1})",
     "k6": "K = 6", "k13": "K = 13 (ML5's (scenario, phase) pairs)", "k4": "K = 4 (Fetch's phases)",
-    "l2rk4": "left-to-right order on c, K = 4",
+    "l2rk4": "left-to-right order on c, K = 4 (`--posterior-order left-to-right --latent-dim 4`)",
+    "l2rb2": "left-to-right, the stay logit + 2", "l2rb4": "left-to-right, the stay logit + 4",
+    "l2rb2k4": "left-to-right, the stay logit + 2, K = 4", "l2rb4k4": "left-to-right, the stay logit + 4, K = 4",
     "temp1": "Gumbel-softmax at a fixed τ = 1 (default anneals 2 → 0.5)", "temp01": "τ annealed 2 → 0.1",
     "prevexp": "Q fed the demonstrated a_{t−1} while pretraining (the paper's VAE)"}
 STUDIES = ("posterior_levers", "posterior_sticky_dropout", "posterior_structure", "posterior_settings",
-           "posterior_settings_mt10", "posterior_structure_fetch", "posterior_structure_mt10")
+           "posterior_settings_mt10", "posterior_structure_fetch", "posterior_structure_mt10",
+           "posterior_structure_ml5_l2r_bias")
 SUITES = ("ml5", "mt10", "fetch")
 DEMOS = {"ml5": "ml5_demos.npz", "mt10": "mt10_demos.npz", "fetch": "fetch_demos.npz"}
 
@@ -101,14 +104,17 @@ def main(out: Path) -> None:
                  "what ran beside it).", ""]
         for suite in SUITES:
             ls = [r for r in res["levers"] if r["suite"] == suite]
-            floor = float(np.mean([f for r in ls for f in r["floor"]]))
-            best = max(ls, key=lambda r: np.mean(r["nmi"]))
+            floor = max(float(np.mean(r["floor"])) for r in ls)      # the best floor at any K an arm used
+            floor3 = float(np.mean(ls[0]["floor"]))                   # the paper's VAE at K = 3 (posterior_levers' base)
+            best = max((r for r in ls if r["n"] >= 3), key=lambda r: np.mean(r["nmi"]))
             bar = floor + 0.1
             lines += [f"## {suite}", "",
-                      f"Bar: NMI(c, phase) ≥ the best floor + 0.1 = **{bar:.2f}**"
+                      f"Bar: NMI(c, phase) ≥ the best floor + 0.1: **{floor3 + 0.1:.2f}** at K = 3 (floor {floor3:.2f}), "
+                      f"**{bar:.2f}** at the best K any arm used (floor {floor:.2f})"
                       + (" (and ≥ 0.6 on ML5 or MT10)" if suite != "fetch" else "")
-                      + f". Best arm: {np.mean(best['nmi']):.2f} ({best['what']}; {best['study']}), "
-                      f"{np.mean(best['nmi']) - bar:+.2f} from the bar.", "",
+                      + f". Best arm of ≥ 3 seeds: {np.mean(best['nmi']):.2f} ({best['what']}; {best['study']}), "
+                      f"{np.mean(best['nmi']) - floor3 - 0.1:+.2f} from the K = 3 bar. The floor column is each arm's own (K = its "
+                      "latent dim and the number of phases), as the posterior check reports it.", "",
                       "| what was tried | n | NMI(c, phase) | within a scenario | best floor | over-segmentation | "
                       "dead values | seconds a run | study |", "|---|---:|---:|---:|---:|---:|---:|---:|---|"]
             for r in ls:

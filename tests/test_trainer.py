@@ -546,14 +546,21 @@ def test_config_json_files_written_before_options_were_removed_still_load():
 def test_defaults_of_a_preset_with_a_learner_and_of_a_suite(monkeypatch):
     """``PRESET_LEARNER_DEFAULTS``: SEAIRL and EAIRL with PPO see 2,048 random-policy negatives, GAIL / DIGAIL and SAC
     none; ``SUITE_DEFAULTS``: the VAE decoder's state dropout is 0.9 on ML5, MT10 and Fetch, 0 (the paper's)
-    elsewhere — in ``preset`` and in the config ``seairl train`` builds before the user's options."""
+    elsewhere; ``SUITE_POSTERIOR_DEFAULTS``: on Fetch DIGAIL's and SEAIRL's c is left to right over K = 4 — in
+    ``preset`` and in the config ``seairl train`` builds before the user's options."""
     from seairl.run import cli
 
     for algo in ("seairl", "eairl", "gail", "digail"):
         assert preset(algo, suite="ml5").disc_random_negatives == (2048 if algo in ("seairl", "eairl") else 0)
         assert preset(algo, suite="ml5", learner="sac").disc_random_negatives == 0
         for suite in ("hopper", "walker", "fetch", "mt10", "ml5", "gym:Hopper-v5"):
-            assert preset(algo, suite=suite).vae_state_dropout == (0.9 if suite in ("fetch", "mt10", "ml5") else 0.0)
+            cfg = preset(algo, suite=suite)
+            assert cfg.vae_state_dropout == (0.9 if suite in ("fetch", "mt10", "ml5") else 0.0)
+            # SUITE_POSTERIOR_DEFAULTS: Fetch's c is left to right over its four phases, where there is a posterior
+            fetch_c = suite == "fetch" and algo in ("seairl", "digail")
+            assert (cfg.posterior_order, cfg.latent_dim) == (("left-to-right", 4) if fetch_c else
+                                                             ("free", 3 if algo in ("seairl", "digail") else 0))
+    assert preset("seairl", suite="fetch", latent_dim=3, posterior_order="free").latent_dim == 3      # the user's wins
     seen = {}
 
     class Built(Exception):
@@ -568,3 +575,6 @@ def test_defaults_of_a_preset_with_a_learner_and_of_a_suite(monkeypatch):
         with pytest.raises(Built):
             cli.train_cli(argv)
         assert (seen["base"].vae_state_dropout, seen["base"].disc_random_negatives) == (dropout, negatives), argv
+    with pytest.raises(Built):
+        cli.train_cli(["--suite", "fetch"])
+    assert (seen["base"].posterior_order, seen["base"].latent_dim) == ("left-to-right", 4)

@@ -452,15 +452,21 @@ TRANSFER_SWITCH: dict[str, dict[str, dict]] = {
 SUITE_DEFAULTS: dict[str, dict] = {suite: dict(vae_state_dropout=0.9) for suite in ("ml5", "mt10", "fetch")}
 """Defaults of one suite over every preset's: the VAE decoder's state dropout on the Meta-World suites and Fetch
 (0, the paper's, elsewhere; why: docs/findings.md)."""
+SUITE_POSTERIOR_DEFAULTS: dict[str, dict] = {"fetch": dict(posterior_order="left-to-right", latent_dim=4)}
+"""Defaults of one suite for the presets with a posterior (DIGAIL, SEAIRL): on Fetch, whose expert's four sub-tasks
+come in one order, c over K = 4 values in a left-to-right order (why: docs/findings.md)."""
 
 
 def preset_defaults(algo: str, init: str = "pretrained", learner: str = "ppo", suite: str | None = None) -> dict:
     """The defaults ``preset``/``seairl train`` apply under the user's overrides: the algorithm's
     own (:data:`PRESET_DEFAULTS`) and the learner's for ``init`` (:data:`LEARNER_DEFAULTS`: PPO's
     :data:`FINETUNE_RATES` for a pretrained start, :data:`SCRATCH_RATES` for a random one; :data:`SAC_DEFAULTS`),
-    the preset's with that learner (:data:`PRESET_LEARNER_DEFAULTS`) and the suite's (:data:`SUITE_DEFAULTS`)."""
+    the preset's with that learner (:data:`PRESET_LEARNER_DEFAULTS`) and the suite's (:data:`SUITE_DEFAULTS`; with a
+    posterior, :data:`SUITE_POSTERIOR_DEFAULTS`)."""
+    posterior = SUITE_POSTERIOR_DEFAULTS.get(suite or "", {}) if ALGORITHMS[algo].posterior else {}
     return {**LEARNER_DEFAULTS[check_learner(learner)][init], **PRESET_DEFAULTS[algo],
-            **PRESET_LEARNER_DEFAULTS.get(learner, {}).get(algo, {}), **SUITE_DEFAULTS.get(suite or "", {})}
+            **PRESET_LEARNER_DEFAULTS.get(learner, {}).get(algo, {}), **SUITE_DEFAULTS.get(suite or "", {}),
+            **posterior}
 
 
 def check_learner(learner: str) -> str:

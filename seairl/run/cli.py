@@ -334,7 +334,7 @@ def train_cli(argv: list[str]) -> None:
             raise ConfigError(f"{flag} is not an option: --algo sets it ({by}); choose the algorithm with --algo"
                               if by else f"{flag} is not an option: it is written into config.json, not chosen")
     # PPO's rates follow --init; SAC has its own defaults; a suite may have its own (SUITE_DEFAULTS)
-    base = TrainConfig(algo=algo, **PRESETS[algo], **preset_defaults(algo, init, learner, suite))
+    base = TrainConfig(algo=algo, **{**PRESETS[algo], **preset_defaults(algo, init, learner, suite)})
     if "--help-all" in argv:                     # tyro's own help: every option
         argv = [a if a != "--help-all" else "--help" for a in argv]
     elif "--help" in argv or "-h" in argv:
