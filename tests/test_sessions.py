@@ -342,6 +342,7 @@ def test_the_trainer_keeps_the_imitation_checkpoint_and_checkpoint_imitation_fin
     assert demos_json["sha256"] == fingerprint(rows)
     code = demos_json["code"]
     assert code["seairl"] and (code["commit"] is None or len(code["commit"]) == 40) and code["dirty"] in (None, True, False)
+
     real = read_table(root, "evals")
 
     def evals(at_level):             # the session's evaluations, with these iterations at the expert's return
@@ -364,3 +365,30 @@ def test_the_trainer_keeps_the_imitation_checkpoint_and_checkpoint_imitation_fin
         resolve_checkpoint(root, IMITATION)
     with pytest.raises(SessionError, match=r"--checkpoint ckpt-000003.pt: no such checkpoint .*kept: ckpt-000000.pt"):
         resolve_checkpoint(root, "ckpt-000003.pt")
+
+
+def test_code_version_reads_this_checkout_and_its_local_changes(tmp_path, monkeypatch):
+    """:func:`seairl.io.writer.code_version` in a git checkout: its HEAD, and ``dirty`` exactly when a tracked file
+    under ``seairl/`` differs from it (a copy of the package in a scratch repository, changed once)."""
+    import shutil
+    import subprocess
+
+    import seairl.io.writer as W
+    git = lambda *a: subprocess.run(["git", "-C", str(tmp_path), *a], check=True, capture_output=True,  # noqa: E731
+                                    text=True).stdout.strip()
+    if shutil.which("git") is None:
+        pytest.skip("git is not installed")
+    (tmp_path / "seairl" / "io").mkdir(parents=True)
+    copy = tmp_path / "seairl" / "io" / "writer.py"
+    shutil.copy(W.__file__, copy)
+    git("init", "-q")
+    git("add", ".")
+    git("-c", "user.name=t", "-c", "user.email=t@t", "commit", "-qm", "x")
+    monkeypatch.setattr(W, "__file__", str(copy))
+    got = W.code_version()
+    assert got["commit"] == git("rev-parse", "HEAD") and got["dirty"] is False
+    copy.write_text(copy.read_text() + "\n# changed\n")
+    assert W.code_version()["dirty"] is True
+    (tmp_path / "notes.txt").write_text("untracked, outside seairl/")
+    monkeypatch.setattr(W, "__file__", str(tmp_path / "elsewhere" / "writer.py"))   # not this checkout's package
+    assert W.code_version()["commit"] is None

@@ -21,13 +21,13 @@ def code_version() -> dict:
     here = Path(__file__).resolve().parent
     out = {"seairl": __version__, "commit": None, "dirty": None}
     try:
-        git = lambda *a: subprocess.run(["git", "-C", str(here), *a], capture_output=True, text=True,  # noqa: E731
-                                        timeout=10, check=True).stdout.strip()
-        top = Path(git("rev-parse", "--show-toplevel"))
+        git = lambda cwd, *a: subprocess.run(["git", "-C", str(cwd), *a], capture_output=True,  # noqa: E731
+                                             text=True, timeout=10, check=True).stdout.strip()
+        top = Path(git(here, "rev-parse", "--show-toplevel"))
         if (top / "seairl" / "io" / "writer.py").resolve() != Path(__file__).resolve():
             return out                           # a git folder above an installed copy, not this package's checkout
-        out["commit"] = git("rev-parse", "HEAD")
-        out["dirty"] = bool(git("status", "--porcelain", "--untracked-files=no", "--", "seairl"))
+        out["commit"] = git(top, "rev-parse", "HEAD")
+        out["dirty"] = bool(git(top, "status", "--porcelain", "--untracked-files=no", "--", "seairl"))
     except (OSError, subprocess.SubprocessError):
         pass
     return out
