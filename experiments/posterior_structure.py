@@ -46,7 +46,8 @@ ARMS = {"zeros90": ("zeros", 0.9, "free", 0, {}), "first50": ("first", 0.5, "fre
         "prevexp": ("zeros", 0.9, "free", 0, {"vae_prev_action": "expert"}),
         "k4": ("zeros", 0.9, "free", 4, {}), "l2rk4": ("zeros", 0.9, "l2r", 4, {}),
         "l2rb2": ("zeros", 0.9, "l2r+2", 0, {}), "l2rb4": ("zeros", 0.9, "l2r+4", 0, {}),
-        "l2rb2k4": ("zeros", 0.9, "l2r+2", 4, {}), "l2rb4k4": ("zeros", 0.9, "l2r+4", 4, {})}
+        "l2rb2k4": ("zeros", 0.9, "l2r+2", 4, {}), "l2rb4k4": ("zeros", 0.9, "l2r+4", 4, {}),
+        "l2rk5": ("zeros", 0.9, "l2r", 5, {}), "l2ranyk4": ("zeros", 0.9, "l2rany", 4, {})}
 """arm -> (what a hidden row shows, dropout probability, order on c, K — 0 = the preset's 3 —, other TrainConfig
 fields); zeros90 is the library's default. k13: as many values as ML5's train scenarios have (scenario, phase) pairs
 (2 + 2 + 3 + 3 + 3). temp1: the straight-through Gumbel-softmax at a fixed temperature 1 (no anneal; the default
@@ -55,7 +56,9 @@ pretraining (the paper's VAE), as the labelling feeds it, instead of the decoder
 Fetch's number of phases (its scripted expert's four only advance, but for a dropped block), free and left to right.
 l2rb2 / l2rb4 (and with K = 4): left to right with the stay logit raised by 2 / 4 (a prior that c stays, e^2 ≈ 7 and
 e^4 ≈ 55 to 1 against advancing, in Q's logits wherever Q runs): plain l2r advances to its last value within the
-first ~1 % of ML5's steps and never leaves it (c shares 0.01 / 0.12 / 0.87)."""
+first ~1 % of ML5's steps and never leaves it (c shares 0.01 / 0.12 / 0.87). l2rk5 / l2ranyk4: on Fetch the
+left-to-right c spends c = 0 on the first step alone (a start token): one value more (K = 5), or any c_0 (then left to
+right, K = 4)."""
 MASKED = -1e4
 """the logit a forbidden value gets (exp underflows to 0: no NaN in the KL, no gradient)"""
 
@@ -75,6 +78,11 @@ def ordered_forward(order: str):
         at0 = torch.nn.functional.one_hot(torch.zeros_like(logits[..., 0], dtype=torch.long), K).bool()
         if order == "start0":
             allowed = torch.where(first, at0, torch.ones_like(at0))
+        elif order == "l2rany":                                                     # any c_0, then left to right
+            prev = c_prev.argmax(-1)
+            nxt = (prev + 1).clamp_max(K - 1)
+            stay_or_next = torch.nn.functional.one_hot(prev, K).bool() | torch.nn.functional.one_hot(nxt, K).bool()
+            allowed = torch.where(first, torch.ones_like(at0), stay_or_next)
         else:                                                                       # l2r
             prev = c_prev.argmax(-1)
             nxt = (prev + 1).clamp_max(K - 1)
