@@ -382,3 +382,17 @@ def test_gail_and_eairl_start_from_the_bc_rows_own_policy(algo, demo_dir, tmp_pa
     for k, v in pols["bc"].mean_net.state_dict().items():
         assert torch.equal(v, pols[algo].mean_net.state_dict()[k]), k
     assert not torch.allclose(pols["bc"].log_std, pols[algo].log_std)
+
+
+def test_a_left_to_right_posterior_labels_every_expert_episode_in_order(demo_dir, tmp_path):
+    """Fetch's default (``posterior_order`` left-to-right, K = 4) through the whole pretraining: the expert's rows
+    the trainer labels (the VAE's closed pass and the labelling, not only the network test's single steps) start
+    each episode at c = 0 and never go back or skip a value."""
+    from seairl.analysis.posterior_check import pretrained
+    cfg = tiny_config("seairl", "fetch", demo_dir, tmp_path, pretrain_max_steps=20)
+    assert (cfg.posterior_order, cfg.latent_dim) == ("left-to-right", 4)
+    tr = pretrained(cfg)
+    c = tr.expert.c.numpy()
+    for sl in tr.demos.episode_slices():
+        steps = np.diff(c[sl])
+        assert c[sl][0] == 0 and set(steps) <= {0, 1}, c[sl]
