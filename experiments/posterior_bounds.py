@@ -81,10 +81,11 @@ def gaussian_hmm(X, episode, K, seed, iters=60):
         for t in range(T - 2, -1, -1):
             step = logsumexp(logA + (logB[:, t + 1] + lb[:, t + 1])[:, None, :], axis=2)
             lb[:, t] = np.where(mask[:, t + 1, None], step, lb[:, t + 1])
-        ll = logsumexp(la[:, -1], axis=1).sum()
+        ll_e = logsumexp(la[:, -1], axis=1)          # each episode's log-likelihood (the padded tail carries it)
+        ll = ll_e.sum()
         g = np.exp(la + lb - logsumexp(la + lb, axis=2, keepdims=True)) * mask[:, :, None]      # [E,T,K]
         xi = (la[:, :-1, :, None] + logA + (logB[:, 1:] + lb[:, 1:])[:, :, None, :]
-              - ll_per(la)[:, None, None, None])
+              - ll_e[:, None, None, None])
         xi = np.exp(xi) * (mask[:, 1:, None, None])
         w = g.sum((0, 1)) + 1e-9
         mu = np.einsum("etk,etd->kd", g, Y) / w[:, None]
@@ -110,11 +111,6 @@ def gaussian_hmm(X, episode, K, seed, iters=60):
     for t in range(T - 1, 0, -1):
         path[:, t - 1] = back[np.arange(E), t, path[:, t]]
     return path[e_of, t_of], float(ll)
-
-
-def ll_per(la):
-    """Each episode's log-likelihood from its forward messages (the padded tail carries the last row's)."""
-    return logsumexp(la[:, -1], axis=1)
 
 
 def best_hmm(X, episode, K, starts=3):

@@ -59,39 +59,24 @@ e^4 ≈ 55 to 1 against advancing, in Q's logits wherever Q runs): plain l2r adv
 first ~1 % of ML5's steps and never leaves it (c shares 0.01 / 0.12 / 0.87). l2rk5 / l2ranyk4: on Fetch the
 left-to-right c spends c = 0 on the first step alone (a start token): one value more (K = 5), or any c_0 (then left to
 right, K = 4)."""
-MASKED = -1e4
-"""the logit a forbidden value gets (exp underflows to 0: no NaN in the KL, no gradient)"""
-
-
 def ordered_forward(order: str):
-    """Posterior.forward with the logits of the values ``order`` forbids masked; c_{t−1} all-zero = the first step.
-    ``l2r+b``: left to right with ``b`` added to the logit of staying (c_{t−1})."""
+    """Posterior.forward with the logits of the values ``order`` forbids masked, from the library's left-to-right mask
+    (:func:`seairl.core.networks.allowed_next`; c_{t−1} all-zero = the first step): start0 keeps only its first step,
+    l2rany all but its first step; ``l2r+b``: left to right with ``b`` added to the logit of staying (c_{t−1})."""
+    from seairl.core.networks import MASKED_LOGIT, Posterior, allowed_next
     order, _, bias = order.partition("+")
     bias = float(bias or 0)
-    from seairl.core.networks import Posterior
     orig = Posterior.forward
 
     def forward(self, s, a_prev, c_prev):
         logits = orig(self, s, a_prev, c_prev)
-        K = logits.shape[-1]
-        first = c_prev.sum(-1, keepdim=True) < 0.5                                  # [.., 1]
-        at0 = torch.nn.functional.one_hot(torch.zeros_like(logits[..., 0], dtype=torch.long), K).bool()
-        if order == "start0":
-            allowed = torch.where(first, at0, torch.ones_like(at0))
-        elif order == "l2rany":                                                     # any c_0, then left to right
-            prev = c_prev.argmax(-1)
-            nxt = (prev + 1).clamp_max(K - 1)
-            stay_or_next = torch.nn.functional.one_hot(prev, K).bool() | torch.nn.functional.one_hot(nxt, K).bool()
-            allowed = torch.where(first, torch.ones_like(at0), stay_or_next)
-        else:                                                                       # l2r
-            prev = c_prev.argmax(-1)
-            nxt = (prev + 1).clamp_max(K - 1)
-            stay_or_next = torch.nn.functional.one_hot(prev, K).bool() | torch.nn.functional.one_hot(nxt, K).bool()
-            allowed = torch.where(first, at0, stay_or_next)
-            if bias:
-                stay = torch.nn.functional.one_hot(prev, K).bool() & ~first
-                logits = logits + bias * stay.to(logits.dtype)
-        return torch.where(allowed, logits, torch.full_like(logits, MASKED))
+        first = (c_prev.sum(-1) < 0.5)[..., None]
+        l2r = allowed_next(c_prev, "left-to-right")
+        allowed = {"start0": l2r | ~first, "l2rany": l2r | first, "l2r": l2r}[order]
+        if bias:
+            stay = torch.nn.functional.one_hot(c_prev.argmax(-1), logits.shape[-1]).bool() & ~first
+            logits = logits + bias * stay.to(logits.dtype)
+        return torch.where(allowed, logits, torch.full_like(logits, MASKED_LOGIT))
     return orig, forward
 
 
