@@ -502,12 +502,6 @@ def _is_nonblank(img: np.ndarray) -> bool:
     return bool(img.std() > 10 and len(np.unique(img.reshape(-1, 3).astype(int) // 16, axis=0)) > 20)
 
 
-def _nonblank(png: bytes) -> np.ndarray:
-    img = _rgb(png)
-    assert _is_nonblank(img), "a blank 3-D view"
-    return img
-
-
 def _poll(take, done, seconds: float, what: str | None):
     """``take()`` every second until ``done(result)`` or ``seconds`` have passed; returns the last result (the
     caller's assertions then say what is wrong), or fails with ``what`` if given. Software WebGL under load takes
@@ -532,7 +526,10 @@ def test_compare_page_embeds_both_rollouts_stepped_by_one_slider(sessions_root):
     beside three training runs (1000 × 800: 9 of 72 s). At device pixel ratio 0.5 (a quarter of the pixels, the
     same layout) and with the views polled until settled instead of fixed waits of 6 s and 4 s: 54-68 s against
     76 s alone and idle (settled = two equal looks then; three now); beside one core of synthetic load 92 s
-    against 177 s, one run each (2026-12-24)."""
+    against 177 s, one run each (2026-12-24). A look is one clipped page screenshot after one script call
+    (:func:`_two_views`), not two element screenshots each after Playwright's scroll and box calls: every such
+    call waits for a renderer busy drawing both canvases, 25 s a look under load; beside one core of synthetic
+    load 95 s against 196-239 s (three runs), idle 57 s against 60 s (2026-12-25, late)."""
     with _browser_on(sessions_root, 1000, 800, scale=0.5) as (page, port):
         page.goto(f"http://127.0.0.1:{port}/compare")
         page.get_by_role("button", name="Show both rollouts in 3-D").click(timeout=120_000)
@@ -545,29 +542,58 @@ def test_compare_page_embeds_both_rollouts_stepped_by_one_slider(sessions_root):
         frames = page.locator("iframe[title='st.iframe']")
         for i in range(2):       # (no scrolling: the page may still be laying out; screenshots scroll)
             frames.nth(i).content_frame.locator("canvas").first.wait_for(timeout=90_000)
-        shots = lambda: [frames.nth(i).screenshot(timeout=120_000) for i in range(2)]  # noqa: E731
+        shots = lambda: _two_views(page, 0.5)  # noqa: E731
         # settled: both views drawn and unchanged over the last three looks (a view still loading meshes would
         # differ from its next frame without the slider, which would make the check below vacuous)
         looks = []
 
         def settled(imgs):
-            looks.append([_rgb(x) for x in imgs])
+            looks.append(list(imgs))
             return len(looks) >= 3 and all(_is_nonblank(a) and np.abs(a - b).mean() <= 0.5 and np.abs(b - c).mean() <= 0.5
                                            for a, b, c in zip(*looks[-3:]))
-        before = [_nonblank(x) for x in _poll(shots, settled, 120, "3-D views that are blank or never settle")]
+        before = _poll(shots, settled, 120, "3-D views that are blank or never settle")
+        assert all(_is_nonblank(x) for x in before), "a blank 3-D view"
         slider = frames.nth(0).content_frame.get_by_role("slider").first
-        slider.focus()
-        slider.press("End")                              # the last frame of the rollout
-        moved = lambda imgs: all(np.abs(_rgb(a) - b).mean() > 0.5 for a, b in zip(imgs, before))  # noqa: E731
+        slider.press("End")                              # (focuses it first) the last frame of the rollout
+        moved = lambda imgs: all(np.abs(a - b).mean() > 0.5 for a, b in zip(imgs, before))  # noqa: E731
         after = _poll(shots, moved, 60, None)
         for side, b, a in zip("AB", before, after):
-            assert np.abs(_nonblank(a) - b).mean() > 0.5, f"{side}'s view did not move with A's slider"
+            assert _is_nonblank(a) and np.abs(a - b).mean() > 0.5, f"{side}'s view did not move with A's slider"
         page.screenshot(path=str(ARTIFACTS / "workbench-compare-3d.png"), full_page=True)
         # leaving the page stops the viewer process
         page.goto(f"http://127.0.0.1:{port}/")
         page.wait_for_selector("[data-testid='stApp'][data-test-script-state='notRunning']", timeout=60_000)
     out = subprocess.run(["pgrep", "-f", f"seairl.cli view {sessions_root}"], capture_output=True, text=True)
     assert not out.stdout.strip(), f"the compare viewer still runs: {out.stdout}"
+
+
+# scrolls both embedded views into the viewport and returns their boxes (CSS pixels, relative to the viewport):
+# one round trip, where each of Playwright's element calls waits for a renderer busy drawing WebGL (~5 s under load)
+_SCROLL_TO_VIEWS = """() => {
+    const views = [...document.querySelectorAll("iframe[title='st.iframe']")];
+    views[0].scrollIntoView({block: "center"});
+    return views.map(v => { const r = v.getBoundingClientRect(); return {x: r.x, y: r.y, width: r.width, height: r.height}; });
+}"""
+
+
+def _two_views(page, scale: float) -> list[np.ndarray]:
+    """The two iframes ``frames`` as RGB images, cut from one screenshot of the page region around both: software
+    WebGL draws the whole page for every capture, so one capture costs what each of two element screenshots did
+    (see the Compare test's docstring)."""
+    import io
+    from PIL import Image
+    boxes = page.evaluate(_SCROLL_TO_VIEWS)
+    x0, y0 = min(b["x"] for b in boxes), min(b["y"] for b in boxes)
+    x1, y1 = max(b["x"] + b["width"] for b in boxes), max(b["y"] + b["height"] for b in boxes)
+    view = page.viewport_size
+    assert x0 >= 0 and y0 >= 0 and x1 <= view["width"] and y1 <= view["height"], f"the two views {boxes} do not fit in {view}"
+    png = page.screenshot(clip={"x": x0, "y": y0, "width": x1 - x0, "height": y1 - y0}, timeout=120_000)
+    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(float)
+    cut = lambda v0, v: int(round((v - v0) * scale))  # noqa: E731
+    views = [img[cut(y0, b["y"]):cut(y0, b["y"] + b["height"]), cut(x0, b["x"]):cut(x0, b["x"] + b["width"])]
+             for b in boxes]
+    assert all(v.shape[:2] == (cut(0, b["height"]), cut(0, b["width"])) for v, b in zip(views, boxes)), [v.shape for v in views]
+    return views
 
 
 def _rerun_canvas_drawn(frame) -> None:
