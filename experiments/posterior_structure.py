@@ -47,7 +47,9 @@ ARMS = {"zeros90": ("zeros", 0.9, "free", 0, {}), "first50": ("first", 0.5, "fre
         "k4": ("zeros", 0.9, "free", 4, {}), "l2rk4": ("zeros", 0.9, "l2r", 4, {}),
         "l2rb2": ("zeros", 0.9, "l2r+2", 0, {}), "l2rb4": ("zeros", 0.9, "l2r+4", 0, {}),
         "l2rb2k4": ("zeros", 0.9, "l2r+2", 4, {}), "l2rb4k4": ("zeros", 0.9, "l2r+4", 4, {}),
-        "l2rk5": ("zeros", 0.9, "l2r", 5, {}), "l2ranyk4": ("zeros", 0.9, "l2rany", 4, {})}
+        "l2rk5": ("zeros", 0.9, "l2r", 5, {}), "l2ranyk4": ("zeros", 0.9, "l2rany", 4, {}),
+        "use01": ("zeros", 0.9, "free", 0, {"usage": 0.1}), "use1": ("zeros", 0.9, "free", 0, {"usage": 1.0}),
+        "l2rk4use01": ("zeros", 0.9, "l2r", 4, {"usage": 0.1}), "l2rk4use1": ("zeros", 0.9, "l2r", 4, {"usage": 1.0})}
 """arm -> (what a hidden row shows, dropout probability, order on c, K — 0 = the preset's 3 —, other TrainConfig
 fields); zeros90 is the library's default. k13: as many values as ML5's train scenarios have (scenario, phase) pairs
 (2 + 2 + 3 + 3 + 3). temp1: the straight-through Gumbel-softmax at a fixed temperature 1 (no anneal; the default
@@ -58,7 +60,9 @@ l2rb2 / l2rb4 (and with K = 4): left to right with the stay logit raised by 2 / 
 e^4 ≈ 55 to 1 against advancing, in Q's logits wherever Q runs): plain l2r advances to its last value within the
 first ~1 % of ML5's steps and never leaves it (c shares 0.01 / 0.12 / 0.87). l2rk5 / l2ranyk4: on Fetch the
 left-to-right c spends c = 0 on the first step alone (a start token): one value more (K = 5), or any c_0 (then left to
-right, K = 4)."""
+right, K = 4). use01 / use1 (and l2rk4use…, Fetch's default with it): a usage term against dead values, λ (log K −
+H(q̄)) added to the VAE's loss with λ = 0.1 / 1, q̄ = Q's softmax averaged over the batch's valid steps: the KL of
+c's marginal from uniform (each step may stay confident; the β term pushes every step's Q towards uniform)."""
 def ordered_forward(order: str):
     """Posterior.forward with the logits of the values ``order`` forbids masked, from the library's left-to-right mask
     (:func:`seairl.core.networks.allowed_next`; c_{t−1} all-zero = the first step): start0 keeps only its first step,
@@ -80,6 +84,19 @@ def ordered_forward(order: str):
     return orig, forward
 
 
+def usage_loss(orig, weight: float):
+    """:func:`seairl.core.losses.vae_loss` plus ``weight`` · KL(q̄ ‖ uniform), q̄ the batch's mean Q (arms use…)."""
+    import math
+
+    def loss(decoder_log_prob, posterior_logits, beta, mask=None):
+        q = torch.softmax(posterior_logits, -1)
+        m = torch.ones(q.shape[:-1]) if mask is None else mask
+        qbar = (q * m[..., None]).sum((0, 1)) / m.sum().clamp_min(1.0)
+        kl = math.log(q.shape[-1]) + (qbar * torch.log(qbar.clamp_min(1e-12))).sum()
+        return orig(decoder_log_prob, posterior_logits, beta, mask) + weight * kl
+    return loss
+
+
 def first_state(s, s_first, p, g):
     """The decoder's input: each row and step of ``s`` [B, W, d] replaced by its episode's first state with
     probability ``p`` (the same draws as the default's zeroing)."""
@@ -93,22 +110,26 @@ def run(work: Path, suite: str, demos: str, seed: int, arm: str) -> dict:
     from seairl.core.config import preset
     from seairl.core.networks import Posterior
     shows, p, order, K, extra = ARMS[arm]
+    extra = dict(extra)
+    usage = extra.pop("usage", 0.0)
 
     def compute():
         cfg = preset("seairl", suite=suite, seed=seed, demos=demos, vae_state_dropout=p, disc_random_negatives=0,
                      **({"latent_dim": K} if K else {}), **extra,
                      sessions_dir=str(work / "sessions"), session=f"{arm}-{suite}-s{seed}")
         t0 = time.time()
-        orig, orig_fwd = PT.decoder_state, Posterior.forward
+        orig, orig_fwd, orig_loss = PT.decoder_state, Posterior.forward, PT.vae_loss
         try:
             if shows == "first":
                 PT.decoder_state = first_state
             if order != "free":
                 Posterior.forward = ordered_forward(order)[1]
+            if usage:
+                PT.vae_loss = usage_loss(orig_loss, usage)
             tr = pretrained(cfg)
             out = check_trainer(tr)                               # labels c with the same (masked) Q
         finally:
-            PT.decoder_state, Posterior.forward = orig, orig_fwd
+            PT.decoder_state, Posterior.forward, PT.vae_loss = orig, orig_fwd, orig_loss
         return {"suite": suite, "demos": demos, "episodes": int(tr.demos.num_episodes), "seed": seed, "arm": arm,
                 "shows": shows, "dropout": p, "order": order, "latent_dim": int(tr.models.latent_dim), **posterior_row(out),
                 **per_scenario(tr.expert.c.numpy(), tr.demos, tr.models.latent_dim),

@@ -36,6 +36,25 @@ def test_labels_equal_to_the_phases_score_one_and_chattering_labels_are_caught()
     assert unknown["segments"]["over_segmentation"] is None
 
 
+def test_segments_found_in_each_scenario_but_named_differently_score_one_within_a_scenario():
+    """The pooled NMI scores c against the phase index shared across scenarios; within a scenario it does not
+    matter which value of c names which phase. Two scenarios, the second's phases renamed: pooled < 0.6, within 1;
+    chattering labels stay near 0 within too; the per-scenario floors (k-means on the actions) find the phases."""
+    from seairl.analysis.posterior_check import check
+    phase, episode, obs, action, _ = _episodes()
+    scenario = episode // 2
+    renamed = np.where(scenario == 1, (phase + 1) % 3, phase)
+    out = check(renamed, phase, scenario, episode, obs, action, K=3)
+    assert out["posterior"]["nmi"] < 0.6
+    w = out["within_scenario"]
+    assert w["scenarios"] == 2 and w["nmi"] == pytest.approx(1.0) and w["best_floor_nmi"] == pytest.approx(1.0)
+    assert set(w["per_scenario"]) == {"0", "1"} and all(v["phases"] == 3 for v in w["per_scenario"].values())
+    chatter = check(np.arange(len(phase)) % 2, phase, scenario, episode, obs, action, K=3)["within_scenario"]
+    assert chatter["nmi"] < 0.05 and chatter["nmi_above_best_floor"] < -0.9
+    one_phase = check(np.zeros(len(phase), int), np.zeros(len(phase), int), scenario, episode, obs, action, K=3)
+    assert one_phase["within_scenario"] is None          # NMI is undefined on a scenario of one phase
+
+
 def test_posterior_check_command_writes_once_and_refuses_a_session_without_a_posterior(demo_dir, tmp_path, capsys):
     from seairl.io.sessions import list_checks, load_check
     from seairl.run.cli import main

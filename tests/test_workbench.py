@@ -143,6 +143,7 @@ def test_clusters_page(sessions_root):
     assert "NMI(c, phase)" in labels and "ARI(c, phase)" in labels
     # the posterior check: c beside the k-means floors, and its segments
     assert "c − best floor (NMI)" in labels and "switches per 100 steps" in labels
+    assert "NMI(c, phase) within a scenario" in labels and "c − best floor, within" in labels
     tab = [d.value for d in at.dataframe][-1]
     assert tab["labels"].iloc[0] == "posterior c" and tab["labels"].str.startswith("kmeans(").sum() >= 2
 

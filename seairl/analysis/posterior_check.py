@@ -10,6 +10,11 @@ c_{t−1}), :func:`seairl.core.posterior.infer_latents`), and c is set beside th
   k-means on the actions, and on standardised (s, a), each with K = the session's latent_dim and with K = the
   number of true phases (seeded, n_init 4). A posterior that does not clear them finds no more structure than
   a plain clustering of the data;
+* **within a scenario**: the same NMI and floors on each scenario's rows alone (scenarios with two or more
+  phases), averaged over scenarios. The pooled NMI scores c against the phase *index*, which says that branch k
+  of one scripted expert is the same sub-task as branch k of another; a c that finds every scenario's segments
+  but names them differently from one scenario to the next scores low there and 1 here. The floors are
+  fitted per scenario too (K = latent_dim and K = that scenario's number of phases);
 * **segments** per episode: the number of runs of c and of the true phase (their ratio is the
   over-segmentation; 1 = as many segments as phases), c's switches per 100 steps, and the share of the
   expert's steps each c value takes (a value under 2 % is "dead").
@@ -80,6 +85,28 @@ def floors(obs: np.ndarray, action: np.ndarray, phase: np.ndarray, scenario: np.
     return out
 
 
+def within_scenario(c, phase, scenario, obs, action, K: int, seed: int = 0) -> dict | None:
+    """NMI of ``c`` with the phase on each scenario's rows alone, beside the best k-means floor fitted on those rows
+    (on the actions and on standardised (s, a), K = ``K`` and K = the scenario's number of phases), averaged over
+    the scenarios with two or more known phases (NMI is undefined with one); None if there is no such scenario."""
+    from sklearn.metrics import normalized_mutual_info_score as nmi
+    c, phase, scenario = np.asarray(c), np.asarray(phase), np.asarray(scenario)
+    per = {}
+    for s in np.unique(scenario):
+        m = (scenario == s) & (phase >= 0)
+        n_ph = len(np.unique(phase[m]))
+        if n_ph < 2:
+            continue
+        fl = floors(np.asarray(obs)[m], np.asarray(action)[m], phase[m], scenario[m], (K, n_ph), seed)
+        per[str(int(s))] = {"phases": n_ph, "nmi": float(nmi(phase[m], c[m])),
+                            "best_floor_nmi": max(v["nmi"] for v in fl.values())}
+    if not per:
+        return None
+    ours, best = (float(np.mean([v[k] for v in per.values()])) for k in ("nmi", "best_floor_nmi"))
+    return {"scenarios": len(per), "nmi": ours, "best_floor_nmi": best, "nmi_above_best_floor": ours - best,
+            "per_scenario": per}
+
+
 def expert_latents(models, cfg):
     """(the session's demonstrations restricted to its scenarios, c [N] along their episodes)."""
     from ..core.adversarial import ExpertTransitions
@@ -105,6 +132,7 @@ def check(c, phase, scenario, episode, obs, action, K: int, seed: int = 0) -> di
         best = max(v["nmi"] for v in out["floors"].values()) if out["floors"] else None
         out["best_floor_nmi"] = best
         out["nmi_above_best_floor"] = None if best is None else out["posterior"]["nmi"] - best
+        out["within_scenario"] = within_scenario(c, phase, scenario, obs, action, K, seed)
     return out
 
 

@@ -170,20 +170,24 @@ def posterior_floor_table(df: pd.DataFrame) -> str:
             continue
         if chk["has_ground_truth"]:
             seg = chk["segments"]
+            w = chk.get("within_scenario") or {}       # (checks written before it have none)
             rows.append({"algo": r["algo"], "suite": r["suite"], "nmi": chk["posterior"]["nmi"],
                          "floor": chk["best_floor_nmi"], "above": chk["nmi_above_best_floor"],
+                         "within": w.get("nmi", np.nan), "within_floor": w.get("best_floor_nmi", np.nan),
                          "overseg": seg["over_segmentation"], "switches": seg["switches_per_100_steps"],
                          "dead": seg["dead_values"]})
     if not rows:
         return "No session with a posterior and demonstrations with true phases" + (
             f" (demonstrations not readable here: {', '.join(missing)})" if missing else "") + "."
     t = pd.DataFrame(rows)
-    lines = ["| algorithm | suite | n | NMI(c, phase) | best k-means floor | c − floor | over-segmentation | "
-             "switches / 100 steps | dead c values |", "|---|---|---:|---|---|---|---|---|---|"]
+    lines = ["| algorithm | suite | n | NMI(c, phase) | best k-means floor | c − floor | within a scenario: c | "
+             "within: best floor | over-segmentation | switches / 100 steps | dead c values |",
+             "|---|---|---:|---|---|---|---|---|---|---|---|"]
     for (a, s_), sub in t.groupby(["algo", "suite"], sort=False):
         lines.append(f"| {ALGO_LABEL[a]} | {s_} | {len(sub)} | " + " | ".join(
-            _cell(sub[k], f) for k, f in (("nmi", ".3f"), ("floor", ".3f"), ("above", "+.3f"), ("overseg", ".2f"),
-                                          ("switches", ".1f"), ("dead", ".1f"))) + " |")
+            _cell(sub[k], f) for k, f in (("nmi", ".3f"), ("floor", ".3f"), ("above", "+.3f"), ("within", ".3f"),
+                                          ("within_floor", ".3f"), ("overseg", ".2f"), ("switches", ".1f"),
+                                          ("dead", ".1f"))) + " |")
     if missing:
         lines += ["", f"Left out (demonstrations not readable here): {', '.join(missing)}."]
     return "\n".join(lines)
@@ -645,7 +649,8 @@ def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None 
     md += ["## The posterior against plain clusterings, and its segments", "",
            "`seairl posterior-check` on each session's own demonstrations: NMI(c, phase) of the frozen posterior "
            "beside the best k-means floor (on the actions or on standardised (s, a), K = latent_dim or the number of "
-           "phases) on the same rows; over-segmentation = c's runs per episode over the true phases'; dead = c values "
+           "phases) on the same rows, and both on each scenario's rows alone, averaged (within a scenario: blind to "
+           "how each scenario names its phases); over-segmentation = c's runs per episode over the true phases'; dead = c values "
            "under 2 % of the steps.", "", posterior_floor_table(df), ""]
     md += ["## Per session", "", "start / peak / end: in-training evaluations (see above); final: the "
            "final evaluation of the tables.", "",

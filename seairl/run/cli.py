@@ -519,7 +519,8 @@ def posterior_check_(session: tyro.conf.Positional[Path], checkpoint: str = "", 
 
     Runs the session's frozen posterior Q along its own demonstrations and sets c beside the experts' true
     phases: NMI / ARI, the same scores of k-means floors (on the actions and on standardised (s, a), with K =
-    latent_dim and K = the number of phases), and segments per episode (c's runs vs the phases', switches per
+    latent_dim and K = the number of phases), the NMI and floors on each scenario's rows alone (blind to how
+    each scenario names its phases), and segments per episode (c's runs vs the phases', switches per
     100 steps, each c value's share of the steps; < 2 % is dead). Writes
     ``<session>/posterior_check/<checkpoint>.json`` (the Sub-task clusters and Latent timeline pages show it);
     an existing result is never replaced unless ``--overwrite`` (the old one moves to .trash/).
@@ -542,6 +543,9 @@ def posterior_check_(session: tyro.conf.Positional[Path], checkpoint: str = "", 
               f"(c − floor {out['nmi_above_best_floor']:+.3f})")
         for k, v in out["floors"].items():
             print(f"  floor {k:<16} NMI {v['nmi']:.3f}  ARI {v['ari']:.3f}")
+        if (w := out.get("within_scenario")) is not None:
+            print(f"within a scenario (mean of {w['scenarios']}; blind to how each names its phases): NMI(c, phase) "
+                  f"{w['nmi']:.3f}   best floor {w['best_floor_nmi']:.3f}   (c − floor {w['nmi_above_best_floor']:+.3f})")
         print(f"segments per episode: c {seg['c_segments_per_episode']:.1f}, true phases "
               f"{seg['phase_segments_per_episode']:.1f} (over-segmentation {seg['over_segmentation']:.2f})")
     else:

@@ -68,6 +68,13 @@ else:
                                                      f"{seg['phase_segments_per_episode']:.1f}")
         c_.metric("switches per 100 steps", f"{seg['switches_per_100_steps']:.1f}")
         d.metric("dead c values (< 2 % of steps)", f"{seg['dead_values']} of {chk['latent_dim']}")
+        if (w := chk.get("within_scenario")) is not None:       # (checks written before it have none)
+            a, b, c_ = st.columns([1, 1, 2])
+            a.metric("NMI(c, phase) within a scenario", f"{w['nmi']:.3f}")
+            b.metric("c − best floor, within", f"{w['nmi_above_best_floor']:+.3f}")
+            c_.caption(f"Mean over {w['scenarios']} scenarios, each scored and clustered on its own rows: blind to "
+                       "how c names each scenario's phases, where the pooled NMI scores c against the phase index "
+                       "(branch k of one scripted expert counts as the same sub-task as branch k of another).")
     else:
         st.info(f"Agreement and floors: **{NO_GROUND_TRUTH}**.")
         st.metric("switches per 100 steps", f"{seg['switches_per_100_steps']:.1f}")
