@@ -30,10 +30,12 @@ STRUCTURE_ARMS = {
     "l2rb2": "left-to-right, the stay logit + 2", "l2rb4": "left-to-right, the stay logit + 4",
     "l2rb2k4": "left-to-right, the stay logit + 2, K = 4", "l2rb4k4": "left-to-right, the stay logit + 4, K = 4",
     "temp1": "Gumbel-softmax at a fixed τ = 1 (default anneals 2 → 0.5)", "temp01": "τ annealed 2 → 0.1",
-    "prevexp": "Q fed the demonstrated a_{t−1} while pretraining (the paper's VAE)"}
+    "prevexp": "Q fed the demonstrated a_{t−1} while pretraining (the paper's VAE)",
+    "use01": "a usage term against dead values, 0.1 · KL(batch-mean Q ‖ uniform)", "use1": "… the same at weight 1",
+    "l2rk4use01": "left-to-right, K = 4, with the usage term at 0.1", "l2rk4use1": "… at weight 1"}
 STUDIES = ("posterior_levers", "posterior_sticky_dropout", "posterior_structure", "posterior_settings",
            "posterior_settings_mt10", "posterior_structure_fetch", "posterior_structure_mt10",
-           "posterior_structure_ml5_l2r_bias")
+           "posterior_structure_ml5_l2r_bias", "posterior_usage")
 SUITES = ("ml5", "mt10", "fetch")
 DEMOS = {"ml5": "ml5_demos.npz", "mt10": "mt10_demos.npz", "fetch": "fetch_demos.npz"}
 
