@@ -90,7 +90,7 @@ def usage_loss(orig, weight: float):
 
     def loss(decoder_log_prob, posterior_logits, beta, mask=None):
         q = torch.softmax(posterior_logits, -1)
-        m = torch.ones(q.shape[:-1]) if mask is None else mask
+        m = torch.ones_like(q[..., 0]) if mask is None else mask        # ([B, W] in the VAE's windows)
         qbar = (q * m[..., None]).sum((0, 1)) / m.sum().clamp_min(1.0)
         kl = math.log(q.shape[-1]) + (qbar * torch.log(qbar.clamp_min(1e-12))).sum()
         return orig(decoder_log_prob, posterior_logits, beta, mask) + weight * kl

@@ -1,4 +1,6 @@
 """The posterior check (``seairl posterior-check``): known answers on labels whose structure is known, the command."""
+import re
+
 import numpy as np
 import pytest
 
@@ -64,6 +66,7 @@ def test_posterior_check_command_writes_once_and_refuses_a_session_without_a_pos
     main(["posterior-check", str(tmp_path / "pc-seairl")])
     out = capsys.readouterr().out
     assert "NMI(c, phase)" in out and "best floor" in out and "switches per 100 steps" in out
+    assert re.search(r"^within a scenario \(mean of [2-5];.* NMI\(c, phase\) [01]\.\d{3} +best floor", out, re.M), out
     (name,) = list_checks(tmp_path / "pc-seairl", "posterior_check")
     chk = load_check(tmp_path / "pc-seairl", name, "posterior_check")
     assert chk["has_ground_truth"] and 0.0 <= chk["posterior"]["nmi"] <= 1.0 and chk["latent_dim"] == 3

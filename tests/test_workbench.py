@@ -522,7 +522,7 @@ def _poll(take, done, seconds: float, what: str | None):
 def test_compare_page_embeds_both_rollouts_stepped_by_one_slider(sessions_root):
     """Compare: the two checkpoints' 3-D rollouts side by side in the page (two viser iframes of one
     `seairl view --compare` process); A's frame slider moves both; leaving the page stops it.
-    A 1000 × 800 page (viser's panels then sit under its canvas): software WebGL draws every frame of
+    A 1000 × 800 page (viser's panels then sit in the lower half of its canvas; the looks compare the upper 45 %): software WebGL draws every frame of
     both canvases on the CPU, and at 1600 × 1400 the four canvas screenshots took 40 of the test's 160 s
     beside three training runs (1000 × 800: 9 of 72 s). At device pixel ratio 0.5 (a quarter of the pixels, the
     same layout) and with the views polled until settled instead of fixed waits of 6 s and 4 s: 54-68 s against
@@ -543,7 +543,11 @@ def test_compare_page_embeds_both_rollouts_stepped_by_one_slider(sessions_root):
         frames = page.locator("iframe[title='st.iframe']")
         for i in range(2):       # (no scrolling: the page may still be laying out; screenshots scroll)
             frames.nth(i).content_frame.locator("canvas").first.wait_for(timeout=90_000)
-        shots = lambda: _two_views(page, 0.5)  # noqa: E731
+        # each look compares the views' upper 45 %, the 3-D scene above viser's panel in this 1000 × 800 layout
+        # (viser's canvas fills its iframe under the panel; A's slider handle, in A's panel, moves with the key)
+        boxes = page.evaluate(_SCROLL_TO_VIEWS)
+        inside = [{"x": 0, "y": 0, "width": b["width"], "height": 0.45 * b["height"]} for b in boxes]
+        shots = lambda: _two_views(page, inside)  # noqa: E731
         # settled: both views drawn and unchanged over the last three looks (a view still loading meshes would
         # differ from its next frame without the slider, which would make the check below vacuous)
         looks = []
@@ -568,33 +572,35 @@ def test_compare_page_embeds_both_rollouts_stepped_by_one_slider(sessions_root):
     assert not out.stdout.strip(), f"the compare viewer still runs: {out.stdout}"
 
 
-# scrolls both embedded views into the viewport and returns their boxes (CSS pixels, relative to the viewport):
+# scrolls the two embedded views into the viewport and returns their boxes (CSS pixels, relative to the viewport):
 # one round trip, where each of Playwright's element calls waits for a renderer busy drawing WebGL (~5 s under load)
 _SCROLL_TO_VIEWS = """() => {
-    const views = [...document.querySelectorAll("iframe[title='st.iframe']")];
+    const views = [...document.querySelectorAll("iframe[title='st.iframe']")].slice(0, 2);
     views[0].scrollIntoView({block: "center"});
     return views.map(v => { const r = v.getBoundingClientRect(); return {x: r.x, y: r.y, width: r.width, height: r.height}; });
 }"""
 
 
-def _two_views(page, scale: float) -> list[np.ndarray]:
-    """The two iframes ``frames`` as RGB images, cut from one screenshot of the page region around both: software
-    WebGL draws the whole page for every capture, so one capture costs what each of two element screenshots did
-    (see the Compare test's docstring)."""
-    import io
-    from PIL import Image
-    boxes = page.evaluate(_SCROLL_TO_VIEWS)
-    x0, y0 = min(b["x"] for b in boxes), min(b["y"] for b in boxes)
-    x1, y1 = max(b["x"] + b["width"] for b in boxes), max(b["y"] + b["height"] for b in boxes)
+def _two_views(page, inside: list[dict]) -> list[np.ndarray]:
+    """The region ``inside[i]`` (a box relative to the i-th embedded view's, CSS pixels) of each of the two views, as
+    RGB images cut from one screenshot of the page around both: software WebGL draws the whole page for every
+    capture, so one capture costs what each of two element screenshots did (see the Compare test's docstring)."""
+    views = page.evaluate(_SCROLL_TO_VIEWS)
+    regions = [{"x": v["x"] + r["x"], "y": v["y"] + r["y"], "width": min(r["width"], v["width"] - r["x"]),
+                "height": min(r["height"], v["height"] - r["y"])} for v, r in zip(views, inside)]
+    x0, y0 = min(b["x"] for b in regions), min(b["y"] for b in regions)
+    x1, y1 = max(b["x"] + b["width"] for b in regions), max(b["y"] + b["height"] for b in regions)
     view = page.viewport_size
-    assert x0 >= 0 and y0 >= 0 and x1 <= view["width"] and y1 <= view["height"], f"the two views {boxes} do not fit in {view}"
-    png = page.screenshot(clip={"x": x0, "y": y0, "width": x1 - x0, "height": y1 - y0}, timeout=120_000)
-    img = np.asarray(Image.open(io.BytesIO(png)).convert("RGB")).astype(float)
-    cut = lambda v0, v: int(round((v - v0) * scale))  # noqa: E731
-    views = [img[cut(y0, b["y"]):cut(y0, b["y"] + b["height"]), cut(x0, b["x"]):cut(x0, b["x"] + b["width"])]
-             for b in boxes]
-    assert all(v.shape[:2] == (cut(0, b["height"]), cut(0, b["width"])) for v, b in zip(views, boxes)), [v.shape for v in views]
-    return views
+    assert x0 >= 0 and y0 >= 0 and x1 <= view["width"] and y1 <= view["height"], f"the views {regions} do not fit in {view}"
+    img = _rgb(page.screenshot(clip={"x": x0, "y": y0, "width": x1 - x0, "height": y1 - y0}, timeout=120_000))
+    scale = img.shape[1] / (x1 - x0)                   # image pixels per CSS pixel (the device pixel ratio)
+    out = []
+    px = lambda v: int(round(v * scale))  # noqa: E731
+    for b in regions:                                  # (start and end rounded alike: never past the image's edge)
+        cut = img[px(b["y"] - y0):px(b["y"] + b["height"] - y0), px(b["x"] - x0):px(b["x"] + b["width"] - x0)]
+        assert all(abs(n - px(d)) <= 1 for n, d in zip(cut.shape, (b["height"], b["width"]))), (cut.shape, b)
+        out.append(cut)
+    return out
 
 
 def _rerun_canvas_drawn(frame) -> None:

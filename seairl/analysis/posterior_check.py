@@ -78,7 +78,7 @@ def floors(obs: np.ndarray, action: np.ndarray, phase: np.ndarray, scenario: np.
     sa = np.concatenate([obs, action], 1).astype(np.float64)
     sa = (sa - sa.mean(0)) / np.maximum(sa.std(0), 1e-8)
     out = {}
-    for k in sorted(set(int(k) for k in ks if k >= 2)):
+    for k in sorted(set(int(k) for k in ks if 2 <= k <= len(action))):      # (k-means needs k rows at least)
         for name, x in (("kmeans(a)", action.astype(np.float64)), ("kmeans(s,a)", sa)):
             lab = KMeans(n_clusters=k, n_init=4, random_state=seed).fit_predict(x)
             out[f"{name} K={k}"] = agreement(lab, phase, scenario)
@@ -99,7 +99,7 @@ def within_scenario(c, phase, scenario, obs, action, K: int, seed: int = 0) -> d
             continue
         fl = floors(np.asarray(obs)[m], np.asarray(action)[m], phase[m], scenario[m], (K, n_ph), seed)
         per[str(int(s))] = {"phases": n_ph, "nmi": float(nmi(phase[m], c[m])),
-                            "best_floor_nmi": max(v["nmi"] for v in fl.values())}
+                            "best_floor_nmi": max(v["nmi"] for v in fl.values())}      # (n_ph ≤ rows: never empty)
     if not per:
         return None
     ours, best = (float(np.mean([v[k] for v in per.values()])) for k in ("nmi", "best_floor_nmi"))

@@ -151,7 +151,8 @@ def agreement_table(df: pd.DataFrame) -> tuple[str, pd.DataFrame]:
 def posterior_floor_table(df: pd.DataFrame) -> str:
     """The posterior check (:mod:`seairl.analysis.posterior_check`) of every DIGAIL / SEAIRL session, read from its
     ``posterior_check/`` result or computed from its demonstrations (nothing is written into the session): c's NMI
-    with the true phase beside the best k-means floor on the same rows, and c's segments."""
+    with the true phase beside the best k-means floor on the same rows, both within a scenario (— for checks written
+    before it), and c's segments."""
     from ..data.demos import DatasetError
     from . import posterior_check as PC
     rows, missing = [], []
@@ -649,8 +650,8 @@ def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None 
     md += ["## The posterior against plain clusterings, and its segments", "",
            "`seairl posterior-check` on each session's own demonstrations: NMI(c, phase) of the frozen posterior "
            "beside the best k-means floor (on the actions or on standardised (s, a), K = latent_dim or the number of "
-           "phases) on the same rows, and both on each scenario's rows alone, averaged (within a scenario: blind to "
-           "how each scenario names its phases); over-segmentation = c's runs per episode over the true phases'; dead = c values "
+           "phases) on the same rows, and both on each scenario's rows alone, averaged (within a scenario: "
+           "blind to how each scenario names its phases); over-segmentation = c's runs per episode over the true phases'; dead = c values "
            "under 2 % of the steps.", "", posterior_floor_table(df), ""]
     md += ["## Per session", "", "start / peak / end: in-training evaluations (see above); final: the "
            "final evaluation of the tables.", "",

@@ -544,8 +544,9 @@ def posterior_check_(session: tyro.conf.Positional[Path], checkpoint: str = "", 
         for k, v in out["floors"].items():
             print(f"  floor {k:<16} NMI {v['nmi']:.3f}  ARI {v['ari']:.3f}")
         if (w := out.get("within_scenario")) is not None:
-            print(f"within a scenario (mean of {w['scenarios']}; blind to how each names its phases): NMI(c, phase) "
-                  f"{w['nmi']:.3f}   best floor {w['best_floor_nmi']:.3f}   (c − floor {w['nmi_above_best_floor']:+.3f})")
+            print(f"within a scenario (mean of {w['scenarios']}; blind to how each names its phases): "
+                  f"NMI(c, phase) {w['nmi']:.3f}   best floor {w['best_floor_nmi']:.3f}   "
+                  f"(c − floor {w['nmi_above_best_floor']:+.3f})")
         print(f"segments per episode: c {seg['c_segments_per_episode']:.1f}, true phases "
               f"{seg['phase_segments_per_episode']:.1f} (over-segmentation {seg['over_segmentation']:.2f})")
     else:

@@ -72,7 +72,8 @@ else:
             a, b, c_ = st.columns([1, 1, 2])
             a.metric("NMI(c, phase) within a scenario", f"{w['nmi']:.3f}")
             b.metric("c − best floor, within", f"{w['nmi_above_best_floor']:+.3f}")
-            c_.caption(f"Mean over {w['scenarios']} scenarios, each scored and clustered on its own rows: blind to "
+            over = "One scenario" if w["scenarios"] == 1 else f"Mean over {w['scenarios']} scenarios"
+            c_.caption(f"{over}, each scored and clustered on its own rows: blind to "
                        "how c names each scenario's phases, where the pooled NMI scores c against the phase index "
                        "(branch k of one scripted expert counts as the same sub-task as branch k of another).")
     else:
