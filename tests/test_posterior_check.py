@@ -57,6 +57,33 @@ def test_segments_found_in_each_scenario_but_named_differently_score_one_within_
     assert one_phase["within_scenario"] is None          # NMI is undefined on a scenario of one phase
 
 
+def test_the_reports_floor_table_shows_the_within_scores_and_a_dash_for_checks_written_before_them(tmp_path):
+    """The report's posterior table reads each session's stored check: the within-scenario columns from a check
+    that has them, "—" from one written before them (no ``within_scenario`` key), both rows in one table."""
+    import json
+
+    import pandas as pd
+
+    from seairl.analysis.posterior_check import check
+    from seairl.analysis.report import posterior_floor_table
+    phase, episode, obs, action, _ = _episodes()
+    chk = check(phase, phase, episode // 2, episode, obs, action, K=3)
+    rows = []
+    for seed, keep in ((0, True), (1, False)):
+        d = tmp_path / f"seairl-ml5-s{seed}" / "posterior_check"
+        d.mkdir(parents=True)
+        (d / "ckpt-000001.json").write_text(json.dumps(chk if keep else {k: v for k, v in chk.items()
+                                                                         if k != "within_scenario"}))
+        rows.append({"algo": "seairl", "suite": "ml5", "seed": seed, "path": str(d.parent), "session": d.parent.name})
+    table = posterior_floor_table(pd.DataFrame(rows))
+    header, _, row = table.splitlines()[:3]
+    cells = dict(zip([h.strip() for h in header.split("|")], [c.strip() for c in row.split("|")]))
+    assert cells["n"] == "2" and cells["within a scenario: c"] == "1.000 (n=1)" == cells["within: best floor"]
+    assert cells["NMI(c, phase)"] == "1.000 ± 0.000 (n=2)"
+    old_only = posterior_floor_table(pd.DataFrame(rows[1:])).splitlines()[2]
+    assert [c.strip() for c in old_only.split("|")][7:9] == ["—", "—"]
+
+
 def test_posterior_check_command_writes_once_and_refuses_a_session_without_a_posterior(demo_dir, tmp_path, capsys):
     from seairl.io.sessions import list_checks, load_check
     from seairl.run.cli import main
