@@ -24,7 +24,7 @@ from sklearn.cluster import KMeans
 from sklearn.metrics import normalized_mutual_info_score as nmi
 
 from _common import write_results
-from seairl.analysis.posterior_check import runs_per_episode
+from seairl.analysis.posterior_check import nmi_per_scenario, runs_per_episode
 from seairl.data.demos import load_any
 
 
@@ -125,7 +125,7 @@ def over_segmentation(lab, ph, episode):
 def within_of(lab, ph, scn):
     """NMI of one labelling with the phase in each scenario that has more than one phase, averaged: the posterior
     check's "within a scenario" (blind to how each scenario's segments are named)."""
-    return float(np.mean([nmi(ph[scn == s], lab[scn == s]) for s in np.unique(scn) if len(np.unique(ph[scn == s])) > 1]))
+    return float(np.mean(list(nmi_per_scenario(lab, ph, scn).values())))
 
 
 def bound_rows(path: Path, rng) -> list[dict]:

@@ -20,14 +20,14 @@ def per_scenario(c, d, K: int) -> dict:
     """Mean over the scenarios with ≥ 2 phases of NMI(c, phase) and of the best k-means(a) floor, and how many."""
     from sklearn.cluster import KMeans
     from sklearn.metrics import normalized_mutual_info_score as nmi
-    ours, floor = [], []
-    for s in np.unique(d.scenario):
-        m = (d.scenario == s) & (d.true_phase >= 0)
+
+    from seairl.analysis.posterior_check import nmi_per_scenario
+    per = nmi_per_scenario(c, d.true_phase, d.scenario)
+    ours, floor = list(per.values()), []
+    for s in per:
+        m = (d.scenario == int(s)) & (d.true_phase >= 0)
         ph = d.true_phase[m]
         n_ph = len(np.unique(ph))
-        if n_ph < 2:
-            continue
-        ours.append(nmi(ph, c[m]))
         floor.append(max(nmi(ph, KMeans(k, n_init=4, random_state=0).fit_predict(d.action[m].astype(np.float64)))
                          for k in sorted({K, n_ph})))
     return {"scenarios": len(ours), "nmi_within": float(np.mean(ours)), "floor_within": float(np.mean(floor))}

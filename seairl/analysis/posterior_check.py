@@ -85,21 +85,31 @@ def floors(obs: np.ndarray, action: np.ndarray, phase: np.ndarray, scenario: np.
     return out
 
 
+def nmi_per_scenario(labels, phase, scenario) -> dict[str, float]:
+    """NMI of ``labels`` with the phase on each scenario's rows of known phase, for the scenarios with two or more
+    phases (NMI is undefined with one): {scenario id: NMI}."""
+    from sklearn.metrics import normalized_mutual_info_score as nmi
+    labels, phase, scenario = np.asarray(labels), np.asarray(phase), np.asarray(scenario)
+    out = {}
+    for s in np.unique(scenario):
+        m = (scenario == s) & (phase >= 0)
+        if len(np.unique(phase[m])) >= 2:
+            out[str(int(s))] = float(nmi(phase[m], labels[m]))
+    return out
+
+
 def within_scenario(c, phase, scenario, obs, action, K: int, seed: int = 0) -> dict | None:
     """NMI of ``c`` with the phase on each scenario's rows alone, beside the best k-means floor fitted on those rows
     (on the actions and on standardised (s, a), K = ``K`` and K = the scenario's number of phases), averaged over
     the scenarios with two or more known phases (NMI is undefined with one); None if there is no such scenario."""
-    from sklearn.metrics import normalized_mutual_info_score as nmi
-    c, phase, scenario = np.asarray(c), np.asarray(phase), np.asarray(scenario)
+    phase, scenario = np.asarray(phase), np.asarray(scenario)
     per = {}
-    for s in np.unique(scenario):
-        m = (scenario == s) & (phase >= 0)
+    for s, score in nmi_per_scenario(c, phase, scenario).items():
+        m = (scenario == int(s)) & (phase >= 0)
         n_ph = len(np.unique(phase[m]))
-        if n_ph < 2:
-            continue
         fl = floors(np.asarray(obs)[m], np.asarray(action)[m], phase[m], scenario[m], (K, n_ph), seed)
-        per[str(int(s))] = {"phases": n_ph, "nmi": float(nmi(phase[m], c[m])),
-                            "best_floor_nmi": max(v["nmi"] for v in fl.values())}      # (n_ph ≤ rows: never empty)
+        per[s] = {"phases": n_ph, "nmi": score,
+                  "best_floor_nmi": max(v["nmi"] for v in fl.values())}      # (n_ph ≤ rows: never empty)
     if not per:
         return None
     ours, best = (float(np.mean([v[k] for v in per.values()])) for k in ("nmi", "best_floor_nmi"))

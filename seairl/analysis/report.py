@@ -651,8 +651,8 @@ def write_report(grid_dir: Path, out: Path | None = None, data_dir: Path | None 
            "`seairl posterior-check` on each session's own demonstrations: NMI(c, phase) of the frozen posterior "
            "beside the best k-means floor (on the actions or on standardised (s, a), K = latent_dim or the number of "
            "phases) on the same rows, and both on each scenario's rows alone, averaged (within a scenario: "
-           "blind to how each scenario names its phases); over-segmentation = c's runs per episode over the true phases'; dead = c values "
-           "under 2 % of the steps.", "", posterior_floor_table(df), ""]
+           "blind to how each scenario names its phases); over-segmentation = c's runs per episode over the true "
+           "phases'; dead = c values under 2 % of the steps.", "", posterior_floor_table(df), ""]
     md += ["## Per session", "", "start / peak / end: in-training evaluations (see above); final: the "
            "final evaluation of the tables.", "",
            "| session | metric | start | peak | end | final | transfer | moved | wall s | attempts |",
